@@ -1,0 +1,19 @@
+# jaxnav: one trial's configuration. Groups select presets; every value can be overridden.
+defaults:
+  - scenario: exp4
+  - noise: paper
+  - robot: omnidrive
+  - controller: paper
+  - _self_
+
+seed: 0
+# d_i setpoint [m]; null takes the scenario's (the paper's) cluster size.
+cluster_size: null
+# trial length [s]; null takes the scenario's duration.
+duration_s: null
+
+sim:
+  servo_hz: 10.0        # Section II-D / III: "approximately 10 Hz" servo rate
+  robot_hz: 100.0       # robot-level PID and motor integration rate (ours; above the servo rate)
+  max_latency_s: 1.0    # longest command delay the link can hold (Section IV-E: "up to 1 sec")
+  n_band_modes: 8       # cosines in the print banding

@@ -1,0 +1,16 @@
+# Experiment 1 (Section IV-A): linear trench x = -y, ascended from its dark end.
+name: exp1
+field_preset: 1          # Appendix B, Tables 9-10
+direction: -1            # trench ascent
+cluster_size: 0.7        # Section IV-A: d_i = 0.7 m
+duration_s: 120.0
+start_v: -1.0            # start on the centerline at y = -1.25 m (the dark end)
+start_along_m: 0.2
+start_lateral_m: 0.6     # up to 0.6 m off the trench: many starts violate eq. 7 (Fig. 7)
+start_heading_rad: 0.785 # +-45 deg misalignment
+formation_jitter_m: 0.02
+heading_jitter_rad: 0.1
+goal: end
+goal_inset_m: 1.2        # finish line where the trench leaves the mat inset by 1.2 m
+goal_radius_m: 0.15
+hold_s: 0.0

@@ -1,0 +1,16 @@
+# Experiment 2 (Section IV-B): parabolic trench x = -0.5 y^2 - y + 0.5, ascended.
+name: exp2
+field_preset: 2
+direction: -1
+cluster_size: 0.7        # Section IV-B: 2 d_i = 1.4 m
+duration_s: 120.0
+start_v: 0.8
+start_along_m: 0.2
+start_lateral_m: 0.6
+start_heading_rad: 0.785
+formation_jitter_m: 0.02
+heading_jitter_rad: 0.1
+goal: end
+goal_inset_m: 1.2
+goal_radius_m: 0.15
+hold_s: 0.0

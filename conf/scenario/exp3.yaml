@@ -1,0 +1,16 @@
+# Experiment 3 (Section IV-C): wide cubic ridge x = y^3, descended.
+name: exp3
+field_preset: 3
+direction: 1             # ridge descent
+cluster_size: 0.8        # Section IV-C: d_i = 0.8 m
+duration_s: 120.0
+start_v: -0.8             # y = -1.0 m: room on the mat for the 0.8 m cluster
+start_along_m: 0.2
+start_lateral_m: 0.5
+start_heading_rad: 0.785
+formation_jitter_m: 0.02
+heading_jitter_rad: 0.1
+goal: end
+goal_inset_m: 1.2
+goal_radius_m: 0.15
+hold_s: 0.0

@@ -1,0 +1,16 @@
+# Experiment 4 (Section IV-D): narrow cubic ridge descended until it ends in a saddle point.
+name: exp4
+field_preset: 4
+direction: 1
+cluster_size: 0.5        # Section IV-D: d_i = 0.5 m
+duration_s: 120.0
+start_v: -0.4            # y = -0.5 m, x = -0.08 m: below the ridge's top (0.03, -0.34) m, far below the cliff at x = 1.25 m
+start_along_m: 0.2
+start_lateral_m: 0.25   # half the cluster size: wider starts can lock onto the slope beside the ridge
+start_heading_rad: 0.785
+formation_jitter_m: 0.02
+heading_jitter_rad: 0.1
+goal: saddle             # the saddle the descent leads to, from the critical-point finder
+goal_inset_m: 1.2
+goal_radius_m: 0.15      # centre of robots 2-5 within 0.15 m of the saddle ...
+hold_s: 5.0              # ... for 5 s: "reached and held"

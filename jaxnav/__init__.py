@@ -1,0 +1,1 @@
+"""jaxnav: multirobot adaptive navigation (McDonald, Kitts & Neumann 2019) as pure JAX."""

@@ -1,0 +1,327 @@
+"""Scalar fields of the paper's testbed (Appendix B, Tables 9-10).
+
+One code path serves all four experiments. A field is
+
+    z = h (y_s v + 1) (x_s u + 1 + x_nl(u)) / ((d / d_hv)^2 + 1)
+
+in field units (u, v) = (x, y) / scale, where the paper's +-2 field domain is printed at
+about +-2.5 m (scale = 1.25 m per field unit), ``d`` is the shortest distance (field units)
+to the centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3`` and
+``x_nl(u) = nl_amp (u + nl_shift)^2`` for ``u < nl_cut``, else 0 (Table 9, exp 4). The
+printed formula's ``x_s y`` is read as ``y_s y`` (see DESIGN.md); Table 9 gives no ``y_nl``.
+
+Every coefficient is an array leaf of :class:`FieldParams`, so fields can be swept and
+``vmap``-ed like any other parameter. Positions are in metres, shape ``(..., 2)``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+# Resolution of the centerline search (see `_project`): a static shape, not a parameter.
+N_T_GRID = 64
+N_NEWTON = 4
+N_CANDIDATES = 3  # a quintic stationarity condition has at most 3 local minima
+
+
+class FieldParams(NamedTuple):
+    """Coefficients of one field; every leaf is an array (scalar per field).
+
+    Attributes:
+        h: height at the origin [scalar units].
+        x_s, y_s: slopes in x and y [1 / field unit].
+        d_hv: half-value distance [field units].
+        coeffs: (4,) centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3`` [field units].
+        nl_amp, nl_shift, nl_cut: x nonlinearity ``nl_amp (u + nl_shift)^2 for u < nl_cut``.
+        scale_m: metres per field unit (1.25: +-2 units printed at +-2.5 m).
+        half_size_m: half side of the printed mat [m].
+        grey_min, grey_max, grey_res: Table 10 grey range and colormap resolution (0: none).
+        z_lo, z_hi: range of z over the mat [scalar units], mapped onto [grey_min, grey_max].
+        t_lo, t_hi: centerline parameter interval that holds every nearest point of the mat.
+    """
+
+    h: jax.Array
+    x_s: jax.Array
+    y_s: jax.Array
+    d_hv: jax.Array
+    coeffs: jax.Array
+    nl_amp: jax.Array
+    nl_shift: jax.Array
+    nl_cut: jax.Array
+    scale_m: jax.Array
+    half_size_m: jax.Array
+    grey_min: jax.Array
+    grey_max: jax.Array
+    grey_res: jax.Array
+    z_lo: jax.Array
+    z_hi: jax.Array
+    t_lo: jax.Array
+    t_hi: jax.Array
+
+
+# Table 9 and Table 10, one row per experiment. Centerlines as (a0, a1, a2, a3).
+PAPER_TABLE = {
+    1: dict(h=-8.0, x_s=0.0, y_s=-0.125, d_hv=0.7, coeffs=(0.0, -1.0, 0.0, 0.0),
+            nl_amp=0.0, grey_min=0.1, grey_max=1.0, grey_res=0.0001),
+    2: dict(h=-5.0, x_s=0.0, y_s=0.2, d_hv=0.7, coeffs=(0.5, -1.0, -0.5, 0.0),
+            nl_amp=0.0, grey_min=0.2, grey_max=0.95, grey_res=0.001),
+    3: dict(h=1.0, x_s=-0.075, y_s=-0.075, d_hv=1.5, coeffs=(0.0, 0.0, 0.0, 1.0),
+            nl_amp=0.0, grey_min=0.05, grey_max=1.0, grey_res=0.0001),
+    4: dict(h=1.0, x_s=-0.075, y_s=-0.075, d_hv=0.5, coeffs=(0.0, 0.0, 0.0, 1.0),
+            nl_amp=0.25, grey_min=0.05, grey_max=1.0, grey_res=0.001),
+}
+
+
+def make_field(
+    h: float,
+    x_s: float,
+    y_s: float,
+    d_hv: float,
+    coeffs: tuple[float, float, float, float],
+    nl_amp: float = 0.0,
+    nl_shift: float = 1.0,
+    nl_cut: float = 1.0,
+    grey_min: float = 0.0,
+    grey_max: float = 1.0,
+    grey_res: float = 0.0,
+    scale_m: float = 1.25,
+    half_size_m: float = 2.5,
+) -> FieldParams:
+    """Build a field and the quantities derived from it once, on the host.
+
+    ``z_lo, z_hi`` (the grey map's range) and ``t_lo, t_hi`` (the centerline search interval)
+    depend on the whole mat, so they are computed here rather than in every traced step.
+    """
+    f32 = np.float32
+    base = FieldParams(
+        h=f32(h), x_s=f32(x_s), y_s=f32(y_s), d_hv=f32(d_hv),
+        coeffs=np.asarray(coeffs, f32), nl_amp=f32(nl_amp), nl_shift=f32(nl_shift),
+        nl_cut=f32(nl_cut), scale_m=f32(scale_m), half_size_m=f32(half_size_m),
+        grey_min=f32(grey_min), grey_max=f32(grey_max), grey_res=f32(grey_res),
+        z_lo=f32(0.0), z_hi=f32(1.0), t_lo=f32(0.0), t_hi=f32(0.0),
+    )
+    t_lo, t_hi = _search_interval(base)
+    base = base._replace(t_lo=f32(t_lo), t_hi=f32(t_hi))
+    xs = np.linspace(-half_size_m, half_size_m, 501)
+    grid = np.stack(np.meshgrid(xs, xs, indexing="xy"), axis=-1).reshape(-1, 2)
+    z = np.asarray(jax.jit(value)(jax.tree.map(jnp.asarray, base), jnp.asarray(grid, jnp.float32)))
+    return base._replace(z_lo=f32(z.min()), z_hi=f32(z.max()))
+
+
+def paper_field(n: int) -> FieldParams:
+    """Field parameters of the paper's experiment ``n`` (1..4), Tables 9-10."""
+    if n not in PAPER_TABLE:
+        raise ValueError(f"paper_field: n={n!r} is not an experiment; allowed: 1, 2, 3, 4")
+    return make_field(**PAPER_TABLE[n])
+
+
+def _search_interval(p: FieldParams) -> tuple[float, float]:
+    """Centerline parameter interval [t_lo, t_hi] holding the nearest point of every mat point.
+
+    If R bounds the distance from any mat point to the centerline, every nearest point has
+    |v| <= H + R and |u(v)| <= H + R (H: half size). R is the brute-force largest distance
+    over a grid of the mat plus the grid's half diagonal (distance is 1-Lipschitz).
+    """
+    a = np.asarray(p.coeffs, np.float64)
+    H = float(p.half_size_m / p.scale_m)
+    v = np.linspace(-50.0 * H, 50.0 * H, 200_001)
+    u = a[0] + v * (a[1] + v * (a[2] + v * a[3]))
+    step = 2 * H / 40
+    g = np.linspace(-H, H, 41)
+    pts = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    near = (np.abs(u) <= 10 * H) & (np.abs(v) <= 10 * H)
+    d2 = (pts[:, :1] - u[near][None]) ** 2 + (pts[:, 1:] - v[near][None]) ** 2
+    R = float(np.sqrt(d2.min(axis=1)).max()) + step / np.sqrt(2.0)
+    ok = (np.abs(v) <= H + R) & (np.abs(u) <= H + R)
+    return float(v[ok].min()), float(v[ok].max())
+
+
+def _poly(c: jax.Array, v: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Centerline u(v) and its first two derivatives (Horner), for ``c = (a0, a1, a2, a3)``."""
+    u = c[0] + v * (c[1] + v * (c[2] + v * c[3]))
+    du = c[1] + v * (2.0 * c[2] + v * 3.0 * c[3])
+    ddu = 2.0 * c[2] + v * 6.0 * c[3]
+    return u, du, ddu
+
+
+def _project(p: FieldParams, uv: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Nearest centerline point of ``uv`` (field units, (..., 2)).
+
+    Samples the squared distance f(v) on a fixed grid over [t_lo, t_hi], keeps the
+    ``N_CANDIDATES`` lowest sampled local minima (a cubic centerline has up to three local
+    minima), refines each by Newton's method on f'(v) = 0 inside its grid cell, and keeps the
+    best. Gradients flow through the Newton steps, which at convergence give the implicit
+    derivative, so second derivatives of the field are exact too.
+
+    Returns:
+        d2: (...,) squared distance [field units^2]; v: (...,) parameter of the nearest point.
+    """
+    X, Y = uv[..., 0:1], uv[..., 1:2]
+    frac = jnp.linspace(0.0, 1.0, N_T_GRID, dtype=uv.dtype)
+    v_grid = p.t_lo + frac * (p.t_hi - p.t_lo)
+    cell = (p.t_hi - p.t_lo) / (N_T_GRID - 1)
+    u_grid, _, _ = _poly(p.coeffs, v_grid)
+    f = (u_grid - X) ** 2 + (v_grid - Y) ** 2  # (..., N)
+    inf = jnp.full_like(f[..., :1], jnp.inf)
+    left = jnp.concatenate([inf, f[..., :-1]], axis=-1)
+    right = jnp.concatenate([f[..., 1:], inf], axis=-1)
+    masked = jnp.where((f <= left) & (f < right), f, jnp.inf)
+    _, idx = jax.lax.top_k(-masked, N_CANDIDATES)  # (..., K)
+    v0 = jax.lax.stop_gradient(v_grid[idx])
+    v = v0
+    for _ in range(N_NEWTON):
+        u, du, ddu = _poly(p.coeffs, v)
+        g = (u - X) * du + (v - Y)  # f'/2
+        gp = du * du + (u - X) * ddu + 1.0  # f''/2
+        v = jnp.clip(v - g / jnp.where(gp > 1e-6, gp, 1e-6), v0 - cell, v0 + cell)
+    u, _, _ = _poly(p.coeffs, v)
+    d2 = (u - X) ** 2 + (v - Y) ** 2
+    best = jnp.argmin(d2, axis=-1)[..., None]
+    return (jnp.take_along_axis(d2, best, -1)[..., 0], jnp.take_along_axis(v, best, -1)[..., 0])
+
+
+def _to_units(p: FieldParams, xy: jax.Array) -> jax.Array:
+    return xy / p.scale_m
+
+
+def _value_units(p: FieldParams, uv: jax.Array, d2: jax.Array) -> jax.Array:
+    """Appendix B formula at field-unit positions given the squared centerline distance."""
+    u, v = uv[..., 0], uv[..., 1]
+    x_nl = jnp.where(u < p.nl_cut, p.nl_amp * (u + p.nl_shift) ** 2, 0.0)
+    return p.h * (p.y_s * v + 1.0) * (p.x_s * u + 1.0 + x_nl) / (d2 / p.d_hv**2 + 1.0)
+
+
+def value(p: FieldParams, xy: jax.Array) -> jax.Array:
+    """Scalar value z [scalar units] at positions ``xy`` (..., 2) [m]."""
+    uv = _to_units(p, xy)
+    d2, _ = _project(p, uv)
+    return _value_units(p, uv, d2)
+
+
+def centerline_distance(p: FieldParams, xy: jax.Array) -> jax.Array:
+    """Shortest distance [m] from ``xy`` (..., 2) [m] to the feature's centerline."""
+    d2, _ = _project(p, _to_units(p, xy))
+    return jnp.sqrt(d2) * p.scale_m
+
+
+def value_and_projection(p: FieldParams, xy: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """One centerline search for z, distance and nearest-point parameter, at ``xy`` (..., 2).
+
+    Returns:
+        z: (...,) [scalar units]; dist_m: (...,) [m]; v: (...,) centerline parameter
+        [field units] of the nearest point (its y coordinate), for progress along the feature.
+    """
+    uv = _to_units(p, xy)
+    d2, v = _project(p, uv)
+    return _value_units(p, uv, d2), jnp.sqrt(d2) * p.scale_m, v
+
+
+def centerline_point(p: FieldParams, v: jax.Array) -> jax.Array:
+    """Point [m] (..., 2) of the centerline at parameter ``v`` [field units]."""
+    u, _, _ = _poly(p.coeffs, v)
+    return jnp.stack([u, v], axis=-1) * p.scale_m
+
+
+def centerline_tangent(p: FieldParams, v: jax.Array) -> jax.Array:
+    """Unit tangent (..., 2) of the centerline at ``v``, pointing towards increasing v."""
+    _, du, _ = _poly(p.coeffs, v)
+    t = jnp.stack([du, jnp.ones_like(du)], axis=-1)
+    return t / jnp.linalg.norm(t, axis=-1, keepdims=True)
+
+
+def on_mat(p: FieldParams, xy: jax.Array) -> jax.Array:
+    """True where ``xy`` (..., 2) [m] lies on the printed mat."""
+    return jnp.all(jnp.abs(xy) <= p.half_size_m, axis=-1)
+
+
+def to_grey(p: FieldParams, z: jax.Array) -> jax.Array:
+    """Linear grey map of Table 10: z_lo -> grey_min, z_hi -> grey_max (dark = low)."""
+    return p.grey_min + (p.grey_max - p.grey_min) * (z - p.z_lo) / (p.z_hi - p.z_lo)
+
+
+def from_grey(p: FieldParams, g: jax.Array) -> jax.Array:
+    """Inverse of :func:`to_grey`: a grey reading in scalar units."""
+    return p.z_lo + (g - p.grey_min) * (p.z_hi - p.z_lo) / (p.grey_max - p.grey_min)
+
+
+def quantize(g: jax.Array, res: jax.Array) -> jax.Array:
+    """Round ``g`` to the colormap resolution ``res``; ``res == 0`` leaves it unchanged."""
+    safe = jnp.where(res > 0, res, 1.0)
+    return jnp.where(res > 0, jnp.round(g / safe) * safe, g)
+
+
+def print_grey(p: FieldParams, z: jax.Array) -> jax.Array:
+    """Grey value printed for scalar ``z``: mapped, quantized, saturated to [0, 1]."""
+    return jnp.clip(quantize(to_grey(p, z), p.grey_res), 0.0, 1.0)
+
+
+def grey_value(p: FieldParams, xy: jax.Array) -> jax.Array:
+    """Printed grey value in [0, 1] at ``xy`` (..., 2) [m], without print banding."""
+    return print_grey(p, value(p, xy))
+
+
+# ---------------------------------------------------------------------------------------------
+# Critical points: the ground truth for saddle experiments.
+
+
+class CriticalPoints(NamedTuple):
+    """Critical points of a field on the mat (host arrays).
+
+    Attributes:
+        xy_m: (K, 2) locations [m]; value: (K,) z there; kind: (K,) 'max', 'min' or 'saddle';
+        hess_eig: (K, 2) Hessian eigenvalues [scalar units / m^2], ascending.
+    """
+
+    xy_m: np.ndarray
+    value: np.ndarray
+    kind: np.ndarray
+    hess_eig: np.ndarray
+
+
+def critical_points(
+    p: FieldParams, n_seeds: int = 41, n_iter: int = 60, grad_tol: float = 1e-5,
+    merge_m: float = 1e-3,
+) -> CriticalPoints:
+    """Find and classify every critical point of field ``p`` on the mat.
+
+    Newton's method on the autodiff gradient (``jax.grad``) with the autodiff Hessian
+    (``jax.hessian``), from an ``n_seeds`` x ``n_seeds`` grid of seeds, with each step limited
+    to 0.1 m. Converged points (gradient norm below ``grad_tol`` per metre, on the mat) are
+    merged within ``merge_m`` and classified by the signs of the Hessian's eigenvalues.
+    """
+    pj = jax.tree.map(jnp.asarray, p)
+    f = lambda xy: value(pj, xy)  # noqa: E731
+    grad, hess = jax.grad(f), jax.hessian(f)
+
+    def newton(xy, _):
+        g, H = grad(xy), hess(xy)
+        step = jnp.linalg.solve(H + 1e-12 * jnp.eye(2), g)
+        norm = jnp.linalg.norm(step)
+        step = jnp.where(jnp.isfinite(norm), step * jnp.minimum(1.0, 0.1 / (norm + 1e-30)), 0.0)
+        return xy - step, None
+
+    @jax.jit
+    def solve(seeds):
+        out = jax.vmap(lambda s: jax.lax.scan(newton, s, None, length=n_iter)[0])(seeds)
+        return out, jax.vmap(grad)(out), jax.vmap(hess)(out), jax.vmap(f)(out)
+
+    H = float(p.half_size_m)
+    s = np.linspace(-H, H, n_seeds, dtype=np.float32)
+    seeds = np.stack(np.meshgrid(s, s, indexing="xy"), -1).reshape(-1, 2)
+    xy, g, hs, z = (np.asarray(a, np.float64) for a in solve(jnp.asarray(seeds)))
+    keep = (np.linalg.norm(g, axis=1) < grad_tol * max(1.0, float(np.abs(p.h)))) & np.all(
+        np.abs(xy) <= H, axis=1) & np.all(np.isfinite(hs.reshape(len(hs), -1)), axis=1)
+    xy, hs, z = xy[keep], hs[keep], z[keep]
+    order = np.argsort(np.linalg.norm(g[keep], axis=1))
+    chosen: list[int] = []
+    for i in order:
+        if all(np.linalg.norm(xy[i] - xy[j]) > merge_m for j in chosen):
+            chosen.append(i)
+    chosen.sort(key=lambda i: (xy[i, 0], xy[i, 1]))
+    eig = np.array([np.linalg.eigvalsh(hs[i]) for i in chosen]).reshape(-1, 2)
+    kind = np.where(eig[:, 1] < 0, "max", np.where(eig[:, 0] > 0, "min", "saddle"))
+    return CriticalPoints(xy[chosen], z[chosen], kind, eig)

@@ -1,0 +1,119 @@
+"""Online per-trial metrics: accumulated inside the scan, so no history is needed.
+
+A sample is taken at every servo step while the trial is active (not yet at its goal, not off
+the mat, not diverged). Tracking error (Section IV-A) is robot 1's true distance to the
+centerline, RMS over the samples from the first s = 1 on. Formation errors (Tables 1, 3, 5, 7)
+are RMS of d_i - d_des and of wrapped beta_i over all samples, from the true poses.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+
+class Metrics(NamedTuple):
+    """Accumulators of one trial (scalars unless noted)."""
+
+    n_samples: jax.Array  # int32, samples taken (cluster active and on the mat)
+    n_track: jax.Array  # int32, samples after first s = 1
+    track_sq: jax.Array  # sum of squared tracking error [m^2]
+    d_sq: jax.Array  # (4,) sums of squared d_i errors [m^2]
+    beta_sq: jax.Array  # (3,) sums of squared beta_i errors [rad^2]
+    acquired: jax.Array  # bool, s = 1 has happened
+    t_acquire: jax.Array  # [s], first time s = 1 (nan if never)
+    n_switches: jax.Array  # int32, changes of s between consecutive samples
+    n_s_on: jax.Array  # int32, samples with s = 1
+    prev_s: jax.Array  # s of the previous sample
+    in_goal_steps: jax.Array  # int32, consecutive samples in the goal region
+    goal_reached: jax.Array  # bool, reached (and, for a saddle, held)
+    t_goal: jax.Array  # [s] (nan if never)
+    out_of_bounds: jax.Array  # bool, a robot left the mat
+    diverged: jax.Array  # bool, the state became non-finite
+
+
+def init_metrics() -> Metrics:
+    i0, f0, no = jnp.int32(0), jnp.float32(0.0), jnp.bool_(False)
+    nan = jnp.float32(jnp.nan)
+    return Metrics(i0, i0, f0, jnp.zeros(4), jnp.zeros(3), no, nan, i0, i0, f0, i0, no, nan,
+                   no, no)
+
+
+def done(m: Metrics) -> jax.Array:
+    """A trial that is done stops changing."""
+    return m.goal_reached | m.out_of_bounds | m.diverged
+
+
+def update(
+    m: Metrics, t_s: jax.Array, s: jax.Array, track_err_m: jax.Array, d_err_m: jax.Array,
+    beta_err_rad: jax.Array, on_mat: jax.Array, in_goal: jax.Array, hold_steps: jax.Array
+) -> Metrics:
+    """Add the sample at time ``t_s`` of a trial that was active before it.
+
+    A sample with a robot off the mat is not counted; it marks the trial out of bounds.
+    """
+    take = on_mat
+    i = take.astype(jnp.int32)
+    on = s > 0.5
+    acquired = m.acquired | (on & take)
+    newly = acquired & ~m.acquired
+    tracking = acquired & take
+    switched = take & (m.n_samples > 0) & (s != m.prev_s)
+    in_goal_steps = jnp.where(in_goal & take, m.in_goal_steps + 1, 0)
+    reached = (in_goal_steps >= jnp.maximum(hold_steps, 1)) & take
+    return Metrics(
+        n_samples=m.n_samples + i,
+        n_track=m.n_track + tracking.astype(jnp.int32),
+        track_sq=m.track_sq + jnp.where(tracking, track_err_m**2, 0.0),
+        d_sq=m.d_sq + jnp.where(take, d_err_m**2, 0.0),
+        beta_sq=m.beta_sq + jnp.where(take, beta_err_rad**2, 0.0),
+        acquired=acquired,
+        t_acquire=jnp.where(newly, t_s, m.t_acquire),
+        n_switches=m.n_switches + switched.astype(jnp.int32),
+        n_s_on=m.n_s_on + (on & take).astype(jnp.int32),
+        prev_s=jnp.where(take, s, m.prev_s),
+        in_goal_steps=in_goal_steps,
+        goal_reached=m.goal_reached | reached,
+        t_goal=jnp.where(reached & ~m.goal_reached, t_s, m.t_goal),
+        out_of_bounds=m.out_of_bounds | ~on_mat,
+        diverged=m.diverged,
+    )
+
+
+def _rms(sq: jax.Array, n: jax.Array) -> jax.Array:
+    return jnp.where(n > 0, jnp.sqrt(sq / jnp.maximum(n, 1)), jnp.nan)
+
+
+def summarize(m: Metrics, final_pose: jax.Array, goal_xy_m: jax.Array,
+              cluster_size_m: jax.Array) -> dict[str, jax.Array]:
+    """Per-trial results (columns of ``results.parquet``), units in the names.
+
+    Success: acquired, robot 1 reached the goal region (held, for a saddle), tracking RMS under
+    half the cluster width (the d_i setpoint), nothing left the mat and nothing diverged.
+    """
+    track = _rms(m.track_sq, m.n_track)
+    out = {
+        "success": m.acquired & m.goal_reached & (track < cluster_size_m) & ~m.out_of_bounds
+        & ~m.diverged,
+        "acquired": m.acquired,
+        "goal_reached": m.goal_reached,
+        "out_of_bounds": m.out_of_bounds,
+        "diverged": m.diverged,
+        "tracking_rms_m": track,
+        "t_acquire_s": m.t_acquire,
+        "t_goal_s": m.t_goal,
+        "n_switches": m.n_switches,
+        "frac_s_on": jnp.where(m.n_samples > 0, m.n_s_on / jnp.maximum(m.n_samples, 1), jnp.nan),
+        "final_x_m": final_pose[0, 0],
+        "final_y_m": final_pose[0, 1],
+        "final_theta_rad": final_pose[0, 2],
+        "goal_dist_m": jnp.linalg.norm(final_pose[0, :2] - goal_xy_m),
+        "n_samples": m.n_samples,
+    }
+    for i in range(4):
+        out[f"rms_d{i + 2}_m"] = _rms(m.d_sq[i], m.n_samples)
+    for i in range(3):
+        out[f"rms_beta{i + 3}_rad"] = _rms(m.beta_sq[i], m.n_samples)
+    return out

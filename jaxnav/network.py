@@ -1,0 +1,71 @@
+"""The servo link: commands reach the robots late or not at all (Sections III, IV-E).
+
+The workstation sends each robot a command every servo step. A packet is lost with
+probability ``dropout_prob``; otherwise it arrives ``latency_s + U(0, latency_jitter_s)``
+later, rounded to servo steps. Each robot applies the newest command that has arrived and keeps
+its last one while nothing newer has (a lost packet means "keep the last command").
+
+The link is a ring of the last ``L`` commands (``L`` static: the longest delay it can hold,
+in steps, plus one), newest first, with the step at which each arrives.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav.sensing import NoiseParams
+
+NEVER = jnp.iinfo(jnp.int32).max
+
+
+class Link(NamedTuple):
+    """In-flight commands, newest first.
+
+    Attributes:
+        cmd: (..., L, 5, 3) commands sent at steps t, t-1, ..., t-L+1.
+        arrive: (..., L, 5) step at which each arrives (NEVER if lost), int32.
+        applied: (..., 5, 3) command each robot is executing.
+        applied_sent: (..., 5) step at which the applied command was sent, int32.
+    """
+
+    cmd: jax.Array
+    arrive: jax.Array
+    applied: jax.Array
+    applied_sent: jax.Array
+
+
+def init_link(n_slots: int, n_robots: int = 5) -> Link:
+    return Link(
+        cmd=jnp.zeros((n_slots, n_robots, 3)),
+        arrive=jnp.full((n_slots, n_robots), NEVER, jnp.int32),
+        applied=jnp.zeros((n_robots, 3)),
+        applied_sent=jnp.full((n_robots,), -1, jnp.int32),
+    )
+
+
+def send(noise: NoiseParams, link: Link, cmd: jax.Array, t: jax.Array, dt_s: float,
+         key: jax.Array) -> Link:
+    """Send ``cmd`` (5, 3) at step ``t`` and deliver what has arrived by then.
+
+    Returns the new link; ``link.applied`` is what the robots execute during step ``t``.
+    """
+    n_slots = link.cmd.shape[0]
+    k_drop, k_jit = jax.random.split(key)
+    n = cmd.shape[0]
+    lost = jax.random.uniform(k_drop, (n,)) < noise.dropout_prob
+    delay_s = noise.latency_s + noise.latency_jitter_s * jax.random.uniform(k_jit, (n,))
+    delay = jnp.clip(jnp.round(delay_s / dt_s), 0, n_slots - 1).astype(jnp.int32)
+    arrive_new = jnp.where(lost, NEVER, t + delay)
+    cmds = jnp.concatenate([cmd[None], link.cmd[:-1]], axis=0)
+    arrive = jnp.concatenate([arrive_new[None], link.arrive[:-1]], axis=0)
+    arrived = arrive <= t  # (L, 5)
+    newest = jnp.argmax(arrived, axis=0)  # first True = most recently sent
+    sent = t - newest
+    take = jnp.any(arrived, axis=0) & (sent > link.applied_sent)
+    candidate = jnp.take_along_axis(cmds, newest[None, :, None], axis=0)[0]
+    applied = jnp.where(take[:, None], candidate, link.applied)
+    applied_sent = jnp.where(take, sent, link.applied_sent)
+    return Link(cmds, arrive, applied, applied_sent)

@@ -1,0 +1,193 @@
+"""The time loop: one trial as ``init`` and ``step``, scanned with ``lax.scan``.
+
+Each servo step (10 Hz) runs the paper's Fig. 1 from left to right:
+
+    sense (field, sensing) -> s (supervisor) -> AN command (navigation)
+    -> robot commands (cluster) -> servo link (network) -> robots (omnidrive, substeps)
+
+and adds a sample to the online metrics. ``Params`` holds everything a sweep may vary, as
+array leaves; :class:`Static` holds what sets array shapes (changing it recompiles).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav import cluster, field, metrics, navigation, network, omnidrive, scenario, sensing
+from jaxnav import supervisor
+
+
+class Params(NamedTuple):
+    """Everything a sweep may vary (all array leaves)."""
+
+    field: field.FieldParams
+    noise: sensing.NoiseParams
+    robot: omnidrive.RobotParams
+    nav: navigation.NavParams
+    gains: cluster.ClusterGains
+    cluster_size: jax.Array  # d_i setpoint [m]
+    scenario: scenario.ScenarioParams
+
+
+@dataclasses.dataclass(frozen=True)
+class Static:
+    """Shape-setting configuration (hashable; a change recompiles).
+
+    Attributes:
+        n_steps: servo steps per trial; servo_hz: servo rate [Hz];
+        substeps: robot steps per servo step (robot rate = servo_hz * substeps);
+        link_slots: longest command delay the link holds, in steps, plus one;
+        n_band_modes: cosines in the print banding.
+    """
+
+    n_steps: int = 1200
+    servo_hz: float = 10.0
+    substeps: int = 10
+    link_slots: int = 11
+    n_band_modes: int = 8
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.servo_hz
+
+
+class State(NamedTuple):
+    """What evolves during a trial."""
+
+    t: jax.Array  # int32 step index
+    pose: jax.Array  # (5, 3) true robot poses [m, m, rad]
+    wheels: omnidrive.WheelState
+    w_est: jax.Array  # (5, 3) encoder wheel-speed estimates [rad/s]
+    link: network.Link
+    band: sensing.Banding  # fixed for the trial
+    metrics: metrics.Metrics
+
+
+class Record(NamedTuple):
+    """Per-step record of one trial, for plots (the state at the step's start)."""
+
+    t_s: jax.Array
+    pose: jax.Array  # (5, 3)
+    s: jax.Array
+    z: jax.Array  # (5,) readings [scalar units]
+    diff: jax.Array  # (4,) z2-z4, z3-z5, z2-z3, z4-z5
+    C: jax.Array  # (15,) cluster vector of the true poses
+    v_cluster: jax.Array  # (3,) AN command
+    tracking_err_m: jax.Array
+    active: jax.Array  # bool, the trial had not finished
+
+
+def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """A trial key -> (initial-condition key, per-step noise key, print-banding key)."""
+    return tuple(jax.random.fold_in(key, i) for i in range(3))
+
+
+def init(params: Params, key: jax.Array, static: Static) -> State:
+    """Initial state of one trial from its key (initial pose and banding)."""
+    init_key, _, band_key = split_key(key)
+    pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, init_key)
+    band = sensing.draw_banding(params.noise, band_key, static.n_band_modes)
+    return State(
+        t=jnp.int32(0), pose=pose, wheels=omnidrive.init_wheels((5,)), w_est=jnp.zeros((5, 3)),
+        link=network.init_link(static.link_slots), band=band, metrics=metrics.init_metrics(),
+    )
+
+
+def differential_centre(pose: jax.Array) -> jax.Array:
+    """(..., 2) centre of robots 2-5 [m]: where eq. 3 balances the longitudinal differentials.
+
+    With robot 1 at the rear (Fig. 2), this point lies d/2 ahead of it, so at a saddle the
+    law holds this point, not robot 1, on the saddle.
+    """
+    return jnp.mean(pose[..., 1:, :2], axis=-2)
+
+
+def _in_goal(p: Params, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array) -> jax.Array:
+    sp = p.scenario
+    near_point = jnp.linalg.norm(differential_centre(pose) - sp.goal_xy_m) < sp.goal_radius_m
+    past_line = (sp.travel_sign * (v1 - sp.goal_v) >= 0.0) & (dist1_m < p.cluster_size)
+    return jnp.where(sp.goal_is_point > 0.5, near_point, past_line)
+
+
+def _finite(tree) -> jax.Array:
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)
+              if jnp.issubdtype(x.dtype, jnp.floating)]
+    return jnp.all(jnp.stack(leaves))
+
+
+def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[State, Record]:
+    """Advance one trial by one servo step.
+
+    Arguments:
+        params: trial parameters; state: trial state at step ``state.t``;
+        key: this step's noise key; static: shape-setting configuration.
+
+    Returns:
+        the state one servo period later (unchanged if the trial is done), and the record of
+        this step.
+    """
+    p, dt = params, static.dt_s
+    k_track, k_sense, k_link = jax.random.split(key, 3)
+    t_s = state.t.astype(jnp.float32) * dt
+    active = ~metrics.done(state.metrics) & (t_s < p.scenario.duration_s)
+
+    # Sense: the field under each robot's true position; tracked poses.
+    xy = state.pose[:, :2]
+    z_true, dist_m, v_near = field.value_and_projection(p.field, xy)
+    z = sensing.read(p.field, p.noise, state.band, z_true, xy, k_sense)
+    R_meas = sensing.track(p.noise, state.pose, k_track)
+    # State machine, AN law, cluster-space control.
+    s = supervisor.next_state(z, p.nav.direction, p.nav.margin, p.nav.s_off)
+    v_cluster = navigation.command(p.nav, z, s)
+    R_dot, _ = cluster.resolved_rate(R_meas, v_cluster, p.cluster_size, p.gains)
+    cmd = cluster.limit_speed(cluster.world_to_body(R_meas, R_dot), p.robot.v_max_m_s,
+                              p.robot.omega_max_rad_s)
+    # Metrics from the true state at this step.
+    C_true = cluster.forward(state.pose)
+    on = jnp.all(field.on_mat(p.field, xy))
+    m_new = metrics.update(
+        state.metrics, t_s, s, dist_m[0], C_true[cluster.D] - p.cluster_size,
+        C_true[cluster.BETA], on, _in_goal(p, state.pose, dist_m[0], v_near[0]),
+        jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
+    )
+    m = jax.tree.map(lambda a, b: jnp.where(active, a, b), m_new, state.metrics)
+    # Servo link and robots.
+    link = network.send(p.noise, state.link, cmd, state.t, dt, k_link)
+    pose, wheels, w_est = omnidrive.drive(p.robot, state.pose, state.wheels, state.w_est,
+                                          link.applied, jnp.float32(dt), static.substeps)
+    moved = State(state.t + 1, pose, wheels, w_est, link, state.band, m)
+    ok = _finite((pose, wheels, w_est, link.applied))  # metrics hold nan until set
+    m = m._replace(diverged=m.diverged | (active & ~ok))
+    move = active & ~metrics.done(m) & ok
+    frozen = state._replace(t=state.t + 1, metrics=m)
+    new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
+    rec = Record(t_s, state.pose, s, z, navigation.differentials(z), C_true, v_cluster,
+                 dist_m[0], active)
+    return new, rec
+
+
+def rollout(params: Params, key: jax.Array, static: Static,
+            record: bool = False) -> tuple[State, Record | None]:
+    """Run one trial for ``static.n_steps`` servo steps.
+
+    Returns the final state and, if ``record``, the per-step :class:`Record` (leading axis
+    n_steps); without it no history is kept and memory does not grow with the steps.
+    """
+    state = init(params, key, static)
+    _, noise_key, _ = split_key(key)
+
+    def body(st, _):
+        st, rec = step(params, st, jax.random.fold_in(noise_key, st.t), static)
+        return st, (rec if record else None)
+
+    return jax.lax.scan(body, state, None, length=static.n_steps)
+
+
+def results(params: Params, state: State) -> dict[str, jax.Array]:
+    """Per-trial metrics (see :func:`jaxnav.metrics.summarize`) of a final state."""
+    return metrics.summarize(state.metrics, state.pose, params.scenario.goal_xy_m,
+                             params.cluster_size)
