@@ -13,6 +13,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from jaxnav import cluster
+
 
 class Metrics(NamedTuple):
     """Accumulators of one trial (scalars unless noted)."""
@@ -106,10 +108,11 @@ def summarize(m: Metrics, final_pose: jax.Array, goal_xy_m: jax.Array,
         "t_goal_s": m.t_goal,
         "n_switches": m.n_switches,
         "frac_s_on": jnp.where(m.n_samples > 0, m.n_s_on / jnp.maximum(m.n_samples, 1), jnp.nan),
-        "final_x_m": final_pose[0, 0],
+        "final_x_m": final_pose[0, 0],  # robot 1, the cluster's position (footnote 3)
         "final_y_m": final_pose[0, 1],
-        "final_theta_rad": final_pose[0, 2],
+        "final_theta_rad": cluster.forward(final_pose)[2],
         "goal_dist_m": jnp.linalg.norm(final_pose[0, :2] - goal_xy_m),
+        "centre_goal_dist_m": jnp.linalg.norm(jnp.mean(final_pose[1:, :2], 0) - goal_xy_m),
         "n_samples": m.n_samples,
     }
     for i in range(4):

@@ -76,7 +76,10 @@ class Record(NamedTuple):
     z: jax.Array  # (5,) readings [scalar units]
     diff: jax.Array  # (4,) z2-z4, z3-z5, z2-z3, z4-z5
     C: jax.Array  # (15,) cluster vector of the true poses
+    R_meas: jax.Array  # (5, 3) tracked poses
     v_cluster: jax.Array  # (3,) AN command
+    cmd: jax.Array  # (5, 3) body-frame commands sent to the robots
+    applied: jax.Array  # (5, 3) commands the robots executed (after the link)
     tracking_err_m: jax.Array
     active: jax.Array  # bool, the trial had not finished
 
@@ -165,8 +168,8 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     move = active & ~metrics.done(m) & ok
     frozen = state._replace(t=state.t + 1, metrics=m)
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
-    rec = Record(t_s, state.pose, s, z, navigation.differentials(z), C_true, v_cluster,
-                 dist_m[0], active)
+    rec = Record(t_s, state.pose, s, z, navigation.differentials(z), C_true, R_meas, v_cluster,
+                 cmd, link.applied, dist_m[0], active)
     return new, rec
 
 
@@ -177,8 +180,13 @@ def rollout(params: Params, key: jax.Array, static: Static,
     Returns the final state and, if ``record``, the per-step :class:`Record` (leading axis
     n_steps); without it no history is kept and memory does not grow with the steps.
     """
-    state = init(params, key, static)
     _, noise_key, _ = split_key(key)
+    return rollout_from(params, init(params, key, static), noise_key, static, record)
+
+
+def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Static,
+                 record: bool = False) -> tuple[State, Record | None]:
+    """Scan :func:`step` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``."""
 
     def body(st, _):
         st, rec = step(params, st, jax.random.fold_in(noise_key, st.t), static)

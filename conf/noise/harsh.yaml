@@ -1,6 +1,6 @@
 # Harsher than the paper's testbed, for robustness studies.
 sensor_sigma: 0.01
-banding_sigma: 0.3
+banding_sigma: 0.15
 banding_wavelength_min_m: 0.02
 banding_wavelength_max_m: 0.3
 quantize: true

@@ -1,6 +1,6 @@
 # The testbed's effects as the paper reports them (Sections III, IV-E).
 sensor_sigma: 0.003              # "on the order of thousandths of a scalar unit"
-banding_sigma: 0.1               # "on the order of tenths of a scalar unit"
+banding_sigma: 0.05              # "on the order of tenths of a scalar unit": excursions (2-3 sigma) of 0.1-0.15
 banding_wavelength_min_m: 0.02   # ours: printer bands a few cm apart (paper gives no period)
 banding_wavelength_max_m: 0.2
 quantize: true                   # Table 10 grey resolution
