@@ -17,8 +17,17 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav import cluster, field, metrics, navigation, network, omnidrive, scenario, sensing
-from jaxnav import supervisor
+from jaxnav import (
+    cluster,
+    field,
+    metrics,
+    navigation,
+    network,
+    omnidrive,
+    scenario,
+    sensing,
+    supervisor,
+)
 
 
 class Params(NamedTuple):

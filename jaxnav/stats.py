@@ -1,0 +1,74 @@
+"""Statistical summaries of per-trial results, one row per grid point.
+
+Intervals come from libraries: Wilson score intervals from statsmodels, bootstrap intervals of
+the mean from scipy. Diverged and out-of-bounds trials are counted and excluded from the error
+statistics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sps
+from statsmodels.stats.proportion import proportion_confint
+
+ERROR_COLUMNS = ["rms_d2_m", "rms_d3_m", "rms_d4_m", "rms_d5_m", "rms_beta3_rad",
+                 "rms_beta4_rad", "rms_beta5_rad"]
+
+
+def wilson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
+    """Wilson score interval of a proportion k / n."""
+    if n == 0:
+        return (np.nan, np.nan)
+    lo, hi = proportion_confint(k, n, alpha=alpha, method="wilson")
+    return float(lo), float(hi)
+
+
+def bootstrap_mean(x: np.ndarray, seed: int = 0, n_resamples: int = 2000
+                   ) -> tuple[float, float]:
+    """Percentile bootstrap 95% interval of the mean of ``x``."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if len(x) < 2 or np.all(x == x[0]):
+        return (float(x[0]), float(x[0])) if len(x) else (np.nan, np.nan)
+    r = sps.bootstrap((x,), np.mean, n_resamples=n_resamples, confidence_level=0.95,
+                      method="percentile", rng=np.random.default_rng(seed))
+    return float(r.confidence_interval.low), float(r.confidence_interval.high)
+
+
+def summarize_group(df: pd.DataFrame) -> dict:
+    """Summary statistics of the trials of one grid point."""
+    n = len(df)
+    bad = df["diverged"].astype(bool) | df["out_of_bounds"].astype(bool)
+    ok = df[~bad]
+    k_succ, k_acq = int(df["success"].sum()), int(df["acquired"].sum())
+    track = ok["tracking_rms_m"].to_numpy(float)
+    track = track[np.isfinite(track)]
+    row = {"n": n, "success_rate": k_succ / n if n else np.nan}
+    row["success_lo"], row["success_hi"] = wilson(k_succ, n)
+    row["acquired_rate"] = k_acq / n if n else np.nan
+    row["acquired_lo"], row["acquired_hi"] = wilson(k_acq, n)
+    row["tracking_rms_mean_m"] = float(np.mean(track)) if len(track) else np.nan
+    row["tracking_rms_mean_lo_m"], row["tracking_rms_mean_hi_m"] = bootstrap_mean(track)
+    row["tracking_rms_median_m"] = float(np.median(track)) if len(track) else np.nan
+    row["tracking_rms_std_m"] = float(np.std(track, ddof=1)) if len(track) > 1 else np.nan
+    row["tracking_rms_p95_m"] = float(np.percentile(track, 95)) if len(track) else np.nan
+    for c in ERROR_COLUMNS:
+        row[f"{c.removesuffix('_m').removesuffix('_rad')}_mean{c[c.rfind('_'):]}"] = float(
+            ok[c].mean())
+    row["t_acquire_median_s"] = float(ok["t_acquire_s"].median())
+    row["n_diverged"] = int(df["diverged"].sum())
+    row["n_out_of_bounds"] = int(df["out_of_bounds"].sum())
+    row["n_excluded"] = int(bad.sum())
+    return row
+
+
+def summarize(results: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """One summary row per combination of the ``by`` columns (the swept parameters)."""
+    if not by:
+        return pd.DataFrame([summarize_group(results)])
+    rows = []
+    for key, g in results.groupby(by, sort=False, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        rows.append({**dict(zip(by, key, strict=True)), **summarize_group(g)})
+    return pd.DataFrame(rows)
