@@ -29,6 +29,7 @@ from omegaconf import OmegaConf
 from jaxnav import batch, config, rollout, stats
 
 SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
+LANES = 32
 RUNNER_KEYS = {"trials": 1000, "chunk_size": 2048, "record": 0, "sweep": None}
 log = logging.getLogger("jaxnav.sweep")
 
@@ -112,7 +113,9 @@ def _run(runner, fixed, axes, out: Path, progress: bool):
     params_grid = jax.tree.map(jnp.asarray, batch.stack([p for p, _ in built]))
     trials, chunk, seed = runner["trials"], runner["chunk_size"], int(cfgs[0].seed)
     n_total = len(points) * trials
-    chunk = min(chunk, n_total)
+    # Chunks are whole multiples of LANES trials: XLA's CPU code for other batch widths can
+    # round differently, and a trial's result must not depend on the chunk it ran in.
+    chunk = LANES * max(1, -(-min(chunk, n_total) // LANES))
     OmegaConf.save(cfgs[0], out / "config.yaml")
     (out / "sweep.yaml").write_text(yaml.safe_dump(
         {"fixed": fixed, "axes": {k: v for k, v in axes}, **runner, "seed": seed,
