@@ -108,6 +108,12 @@ def make_field(
     base = base._replace(t_lo=f32(t_lo), t_hi=f32(t_hi))
     xs = np.linspace(-half_size_m, half_size_m, 501)
     grid = np.stack(np.meshgrid(xs, xs, indexing="xy"), axis=-1).reshape(-1, 2)
+    # The sup may sit on the nonlinearity's cliff (exp 4), which no grid row hits: add the
+    # line just before it.
+    x_cut = np.nextafter(np.float32(nl_cut * scale_m), np.float32(-np.inf))
+    if nl_amp != 0 and abs(x_cut) <= half_size_m:
+        ys = np.linspace(-half_size_m, half_size_m, 5001)
+        grid = np.concatenate([grid, np.stack([np.full_like(ys, x_cut), ys], -1)])
     z = np.asarray(jax.jit(value)(jax.tree.map(jnp.asarray, base), jnp.asarray(grid, jnp.float32)))
     return base._replace(z_lo=f32(z.min()), z_hi=f32(z.max()))
 
