@@ -20,15 +20,17 @@ from jaxnav import (
     scenario,
     sensing,
     supervisor,
+    sweep,
 )
 from jaxnav.batch import simulate, trial_keys
 from jaxnav.config import paper_params
 from jaxnav.rollout import Params, State, Static, init, step
+from jaxnav.sweep import run_sweep
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Params", "State", "Static", "batch", "cluster", "config", "field", "init", "metrics",
     "navigation", "network", "omnidrive", "paper_params", "rollout", "scenario", "sensing",
-    "simulate", "step", "supervisor", "trial_keys",
+    "run_sweep", "simulate", "step", "supervisor", "sweep", "trial_keys",
 ]

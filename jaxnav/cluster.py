@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 N_ROBOTS = 5
 N_CLUSTER = 15
@@ -23,7 +24,7 @@ POS = slice(0, 3)
 D = slice(3, 7)
 BETA = slice(7, 10)
 PHI = slice(10, 15)
-ANGLES = jnp.array([2, 7, 8, 9, 10, 11, 12, 13, 14])  # entries of C that are angles
+ANGLES = np.array([2, 7, 8, 9, 10, 11, 12, 13, 14])  # entries of C that are angles
 
 
 def wrap(a: jax.Array) -> jax.Array:

@@ -102,6 +102,11 @@ class Config:
     seed: int = 0
     cluster_size: float | None = None
     duration_s: float | None = None
+    trials: int = 1000
+    chunk_size: int = 2048
+    record: int = 2
+    record_every: int = 1
+    sweep: str | None = None
 
 
 def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:

@@ -84,6 +84,11 @@ def update(
     )
 
 
+def _dist(a: jax.Array, b: jax.Array) -> jax.Array:
+    # Elementwise hypot, not a reduction, so no device layout can change the last bit.
+    return jnp.hypot(a[0] - b[0], a[1] - b[1])
+
+
 def _rms(sq: jax.Array, n: jax.Array) -> jax.Array:
     return jnp.where(n > 0, jnp.sqrt(sq / jnp.maximum(n, 1)), jnp.nan)
 
@@ -111,8 +116,9 @@ def summarize(m: Metrics, final_pose: jax.Array, goal_xy_m: jax.Array,
         "final_x_m": final_pose[0, 0],  # robot 1, the cluster's position (footnote 3)
         "final_y_m": final_pose[0, 1],
         "final_theta_rad": cluster.forward(final_pose)[2],
-        "goal_dist_m": jnp.linalg.norm(final_pose[0, :2] - goal_xy_m),
-        "centre_goal_dist_m": jnp.linalg.norm(jnp.mean(final_pose[1:, :2], 0) - goal_xy_m),
+        "goal_dist_m": _dist(final_pose[0, :2], goal_xy_m),
+        "centre_goal_dist_m": _dist(0.25 * (final_pose[1, :2] + final_pose[2, :2]
+                                            + final_pose[3, :2] + final_pose[4, :2]), goal_xy_m),
         "n_samples": m.n_samples,
     }
     for i in range(4):

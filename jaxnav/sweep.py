@@ -1,19 +1,24 @@
 """The main job: ``python -m jaxnav.sweep [overrides]``.
 
 Every override is Hydra's syntax; a comma list (``cluster_size=0.5,0.7,0.8``), a range
-(``noise.latency_s=range(0,0.5,0.1)``) or a group choice list (``scenario=exp1,exp4``) makes a
-sweep axis, and all axes together form a Cartesian grid. ``sweep=NAME`` adds the overrides of
-``sweeps/NAME.yaml``. The whole grid times ``trials`` runs as one compiled program: grid points
-and trials flattened into one batch axis, in fixed-size chunks (the last one padded).
+(``noise.latency_s=range(0,0.5,0.1)``) or a list of group choices (``scenario=exp1,exp4``)
+makes a sweep axis, and all axes together form a Cartesian grid. ``sweep=NAME`` adds the
+overrides of ``sweeps/NAME.yaml`` (the command line's own come after them and win).
 
-Trial k's key is ``fold_in(key(seed), k)`` at every grid point (common random numbers).
+The whole grid times ``trials`` runs as one compiled program: grid points and trials
+flattened into one batch axis, in fixed-size chunks (the last one padded), each chunk sharded
+across all local JAX devices. Trial k's key is ``fold_in(key(seed), k)`` at every grid point
+(common random numbers), so its result does not depend on the chunk, the devices or the rest
+of the grid.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import itertools
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -24,58 +29,72 @@ import numpy as np
 import pandas as pd
 import yaml
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from omegaconf import OmegaConf
 
 from jaxnav import batch, config, rollout, stats
 
 SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
+# Trials per device in a chunk come in whole multiples of LANES: XLA's CPU code for other
+# batch widths may round differently, and a trial must not depend on the chunk it ran in.
 LANES = 32
-RUNNER_KEYS = {"trials": 1000, "chunk_size": 2048, "record": 0, "sweep": None}
+NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep")
 log = logging.getLogger("jaxnav.sweep")
 
 
-def _named_sweep(name: str) -> list[str]:
+@dataclasses.dataclass
+class Plan:
+    """A parsed command line: overrides for every grid point, and the sweep axes."""
+
+    fixed: list[str]
+    axes: list[tuple[str, list[str]]]
+    run_dir: str | None = None
+
+    @property
+    def swept(self) -> list[str]:
+        return [k for k, _ in self.axes]
+
+    def points(self) -> list[dict[str, str]]:
+        """Cartesian product of the axes: one dict of key -> value string per grid point."""
+        return [dict(zip(self.swept, combo, strict=True))
+                for combo in itertools.product(*(v for _, v in self.axes))]
+
+
+def named_sweep(name: str) -> list[str]:
+    """The overrides of ``sweeps/NAME.yaml``."""
     path = SWEEPS_DIR / f"{name}.yaml"
     if not path.exists():
         known = sorted(p.stem for p in SWEEPS_DIR.glob("*.yaml"))
         raise SystemExit(f"sweep={name!r}: no such sweep; known sweeps: {', '.join(known)}")
-    return list(yaml.safe_load(path.read_text())["overrides"])
+    return [str(o) for o in yaml.safe_load(path.read_text())["overrides"]]
 
 
-def parse(argv: list[str]) -> tuple[dict, list[str], list[tuple[str, list[str]]], str | None]:
-    """Split command-line overrides into runner options, fixed overrides and sweep axes.
-
-    Returns:
-        runner: trials, chunk_size, record, sweep; fixed: overrides for every grid point;
-        axes: (key, values) per swept key, in command-line order; run_dir: hydra.run.dir.
-    """
-    runner = dict(RUNNER_KEYS)
-    argv = list(argv)
+def parse(argv: list[str]) -> Plan:
+    """Parse Hydra overrides into a :class:`Plan`; ``sweep=NAME`` expands in place."""
+    expanded: list[str] = []
     for a in argv:
         if a.startswith("sweep="):
-            runner["sweep"] = a.split("=", 1)[1]
-            argv = _named_sweep(runner["sweep"]) + [x for x in argv if x != a]
-    fixed, axes, run_dir = [], [], None
-    for ov in OverridesParser.create().parse_overrides(argv):
+            expanded += named_sweep(a.split("=", 1)[1])
+        expanded.append(a)
+    plan = Plan([], [])
+    latest: dict[str, list[str]] = {}  # later overrides of a key win
+    for ov in OverridesParser.create().parse_overrides(expanded):
         key = ov.key_or_group
         values = (list(ov.sweep_string_iterator()) if ov.is_sweep_override()
                   else [ov.get_value_element_as_str()])
         if key in ("hydra.run.dir", "hydra.sweep.dir"):
-            run_dir = values[0]
-        elif key in RUNNER_KEYS and key != "sweep":
-            runner[key] = int(values[0])
-        elif len(values) > 1:
-            axes.append((key, values))
+            plan.run_dir = values[0]
+            continue
+        if len(values) > 1 and key in NOT_SWEPT:
+            raise SystemExit(f"{key}={','.join(values)}: {key} takes one value, not a list")
+        latest.pop(key, None)
+        latest[key] = values
+    for key, values in latest.items():
+        if len(values) > 1:
+            plan.axes.append((key, values))
         else:
-            fixed.append(f"{key}={values[0]}")
-    return runner, fixed, axes, run_dir
-
-
-def grid(axes: list[tuple[str, list[str]]]) -> list[dict[str, str]]:
-    """Cartesian product of the sweep axes, one dict of key -> value string per grid point."""
-    keys = [k for k, _ in axes]
-    return [dict(zip(keys, combo, strict=True)) for combo in
-            itertools.product(*(v for _, v in axes))]
+            plan.fixed.append(f"{key}={values[0]}")
+    return plan
 
 
 def _column_value(v: str):
@@ -85,52 +104,96 @@ def _column_value(v: str):
         return v
 
 
+def _out_dir(run_dir: str | Path | None) -> Path:
+    return Path(run_dir or Path("outputs") / datetime.datetime.now().strftime(
+        "%Y-%m-%d/%H-%M-%S"))
+
+
 def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
               ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Run a sweep as the command line does; returns (results, summary) DataFrames."""
-    runner, fixed, axes, run_dir = parse(overrides)
-    out = Path(out_dir or run_dir or Path("outputs") / datetime.datetime.now().strftime(
-        "%Y-%m-%d/%H-%M-%S"))
+    """Run a sweep as the command line does; returns (results, summary) DataFrames and writes
+    them, with the resolved config, recorded trajectories and a log, to the output directory
+    (``out_dir``, else ``hydra.run.dir=``, else ``outputs/DATE/TIME``)."""
+    plan = parse(overrides)
+    out = _out_dir(out_dir or plan.run_dir)
     out.mkdir(parents=True, exist_ok=True)
     handler = logging.FileHandler(out / "sweep.log")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
     log.addHandler(handler)
     try:
-        return _run(runner, fixed, axes, out, progress)
+        return _run(plan, out, progress)
     finally:
         log.removeHandler(handler)
+        handler.close()
 
 
-def _run(runner, fixed, axes, out: Path, progress: bool):
-    points = grid(axes)
-    cfgs = [config.compose(fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
+def _build_grid(plan: Plan):
+    points = plan.points()
+    cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
     built = [config.build(c) for c in cfgs]
-    statics = {s for _, s in built}
-    n_steps = max(s.n_steps for s in statics)
-    static = rollout.Static(**{**built[0][1].__dict__, "n_steps": n_steps})
-    if {s.__class__(**{**s.__dict__, "n_steps": n_steps}) for s in statics} != {static}:
-        raise SystemExit("sweep: the grid changes shape-setting keys (sim.*); sweep them in "
-                         "separate runs")
-    params_grid = jax.tree.map(jnp.asarray, batch.stack([p for p, _ in built]))
-    trials, chunk, seed = runner["trials"], runner["chunk_size"], int(cfgs[0].seed)
+    n_steps = max(s.n_steps for _, s in built)
+    shapes = {dataclasses.replace(s, n_steps=n_steps) for _, s in built}
+    if len(shapes) > 1:
+        raise SystemExit("sweep: the grid changes shape-setting keys (sim.*); run those values "
+                         "as separate sweeps")
+    params = jax.tree.map(jnp.asarray, batch.stack([p for p, _ in built]))
+    return points, cfgs, params, shapes.pop()
+
+
+class _Runner:
+    """One jitted program per (static, record): a chunk of (grid index, trial index) pairs,
+    sharded across the local devices. Counts its compilations."""
+
+    def __init__(self, static: rollout.Static, seed: int, record: bool):
+        self.traces = 0
+        devices = np.array(jax.local_devices())
+        self.n_devices = len(devices)
+        self.sharding = NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))
+
+        def run(params_grid, grid_idx, trial_idx):
+            self.traces += 1  # Python runs this line only while tracing
+            params = jax.tree.map(lambda x: x[grid_idx], params_grid)
+            res, _, rec = batch.simulate(params, batch.trial_keys(seed, trial_idx), static,
+                                         record)
+            return res, rec
+
+        self._run = jax.jit(run)
+
+    def chunk_size(self, requested: int, n_total: int) -> int:
+        per = LANES * self.n_devices
+        return per * max(1, -(-min(requested, n_total) // per))
+
+    def __call__(self, params_grid, grid_idx: np.ndarray, trial_idx: np.ndarray, size: int):
+        pad = size - len(grid_idx)
+        gi = jax.device_put(np.pad(grid_idx, (0, pad), mode="edge"), self.sharding)
+        ti = jax.device_put(np.pad(trial_idx, (0, pad), mode="edge"), self.sharding)
+        res, rec = self._run(params_grid, gi, ti)
+        n = len(grid_idx)
+        return ({k: np.asarray(v)[:n] for k, v in res.items()},
+                None if rec is None else jax.tree.map(lambda x: np.asarray(x)[:n], rec))
+
+
+def _progress(done: int, total: int, t0: float) -> None:
+    eta = (time.perf_counter() - t0) / done * (total - done)
+    bar = "#" * int(30 * done / total)
+    print(f"\r[{bar:<30}] chunk {done}/{total}  ETA {eta:6.1f} s", end="", file=sys.stderr,
+          flush=True)
+
+
+def _run(plan: Plan, out: Path, progress: bool):
+    points, cfgs, params_grid, static = _build_grid(plan)
+    cfg0 = cfgs[0]
+    trials, seed = int(cfg0.trials), int(cfg0.seed)
     n_total = len(points) * trials
-    # Chunks are whole multiples of LANES trials: XLA's CPU code for other batch widths can
-    # round differently, and a trial's result must not depend on the chunk it ran in.
-    chunk = LANES * max(1, -(-min(chunk, n_total) // LANES))
-    OmegaConf.save(cfgs[0], out / "config.yaml")
+    runner = _Runner(static, seed, record=False)
+    chunk = runner.chunk_size(int(cfg0.chunk_size), n_total)
+    OmegaConf.save(cfg0, out / "config.yaml")
     (out / "sweep.yaml").write_text(yaml.safe_dump(
-        {"fixed": fixed, "axes": {k: v for k, v in axes}, **runner, "seed": seed,
-         "n_steps": n_steps}))
-    log.info("sweep: %d grid points x %d trials = %d trials, chunks of %d", len(points),
-             trials, n_total, chunk)
-
-    traces = []
-
-    @jax.jit
-    def run_chunk(params_grid, grid_idx, trial_idx):
-        traces.append(1)  # runs only while tracing: counts compilations
-        params = jax.tree.map(lambda x: x[grid_idx], params_grid)
-        res, _, _ = batch.simulate(params, batch.trial_keys(seed, trial_idx), static)
-        return res
+        {"fixed": plan.fixed, "axes": dict(plan.axes), "n_steps": static.n_steps,
+         "chunk_size": chunk, "devices": [str(d) for d in jax.local_devices()]}))
+    log.info("sweep: %d grid point(s) x %d trials = %d trials of %d steps, %d chunk(s) of %d "
+             "on %d device(s)", len(points), trials, n_total, static.n_steps,
+             -(-n_total // chunk), chunk, runner.n_devices)
 
     flat_grid = np.repeat(np.arange(len(points)), trials)
     flat_trial = np.tile(np.arange(trials), len(points))
@@ -138,46 +201,95 @@ def _run(runner, fixed, axes, out: Path, progress: bool):
     n_chunks = -(-n_total // chunk)
     for c in range(n_chunks):
         sl = slice(c * chunk, min((c + 1) * chunk, n_total))
-        gi, ti = flat_grid[sl], flat_trial[sl]
-        pad = chunk - len(gi)
-        res = run_chunk(params_grid, np.pad(gi, (0, pad), mode="edge"),
-                        np.pad(ti, (0, pad), mode="edge"))
-        parts.append({k: np.asarray(v)[: len(gi)] for k, v in res.items()})
+        parts.append(runner(params_grid, flat_grid[sl], flat_trial[sl], chunk)[0])
         if progress:
-            done = c + 1
-            eta = (time.perf_counter() - t0) / done * (n_chunks - done)
-            bar = "#" * int(30 * done / n_chunks)
-            print(f"\r[{bar:<30}] chunk {done}/{n_chunks}  ETA {eta:5.1f} s", end="",
-                  file=sys.stderr, flush=True)
+            _progress(c + 1, n_chunks, t0)
     if progress:
         print(file=sys.stderr)
     elapsed = time.perf_counter() - t0
-    log.info("sweep: %d compilation(s), %.1f s, %.0f cluster-steps/s", len(traces), elapsed,
-             n_total * n_steps / elapsed)
+    log.info("sweep: batch done, %d compilation(s); %.1f s, %.3g cluster-steps/s "
+             "(compilation included)", runner.traces, elapsed, n_total * static.n_steps / elapsed)
 
-    results = pd.DataFrame({k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
-    swept = [k for k, _ in axes]
-    cols = pd.DataFrame([{k: _column_value(points[g][k]) for k in swept} for g in flat_grid])
-    results = pd.concat([cols, pd.DataFrame({"trial": flat_trial, "seed": seed}), results],
+    swept = plan.swept
+    columns = pd.DataFrame([{k: _column_value(points[g][k]) for k in swept} for g in flat_grid])
+    metrics = pd.DataFrame({k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
+    results = pd.concat([columns, pd.DataFrame({"trial": flat_trial, "seed": seed}), metrics],
                         axis=1)
     summary = stats.summarize(results, swept)
     results.to_parquet(out / "results.parquet", index=False)
     summary.to_csv(out / "summary.csv", index=False)
-    (out / "summary.md").write_text(summary.to_markdown(index=False, floatfmt=".4g"))
+    (out / "summary.md").write_text(summary.to_markdown(index=False, floatfmt=".4g") + "\n")
+    n_rec = min(int(cfg0.record), trials)
+    traces = runner.traces
+    if n_rec > 0:
+        traces += _record(plan, points, params_grid, static, seed, n_rec,
+                          int(cfg0.record_every), out)
+    log.info("sweep: %d compilation(s) in all; wrote %s", traces, out)
     return results, summary
 
 
+def trajectories_frame(rec: rollout.Record, every: int = 1) -> pd.DataFrame:
+    """Long table of recorded trials: one row per (trial, kept step), flat named columns."""
+    sl = slice(None, None, every)
+    n, t = rec.t_s[:, sl].shape
+    cols = {"t_s": rec.t_s[:, sl].ravel(), "s": rec.s[:, sl].ravel(),
+            "active": rec.active[:, sl].ravel(),
+            "tracking_err_m": rec.tracking_err_m[:, sl].ravel()}
+    for i in range(5):
+        for j, name in enumerate(("x", "y", "theta")):
+            unit = "rad" if name == "theta" else "m"
+            cols[f"{name}{i + 1}_{unit}"] = rec.pose[:, sl, i, j].ravel()
+        cols[f"z{i + 1}"] = rec.z[:, sl, i].ravel()
+    for j, name in enumerate(("dz24", "dz35", "dz23", "dz45")):
+        cols[name] = rec.diff[:, sl, j].ravel()
+    names = ["x_c_m", "y_c_m", "theta_c_rad", "d2_m", "d3_m", "d4_m", "d5_m", "beta3_rad",
+             "beta4_rad", "beta5_rad", "phi1_rad", "phi2_rad", "phi3_rad", "phi4_rad",
+             "phi5_rad"]
+    for j, name in enumerate(names):
+        cols[name] = rec.C[:, sl, j].ravel()
+    for j, name in enumerate(("v_long_m_s", "v_lat_m_s", "omega_rad_s")):
+        cols[f"cmd_{name}"] = rec.v_cluster[:, sl, j].ravel()
+    frame = pd.DataFrame(cols)
+    frame.insert(0, "row", np.repeat(np.arange(n), t))
+    return frame
+
+
+def _record(plan, points, params_grid, static, seed, n_rec, every, out: Path) -> int:
+    """Re-run the first ``n_rec`` trials of every grid point with per-step records; returns
+    the number of compilations this took."""
+    runner = _Runner(static, seed, record=True)
+    gi = np.repeat(np.arange(len(points)), n_rec)
+    ti = np.tile(np.arange(n_rec), len(points))
+    _, rec = runner(params_grid, gi, ti, runner.chunk_size(len(gi), len(gi)))
+    frame = trajectories_frame(rec, every)
+    keys = pd.DataFrame([{**{k: _column_value(points[g][k]) for k in plan.swept},
+                          "trial": t} for g, t in zip(gi, ti, strict=True)])
+    frame = keys.iloc[frame.pop("row")].reset_index(drop=True).join(frame)
+    frame.to_parquet(out / "trajectories.parquet", index=False)
+    log.info("sweep: recorded %d trial(s) per grid point in trajectories.parquet", n_rec)
+    return runner.traces
+
+
+def use_all_cpu_cores() -> None:
+    """On a CPU, give JAX one host device per core (so chunks shard across cores), unless
+    XLA_FLAGS already says otherwise. Takes effect only before JAX starts its backend."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        os.environ["XLA_FLAGS"] = (
+            f"{flags} --xla_force_host_platform_device_count={os.cpu_count() or 1}").strip()
+
+
 def main(argv: list[str] | None = None) -> None:
+    use_all_cpu_cores()
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
     argv = sys.argv[1:] if argv is None else argv
-    runner, fixed, axes, run_dir = parse(argv)
-    out = Path(run_dir or Path("outputs") / datetime.datetime.now().strftime(
-        "%Y-%m-%d/%H-%M-%S"))
+    plan = parse(argv)
+    out = _out_dir(plan.run_dir)
     _, summary = run_sweep(argv, out_dir=out, progress=True)
-    show = [c for c in summary.columns if c in {k for k, _ in axes}] + [
-        "n", "success_rate", "success_lo", "success_hi", "tracking_rms_mean_m",
-        "tracking_rms_median_m", "tracking_rms_p95_m", "t_acquire_median_s", "n_excluded"]
-    with pd.option_context("display.width", 200, "display.max_columns", 30):
+    show = [*plan.swept, "n", "success_rate", "success_lo", "success_hi",
+            "tracking_rms_mean_m", "tracking_rms_median_m", "tracking_rms_p95_m",
+            "t_acquire_median_s", "n_excluded"]
+    with pd.option_context("display.width", 200, "display.max_columns", 40):
         print(summary[show].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     print(out / "summary.csv")
 

@@ -1,5 +1,6 @@
 """The sweep: grid expansion, the command line end to end, common random numbers, summaries."""
 
+import os
 import subprocess
 import sys
 
@@ -11,34 +12,38 @@ from statsmodels.stats.proportion import proportion_confint
 
 from jaxnav import stats, sweep
 
-TINY = ["duration_s=4", "trials=6", "chunk_size=8"]
+TINY = ["duration_s=4", "trials=6", "chunk_size=8", "record=0"]
 
 
 def test_grid_expansion_of_lists_ranges_and_groups():
-    runner, fixed, axes, run_dir = sweep.parse(
+    plan = sweep.parse(
         ["cluster_size=0.5,0.7", "scenario=exp1,exp4", "noise.latency_s=range(0,0.3,0.1)",
          "seed=3", "trials=10", "hydra.run.dir=/tmp/x"])
-    assert runner["trials"] == 10 and run_dir == "/tmp/x" and fixed == ["seed=3"]
-    keys = [k for k, _ in axes]
-    assert keys == ["cluster_size", "scenario", "noise.latency_s"]
-    pts = sweep.grid(axes)
+    assert plan.run_dir == "/tmp/x" and plan.fixed == ["seed=3", "trials=10"]
+    assert plan.swept == ["cluster_size", "scenario", "noise.latency_s"]
+    pts = plan.points()
     assert len(pts) == 2 * 2 * 3
     assert {p["scenario"] for p in pts} == {"exp1", "exp4"}
     assert sorted({float(p["noise.latency_s"]) for p in pts}) == pytest.approx([0.0, 0.1, 0.2])
 
 
 def test_named_sweep_expands_to_its_overrides():
-    _, _, axes, _ = sweep.parse(["sweep=paper"])
-    assert dict(axes)["scenario"] == ["exp1", "exp2", "exp3", "exp4"]
+    plan = sweep.parse(["sweep=paper"])
+    assert dict(plan.axes)["scenario"] == ["exp1", "exp2", "exp3", "exp4"]
+    # The command line's own overrides come after the named sweep's and win.
+    assert dict(sweep.parse(["sweep=paper", "noise=paper"]).axes) == {
+        "scenario": ["exp1", "exp2", "exp3", "exp4"]}
     with pytest.raises(SystemExit, match="known sweeps"):
         sweep.parse(["sweep=nope"])
+    with pytest.raises(SystemExit, match="takes one value"):
+        sweep.parse(["trials=10,20"])
 
 
 @pytest.fixture(scope="module")
 def two_grids(tmp_path_factory):
-    a, _ = sweep.run_sweep(["duration_s=4", "trials=40", "chunk_size=32",
+    a, _ = sweep.run_sweep(["duration_s=4", "trials=40", "chunk_size=32", "record=0",
                             "cluster_size=0.5,0.6"], out_dir=tmp_path_factory.mktemp("a"))
-    b, _ = sweep.run_sweep(["duration_s=4", "trials=40", "chunk_size=96",
+    b, _ = sweep.run_sweep(["duration_s=4", "trials=40", "chunk_size=96", "record=0",
                             "cluster_size=0.4,0.5,0.7"], out_dir=tmp_path_factory.mktemp("b"))
     return a, b
 
@@ -52,7 +57,7 @@ def test_same_trial_same_metrics_whatever_the_chunking_and_other_grid_points(two
 
 
 def test_swept_values_reach_the_rows_that_ran_with_them(tmp_path):
-    res, _ = sweep.run_sweep(["duration_s=6", "trials=8", "noise=none",
+    res, _ = sweep.run_sweep(["duration_s=6", "trials=8", "noise=none", "record=0",
                               "noise.tracking_sigma_x_m=0.0,0.03"], out_dir=tmp_path)
     low = res[res["noise.tracking_sigma_x_m"] == 0.0]
     high = res[res["noise.tracking_sigma_x_m"] == 0.03]
@@ -86,13 +91,15 @@ def test_summary_agrees_with_an_independent_computation(two_grids):
 
 def test_command_line_end_to_end(tmp_path):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "jaxnav.sweep", "cluster_size=0.5,0.7", *TINY,
-           f"hydra.run.dir={out}"]
+    cmd = [sys.executable, "-m", "jaxnav.sweep", "cluster_size=0.5,0.7", *TINY[:-1],
+           "record=2", f"hydra.run.dir={out}"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == str(out / "summary.csv")
-    assert "1 compilation(s)" in proc.stderr
-    for f in ("config.yaml", "results.parquet", "summary.csv", "summary.md", "sweep.log"):
+    assert "batch done, 1 compilation(s)" in proc.stderr  # two grid points, one program
+    assert "2 compilation(s) in all" in proc.stderr  # ... and one for the recorded trials
+    for f in ("config.yaml", "results.parquet", "summary.csv", "summary.md", "sweep.log",
+              "trajectories.parquet"):
         assert (out / f).stat().st_size > 0, f
     res = pd.read_parquet(out / "results.parquet")
     assert len(res) == 12
@@ -101,3 +108,27 @@ def test_command_line_end_to_end(tmp_path):
         assert col in res.columns
     summ = pd.read_csv(out / "summary.csv")
     assert list(summ.cluster_size) == [0.5, 0.7]
+    traj = pd.read_parquet(out / "trajectories.parquet")
+    assert len(traj) == 2 * 2 * 40  # 2 grid points x 2 recorded trials x 40 steps
+    # A recorded trial is the trial of the same key in the batch: same metrics.
+    for (cs, trial), g in traj.groupby(["cluster_size", "trial"]):
+        row = res[(res.cluster_size == cs) & (res.trial == trial)].iloc[0]
+        on = g[g.active & (g.s.cummax() == 1)]
+        assert np.sqrt(np.mean(on.tracking_err_m**2)) == pytest.approx(row.tracking_rms_m,
+                                                                        rel=1e-3)
+
+
+def test_two_devices_give_the_same_rows_as_one(tmp_path):
+    import jax
+
+    assert len(jax.local_devices()) == 1  # this process: one CPU device
+    args = ["duration_s=3", "trials=40", "record=0", "noise=paper", "cluster_size=0.5,0.6"]
+    one, _ = sweep.run_sweep(args, out_dir=tmp_path / "one")
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    proc = subprocess.run([sys.executable, "-m", "jaxnav.sweep", *args,
+                           f"hydra.run.dir={tmp_path / 'two'}"], capture_output=True,
+                          text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "on 2 device(s)" in proc.stderr
+    two = pd.read_parquet(tmp_path / "two" / "results.parquet")
+    pd.testing.assert_frame_equal(one, two, check_exact=True)
