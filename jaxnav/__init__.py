@@ -20,17 +20,22 @@ from jaxnav import (
     scenario,
     sensing,
     supervisor,
-    sweep,
 )
 from jaxnav.batch import simulate, trial_keys
 from jaxnav.config import paper_params
 from jaxnav.rollout import Params, State, Static, init, step
-from jaxnav.sweep import run_sweep
 
 __version__ = "0.1.0"
+
+
+def run_sweep(overrides: list[str], **kwargs):
+    """Run a sweep as ``python -m jaxnav.sweep`` does; see :func:`jaxnav.sweep.run_sweep`."""
+    from jaxnav import sweep  # imported on use, so ``python -m jaxnav.sweep`` runs it fresh
+
+    return sweep.run_sweep(overrides, **kwargs)
 
 __all__ = [
     "Params", "State", "Static", "batch", "cluster", "config", "field", "init", "metrics",
     "navigation", "network", "omnidrive", "paper_params", "rollout", "scenario", "sensing",
-    "run_sweep", "simulate", "step", "supervisor", "sweep", "trial_keys",
+    "run_sweep", "simulate", "step", "supervisor", "trial_keys",
 ]
