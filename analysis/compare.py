@@ -1,0 +1,67 @@
+"""The paper's Tables 1-8 beside a sweep's summary: ``python -m analysis.compare RUN_DIR``.
+
+RUN_DIR is the output of a sweep over ``scenario`` (and optionally ``noise``), for example
+``python -m jaxnav.sweep sweep=paper``. Prints a Markdown table: per experiment, the paper's
+mean tracking RMS (range over its five trials) and mean formation errors, and each simulated
+grid point's success rate, tracking RMS and formation errors.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+PAPER_VALUES = Path(__file__).with_name("paper_values.yaml")
+D_COLS = ["rms_d2_mean_m", "rms_d3_mean_m", "rms_d4_mean_m", "rms_d5_mean_m"]
+BETA_COLS = ["rms_beta3_mean_rad", "rms_beta4_mean_rad", "rms_beta5_mean_rad"]
+
+
+def paper_values() -> dict:
+    return yaml.safe_load(PAPER_VALUES.read_text())
+
+
+def comparison(summary: pd.DataFrame) -> pd.DataFrame:
+    """One row for the paper and one per simulated grid point, per experiment."""
+    if "scenario" not in summary:
+        raise SystemExit("analysis.compare: the run did not sweep `scenario`; run e.g. "
+                         "`python -m jaxnav.sweep sweep=paper`")
+    rows = []
+    for exp, ref in paper_values().items():
+        track, form = np.asarray(ref["tracking_rms_mm"]), ref["formation"]
+        rows.append({
+            "exp": exp, "source": f"paper (Tables {ref['tracking_table']}, "
+                                  f"{ref['formation_table']})",
+            "success [Wilson 95%]": f"{len(track)} real trials",
+            "tracking RMS (mm)": f"{track.mean():.0f} ({track.min():.0f}-{track.max():.0f})",
+            "mean d_i RMS (mm)": f"{1e3 * np.mean([form[f'd{i}_m'] for i in (2, 3, 4, 5)]):.0f}",
+            "mean beta_i RMS (rad)": f"{np.mean([form[f'beta{i}_rad'] for i in (3, 4, 5)]):.3f}",
+        })
+        for _, r in summary[summary.scenario == exp].iterrows():
+            label = f"jaxnav, noise={r['noise']}" if "noise" in summary else "jaxnav"
+            rows.append({
+                "exp": exp, "source": label,
+                "success [Wilson 95%]": f"{100 * r.success_rate:.1f}% [{100 * r.success_lo:.1f}, "
+                                        f"{100 * r.success_hi:.1f}]",
+                "tracking RMS (mm)": f"{1e3 * r.tracking_rms_mean_m:.0f} (median "
+                                     f"{1e3 * r.tracking_rms_median_m:.0f}, p95 "
+                                     f"{1e3 * r.tracking_rms_p95_m:.0f})",
+                "mean d_i RMS (mm)": f"{1e3 * np.mean([r[c] for c in D_COLS]):.0f}",
+                "mean beta_i RMS (rad)": f"{np.mean([r[c] for c in BETA_COLS]):.3f}",
+            })
+    return pd.DataFrame(rows)
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        raise SystemExit("usage: python -m analysis.compare RUN_DIR")
+    summary = pd.read_csv(Path(argv[0]) / "summary.csv")
+    print(comparison(summary).to_markdown(index=False))
+
+
+if __name__ == "__main__":
+    main()
