@@ -31,8 +31,10 @@ def bootstrap_mean(x: np.ndarray, seed: int = 0, n_resamples: int = 2000
     x = x[np.isfinite(x)]
     if len(x) < 2 or np.all(x == x[0]):
         return (float(x[0]), float(x[0])) if len(x) else (np.nan, np.nan)
+    # Resample in batches of about 10^7 values, so memory stays flat with the sample size.
     r = sps.bootstrap((x,), np.mean, n_resamples=n_resamples, confidence_level=0.95,
-                      method="percentile", rng=np.random.default_rng(seed))
+                      method="percentile", rng=np.random.default_rng(seed),
+                      batch=max(1, int(1e7 // len(x))))
     return float(r.confidence_interval.low), float(r.confidence_interval.high)
 
 

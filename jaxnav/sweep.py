@@ -40,6 +40,7 @@ SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
 LANES = 32
 NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep")
 log = logging.getLogger("jaxnav.sweep")
+log.setLevel(logging.INFO)
 
 
 @dataclasses.dataclass
@@ -281,7 +282,7 @@ def use_all_cpu_cores() -> None:
 
 def main(argv: list[str] | None = None) -> None:
     use_all_cpu_cores()
-    logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
+    logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
     argv = sys.argv[1:] if argv is None else argv
     plan = parse(argv)
     out = _out_dir(plan.run_dir)
