@@ -3,7 +3,9 @@
 RUN_DIR is the output of a sweep over ``scenario`` (and optionally ``noise``), for example
 ``python -m jaxnav.sweep sweep=paper``. Prints a Markdown table: per experiment, the paper's
 mean tracking RMS (range over its five trials) and mean formation errors, and each simulated
-grid point's success rate, tracking RMS and formation errors.
+grid point's success rate, tracking RMS and formation errors: means of the summary.csv.
+For the distributions over trials (median, quartiles, the paper's percentile rank) per table
+and quantity, see ``python -m analysis.paper RUN_DIR``.
 """
 
 from __future__ import annotations
@@ -13,15 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import yaml
 
-PAPER_VALUES = Path(__file__).with_name("paper_values.yaml")
+from analysis.paper import PAPER_VALUES, paper_values
+
+__all__ = ["PAPER_VALUES", "comparison", "main", "paper_values"]
 D_COLS = ["rms_d2_mean_m", "rms_d3_mean_m", "rms_d4_mean_m", "rms_d5_mean_m"]
 BETA_COLS = ["rms_beta3_mean_rad", "rms_beta4_mean_rad", "rms_beta5_mean_rad"]
-
-
-def paper_values() -> dict:
-    return yaml.safe_load(PAPER_VALUES.read_text())
 
 
 def comparison(summary: pd.DataFrame) -> pd.DataFrame:

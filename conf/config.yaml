@@ -9,8 +9,9 @@ defaults:
 seed: 0             # trial k's key is fold_in(key(seed), k) at every grid point
 trials: 1000        # trials (initial conditions) per grid point
 chunk_size: 2048    # trials per compiled batch (rounded up to whole multiples of 32 per device)
-record: 2           # trials per grid point whose trajectories are kept
+record: 5           # trials per grid point whose trajectories are kept
 record_every: 1     # keep every n-th servo step of recorded trials
+figures: true       # write figures/ (python -m analysis.figures) when the sweep ends
 sweep: null         # a named sweep from sweeps/
 # d_i setpoint [m]; null takes the scenario's (the paper's) cluster size.
 cluster_size: null

@@ -104,8 +104,9 @@ class Config:
     duration_s: float | None = None
     trials: int = 1000
     chunk_size: int = 2048
-    record: int = 2
+    record: int = 5
     record_every: int = 1
+    figures: bool = True
     sweep: str | None = None
 
 

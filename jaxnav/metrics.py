@@ -34,13 +34,14 @@ class Metrics(NamedTuple):
     t_goal: jax.Array  # [s] (nan if never)
     out_of_bounds: jax.Array  # bool, a robot left the mat
     diverged: jax.Array  # bool, the state became non-finite
+    goal_dist: jax.Array  # (2,) [m] robot 1 and the centre of robots 2-5 to the goal, last sample
 
 
 def init_metrics() -> Metrics:
     i0, f0, no = jnp.int32(0), jnp.float32(0.0), jnp.bool_(False)
     nan = jnp.float32(jnp.nan)
     return Metrics(i0, i0, f0, jnp.zeros(4), jnp.zeros(3), no, nan, i0, i0, f0, i0, no, nan,
-                   no, no)
+                   no, no, jnp.full(2, jnp.nan))
 
 
 def done(m: Metrics) -> jax.Array:
@@ -50,7 +51,8 @@ def done(m: Metrics) -> jax.Array:
 
 def update(
     m: Metrics, t_s: jax.Array, s: jax.Array, track_err_m: jax.Array, d_err_m: jax.Array,
-    beta_err_rad: jax.Array, on_mat: jax.Array, in_goal: jax.Array, hold_steps: jax.Array
+    beta_err_rad: jax.Array, on_mat: jax.Array, in_goal: jax.Array, hold_steps: jax.Array,
+    goal_dist_m: jax.Array
 ) -> Metrics:
     """Add the sample at time ``t_s`` of a trial that was active before it.
 
@@ -81,20 +83,16 @@ def update(
         t_goal=jnp.where(reached & ~m.goal_reached, t_s, m.t_goal),
         out_of_bounds=m.out_of_bounds | ~on_mat,
         diverged=m.diverged,
+        goal_dist=jnp.where(take, goal_dist_m, m.goal_dist),
     )
-
-
-def _dist(a: jax.Array, b: jax.Array) -> jax.Array:
-    # Elementwise hypot, not a reduction, so no device layout can change the last bit.
-    return jnp.hypot(a[0] - b[0], a[1] - b[1])
 
 
 def _rms(sq: jax.Array, n: jax.Array) -> jax.Array:
     return jnp.where(n > 0, jnp.sqrt(sq / jnp.maximum(n, 1)), jnp.nan)
 
 
-def summarize(m: Metrics, final_pose: jax.Array, goal_xy_m: jax.Array,
-              cluster_size_m: jax.Array) -> dict[str, jax.Array]:
+def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array
+              ) -> dict[str, jax.Array]:
     """Per-trial results (columns of ``results.parquet``), units in the names.
 
     Success: acquired, robot 1 reached the goal region (held, for a saddle), tracking RMS under
@@ -116,9 +114,10 @@ def summarize(m: Metrics, final_pose: jax.Array, goal_xy_m: jax.Array,
         "final_x_m": final_pose[0, 0],  # robot 1, the cluster's position (footnote 3)
         "final_y_m": final_pose[0, 1],
         "final_theta_rad": cluster.forward(final_pose)[2],
-        "goal_dist_m": _dist(final_pose[0, :2], goal_xy_m),
-        "centre_goal_dist_m": _dist(0.25 * (final_pose[1, :2] + final_pose[2, :2]
-                                            + final_pose[3, :2] + final_pose[4, :2]), goal_xy_m),
+        # At the last sample: computed inside the scan, where the arithmetic is the same for
+        # every batch layout (post-scan fusions may round the last bit differently).
+        "goal_dist_m": m.goal_dist[0],
+        "centre_goal_dist_m": m.goal_dist[1],
         "n_samples": m.n_samples,
     }
     for i in range(4):

@@ -118,11 +118,16 @@ def differential_centre(pose: jax.Array) -> jax.Array:
     return jnp.mean(pose[..., 1:, :2], axis=-2)
 
 
-def _in_goal(p: Params, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array) -> jax.Array:
+def _goal(p: Params, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array
+          ) -> tuple[jax.Array, jax.Array]:
+    """Is the trial in its goal region; (2,) distances of robot 1 and of the centre of robots
+    2-5 to the goal point [m]."""
     sp = p.scenario
-    near_point = jnp.linalg.norm(differential_centre(pose) - sp.goal_xy_m) < sp.goal_radius_m
+    rel = jnp.stack([pose[0, :2], differential_centre(pose)]) - sp.goal_xy_m
+    dist = jnp.hypot(rel[:, 0], rel[:, 1])
+    near_point = dist[1] < sp.goal_radius_m
     past_line = (sp.travel_sign * (v1 - sp.goal_v) >= 0.0) & (dist1_m < p.cluster_size)
-    return jnp.where(sp.goal_is_point > 0.5, near_point, past_line)
+    return jnp.where(sp.goal_is_point > 0.5, near_point, past_line), dist
 
 
 def _finite(tree) -> jax.Array:
@@ -161,10 +166,11 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     # Metrics from the true state at this step.
     C_true = cluster.forward(state.pose)
     on = jnp.all(field.on_mat(p.field, xy))
+    in_goal, goal_dist = _goal(p, state.pose, dist_m[0], v_near[0])
     m_new = metrics.update(
         state.metrics, t_s, s, dist_m[0], C_true[cluster.D] - p.cluster_size,
-        C_true[cluster.BETA], on, _in_goal(p, state.pose, dist_m[0], v_near[0]),
-        jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
+        C_true[cluster.BETA], on, in_goal, jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
+        goal_dist,
     )
     m = jax.tree.map(lambda a, b: jnp.where(active, a, b), m_new, state.metrics)
     # Servo link and robots.
@@ -206,5 +212,4 @@ def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Sta
 
 def results(params: Params, state: State) -> dict[str, jax.Array]:
     """Per-trial metrics (see :func:`jaxnav.metrics.summarize`) of a final state."""
-    return metrics.summarize(state.metrics, state.pose, params.scenario.goal_xy_m,
-                             params.cluster_size)
+    return metrics.summarize(state.metrics, state.pose, params.cluster_size)

@@ -38,7 +38,7 @@ SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
 # Trials per device in a chunk come in whole multiples of LANES: XLA's CPU code for other
 # batch widths may round differently, and a trial must not depend on the chunk it ran in.
 LANES = 32
-NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep")
+NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep", "figures")
 log = logging.getLogger("jaxnav.sweep")
 log.setLevel(logging.INFO)
 
@@ -98,11 +98,18 @@ def parse(argv: list[str]) -> Plan:
     return plan
 
 
-def _column_value(v: str):
+def column_value(v: str):
     try:
         return float(v)
     except ValueError:
         return v
+
+
+def load_plan(run_dir: str | Path) -> Plan:
+    """The :class:`Plan` a run directory's ``sweep.yaml`` records (axes in their order)."""
+    meta = yaml.safe_load((Path(run_dir) / "sweep.yaml").read_text())
+    return Plan(list(meta["fixed"]),
+                [(k, [str(x) for x in v]) for ax in meta["axes"] for k, v in ax.items()])
 
 
 def _out_dir(run_dir: str | Path | None) -> Path:
@@ -149,7 +156,8 @@ class _Runner:
         self.traces = 0
         devices = np.array(jax.local_devices())
         self.n_devices = len(devices)
-        self.sharding = NamedSharding(Mesh(devices, ("batch",)), PartitionSpec("batch"))
+        mesh = Mesh(devices, ("batch",))
+        self.sharding = NamedSharding(mesh, PartitionSpec("batch"))
 
         def run(params_grid, grid_idx, trial_idx):
             self.traces += 1  # Python runs this line only while tracing
@@ -190,8 +198,9 @@ def _run(plan: Plan, out: Path, progress: bool):
     chunk = runner.chunk_size(int(cfg0.chunk_size), n_total)
     OmegaConf.save(cfg0, out / "config.yaml")
     (out / "sweep.yaml").write_text(yaml.safe_dump(
-        {"fixed": plan.fixed, "axes": dict(plan.axes), "n_steps": static.n_steps,
-         "chunk_size": chunk, "devices": [str(d) for d in jax.local_devices()]}))
+        {"fixed": plan.fixed, "axes": [{k: v} for k, v in plan.axes],
+         "points": points, "n_steps": static.n_steps, "chunk_size": chunk,
+         "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False))
     log.info("sweep: %d grid point(s) x %d trials = %d trials of %d steps, %d chunk(s) of %d "
              "on %d device(s)", len(points), trials, n_total, static.n_steps,
              -(-n_total // chunk), chunk, runner.n_devices)
@@ -212,11 +221,11 @@ def _run(plan: Plan, out: Path, progress: bool):
              "(compilation included)", runner.traces, elapsed, n_total * static.n_steps / elapsed)
 
     swept = plan.swept
-    columns = pd.DataFrame([{k: _column_value(points[g][k]) for k in swept} for g in flat_grid])
+    columns = pd.DataFrame([{k: column_value(points[g][k]) for k in swept} for g in flat_grid])
     metrics = pd.DataFrame({k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
-    results = pd.concat([columns, pd.DataFrame({"trial": flat_trial, "seed": seed}), metrics],
-                        axis=1)
-    summary = stats.summarize(results, swept)
+    results = pd.concat([columns, pd.DataFrame({"grid_point": flat_grid, "trial": flat_trial,
+                                                "seed": seed}), metrics], axis=1)
+    summary = stats.summarize(results, ["grid_point", *swept])
     results.to_parquet(out / "results.parquet", index=False)
     summary.to_csv(out / "summary.csv", index=False)
     (out / "summary.md").write_text(summary.to_markdown(index=False, floatfmt=".4g") + "\n")
@@ -226,6 +235,11 @@ def _run(plan: Plan, out: Path, progress: bool):
         traces += _record(plan, points, params_grid, static, seed, n_rec,
                           int(cfg0.record_every), out)
     log.info("sweep: %d compilation(s) in all; wrote %s", traces, out)
+    if cfg0.figures:
+        from analysis import figures  # the analysis package reads what a sweep writes
+
+        written = figures.make_all(out)
+        log.info("sweep: %d figure files in %s", len(written), out / "figures")
     return results, summary
 
 
@@ -263,8 +277,8 @@ def _record(plan, points, params_grid, static, seed, n_rec, every, out: Path) ->
     ti = np.tile(np.arange(n_rec), len(points))
     _, rec = runner(params_grid, gi, ti, runner.chunk_size(len(gi), len(gi)))
     frame = trajectories_frame(rec, every)
-    keys = pd.DataFrame([{**{k: _column_value(points[g][k]) for k in plan.swept},
-                          "trial": t} for g, t in zip(gi, ti, strict=True)])
+    keys = pd.DataFrame([{**{k: column_value(points[g][k]) for k in plan.swept},
+                          "grid_point": g, "trial": t} for g, t in zip(gi, ti, strict=True)])
     frame = keys.iloc[frame.pop("row")].reset_index(drop=True).join(frame)
     frame.to_parquet(out / "trajectories.parquet", index=False)
     log.info("sweep: recorded %d trial(s) per grid point in trajectories.parquet", n_rec)

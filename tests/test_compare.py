@@ -25,3 +25,10 @@ def test_comparison_has_a_paper_row_and_a_row_per_grid_point():
     assert list(table.exp).count("exp1") == 3 and list(table.exp).count("exp2") == 1
     assert table.iloc[0]["tracking RMS (mm)"] == "90 (82-108)"
     assert table.iloc[1]["mean d_i RMS (mm)"] == "50"
+
+
+def test_compare_and_paper_read_one_paper_values_file():
+    from analysis import paper
+
+    assert compare.PAPER_VALUES == paper.PAPER_VALUES
+    assert compare.paper_values() == paper.paper_values()

@@ -1,0 +1,296 @@
+"""Figures for papers from a sweep's output directory: ``python -m analysis.figures RUN_DIR``.
+
+Writes each figure as vector PDF and PNG under ``RUN_DIR/figures/``:
+
+- per grid point, from its first recorded trial: the five robots' paths over the greyscale
+  field (paper Figs. 5, 10, 12, 14), tracking error (Fig. 6), controller state s (Fig. 7),
+  each d_i with its setpoint (Fig. 8), the longitudinal differentials raw and after a
+  50-sample moving average (Fig. 16); and the cluster paths of all its recorded trials
+  (Figs. 9, 11, 13, 15);
+- for sweeps: success rate against each swept numeric parameter with Wilson 95% error bars
+  (one line per value of a second swept parameter), the distribution of tracking RMS per grid
+  point, and a heat map of success over two-parameter grids.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import sys
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from analysis import style
+from jaxnav import config, field, sweep
+
+MAX_POINTS = 12  # grid points that get per-trial figures
+MA_SAMPLES = 50  # Fig. 16's moving average
+
+
+@dataclasses.dataclass
+class Run:
+    """A sweep's output directory, loaded."""
+
+    dir: Path
+    results: pd.DataFrame
+    summary: pd.DataFrame
+    trajectories: pd.DataFrame | None
+    plan: sweep.Plan
+    _params: dict = dataclasses.field(default_factory=dict, repr=False)
+
+    @property
+    def swept(self) -> list[str]:
+        return self.plan.swept
+
+    @functools.cached_property
+    def points(self) -> list[dict[str, str]]:
+        return self.plan.points()
+
+    def params(self, g: int):
+        """The Params of grid point ``g``, rebuilt from the run's overrides."""
+        if g not in self._params:
+            overrides = self.plan.fixed + [f"{k}={v}" for k, v in self.points[g].items()]
+            self._params[g] = config.build(config.compose(overrides))[0]
+        return self._params[g]
+
+    def label(self, g: int) -> str:
+        return ", ".join(f"{k}={v}" for k, v in self.points[g].items()) or "default"
+
+    def slug(self, g: int) -> str:
+        return f"p{g:02d}"
+
+
+def load(run_dir: str | Path) -> Run:
+    d = Path(run_dir)
+    traj = d / "trajectories.parquet"
+    run = Run(d, pd.read_parquet(d / "results.parquet"), pd.read_csv(d / "summary.csv"),
+              pd.read_parquet(traj) if traj.exists() else None, sweep.load_plan(d))
+    first = run.results.groupby("grid_point").first()
+    for g, point in enumerate(run.points):  # the grid points are the rows that ran them
+        for k, v in point.items():
+            if str(first.loc[g, k]) != v and first.loc[g, k] != sweep.column_value(v):
+                raise ValueError(f"{d}: grid point {g} has {k}={first.loc[g, k]}, not {v}")
+    return run
+
+
+def moving_average(x: np.ndarray, n: int = MA_SAMPLES) -> np.ndarray:
+    """Trailing n-sample moving average (shorter windows over the first n-1 samples)."""
+    return pd.Series(np.asarray(x, float)).rolling(n, min_periods=1).mean().to_numpy()
+
+
+# --------------------------------------------------------------------------------------------
+# Per-trial figures.
+
+
+def _field_background(ax, p) -> None:
+    fp = p.field
+    h = float(fp.half_size_m)
+    xs = np.linspace(-h, h, 300, dtype=np.float32)
+    grid = np.stack(np.meshgrid(xs, xs), -1)
+    grey = np.asarray(field.grey_value(fp, jnp.asarray(grid)))
+    ax.imshow(grey, extent=(-h, h, -h, h), origin="lower", cmap="gray", vmin=0, vmax=1)
+    v = np.linspace(float(fp.t_lo), float(fp.t_hi), 2000, dtype=np.float32)
+    line = np.asarray(field.centerline_point(fp, jnp.asarray(v)))
+    inside = np.all(np.abs(line) <= h, axis=1)
+    ax.plot(line[inside, 0], line[inside, 1], ls="--", color=style.PALETTE[6], lw=0.8,
+            label="centerline")
+    goal = np.asarray(p.scenario.goal_xy_m)
+    marker = "X" if float(p.scenario.goal_is_point) > 0.5 else "*"
+    ax.plot(*goal, marker, color=style.PALETTE[3], ms=8, mec="white", mew=0.6, zorder=5,
+            label="saddle" if marker == "X" else "goal")
+    ax.set(xlim=(-h, h), ylim=(-h, h), xlabel="x (m)", ylabel="y (m)", aspect="equal")
+
+
+def _legend_below(ax, ncols: int) -> None:
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=ncols)
+
+
+def _trial(run: Run, g: int, trial: int | None = None) -> pd.DataFrame:
+    t = run.trajectories
+    t = t[t.grid_point == g]
+    trial = int(t.trial.min()) if trial is None else trial
+    return t[t.trial == trial].sort_values("t_s")
+
+
+def _active(tr: pd.DataFrame) -> pd.DataFrame:
+    return tr[tr.active]
+
+
+def robot_paths(run: Run, g: int):
+    """Paths of all five robots of one recorded trial over the field (Figs. 5, 10, 12, 14)."""
+    tr = _active(_trial(run, g))
+    fig, ax = style.figure(height_in=style.COLUMN_IN * 1.15)
+    _field_background(ax, run.params(g))
+    for i in range(5):
+        ax.plot(tr[f"x{i + 1}_m"], tr[f"y{i + 1}_m"], lw=0.8, label=f"robot {i + 1}")
+    ax.plot(tr.x1_m.iloc[0], tr.y1_m.iloc[0], "o", color="white", mec="black", ms=4, zorder=5,
+            label="start")
+    _legend_below(ax, ncols=4)
+    ax.set_title(run.label(g))
+    return fig
+
+
+def cluster_paths(run: Run, g: int):
+    """Robot 1 (the cluster's position) of every recorded trial (Figs. 9, 11, 13, 15)."""
+    t = run.trajectories
+    t = t[(t.grid_point == g) & t.active]
+    fig, ax = style.figure(height_in=style.COLUMN_IN * 1.1)
+    _field_background(ax, run.params(g))
+    for k, (trial, tr) in enumerate(t.groupby("trial")):
+        tr = tr.sort_values("t_s")
+        ax.plot(tr.x1_m, tr.y1_m, lw=0.9, color=style.PALETTE[k % 5], label=f"trial {trial}")
+        ax.plot(tr.x1_m.iloc[0], tr.y1_m.iloc[0], "o", color=style.PALETTE[k % 5], ms=3,
+                zorder=5)
+    _legend_below(ax, ncols=4)
+    ax.set_title(run.label(g))
+    return fig
+
+
+def tracking_error(run: Run, g: int):
+    """|tracking error| of robot 1 against time (Fig. 6)."""
+    tr = _active(_trial(run, g))
+    fig, ax = style.figure()
+    ax.plot(tr.t_s, np.abs(tr.tracking_err_m) * 1e3)
+    ax.set(xlabel="time (s)", ylabel="|tracking error| (mm)", title=run.label(g))
+    return fig
+
+
+def controller_state(run: Run, g: int):
+    """Controller state s against time (Fig. 7)."""
+    tr = _active(_trial(run, g))
+    fig, ax = style.figure(height_in=1.6)
+    ax.step(tr.t_s, tr.s, where="post")
+    ax.set(xlabel="time (s)", ylabel="state s", yticks=[-1, 0, 1], title=run.label(g))
+    return fig
+
+
+def formation_distances(run: Run, g: int):
+    """Each d_i against time with its setpoint (Fig. 8)."""
+    tr = _active(_trial(run, g))
+    fig, ax = style.figure()
+    for i in (2, 3, 4, 5):
+        ax.plot(tr.t_s, tr[f"d{i}_m"], label=f"$d_{i}$")
+    ax.axhline(float(run.params(g).cluster_size), color=style.REFERENCE, ls="--", lw=0.8,
+               label="setpoint")
+    ax.set(xlabel="time (s)", ylabel="distance (m)", title=run.label(g))
+    ax.legend(ncols=5, loc="lower center")
+    return fig
+
+
+def differentials(run: Run, g: int):
+    """Longitudinal differentials raw and after a 50-sample moving average (Fig. 16)."""
+    tr = _active(_trial(run, g))
+    fig, axes = style.figure(2, 1, height_in=3.2, sharex=True)
+    for ax, col, name in zip(axes, ("dz24", "dz35"), ("$z_2 - z_4$", "$z_3 - z_5$"),
+                             strict=True):
+        ax.plot(tr.t_s, tr[col], lw=0.5, color=style.PALETTE[5], label="unfiltered")
+        ax.plot(tr.t_s, moving_average(tr[col].to_numpy()), color=style.PALETTE[0],
+                label=f"{MA_SAMPLES}-sample moving average")
+        ax.axhline(0.0, color=style.REFERENCE, lw=0.5)
+        ax.set(ylabel=f"{name} (scalar units)")
+    axes[0].legend(loc="upper right")
+    axes[0].set_title(run.label(g))
+    axes[1].set(xlabel="time (s)")
+    return fig
+
+
+TRIAL_FIGURES = {"robot_paths": robot_paths, "cluster_paths": cluster_paths,
+                 "tracking_error": tracking_error, "controller_state": controller_state,
+                 "formation_distances": formation_distances, "differentials": differentials}
+
+
+# --------------------------------------------------------------------------------------------
+# Sweep figures.
+
+
+def _numeric(run: Run, key: str) -> bool:
+    return pd.api.types.is_numeric_dtype(run.summary[key])
+
+
+def success_vs(run: Run, key: str, by: str | None):
+    """Success rate against ``key`` with Wilson 95% bars, one line per value of ``by``."""
+    s = run.summary
+    fig, ax = style.figure()
+    groups = [(None, s)] if by is None else list(s.groupby(by, sort=False))
+    for k, (val, grp) in enumerate(groups):
+        grp = grp.groupby(key, as_index=False).first().sort_values(key) if by is None else \
+            grp.sort_values(key)
+        yerr = np.vstack([grp.success_rate - grp.success_lo, grp.success_hi - grp.success_rate])
+        ax.errorbar(grp[key], 100 * grp.success_rate, yerr=100 * yerr, marker="o", capsize=2,
+                    color=style.PALETTE[k % len(style.PALETTE)],
+                    label=None if by is None else f"{by}={val}")
+    ax.set(xlabel=key, ylabel="success rate (%)", ylim=(0, 105))
+    if by is not None:
+        ax.legend()
+    return fig
+
+
+def tracking_distribution(run: Run):
+    """Distribution of tracking RMS per grid point (box plot; excluded trials left out)."""
+    r = run.results[~(run.results.diverged | run.results.out_of_bounds)]
+    data = [1e3 * r[r.grid_point == g].tracking_rms_m.dropna().to_numpy()
+            for g in range(len(run.points))]
+    fig, ax = style.figure(width_in=style.COLUMN_IN if len(data) <= 8 else style.PAGE_IN)
+    ax.boxplot(data, showfliers=False, widths=0.6)
+    ax.set_xticks(range(1, len(data) + 1),
+                  [run.label(g).replace(", ", "\n") for g in range(len(data))], fontsize=6)
+    ax.set(ylabel="tracking RMS (mm)")
+    return fig
+
+
+def success_heatmap(run: Run, key_x: str, key_y: str):
+    """Success rate over a two-parameter grid."""
+    table = run.summary.pivot_table(index=key_y, columns=key_x, values="success_rate",
+                                    aggfunc="first", sort=False)
+    fig, ax = style.figure()
+    im = ax.imshow(100 * table.to_numpy(float), origin="lower", cmap="cividis", vmin=0,
+                   vmax=100, aspect="auto")
+    ax.set_xticks(range(table.shape[1]), [str(c) for c in table.columns])
+    ax.set_yticks(range(table.shape[0]), [str(i) for i in table.index])
+    for (i, j), v in np.ndenumerate(100 * table.to_numpy(float)):
+        ax.text(j, i, f"{v:.0f}", ha="center", va="center", fontsize=6,
+                color="white" if v < 60 else "black")
+    ax.set(xlabel=key_x, ylabel=key_y)
+    fig.colorbar(im, ax=ax, label="success rate (%)")
+    return fig
+
+
+def make_all(run_dir: str | Path) -> list[Path]:
+    """Every figure for a run directory; returns the files written."""
+    run = load(run_dir)
+    out = run.dir / "figures"
+    written: list[Path] = []
+    if run.trajectories is not None and len(run.trajectories):
+        for g in sorted(run.trajectories.grid_point.unique())[:MAX_POINTS]:
+            for name, fn in TRIAL_FIGURES.items():
+                written += style.save(fn(run, int(g)), out / f"{name}_{run.slug(int(g))}")
+    swept = run.swept
+    for key in swept:
+        if _numeric(run, key):
+            others = [k for k in swept if k != key]
+            written += style.save(success_vs(run, key, others[0] if others else None),
+                                  out / f"success_vs_{key.replace('.', '_')}")
+    if len(run.points) > 1:
+        written += style.save(tracking_distribution(run), out / "tracking_rms_distribution")
+    if len(swept) == 2:
+        written += style.save(success_heatmap(run, *swept), out / "success_heatmap")
+    (out / "index.md").write_text("\n".join(
+        [f"- `{p.name}`" for p in written if p.suffix == ".pdf"]
+        + ["", "Grid points:"] + [f"- `p{g:02d}`: {run.label(g)}"
+                                  for g in range(len(run.points))]) + "\n")
+    return written
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        raise SystemExit("usage: python -m analysis.figures RUN_DIR")
+    written = make_all(argv[0])
+    print(f"{len(written)} files in {Path(argv[0]) / 'figures'}")
+
+
+if __name__ == "__main__":
+    main()

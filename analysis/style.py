@@ -1,0 +1,67 @@
+"""The one look of every jaxnav figure: sized for a two-column journal page.
+
+Fonts readable at column width (8 pt body, 7 pt ticks), a colour-blind-safe cycle (Okabe and
+Ito, 2008), constrained layout, embeddable fonts in vector output. Figures never restyle
+themselves: they call :func:`figure` and :func:`save`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from cycler import cycler  # noqa: E402
+
+# Okabe-Ito without black (black is kept for references such as setpoints and centerlines).
+PALETTE = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442"]
+REFERENCE = "black"
+COLUMN_IN = 3.5  # one column of a two-column page [in]
+PAGE_IN = 7.16  # full page width [in]
+
+RC = {
+    "font.size": 8,
+    "axes.labelsize": 8,
+    "axes.titlesize": 8,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "legend.fontsize": 7,
+    "legend.frameon": False,
+    "axes.prop_cycle": cycler(color=PALETTE),
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "axes.grid": False,
+    "lines.linewidth": 1.0,
+    "lines.markersize": 4,
+    "figure.constrained_layout.use": True,
+    "figure.dpi": 100,
+    "savefig.dpi": 300,
+    "pdf.fonttype": 42,  # TrueType: editable text, accepted by journals
+    "ps.fonttype": 42,
+    "image.cmap": "gray",
+}
+
+
+def apply() -> None:
+    """Set the style for everything drawn from now on (labels and legends read it late)."""
+    plt.rcParams.update(RC)
+
+
+def figure(nrows: int = 1, ncols: int = 1, width_in: float = COLUMN_IN,
+           height_in: float | None = None, **kwargs):
+    """A styled figure and its axes; ``height_in`` defaults to 4:3 panels."""
+    apply()
+    height = height_in if height_in is not None else width_in * 0.75 * nrows / ncols
+    return plt.subplots(nrows, ncols, figsize=(width_in, height), **kwargs)
+
+
+def save(fig, stem: Path) -> list[Path]:
+    """Write ``stem.pdf`` (vector) and ``stem.png``; close the figure."""
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = [stem.with_suffix(".pdf"), stem.with_suffix(".png")]
+    for p in paths:
+        fig.savefig(p)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,60 @@
+"""Figures: each one from a tiny real run; moving average and intervals against independent
+computations."""
+
+import numpy as np
+import pytest
+
+from analysis import figures, style
+from jaxnav import stats, sweep
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    sweep.run_sweep(["scenario=exp4", "cluster_size=0.5,0.6", "noise.dropout_prob=0,0.2",
+                     "duration_s=3", "trials=4", "record=2", "figures=false"], out_dir=out)
+    return figures.load(out)
+
+
+def _nonempty(paths):
+    assert {p.suffix for p in paths} == {".pdf", ".png"}
+    for p in paths:
+        assert p.stat().st_size > 1000, p
+
+
+@pytest.mark.parametrize("name", list(figures.TRIAL_FIGURES))
+def test_each_trial_figure_writes_pdf_and_png(run, name, tmp_path):
+    _nonempty(style.save(figures.TRIAL_FIGURES[name](run, 1), tmp_path / name))
+
+
+def test_sweep_figures_and_make_all(run):
+    written = figures.make_all(run.dir)
+    names = {p.stem for p in written}
+    assert {"success_vs_cluster_size", "success_vs_noise_dropout_prob", "success_heatmap",
+            "tracking_rms_distribution"} <= names
+    assert {f"robot_paths_p{g:02d}" for g in range(4)} <= names
+    _nonempty(written)
+
+
+def test_grid_points_are_labelled_with_the_values_they_ran(run):
+    first = run.results.groupby("grid_point").first()
+    for g in range(4):
+        assert run.label(g) == (f"cluster_size={first.loc[g, 'cluster_size']:g}, "
+                                f"noise.dropout_prob={first.loc[g, 'noise.dropout_prob']:g}")
+        assert float(run.params(g).cluster_size) == pytest.approx(first.loc[g, "cluster_size"])
+
+
+def test_moving_average_matches_numpy_convolution():
+    x = np.random.default_rng(0).normal(size=300)
+    ma = figures.moving_average(x, 50)
+    full = np.convolve(x, np.ones(50) / 50, mode="valid")  # windows that are complete
+    np.testing.assert_allclose(ma[49:], full, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ma[:49], np.cumsum(x[:49]) / np.arange(1, 50))
+
+
+def test_wilson_interval_matches_its_closed_form():
+    for k, n in [(0, 10), (3, 10), (97, 100), (1000, 1000)]:
+        p, z = k / n, 1.959963984540054
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+        assert stats.wilson(k, n) == pytest.approx((centre - half, centre + half), abs=1e-12)
