@@ -206,6 +206,25 @@ TRIAL_FIGURES = {"robot_paths": robot_paths, "cluster_paths": cluster_paths,
 # Sweep figures.
 
 
+UNITS = {"_m": "m", "_s": "s", "_rad": "rad", "_hz": "Hz", "_m_s": "m/s", "_rad_s": "rad/s"}
+KNOWN = {"cluster_size": "cluster size $d_i$ (m)",
+         "noise.dropout_prob": "packet dropout probability",
+         "noise.latency_s": "servo latency (s)",
+         "noise.sensor_sigma": "sensor noise (scalar units)",
+         "noise.banding_sigma": "print banding (scalar units)"}
+
+
+def axis_label(key: str) -> str:
+    """A swept key as an axis label with its unit, read from the key's unit suffix."""
+    if key in KNOWN:
+        return KNOWN[key]
+    name = key.rsplit(".", 1)[-1]
+    for suffix in sorted(UNITS, key=len, reverse=True):
+        if name.endswith(suffix):
+            return f"{name[: -len(suffix)].replace('_', ' ')} ({UNITS[suffix]})"
+    return name.replace("_", " ")
+
+
 def _numeric(run: Run, key: str) -> bool:
     return pd.api.types.is_numeric_dtype(run.summary[key])
 
@@ -222,7 +241,7 @@ def success_vs(run: Run, key: str, by: str | None):
         ax.errorbar(grp[key], 100 * grp.success_rate, yerr=100 * yerr, marker="o", capsize=2,
                     color=style.PALETTE[k % len(style.PALETTE)],
                     label=None if by is None else f"{by}={val}")
-    ax.set(xlabel=key, ylabel="success rate (%)", ylim=(0, 105))
+    ax.set(xlabel=axis_label(key), ylabel="success rate (%)", ylim=(0, 105))
     if by is not None:
         ax.legend()
     return fig
@@ -253,7 +272,7 @@ def success_heatmap(run: Run, key_x: str, key_y: str):
     for (i, j), v in np.ndenumerate(100 * table.to_numpy(float)):
         ax.text(j, i, f"{v:.0f}", ha="center", va="center", fontsize=6,
                 color="white" if v < 60 else "black")
-    ax.set(xlabel=key_x, ylabel=key_y)
+    ax.set(xlabel=axis_label(key_x), ylabel=axis_label(key_y))
     fig.colorbar(im, ax=ax, label="success rate (%)")
     return fig
 

@@ -58,3 +58,10 @@ def test_wilson_interval_matches_its_closed_form():
         centre = (p + z * z / (2 * n)) / (1 + z * z / n)
         half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
         assert stats.wilson(k, n) == pytest.approx((centre - half, centre + half), abs=1e-12)
+
+
+def test_axis_labels_carry_units():
+    assert figures.axis_label("cluster_size") == "cluster size $d_i$ (m)"
+    assert figures.axis_label("controller.v_x") == "v x"
+    assert figures.axis_label("robot.v_max_m_s") == "v max (m/s)"
+    assert figures.axis_label("noise.latency_jitter_s") == "latency jitter (s)"
