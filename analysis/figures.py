@@ -176,7 +176,7 @@ def formation_distances(run: Run, g: int):
     ax.axhline(float(run.params(g).cluster_size), color=style.REFERENCE, ls="--", lw=0.8,
                label="setpoint")
     ax.set(xlabel="time (s)", ylabel="distance (m)", title=run.label(g))
-    ax.legend(ncols=5, loc="lower center")
+    ax.legend(ncols=5, loc="lower center", bbox_to_anchor=(0.5, 1.08), borderaxespad=0)
     return fig
 
 
