@@ -140,8 +140,9 @@ def _search_interval(p: FieldParams) -> tuple[float, float]:
     g = np.linspace(-H, H, 41)
     pts = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
     near = (np.abs(u) <= 10 * H) & (np.abs(v) <= 10 * H)
-    d2 = (pts[:, :1] - u[near][None]) ** 2 + (pts[:, 1:] - v[near][None]) ** 2
-    R = float(np.sqrt(d2.min(axis=1)).max()) + step / np.sqrt(2.0)
+    un, vn = u[near][None], v[near][None]
+    R = max(float(np.sqrt(((c[:, :1] - un) ** 2 + (c[:, 1:] - vn) ** 2).min(axis=1)).max())
+            for c in np.array_split(pts, 16)) + step / np.sqrt(2.0)  # chunks: bounded memory
     ok = (np.abs(v) <= H + R) & (np.abs(u) <= H + R)
     return float(v[ok].min()), float(v[ok].max())
 
