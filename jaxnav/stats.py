@@ -56,8 +56,8 @@ def summarize_group(df: pd.DataFrame) -> dict:
     row["tracking_rms_std_m"] = float(np.std(track, ddof=1)) if len(track) > 1 else np.nan
     row["tracking_rms_p95_m"] = float(np.percentile(track, 95)) if len(track) else np.nan
     for c in ERROR_COLUMNS:
-        row[f"{c.removesuffix('_m').removesuffix('_rad')}_mean{c[c.rfind('_'):]}"] = float(
-            ok[c].mean())
+        stem, _, unit = c.rpartition("_")  # rms_d2_m -> rms_d2_mean_m
+        row[f"{stem}_mean_{unit}"] = float(ok[c].mean())
     row["t_acquire_median_s"] = float(ok["t_acquire_s"].median())
     row["n_diverged"] = int(df["diverged"].sum())
     row["n_out_of_bounds"] = int(df["out_of_bounds"].sum())
