@@ -17,6 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxnav.angles import atan2, wrap
+
 N_ROBOTS = 5
 N_CLUSTER = 15
 # Index slices into C.
@@ -25,11 +27,6 @@ D = slice(3, 7)
 BETA = slice(7, 10)
 PHI = slice(10, 15)
 ANGLES = np.array([2, 7, 8, 9, 10, 11, 12, 13, 14])  # entries of C that are angles
-
-
-def wrap(a: jax.Array) -> jax.Array:
-    """Angle wrapped to (-pi, pi]."""
-    return jnp.arctan2(jnp.sin(a), jnp.cos(a))
 
 
 def wrap_cluster(dC: jax.Array) -> jax.Array:
@@ -42,14 +39,14 @@ def forward(R: jax.Array) -> jax.Array:
     x, y, th = R[..., 0], R[..., 1], R[..., 2]
     x1, x2, x3, x4, x5 = (x[..., i] for i in range(5))
     y1, y2, y3, y4, y5 = (y[..., i] for i in range(5))
-    theta_c = jnp.arctan2(x1 - x2, y2 - y1)  # eq. 10
+    theta_c = atan2(x1 - x2, y2 - y1)  # eq. 10
     d2 = jnp.hypot(x2 - x1, y2 - y1)  # eq. 12
     d3 = jnp.hypot(x3 - x1, y3 - y1)  # eq. 14
     d4 = jnp.hypot(x4 - x2, y4 - y2)  # eq. 17
     d5 = jnp.hypot(x5 - x3, y5 - y3)  # eq. 20
-    beta3 = wrap(jnp.arctan2(x3 - x1, y1 - y3) - theta_c)  # eq. 16
-    beta4 = wrap(jnp.arctan2(y4 - y2, x4 - x2) - theta_c)  # eq. 19
-    beta5 = wrap(jnp.arctan2(y5 - y3, x5 - x3) - theta_c)  # eq. 22
+    beta3 = wrap(atan2(x3 - x1, y1 - y3) - theta_c)  # eq. 16
+    beta4 = wrap(atan2(y4 - y2, x4 - x2) - theta_c)  # eq. 19
+    beta5 = wrap(atan2(y5 - y3, x5 - x3) - theta_c)  # eq. 22
     phi = wrap(th - theta_c[..., None])  # eqs. 11, 13, 15, 18, 21
     head = jnp.stack([x1, y1, theta_c, d2, d3, d4, d5, beta3, beta4, beta5], axis=-1)  # eqs. 8-9
     return jnp.concatenate([head, phi], axis=-1)

@@ -25,7 +25,6 @@ import numpy as np
 # Resolution of the centerline search (see `_project`): a static shape, not a parameter.
 N_T_GRID = 64
 N_NEWTON = 4
-N_CANDIDATES = 3  # a quintic stationarity condition has at most 3 local minima
 
 
 class FieldParams(NamedTuple):
@@ -158,11 +157,11 @@ def _poly(c: jax.Array, v: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
 def _project(p: FieldParams, uv: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Nearest centerline point of ``uv`` (field units, (..., 2)).
 
-    Samples the squared distance f(v) on a fixed grid over [t_lo, t_hi], keeps the
-    ``N_CANDIDATES`` lowest sampled local minima (a cubic centerline has up to three local
-    minima), refines each by Newton's method on f'(v) = 0 inside its grid cell, and keeps the
-    best. Gradients flow through the Newton steps, which at convergence give the implicit
-    derivative, so second derivatives of the field are exact too.
+    Samples the squared distance f(v) on a fixed grid over [t_lo, t_hi], keeps its sampled
+    local minima (a cubic centerline gives f at most three local minima), refines each by
+    Newton's method on f'(v) = 0 inside its grid cell, and keeps the best. Gradients flow
+    through the Newton steps, which at convergence give the implicit derivative, so second
+    derivatives of the field are exact too.
 
     Returns:
         d2: (...,) squared distance [field units^2]; v: (...,) parameter of the nearest point.
@@ -172,23 +171,53 @@ def _project(p: FieldParams, uv: jax.Array) -> tuple[jax.Array, jax.Array]:
     v_grid = p.t_lo + frac * (p.t_hi - p.t_lo)
     cell = (p.t_hi - p.t_lo) / (N_T_GRID - 1)
     u_grid, _, _ = _poly(p.coeffs, v_grid)
-    f = (u_grid - X) ** 2 + (v_grid - Y) ** 2  # (..., N)
-    inf = jnp.full_like(f[..., :1], jnp.inf)
-    left = jnp.concatenate([inf, f[..., :-1]], axis=-1)
-    right = jnp.concatenate([f[..., 1:], inf], axis=-1)
-    masked = jnp.where((f <= left) & (f < right), f, jnp.inf)
-    _, idx = jax.lax.top_k(-masked, N_CANDIDATES)  # (..., K)
-    v0 = jax.lax.stop_gradient(v_grid[idx])
-    v = v0
-    for _ in range(N_NEWTON):
-        u, du, ddu = _poly(p.coeffs, v)
-        g = (u - X) * du + (v - Y)  # f'/2
-        gp = du * du + (u - X) * ddu + 1.0  # f''/2
-        v = jnp.clip(v - g / jnp.where(gp > 1e-6, gp, 1e-6), v0 - cell, v0 + cell)
-    u, _, _ = _poly(p.coeffs, v)
-    d2 = (u - X) ** 2 + (v - Y) ** 2
-    best = jnp.argmin(d2, axis=-1)[..., None]
-    return (jnp.take_along_axis(d2, best, -1)[..., 0], jnp.take_along_axis(v, best, -1)[..., 0])
+
+    # A sampled local minimum is no higher than its left neighbour and lower than its right.
+    # f is materialised before it is shifted: recomputed inside each comparison, it could
+    # round differently there and lose a minimum on a tie.
+    f = jax.lax.optimization_barrier((u_grid - X) ** 2 + (v_grid - Y) ** 2)  # (..., N)
+    is_min = jnp.concatenate([f[..., :1] < f[..., 1:2],
+                              (f[..., 1:-1] <= f[..., :-2]) & (f[..., 1:-1] < f[..., 2:]),
+                              f[..., -1:] <= f[..., -2:-1]], axis=-1)
+    # Newton from each candidate, one (...,) column each: short trailing axes vectorise
+    # poorly on a CPU. The best refined point wins; ties go to the first along the curve.
+    X, Y = X[..., 0], Y[..., 0]
+    best_d2 = best_v = None
+    for i in _local_minima(is_min):
+        v0 = jax.lax.stop_gradient(p.t_lo + i * cell)
+        v = v0
+        for _ in range(N_NEWTON):
+            u, du, ddu = _poly(p.coeffs, v)
+            g = (u - X) * du + (v - Y)  # f'/2
+            gp = du * du + (u - X) * ddu + 1.0  # f''/2
+            v = jnp.clip(v - g / jnp.where(gp > 1e-6, gp, 1e-6), v0 - cell, v0 + cell)
+        u, _, _ = _poly(p.coeffs, v)
+        d2 = (u - X) ** 2 + (v - Y) ** 2
+        if best_d2 is None:
+            best_d2, best_v = d2, v
+        else:
+            take = d2 < best_d2
+            best_d2, best_v = jnp.where(take, d2, best_d2), jnp.where(take, v, best_v)
+    return best_d2, best_v
+
+
+def _local_minima(is_min: jax.Array) -> list[jax.Array]:
+    """Indices (3 arrays (...,)) of the sampled local minima flagged in ``is_min`` (..., N).
+
+    A sampled local minimum brackets a true one, and f has at most three, so at most three
+    are flagged: the first, the last and (when there are three) the one between, which is
+    what the flagged indices sum to besides those two. Fewer minima repeat the first. Plain
+    sums and extrema, not ``lax.top_k`` or ``argmin``, which XLA runs on a CPU as a sort or a
+    pair reduction per row, several times slower.
+    """
+    n_grid = is_min.shape[-1]
+    n = jnp.arange(n_grid)
+    first = jnp.min(jnp.where(is_min, n, n_grid - 1), axis=-1)
+    last = jnp.max(jnp.where(is_min, n, first[..., None]), axis=-1)
+    total = jnp.sum(jnp.where(is_min, n, 0), axis=-1)
+    count = jnp.sum(is_min, axis=-1)
+    middle = jnp.where(count == 3, jnp.clip(total - first - last, 0, n_grid - 1), first)
+    return [first, middle, last]
 
 
 def _to_units(p: FieldParams, xy: jax.Array) -> jax.Array:

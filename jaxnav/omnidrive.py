@@ -17,6 +17,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from jaxnav.angles import small_rotation, wrap
+
 
 class RobotParams(NamedTuple):
     """Robot parameters (array leaves). Values in ``conf/robot/`` say where each comes from.
@@ -81,13 +83,37 @@ def constants(p: RobotParams, dt: jax.Array) -> Constants:
     return Constants(jnp.sin(a), jnp.cos(a), 1.0 - jnp.exp(-dt / p.motor_tau_s))
 
 
+# The robot-rate loop works on columns: a (..., 5, 3) array as a tuple of three (..., 5)
+# arrays (x, y, theta or wheels 1-3). XLA's CPU code for (..., 5, 3) arrays slices and
+# re-stacks the short last axis at every substep, which costs twice the arithmetic.
+Cols = tuple[jax.Array, jax.Array, jax.Array]
+
+
+def _cols(a: jax.Array) -> Cols:
+    return a[..., 0], a[..., 1], a[..., 2]
+
+
+def _stack(c: Cols) -> jax.Array:
+    return jnp.stack(c, axis=-1)
+
+
+def _inverse_cols(p: RobotParams, v: Cols, k: Constants) -> Cols:
+    return tuple((-k.sin_a[..., j] * v[0] + k.cos_a[..., j] * v[1] + p.base_radius_m * v[2])
+                 / p.wheel_radius_m for j in range(3))
+
+
+def _forward_cols(p: RobotParams, w: Cols, k: Constants) -> Cols:
+    rim = [wj * p.wheel_radius_m for wj in w]
+    vx = -(2.0 / 3.0) * sum(k.sin_a[..., j] * rim[j] for j in range(3))
+    vy = (2.0 / 3.0) * sum(k.cos_a[..., j] * rim[j] for j in range(3))
+    return vx, vy, sum(rim) / (3.0 * p.base_radius_m)
+
+
 def inverse_kinematics(p: RobotParams, v_body: jax.Array,
                        k: Constants | None = None) -> jax.Array:
     """Body velocity (..., 3) [v_x, v_y, omega] -> wheel speeds (..., 3) [rad/s]."""
     k = constants(p, 1.0) if k is None else k
-    rim = (-k.sin_a * v_body[..., 0:1] + k.cos_a * v_body[..., 1:2]
-           + p.base_radius_m * v_body[..., 2:3])
-    return rim / p.wheel_radius_m
+    return _stack(_inverse_cols(p, _cols(v_body), k))
 
 
 def forward_kinematics(p: RobotParams, w: jax.Array, k: Constants | None = None) -> jax.Array:
@@ -97,11 +123,7 @@ def forward_kinematics(p: RobotParams, w: jax.Array, k: Constants | None = None)
     M^T M = diag(3/2, 3/2, 3 L^2), so M^-1 = (M^T M)^-1 M^T and no solve is needed.
     """
     k = constants(p, 1.0) if k is None else k
-    rim = w * p.wheel_radius_m
-    vx = -(2.0 / 3.0) * jnp.sum(k.sin_a * rim, axis=-1)
-    vy = (2.0 / 3.0) * jnp.sum(k.cos_a * rim, axis=-1)
-    om = jnp.sum(rim, axis=-1) / (3.0 * p.base_radius_m)
-    return jnp.stack([vx, vy, om], axis=-1)
+    return _stack(_forward_cols(p, _cols(w), k))
 
 
 def init_wheels(shape: tuple[int, ...]) -> WheelState:
@@ -118,42 +140,70 @@ def _encoder_speed(p: RobotParams, angle_old: jax.Array, angle_new: jax.Array,
     return jnp.where(p.counts_per_rev > 0, counts * per_count, angle_new - angle_old) / dt
 
 
+def _wheel_step(p: RobotParams, k: Constants, dt: jax.Array, speed, angle, integral, prev_err,
+                w_ref, w_est):
+    """PID, motor and encoder of one wheel column (each argument (..., 5))."""
+    err = w_ref - w_est
+    new_integral = integral + err * dt
+    u_raw = p.kp * err + p.ki * new_integral + p.kd * (err - prev_err) / dt
+    u = jnp.clip(u_raw, -1.0, 1.0)
+    # Anti-windup: hold the integrator while the voltage is saturated in the error's direction.
+    new_integral = jnp.where((u != u_raw) & (jnp.sign(err) == jnp.sign(u_raw)), integral,
+                             new_integral)
+    # Exact discretisation of tau dw/dt = w_max u - w (stable for any dt).
+    new_speed = speed + k.decay * (p.wheel_speed_max_rad_s * u - speed)
+    mean_speed = 0.5 * (speed + new_speed)
+    new_angle = angle + mean_speed * dt
+    w_est = _encoder_speed(p, angle, new_angle, dt)
+    return (new_speed, new_angle, new_integral, err), mean_speed, w_est
+
+
+def _substep_cols(p: RobotParams, k: Constants, dt: jax.Array, pose: Cols, wheels: WheelState,
+                  w_ref: Cols, w_est: Cols, heading_cs: tuple[jax.Array, jax.Array]):
+    """:func:`robot_substep` on columns (``wheels`` holds a Cols per field)."""
+    out = [_wheel_step(p, k, dt, *(f[j] for f in wheels), w_ref[j], w_est[j])
+           for j in range(3)]
+    new_wheels = WheelState(*zip(*(o[0] for o in out), strict=True))
+    vx, vy, om = _forward_cols(p, tuple(o[1] for o in out), k)
+    # Midpoint rule in the heading: turn half the substep's angle, move, turn the other half.
+    # The turn is small, so its rotation comes from a series rather than sin and cos.
+    half_c, half_s = small_rotation(0.5 * om * dt)
+    c, s = _rotate(heading_cs, half_c, half_s)
+    new_pose = (pose[0] + (c * vx - s * vy) * dt, pose[1] + (s * vx + c * vy) * dt,
+                pose[2] + om * dt)
+    return new_pose, new_wheels, tuple(o[2] for o in out), _rotate((c, s), half_c, half_s)
+
+
+def _rotate(cs: tuple[jax.Array, jax.Array], c: jax.Array, s: jax.Array
+            ) -> tuple[jax.Array, jax.Array]:
+    """(cos, sin) of the sum of two angles from the (cos, sin) of each."""
+    return cs[0] * c - cs[1] * s, cs[1] * c + cs[0] * s
+
+
 def robot_substep(
     p: RobotParams, pose: jax.Array, wheels: WheelState, w_ref: jax.Array,
-    w_est: jax.Array, dt: jax.Array, k: Constants | None = None
-) -> tuple[jax.Array, WheelState, jax.Array]:
+    w_est: jax.Array, dt: jax.Array, k: Constants | None = None,
+    heading_cs: tuple[jax.Array, jax.Array] | None = None,
+) -> tuple[jax.Array, WheelState, jax.Array, tuple[jax.Array, jax.Array]]:
     """One robot-rate step for all robots.
 
     Arguments:
         pose: (..., 5, 3) true poses [m, m, rad] (heading not wrapped: see :func:`drive`);
         wheels: wheel state; w_ref: (..., 5, 3) wheel speed setpoints [rad/s];
         w_est: (..., 5, 3) encoder speed estimate from the previous step [rad/s];
-        dt: robot step [s]; k: the period's constants (default ``constants(p, dt)``).
+        dt: robot step [s]; k: the period's constants (default ``constants(p, dt)``);
+        heading_cs: (cos, sin) of the heading, each (..., 5) (default: from ``pose``).
 
     Returns:
-        new pose, new wheel state, new encoder estimate.
+        new pose, new wheel state, new encoder estimate, (cos, sin) of the new heading.
     """
     k = constants(p, dt) if k is None else k
-    err = w_ref - w_est
-    integral = wheels.integral + err * dt
-    u_raw = p.kp * err + p.ki * integral + p.kd * (err - wheels.prev_err) / dt
-    u = jnp.clip(u_raw, -1.0, 1.0)
-    # Anti-windup: hold the integrator while the voltage is saturated in the error's direction.
-    integral = jnp.where((u != u_raw) & (jnp.sign(err) == jnp.sign(u_raw)), wheels.integral,
-                         integral)
-    # Exact discretisation of tau dw/dt = w_max u - w (stable for any dt).
-    speed = wheels.speed + k.decay * (p.wheel_speed_max_rad_s * u - wheels.speed)
-    mean_speed = 0.5 * (wheels.speed + speed)
-    angle = wheels.angle + mean_speed * dt
-    v_body = forward_kinematics(p, mean_speed, k)
-    th_mid = pose[..., 2] + 0.5 * v_body[..., 2] * dt
-    c, s = jnp.cos(th_mid), jnp.sin(th_mid)
-    dx = (c * v_body[..., 0] - s * v_body[..., 1]) * dt
-    dy = (s * v_body[..., 0] + c * v_body[..., 1]) * dt
-    new_pose = jnp.stack([pose[..., 0] + dx, pose[..., 1] + dy,
-                          pose[..., 2] + v_body[..., 2] * dt], axis=-1)
-    w_est_new = _encoder_speed(p, wheels.angle, angle, dt)
-    return new_pose, WheelState(speed, angle, integral, err), w_est_new
+    if heading_cs is None:
+        heading_cs = (jnp.cos(pose[..., 2]), jnp.sin(pose[..., 2]))
+    pose, wheels, w_est, cs = _substep_cols(
+        p, k, dt, _cols(pose), WheelState(*map(_cols, wheels)), _cols(w_ref), _cols(w_est),
+        heading_cs)
+    return _stack(pose), WheelState(*map(_stack, wheels)), _stack(w_est), cs
 
 
 def drive(
@@ -162,17 +212,19 @@ def drive(
 ) -> tuple[jax.Array, WheelState, jax.Array]:
     """Hold a body-frame command (..., 5, 3) for one servo period, ``substeps`` robot steps.
 
-    The heading is wrapped once at the end of the period, not at every substep.
+    The heading is wrapped once at the end of the period, not at every substep, and its sine
+    and cosine are taken once at the start: substeps turn them by small rotations.
     """
     dt = dt_servo / substeps
     k = constants(p, dt)
-    w_ref = inverse_kinematics(p, v_body_cmd, k)
+    w_ref = _inverse_cols(p, _cols(v_body_cmd), k)
 
     def body(carry, _):
-        pose, wheels, w_est = carry
-        return robot_substep(p, pose, wheels, w_ref, w_est, dt, k), None
+        return _substep_cols(p, k, dt, *carry[:2], w_ref, *carry[2:]), None
 
-    (pose, wheels, w_est), _ = jax.lax.scan(body, (pose, wheels, w_est), None, length=substeps,
-                                            unroll=True)
-    theta = jnp.arctan2(jnp.sin(pose[..., 2]), jnp.cos(pose[..., 2]))
-    return pose.at[..., 2].set(theta), wheels, w_est
+    x, y, theta = _cols(pose)
+    carry = ((x, y, theta), WheelState(*map(_cols, wheels)), _cols(w_est),
+             (jnp.cos(theta), jnp.sin(theta)))
+    (pose, wheels, w_est, _), _ = jax.lax.scan(body, carry, None, length=substeps)
+    return (jnp.stack([pose[0], pose[1], wrap(pose[2])], axis=-1),
+            WheelState(*map(_stack, wheels)), _stack(w_est))

@@ -14,6 +14,7 @@ of the grid.
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import datetime
 import itertools
@@ -29,7 +30,6 @@ import numpy as np
 import pandas as pd
 import yaml
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from omegaconf import OmegaConf
 
 from jaxnav import batch, config, rollout, stats
@@ -148,16 +148,20 @@ def _build_grid(plan: Plan):
     return points, cfgs, params, shapes.pop()
 
 
-class _Runner:
-    """One jitted program per (static, record): a chunk of (grid index, trial index) pairs,
-    sharded across the local devices. Counts its compilations."""
+class Runner:
+    """One jitted program per (static, record) and chunk size, for a chunk of (grid index,
+    trial index) pairs split evenly across the local devices. Counts its compilations.
+
+    Each device runs the same single-device program on its share, compiled once per device,
+    rather than one SPMD program partitioned across devices: XLA's CPU code for a partitioned
+    program rounds some operations differently, and a trial's result must not depend on the
+    device count.
+    """
 
     def __init__(self, static: rollout.Static, seed: int, record: bool):
         self.traces = 0
-        devices = np.array(jax.local_devices())
-        self.n_devices = len(devices)
-        mesh = Mesh(devices, ("batch",))
-        self.sharding = NamedSharding(mesh, PartitionSpec("batch"))
+        self.devices = jax.local_devices()
+        self.n_devices = len(self.devices)
 
         def run(params_grid, grid_idx, trial_idx):
             self.traces += 1  # Python runs this line only while tracing
@@ -167,19 +171,48 @@ class _Runner:
             return res, rec
 
         self._run = jax.jit(run)
+        self._compiled: dict[int, list] = {}
+        self._grids: dict[int, list] = {}
+
+    def compile(self, params_grid, size: int) -> float:
+        """Compile the program for chunks of ``size`` on every device; returns the seconds
+        it took (the devices compile in parallel threads)."""
+        t0 = time.perf_counter()
+        per = size // self.n_devices
+        grids = [jax.device_put(params_grid, d) for d in self.devices]
+
+        def one(i):
+            spec = jax.ShapeDtypeStruct((per,), np.int32,
+                                        sharding=jax.sharding.SingleDeviceSharding(
+                                            self.devices[i]))
+            return self._run.lower(grids[i], spec, spec).compile()
+
+        with concurrent.futures.ThreadPoolExecutor(self.n_devices) as pool:
+            self._compiled[size] = list(pool.map(one, range(self.n_devices)))
+        self._grids[size] = grids
+        return time.perf_counter() - t0
 
     def chunk_size(self, requested: int, n_total: int) -> int:
         per = LANES * self.n_devices
         return per * max(1, -(-min(requested, n_total) // per))
 
     def __call__(self, params_grid, grid_idx: np.ndarray, trial_idx: np.ndarray, size: int):
+        if size not in self._compiled:
+            self.compile(params_grid, size)
         pad = size - len(grid_idx)
-        gi = jax.device_put(np.pad(grid_idx, (0, pad), mode="edge"), self.sharding)
-        ti = jax.device_put(np.pad(trial_idx, (0, pad), mode="edge"), self.sharding)
-        res, rec = self._run(params_grid, gi, ti)
+        gi, ti = (np.pad(a, (0, pad), mode="edge").astype(np.int32)
+                  for a in (grid_idx, trial_idx))
+        per = size // self.n_devices
+        outs = []  # dispatch every device first (asynchronous), then collect
+        for i, d in enumerate(self.devices):
+            sl = slice(i * per, (i + 1) * per)
+            outs.append(self._compiled[size][i](self._grids[size][i],
+                                                jax.device_put(gi[sl], d),
+                                                jax.device_put(ti[sl], d)))
+        res, rec = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *outs)
         n = len(grid_idx)
-        return ({k: np.asarray(v)[:n] for k, v in res.items()},
-                None if rec is None else jax.tree.map(lambda x: np.asarray(x)[:n], rec))
+        return ({k: v[:n] for k, v in res.items()},
+                None if rec is None else jax.tree.map(lambda x: x[:n], rec))
 
 
 def _progress(done: int, total: int, t0: float) -> None:
@@ -194,7 +227,7 @@ def _run(plan: Plan, out: Path, progress: bool):
     cfg0 = cfgs[0]
     trials, seed = int(cfg0.trials), int(cfg0.seed)
     n_total = len(points) * trials
-    runner = _Runner(static, seed, record=False)
+    runner = Runner(static, seed, record=False)
     chunk = runner.chunk_size(int(cfg0.chunk_size), n_total)
     OmegaConf.save(cfg0, out / "config.yaml")
     (out / "sweep.yaml").write_text(yaml.safe_dump(
@@ -272,7 +305,7 @@ def trajectories_frame(rec: rollout.Record, every: int = 1) -> pd.DataFrame:
 def _record(plan, points, params_grid, static, seed, n_rec, every, out: Path) -> int:
     """Re-run the first ``n_rec`` trials of every grid point with per-step records; returns
     the number of compilations this took."""
-    runner = _Runner(static, seed, record=True)
+    runner = Runner(static, seed, record=True)
     gi = np.repeat(np.arange(len(points)), n_rec)
     ti = np.tile(np.arange(n_rec), len(points))
     _, rec = runner(params_grid, gi, ti, runner.chunk_size(len(gi), len(gi)))

@@ -125,7 +125,7 @@ def _substeps(p, n, dt):
     def run(p):
         def body(carry, _):
             pose, wheels, w_est = carry
-            new = omnidrive.robot_substep(p, pose, wheels, w_ref, w_est, dt)
+            new = omnidrive.robot_substep(p, pose, wheels, w_ref, w_est, dt)[:3]
             return new, (wheels, new[1], new[2])
 
         init = (jnp.zeros((5, 3)), omnidrive.init_wheels((5,)), jnp.zeros((5, 3)))

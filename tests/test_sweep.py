@@ -118,12 +118,12 @@ def test_command_line_end_to_end(tmp_path):
                                                                         rel=1e-3)
 
 
-def test_two_devices_give_the_same_outcomes_as_one(tmp_path):
+def test_two_devices_give_the_same_results_as_one(tmp_path):
     import jax
 
     assert len(jax.local_devices()) == 1  # this process: one CPU device
-    args = ["duration_s=3", "trials=40", "record=0", "figures=false", "noise=paper",
-            "cluster_size=0.5,0.6"]
+    args = ["duration_s=12", "trials=80", "record=0", "figures=false", "noise=paper",
+            "cluster_size=0.5,0.6", "chunk_size=128"]
     one, _ = sweep.run_sweep(args, out_dir=tmp_path / "one")
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     proc = subprocess.run([sys.executable, "-m", "jaxnav.sweep", *args,
@@ -132,10 +132,6 @@ def test_two_devices_give_the_same_outcomes_as_one(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "on 2 device(s)" in proc.stderr
     two = pd.read_parquet(tmp_path / "two" / "results.parquet")
-    # Same outcomes exactly; XLA's CPU code with two host devices rounds some last bits
-    # differently (even per-device programs of equal width), so floats agree to 1e-4 (and
-    # to 1e-4 m or rad absolute where they are near zero).
-    flags = ["success", "acquired", "goal_reached", "out_of_bounds", "diverged", "n_switches",
-             "trial", "grid_point"]
-    pd.testing.assert_frame_equal(one[flags], two[flags], check_exact=True)
-    pd.testing.assert_frame_equal(one, two, rtol=1e-4, atol=1e-4)
+    # Bit for bit: the bang-bang laws turn any last-bit difference into another trajectory
+    # within seconds (an SPMD-partitioned program, which rounds differently, fails this).
+    pd.testing.assert_frame_equal(one, two, check_exact=True)

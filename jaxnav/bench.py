@@ -1,0 +1,167 @@
+"""The benchmark: ``python -m jaxnav.bench [--json FILE] [--batches ...] [--steps N] [--ops]``.
+
+Runs the engine on the default scenario (exp 4, the paper's effects, 120 s at 10 Hz, robots at
+their normal rate) at several batch sizes, sharded across all local devices as a sweep runs,
+and prints for each: cluster-steps per second after compilation (one cluster-step is one 10 Hz
+step of one five-robot trial, everything included), compile time and peak memory. Then the
+same model as a plain NumPy loop over trials and steps (:mod:`jaxnav.numpy_loop`) on a few
+trials, and the ratio. ``--ops`` adds the per-element cost of the XLA functions the step
+leans on, next to the forms in :mod:`jaxnav.angles`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import time
+
+import numpy as np
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: kB
+
+
+def _device_peak_mb(jax) -> float | None:
+    stats = [d.memory_stats() for d in jax.local_devices()]
+    peaks = [s.get("peak_bytes_in_use") for s in stats if s]
+    return sum(peaks) / 2**20 if peaks and all(p is not None for p in peaks) else None
+
+
+def engine(batches: list[int], n_steps: int | None, overrides: list[str]) -> dict:
+    """Cluster-steps/s, compile time and peak memory of the engine at each batch size."""
+    import jax
+
+    from jaxnav import batch, config, sweep
+
+    cfg = config.compose(overrides)
+    params, static = config.build(cfg)
+    if n_steps is not None:
+        import dataclasses
+
+        static = dataclasses.replace(static, n_steps=n_steps)
+    grid = jax.tree.map(jax.numpy.asarray, batch.stack([params]))
+    rows = {}
+    for b in batches:
+        runner = sweep.Runner(static, seed=0, record=False)
+        size = runner.chunk_size(b, b)
+        gi, ti = np.zeros(size, np.int32), np.arange(size)
+        compile_s = runner.compile(grid, size)
+        runner(grid, gi, ti, size)  # warm: first run after compilation
+        t0 = time.perf_counter()
+        runner(grid, gi, ti, size)
+        run_s = time.perf_counter() - t0
+        rows[size] = dict(cluster_steps_per_s=size * static.n_steps / run_s, run_s=run_s,
+                          compile_s=compile_s, peak_rss_mb=_peak_rss_mb(),
+                          device_peak_mb=_device_peak_mb(jax))
+        print(f"  batch {size:6d}: {rows[size]['cluster_steps_per_s']:10.4g} cluster-steps/s  "
+              f"({run_s:.2f} s run, {compile_s:.2f} s compile, peak RSS "
+              f"{rows[size]['peak_rss_mb']:.0f} MB)", flush=True)
+    return dict(rows=rows, n_steps=static.n_steps, params=params, static=static)
+
+
+def numpy_baseline(params, static, n_trials: int, n_steps: int) -> float:
+    """Cluster-steps/s of the plain NumPy loop on ``n_trials`` trials of ``n_steps`` steps."""
+    import jax
+
+    from jaxnav import batch, numpy_loop, rollout
+
+    keys = batch.trial_keys(0, np.arange(n_trials))
+    np_params = numpy_loop.params_from(params, static)
+    starts = [(np_params, numpy_loop.state_from(rollout.init(params, k, static))) for k in keys]
+    jax.block_until_ready(keys)
+    t0 = time.perf_counter()
+    numpy_loop.run_trials(starts, n_steps, seed=0)
+    return n_trials * n_steps / (time.perf_counter() - t0)
+
+
+def ops(n: int = 1 << 16, reps: int = 200) -> dict[str, float]:
+    """ns per element of single XLA operations on a length-n float32 vector, kept in cache
+    (each repeated ``reps`` times inside one compiled loop)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxnav import angles
+
+    x = jax.random.uniform(jax.random.key(0), (n,), minval=0.1, maxval=0.9)
+    cases = {
+        "multiply-add": lambda v: v * 1.0001 + 1e-4,
+        "exp": jnp.exp,
+        "sin": jnp.sin,
+        "cos": jnp.cos,
+        "arctan2 (XLA)": lambda v: jnp.arctan2(v, 1.0 - v),
+        "atan2 (jaxnav.angles)": lambda v: angles.atan2(v, 1.0 - v),
+        "wrap via arctan2(sin, cos)": lambda v: jnp.arctan2(jnp.sin(v), jnp.cos(v)),
+        "wrap (jaxnav.angles)": angles.wrap,
+        "threefry uniform": lambda v: v + jax.random.uniform(jax.random.key(1), v.shape),
+    }
+    out = {}
+    for name, f in cases.items():
+        loop = jax.jit(lambda v, f=f: jax.lax.fori_loop(0, reps, lambda i, y: f(y) * 0.5 + 0.25,
+                                                         v))
+        jax.block_until_ready(loop(x))
+        t0 = time.perf_counter()
+        jax.block_until_ready(loop(x))
+        out[name] = (time.perf_counter() - t0) / (n * reps) * 1e9
+        print(f"  {name:28s} {out[name]:7.3f} ns/element", flush=True)
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(prog="python -m jaxnav.bench", description=__doc__.split(
+        "\n\n")[0])
+    parser.add_argument("--json", metavar="FILE", help="write the figures to FILE as JSON")
+    parser.add_argument("--batches", type=int, nargs="+", default=[256, 1024, 4096, 16384])
+    parser.add_argument("--steps", type=int, default=None,
+                        help="servo steps per trial (default: the scenario's 120 s)")
+    parser.add_argument("--numpy-trials", type=int, default=2)
+    parser.add_argument("--numpy-steps", type=int, default=100)
+    parser.add_argument("--ops", action="store_true", help="also time single XLA operations")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides of the scenario")
+    args = parser.parse_args(argv)
+    for name in ("batches", "steps", "numpy_trials", "numpy_steps"):
+        values = getattr(args, name)
+        for v in (values if isinstance(values, list) else [values]):
+            if v is not None and v <= 0:
+                parser.error(f"--{name.replace('_', '-')}={v}: must be a positive integer")
+
+    from jaxnav import sweep
+
+    sweep.use_all_cpu_cores()
+    import jax
+
+    devices = [str(d) for d in jax.local_devices()]
+    print(f"jaxnav.bench on {len(devices)} device(s): {', '.join(devices)}")
+    print("engine (exp 4 and the paper's effects unless overridden):")
+    eng = engine(args.batches, args.steps, args.overrides)
+    print(f"NumPy loop ({args.numpy_trials} trials x {args.numpy_steps} steps):")
+    np_rate = numpy_baseline(eng["params"], eng["static"], args.numpy_trials, args.numpy_steps)
+    print(f"  {np_rate:10.4g} cluster-steps/s")
+    best = max(r["cluster_steps_per_s"] for r in eng["rows"].values())
+    print(f"engine / NumPy loop: {best / np_rate:.0f}x (best batch)")
+    report = {
+        "cluster_steps_per_s": {str(b): r["cluster_steps_per_s"] for b, r in eng["rows"].items()},
+        "numpy_loop_cluster_steps_per_s": np_rate,
+        "compile_s": max(r["compile_s"] for r in eng["rows"].values()),
+        "compile_s_per_batch": {str(b): r["compile_s"] for b, r in eng["rows"].items()},
+        "peak_rss_mb": _peak_rss_mb(),
+        "peak_rss_mb_after_batch": {str(b): r["peak_rss_mb"] for b, r in eng["rows"].items()},
+        "device_peak_mb": {str(b): r["device_peak_mb"] for b, r in eng["rows"].items()},
+        "n_steps": eng["n_steps"],
+        "speedup_vs_numpy": best / np_rate,
+        "devices": devices,
+    }
+    if args.ops:
+        print("single operations:")
+        report["ops_ns_per_element"] = ops()
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(report, fh, indent=2)
+        print(f"wrote {args.json}")
+    return report
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
