@@ -13,6 +13,7 @@ record: 5           # trials per grid point whose trajectories are kept
 record_every: 1     # keep every n-th servo step of recorded trials
 figures: true       # write figures/ (python -m analysis.figures) when the sweep ends
 sweep: null         # a named sweep from sweeps/
+resume: null        # a sweep's output directory: finish it (runs only the missing chunks)
 # d_i setpoint [m]; null takes the scenario's (the paper's) cluster size.
 cluster_size: null
 # trial length [s]; null takes the scenario's duration.

@@ -45,13 +45,13 @@ def engine(batches: list[int], n_steps: int | None, overrides: list[str]) -> dic
     grid = jax.tree.map(jax.numpy.asarray, batch.stack([params]))
     rows = {}
     for b in batches:
-        runner = sweep.Runner(static, seed=0, record=False)
+        runner = sweep.Runner(static, seed=0, record=False, params_grid=grid)
         size = runner.chunk_size(b, b)
         gi, ti = np.zeros(size, np.int32), np.arange(size)
-        compile_s = runner.compile(grid, size)
-        runner(grid, gi, ti, size)  # warm: first run after compilation
+        compile_s = runner.compile(size)
+        runner(gi, ti, size)  # warm: first run after compilation
         t0 = time.perf_counter()
-        runner(grid, gi, ti, size)
+        runner(gi, ti, size)
         run_s = time.perf_counter() - t0
         rows[size] = dict(cluster_steps_per_s=size * static.n_steps / run_s, run_s=run_s,
                           compile_s=compile_s, peak_rss_mb=_peak_rss_mb(),

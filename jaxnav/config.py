@@ -9,8 +9,11 @@ API and command-line style overrides; :func:`build` turns a composed config into
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import functools
 import math
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -22,74 +25,118 @@ from jaxnav.rollout import Params, Static
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 
+class ConfigError(ValueError):
+    """A bad configuration value: the message names the parameter, the value given and what
+    is allowed. ``python -m jaxnav.sweep`` prints it and exits with status 2."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Allowed:
+    """What a parameter may be: an interval (``lo``/``hi``, each end open or closed) or one of
+    ``choices``."""
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple = ()
+
+    def admits(self, v) -> bool:
+        if self.choices:
+            return v in self.choices
+        return ((v > self.lo if self.lo_open else v >= self.lo)
+                and (v < self.hi if self.hi_open else v <= self.hi))
+
+    def __str__(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(str(c) for c in self.choices)
+        def num(x):
+            return str(int(x)) if float(x).is_integer() else f"{x:g}"
+
+        if self.hi == math.inf:
+            return f"{'>' if self.lo_open else '>='} {num(self.lo)}"
+        return (f"in {'(' if self.lo_open else '['}{num(self.lo)}, {num(self.hi)}"
+                f"{')' if self.hi_open else ']'}")
+
+
+def _param(default, allowed: Allowed | None = None):
+    return dataclasses.field(default=default, metadata={"allowed": allowed})
+
+
+POSITIVE = Allowed(0.0, lo_open=True)
+NON_NEGATIVE = Allowed(0.0)
+PROBABILITY = Allowed(0.0, 1.0)
+AT_LEAST_1 = Allowed(1.0)
+
+
 @dataclasses.dataclass
 class ScenarioConfig:
     name: str = "exp4"
-    field_preset: int = 4
-    direction: float = 1.0
-    cluster_size: float = 0.5
-    duration_s: float = 120.0
+    field_preset: int = _param(4, Allowed(choices=(1, 2, 3, 4)))
+    direction: float = _param(1.0, Allowed(choices=(-1.0, 1.0)))
+    cluster_size: float = _param(0.5, POSITIVE)
+    duration_s: float = _param(120.0, POSITIVE)
     start_v: float = -0.4
-    start_along_m: float = 0.2
-    start_lateral_m: float = 0.25
-    start_heading_rad: float = 0.785
-    formation_jitter_m: float = 0.02
-    heading_jitter_rad: float = 0.1
-    goal: str = "saddle"
-    goal_inset_m: float = 1.2
-    goal_radius_m: float = 0.15
-    hold_s: float = 5.0
+    start_along_m: float = _param(0.2, NON_NEGATIVE)
+    start_lateral_m: float = _param(0.25, NON_NEGATIVE)
+    start_heading_rad: float = _param(0.785, NON_NEGATIVE)
+    formation_jitter_m: float = _param(0.02, NON_NEGATIVE)
+    heading_jitter_rad: float = _param(0.1, NON_NEGATIVE)
+    goal: str = _param("saddle", Allowed(choices=("saddle", "end")))
+    goal_inset_m: float = _param(1.2, NON_NEGATIVE)
+    goal_radius_m: float = _param(0.15, POSITIVE)
+    hold_s: float = _param(5.0, NON_NEGATIVE)
 
 
 @dataclasses.dataclass
 class NoiseConfig:
-    sensor_sigma: float = 0.0
-    banding_sigma: float = 0.0
-    banding_wavelength_min_m: float = 0.02
-    banding_wavelength_max_m: float = 0.2
+    sensor_sigma: float = _param(0.0, NON_NEGATIVE)
+    banding_sigma: float = _param(0.0, NON_NEGATIVE)
+    banding_wavelength_min_m: float = _param(0.02, POSITIVE)
+    banding_wavelength_max_m: float = _param(0.2, POSITIVE)
     quantize: bool = False
-    tracking_sigma_x_m: float = 0.0
-    tracking_sigma_y_m: float = 0.0
-    tracking_sigma_theta_rad: float = 0.0
-    dropout_prob: float = 0.0
-    latency_s: float = 0.0
-    latency_jitter_s: float = 0.0
+    tracking_sigma_x_m: float = _param(0.0, NON_NEGATIVE)
+    tracking_sigma_y_m: float = _param(0.0, NON_NEGATIVE)
+    tracking_sigma_theta_rad: float = _param(0.0, NON_NEGATIVE)
+    dropout_prob: float = _param(0.0, PROBABILITY)
+    latency_s: float = _param(0.0, NON_NEGATIVE)
+    latency_jitter_s: float = _param(0.0, NON_NEGATIVE)
 
 
 @dataclasses.dataclass
 class RobotConfig:
-    wheel_radius_m: float = 0.024
-    base_radius_m: float = 0.08
+    wheel_radius_m: float = _param(0.024, POSITIVE)
+    base_radius_m: float = _param(0.08, POSITIVE)
     alpha0_rad: float = 0.0
-    body_radius_m: float = 0.1
-    motor_tau_s: float = 0.05
-    wheel_speed_max_rad_s: float = 16.7
-    kp: float = 0.06
-    ki: float = 1.2
-    kd: float = 0.0
-    counts_per_rev: float = 2400.0
-    v_max_m_s: float = 0.3
-    omega_max_rad_s: float = 2.0
+    body_radius_m: float = _param(0.1, POSITIVE)
+    motor_tau_s: float = _param(0.05, POSITIVE)
+    wheel_speed_max_rad_s: float = _param(16.7, POSITIVE)
+    kp: float = _param(0.06, NON_NEGATIVE)
+    ki: float = _param(1.2, NON_NEGATIVE)
+    kd: float = _param(0.0, NON_NEGATIVE)
+    counts_per_rev: float = _param(2400.0, NON_NEGATIVE)
+    v_max_m_s: float = _param(0.3, POSITIVE)
+    omega_max_rad_s: float = _param(2.0, POSITIVE)
 
 
 @dataclasses.dataclass
 class ControllerConfig:
-    v_x: float = 0.1
-    v_y: float = 0.1
-    omega_z: float = 0.3
-    margin: float = 0.0
-    s_off: float = -1.0
-    k_d: float = 1.0
-    k_beta: float = 1.0
-    k_phi: float = 1.0
+    v_x: float = _param(0.1, NON_NEGATIVE)
+    v_y: float = _param(0.1, NON_NEGATIVE)
+    omega_z: float = _param(0.3, NON_NEGATIVE)
+    margin: float = _param(0.0, NON_NEGATIVE)
+    s_off: float = _param(-1.0, Allowed(choices=(-1.0, 0.0)))
+    k_d: float = _param(1.0, NON_NEGATIVE)
+    k_beta: float = _param(1.0, NON_NEGATIVE)
+    k_phi: float = _param(1.0, NON_NEGATIVE)
 
 
 @dataclasses.dataclass
 class SimConfig:
-    servo_hz: float = 10.0
-    robot_hz: float = 100.0
-    max_latency_s: float = 1.0
-    n_band_modes: int = 8
+    servo_hz: float = _param(10.0, POSITIVE)
+    robot_hz: float = _param(100.0, POSITIVE)
+    max_latency_s: float = _param(1.0, NON_NEGATIVE)
+    n_band_modes: int = _param(8, AT_LEAST_1)
 
 
 @dataclasses.dataclass
@@ -99,28 +146,139 @@ class Config:
     robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
     controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
     sim: SimConfig = dataclasses.field(default_factory=SimConfig)
-    seed: int = 0
-    cluster_size: float | None = None
-    duration_s: float | None = None
-    trials: int = 1000
-    chunk_size: int = 2048
-    record: int = 5
-    record_every: int = 1
+    seed: int = _param(0, Allowed(0, 2**32 - 1))
+    cluster_size: float | None = _param(None, POSITIVE)
+    duration_s: float | None = _param(None, POSITIVE)
+    trials: int = _param(1000, AT_LEAST_1)
+    chunk_size: int = _param(2048, AT_LEAST_1)
+    record: int = _param(5, NON_NEGATIVE)
+    record_every: int = _param(1, AT_LEAST_1)
     figures: bool = True
     sweep: str | None = None
+    resume: str | None = None
+
+
+# Largest turn of one robot substep that angles.small_rotation covers (|a| <= 0.5 rad for
+# each half substep).
+_MAX_SUBSTEP_TURN_RAD = 1.0
+
+
+def validate(cfg: DictConfig) -> None:
+    """Check every value against its allowed range, and the rules between values; raise
+    :class:`ConfigError` naming the first bad one (before anything is built or compiled)."""
+
+    def walk(schema, node, prefix):
+        for f in dataclasses.fields(schema):
+            key, value = prefix + f.name, node[f.name]
+            if dataclasses.is_dataclass(f.default_factory if f.default_factory
+                                        is not dataclasses.MISSING else None):
+                walk(f.default_factory, value, key + ".")
+                continue
+            allowed = f.metadata.get("allowed")
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if allowed is not None and value is not None and not (
+                    (not number or math.isfinite(value)) and allowed.admits(value)):
+                raise ConfigError(f"{key}={value}: not allowed; {key} must be {allowed}")
+
+    walk(Config, cfg, "")
+    sc, nz, rb, sim = cfg.scenario, cfg.noise, cfg.robot, cfg.sim
+    size = sc.cluster_size if cfg.cluster_size is None else cfg.cluster_size
+    duration = sc.duration_s if cfg.duration_s is None else cfg.duration_s
+    key = "cluster_size" if cfg.cluster_size is not None else "scenario.cluster_size"
+    if size < 2 * rb.body_radius_m:
+        raise ConfigError(
+            f"{key}={size:g}: robots {2 * rb.body_radius_m:g} m across (robot.body_radius_m="
+            f"{rb.body_radius_m:g}) would overlap; {key} must be >= {2 * rb.body_radius_m:g}")
+    delay = nz.latency_s + nz.latency_jitter_s
+    if delay > duration:
+        raise ConfigError(
+            f"noise.latency_s={nz.latency_s:g} (+ latency_jitter_s={nz.latency_jitter_s:g}): "
+            f"longer than the trial (duration_s={duration:g}); the delay must be <= duration_s")
+    if delay > sim.max_latency_s + 1e-9:
+        raise ConfigError(
+            f"noise.latency_s={nz.latency_s:g} (+ latency_jitter_s={nz.latency_jitter_s:g}): "
+            f"longer than the link holds (sim.max_latency_s={sim.max_latency_s:g}); the delay "
+            f"must be <= sim.max_latency_s (raise it to simulate longer delays)")
+    if nz.banding_wavelength_min_m > nz.banding_wavelength_max_m:
+        raise ConfigError(
+            f"noise.banding_wavelength_min_m={nz.banding_wavelength_min_m:g}: above "
+            f"banding_wavelength_max_m={nz.banding_wavelength_max_m:g}; min must be <= max")
+    if sim.robot_hz < sim.servo_hz:
+        raise ConfigError(f"sim.robot_hz={sim.robot_hz:g}: below sim.servo_hz="
+                          f"{sim.servo_hz:g}; the robots must run at least at the servo rate")
+    turn = rb.wheel_speed_max_rad_s * rb.wheel_radius_m / rb.base_radius_m / sim.robot_hz
+    if turn > _MAX_SUBSTEP_TURN_RAD:
+        raise ConfigError(
+            f"sim.robot_hz={sim.robot_hz:g}: a robot substep could turn {turn:.3g} rad; "
+            f"sim.robot_hz must be >= {sim.robot_hz * turn / _MAX_SUBSTEP_TURN_RAD:.3g} for "
+            f"these wheels")
 
 
 def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
-    """The composed, type-checked config of ``conf/config.yaml`` with Hydra overrides."""
+    """The composed, type-checked and validated config of ``conf/config.yaml`` with Hydra
+    overrides; a bad override raises :class:`ConfigError`."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = hydra_compose(config_name="config", overrides=list(overrides))
-    return typed(cfg)
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = typed(hydra_compose(config_name="config", overrides=list(overrides)))
+    except Exception as err:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1" or isinstance(err, ConfigError):
+            raise
+        raise explain(err) from err
+    validate(cfg)
+    return cfg
+
+
+def known_keys() -> list[str]:
+    """Every dotted key of the schema, and the config groups."""
+    def walk(schema, prefix):
+        for f in dataclasses.fields(schema):
+            sub = f.default_factory if f.default_factory is not dataclasses.MISSING else None
+            yield from (walk(sub, f"{prefix}{f.name}.") if dataclasses.is_dataclass(sub)
+                        else [prefix + f.name])
+    return list(walk(Config, ""))
+
+
+OVERRIDE_FORMS = ("write key=value, a comma list (key=a,b) or a range "
+                  "(key='range(0,1,0.1)'), with no empty items")
+
+
+def explain(err: Exception) -> ConfigError:
+    """A Hydra or OmegaConf error as one :class:`ConfigError` line for the user."""
+    from hydra.errors import (
+        ConfigCompositionException,
+        MissingConfigException,
+        OverrideParseException,
+    )
+    from omegaconf.errors import ConfigKeyError, ValidationError
+
+    msg = str(err)
+    if isinstance(err, MissingConfigException) and (
+            m := re.search(r"Could not find '(\w+)/([^']*)'", msg)):
+        group, choice = m.groups()
+        known = sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+        return ConfigError(f"{group}={choice}: no such {group}; known: {', '.join(known)}")
+    if isinstance(err, ConfigCompositionException | ConfigKeyError) and (
+            m := re.search(r"(?:override|Key) '([^']+)'", msg)):
+        key = m.group(1)
+        near = difflib.get_close_matches(key, known_keys(), n=1, cutoff=0.6)
+        hint = f"; did you mean {near[0]}?" if near else "; see conf/ for the keys"
+        return ConfigError(f"{key}: no such key{hint}")
+    if isinstance(err, ValidationError) and (m := re.search(r"full_key: (\S+)", msg)):
+        value = re.search(r"Value '(.*)' of type", msg)
+        kind = re.search(r"converted to (\w+)", msg)
+        kind = {"Float": "a number", "Integer": "a whole number", "Boolean": "true or false"
+                }.get(kind.group(1) if kind else "", "another type")
+        return ConfigError(f"{m.group(1)}={value.group(1) if value else '?'!r}: not a valid "
+                           f"value; {m.group(1)} takes {kind}")
+    if isinstance(err, OverrideParseException):
+        return ConfigError(f"{msg.splitlines()[0]}: {OVERRIDE_FORMS}")
+    return ConfigError(msg.splitlines()[0] if msg else type(err).__name__)
 
 
 def typed(cfg: DictConfig) -> DictConfig:

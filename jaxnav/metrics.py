@@ -33,15 +33,18 @@ class Metrics(NamedTuple):
     goal_reached: jax.Array  # bool, reached (and, for a saddle, held)
     t_goal: jax.Array  # [s] (nan if never)
     out_of_bounds: jax.Array  # bool, a robot left the mat
+    t_out_of_bounds: jax.Array  # [s] when it left (nan if never)
     diverged: jax.Array  # bool, the state became non-finite
     goal_dist: jax.Array  # (2,) [m] robot 1 and the centre of robots 2-5 to the goal, last sample
+    min_separation: jax.Array  # [m] closest approach of two robots over the samples
+    t_collapse: jax.Array  # [s] first sample with two robots closer than twice their radius
 
 
 def init_metrics() -> Metrics:
     i0, f0, no = jnp.int32(0), jnp.float32(0.0), jnp.bool_(False)
     nan = jnp.float32(jnp.nan)
     return Metrics(i0, i0, f0, jnp.zeros(4), jnp.zeros(3), no, nan, i0, i0, f0, i0, no, nan,
-                   no, no, jnp.full(2, jnp.nan))
+                   no, nan, no, jnp.full(2, jnp.nan), jnp.float32(jnp.inf), nan)
 
 
 def done(m: Metrics) -> jax.Array:
@@ -52,11 +55,13 @@ def done(m: Metrics) -> jax.Array:
 def update(
     m: Metrics, t_s: jax.Array, s: jax.Array, track_err_m: jax.Array, d_err_m: jax.Array,
     beta_err_rad: jax.Array, on_mat: jax.Array, in_goal: jax.Array, hold_steps: jax.Array,
-    goal_dist_m: jax.Array
+    goal_dist_m: jax.Array, separation_m: jax.Array, collapse_m: jax.Array
 ) -> Metrics:
     """Add the sample at time ``t_s`` of a trial that was active before it.
 
-    A sample with a robot off the mat is not counted; it marks the trial out of bounds.
+    A sample with a robot off the mat is not counted; it marks the trial out of bounds (at
+    ``t_s``). ``separation_m`` is the smallest distance between two robots; below
+    ``collapse_m`` (twice the robots' radius) the formation has collapsed.
     """
     take = on_mat
     i = take.astype(jnp.int32)
@@ -82,8 +87,13 @@ def update(
         goal_reached=m.goal_reached | reached,
         t_goal=jnp.where(reached & ~m.goal_reached, t_s, m.t_goal),
         out_of_bounds=m.out_of_bounds | ~on_mat,
+        t_out_of_bounds=jnp.where(~on_mat & ~m.out_of_bounds, t_s, m.t_out_of_bounds),
         diverged=m.diverged,
         goal_dist=jnp.where(take, goal_dist_m, m.goal_dist),
+        min_separation=jnp.where(take, jnp.minimum(m.min_separation, separation_m),
+                                 m.min_separation),
+        t_collapse=jnp.where(take & (separation_m < collapse_m) & jnp.isnan(m.t_collapse), t_s,
+                             m.t_collapse),
     )
 
 
@@ -96,16 +106,22 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array
     """Per-trial results (columns of ``results.parquet``), units in the names.
 
     Success: acquired, robot 1 reached the goal region (held, for a saddle), tracking RMS under
-    half the cluster width (the d_i setpoint), nothing left the mat and nothing diverged.
+    half the cluster width (the d_i setpoint), nothing left the mat, nothing diverged and the
+    formation never collapsed (two robots closer than twice their radius).
     """
     track = _rms(m.track_sq, m.n_track)
+    collapsed = ~jnp.isnan(m.t_collapse)
     out = {
         "success": m.acquired & m.goal_reached & (track < cluster_size_m) & ~m.out_of_bounds
-        & ~m.diverged,
+        & ~m.diverged & ~collapsed,
         "acquired": m.acquired,
         "goal_reached": m.goal_reached,
         "out_of_bounds": m.out_of_bounds,
         "diverged": m.diverged,
+        "collapsed": collapsed,
+        "t_out_of_bounds_s": m.t_out_of_bounds,
+        "t_collapse_s": m.t_collapse,
+        "min_separation_m": m.min_separation,
         "tracking_rms_m": track,
         "t_acquire_s": m.t_acquire,
         "t_goal_s": m.t_goal,

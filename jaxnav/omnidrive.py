@@ -25,6 +25,7 @@ class RobotParams(NamedTuple):
 
     Attributes:
         wheel_radius_m, base_radius_m: r and L [m].
+        body_radius_m: radius of the chassis [m] (two robots closer than twice it collide).
         alpha0_rad: angle of wheel 1 in the body frame [rad].
         motor_tau_s: first-order motor time constant [s].
         wheel_speed_max_rad_s: wheel speed at full voltage [rad/s].
@@ -35,6 +36,7 @@ class RobotParams(NamedTuple):
 
     wheel_radius_m: jax.Array
     base_radius_m: jax.Array
+    body_radius_m: jax.Array
     alpha0_rad: jax.Array
     motor_tau_s: jax.Array
     wheel_speed_max_rad_s: jax.Array

@@ -118,6 +118,16 @@ def differential_centre(pose: jax.Array) -> jax.Array:
     return jnp.mean(pose[..., 1:, :2], axis=-2)
 
 
+_PAIRS = tuple((i, j) for i in range(5) for j in range(i + 1, 5))
+
+
+def min_separation(pose: jax.Array) -> jax.Array:
+    """(...,) smallest distance between two of the five robots [m], from poses (..., 5, 3)."""
+    return jnp.min(jnp.stack([jnp.hypot(pose[..., i, 0] - pose[..., j, 0],
+                                        pose[..., i, 1] - pose[..., j, 1])
+                              for i, j in _PAIRS], axis=-1), axis=-1)
+
+
 def _goal(p: Params, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array
           ) -> tuple[jax.Array, jax.Array]:
     """Is the trial in its goal region; (2,) distances of robot 1 and of the centre of robots
@@ -170,7 +180,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     m_new = metrics.update(
         state.metrics, t_s, s, dist_m[0], C_true[cluster.D] - p.cluster_size,
         C_true[cluster.BETA], on, in_goal, jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
-        goal_dist,
+        goal_dist, min_separation(state.pose), 2.0 * p.robot.body_radius_m,
     )
     m = jax.tree.map(lambda a, b: jnp.where(active, a, b), m_new, state.metrics)
     # Servo link and robots.

@@ -61,6 +61,8 @@ def summarize_group(df: pd.DataFrame) -> dict:
     row["t_acquire_median_s"] = float(ok["t_acquire_s"].median())
     row["n_diverged"] = int(df["diverged"].sum())
     row["n_out_of_bounds"] = int(df["out_of_bounds"].sum())
+    # Collapsed formations fail, but their errors are the model's and stay in the statistics.
+    row["n_collapsed"] = int(df["collapsed"].sum()) if "collapsed" in df else 0
     row["n_excluded"] = int(bad.sum())
     return row
 

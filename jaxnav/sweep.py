@@ -20,6 +20,9 @@ import datetime
 import itertools
 import logging
 import os
+import platform
+import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -30,15 +33,18 @@ import numpy as np
 import pandas as pd
 import yaml
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from jax.sharding import SingleDeviceSharding
 from omegaconf import OmegaConf
 
 from jaxnav import batch, config, rollout, stats
+from jaxnav.config import ConfigError
 
 SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
 # Trials per device in a chunk come in whole multiples of LANES: XLA's CPU code for other
 # batch widths may round differently, and a trial must not depend on the chunk it ran in.
 LANES = 32
-NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep", "figures")
+NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep", "figures",
+             "resume")
 log = logging.getLogger("jaxnav.sweep")
 log.setLevel(logging.INFO)
 
@@ -50,6 +56,7 @@ class Plan:
     fixed: list[str]
     axes: list[tuple[str, list[str]]]
     run_dir: str | None = None
+    resume: str | None = None
 
     @property
     def swept(self) -> list[str]:
@@ -66,7 +73,7 @@ def named_sweep(name: str) -> list[str]:
     path = SWEEPS_DIR / f"{name}.yaml"
     if not path.exists():
         known = sorted(p.stem for p in SWEEPS_DIR.glob("*.yaml"))
-        raise SystemExit(f"sweep={name!r}: no such sweep; known sweeps: {', '.join(known)}")
+        raise ConfigError(f"sweep={name}: no such sweep; known: {', '.join(known)}")
     return [str(o) for o in yaml.safe_load(path.read_text())["overrides"]]
 
 
@@ -79,15 +86,26 @@ def parse(argv: list[str]) -> Plan:
         expanded.append(a)
     plan = Plan([], [])
     latest: dict[str, list[str]] = {}  # later overrides of a key win
-    for ov in OverridesParser.create().parse_overrides(expanded):
+    parser, overrides = OverridesParser.create(), []
+    for text in expanded:
+        try:
+            overrides += parser.parse_overrides([text])
+        except Exception as err:
+            raise ConfigError(f"{text}: cannot parse it; {config.OVERRIDE_FORMS}") from err
+    for ov in overrides:
         key = ov.key_or_group
         values = (list(ov.sweep_string_iterator()) if ov.is_sweep_override()
                   else [ov.get_value_element_as_str()])
+        if not values:
+            raise ConfigError(f"{ov.input_line}: the list of values is empty")
         if key in ("hydra.run.dir", "hydra.sweep.dir"):
             plan.run_dir = values[0]
             continue
+        if key == "resume":
+            plan.resume = values[0]
+            continue
         if len(values) > 1 and key in NOT_SWEPT:
-            raise SystemExit(f"{key}={','.join(values)}: {key} takes one value, not a list")
+            raise ConfigError(f"{key}={','.join(values)}: {key} takes one value, not a list")
         latest.pop(key, None)
         latest[key] = values
     for key, values in latest.items():
@@ -121,47 +139,98 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
               ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Run a sweep as the command line does; returns (results, summary) DataFrames and writes
     them, with the resolved config, recorded trajectories and a log, to the output directory
-    (``out_dir``, else ``hydra.run.dir=``, else ``outputs/DATE/TIME``)."""
+    (``out_dir``, else ``resume=``, else ``hydra.run.dir=``, else ``outputs/DATE/TIME``).
+
+    Every value is checked before anything compiles (a bad one raises
+    :class:`~jaxnav.config.ConfigError`). Each chunk's rows are written to ``chunks/`` as it
+    finishes; a directory that holds chunks of the same sweep is resumed (only the missing
+    rows run), one that holds another sweep's refuses.
+    """
     plan = parse(overrides)
-    out = _out_dir(out_dir or plan.run_dir)
+    if plan.resume and not (Path(plan.resume) / "sweep.yaml").exists():
+        raise ConfigError(f"resume={plan.resume}: no sweep to resume there (no sweep.yaml)")
+    if plan.resume and not plan.fixed and not plan.axes:
+        plan = dataclasses.replace(load_plan(plan.resume), resume=plan.resume)
+    grid = _build_grid(plan)  # validates every grid point
+    out = _out_dir(out_dir or plan.resume or plan.run_dir)
     out.mkdir(parents=True, exist_ok=True)
     handler = logging.FileHandler(out / "sweep.log")
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
     log.addHandler(handler)
     try:
-        return _run(plan, out, progress)
+        return _run(plan, grid, out, progress)
     finally:
         log.removeHandler(handler)
         handler.close()
 
 
+def provenance() -> dict:
+    """Versions of jaxnav (and its git commit) and of the libraries its numbers depend on."""
+    from importlib import metadata
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
+                                capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = bool(subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                     "--untracked-files=no"], capture_output=True, text=True,
+                                    timeout=10).stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = None, None
+    versions = {}
+    for dist in ("jax", "jaxlib", "numpy", "hydra-core", "omegaconf", "pandas", "pyarrow",
+                 "scipy", "statsmodels"):
+        try:
+            versions[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            versions[dist] = None
+    from jaxnav import __version__
+
+    return {"jaxnav": __version__, "git_commit": commit, "git_dirty": dirty,
+            "python": platform.python_version(), "platform": platform.platform(),
+            "versions": versions, "devices": [str(d) for d in jax.local_devices()]}
+
+
+def _identity(plan: Plan, points, static: rollout.Static, trials: int, seed: int) -> dict:
+    """What makes a sweep's rows: equal identities give equal rows, whatever the chunking or
+    the devices, so their chunks may be combined."""
+    prov = provenance()
+    return {"fixed": plan.fixed, "axes": [{k: v} for k, v in plan.axes], "points": points,
+            "n_steps": static.n_steps, "trials": trials, "seed": seed,
+            "jaxnav": prov["jaxnav"], "git_commit": prov["git_commit"]}
+
+
 def _build_grid(plan: Plan):
+    """Compose, validate and build every grid point: (points, configs, Params stacked along a
+    grid axis, Static)."""
     points = plan.points()
     cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
     built = [config.build(c) for c in cfgs]
     n_steps = max(s.n_steps for _, s in built)
     shapes = {dataclasses.replace(s, n_steps=n_steps) for _, s in built}
     if len(shapes) > 1:
-        raise SystemExit("sweep: the grid changes shape-setting keys (sim.*); run those values "
+        raise ConfigError("sweep: the grid changes shape-setting keys (sim.*); run those values "
                          "as separate sweeps")
     params = jax.tree.map(jnp.asarray, batch.stack([p for p, _ in built]))
     return points, cfgs, params, shapes.pop()
 
 
 class Runner:
-    """One jitted program per (static, record) and chunk size, for a chunk of (grid index,
-    trial index) pairs split evenly across the local devices. Counts its compilations.
+    """One compiled program per (static, record, chunk size) for chunks of (grid index, trial
+    index) pairs, split evenly across the local devices. Counts its compilations.
 
-    Each device runs the same single-device program on its share, compiled once per device,
-    rather than one SPMD program partitioned across devices: XLA's CPU code for a partitioned
-    program rounds some operations differently, and a trial's result must not depend on the
-    device count.
+    Every device runs the same single-device program on its share, compiled for each device,
+    rather than one SPMD program partitioned across devices: XLA's
+    CPU code for a partitioned program rounds some operations differently, and a trial's
+    result must not depend on the device count.
     """
 
-    def __init__(self, static: rollout.Static, seed: int, record: bool):
+    def __init__(self, static: rollout.Static, seed: int, record: bool, params_grid):
         self.traces = 0
         self.devices = jax.local_devices()
         self.n_devices = len(self.devices)
+        self._grids = [jax.device_put(params_grid, d) for d in self.devices]
+        self._compiled: dict[int, list] = {}
 
         def run(params_grid, grid_idx, trial_idx):
             self.traces += 1  # Python runs this line only while tracing
@@ -171,48 +240,45 @@ class Runner:
             return res, rec
 
         self._run = jax.jit(run)
-        self._compiled: dict[int, list] = {}
-        self._grids: dict[int, list] = {}
 
-    def compile(self, params_grid, size: int) -> float:
-        """Compile the program for chunks of ``size`` on every device; returns the seconds
-        it took (the devices compile in parallel threads)."""
+    def compile(self, size: int) -> float:
+        """Compile the program for chunks of ``size``; returns the seconds it took."""
         t0 = time.perf_counter()
-        per = size // self.n_devices
-        grids = [jax.device_put(params_grid, d) for d in self.devices]
 
-        def one(i):
-            spec = jax.ShapeDtypeStruct((per,), np.int32,
-                                        sharding=jax.sharding.SingleDeviceSharding(
-                                            self.devices[i]))
-            return self._run.lower(grids[i], spec, spec).compile()
+        def compile_on(i):
+            spec = jax.ShapeDtypeStruct((size // self.n_devices,), np.int32,
+                                        sharding=SingleDeviceSharding(self.devices[i]))
+            return self._run.lower(self._grids[i], spec, spec).compile()
 
+        # XLA fixes an executable's device when it compiles it, so each device compiles the
+        # same program; in parallel threads (XLA releases the GIL while it compiles).
         with concurrent.futures.ThreadPoolExecutor(self.n_devices) as pool:
-            self._compiled[size] = list(pool.map(one, range(self.n_devices)))
-        self._grids[size] = grids
+            copies = list(pool.map(compile_on, range(self.n_devices)))
+        self._compiled[size] = copies
         return time.perf_counter() - t0
 
     def chunk_size(self, requested: int, n_total: int) -> int:
         per = LANES * self.n_devices
         return per * max(1, -(-min(requested, n_total) // per))
 
-    def __call__(self, params_grid, grid_idx: np.ndarray, trial_idx: np.ndarray, size: int):
+    def __call__(self, grid_idx: np.ndarray, trial_idx: np.ndarray, size: int):
+        """Results (dict of (n,) arrays) and records (or None) of the ``n = len(grid_idx)``
+        trials, run as one chunk of ``size`` (padded)."""
         if size not in self._compiled:
-            self.compile(params_grid, size)
+            self.compile(size)
         pad = size - len(grid_idx)
         gi, ti = (np.pad(a, (0, pad), mode="edge").astype(np.int32)
                   for a in (grid_idx, trial_idx))
         per = size // self.n_devices
-        outs = []  # dispatch every device first (asynchronous), then collect
+        outs = []  # dispatch to every device first (asynchronous), then collect
         for i, d in enumerate(self.devices):
             sl = slice(i * per, (i + 1) * per)
-            outs.append(self._compiled[size][i](self._grids[size][i],
-                                                jax.device_put(gi[sl], d),
+            outs.append(self._compiled[size][i](self._grids[i], jax.device_put(gi[sl], d),
                                                 jax.device_put(ti[sl], d)))
-        res, rec = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *outs)
         n = len(grid_idx)
-        return ({k: v[:n] for k, v in res.items()},
-                None if rec is None else jax.tree.map(lambda x: x[:n], rec))
+        res, rec = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:n],
+                                *outs)
+        return res, rec
 
 
 def _progress(done: int, total: int, t0: float) -> None:
@@ -222,52 +288,109 @@ def _progress(done: int, total: int, t0: float) -> None:
           flush=True)
 
 
-def _run(plan: Plan, out: Path, progress: bool):
-    points, cfgs, params_grid, static = _build_grid(plan)
+def _write_atomic(path: Path, data) -> None:
+    """Write text or a DataFrame (parquet, or CSV for .csv) to ``path`` all at once: a
+    temporary file in the same directory, then a rename, so a killed process leaves the old
+    file or the new one, never half of one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    if isinstance(data, pd.DataFrame):
+        if path.suffix == ".csv":
+            data.to_csv(tmp, index=False)
+        else:
+            data.to_parquet(tmp, index=False)
+    else:
+        tmp.write_text(data)
+    os.replace(tmp, path)
+
+
+def _chunks_done(chunks_dir: Path, n_total: int) -> list[tuple[int, int]]:
+    """Row ranges [a, b) of the chunk files present, in order (non-overlapping)."""
+    ranges = []
+    for f in sorted(chunks_dir.glob("rows_*_*.parquet")):
+        a, b = (int(x) for x in f.stem.split("_")[1:])
+        if b <= n_total and (not ranges or a >= ranges[-1][1]):
+            ranges.append((a, b))
+    return ranges
+
+
+def _missing(done: list[tuple[int, int]], n_total: int) -> list[tuple[int, int]]:
+    """Row ranges of [0, n_total) not covered by ``done``."""
+    gaps, at = [], 0
+    for a, b in done:
+        if a > at:
+            gaps.append((at, a))
+        at = max(at, b)
+    return gaps + ([(at, n_total)] if at < n_total else [])
+
+
+def _run(plan: Plan, grid, out: Path, progress: bool):
+    points, cfgs, params_grid, static = grid
     cfg0 = cfgs[0]
     trials, seed = int(cfg0.trials), int(cfg0.seed)
     n_total = len(points) * trials
-    runner = Runner(static, seed, record=False)
+    identity = _identity(plan, points, static, trials, seed)
+    chunks_dir = out / "chunks"
+    if (out / "sweep.yaml").exists():
+        held = yaml.safe_load((out / "sweep.yaml").read_text()).get("identity")
+        if held != identity:
+            diff = sorted(k for k in set(identity) | set(held or {})
+                          if (held or {}).get(k) != identity.get(k))
+            raise ConfigError(f"{out}: holds another sweep's results (it differs in "
+                              f"{', '.join(diff)}); choose another hydra.run.dir")
+    runner = Runner(static, seed, record=False, params_grid=params_grid)
     chunk = runner.chunk_size(int(cfg0.chunk_size), n_total)
     OmegaConf.save(cfg0, out / "config.yaml")
-    (out / "sweep.yaml").write_text(yaml.safe_dump(
-        {"fixed": plan.fixed, "axes": [{k: v} for k, v in plan.axes],
+    _write_atomic(out / "sweep.yaml", yaml.safe_dump(
+        {"identity": identity, "fixed": plan.fixed, "axes": [{k: v} for k, v in plan.axes],
          "points": points, "n_steps": static.n_steps, "chunk_size": chunk,
          "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False))
-    log.info("sweep: %d grid point(s) x %d trials = %d trials of %d steps, %d chunk(s) of %d "
-             "on %d device(s)", len(points), trials, n_total, static.n_steps,
-             -(-n_total // chunk), chunk, runner.n_devices)
+    _write_atomic(out / "provenance.yaml", yaml.safe_dump(
+        {**provenance(), "argv": sys.argv, "date": datetime.datetime.now().isoformat()},
+        sort_keys=False))
+    chunks_dir.mkdir(exist_ok=True)
+    done = _chunks_done(chunks_dir, n_total)
+    todo = [(a, min(a + chunk, b)) for a, b in _missing(done, n_total)
+            for a in range(a, b, chunk)]
+    log.info("sweep: %d grid point(s) x %d trials = %d trials of %d steps; %d chunk(s) of %d "
+             "to run on %d device(s)%s", len(points), trials, n_total, static.n_steps,
+             len(todo), chunk, runner.n_devices,
+             f", {sum(b - a for a, b in done)} rows already in {chunks_dir}" if done else "")
 
     flat_grid = np.repeat(np.arange(len(points)), trials)
     flat_trial = np.tile(np.arange(trials), len(points))
-    parts, t0 = [], time.perf_counter()
-    n_chunks = -(-n_total // chunk)
-    for c in range(n_chunks):
-        sl = slice(c * chunk, min((c + 1) * chunk, n_total))
-        parts.append(runner(params_grid, flat_grid[sl], flat_trial[sl], chunk)[0])
+    t0 = time.perf_counter()
+    for c, (a, b) in enumerate(todo):
+        res, _ = runner(flat_grid[a:b], flat_trial[a:b], chunk)
+        table = pd.DataFrame({"row": np.arange(a, b), **res})
+        _write_atomic(chunks_dir / f"rows_{a:09d}_{b:09d}.parquet", table)
         if progress:
-            _progress(c + 1, n_chunks, t0)
-    if progress:
+            _progress(c + 1, len(todo), t0)
+    if progress and todo:
         print(file=sys.stderr)
     elapsed = time.perf_counter() - t0
-    log.info("sweep: batch done, %d compilation(s); %.1f s, %.3g cluster-steps/s "
-             "(compilation included)", runner.traces, elapsed, n_total * static.n_steps / elapsed)
+    n_run = sum(b - a for a, b in todo)
+    log.info("sweep: batch done, %d program(s) compiled (once per device); %.1f s, %.3g "
+             "cluster-steps/s (compilation included)", runner.traces, elapsed,
+             n_run * static.n_steps / max(elapsed, 1e-9))
 
+    metrics = pd.concat([pd.read_parquet(chunks_dir / f"rows_{a:09d}_{b:09d}.parquet")
+                         for a, b in _chunks_done(chunks_dir, n_total)], ignore_index=True)
+    assert (metrics.pop("row").to_numpy() == np.arange(n_total)).all()
     swept = plan.swept
     columns = pd.DataFrame([{k: column_value(points[g][k]) for k in swept} for g in flat_grid])
-    metrics = pd.DataFrame({k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
     results = pd.concat([columns, pd.DataFrame({"grid_point": flat_grid, "trial": flat_trial,
                                                 "seed": seed}), metrics], axis=1)
     summary = stats.summarize(results, ["grid_point", *swept])
-    results.to_parquet(out / "results.parquet", index=False)
-    summary.to_csv(out / "summary.csv", index=False)
-    (out / "summary.md").write_text(summary.to_markdown(index=False, floatfmt=".4g") + "\n")
+    _write_atomic(out / "results.parquet", results)
+    _write_atomic(out / "summary.csv", summary)
+    _write_atomic(out / "summary.md", summary.to_markdown(index=False, floatfmt=".4g") + "\n")
     n_rec = min(int(cfg0.record), trials)
     traces = runner.traces
     if n_rec > 0:
         traces += _record(plan, points, params_grid, static, seed, n_rec,
                           int(cfg0.record_every), out)
-    log.info("sweep: %d compilation(s) in all; wrote %s", traces, out)
+    log.info("sweep: %d program(s) compiled in all, each once per device; wrote %s", traces,
+             out)
     if cfg0.figures:
         from analysis import figures  # the analysis package reads what a sweep writes
 
@@ -305,15 +428,15 @@ def trajectories_frame(rec: rollout.Record, every: int = 1) -> pd.DataFrame:
 def _record(plan, points, params_grid, static, seed, n_rec, every, out: Path) -> int:
     """Re-run the first ``n_rec`` trials of every grid point with per-step records; returns
     the number of compilations this took."""
-    runner = Runner(static, seed, record=True)
+    runner = Runner(static, seed, record=True, params_grid=params_grid)
     gi = np.repeat(np.arange(len(points)), n_rec)
     ti = np.tile(np.arange(n_rec), len(points))
-    _, rec = runner(params_grid, gi, ti, runner.chunk_size(len(gi), len(gi)))
+    _, rec = runner(gi, ti, runner.chunk_size(len(gi), len(gi)))
     frame = trajectories_frame(rec, every)
     keys = pd.DataFrame([{**{k: column_value(points[g][k]) for k in plan.swept},
                           "grid_point": g, "trial": t} for g, t in zip(gi, ti, strict=True)])
     frame = keys.iloc[frame.pop("row")].reset_index(drop=True).join(frame)
-    frame.to_parquet(out / "trajectories.parquet", index=False)
+    _write_atomic(out / "trajectories.parquet", frame)
     log.info("sweep: recorded %d trial(s) per grid point in trajectories.parquet", n_rec)
     return runner.traces
 
@@ -327,13 +450,32 @@ def use_all_cpu_cores() -> None:
             f"{flags} --xla_force_host_platform_device_count={os.cpu_count() or 1}").strip()
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM ends the sweep as Ctrl-C does: finished chunks are kept
+
+
 def main(argv: list[str] | None = None) -> None:
     use_all_cpu_cores()
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
+    signal.signal(signal.SIGTERM, _interrupt)
     argv = sys.argv[1:] if argv is None else argv
-    plan = parse(argv)
-    out = _out_dir(plan.run_dir)
-    _, summary = run_sweep(argv, out_dir=out, progress=True)
+    out = None
+    try:
+        plan = parse(argv)
+        out = _out_dir(plan.resume or plan.run_dir)
+        if plan.resume and not plan.fixed and not plan.axes and (out / "sweep.yaml").exists():
+            plan = load_plan(out)
+        _, summary = run_sweep(argv, out_dir=out, progress=True)
+    except ConfigError as err:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"jaxnav.sweep: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        where = f"; finished chunks are in {out / 'chunks'}" if out else ""
+        print(f"\njaxnav.sweep: interrupted{where}; to finish the sweep run: "
+              f"python -m jaxnav.sweep resume={out}", file=sys.stderr)
+        sys.exit(130)
     show = [*plan.swept, "n", "success_rate", "success_lo", "success_hi",
             "tracking_rms_mean_m", "tracking_rms_median_m", "tracking_rms_p95_m",
             "t_acquire_median_s", "n_excluded"]

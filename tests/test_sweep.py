@@ -11,6 +11,7 @@ from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint
 
 from jaxnav import stats, sweep
+from jaxnav.config import ConfigError
 
 TINY = ["duration_s=4", "trials=6", "chunk_size=8", "record=0"]
 
@@ -33,9 +34,9 @@ def test_named_sweep_expands_to_its_overrides():
     # The command line's own overrides come after the named sweep's and win.
     assert dict(sweep.parse(["sweep=paper", "noise=paper"]).axes) == {
         "scenario": ["exp1", "exp2", "exp3", "exp4"]}
-    with pytest.raises(SystemExit, match="known sweeps"):
+    with pytest.raises(ConfigError, match="sweep=nope: no such sweep; known: .*paper"):
         sweep.parse(["sweep=nope"])
-    with pytest.raises(SystemExit, match="takes one value"):
+    with pytest.raises(ConfigError, match="takes one value"):
         sweep.parse(["trials=10,20"])
 
 
@@ -96,8 +97,8 @@ def test_command_line_end_to_end(tmp_path):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == str(out / "summary.csv")
-    assert "batch done, 1 compilation(s)" in proc.stderr  # two grid points, one program
-    assert "2 compilation(s) in all" in proc.stderr  # ... and one for the recorded trials
+    assert "batch done, 1 program(s) compiled" in proc.stderr  # two grid points, one program
+    assert "2 program(s) compiled in all" in proc.stderr  # ... and one for recorded trials
     for f in ("config.yaml", "results.parquet", "summary.csv", "summary.md", "sweep.log",
               "trajectories.parquet"):
         assert (out / f).stat().st_size > 0, f

@@ -1,0 +1,257 @@
+"""Reliability: bad input is refused before anything runs, numerical faults are flagged and
+contained, interrupted sweeps resume to the same rows, and every run says what made it."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from jaxnav import batch, config, rollout, stats, sweep
+from jaxnav.config import ConfigError
+
+TINY = ["duration_s=3", "trials=4", "chunk_size=32", "record=0", "figures=false"]
+
+# (overrides, what the one-line message must say: the parameter, the value, what is allowed)
+BAD = [
+    (["cluster_size=0"], ["cluster_size=0", "> 0"]),
+    (["cluster_size=-0.5"], ["cluster_size=-0.5", "> 0"]),
+    (["duration_s=0"], ["duration_s=0", "> 0"]),
+    (["scenario.duration_s=-1"], ["scenario.duration_s=-1", "> 0"]),
+    (["sim.servo_hz=0"], ["sim.servo_hz=0", "> 0"]),
+    (["sim.robot_hz=-100"], ["sim.robot_hz=-100", "> 0"]),
+    (["trials=0"], ["trials=0", ">= 1"]),
+    (["trials=-5"], ["trials=-5", ">= 1"]),
+    (["chunk_size=0"], ["chunk_size=0", ">= 1"]),
+    (["record=-1"], ["record=-1", ">= 0"]),
+    (["noise.sensor_sigma=-0.001"], ["noise.sensor_sigma=-0.001", ">= 0"]),
+    (["noise.tracking_sigma_x_m=-1"], ["noise.tracking_sigma_x_m=-1", ">= 0"]),
+    (["noise.dropout_prob=1.5"], ["noise.dropout_prob=1.5", "in [0, 1]"]),
+    (["noise.dropout_prob=-0.1"], ["noise.dropout_prob=-0.1", "in [0, 1]"]),
+    (["duration_s=0.5", "sim.max_latency_s=2", "noise.latency_s=0.8"],
+     ["noise.latency_s=0.8", "longer than the trial", "duration_s=0.5"]),
+    (["noise.latency_s=1.5"], ["noise.latency_s=1.5", "sim.max_latency_s=1"]),
+    (["cluster_size=0.15"], ["cluster_size=0.15", "overlap", "robot.body_radius_m=0.1",
+                             ">= 0.2"]),
+    (["scenario=exp9"], ["scenario=exp9", "no such scenario", "exp1, exp2, exp3, exp4"]),
+    (["noise=loud"], ["noise=loud", "no such noise", "harsh, none, paper"]),
+    (["sweep=nope"], ["sweep=nope", "no such sweep", "paper", "sensitivity", "network"]),
+    (["clustr_size=0.5"], ["clustr_size", "did you mean cluster_size?"]),
+    (["noise.dropout_prb=0.1"], ["noise.dropout_prb", "did you mean noise.dropout_prob?"]),
+    (["cluster_size=abc"], ["cluster_size='abc'", "takes a number"]),
+    (["trials=many"], ["trials='many'", "takes a whole number"]),
+    (["cluster_size="], ["cluster_size=''", "takes a number"]),
+    (["cluster_size=,"], ["cluster_size=,", "no empty items"]),
+    (["cluster_size=0.5,"], ["cluster_size=0.5,", "no empty items"]),
+    (["cluster_size=range(1,1)"], ["cluster_size=range(1,1)", "empty"]),
+    (["cluster_size=0.5,0.05"], ["cluster_size=0.05", "overlap"]),  # one bad grid point
+    (["trials=10,20"], ["trials=10,20", "takes one value"]),
+]
+
+
+@pytest.mark.parametrize("overrides,says", BAD, ids=[" ".join(o) for o, _ in BAD])
+def test_bad_input_is_refused_before_anything_runs(tmp_path, overrides, says):
+    out = tmp_path / "run"
+    with pytest.raises(ConfigError) as err:
+        sweep.run_sweep([*TINY, *overrides], out_dir=out)
+    msg = str(err.value)
+    assert "\n" not in msg
+    for part in says:
+        assert part in msg, msg
+    assert not out.exists()  # refused before an output directory (or a compilation)
+
+
+def test_the_command_line_says_it_in_one_line_and_exits_nonzero(tmp_path):
+    cmd = [sys.executable, "-m", "jaxnav.sweep", *TINY, "noise.dropout_prob=2",
+           f"hydra.run.dir={tmp_path / 'r'}"]
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "jaxnav.sweep: error: noise.dropout_prob=2.0: not allowed; noise.dropout_prob must be "
+        "in [0, 1]"]
+    assert "Traceback" not in proc.stderr and not (tmp_path / "r").exists()
+    full = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                          env={**env, "HYDRA_FULL_ERROR": "1"})
+    assert full.returncode != 0 and "Traceback" in full.stderr  # asked for: shown
+
+
+# --- numerical faults -------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def exp1():
+    params, static = config.paper_params(1, "paper", ["duration_s=6"])
+    return params, static
+
+
+def _batch_from(params, static, states, keys):
+    """Run trials from given states; ``params`` is one Params for all, or a list, one each."""
+    p = jax.tree.map(jnp.asarray, batch.stack(params) if isinstance(params, list)
+                     else batch.broadcast(params, len(keys)))
+    noise_keys = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
+    final, rec = jax.jit(jax.vmap(lambda pp, s, k: rollout.rollout_from(pp, s, k, static, True))
+                         )(p, states, noise_keys)
+    res = jax.vmap(rollout.results)(p, final)
+    return {k: np.asarray(v) for k, v in res.items()}, jax.tree.map(np.asarray, rec)
+
+
+def test_a_diverged_trial_is_flagged_frozen_and_spoils_nothing(exp1):
+    params, static = exp1
+    keys = batch.trial_keys(0, np.arange(6))
+    p = jax.tree.map(jnp.asarray, batch.broadcast(params, 6))
+    states = jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
+    clean, _ = _batch_from(params, static, states, keys)
+    # Trial 2's wheels hold a NaN from the start: its state is non-finite after one step.
+    speed = states.wheels.speed.at[2, 0, 0].set(jnp.nan)
+    broken = states._replace(wheels=states.wheels._replace(speed=speed))
+    res, rec = _batch_from(params, static, broken, keys)
+    assert res["diverged"].tolist() == [False, False, True, False, False, False]
+    assert not res["success"][2]
+    # It stopped changing: the true pose after the fault stays where it was.
+    assert np.all(rec.pose[2, 1:] == rec.pose[2, 1]) and not rec.active[2, 2:].any()
+    for k in clean:  # the other trials are untouched, bit for bit
+        np.testing.assert_array_equal(np.delete(res[k], 2), np.delete(clean[k], 2), err_msg=k)
+    # The summary counts it and leaves it out of the error statistics.
+    df = pd.DataFrame(res)
+    row = stats.summarize_group(df)
+    assert row["n_diverged"] == 1 and row["n_excluded"] >= 1
+    ok = df[~df.diverged & ~df.out_of_bounds]
+    assert row["tracking_rms_mean_m"] == pytest.approx(ok.tracking_rms_m.mean())
+    assert np.isfinite(row["tracking_rms_mean_m"])
+
+
+def test_leaving_the_mat_is_flagged_when_it_happens():
+    params, static = config.paper_params(1, "paper", ["duration_s=20"])
+    keys = batch.trial_keys(0, np.arange(4))
+    p = jax.tree.map(jnp.asarray, batch.broadcast(params, 4))
+    states = jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
+    # Exp 1 starts near the mat's edge; descending the trench instead of ascending it drives
+    # the cluster off the mat within seconds.
+    away = params._replace(nav=params.nav._replace(direction=-params.nav.direction))
+    res, rec = _batch_from(away, static, states, keys)
+    half = float(params.field.half_size_m)
+    off = (np.abs(rec.pose[..., :2]) > half).any(axis=(-1, -2))  # (trial, step)
+    assert off.any(axis=1).all() and res["out_of_bounds"].all() and not res["success"].any()
+    first = np.argmax(off, axis=1)
+    assert (first > 0).all()  # they started on the mat and left it
+    np.testing.assert_allclose(res["t_out_of_bounds_s"], rec.t_s[np.arange(4), first])
+    assert not rec.active[np.arange(4), first + 1].any()  # and stopped there
+
+
+def test_a_collapsed_formation_is_flagged(exp1):
+    params, static = exp1
+    keys = batch.trial_keys(0, np.arange(4))
+    p = jax.tree.map(jnp.asarray, batch.broadcast(params, 4))
+    states = jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
+    res, rec = _batch_from(params, static, states, keys)
+    # Minimum separation against a brute-force pass over the recorded poses.
+    xy = rec.pose[..., :2]
+    d = np.linalg.norm(xy[:, :, :, None] - xy[:, :, None, :], axis=-1)
+    d[:, :, np.arange(5), np.arange(5)] = np.inf
+    d = np.where(rec.active[:, :, None, None], d, np.inf)
+    np.testing.assert_allclose(res["min_separation_m"], d.min(axis=(1, 2, 3)), rtol=1e-5)
+    assert not res["collapsed"].any() and np.isnan(res["t_collapse_s"]).all()
+    # Robots 0.7 m across in a 0.5 m formation: collapsed from the first sample.
+    fat = params._replace(robot=params.robot._replace(body_radius_m=np.float32(0.35)))
+    res, _ = _batch_from(fat, static, states, keys)
+    assert res["collapsed"].all() and (res["t_collapse_s"] == 0).all()
+    assert not res["success"].any()
+
+
+# --- interrupted sweeps -------------------------------------------------------------------
+
+RESUMABLE = ["duration_s=8", "trials=200", "chunk_size=32", "record=0", "figures=false",
+             "cluster_size=0.5,0.6"]
+
+
+def _start(args, run_dir):
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    return subprocess.Popen([sys.executable, "-m", "jaxnav.sweep", *args,
+                             f"hydra.run.dir={run_dir}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _wait_for_chunks(run_dir, n, proc, timeout=300):
+    t0 = time.time()
+    while len(list((run_dir / "chunks").glob("rows_*.parquet"))) < n:
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t0 < timeout
+        time.sleep(0.2)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    run = tmp_path_factory.mktemp("whole")
+    proc = _start(RESUMABLE, run)
+    assert proc.wait(timeout=600) == 0, proc.communicate()
+    return run
+
+
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
+def test_a_killed_sweep_resumes_to_the_same_rows(tmp_path, uninterrupted, how):
+    run = tmp_path / "run"
+    proc = _start(RESUMABLE, run)
+    _wait_for_chunks(run, 2, proc)
+    proc.send_signal(how)
+    _, err = proc.communicate(timeout=120)
+    if how == signal.SIGTERM:
+        assert proc.returncode == 130 and f"resume={run}" in err
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    kept = sorted(p.name for p in (run / "chunks").glob("rows_*.parquet"))
+    assert len(kept) >= 2 and not (run / "results.parquet").exists()  # part done
+    done = subprocess.run([sys.executable, "-m", "jaxnav.sweep", f"resume={run}"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert f"rows already in {run / 'chunks'}" in (run / "sweep.log").read_text()
+    pd.testing.assert_frame_equal(pd.read_parquet(run / "results.parquet"),
+                                  pd.read_parquet(uninterrupted / "results.parquet"),
+                                  check_exact=True)
+    pd.testing.assert_frame_equal(pd.read_csv(run / "summary.csv"),
+                                  pd.read_csv(uninterrupted / "summary.csv"), check_exact=True)
+
+
+def test_another_sweep_into_a_used_directory_is_refused(uninterrupted):
+    before = pd.read_parquet(uninterrupted / "results.parquet")
+    other = [a.replace("0.5,0.6", "0.5,0.7") for a in RESUMABLE]
+    with pytest.raises(ConfigError, match="holds another sweep's results .*axes"):
+        sweep.run_sweep(other, out_dir=uninterrupted)
+    pd.testing.assert_frame_equal(pd.read_parquet(uninterrupted / "results.parquet"), before)
+    with pytest.raises(ConfigError, match="no sweep to resume"):
+        sweep.run_sweep([f"resume={uninterrupted / 'nothing'}"])
+
+
+# --- reproducibility ------------------------------------------------------------------------
+
+
+def test_same_seed_same_rows_other_seed_other_rows(tmp_path, uninterrupted):
+    again, _ = sweep.run_sweep(RESUMABLE, out_dir=tmp_path / "again")
+    pd.testing.assert_frame_equal(again, pd.read_parquet(uninterrupted / "results.parquet"),
+                                  check_exact=True)
+    other, _ = sweep.run_sweep([*RESUMABLE, "seed=1"], out_dir=tmp_path / "seed1")
+    assert (other.seed == 1).all()
+    assert (other.final_x_m != again.final_x_m).mean() > 0.9
+
+
+def test_every_run_records_its_config_versions_and_commit(uninterrupted):
+    prov = yaml.safe_load((uninterrupted / "provenance.yaml").read_text())
+    import jaxnav
+
+    assert prov["jaxnav"] == jaxnav.__version__
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                            cwd=os.path.dirname(jaxnav.__file__)).stdout.strip()
+    assert prov["git_commit"] == (commit or None)
+    for lib in ("jax", "jaxlib", "numpy", "hydra-core"):
+        assert prov["versions"][lib], lib
+    assert prov["versions"]["jax"] == jax.__version__
+    assert prov["versions"]["numpy"] == np.__version__
+    cfg = yaml.safe_load((uninterrupted / "config.yaml").read_text())
+    assert cfg["trials"] == 200 and cfg["noise"]["dropout_prob"] == pytest.approx(0.15)
