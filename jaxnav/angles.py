@@ -1,10 +1,10 @@
 """Angle arithmetic shared by the layers: wrapping, ``atan2`` and small rotations.
 
 Every servo step evaluates dozens of angles (eqs. 10-22, heading wraps, robot rotations). On
-a CPU, XLA lowers ``atan2`` to a scalar library call (about 150 multiplies' worth per element,
-measured by ``python -m jaxnav.bench --ops``) and ``sin``/``cos`` to about 30; these forms use
-only multiplies, adds and selects, so XLA vectorises them, and they stay within a few float32
-ulps of the library functions (tests/test_angles.py).
+a CPU, XLA's ``atan2`` costs about 35 multiply-adds per element and a wrap by
+``atan2(sin, cos)`` about 50 (``python -m jaxnav.bench --ops``); these forms use only
+multiplies, adds and selects, which XLA vectorises, and they stay within a few float32 ulps
+of NumPy's float64 functions (tests/test_angles.py).
 """
 
 from __future__ import annotations

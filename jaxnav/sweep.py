@@ -454,8 +454,19 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt  # SIGTERM ends the sweep as Ctrl-C does: finished chunks are kept
 
 
+def use_compilation_cache() -> None:
+    """Keep compiled programs in JAX's persistent cache (``JAXNAV_CACHE_DIR``, default
+    ``~/.cache/jaxnav/xla``; ``JAXNAV_CACHE_DIR=`` turns it off), so that running a sweep's
+    program again, with any grid values, loads it instead of compiling it."""
+    path = os.environ.get("JAXNAV_CACHE_DIR", str(Path.home() / ".cache" / "jaxnav" / "xla"))
+    if path:
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
 def main(argv: list[str] | None = None) -> None:
     use_all_cpu_cores()
+    use_compilation_cache()
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
     signal.signal(signal.SIGTERM, _interrupt)
     argv = sys.argv[1:] if argv is None else argv
