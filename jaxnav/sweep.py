@@ -6,10 +6,11 @@ makes a sweep axis, and all axes together form a Cartesian grid. ``sweep=NAME`` 
 overrides of ``sweeps/NAME.yaml`` (the command line's own come after them and win).
 
 The whole grid times ``trials`` runs as one compiled program: grid points and trials
-flattened into one batch axis, in fixed-size chunks (the last one padded), each chunk sharded
-across all local JAX devices. Trial k's key is ``fold_in(key(seed), k)`` at every grid point
-(common random numbers), so its result does not depend on the chunk, the devices or the rest
-of the grid.
+flattened into one batch axis, in fixed-size chunks (the last one padded), each chunk split
+evenly across all local JAX devices. Trial k's key is ``fold_in(key(seed), k)`` at every grid
+point (common random numbers), so its result does not depend on the chunk, the devices or the
+rest of the grid. Values are validated before anything compiles; chunks are written as they
+finish, and ``resume=DIR`` finishes an interrupted sweep.
 """
 
 from __future__ import annotations
@@ -225,9 +226,10 @@ class Runner:
     result must not depend on the device count.
     """
 
-    def __init__(self, static: rollout.Static, seed: int, record: bool, params_grid):
+    def __init__(self, static: rollout.Static, seed: int, record: bool, params_grid,
+                 devices: list | None = None):
         self.traces = 0
-        self.devices = jax.local_devices()
+        self.devices = devices or jax.local_devices()
         self.n_devices = len(self.devices)
         self._grids = [jax.device_put(params_grid, d) for d in self.devices]
         self._compiled: dict[int, list] = {}
@@ -389,8 +391,8 @@ def _run(plan: Plan, grid, out: Path, progress: bool):
     if n_rec > 0:
         traces += _record(plan, points, params_grid, static, seed, n_rec,
                           int(cfg0.record_every), out)
-    log.info("sweep: %d program(s) compiled in all, each once per device; wrote %s", traces,
-             out)
+    log.info("sweep: %d program(s) compiled in all (the batch's once per device); wrote %s",
+             traces, out)
     if cfg0.figures:
         from analysis import figures  # the analysis package reads what a sweep writes
 
@@ -428,7 +430,9 @@ def trajectories_frame(rec: rollout.Record, every: int = 1) -> pd.DataFrame:
 def _record(plan, points, params_grid, static, seed, n_rec, every, out: Path) -> int:
     """Re-run the first ``n_rec`` trials of every grid point with per-step records; returns
     the number of compilations this took."""
-    runner = Runner(static, seed, record=True, params_grid=params_grid)
+    # A few trials: one device, so one compilation instead of one per device.
+    runner = Runner(static, seed, record=True, params_grid=params_grid,
+                    devices=jax.local_devices()[:1])
     gi = np.repeat(np.arange(len(points)), n_rec)
     ti = np.tile(np.arange(n_rec), len(points))
     _, rec = runner(gi, ti, runner.chunk_size(len(gi), len(gi)))
