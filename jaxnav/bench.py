@@ -109,23 +109,26 @@ def ops(n: int = 1 << 16, reps: int = 200) -> dict[str, float]:
     return out
 
 
+def _positive(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text}: must be a positive integer")
+    return value
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(prog="python -m jaxnav.bench", description=__doc__.split(
         "\n\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the figures to FILE as JSON")
-    parser.add_argument("--batches", type=int, nargs="+", default=[256, 1024, 4096, 16384])
-    parser.add_argument("--steps", type=int, default=None,
+    parser.add_argument("--batches", type=_positive, nargs="+",
+                        default=[256, 1024, 4096, 16384])
+    parser.add_argument("--steps", type=_positive, default=None,
                         help="servo steps per trial (default: the scenario's 120 s)")
-    parser.add_argument("--numpy-trials", type=int, default=2)
-    parser.add_argument("--numpy-steps", type=int, default=100)
+    parser.add_argument("--numpy-trials", type=_positive, default=2)
+    parser.add_argument("--numpy-steps", type=_positive, default=100)
     parser.add_argument("--ops", action="store_true", help="also time single XLA operations")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of the scenario")
     args = parser.parse_args(argv)
-    for name in ("batches", "steps", "numpy_trials", "numpy_steps"):
-        values = getattr(args, name)
-        for v in (values if isinstance(values, list) else [values]):
-            if v is not None and v <= 0:
-                parser.error(f"--{name.replace('_', '-')}={v}: must be a positive integer")
 
     from jaxnav import sweep
 

@@ -163,24 +163,27 @@ class Config:
 _MAX_SUBSTEP_TURN_RAD = 1.0
 
 
+def _schema_fields(schema=None, prefix: str = ""):
+    """(dotted key, dataclass field) of every leaf of the schema, depth first."""
+    for f in dataclasses.fields(schema or Config):
+        sub = f.default_factory if f.default_factory is not dataclasses.MISSING else None
+        if dataclasses.is_dataclass(sub):
+            yield from _schema_fields(sub, f"{prefix}{f.name}.")
+        else:
+            yield prefix + f.name, f
+
+
 def validate(cfg: DictConfig) -> None:
     """Check every value against its allowed range, and the rules between values; raise
     :class:`ConfigError` naming the first bad one (before anything is built or compiled)."""
 
-    def walk(schema, node, prefix):
-        for f in dataclasses.fields(schema):
-            key, value = prefix + f.name, node[f.name]
-            if dataclasses.is_dataclass(f.default_factory if f.default_factory
-                                        is not dataclasses.MISSING else None):
-                walk(f.default_factory, value, key + ".")
-                continue
-            allowed = f.metadata.get("allowed")
-            number = isinstance(value, int | float) and not isinstance(value, bool)
-            if allowed is not None and value is not None and not (
-                    (not number or math.isfinite(value)) and allowed.admits(value)):
-                raise ConfigError(f"{key}={value}: not allowed; {key} must be {allowed}")
-
-    walk(Config, cfg, "")
+    for key, f in _schema_fields():
+        value = OmegaConf.select(cfg, key)
+        allowed = f.metadata.get("allowed")
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        if allowed is not None and value is not None and not (
+                (not number or math.isfinite(value)) and allowed.admits(value)):
+            raise ConfigError(f"{key}={value}: not allowed; {key} must be {allowed}")
     sc, nz, rb, sim = cfg.scenario, cfg.noise, cfg.robot, cfg.sim
     size = sc.cluster_size if cfg.cluster_size is None else cfg.cluster_size
     duration = sc.duration_s if cfg.duration_s is None else cfg.duration_s
@@ -235,13 +238,8 @@ def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
 
 
 def known_keys() -> list[str]:
-    """Every dotted key of the schema, and the config groups."""
-    def walk(schema, prefix):
-        for f in dataclasses.fields(schema):
-            sub = f.default_factory if f.default_factory is not dataclasses.MISSING else None
-            yield from (walk(sub, f"{prefix}{f.name}.") if dataclasses.is_dataclass(sub)
-                        else [prefix + f.name])
-    return list(walk(Config, ""))
+    """Every dotted key of the schema."""
+    return [key for key, _ in _schema_fields()]
 
 
 OVERRIDE_FORMS = ("write key=value, a comma list (key=a,b) or a range "

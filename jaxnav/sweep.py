@@ -192,10 +192,10 @@ def provenance() -> dict:
             "versions": versions, "devices": [str(d) for d in jax.local_devices()]}
 
 
-def _identity(plan: Plan, points, static: rollout.Static, trials: int, seed: int) -> dict:
-    """What makes a sweep's rows: equal identities give equal rows, whatever the chunking or
-    the devices, so their chunks may be combined."""
-    prov = provenance()
+def _identity(plan: Plan, points, static: rollout.Static, trials: int, seed: int,
+              prov: dict) -> dict:
+    """What makes a sweep's rows (``prov``: :func:`provenance`): equal identities give equal
+    rows, whatever the chunking or the devices, so their chunks may be combined."""
     return {"fixed": plan.fixed, "axes": [{k: v} for k, v in plan.axes], "points": points,
             "n_steps": static.n_steps, "trials": trials, "seed": seed,
             "jaxnav": prov["jaxnav"], "git_commit": prov["git_commit"]}
@@ -330,7 +330,8 @@ def _run(plan: Plan, grid, out: Path, progress: bool):
     cfg0 = cfgs[0]
     trials, seed = int(cfg0.trials), int(cfg0.seed)
     n_total = len(points) * trials
-    identity = _identity(plan, points, static, trials, seed)
+    prov = provenance()
+    identity = _identity(plan, points, static, trials, seed, prov)
     chunks_dir = out / "chunks"
     if (out / "sweep.yaml").exists():
         held = yaml.safe_load((out / "sweep.yaml").read_text()).get("identity")
@@ -347,7 +348,7 @@ def _run(plan: Plan, grid, out: Path, progress: bool):
          "points": points, "n_steps": static.n_steps, "chunk_size": chunk,
          "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False))
     _write_atomic(out / "provenance.yaml", yaml.safe_dump(
-        {**provenance(), "argv": sys.argv, "date": datetime.datetime.now().isoformat()},
+        {**prov, "argv": sys.argv, "date": datetime.datetime.now().isoformat()},
         sort_keys=False))
     chunks_dir.mkdir(exist_ok=True)
     done = _chunks_done(chunks_dir, n_total)
@@ -478,8 +479,6 @@ def main(argv: list[str] | None = None) -> None:
     try:
         plan = parse(argv)
         out = _out_dir(plan.resume or plan.run_dir)
-        if plan.resume and not plan.fixed and not plan.axes and (out / "sweep.yaml").exists():
-            plan = load_plan(out)
         _, summary = run_sweep(argv, out_dir=out, progress=True)
     except ConfigError as err:
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
@@ -491,7 +490,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"\njaxnav.sweep: interrupted{where}; to finish the sweep run: "
               f"python -m jaxnav.sweep resume={out}", file=sys.stderr)
         sys.exit(130)
-    show = [*plan.swept, "n", "success_rate", "success_lo", "success_hi",
+    swept = list(summary.columns[1:summary.columns.get_loc("n")])  # after grid_point
+    show = [*swept, "n", "success_rate", "success_lo", "success_hi",
             "tracking_rms_mean_m", "tracking_rms_median_m", "tracking_rms_p95_m",
             "t_acquire_median_s", "n_excluded"]
     with pd.option_context("display.width", 200, "display.max_columns", 40):

@@ -92,10 +92,16 @@ def exp1():
     return params, static
 
 
+def _starts(params, static, n):
+    """Keys and initial states of trials 0..n-1."""
+    keys = batch.trial_keys(0, np.arange(n))
+    p = jax.tree.map(jnp.asarray, batch.broadcast(params, n))
+    return keys, jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
+
+
 def _batch_from(params, static, states, keys):
-    """Run trials from given states; ``params`` is one Params for all, or a list, one each."""
-    p = jax.tree.map(jnp.asarray, batch.stack(params) if isinstance(params, list)
-                     else batch.broadcast(params, len(keys)))
+    """Run trials with ``params`` from given states, recording every step."""
+    p = jax.tree.map(jnp.asarray, batch.broadcast(params, len(keys)))
     noise_keys = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
     final, rec = jax.jit(jax.vmap(lambda pp, s, k: rollout.rollout_from(pp, s, k, static, True))
                          )(p, states, noise_keys)
@@ -105,9 +111,7 @@ def _batch_from(params, static, states, keys):
 
 def test_a_diverged_trial_is_flagged_frozen_and_spoils_nothing(exp1):
     params, static = exp1
-    keys = batch.trial_keys(0, np.arange(6))
-    p = jax.tree.map(jnp.asarray, batch.broadcast(params, 6))
-    states = jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
+    keys, states = _starts(params, static, 6)
     clean, _ = _batch_from(params, static, states, keys)
     # Trial 2's wheels hold a NaN from the start: its state is non-finite after one step.
     speed = states.wheels.speed.at[2, 0, 0].set(jnp.nan)
@@ -130,9 +134,7 @@ def test_a_diverged_trial_is_flagged_frozen_and_spoils_nothing(exp1):
 
 def test_leaving_the_mat_is_flagged_when_it_happens():
     params, static = config.paper_params(1, "paper", ["duration_s=20"])
-    keys = batch.trial_keys(0, np.arange(4))
-    p = jax.tree.map(jnp.asarray, batch.broadcast(params, 4))
-    states = jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
+    keys, states = _starts(params, static, 4)
     # Exp 1 starts near the mat's edge; descending the trench instead of ascending it drives
     # the cluster off the mat within seconds.
     away = params._replace(nav=params.nav._replace(direction=-params.nav.direction))
@@ -148,9 +150,7 @@ def test_leaving_the_mat_is_flagged_when_it_happens():
 
 def test_a_collapsed_formation_is_flagged(exp1):
     params, static = exp1
-    keys = batch.trial_keys(0, np.arange(4))
-    p = jax.tree.map(jnp.asarray, batch.broadcast(params, 4))
-    states = jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
+    keys, states = _starts(params, static, 4)
     res, rec = _batch_from(params, static, states, keys)
     # Minimum separation against a brute-force pass over the recorded poses.
     xy = rec.pose[..., :2]
