@@ -168,7 +168,9 @@ def test_a_collapsed_formation_is_flagged(exp1):
 
 # --- interrupted sweeps -------------------------------------------------------------------
 
-RESUMABLE = ["duration_s=8", "trials=200", "chunk_size=32", "record=0", "figures=false",
+# Chunks of about a second each, so that the kill lands mid-sweep even when the compiled
+# program comes from the cache.
+RESUMABLE = ["duration_s=120", "trials=1024", "chunk_size=256", "record=0", "figures=false",
              "cluster_size=0.5,0.6"]
 
 
@@ -184,7 +186,7 @@ def _wait_for_chunks(run_dir, n, proc, timeout=300):
     while len(list((run_dir / "chunks").glob("rows_*.parquet"))) < n:
         assert proc.poll() is None, proc.communicate()
         assert time.time() - t0 < timeout
-        time.sleep(0.2)
+        time.sleep(0.05)
 
 
 @pytest.fixture(scope="module")
@@ -254,4 +256,4 @@ def test_every_run_records_its_config_versions_and_commit(uninterrupted):
     assert prov["versions"]["jax"] == jax.__version__
     assert prov["versions"]["numpy"] == np.__version__
     cfg = yaml.safe_load((uninterrupted / "config.yaml").read_text())
-    assert cfg["trials"] == 200 and cfg["noise"]["dropout_prob"] == pytest.approx(0.15)
+    assert cfg["trials"] == 1024 and cfg["noise"]["dropout_prob"] == pytest.approx(0.15)
