@@ -14,6 +14,8 @@ record_every: 1     # keep every n-th servo step of recorded trials
 figures: true       # write figures/ (python -m analysis.figures) when the sweep ends
 sweep: null         # a named sweep from sweeps/
 resume: null        # a sweep's output directory: finish it (runs only the missing chunks)
+shards: 1           # jobs to split the batch into (>1: launched by hydra/launcher=..., then merged)
+shard: null         # run only this shard (0-based) of `shards`, and do not merge (launchers set it)
 # d_i setpoint [m]; null takes the scenario's (the paper's) cluster size.
 cluster_size: null
 # trial length [s]; null takes the scenario's duration.

@@ -156,6 +156,8 @@ class Config:
     figures: bool = True
     sweep: str | None = None
     resume: str | None = None
+    shards: int = _param(1, AT_LEAST_1)
+    shard: int | None = _param(None, NON_NEGATIVE)
 
 
 # Largest turn of one robot substep that angles.small_rotation covers (|a| <= 0.5 rad for
@@ -206,6 +208,9 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(
             f"noise.banding_wavelength_min_m={nz.banding_wavelength_min_m:g}: above "
             f"banding_wavelength_max_m={nz.banding_wavelength_max_m:g}; min must be <= max")
+    if cfg.shard is not None and cfg.shard >= cfg.shards:
+        raise ConfigError(f"shard={cfg.shard}: no such shard of shards={cfg.shards}; shard must "
+                          f"be in [0, {cfg.shards - 1}]")
     if sim.robot_hz < sim.servo_hz:
         raise ConfigError(f"sim.robot_hz={sim.robot_hz:g}: below sim.servo_hz="
                           f"{sim.servo_hz:g}; the robots must run at least at the servo rate")

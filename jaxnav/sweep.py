@@ -45,19 +45,29 @@ SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
 # batch widths may round differently, and a trial must not depend on the chunk it ran in.
 LANES = 32
 NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep", "figures",
-             "resume")
+             "resume", "shards", "shard")
+# Keys that change how a sweep runs but none of its rows: a directory's rows may be finished
+# with other values of them.
+ROW_NEUTRAL = ("chunk_size", "figures", "shards", "shard")
 log = logging.getLogger("jaxnav.sweep")
 log.setLevel(logging.INFO)
 
 
 @dataclasses.dataclass
 class Plan:
-    """A parsed command line: overrides for every grid point, and the sweep axes."""
+    """A parsed command line: overrides for every grid point, the sweep axes, and the Hydra
+    overrides that say how shards are launched (``hydra/launcher=...``, ``hydra.launcher.*``)."""
 
     fixed: list[str]
     axes: list[tuple[str, list[str]]]
     run_dir: str | None = None
     resume: str | None = None
+    hydra: list[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def launcher(self) -> bool:
+        """Whether the command line chose a Hydra launcher."""
+        return any(o.startswith("hydra/launcher=") for o in self.hydra)
 
     @property
     def swept(self) -> list[str]:
@@ -99,11 +109,13 @@ def parse(argv: list[str]) -> Plan:
                   else [ov.get_value_element_as_str()])
         if not values:
             raise ConfigError(f"{ov.input_line}: the list of values is empty")
-        if key in ("hydra.run.dir", "hydra.sweep.dir"):
-            plan.run_dir = values[0]
+        if key in ("hydra.run.dir", "hydra.sweep.dir", "resume"):
+            path = str(ov.value()) if not ov.is_sweep_override() else values[0]  # unquoted
+            plan.run_dir, plan.resume = ((path, plan.resume) if key != "resume"
+                                         else (plan.run_dir, path))
             continue
-        if key == "resume":
-            plan.resume = values[0]
+        if key.startswith(("hydra.", "hydra/")):
+            plan.hydra.append(ov.input_line)
             continue
         if len(values) > 1 and key in NOT_SWEPT:
             raise ConfigError(f"{key}={','.join(values)}: {key} takes one value, not a list")
@@ -124,11 +136,35 @@ def column_value(v: str):
         return v
 
 
+def _key(override: str) -> str:
+    return override.split("=", 1)[0]
+
+
+def read_meta(run_dir: str | Path) -> dict:
+    """A run directory's ``sweep.yaml``: what the sweep is and how it was cut."""
+    path = Path(run_dir) / "sweep.yaml"
+    if not path.exists():
+        raise ConfigError(f"{run_dir}: no sweep there (no sweep.yaml)")
+    return yaml.safe_load(path.read_text())
+
+
 def load_plan(run_dir: str | Path) -> Plan:
     """The :class:`Plan` a run directory's ``sweep.yaml`` records (axes in their order)."""
-    meta = yaml.safe_load((Path(run_dir) / "sweep.yaml").read_text())
+    meta = read_meta(run_dir)
     return Plan(list(meta["fixed"]),
-                [(k, [str(x) for x in v]) for ax in meta["axes"] for k, v in ax.items()])
+                [(k, [str(x) for x in v]) for ax in meta["axes"] for k, v in ax.items()],
+                hydra=list(meta.get("hydra", [])))
+
+
+def shard_rows(n_total: int, shards: int, shard: int) -> tuple[int, int]:
+    """Rows [a, b) of shard ``shard`` of ``shards``: contiguous, sizes within one of each
+    other."""
+    return shard * n_total // shards, (shard + 1) * n_total // shards
+
+
+class IncompleteSweep(RuntimeError):
+    """Some of a sweep's rows (or its recorded trials) are not in its directory yet; the
+    message names the shards and what they lack."""
 
 
 def _out_dir(run_dir: str | Path | None) -> Path:
@@ -137,7 +173,7 @@ def _out_dir(run_dir: str | Path | None) -> Path:
 
 
 def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
-              ) -> tuple[pd.DataFrame, pd.DataFrame]:
+              ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """Run a sweep as the command line does; returns (results, summary) DataFrames and writes
     them, with the resolved config, recorded trajectories and a log, to the output directory
     (``out_dir``, else ``resume=``, else ``hydra.run.dir=``, else ``outputs/DATE/TIME``).
@@ -146,20 +182,47 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
     :class:`~jaxnav.config.ConfigError`). Each chunk's rows are written to ``chunks/`` as it
     finishes; a directory that holds chunks of the same sweep is resumed (only the missing
     rows run), one that holds another sweep's refuses.
+
+    ``shards=N`` (N > 1) or a ``hydra/launcher=`` runs the rows as N jobs through that Hydra
+    launcher (:mod:`jaxnav.launch`), only the shards with rows missing, then merges them
+    (:func:`finish`); a shard that fails raises :class:`IncompleteSweep` naming it.
+    ``shard=I`` runs only shard I's rows in this process and returns None (merge them with
+    ``python -m jaxnav.merge DIR``).
     """
     plan = parse(overrides)
     if plan.resume and not (Path(plan.resume) / "sweep.yaml").exists():
         raise ConfigError(f"resume={plan.resume}: no sweep to resume there (no sweep.yaml)")
-    if plan.resume and not plan.fixed and not plan.axes:
-        plan = dataclasses.replace(load_plan(plan.resume), resume=plan.resume)
+    if plan.resume and not plan.axes and all(_key(f) in ROW_NEUTRAL for f in plan.fixed):
+        held = load_plan(plan.resume)  # resume=DIR alone (or with how to run it)
+        given = {_key(f) for f in plan.fixed}
+        plan = dataclasses.replace(
+            held, fixed=[f for f in held.fixed if _key(f) not in given] + plan.fixed,
+            resume=plan.resume, hydra=plan.hydra or held.hydra)
     grid = _build_grid(plan)  # validates every grid point
+    cfg0 = grid[1][0]
     out = _out_dir(out_dir or plan.resume or plan.run_dir)
+    launching = cfg0.shard is None and (int(cfg0.shards) > 1 or plan.launcher)
+    if launching:
+        from jaxnav import launch
+
+        launcher = launch.configure(plan.hydra, out)  # a bad launcher is bad input too
     out.mkdir(parents=True, exist_ok=True)
     handler = logging.FileHandler(out / "sweep.log")
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
     log.addHandler(handler)
     try:
-        return _run(plan, grid, out, progress)
+        _prepare(plan, grid, out)
+        n_total = len(grid[0]) * int(cfg0.trials)
+        if cfg0.shard is not None:
+            shard = int(cfg0.shard)
+            _work(grid, out, shard_rows(n_total, int(cfg0.shards), shard), shard == 0,
+                  progress)
+            return None
+        if launching:
+            launcher.run(out, sorted(pending(out)), int(cfg0.shards))
+        else:
+            _work(grid, out, (0, n_total), True, progress)
+        return finish(out)
     finally:
         log.removeHandler(handler)
         handler.close()
@@ -195,8 +258,9 @@ def provenance() -> dict:
 def _identity(plan: Plan, points, static: rollout.Static, trials: int, seed: int,
               prov: dict) -> dict:
     """What makes a sweep's rows (``prov``: :func:`provenance`): equal identities give equal
-    rows, whatever the chunking or the devices, so their chunks may be combined."""
-    return {"fixed": plan.fixed, "axes": [{k: v} for k, v in plan.axes], "points": points,
+    rows, whatever the chunking, the shards or the devices, so their chunks may be combined."""
+    return {"fixed": [f for f in plan.fixed if _key(f) not in ROW_NEUTRAL],
+            "axes": [{k: v} for k, v in plan.axes], "points": points,
             "n_steps": static.n_steps, "trials": trials, "seed": seed,
             "jaxnav": prov["jaxnav"], "git_commit": prov["git_commit"]}
 
@@ -295,20 +359,23 @@ def _write_atomic(path: Path, data) -> None:
     temporary file in the same directory, then a rename, so a killed process leaves the old
     file or the new one, never half of one."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    if isinstance(data, pd.DataFrame):
-        if path.suffix == ".csv":
-            data.to_csv(tmp, index=False)
+    try:
+        if isinstance(data, pd.DataFrame):
+            if path.suffix == ".csv":
+                data.to_csv(tmp, index=False)
+            else:
+                data.to_parquet(tmp, index=False)
         else:
-            data.to_parquet(tmp, index=False)
-    else:
-        tmp.write_text(data)
-    os.replace(tmp, path)
+            tmp.write_text(data)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _chunks_done(chunks_dir: Path, n_total: int) -> list[tuple[int, int]]:
     """Row ranges [a, b) of the chunk files present, in order (non-overlapping)."""
     ranges = []
-    for f in sorted(chunks_dir.glob("rows_*_*.parquet")):
+    for f in sorted(p for p in chunks_dir.glob("rows_*_*.parquet") if p.is_file()):
         a, b = (int(x) for x in f.stem.split("_")[1:])
         if b <= n_total and (not ranges or a >= ranges[-1][1]):
             ranges.append((a, b))
@@ -325,61 +392,130 @@ def _missing(done: list[tuple[int, int]], n_total: int) -> list[tuple[int, int]]
     return gaps + ([(at, n_total)] if at < n_total else [])
 
 
-def _run(plan: Plan, grid, out: Path, progress: bool):
-    points, cfgs, params_grid, static = grid
+def _prepare(plan: Plan, grid, out: Path) -> None:
+    """Refuse a directory that holds another sweep's rows; write what this sweep is
+    (``config.yaml``, ``sweep.yaml``, ``provenance.yaml``). A shard's job (``shard=I``) writes
+    its provenance to ``shards/I/`` and the rest only where none is yet."""
+    points, cfgs, _, static = grid
     cfg0 = cfgs[0]
-    trials, seed = int(cfg0.trials), int(cfg0.seed)
-    n_total = len(points) * trials
     prov = provenance()
-    identity = _identity(plan, points, static, trials, seed, prov)
-    chunks_dir = out / "chunks"
-    if (out / "sweep.yaml").exists():
-        held = yaml.safe_load((out / "sweep.yaml").read_text()).get("identity")
+    identity = _identity(plan, points, static, int(cfg0.trials), int(cfg0.seed), prov)
+    meta_path = out / "sweep.yaml"
+    if meta_path.exists():
+        held = read_meta(out).get("identity")
         if held != identity:
             diff = sorted(k for k in set(identity) | set(held or {})
                           if (held or {}).get(k) != identity.get(k))
             raise ConfigError(f"{out}: holds another sweep's results (it differs in "
                               f"{', '.join(diff)}); choose another hydra.run.dir")
-    runner = Runner(static, seed, record=False, params_grid=params_grid)
-    chunk = runner.chunk_size(int(cfg0.chunk_size), n_total)
-    OmegaConf.save(cfg0, out / "config.yaml")
-    _write_atomic(out / "sweep.yaml", yaml.safe_dump(
-        {"identity": identity, "fixed": plan.fixed, "axes": [{k: v} for k, v in plan.axes],
-         "points": points, "n_steps": static.n_steps, "chunk_size": chunk,
-         "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False))
-    _write_atomic(out / "provenance.yaml", yaml.safe_dump(
-        {**prov, "argv": sys.argv, "date": datetime.datetime.now().isoformat()},
-        sort_keys=False))
+    shard = cfg0.shard
+    if shard is None or not meta_path.exists():
+        _write_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg0))
+        _write_atomic(meta_path, yaml.safe_dump(
+            {"identity": identity, "fixed": [f for f in plan.fixed if _key(f) != "shard"],
+             "hydra": plan.hydra, "axes": [{k: v} for k, v in plan.axes], "points": points,
+             "n_steps": static.n_steps, "trials": int(cfg0.trials), "seed": int(cfg0.seed),
+             "record": min(int(cfg0.record), int(cfg0.trials)),
+             "record_every": int(cfg0.record_every), "figures": bool(cfg0.figures),
+             "chunk_size": int(cfg0.chunk_size), "shards": int(cfg0.shards),
+             "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False))
+    where = out if shard is None else out / "shards" / str(shard)
+    where.mkdir(parents=True, exist_ok=True)
+    _write_atomic(where / "provenance.yaml", yaml.safe_dump(
+        {**prov, "host": platform.node(), "pid": os.getpid(), "argv": sys.argv,
+         "date": datetime.datetime.now().isoformat()}, sort_keys=False))
+
+
+def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) -> None:
+    """Run the rows of ``rows`` = [a, b) that ``chunks/`` lacks, chunk by chunk, each chunk's
+    rows written as it finishes; with ``record``, also the recorded trials, unless
+    ``trajectories.parquet`` is there."""
+    points, cfgs, params_grid, static = grid
+    cfg0 = cfgs[0]
+    trials, seed = int(cfg0.trials), int(cfg0.seed)
+    n_total = len(points) * trials
+    lo, hi = rows
+    chunks_dir = out / "chunks"
     chunks_dir.mkdir(exist_ok=True)
     done = _chunks_done(chunks_dir, n_total)
-    todo = [(a, min(a + chunk, b)) for a, b in _missing(done, n_total)
-            for a in range(a, b, chunk)]
-    log.info("sweep: %d grid point(s) x %d trials = %d trials of %d steps; %d chunk(s) of %d "
-             "to run on %d device(s)%s", len(points), trials, n_total, static.n_steps,
-             len(todo), chunk, runner.n_devices,
-             f", {sum(b - a for a, b in done)} rows already in {chunks_dir}" if done else "")
-
-    flat_grid = np.repeat(np.arange(len(points)), trials)
-    flat_trial = np.tile(np.arange(trials), len(points))
-    t0 = time.perf_counter()
-    for c, (a, b) in enumerate(todo):
-        res, _ = runner(flat_grid[a:b], flat_trial[a:b], chunk)
-        table = pd.DataFrame({"row": np.arange(a, b), **res})
-        _write_atomic(chunks_dir / f"rows_{a:09d}_{b:09d}.parquet", table)
+    gaps = [(max(a, lo), min(b, hi)) for a, b in _missing(done, n_total) if min(b, hi) > max(a, lo)]
+    if gaps:
+        runner = Runner(static, seed, record=False, params_grid=params_grid)
+        chunk = runner.chunk_size(int(cfg0.chunk_size), hi - lo)
+        todo = [(a, min(a + chunk, b)) for a, b in gaps for a in range(a, b, chunk)]
+        log.info("sweep: rows %d..%d of %d (%d grid point(s) x %d trials, %d steps each): "
+                 "%d chunk(s) of %d to run on %d device(s)%s", lo, hi - 1, n_total,
+                 len(points), trials, static.n_steps, len(todo), chunk, runner.n_devices,
+                 f", {hi - lo - sum(b - a for a, b in gaps)} rows already in {chunks_dir}"
+                 if len(gaps) > 1 or gaps[0] != (lo, hi) else "")
+        flat_grid, flat_trial = _flat(len(points), trials)
+        t0 = time.perf_counter()
+        for c, (a, b) in enumerate(todo):
+            res, _ = runner(flat_grid[a:b], flat_trial[a:b], chunk)
+            table = pd.DataFrame({"row": np.arange(a, b), **res})
+            _write_atomic(chunks_dir / f"rows_{a:09d}_{b:09d}.parquet", table)
+            if progress:
+                _progress(c + 1, len(todo), t0)
         if progress:
-            _progress(c + 1, len(todo), t0)
-    if progress and todo:
-        print(file=sys.stderr)
-    elapsed = time.perf_counter() - t0
-    n_run = sum(b - a for a, b in todo)
-    log.info("sweep: batch done, %d program(s) compiled (once per device); %.1f s, %.3g "
-             "cluster-steps/s (compilation included)", runner.traces, elapsed,
-             n_run * static.n_steps / max(elapsed, 1e-9))
+            print(file=sys.stderr)
+        elapsed = time.perf_counter() - t0
+        n_run = sum(b - a for a, b in todo)
+        log.info("sweep: rows done, %d program(s) compiled (once per device); %.1f s, %.3g "
+                 "cluster-steps/s (compilation included)", runner.traces, elapsed,
+                 n_run * static.n_steps / max(elapsed, 1e-9))
+    n_rec = min(int(cfg0.record), trials)
+    if record and n_rec > 0 and not (out / "trajectories.parquet").exists():
+        _record(grid, n_rec, int(cfg0.record_every), out)
 
+
+def _flat(n_points: int, trials: int) -> tuple[np.ndarray, np.ndarray]:
+    """(grid index, trial index) of every row: grid point major, trial minor."""
+    return np.repeat(np.arange(n_points), trials), np.tile(np.arange(trials), n_points)
+
+
+def pending(out: Path) -> dict[int, str]:
+    """What each unfinished shard of the sweep in ``out`` lacks: shard -> its missing rows
+    (and, for shard 0, the recorded trials). Empty when the sweep can be merged."""
+    meta = read_meta(out)
+    n_total = len(meta["points"]) * meta["trials"]
+    missing = _missing(_chunks_done(out / "chunks", n_total), n_total)
+    todo = {}
+    for i in range(meta["shards"]):
+        lo, hi = shard_rows(n_total, meta["shards"], i)
+        parts = [f"rows {max(a, lo)}..{min(b, hi) - 1}" for a, b in missing
+                 if min(b, hi) > max(a, lo)]
+        if i == 0 and meta["record"] > 0 and not (out / "trajectories.parquet").exists():
+            parts.append("the recorded trials")
+        if parts:
+            todo[i] = ", ".join(parts)
+    return todo
+
+
+def finish(out: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Merge the chunks of the sweep in ``out`` into ``results.parquet``, ``summary.csv`` and
+    ``summary.md``, and draw its figures (unless it said ``figures=false``); returns (results,
+    summary). Rows are in the order of one uninterrupted run in one process, whatever the
+    chunks, shards or devices that made them. Raises :class:`IncompleteSweep`, naming the
+    shards that have not finished, while rows are missing."""
+    out = Path(out)
+    meta = read_meta(out)
+    todo = pending(out)
+    if todo:
+        shards = meta["shards"]
+        which = "; ".join(f"shard {i} lacks {what}" + (f" (log: {out / 'shards' / str(i)})"
+                                                        if shards > 1 else "")
+                          for i, what in todo.items())
+        raise IncompleteSweep(
+            f"{out}: {len(todo)} of {shards} shard(s) not finished: {which}; "
+            f"`python -m jaxnav.sweep resume={out}` runs only those, then merges")
+    points, trials, seed = meta["points"], meta["trials"], meta["seed"]
+    n_total = len(points) * trials
+    chunks_dir = out / "chunks"
     metrics = pd.concat([pd.read_parquet(chunks_dir / f"rows_{a:09d}_{b:09d}.parquet")
                          for a, b in _chunks_done(chunks_dir, n_total)], ignore_index=True)
     assert (metrics.pop("row").to_numpy() == np.arange(n_total)).all()
-    swept = plan.swept
+    swept = [k for ax in meta["axes"] for k in ax]
+    flat_grid, flat_trial = _flat(len(points), trials)
     columns = pd.DataFrame([{k: column_value(points[g][k]) for k in swept} for g in flat_grid])
     results = pd.concat([columns, pd.DataFrame({"grid_point": flat_grid, "trial": flat_trial,
                                                 "seed": seed}), metrics], axis=1)
@@ -387,14 +523,8 @@ def _run(plan: Plan, grid, out: Path, progress: bool):
     _write_atomic(out / "results.parquet", results)
     _write_atomic(out / "summary.csv", summary)
     _write_atomic(out / "summary.md", summary.to_markdown(index=False, floatfmt=".4g") + "\n")
-    n_rec = min(int(cfg0.record), trials)
-    traces = runner.traces
-    if n_rec > 0:
-        traces += _record(plan, points, params_grid, static, seed, n_rec,
-                          int(cfg0.record_every), out)
-    log.info("sweep: %d program(s) compiled in all (the batch's once per device); wrote %s",
-             traces, out)
-    if cfg0.figures:
+    log.info("sweep: merged %d rows into %s", n_total, out / "results.parquet")
+    if meta["figures"]:
         from analysis import figures  # the analysis package reads what a sweep writes
 
         written = figures.make_all(out)
@@ -428,22 +558,24 @@ def trajectories_frame(rec: rollout.Record, every: int = 1) -> pd.DataFrame:
     return frame
 
 
-def _record(plan, points, params_grid, static, seed, n_rec, every, out: Path) -> int:
-    """Re-run the first ``n_rec`` trials of every grid point with per-step records; returns
-    the number of compilations this took."""
+def _record(grid, n_rec: int, every: int, out: Path) -> None:
+    """Re-run the first ``n_rec`` trials of every grid point with per-step records and write
+    them to ``trajectories.parquet``."""
+    points, cfgs, params_grid, static = grid
+    swept = list(points[0])
     # A few trials: one device, so one compilation instead of one per device.
-    runner = Runner(static, seed, record=True, params_grid=params_grid,
+    runner = Runner(static, int(cfgs[0].seed), record=True, params_grid=params_grid,
                     devices=jax.local_devices()[:1])
     gi = np.repeat(np.arange(len(points)), n_rec)
     ti = np.tile(np.arange(n_rec), len(points))
     _, rec = runner(gi, ti, runner.chunk_size(len(gi), len(gi)))
     frame = trajectories_frame(rec, every)
-    keys = pd.DataFrame([{**{k: column_value(points[g][k]) for k in plan.swept},
+    keys = pd.DataFrame([{**{k: column_value(points[g][k]) for k in swept},
                           "grid_point": g, "trial": t} for g, t in zip(gi, ti, strict=True)])
     frame = keys.iloc[frame.pop("row")].reset_index(drop=True).join(frame)
     _write_atomic(out / "trajectories.parquet", frame)
-    log.info("sweep: recorded %d trial(s) per grid point in trajectories.parquet", n_rec)
-    return runner.traces
+    log.info("sweep: recorded %d trial(s) per grid point in trajectories.parquet (%d "
+             "program(s) compiled)", n_rec, runner.traces)
 
 
 def use_all_cpu_cores() -> None:
@@ -479,17 +611,29 @@ def main(argv: list[str] | None = None) -> None:
     try:
         plan = parse(argv)
         out = _out_dir(plan.resume or plan.run_dir)
-        _, summary = run_sweep(argv, out_dir=out, progress=True)
+        done = run_sweep(argv, out_dir=out, progress=True)
     except ConfigError as err:
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
         print(f"jaxnav.sweep: error: {err}", file=sys.stderr)
         sys.exit(2)
+    except IncompleteSweep as err:
+        print(f"jaxnav.sweep: error: {err}", file=sys.stderr)
+        sys.exit(1)
     except KeyboardInterrupt:
         where = f"; finished chunks are in {out / 'chunks'}" if out else ""
         print(f"\njaxnav.sweep: interrupted{where}; to finish the sweep run: "
               f"python -m jaxnav.sweep resume={out}", file=sys.stderr)
         sys.exit(130)
+    if done is None:
+        print(f"jaxnav.sweep: this shard's rows are in {out / 'chunks'}; when every shard has "
+              f"finished: python -m jaxnav.merge {out}", file=sys.stderr)
+        return
+    print_summary(done[1], out)
+
+
+def print_summary(summary: pd.DataFrame, out: Path) -> None:
+    """The command line's report: the summary's main columns, then the path of summary.csv."""
     swept = list(summary.columns[1:summary.columns.get_loc("n")])  # after grid_point
     show = [*swept, "n", "success_rate", "success_lo", "success_hi",
             "tracking_rms_mean_m", "tracking_rms_median_m", "tracking_rms_p95_m",

@@ -53,6 +53,11 @@ BAD = [
     (["cluster_size=range(1,1)"], ["cluster_size=range(1,1)", "empty"]),
     (["cluster_size=0.5,0.05"], ["cluster_size=0.05", "overlap"]),  # one bad grid point
     (["trials=10,20"], ["trials=10,20", "takes one value"]),
+    (["shards=0"], ["shards=0", ">= 1"]),
+    (["shards=2", "shard=2"], ["shard=2", "shards=2", "in [0, 1]"]),
+    (["shards=2,4"], ["shards=2,4", "takes one value"]),
+    (["shards=2", "hydra/launcher=nope"], ["hydra/launcher", "no such launcher", "joblib",
+                                           "submitit_local", "submitit_slurm"]),
 ]
 
 

@@ -97,8 +97,8 @@ def test_command_line_end_to_end(tmp_path):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == str(out / "summary.csv")
-    assert "batch done, 1 program(s) compiled" in proc.stderr  # two grid points, one program
-    assert "2 program(s) compiled in all" in proc.stderr  # ... and one for recorded trials
+    assert "rows done, 1 program(s) compiled" in proc.stderr  # two grid points, one program
+    assert "trajectories.parquet (1 program(s) compiled)" in proc.stderr  # recorded trials
     for f in ("config.yaml", "results.parquet", "summary.csv", "summary.md", "sweep.log",
               "trajectories.parquet"):
         assert (out / f).stat().st_size > 0, f

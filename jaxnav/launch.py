@@ -1,0 +1,131 @@
+"""Shards through Hydra's launcher plugins: one sweep as N jobs on processes or cluster nodes.
+
+``python -m jaxnav.sweep ... shards=N hydra/launcher=joblib`` (or ``submitit_local``,
+``submitit_slurm``, any installed launcher; Hydra's ``basic`` runs them one after another in
+this process) prepares the sweep's directory, then launches one job per unfinished shard:
+``resume=DIR shard=I shards=N``. Each job rebuilds the sweep from ``DIR/sweep.yaml``, checks
+that its code makes the same rows (the identity), runs its contiguous slice of rows on all of
+its local devices and writes them to ``DIR/chunks/``; shard 0 also records the trajectories.
+When the launcher returns, :func:`jaxnav.sweep.finish` merges the chunks, or names the shards
+that failed. The shards share nothing but the directory, so it must be on a file system that
+every node sees.
+
+We drive the launcher ourselves, as Hydra's own sweeper does, instead of going through
+``@hydra.main --multirun``: the sweeper raises at the first failed job, while a sweep must
+keep the shards that finished and name the ones that did not.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from jaxnav import config
+from jaxnav.config import ConfigError
+
+TASK = "jaxnav_shard"  # Hydra's job name: each shard logs to DIR/shards/I/jaxnav_shard.log
+log = logging.getLogger("jaxnav.sweep")
+
+
+def _hydra_error(err: Exception) -> ConfigError:
+    """A Hydra error about the launcher overrides as one line."""
+    from hydra.core.config_store import ConfigStore
+    from hydra.errors import MissingConfigException
+
+    if isinstance(err, MissingConfigException) and "hydra/launcher" in str(err):
+        known = sorted(n.removesuffix(".yaml") for n in ConfigStore.instance().list(
+            "hydra/launcher"))
+        return ConfigError(
+            f"hydra/launcher: no such launcher ({str(err).splitlines()[0]}); installed: "
+            f"{', '.join(known)} (the joblib and submitit launchers come with "
+            f"pip install -e '.[cluster]')")
+    return ConfigError(" ".join(str(err).splitlines()[:2]))  # Hydra's own words
+
+
+@dataclasses.dataclass
+class Launch:
+    """A Hydra launcher, configured for one sweep directory."""
+
+    hydra: object  # hydra._internal.hydra.Hydra
+    cfg: DictConfig
+
+    def run(self, out: Path, shards_todo: list[int], shards: int) -> None:
+        """Launch one job per shard in ``shards_todo`` (of ``shards``) and wait for them. A
+        failed job is logged, not raised: :func:`jaxnav.sweep.finish` reads from the
+        directory which rows are there."""
+        from hydra._internal.callbacks import Callbacks
+        from hydra.core.global_hydra import GlobalHydra
+        from hydra.core.plugins import Plugins
+        from hydra.core.utils import JobStatus
+        from hydra.types import HydraContext
+
+        if not shards_todo:
+            return
+        log.info("sweep: launching shard(s) %s of %d through hydra/launcher=%s",
+                 ", ".join(map(str, shards_todo)), shards,
+                 self.cfg.hydra.runtime.choices["hydra/launcher"])
+        GlobalHydra.instance().clear()
+        GlobalHydra.instance().initialize(self.hydra)
+        root = logging.getLogger()
+        handlers, level = root.handlers[:], root.level  # launchers set up Hydra's logging
+        try:
+            launcher = Plugins.instance().instantiate_launcher(
+                hydra_context=HydraContext(config_loader=self.hydra.config_loader,
+                                           callbacks=Callbacks(self.cfg)),
+                task_function=shard_job, config=self.cfg)
+            jobs = [[f"resume='{Path(out).resolve()}'", f"shard={i}", f"shards={shards}"]
+                    for i in shards_todo]
+            returns = launcher.launch(jobs, initial_job_idx=0)
+            for i, ret in zip(shards_todo, returns, strict=True):
+                if ret.status != JobStatus.COMPLETED:
+                    log.error("sweep: shard %d of %d failed: %r", i, shards, ret._return_value)
+        except Exception as err:  # a job that died, or the launcher itself
+            log.error("sweep: the launcher stopped: %r", err)
+        finally:
+            GlobalHydra.instance().clear()
+            root.handlers[:], root.level = handlers, level
+
+
+def configure(overrides: list[str], out: Path) -> Launch:
+    """Compose Hydra's own config with the command line's ``hydra/...`` and ``hydra.*``
+    overrides, each shard's job writing to ``DIR/shards/I/``; a launcher that is not
+    installed, or a bad launcher setting, raises :class:`ConfigError`."""
+    from hydra._internal.hydra import Hydra
+    from hydra._internal.utils import create_config_search_path
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import RunMode
+
+    GlobalHydra.instance().clear()
+    hydra = Hydra.create_main_hydra2(TASK, create_config_search_path(str(config.CONF_DIR)))
+    try:
+        cfg = hydra.compose_config(
+            "config", [*overrides, f"hydra.sweep.dir='{Path(out).resolve() / 'shards'}'",
+                       "hydra.sweep.subdir=${shard}", "hydra.job.chdir=false",
+                       # logs to stderr: a sweep's stdout is its summary
+                       "hydra.hydra_logging.handlers.console.stream=ext://sys.stderr",
+                       "hydra.job_logging.handlers.console.stream=ext://sys.stderr"],
+            run_mode=RunMode.MULTIRUN, with_log_configuration=False)
+    except Exception as err:
+        raise _hydra_error(err) from err
+    finally:
+        GlobalHydra.instance().clear()
+    return Launch(hydra, cfg)
+
+
+def shard_job(cfg: DictConfig) -> int:
+    """The task each launched job runs: shard ``cfg.shard`` of ``cfg.shards`` of the sweep in
+    ``cfg.resume``. Returns the shard index."""
+    from jaxnav import sweep
+
+    sweep.use_all_cpu_cores()  # a fresh process: JAX has not started yet
+    sweep.use_compilation_cache()
+    logging.getLogger("jax").setLevel(logging.WARNING)  # Hydra's job logging shows INFO
+    try:
+        sweep.run_sweep([f"resume='{cfg.resume}'", f"shard={cfg.shard}", f"shards={cfg.shards}"])
+    except Exception:
+        log.exception("sweep: shard %s of %s failed", cfg.shard, cfg.shards)
+        raise
+    return int(cfg.shard)

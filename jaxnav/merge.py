@@ -1,0 +1,38 @@
+"""``python -m jaxnav.merge DIR``: merge a sweep's shards into one results.parquet and
+summary.csv.
+
+For shards that ran apart from the launcher (``shard=I`` jobs of a scheduler array, or shards
+rerun after a failure). The merged files equal those of the same sweep run in one process, row
+for row. While rows are missing it names the shards that lack them and exits with status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from jaxnav import sweep
+from jaxnav.config import ConfigError
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m jaxnav.merge", description=__doc__.split(
+        "\n\n")[0])
+    parser.add_argument("run_dir", type=Path, help="the sweep's output directory")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
+    try:
+        _, summary = sweep.finish(args.run_dir)
+    except ConfigError as err:
+        print(f"jaxnav.merge: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except sweep.IncompleteSweep as err:
+        print(f"jaxnav.merge: error: {err}", file=sys.stderr)
+        sys.exit(1)
+    sweep.print_summary(summary, args.run_dir)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""Shards: one sweep split into jobs through Hydra's launchers (joblib, submitit_local), merged
+into the rows of the same sweep run in one process; a failed shard is named and rerun alone."""
+
+import os
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+import yaml
+
+from jaxnav import sweep
+
+# Three grid points of 20 trials: two shards of 30 rows, so shard 0 ends inside grid point 1.
+# The paper's effects, so any difference in a trial's arithmetic would change its row.
+SHARDED = ["scenario=exp1", "noise=paper", "cluster_size=0.5,0.6,0.7", "trials=20",
+           "duration_s=6", "record=2", "figures=false"]
+MERGED = ("results.parquet", "summary.csv", "trajectories.parquet")
+
+
+def _read(path):
+    return pd.read_csv(path) if path.suffix == ".csv" else pd.read_parquet(path)
+
+
+def _same_as(run, reference):
+    for name in MERGED:
+        pd.testing.assert_frame_equal(_read(run / name), _read(reference / name),
+                                      check_exact=True)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """One compilation cache for the module's processes: the shards' program compiles once."""
+    return tmp_path_factory.mktemp("xla-cache")
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("one-process")
+    sweep.run_sweep(SHARDED, out_dir=out)
+    return out
+
+
+def _sweep(args, run, cache, module="jaxnav.sweep"):
+    env = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+           "JAXNAV_CACHE_DIR": str(cache)}
+    cmd = [sys.executable, "-m", module, *args]
+    if module == "jaxnav.sweep":
+        cmd.append(f"hydra.run.dir={run}")
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+
+
+def _pids(run):
+    return {p.parent.name: yaml.safe_load(p.read_text())["pid"]
+            for p in run.glob("**/provenance.yaml")}
+
+
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+def test_shards_through_a_launcher_merge_to_the_one_process_rows(tmp_path, reference, cache,
+                                                                 launcher):
+    run = tmp_path / "run"
+    done = _sweep([*SHARDED, "shards=2", f"hydra/launcher={launcher}"], run, cache)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == str(run / "summary.csv")
+    assert f"launching shard(s) 0, 1 of 2 through hydra/launcher={launcher}" in done.stderr
+    _same_as(run, reference)
+    # Each shard ran in its own process and wrote its own rows.
+    pids = _pids(run)
+    assert set(pids) == {"run", "0", "1"} and len(set(pids.values())) == 3
+    assert sorted(p.name for p in (run / "chunks").iterdir()) == [
+        "rows_000000000_000000030.parquet", "rows_000000030_000000060.parquet"]
+    for i in ("0", "1"):
+        assert "rows done" in (run / "shards" / i / "jaxnav_shard.log").read_text()
+
+
+def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
+    run = tmp_path / "run"
+    args = [*SHARDED, "shards=2", "hydra/launcher=joblib"]
+    # Shard 1 cannot write its rows: a directory stands where its chunk file goes.
+    blocked = run / "chunks" / "rows_000000030_000000060.parquet"
+    blocked.mkdir(parents=True)
+    failed = _sweep(args, run, cache)
+    assert failed.returncode == 1, failed.stderr
+    last = failed.stderr.strip().splitlines()[-1]
+    assert "1 of 2 shard(s) not finished: shard 1 lacks rows 30..59" in last, last
+    assert f"resume={run}" in last
+    assert "IsADirectoryError" in (run / "shards" / "1" / "jaxnav_shard.log").read_text()
+    assert not (run / "results.parquet").exists()
+    merge = _sweep([str(run)], run, cache, module="jaxnav.merge")
+    assert merge.returncode == 1 and "shard 1 lacks rows 30..59" in merge.stderr
+    shard0 = (run / "chunks" / "rows_000000000_000000030.parquet").stat().st_mtime_ns
+
+    again = _sweep(args, run, cache)  # the same command again: only shard 1 runs (and fails)
+    assert again.returncode == 1, again.stderr
+    assert "launching shard(s) 1 of 2" in again.stderr
+    blocked.rmdir()
+    done = _sweep([f"resume={run}"], run, cache)  # what the error message says to run
+    assert done.returncode == 0, done.stderr
+    assert "launching shard(s) 1 of 2 through hydra/launcher=joblib" in done.stderr
+    assert (run / "chunks" / "rows_000000000_000000030.parquet").stat().st_mtime_ns == shard0
+    _same_as(run, reference)
+    merge = _sweep([str(run)], run, cache, module="jaxnav.merge")
+    assert merge.returncode == 0, merge.stderr
+    assert merge.stdout == done.stdout  # the same summary, the same path
+
+
+def test_shard_by_hand_then_merge(tmp_path, reference):
+    """``shard=I`` runs one shard's rows (as a scheduler's array task would) and leaves the
+    merge to :func:`jaxnav.sweep.finish` once every shard is there."""
+    run = tmp_path / "run"
+    assert sweep.run_sweep([*SHARDED, "shards=2", "shard=1"], out_dir=run) is None
+    with pytest.raises(sweep.IncompleteSweep, match=r"shard 0 lacks rows 0\.\.29, the "
+                                                    r"recorded trials"):
+        sweep.finish(run)
+    assert sweep.run_sweep([*SHARDED, "shards=2", "shard=0"], out_dir=run) is None
+    results, summary = sweep.finish(run)
+    _same_as(run, reference)
+    assert len(results) == 60 and list(summary.cluster_size) == [0.5, 0.6, 0.7]
