@@ -229,20 +229,20 @@ def _numeric(run: Run, key: str) -> bool:
     return pd.api.types.is_numeric_dtype(run.summary[key])
 
 
-def success_vs(run: Run, key: str, by: str | None):
-    """Success rate against ``key`` with Wilson 95% bars, one line per value of ``by``."""
+def success_vs(run: Run, key: str, by: list[str]):
+    """Success rate against ``key`` with Wilson 95% bars, one line per combination of the
+    values of the keys ``by`` (the other swept keys)."""
     s = run.summary
     fig, ax = style.figure()
-    groups = [(None, s)] if by is None else list(s.groupby(by, sort=False))
-    for k, (val, grp) in enumerate(groups):
-        grp = grp.groupby(key, as_index=False).first().sort_values(key) if by is None else \
-            grp.sort_values(key)
+    groups = list(s.groupby(by, sort=False)) if by else [((), s)]
+    for k, (vals, grp) in enumerate(groups):
+        grp = grp.sort_values(key)
         yerr = np.vstack([grp.success_rate - grp.success_lo, grp.success_hi - grp.success_rate])
+        label = ", ".join(f"{b}={v}" for b, v in zip(by, vals, strict=True))
         ax.errorbar(grp[key], 100 * grp.success_rate, yerr=100 * yerr, marker="o", capsize=2,
-                    color=style.PALETTE[k % len(style.PALETTE)],
-                    label=None if by is None else f"{by}={val}")
+                    color=style.PALETTE[k % len(style.PALETTE)], label=label or None)
     ax.set(xlabel=axis_label(key), ylabel="success rate (%)", ylim=(0, 105))
-    if by is not None:
+    if by:
         ax.legend()
     return fig
 
@@ -290,7 +290,7 @@ def make_all(run_dir: str | Path) -> list[Path]:
     for key in swept:
         if _numeric(run, key):
             others = [k for k in swept if k != key]
-            written += style.save(success_vs(run, key, others[0] if others else None),
+            written += style.save(success_vs(run, key, others),
                                   out / f"success_vs_{key.replace('.', '_')}")
     if len(run.points) > 1:
         written += style.save(tracking_distribution(run), out / "tracking_rms_distribution")

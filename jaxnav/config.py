@@ -129,6 +129,14 @@ class ControllerConfig:
     k_d: float = _param(1.0, NON_NEGATIVE)
     k_beta: float = _param(1.0, NON_NEGATIVE)
     k_phi: float = _param(1.0, NON_NEGATIVE)
+    band: float = _param(0.0, NON_NEGATIVE)
+    filter_tau_s: float = _param(0.0, NON_NEGATIVE)
+    hysteresis: float = _param(0.0, NON_NEGATIVE)
+    dwell_s: float = _param(0.0, NON_NEGATIVE)
+    size_rate_m_s: float = _param(0.0, NON_NEGATIVE)
+    size_contrast: float = _param(0.15, POSITIVE)
+    size_min_m: float = _param(0.3, POSITIVE)
+    size_max_m: float = _param(1.0, POSITIVE)
 
 
 @dataclasses.dataclass
@@ -211,6 +219,12 @@ def validate(cfg: DictConfig) -> None:
     if cfg.shard is not None and cfg.shard >= cfg.shards:
         raise ConfigError(f"shard={cfg.shard}: no such shard of shards={cfg.shards}; shard must "
                           f"be in [0, {cfg.shards - 1}]")
+    ct = cfg.controller
+    if ct.size_rate_m_s > 0 and not 2 * rb.body_radius_m <= ct.size_min_m <= ct.size_max_m:
+        raise ConfigError(
+            f"controller.size_min_m={ct.size_min_m:g}, size_max_m={ct.size_max_m:g}: the size "
+            f"law needs {2 * rb.body_radius_m:g} (2 x robot.body_radius_m) <= size_min_m <= "
+            f"size_max_m")
     if sim.robot_hz < sim.servo_hz:
         raise ConfigError(f"sim.robot_hz={sim.robot_hz:g}: below sim.servo_hz="
                           f"{sim.servo_hz:g}; the robots must run at least at the servo rate")
@@ -328,9 +342,9 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         latency_jitter_s=f32(nz.latency_jitter_s),
     )
     robot = omnidrive.RobotParams(**{k: f32(rb[k]) for k in omnidrive.RobotParams._fields})
-    nav = navigation.NavParams(v_x=f32(ct.v_x), v_y=f32(ct.v_y), omega_z=f32(ct.omega_z),
-                               direction=f32(sc.direction), margin=f32(ct.margin),
-                               s_off=f32(ct.s_off))
+    nav = navigation.NavParams(
+        direction=f32(sc.direction),
+        **{k: f32(ct[k]) for k in navigation.NavParams._fields if k != "direction"})
     gains = cluster.ClusterGains(f32(ct.k_d), f32(ct.k_beta), f32(ct.k_phi))
     params = Params(fp, noise, robot, nav, gains, f32(cluster_size), sp)
     static = Static(

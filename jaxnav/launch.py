@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
+import re
 from pathlib import Path
 
 from omegaconf import DictConfig
@@ -26,7 +28,7 @@ from omegaconf import DictConfig
 from jaxnav import config
 from jaxnav.config import ConfigError
 
-TASK = "jaxnav_shard"  # Hydra's job name: each shard logs to DIR/shards/I/jaxnav_shard.log
+TASK = "jaxnav_shard"  # Hydra's job name
 log = logging.getLogger("jaxnav.sweep")
 
 
@@ -52,25 +54,33 @@ class Launch:
     hydra: object  # hydra._internal.hydra.Hydra
     cfg: DictConfig
 
-    def run(self, out: Path, shards_todo: list[int], shards: int) -> None:
-        """Launch one job per shard in ``shards_todo`` (of ``shards``) and wait for them. A
-        failed job is logged, not raised: :func:`jaxnav.sweep.finish` reads from the
-        directory which rows are there."""
+    def run(self, out: Path, shards_todo: list[int], shards: int) -> dict[int, str]:
+        """Launch one job per shard in ``shards_todo`` (of ``shards``) and wait for them;
+        returns shard -> error for the jobs that failed (which rows are there,
+        :func:`jaxnav.sweep.finish` reads from the directory). Raises
+        :class:`~jaxnav.sweep.IncompleteSweep` if the launcher itself stops (a job killed
+        under submitit, a refused submission): jobs it started may still be running."""
         from hydra._internal.callbacks import Callbacks
         from hydra.core.global_hydra import GlobalHydra
         from hydra.core.plugins import Plugins
         from hydra.core.utils import JobStatus
         from hydra.types import HydraContext
 
+        from jaxnav.sweep import IncompleteSweep
+
         if not shards_todo:
-            return
+            return {}
+        name = self.cfg.hydra.runtime.choices["hydra/launcher"]
         log.info("sweep: launching shard(s) %s of %d through hydra/launcher=%s",
-                 ", ".join(map(str, shards_todo)), shards,
-                 self.cfg.hydra.runtime.choices["hydra/launcher"])
+                 ", ".join(map(str, shards_todo)), shards, name)
         GlobalHydra.instance().clear()
         GlobalHydra.instance().initialize(self.hydra)
         root = logging.getLogger()
         handlers, level = root.handlers[:], root.level  # launchers set up Hydra's logging
+        flags = os.environ.get("XLA_FLAGS")
+        if flags is not None:  # each job sets its own device count (its node's cores)
+            os.environ["XLA_FLAGS"] = re.sub(r"--xla_force_host_platform_device_count=\S+",
+                                             "", flags).strip()
         try:
             launcher = Plugins.instance().instantiate_launcher(
                 hydra_context=HydraContext(config_loader=self.hydra.config_loader,
@@ -79,14 +89,26 @@ class Launch:
             jobs = [[f"resume='{Path(out).resolve()}'", f"shard={i}", f"shards={shards}"]
                     for i in shards_todo]
             returns = launcher.launch(jobs, initial_job_idx=0)
-            for i, ret in zip(shards_todo, returns, strict=True):
-                if ret.status != JobStatus.COMPLETED:
-                    log.error("sweep: shard %d of %d failed: %r", i, shards, ret._return_value)
-        except Exception as err:  # a job that died, or the launcher itself
-            log.error("sweep: the launcher stopped: %r", err)
+        except Exception as err:
+            log.exception("sweep: hydra/launcher=%s stopped", name)
+            raise IncompleteSweep(
+                f"{out}: hydra/launcher={name} stopped: {err!r}; shards it started may still "
+                f"be running (their logs: {Path(out) / 'shards'}); when none is, "
+                f"`python -m jaxnav.sweep resume={out}` runs the ones that lack rows") from err
         finally:
             GlobalHydra.instance().clear()
+            for h in root.handlers:
+                if h not in handlers:
+                    h.close()
             root.handlers[:], root.level = handlers, level
+            if flags is not None:
+                os.environ["XLA_FLAGS"] = flags
+        failures = {i: repr(ret._return_value) for i, ret in zip(shards_todo, returns,
+                                                                   strict=True)
+                    if ret.status != JobStatus.COMPLETED}
+        for i, err in failures.items():
+            log.error("sweep: shard %d of %d failed: %s", i, shards, err)
+        return failures
 
 
 def configure(overrides: list[str], out: Path) -> Launch:
@@ -104,7 +126,9 @@ def configure(overrides: list[str], out: Path) -> Launch:
         cfg = hydra.compose_config(
             "config", [*overrides, f"hydra.sweep.dir='{Path(out).resolve() / 'shards'}'",
                        "hydra.sweep.subdir=${shard}", "hydra.job.chdir=false",
-                       # logs to stderr: a sweep's stdout is its summary
+                       # Jobs log to the console, and each shard to shards/I/shard.log; the
+                       # console is stderr: a sweep's stdout is its summary.
+                       "hydra/job_logging=stdout",
                        "hydra.hydra_logging.handlers.console.stream=ext://sys.stderr",
                        "hydra.job_logging.handlers.console.stream=ext://sys.stderr"],
             run_mode=RunMode.MULTIRUN, with_log_configuration=False)
@@ -122,10 +146,11 @@ def shard_job(cfg: DictConfig) -> int:
 
     sweep.use_all_cpu_cores()  # a fresh process: JAX has not started yet
     sweep.use_compilation_cache()
-    logging.getLogger("jax").setLevel(logging.WARNING)  # Hydra's job logging shows INFO
-    try:
+    jax_log = logging.getLogger("jax")
+    level = jax_log.level
+    jax_log.setLevel(logging.WARNING)  # Hydra's job logging shows INFO
+    try:  # an error is logged to shards/I/shard.log and reaches the launcher
         sweep.run_sweep([f"resume='{cfg.resume}'", f"shard={cfg.shard}", f"shards={cfg.shards}"])
-    except Exception:
-        log.exception("sweep: shard %s of %s failed", cfg.shard, cfg.shards)
-        raise
+    finally:
+        jax_log.setLevel(level)
     return int(cfg.shard)

@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 from pathlib import Path
 
 from jaxnav import sweep
-from jaxnav.config import ConfigError
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -23,14 +21,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("run_dir", type=Path, help="the sweep's output directory")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
-    try:
+    with sweep.cli_errors("jaxnav.merge"):
         _, summary = sweep.finish(args.run_dir)
-    except ConfigError as err:
-        print(f"jaxnav.merge: error: {err}", file=sys.stderr)
-        sys.exit(2)
-    except sweep.IncompleteSweep as err:
-        print(f"jaxnav.merge: error: {err}", file=sys.stderr)
-        sys.exit(1)
     sweep.print_summary(summary, args.run_dir)
 
 

@@ -1,8 +1,14 @@
-"""Adaptive navigation (Section II-C, eqs. 3-5): bang-bang laws on the differentials.
+"""Adaptive navigation (Section II-C, eqs. 3-5): the laws on the differentials.
 
 Longitudinal differentials (z2 - z4), (z3 - z5); lateral differentials (z2 - z3), (z4 - z5).
 The command is in the cluster frame: x along the formation (robot 1 -> robot 4 direction),
 y towards robot 2.
+
+The paper's laws are bang-bang (``band = 0``). Beyond the paper, and all of it sweepable with
+the paper's behaviour at zero: a saturated proportional form of the same laws (``band``), an
+exponential filter on the readings the laws and the state machine use (``filter_tau_s``,
+Section IV-E's sensor noise), and a law for the cluster size (``size_rate_m_s``, the paper's
+conclusion).
 """
 
 from __future__ import annotations
@@ -22,6 +28,16 @@ class NavParams(NamedTuple):
         direction: d, +1 ridge descent, -1 trench ascent.
         margin: straddle criterion margin (footnote 2) [scalar units].
         s_off: s when the criterion fails, -1 (paper) or 0.
+        band: differential at which eqs. 3-5 reach their setpoints [scalar units]; 0 is the
+            paper's bang-bang, above 0 the laws are proportional inside the band.
+        filter_tau_s: time constant of the exponential filter on the readings [s]; 0: none.
+        hysteresis: the criterion lets go of the feature only below ``margin - hysteresis``
+            [scalar units]; 0: the paper's single threshold.
+        dwell_s: the criterion must disagree with s this long before s switches [s]; 0: at
+            once (the paper).
+        size_rate_m_s: fastest change of the cluster size [m/s]; 0: a constant size.
+        size_contrast: straddle contrast the size law holds [scalar units].
+        size_min_m, size_max_m: the size law's range [m].
     """
 
     v_x: jax.Array
@@ -30,6 +46,14 @@ class NavParams(NamedTuple):
     direction: jax.Array
     margin: jax.Array
     s_off: jax.Array
+    band: jax.Array
+    filter_tau_s: jax.Array
+    hysteresis: jax.Array
+    dwell_s: jax.Array
+    size_rate_m_s: jax.Array
+    size_contrast: jax.Array
+    size_min_m: jax.Array
+    size_max_m: jax.Array
 
 
 def differentials(z: jax.Array) -> jax.Array:
@@ -38,11 +62,49 @@ def differentials(z: jax.Array) -> jax.Array:
     return jnp.stack([z2 - z4, z3 - z5, z2 - z3, z4 - z5], axis=-1)
 
 
+def saturate(x: jax.Array, band: jax.Array) -> jax.Array:
+    """sign(x) for ``band = 0`` (bang-bang), else x / band clipped to [-1, 1]."""
+    safe = jnp.where(band > 0, band, 1.0)
+    return jnp.where(band > 0, jnp.clip(x / safe, -1.0, 1.0), jnp.sign(x))
+
+
 def command(p: NavParams, z: jax.Array, s: jax.Array) -> jax.Array:
     """Eqs. 3-5: cluster-frame command (..., 3) (v_long [m/s], v_lat [m/s], omega [rad/s])."""
     dz = differentials(z)
     d = p.direction
-    vx = s * d * p.v_x * jnp.sign(dz[..., 0] + dz[..., 1])  # eq. 3
-    vy = d * p.v_y * jnp.sign(dz[..., 2] + dz[..., 3])  # eq. 4
-    wz = d * p.omega_z * jnp.sign(dz[..., 3] - dz[..., 2])  # eq. 5
+    vx = s * d * p.v_x * saturate(dz[..., 0] + dz[..., 1], p.band)  # eq. 3
+    vy = d * p.v_y * saturate(dz[..., 2] + dz[..., 3], p.band)  # eq. 4
+    wz = d * p.omega_z * saturate(dz[..., 3] - dz[..., 2], p.band)  # eq. 5
     return jnp.stack([vx, vy, wz], axis=-1)
+
+
+def filtered(p: NavParams, z_prev: jax.Array, z: jax.Array, dt_s: float,
+             first: jax.Array) -> jax.Array:
+    """Exponential filter of the readings (..., 5): ``z`` itself at the first step or with
+    ``filter_tau_s = 0``. Linear, so the differentials of the filtered readings are the
+    filtered differentials."""
+    alpha = dt_s / (p.filter_tau_s + dt_s)
+    return jnp.where(first | (p.filter_tau_s <= 0), z, z_prev + alpha * (z - z_prev))
+
+
+def contrast(z: jax.Array, direction: jax.Array) -> jax.Array:
+    """Straddle contrast d (z1 - (z2 + z3) / 2) [scalar units]: how far robots 2 and 3 sit
+    down the feature's flanks from robot 1 (positive while the criterion holds)."""
+    return direction * (z[..., 0] - 0.5 * (z[..., 1] + z[..., 2]))
+
+
+def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
+              dt_s: float) -> jax.Array:
+    """The cluster size one step later [m], from the size law.
+
+    On the feature (s = 1) the size grows while the straddle contrast is below
+    ``size_contrast`` (the flanks' difference is lost in the noise) and shrinks while it is
+    above (the side robots slide down the flanks), at most ``size_rate_m_s``, within
+    [size_min_m, size_max_m]; off the feature it holds. We size from the contrast rather than
+    from the lateral differentials because those vanish whenever the cluster is centred on
+    its feature, whatever its size.
+    """
+    err = (p.size_contrast - contrast(z, p.direction)) / p.size_contrast
+    grown = size_m + dt_s * p.size_rate_m_s * jnp.clip(err, -1.0, 1.0)
+    adapt = (p.size_rate_m_s > 0) & (s > 0.5)
+    return jnp.where(adapt, jnp.clip(grown, p.size_min_m, p.size_max_m), size_m)

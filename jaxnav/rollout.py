@@ -74,6 +74,10 @@ class State(NamedTuple):
     link: network.Link
     band: sensing.Banding  # fixed for the trial
     metrics: metrics.Metrics
+    z_filt: jax.Array  # (5,) filtered readings the laws used at the last step
+    s: jax.Array  # controller state of the last step
+    s_pending: jax.Array  # int32, steps the criterion has disagreed with s
+    size_m: jax.Array  # cluster size setpoint for the next step [m]
 
 
 class Record(NamedTuple):
@@ -91,6 +95,7 @@ class Record(NamedTuple):
     applied: jax.Array  # (5, 3) commands the robots executed (after the link)
     tracking_err_m: jax.Array
     active: jax.Array  # bool, the trial had not finished
+    size_m: jax.Array  # cluster size setpoint of the step [m]
 
 
 def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -106,6 +111,8 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
     return State(
         t=jnp.int32(0), pose=pose, wheels=omnidrive.init_wheels((5,)), w_est=jnp.zeros((5, 3)),
         link=network.init_link(static.link_slots), band=band, metrics=metrics.init_metrics(),
+        z_filt=jnp.zeros(5), s=jnp.float32(1.0), s_pending=jnp.int32(0),
+        size_m=jnp.asarray(params.cluster_size, jnp.float32),
     )
 
 
@@ -167,10 +174,13 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     z_true, dist_m, v_near = field.value_and_projection(p.field, xy)
     z = sensing.read(p.field, p.noise, state.band, z_true, xy, k_sense)
     R_meas = sensing.track(p.noise, state.pose, k_track)
-    # State machine, AN law, cluster-space control.
-    s = supervisor.next_state(z, p.nav.direction, p.nav.margin, p.nav.s_off)
-    v_cluster = navigation.command(p.nav, z, s)
-    R_dot, _ = cluster.resolved_rate(R_meas, v_cluster, p.cluster_size, p.gains)
+    # State machine, AN law, cluster-space control (the first step has no history).
+    first = state.t == 0
+    z_nav = navigation.filtered(p.nav, state.z_filt, z, dt, first)
+    s, s_pending = supervisor.switch(p.nav, state.s, state.s_pending, z_nav, dt, first)
+    v_cluster = navigation.command(p.nav, z_nav, s)
+    size = state.size_m
+    R_dot, _ = cluster.resolved_rate(R_meas, v_cluster, size, p.gains)
     cmd = cluster.limit_speed(cluster.world_to_body(R_meas, R_dot), p.robot.v_max_m_s,
                               p.robot.omega_max_rad_s)
     # Metrics from the true state at this step.
@@ -178,7 +188,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     on = jnp.all(field.on_mat(p.field, xy))
     in_goal, goal_dist = _goal(p, state.pose, dist_m[0], v_near[0])
     m_new = metrics.update(
-        state.metrics, t_s, s, dist_m[0], C_true[cluster.D] - p.cluster_size,
+        state.metrics, t_s, s, dist_m[0], C_true[cluster.D] - size,
         C_true[cluster.BETA], on, in_goal, jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
         goal_dist, min_separation(state.pose), 2.0 * p.robot.body_radius_m,
     )
@@ -187,14 +197,15 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     link = network.send(p.noise, state.link, cmd, state.t, dt, k_link)
     pose, wheels, w_est = omnidrive.drive(p.robot, state.pose, state.wheels, state.w_est,
                                           link.applied, jnp.float32(dt), static.substeps)
-    moved = State(state.t + 1, pose, wheels, w_est, link, state.band, m)
+    moved = State(state.t + 1, pose, wheels, w_est, link, state.band, m, z_nav, s, s_pending,
+                  navigation.next_size(p.nav, size, z_nav, s, dt))
     ok = _finite((pose, wheels, w_est, link.applied))  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))
     move = active & ~metrics.done(m) & ok
     frozen = state._replace(t=state.t + 1, metrics=m)
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
     rec = Record(t_s, state.pose, s, z, navigation.differentials(z), C_true, R_meas, v_cluster,
-                 cmd, link.applied, dist_m[0], active)
+                 cmd, link.applied, dist_m[0], active, size)
     return new, rec
 
 
@@ -222,4 +233,5 @@ def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Sta
 
 def results(params: Params, state: State) -> dict[str, jax.Array]:
     """Per-trial metrics (see :func:`jaxnav.metrics.summarize`) of a final state."""
-    return metrics.summarize(state.metrics, state.pose, params.cluster_size)
+    return {**metrics.summarize(state.metrics, state.pose, params.cluster_size),
+            "cluster_size_final_m": state.size_m}

@@ -4,6 +4,10 @@ Ridge criterion (d = +1): z1 > z2 and z1 > z3. Trench criterion (d = -1): z1 < z
 z1 < z3. Both read ``d (z1 - z_i) > margin`` for i = 2, 3, with the margin of footnote 2
 against noise. ``s = 1`` when the criterion holds, else ``s_off`` (-1 in the paper: back up
 the surface until the feature is re-acquired; 0: halt).
+
+Slow switching (Section II-B), beyond the paper: a hysteresis (the criterion lets go only
+below ``margin - hysteresis``) and a dwell time (s follows the criterion only after it has
+disagreed with s for ``dwell_s``). Both at zero give the paper's memoryless machine.
 """
 
 from __future__ import annotations
@@ -21,5 +25,21 @@ def criterion(z: jax.Array, direction: jax.Array, margin: jax.Array) -> jax.Arra
 
 def next_state(z: jax.Array, direction: jax.Array, margin: jax.Array,
                s_off: jax.Array) -> jax.Array:
-    """Controller state s (...,): 1 on the feature, ``s_off`` otherwise."""
+    """Controller state s (...,): 1 on the feature, ``s_off`` otherwise (the paper)."""
     return jnp.where(criterion(z, direction, margin), 1.0, s_off)
+
+
+def switch(nav, s_prev: jax.Array, pending: jax.Array, z: jax.Array, dt_s: float,
+           first: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(s, pending steps) after this step's readings, with hysteresis and dwell time.
+
+    Arguments:
+        nav: :class:`jaxnav.navigation.NavParams`; s_prev: s of the previous step;
+        pending: consecutive steps the criterion has disagreed with ``s_prev``;
+        z: readings (..., 5); first: the trial's first step (s takes the criterion's value).
+    """
+    margin = jnp.where(s_prev > 0.5, nav.margin - nav.hysteresis, nav.margin)
+    want = next_state(z, nav.direction, margin, nav.s_off)
+    pending = jnp.where(want != s_prev, pending + 1, 0)
+    go = first | (pending * dt_s >= nav.dwell_s - 1e-6 * dt_s)
+    return jnp.where(go, want, s_prev), jnp.where(go, 0, pending)

@@ -16,6 +16,7 @@ finish, and ``resume=DIR`` finishes an interrupted sweep.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import datetime
 import itertools
@@ -26,6 +27,7 @@ import signal
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import jax
@@ -151,8 +153,8 @@ def read_meta(run_dir: str | Path) -> dict:
 def load_plan(run_dir: str | Path) -> Plan:
     """The :class:`Plan` a run directory's ``sweep.yaml`` records (axes in their order)."""
     meta = read_meta(run_dir)
-    return Plan(list(meta["fixed"]),
-                [(k, [str(x) for x in v]) for ax in meta["axes"] for k, v in ax.items()],
+    return Plan(list(meta["fixed"]), [(k, [str(x) for x in v]) for ax in
+                                      meta["identity"]["axes"] for k, v in ax.items()],
                 hydra=list(meta.get("hydra", [])))
 
 
@@ -170,6 +172,14 @@ class IncompleteSweep(RuntimeError):
 def _out_dir(run_dir: str | Path | None) -> Path:
     return Path(run_dir or Path("outputs") / datetime.datetime.now().strftime(
         "%Y-%m-%d/%H-%M-%S"))
+
+
+def _require_shared_dir(plan: Plan, out_dir) -> None:
+    """``shard=I`` writes into the directory every shard shares: it must be named."""
+    shard = [f for f in plan.fixed if _key(f) == "shard"]
+    if shard and not (out_dir or plan.resume or plan.run_dir):
+        raise ConfigError(f"{shard[-1]}: needs the directory every shard shares; name it with "
+                          f"hydra.run.dir=DIR")
 
 
 def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
@@ -200,29 +210,36 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
             resume=plan.resume, hydra=plan.hydra or held.hydra)
     grid = _build_grid(plan)  # validates every grid point
     cfg0 = grid[1][0]
+    shard = None if cfg0.shard is None else int(cfg0.shard)
+    _require_shared_dir(plan, out_dir)
     out = _out_dir(out_dir or plan.resume or plan.run_dir)
-    launching = cfg0.shard is None and (int(cfg0.shards) > 1 or plan.launcher)
+    launching = shard is None and (int(cfg0.shards) > 1 or plan.launcher)
     if launching:
         from jaxnav import launch
 
         launcher = launch.configure(plan.hydra, out)  # a bad launcher is bad input too
-    out.mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(out / "sweep.log")
+    logs = out if shard is None else out / "shards" / str(shard)
+    logs.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(logs / ("sweep.log" if shard is None else "shard.log"))
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
     log.addHandler(handler)
     try:
         _prepare(plan, grid, out)
         n_total = len(grid[0]) * int(cfg0.trials)
-        if cfg0.shard is not None:
-            shard = int(cfg0.shard)
+        if shard is not None:
             _work(grid, out, shard_rows(n_total, int(cfg0.shards), shard), shard == 0,
                   progress)
             return None
+        failures = {}
         if launching:
-            launcher.run(out, sorted(pending(out)), int(cfg0.shards))
+            failures = launcher.run(out, sorted(pending(out)), int(cfg0.shards))
         else:
             _work(grid, out, (0, n_total), True, progress)
-        return finish(out)
+        return finish(out, failures)
+    except Exception:
+        if shard is not None:  # into the shard's own log, where the error message points
+            log.exception("sweep: shard %d of %s failed", shard, cfg0.shards)
+        raise
     finally:
         log.removeHandler(handler)
         handler.close()
@@ -252,17 +269,21 @@ def provenance() -> dict:
 
     return {"jaxnav": __version__, "git_commit": commit, "git_dirty": dirty,
             "python": platform.python_version(), "platform": platform.platform(),
-            "versions": versions, "devices": [str(d) for d in jax.local_devices()]}
+            "versions": versions, "backend": jax.default_backend(),
+            "devices": [str(d) for d in jax.local_devices()]}
 
 
 def _identity(plan: Plan, points, static: rollout.Static, trials: int, seed: int,
               prov: dict) -> dict:
     """What makes a sweep's rows (``prov``: :func:`provenance`): equal identities give equal
-    rows, whatever the chunking, the shards or the devices, so their chunks may be combined."""
+    rows, whatever the chunking, the shards or the number of devices, so their chunks may be
+    combined. Another backend (CPU, GPU) or XLA version rounds differently: another sweep."""
     return {"fixed": [f for f in plan.fixed if _key(f) not in ROW_NEUTRAL],
             "axes": [{k: v} for k, v in plan.axes], "points": points,
             "n_steps": static.n_steps, "trials": trials, "seed": seed,
-            "jaxnav": prov["jaxnav"], "git_commit": prov["git_commit"]}
+            "jaxnav": prov["jaxnav"], "git_commit": prov["git_commit"],
+            "jax": prov["versions"]["jax"], "jaxlib": prov["versions"]["jaxlib"],
+            "backend": prov["backend"]}
 
 
 def _build_grid(plan: Plan):
@@ -358,7 +379,8 @@ def _write_atomic(path: Path, data) -> None:
     """Write text or a DataFrame (parquet, or CSV for .csv) to ``path`` all at once: a
     temporary file in the same directory, then a rename, so a killed process leaves the old
     file or the new one, never half of one."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    # Unique across processes and hosts: shards on other nodes may write the same file.
+    tmp = path.with_name(f".{path.name}.{platform.node()}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
         if isinstance(data, pd.DataFrame):
             if path.suffix == ".csv":
@@ -382,43 +404,64 @@ def _chunks_done(chunks_dir: Path, n_total: int) -> list[tuple[int, int]]:
     return ranges
 
 
-def _missing(done: list[tuple[int, int]], n_total: int) -> list[tuple[int, int]]:
-    """Row ranges of [0, n_total) not covered by ``done``."""
+def _missing(done: list[tuple[int, int]], n_total: int, rows: tuple[int, int] | None = None
+             ) -> list[tuple[int, int]]:
+    """Row ranges of [0, n_total) not covered by ``done``, clipped to ``rows`` = [lo, hi)."""
     gaps, at = [], 0
     for a, b in done:
         if a > at:
             gaps.append((at, a))
         at = max(at, b)
-    return gaps + ([(at, n_total)] if at < n_total else [])
+    gaps += [(at, n_total)] if at < n_total else []
+    lo, hi = rows or (0, n_total)
+    return [(max(a, lo), min(b, hi)) for a, b in gaps if min(b, hi) > max(a, lo)]
+
+
+def _refuse_other(out: Path, identity: dict) -> None:
+    held = read_meta(out).get("identity") or {}
+    if held != identity:
+        diff = sorted(k for k in set(identity) | set(held) if held.get(k) != identity.get(k))
+        raise ConfigError(f"{out}: holds another sweep's results (it differs in "
+                          f"{', '.join(diff)}); choose another hydra.run.dir")
 
 
 def _prepare(plan: Plan, grid, out: Path) -> None:
     """Refuse a directory that holds another sweep's rows; write what this sweep is
-    (``config.yaml``, ``sweep.yaml``, ``provenance.yaml``). A shard's job (``shard=I``) writes
-    its provenance to ``shards/I/`` and the rest only where none is yet."""
+    (``config.yaml``, ``sweep.yaml``, ``provenance.yaml``).
+
+    A shard (``shard=I``) writes its provenance to ``shards/I/``, and ``sweep.yaml`` only if
+    none is there, created exclusively: of shards that start together one writes it and
+    every other checks its identity against it.
+    """
     points, cfgs, _, static = grid
     cfg0 = cfgs[0]
     prov = provenance()
     identity = _identity(plan, points, static, int(cfg0.trials), int(cfg0.seed), prov)
     meta_path = out / "sweep.yaml"
     if meta_path.exists():
-        held = read_meta(out).get("identity")
-        if held != identity:
-            diff = sorted(k for k in set(identity) | set(held or {})
-                          if (held or {}).get(k) != identity.get(k))
-            raise ConfigError(f"{out}: holds another sweep's results (it differs in "
-                              f"{', '.join(diff)}); choose another hydra.run.dir")
+        _refuse_other(out, identity)
+    meta = yaml.safe_dump(
+        {"identity": identity, "fixed": [f for f in plan.fixed if _key(f) != "shard"],
+         "hydra": plan.hydra, "record": min(int(cfg0.record), int(cfg0.trials)),
+         "record_every": int(cfg0.record_every), "figures": bool(cfg0.figures),
+         "chunk_size": int(cfg0.chunk_size), "shards": int(cfg0.shards),
+         "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False)
     shard = cfg0.shard
-    if shard is None or not meta_path.exists():
+    if shard is None:
         _write_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg0))
-        _write_atomic(meta_path, yaml.safe_dump(
-            {"identity": identity, "fixed": [f for f in plan.fixed if _key(f) != "shard"],
-             "hydra": plan.hydra, "axes": [{k: v} for k, v in plan.axes], "points": points,
-             "n_steps": static.n_steps, "trials": int(cfg0.trials), "seed": int(cfg0.seed),
-             "record": min(int(cfg0.record), int(cfg0.trials)),
-             "record_every": int(cfg0.record_every), "figures": bool(cfg0.figures),
-             "chunk_size": int(cfg0.chunk_size), "shards": int(cfg0.shards),
-             "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False))
+        _write_atomic(meta_path, meta)
+    else:
+        tmp = out / f".sweep.yaml.{platform.node()}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
+        tmp.write_text(meta)
+        try:
+            os.link(tmp, meta_path)  # fails if another shard made it first
+        except FileExistsError:
+            _refuse_other(out, identity)
+        finally:
+            tmp.unlink()
+        if (held := read_meta(out)["shards"]) != int(cfg0.shards):
+            raise ConfigError(f"shards={cfg0.shards}: {out} is cut into shards={held}; run "
+                              f"shard=I with shards={held}")
     where = out if shard is None else out / "shards" / str(shard)
     where.mkdir(parents=True, exist_ok=True)
     _write_atomic(where / "provenance.yaml", yaml.safe_dump(
@@ -438,7 +481,7 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
     chunks_dir = out / "chunks"
     chunks_dir.mkdir(exist_ok=True)
     done = _chunks_done(chunks_dir, n_total)
-    gaps = [(max(a, lo), min(b, hi)) for a, b in _missing(done, n_total) if min(b, hi) > max(a, lo)]
+    gaps = _missing(done, n_total, rows)
     if gaps:
         runner = Runner(static, seed, record=False, params_grid=params_grid)
         chunk = runner.chunk_size(int(cfg0.chunk_size), hi - lo)
@@ -477,13 +520,12 @@ def pending(out: Path) -> dict[int, str]:
     """What each unfinished shard of the sweep in ``out`` lacks: shard -> its missing rows
     (and, for shard 0, the recorded trials). Empty when the sweep can be merged."""
     meta = read_meta(out)
-    n_total = len(meta["points"]) * meta["trials"]
-    missing = _missing(_chunks_done(out / "chunks", n_total), n_total)
+    n_total = len(meta["identity"]["points"]) * meta["identity"]["trials"]
+    done = _chunks_done(out / "chunks", n_total)
     todo = {}
     for i in range(meta["shards"]):
-        lo, hi = shard_rows(n_total, meta["shards"], i)
-        parts = [f"rows {max(a, lo)}..{min(b, hi) - 1}" for a, b in missing
-                 if min(b, hi) > max(a, lo)]
+        rows = shard_rows(n_total, meta["shards"], i)
+        parts = [f"rows {a}..{b - 1}" for a, b in _missing(done, n_total, rows)]
         if i == 0 and meta["record"] > 0 and not (out / "trajectories.parquet").exists():
             parts.append("the recorded trials")
         if parts:
@@ -491,30 +533,35 @@ def pending(out: Path) -> dict[int, str]:
     return todo
 
 
-def finish(out: str | Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+def finish(out: str | Path, failures: dict[int, str] | None = None
+           ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Merge the chunks of the sweep in ``out`` into ``results.parquet``, ``summary.csv`` and
     ``summary.md``, and draw its figures (unless it said ``figures=false``); returns (results,
     summary). Rows are in the order of one uninterrupted run in one process, whatever the
     chunks, shards or devices that made them. Raises :class:`IncompleteSweep`, naming the
-    shards that have not finished, while rows are missing."""
+    shards that have not finished (with their ``failures``: shard -> error), while rows are
+    missing."""
     out = Path(out)
     meta = read_meta(out)
     todo = pending(out)
     if todo:
-        shards = meta["shards"]
-        which = "; ".join(f"shard {i} lacks {what}" + (f" (log: {out / 'shards' / str(i)})"
-                                                        if shards > 1 else "")
-                          for i, what in todo.items())
+        shards, failures = meta["shards"], failures or {}
+
+        def why(i):
+            said = f"failed: {failures[i]}; " if i in failures else ""
+            return f" ({said}log: {out / 'shards' / str(i) / 'shard.log'})" if shards > 1 else ""
+
+        which = "; ".join(f"shard {i} lacks {what}{why(i)}" for i, what in todo.items())
         raise IncompleteSweep(
             f"{out}: {len(todo)} of {shards} shard(s) not finished: {which}; "
             f"`python -m jaxnav.sweep resume={out}` runs only those, then merges")
-    points, trials, seed = meta["points"], meta["trials"], meta["seed"]
+    points, trials, seed = (meta["identity"][k] for k in ("points", "trials", "seed"))
     n_total = len(points) * trials
     chunks_dir = out / "chunks"
     metrics = pd.concat([pd.read_parquet(chunks_dir / f"rows_{a:09d}_{b:09d}.parquet")
                          for a, b in _chunks_done(chunks_dir, n_total)], ignore_index=True)
     assert (metrics.pop("row").to_numpy() == np.arange(n_total)).all()
-    swept = [k for ax in meta["axes"] for k in ax]
+    swept = [k for ax in meta["identity"]["axes"] for k in ax]
     flat_grid, flat_trial = _flat(len(points), trials)
     columns = pd.DataFrame([{k: column_value(points[g][k]) for k in swept} for g in flat_grid])
     results = pd.concat([columns, pd.DataFrame({"grid_point": flat_grid, "trial": flat_trial,
@@ -538,7 +585,8 @@ def trajectories_frame(rec: rollout.Record, every: int = 1) -> pd.DataFrame:
     n, t = rec.t_s[:, sl].shape
     cols = {"t_s": rec.t_s[:, sl].ravel(), "s": rec.s[:, sl].ravel(),
             "active": rec.active[:, sl].ravel(),
-            "tracking_err_m": rec.tracking_err_m[:, sl].ravel()}
+            "tracking_err_m": rec.tracking_err_m[:, sl].ravel(),
+            "cluster_size_m": rec.size_m[:, sl].ravel()}
     for i in range(5):
         for j, name in enumerate(("x", "y", "theta")):
             unit = "rad" if name == "theta" else "m"
@@ -566,8 +614,7 @@ def _record(grid, n_rec: int, every: int, out: Path) -> None:
     # A few trials: one device, so one compilation instead of one per device.
     runner = Runner(static, int(cfgs[0].seed), record=True, params_grid=params_grid,
                     devices=jax.local_devices()[:1])
-    gi = np.repeat(np.arange(len(points)), n_rec)
-    ti = np.tile(np.arange(n_rec), len(points))
+    gi, ti = _flat(len(points), n_rec)
     _, rec = runner(gi, ti, runner.chunk_size(len(gi), len(gi)))
     frame = trajectories_frame(rec, every)
     keys = pd.DataFrame([{**{k: column_value(points[g][k]) for k in swept},
@@ -601,6 +648,19 @@ def use_compilation_cache() -> None:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
+@contextlib.contextmanager
+def cli_errors(prog: str):
+    """A command line's errors as one line on stderr: bad input exits with status 2, a sweep
+    with rows missing with status 1 (``HYDRA_FULL_ERROR=1`` shows the traceback)."""
+    try:
+        yield
+    except (ConfigError, IncompleteSweep) as err:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        sys.exit(2 if isinstance(err, ConfigError) else 1)
+
+
 def main(argv: list[str] | None = None) -> None:
     use_all_cpu_cores()
     use_compilation_cache()
@@ -609,17 +669,11 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     out = None
     try:
-        plan = parse(argv)
-        out = _out_dir(plan.resume or plan.run_dir)
-        done = run_sweep(argv, out_dir=out, progress=True)
-    except ConfigError as err:
-        if os.environ.get("HYDRA_FULL_ERROR") == "1":
-            raise
-        print(f"jaxnav.sweep: error: {err}", file=sys.stderr)
-        sys.exit(2)
-    except IncompleteSweep as err:
-        print(f"jaxnav.sweep: error: {err}", file=sys.stderr)
-        sys.exit(1)
+        with cli_errors("jaxnav.sweep"):
+            plan = parse(argv)
+            _require_shared_dir(plan, None)
+            out = _out_dir(plan.resume or plan.run_dir)
+            done = run_sweep(argv, out_dir=out, progress=True)
     except KeyboardInterrupt:
         where = f"; finished chunks are in {out / 'chunks'}" if out else ""
         print(f"\njaxnav.sweep: interrupted{where}; to finish the sweep run: "

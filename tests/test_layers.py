@@ -7,10 +7,12 @@ import numpy as np
 from jaxnav import config, field, navigation, network, sensing, supervisor
 
 
-def _nav(direction=1.0, s_off=-1.0, margin=0.0):
-    return navigation.NavParams(v_x=jnp.float32(0.1), v_y=jnp.float32(0.1),
-                                omega_z=jnp.float32(0.3), direction=jnp.float32(direction),
-                                margin=jnp.float32(margin), s_off=jnp.float32(s_off))
+def _nav(direction=1.0, s_off=-1.0, margin=0.0, **beyond):
+    """The paper's laws, or with the ``beyond`` the paper fields (band, filter_tau_s, ...)."""
+    zero = {k: jnp.float32(0.0) for k in navigation.NavParams._fields}
+    given = {**dict(v_x=0.1, v_y=0.1, omega_z=0.3, direction=direction, margin=margin,
+                    s_off=s_off, size_contrast=0.15, size_min_m=0.3, size_max_m=1.0), **beyond}
+    return navigation.NavParams(**{**zero, **{k: jnp.float32(v) for k, v in given.items()}})
 
 
 def test_state_machine_eqs_6_7_with_margin_and_s_off():

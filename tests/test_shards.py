@@ -1,6 +1,7 @@
 """Shards: one sweep split into jobs through Hydra's launchers (joblib, submitit_local), merged
 into the rows of the same sweep run in one process; a failed shard is named and rerun alone."""
 
+import logging
 import os
 import subprocess
 import sys
@@ -10,6 +11,7 @@ import pytest
 import yaml
 
 from jaxnav import sweep
+from jaxnav.config import ConfigError
 
 # Three grid points of 20 trials: two shards of 30 rows, so shard 0 ends inside grid point 1.
 # The paper's effects, so any difference in a trial's arithmetic would change its row.
@@ -70,7 +72,7 @@ def test_shards_through_a_launcher_merge_to_the_one_process_rows(tmp_path, refer
     assert sorted(p.name for p in (run / "chunks").iterdir()) == [
         "rows_000000000_000000030.parquet", "rows_000000030_000000060.parquet"]
     for i in ("0", "1"):
-        assert "rows done" in (run / "shards" / i / "jaxnav_shard.log").read_text()
+        assert "rows done" in (run / "shards" / i / "shard.log").read_text()
 
 
 def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
@@ -82,9 +84,10 @@ def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
     failed = _sweep(args, run, cache)
     assert failed.returncode == 1, failed.stderr
     last = failed.stderr.strip().splitlines()[-1]
-    assert "1 of 2 shard(s) not finished: shard 1 lacks rows 30..59" in last, last
+    assert "1 of 2 shard(s) not finished: shard 1 lacks rows 30..59 (failed: " \
+        "IsADirectoryError" in last, last
     assert f"resume={run}" in last
-    assert "IsADirectoryError" in (run / "shards" / "1" / "jaxnav_shard.log").read_text()
+    assert "IsADirectoryError" in (run / "shards" / "1" / "shard.log").read_text()
     assert not (run / "results.parquet").exists()
     merge = _sweep([str(run)], run, cache, module="jaxnav.merge")
     assert merge.returncode == 1 and "shard 1 lacks rows 30..59" in merge.stderr
@@ -104,15 +107,42 @@ def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
     assert merge.stdout == done.stdout  # the same summary, the same path
 
 
-def test_shard_by_hand_then_merge(tmp_path, reference):
-    """``shard=I`` runs one shard's rows (as a scheduler's array task would) and leaves the
-    merge to :func:`jaxnav.sweep.finish` once every shard is there."""
+def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):
+    """``shard=I`` runs one shard's rows, as a scheduler's array task would; started together,
+    the shards agree on one sweep.yaml, and ``python -m jaxnav.merge`` merges them."""
     run = tmp_path / "run"
-    assert sweep.run_sweep([*SHARDED, "shards=2", "shard=1"], out_dir=run) is None
-    with pytest.raises(sweep.IncompleteSweep, match=r"shard 0 lacks rows 0\.\.29, the "
-                                                    r"recorded trials"):
-        sweep.finish(run)
-    assert sweep.run_sweep([*SHARDED, "shards=2", "shard=0"], out_dir=run) is None
-    results, summary = sweep.finish(run)
+    env = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+           "JAXNAV_CACHE_DIR": str(cache)}
+    procs = [subprocess.Popen([sys.executable, "-m", "jaxnav.sweep", *SHARDED, "shards=2",
+                               f"shard={i}", f"hydra.run.dir={run}"], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env) for i in (0, 1)]
+    for proc in procs:
+        _, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0, err
+        assert f"python -m jaxnav.merge {run}" in err
+    assert not (run / "results.parquet").exists()
+    merge = _sweep([str(run)], run, cache, module="jaxnav.merge")
+    assert merge.returncode == 0, merge.stderr
+    _same_as(run, reference)
+    # A shard of another cut of the same directory is refused.
+    with pytest.raises(ConfigError, match="is cut into shards=2"):
+        sweep.run_sweep([*SHARDED, "shards=3", "shard=0"], out_dir=run)
+
+
+def test_a_shard_needs_a_named_directory():
+    with pytest.raises(ConfigError, match="shard=1: needs the directory every shard shares"):
+        sweep._require_shared_dir(sweep.parse(["shards=2", "shard=1"]), None)
+
+
+def test_basic_launcher_runs_the_shards_in_this_process(tmp_path, reference):
+    """``shards=N`` without a launcher: Hydra's basic one, one shard after another, here; the
+    process's logging is as it was before."""
+    root, jax_log = logging.getLogger(), logging.getLogger("jax")
+    before = (root.handlers[:], root.level, jax_log.level)
+    run = tmp_path / "run"
+    results, summary = sweep.run_sweep([*SHARDED, "shards=2"], out_dir=run)
+    assert (root.handlers[:], root.level, jax_log.level) == before
     _same_as(run, reference)
     assert len(results) == 60 and list(summary.cluster_size) == [0.5, 0.6, 0.7]
+    for i in ("0", "1"):
+        assert "rows done" in (run / "shards" / i / "shard.log").read_text()
