@@ -237,7 +237,9 @@ def success_vs(run: Run, key: str, by: list[str]):
     groups = list(s.groupby(by, sort=False)) if by else [((), s)]
     for k, (vals, grp) in enumerate(groups):
         grp = grp.sort_values(key)
-        yerr = np.vstack([grp.success_rate - grp.success_lo, grp.success_hi - grp.success_rate])
+        # (an interval's end can sit a rounding error inside its rate)
+        yerr = np.clip(np.vstack([grp.success_rate - grp.success_lo,
+                                  grp.success_hi - grp.success_rate]), 0.0, None)
         label = ", ".join(f"{b}={v}" for b, v in zip(by, vals, strict=True))
         ax.errorbar(grp[key], 100 * grp.success_rate, yerr=100 * yerr, marker="o", capsize=2,
                     color=style.PALETTE[k % len(style.PALETTE)], label=label or None)
@@ -252,10 +254,15 @@ def tracking_distribution(run: Run):
     r = run.results[~(run.results.diverged | run.results.out_of_bounds)]
     data = [1e3 * r[r.grid_point == g].tracking_rms_m.dropna().to_numpy()
             for g in range(len(run.points))]
-    fig, ax = style.figure(width_in=style.COLUMN_IN if len(data) <= 8 else style.PAGE_IN)
+    many = len(data) > 8
+    fig, ax = style.figure(width_in=style.PAGE_IN if many else style.COLUMN_IN)
     ax.boxplot(data, showfliers=False, widths=0.6)
-    ax.set_xticks(range(1, len(data) + 1),
-                  [run.label(g).replace(", ", "\n") for g in range(len(data))], fontsize=6)
+    # Many points: values only, one per line (the keys go in the axis label).
+    labels = ["\n".join(str(v) for v in run.points[g].values()) if many
+              else run.label(g).replace(", ", "\n") for g in range(len(data))]
+    ax.set_xticks(range(1, len(data) + 1), labels, fontsize=6)
+    if many:
+        ax.set_xlabel(" / ".join(run.points[0]))
     ax.set(ylabel="tracking RMS (mm)")
     return fig
 

@@ -100,11 +100,14 @@ def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
     On the feature (s = 1) the size grows while the straddle contrast is below
     ``size_contrast`` (the flanks' difference is lost in the noise) and shrinks while it is
     above (the side robots slide down the flanks), at most ``size_rate_m_s``, within
-    [size_min_m, size_max_m]; off the feature it holds. We size from the contrast rather than
-    from the lateral differentials because those vanish whenever the cluster is centred on
-    its feature, whatever its size.
+    [size_min_m, size_max_m] (a size outside it moves into it at that rate); off the feature
+    it holds. We size from the contrast rather than from the lateral differentials because
+    those vanish whenever the cluster is centred on its feature, whatever its size.
     """
+    step_m = dt_s * p.size_rate_m_s
     err = (p.size_contrast - contrast(z, p.direction)) / p.size_contrast
-    grown = size_m + dt_s * p.size_rate_m_s * jnp.clip(err, -1.0, 1.0)
+    grown = size_m + step_m * jnp.clip(err, -1.0, 1.0)
+    lo = jnp.minimum(p.size_min_m, size_m + step_m)
+    hi = jnp.maximum(p.size_max_m, size_m - step_m)
     adapt = (p.size_rate_m_s > 0) & (s > 0.5)
-    return jnp.where(adapt, jnp.clip(grown, p.size_min_m, p.size_max_m), size_m)
+    return jnp.where(adapt, jnp.clip(grown, lo, hi), size_m)

@@ -2,6 +2,6 @@
 # from sizes too small, right and too large, with the paper's effects.
 overrides:
   - scenario=exp3,exp4
-  - cluster_size=0.3,0.5,0.8
+  - cluster_size=0.4,0.6,0.8
   - controller=paper,adaptive
   - noise=paper

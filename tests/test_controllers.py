@@ -110,10 +110,16 @@ def test_size_law_against_numpy():
         got = np.asarray(navigation.next_size(p, jnp.asarray(size), jnp.asarray(z),
                                               jnp.asarray(s), DT))
         c = d * (z[:, 0] - 0.5 * (z[:, 1] + z[:, 2]))
-        want = np.clip(size + DT * 0.05 * np.clip((0.15 - c) / 0.15, -1, 1), 0.3, 1.0)
+        step = DT * 0.05
+        want = size + step * np.clip((0.15 - c) / 0.15, -1, 1)
+        # Inside [0.3, 1.0] it stays there; outside, it moves towards it at the full rate.
+        want = np.clip(want, np.minimum(0.3, size + step), np.maximum(1.0, size - step))
         want = np.where(s == 1.0, want, size)
         np.testing.assert_allclose(got, want, rtol=1e-6)
         assert np.any(got > size) and np.any(got < size)
+        assert np.all(np.abs(got - size) <= step * (1 + 1e-5))
+        outside = (s == 1.0) & ((size < 0.3 - step) | (size > 1.0 + step))
+        assert outside.any() and np.all(np.abs(got - size)[outside] >= step * (1 - 1e-5))
     frozen = navigation.next_size(_nav(1.0), jnp.asarray(size), jnp.asarray(z),
                                   jnp.ones(3000), DT)
     assert np.array_equal(np.asarray(frozen), size)  # rate 0: the paper's constant size
