@@ -57,16 +57,17 @@ class Launch:
     def run(self, out: Path, shards_todo: list[int], shards: int) -> dict[int, str]:
         """Launch one job per shard in ``shards_todo`` (of ``shards``) and wait for them;
         returns shard -> error for the jobs that failed (which rows are there,
-        :func:`jaxnav.sweep.finish` reads from the directory). Raises
-        :class:`~jaxnav.sweep.IncompleteSweep` if the launcher itself stops (a job killed
-        under submitit, a refused submission): jobs it started may still be running."""
+        :func:`jaxnav.sweep.finish` reads from the directory). If the launcher itself stops
+        (a job killed under submitit, a refused submission), it first waits for the shards
+        still running on this host, and raises :class:`~jaxnav.sweep.IncompleteSweep` if some
+        may still run on other hosts."""
         from hydra._internal.callbacks import Callbacks
         from hydra.core.global_hydra import GlobalHydra
         from hydra.core.plugins import Plugins
         from hydra.core.utils import JobStatus
         from hydra.types import HydraContext
 
-        from jaxnav.sweep import IncompleteSweep
+        from jaxnav.sweep import IncompleteSweep, running_elsewhere
 
         if not shards_todo:
             return {}
@@ -89,12 +90,18 @@ class Launch:
             jobs = [[f"resume='{Path(out).resolve()}'", f"shard={i}", f"shards={shards}"]
                     for i in shards_todo]
             returns = launcher.launch(jobs, initial_job_idx=0)
-        except Exception as err:
+        except Exception as err:  # a job that died (submitit), a refused submission
             log.exception("sweep: hydra/launcher=%s stopped", name)
-            raise IncompleteSweep(
-                f"{out}: hydra/launcher={name} stopped: {err!r}; shards it started may still "
-                f"be running (their logs: {Path(out) / 'shards'}); when none is, "
-                f"`python -m jaxnav.sweep resume={out}` runs the ones that lack rows") from err
+            # The launcher stops at the first dead job; the others may still be running.
+            elsewhere = running_elsewhere(Path(out), shards_todo)
+            if elsewhere:
+                raise IncompleteSweep(
+                    f"{out}: hydra/launcher={name} stopped: {err!r}; shard(s) "
+                    f"{', '.join(map(str, elsewhere))} may still be running on other hosts "
+                    f"(their logs: {Path(out) / 'shards'}); when none is, `python -m "
+                    f"jaxnav.sweep resume={out}` runs the ones that lack rows") from err
+            said = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
+            return {i: f"hydra/launcher={name} stopped ({said})" for i in shards_todo}
         finally:
             GlobalHydra.instance().clear()
             for h in root.handlers:

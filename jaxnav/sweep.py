@@ -227,8 +227,9 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
         _prepare(plan, grid, out)
         n_total = len(grid[0]) * int(cfg0.trials)
         if shard is not None:
-            _work(grid, out, shard_rows(n_total, int(cfg0.shards), shard), shard == 0,
-                  progress)
+            with _running(logs):
+                _work(grid, out, shard_rows(n_total, int(cfg0.shards), shard), shard == 0,
+                      progress)
             return None
         failures = {}
         if launching:
@@ -467,6 +468,49 @@ def _prepare(plan: Plan, grid, out: Path) -> None:
     _write_atomic(where / "provenance.yaml", yaml.safe_dump(
         {**prov, "host": platform.node(), "pid": os.getpid(), "argv": sys.argv,
          "date": datetime.datetime.now().isoformat()}, sort_keys=False))
+
+
+@contextlib.contextmanager
+def _running(shard_dir: Path):
+    """While a shard runs, ``shards/I/running.yaml`` names its host and process, so that a
+    launcher that stopped early can wait for the shards still running on this host."""
+    marker = shard_dir / "running.yaml"
+    _write_atomic(marker, yaml.safe_dump({"host": platform.node(), "pid": os.getpid()}))
+    try:
+        yield
+    finally:
+        marker.unlink(missing_ok=True)
+
+
+def running_elsewhere(out: Path, shards: list[int], poll_s: float = 0.5) -> list[int]:
+    """Wait while any of ``shards`` still runs on this host; return those that may still run
+    on other hosts (their marker names another host, whose processes we cannot see). A
+    marker left by a killed process (its pid is gone) counts as not running."""
+    while True:
+        here, elsewhere = [], []
+        for i in shards:
+            marker = out / "shards" / str(i) / "running.yaml"
+            try:
+                who = yaml.safe_load(marker.read_text())
+            except (FileNotFoundError, yaml.YAMLError):
+                continue
+            if who["host"] != platform.node():
+                elsewhere.append(i)
+            elif _alive(int(who["pid"])):
+                here.append(i)
+        if not here:
+            return elsewhere
+        time.sleep(poll_s)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)  # no signal: only asks whether the process exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass  # it exists, as another user's
+    return True
 
 
 def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) -> None:

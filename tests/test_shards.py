@@ -3,8 +3,10 @@ into the rows of the same sweep run in one process; a failed shard is named and 
 
 import logging
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import pandas as pd
 import pytest
@@ -105,6 +107,43 @@ def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
     merge = _sweep([str(run)], run, cache, module="jaxnav.merge")
     assert merge.returncode == 0, merge.stderr
     assert merge.stdout == done.stdout  # the same summary, the same path
+
+
+# Shards of several seconds each, so that one can be killed while the other still runs.
+KILLABLE = ["scenario=exp1", "noise=paper", "cluster_size=0.5,0.6,0.7", "trials=400",
+            "duration_s=120", "record=0", "figures=false"]
+
+
+def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
+    """submitit's launcher stops at the first job that dies; the command waits for the
+    shard still running on this host, then names only the dead one."""
+    run = tmp_path / "run"
+    args = [*KILLABLE, "shards=2", "hydra/launcher=submitit_local"]
+    env = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+           "JAXNAV_CACHE_DIR": str(cache)}
+    proc = subprocess.Popen([sys.executable, "-m", "jaxnav.sweep", *args,
+                             f"hydra.run.dir={run}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    markers = [run / "shards" / i / "running.yaml" for i in ("0", "1")]
+    t0 = time.time()
+    while not all(m.exists() for m in markers):  # both shards are running
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t0 < 300
+        time.sleep(0.05)
+    os.kill(yaml.safe_load(markers[0].read_text())["pid"], signal.SIGKILL)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 1, err
+    last = err.strip().splitlines()[-1]
+    assert "1 of 2 shard(s) not finished: shard 0 lacks rows 0..599 (failed: " \
+        "hydra/launcher=submitit_local stopped" in last, last
+    assert "shard 1" not in last  # it was waited for, and finished
+    assert not markers[1].exists() and markers[0].exists()  # the dead one's marker stays
+
+    again = _sweep([f"resume={run}"], run, cache)
+    assert again.returncode == 0, again.stderr
+    assert "launching shard(s) 0 of 2 through hydra/launcher=submitit_local" in again.stderr
+    results = pd.read_parquet(run / "results.parquet")
+    assert len(results) == 1200 and not results.diverged.any()
 
 
 def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):
