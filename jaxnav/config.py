@@ -194,9 +194,8 @@ def validate(cfg: DictConfig) -> None:
         if allowed is not None and value is not None and not (
                 (not number or math.isfinite(value)) and allowed.admits(value)):
             raise ConfigError(f"{key}={value}: not allowed; {key} must be {allowed}")
-    sc, nz, rb, sim = cfg.scenario, cfg.noise, cfg.robot, cfg.sim
-    size = sc.cluster_size if cfg.cluster_size is None else cfg.cluster_size
-    duration = sc.duration_s if cfg.duration_s is None else cfg.duration_s
+    nz, rb, sim = cfg.noise, cfg.robot, cfg.sim
+    size, duration = _effective(cfg, "cluster_size"), _effective(cfg, "duration_s")
     key = "cluster_size" if cfg.cluster_size is not None else "scenario.cluster_size"
     if size < 2 * rb.body_radius_m:
         raise ConfigError(
@@ -228,12 +227,23 @@ def validate(cfg: DictConfig) -> None:
     if sim.robot_hz < sim.servo_hz:
         raise ConfigError(f"sim.robot_hz={sim.robot_hz:g}: below sim.servo_hz="
                           f"{sim.servo_hz:g}; the robots must run at least at the servo rate")
-    turn = rb.wheel_speed_max_rad_s * rb.wheel_radius_m / rb.base_radius_m / sim.robot_hz
+    rate_hz = sim.servo_hz * _substeps(sim)  # the rate the robots really run at
+    turn = rb.wheel_speed_max_rad_s * rb.wheel_radius_m / rb.base_radius_m / rate_hz
     if turn > _MAX_SUBSTEP_TURN_RAD:
         raise ConfigError(
             f"sim.robot_hz={sim.robot_hz:g}: a robot substep could turn {turn:.3g} rad; "
-            f"sim.robot_hz must be >= {sim.robot_hz * turn / _MAX_SUBSTEP_TURN_RAD:.3g} for "
-            f"these wheels")
+            f"the robots (at {rate_hz:g} Hz, a whole multiple of sim.servo_hz) must run at "
+            f">= {rate_hz * turn / _MAX_SUBSTEP_TURN_RAD:.3g} Hz for these wheels")
+
+
+def _effective(cfg: DictConfig, name: str):
+    """``cluster_size`` or ``duration_s``: the top-level value, else the scenario's."""
+    return cfg.scenario[name] if cfg[name] is None else cfg[name]
+
+
+def _substeps(sim) -> int:
+    """Robot substeps per servo step: robot_hz / servo_hz, rounded (at least one)."""
+    return max(1, int(round(sim.robot_hz / sim.servo_hz)))
 
 
 def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
@@ -320,8 +330,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
     """Params (array leaves) and Static (shapes) of one composed config."""
     sc, nz, rb, ct, sim = cfg.scenario, cfg.noise, cfg.robot, cfg.controller, cfg.sim
     f32 = np.float32
-    cluster_size = sc.cluster_size if cfg.cluster_size is None else cfg.cluster_size
-    duration_s = sc.duration_s if cfg.duration_s is None else cfg.duration_s
+    cluster_size, duration_s = _effective(cfg, "cluster_size"), _effective(cfg, "duration_s")
     fp = _field(int(sc.field_preset))
     extra = dict(
         start_along_m=sc.start_along_m, start_lateral_m=sc.start_lateral_m,
@@ -349,7 +358,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
     params = Params(fp, noise, robot, nav, gains, f32(cluster_size), sp)
     static = Static(
         n_steps=int(round(float(duration_s) * sim.servo_hz)), servo_hz=float(sim.servo_hz),
-        substeps=max(1, int(round(sim.robot_hz / sim.servo_hz))),
+        substeps=_substeps(sim),
         link_slots=int(math.ceil(sim.max_latency_s * sim.servo_hz)) + 1,
         n_band_modes=int(sim.n_band_modes),
     )

@@ -174,6 +174,11 @@ def _out_dir(run_dir: str | Path | None) -> Path:
         "%Y-%m-%d/%H-%M-%S"))
 
 
+def _log_dir(out: Path, shard: int | None) -> Path:
+    """Where a run logs and keeps its provenance: ``out``, or ``out/shards/I`` for shard I."""
+    return out if shard is None else out / "shards" / str(shard)
+
+
 def _require_shared_dir(plan: Plan, out_dir) -> None:
     """``shard=I`` writes into the directory every shard shares: it must be named."""
     shard = [f for f in plan.fixed if _key(f) == "shard"]
@@ -218,7 +223,7 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
         from jaxnav import launch
 
         launcher = launch.configure(plan.hydra, out)  # a bad launcher is bad input too
-    logs = out if shard is None else out / "shards" / str(shard)
+    logs = _log_dir(out, shard)
     logs.mkdir(parents=True, exist_ok=True)
     handler = logging.FileHandler(logs / ("sweep.log" if shard is None else "shard.log"))
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
@@ -376,12 +381,14 @@ def _progress(done: int, total: int, t0: float) -> None:
           flush=True)
 
 
-def _write_atomic(path: Path, data) -> None:
+def _write_atomic(path: Path, data, exclusive: bool = False) -> None:
     """Write text or a DataFrame (parquet, or CSV for .csv) to ``path`` all at once: a
     temporary file in the same directory, then a rename, so a killed process leaves the old
-    file or the new one, never half of one."""
+    file or the new one, never half of one. ``exclusive``: a link instead of the rename,
+    which raises FileExistsError if ``path`` is there (another process made it first)."""
     # Unique across processes and hosts: shards on other nodes may write the same file.
-    tmp = path.with_name(f".{path.name}.{platform.node()}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp = path.with_name(f".{path.name}.{platform.node()}.{os.getpid()}."
+                         f"{uuid.uuid4().hex[:8]}.tmp")
     try:
         if isinstance(data, pd.DataFrame):
             if path.suffix == ".csv":
@@ -390,7 +397,7 @@ def _write_atomic(path: Path, data) -> None:
                 data.to_parquet(tmp, index=False)
         else:
             tmp.write_text(data)
-        os.replace(tmp, path)
+        (os.link if exclusive else os.replace)(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
 
@@ -452,20 +459,14 @@ def _prepare(plan: Plan, grid, out: Path) -> None:
         _write_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg0))
         _write_atomic(meta_path, meta)
     else:
-        tmp = out / f".sweep.yaml.{platform.node()}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
-        tmp.write_text(meta)
         try:
-            os.link(tmp, meta_path)  # fails if another shard made it first
-        except FileExistsError:
+            _write_atomic(meta_path, meta, exclusive=True)
+        except FileExistsError:  # another shard made it first
             _refuse_other(out, identity)
-        finally:
-            tmp.unlink()
         if (held := read_meta(out)["shards"]) != int(cfg0.shards):
             raise ConfigError(f"shards={cfg0.shards}: {out} is cut into shards={held}; run "
                               f"shard=I with shards={held}")
-    where = out if shard is None else out / "shards" / str(shard)
-    where.mkdir(parents=True, exist_ok=True)
-    _write_atomic(where / "provenance.yaml", yaml.safe_dump(
+    _write_atomic(_log_dir(out, shard) / "provenance.yaml", yaml.safe_dump(
         {**prov, "host": platform.node(), "pid": os.getpid(), "argv": sys.argv,
          "date": datetime.datetime.now().isoformat()}, sort_keys=False))
 
@@ -489,7 +490,7 @@ def running_elsewhere(out: Path, shards: list[int], poll_s: float = 0.5) -> list
     while True:
         here, elsewhere = [], []
         for i in shards:
-            marker = out / "shards" / str(i) / "running.yaml"
+            marker = _log_dir(out, i) / "running.yaml"
             try:
                 who = yaml.safe_load(marker.read_text())
             except (FileNotFoundError, yaml.YAMLError):
@@ -593,7 +594,7 @@ def finish(out: str | Path, failures: dict[int, str] | None = None
 
         def why(i):
             said = f"failed: {failures[i]}; " if i in failures else ""
-            return f" ({said}log: {out / 'shards' / str(i) / 'shard.log'})" if shards > 1 else ""
+            return f" ({said}log: {_log_dir(out, i) / 'shard.log'})" if shards > 1 else ""
 
         which = "; ".join(f"shard {i} lacks {what}{why(i)}" for i, what in todo.items())
         raise IncompleteSweep(
