@@ -2,11 +2,12 @@
 
 Writes each figure as vector PDF and PNG under ``RUN_DIR/figures/``:
 
-- per grid point, from its first recorded trial: the five robots' paths over the greyscale
-  field (paper Figs. 5, 10, 12, 14), tracking error (Fig. 6), controller state s (Fig. 7),
-  each d_i with its setpoint (Fig. 8), the longitudinal differentials raw and after a
-  50-sample moving average (Fig. 16); and the cluster paths of all its recorded trials
-  (Figs. 9, 11, 13, 15);
+- per grid point, from its first recorded trial: the robots' paths over the greyscale
+  field (paper Figs. 5, 10, 12, 14), tracking error (Fig. 6; the level error of a contour,
+  the distance to the extremum), controller state s (Fig. 7), each size (d_i; p, q) with its
+  setpoint (Fig. 8), the longitudinal differentials raw and after a 50-sample moving average
+  (Fig. 16, five robots); and the cluster paths of all its recorded trials (Figs. 9, 11, 13,
+  15);
 - for sweeps: success rate against each swept numeric parameter with Wilson 95% error bars
   (one line per value of a second swept parameter), the distribution of tracking RMS per grid
   point, and a heat map of success over two-parameter grids.
@@ -24,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import style
-from jaxnav import config, field, sweep
+from jaxnav import cluster, config, field, navigation, sweep
 
 MAX_POINTS = 12  # grid points that get per-trial figures
 MA_SAMPLES = 50  # Fig. 16's moving average
@@ -49,12 +50,18 @@ class Run:
     def points(self) -> list[dict[str, str]]:
         return self.plan.points()
 
-    def params(self, g: int):
-        """The Params of grid point ``g``, rebuilt from the run's overrides."""
+    def built(self, g: int):
+        """The (Params, Static) of grid point ``g``, rebuilt from the run's overrides."""
         if g not in self._params:
             overrides = self.plan.fixed + [f"{k}={v}" for k, v in self.points[g].items()]
-            self._params[g] = config.build(config.compose(overrides))[0]
+            self._params[g] = config.build(config.compose(overrides))
         return self._params[g]
+
+    def params(self, g: int):
+        return self.built(g)[0]
+
+    def formation(self, g: int) -> cluster.Formation:
+        return self.built(g)[1].cluster
 
     def label(self, g: int) -> str:
         return ", ".join(f"{k}={v}" for k, v in self.points[g].items()) or "default"
@@ -97,10 +104,17 @@ def _field_background(ax, p) -> None:
     inside = np.all(np.abs(line) <= h, axis=1)
     ax.plot(line[inside, 0], line[inside, 1], ls="--", color=style.PALETTE[6], lw=0.8,
             label="centerline")
+    primitive = int(p.nav.primitive)
+    if primitive == navigation.CONTOUR:
+        ax.contour(xs, xs, np.asarray(field.value(fp, jnp.asarray(grid))), [float(p.nav.level)],
+                   colors=[style.PALETTE[3]], linewidths=0.8)
+    if float(p.scenario.has_goal) < 0.5:
+        return
     goal = np.asarray(p.scenario.goal_xy_m)
-    marker = "X" if float(p.scenario.goal_is_point) > 0.5 else "*"
-    ax.plot(*goal, marker, color=style.PALETTE[3], ms=8, mec="white", mew=0.6, zorder=5,
-            label="saddle" if marker == "X" else "goal")
+    point = float(p.scenario.goal_is_point) > 0.5
+    label = ("extremum" if primitive == navigation.EXTREMUM else "saddle") if point else "goal"
+    ax.plot(*goal, "X" if point else "*", color=style.PALETTE[3], ms=8, mec="white", mew=0.6,
+            zorder=5, label=label)
     ax.set(xlim=(-h, h), ylim=(-h, h), xlabel="x (m)", ylabel="y (m)", aspect="equal")
 
 
@@ -120,11 +134,11 @@ def _active(tr: pd.DataFrame) -> pd.DataFrame:
 
 
 def robot_paths(run: Run, g: int):
-    """Paths of all five robots of one recorded trial over the field (Figs. 5, 10, 12, 14)."""
+    """Paths of all robots of one recorded trial over the field (Figs. 5, 10, 12, 14)."""
     tr = _active(_trial(run, g))
     fig, ax = style.figure(height_in=style.COLUMN_IN * 1.15)
     _field_background(ax, run.params(g))
-    for i in range(5):
+    for i in range(run.formation(g).n_robots):
         ax.plot(tr[f"x{i + 1}_m"], tr[f"y{i + 1}_m"], lw=0.8, label=f"robot {i + 1}")
     ax.plot(tr.x1_m.iloc[0], tr.y1_m.iloc[0], "o", color="white", mec="black", ms=4, zorder=5,
             label="start")
@@ -134,27 +148,36 @@ def robot_paths(run: Run, g: int):
 
 
 def cluster_paths(run: Run, g: int):
-    """Robot 1 (the cluster's position) of every recorded trial (Figs. 9, 11, 13, 15)."""
+    """The cluster's position (robot 1 of five, a triangle's centroid) of every recorded
+    trial (Figs. 9, 11, 13, 15)."""
     t = run.trajectories
     t = t[(t.grid_point == g) & t.active]
     fig, ax = style.figure(height_in=style.COLUMN_IN * 1.1)
     _field_background(ax, run.params(g))
     for k, (trial, tr) in enumerate(t.groupby("trial")):
         tr = tr.sort_values("t_s")
-        ax.plot(tr.x1_m, tr.y1_m, lw=0.9, color=style.PALETTE[k % 5], label=f"trial {trial}")
-        ax.plot(tr.x1_m.iloc[0], tr.y1_m.iloc[0], "o", color=style.PALETTE[k % 5], ms=3,
+        ax.plot(tr.x_c_m, tr.y_c_m, lw=0.9, color=style.PALETTE[k % 5], label=f"trial {trial}")
+        ax.plot(tr.x_c_m.iloc[0], tr.y_c_m.iloc[0], "o", color=style.PALETTE[k % 5], ms=3,
                 zorder=5)
     _legend_below(ax, ncols=4)
     ax.set_title(run.label(g))
     return fig
 
 
+# The tracking sample's meaning by primitive: (scale, y label).
+TRACKING_LABELS = {navigation.FEATURE: (1e3, "|tracking error| (mm)"),
+                   navigation.EXTREMUM: (1e3, "distance to the extremum (mm)"),
+                   navigation.CONTOUR: (1.0, "|level error| (scalar units)")}
+
+
 def tracking_error(run: Run, g: int):
-    """|tracking error| of robot 1 against time (Fig. 6)."""
+    """|tracking error| against time (Fig. 6): robot 1's distance to the centerline, the
+    cluster's distance to the extremum, or its level error on a contour."""
     tr = _active(_trial(run, g))
+    scale, label = TRACKING_LABELS[int(run.params(g).nav.primitive)]
     fig, ax = style.figure()
-    ax.plot(tr.t_s, np.abs(tr.tracking_err_m) * 1e3)
-    ax.set(xlabel="time (s)", ylabel="|tracking error| (mm)", title=run.label(g))
+    ax.plot(tr.t_s, np.abs(tr.tracking_err_m) * scale)
+    ax.set(xlabel="time (s)", ylabel=label, title=run.label(g))
     return fig
 
 
@@ -168,11 +191,12 @@ def controller_state(run: Run, g: int):
 
 
 def formation_distances(run: Run, g: int):
-    """Each d_i against time with its setpoint (Fig. 8)."""
+    """Each size (d_i of five robots, p and q of three) against time with its setpoint
+    (Fig. 8)."""
     tr = _active(_trial(run, g))
     fig, ax = style.figure()
-    for i in (2, 3, 4, 5):
-        ax.plot(tr.t_s, tr[f"d{i}_m"], label=f"$d_{i}$")
+    for name in run.formation(g).size_names:
+        ax.plot(tr.t_s, tr[f"{name}_m"], label=f"${name[0]}_{name[1:]}$")
     ax.axhline(float(run.params(g).cluster_size), color=style.REFERENCE, ls="--", lw=0.8,
                label="setpoint")
     ax.set(xlabel="time (s)", ylabel="distance (m)", title=run.label(g))
@@ -181,8 +205,11 @@ def formation_distances(run: Run, g: int):
 
 
 def differentials(run: Run, g: int):
-    """Longitudinal differentials raw and after a 50-sample moving average (Fig. 16)."""
+    """Longitudinal differentials raw and after a 50-sample moving average (Fig. 16); None
+    for a cluster without them (three robots)."""
     tr = _active(_trial(run, g))
+    if "dz24" not in tr:
+        return None
     fig, axes = style.figure(2, 1, height_in=3.2, sharex=True)
     for ax, col, name in zip(axes, ("dz24", "dz35"), ("$z_2 - z_4$", "$z_3 - z_5$"),
                              strict=True):
@@ -249,11 +276,23 @@ def success_vs(run: Run, key: str, by: list[str]):
     return fig
 
 
+# Each primitive's error in results.parquet: (column, scale, axis label).
+ERROR_AXES = [("tracking_rms_m", 1e3, "tracking RMS (mm)"),
+              ("level_rms", 1.0, "level RMS (scalar units)"),
+              ("extremum_dist_m", 1e3, "distance to the extremum (mm)")]
+
+
 def tracking_distribution(run: Run):
-    """Distribution of tracking RMS per grid point (box plot; excluded trials left out)."""
+    """Distribution of each grid point's error (box plot; excluded trials left out):
+    tracking RMS, or the level RMS or distance to the extremum of the other primitives."""
     r = run.results[~(run.results.diverged | run.results.out_of_bounds)]
-    data = [1e3 * r[r.grid_point == g].tracking_rms_m.dropna().to_numpy()
-            for g in range(len(run.points))]
+    data, used = [], []
+    for g in range(len(run.points)):
+        rg = r[r.grid_point == g]
+        col, scale, label = next((a for a in ERROR_AXES if a[0] in rg and rg[a[0]].notna().any()),
+                                 ERROR_AXES[0])
+        data.append(scale * rg[col].dropna().to_numpy())
+        used.append(label)
     many = len(data) > 8
     fig, ax = style.figure(width_in=style.PAGE_IN if many else style.COLUMN_IN)
     ax.boxplot(data, showfliers=False, widths=0.6)
@@ -263,7 +302,7 @@ def tracking_distribution(run: Run):
     ax.set_xticks(range(1, len(data) + 1), labels, fontsize=6)
     if many:
         ax.set_xlabel(" / ".join(run.points[0]))
-    ax.set(ylabel="tracking RMS (mm)")
+    ax.set(ylabel=" / ".join(dict.fromkeys(used)))
     return fig
 
 
@@ -292,7 +331,8 @@ def make_all(run_dir: str | Path) -> list[Path]:
     if run.trajectories is not None and len(run.trajectories):
         for g in sorted(run.trajectories.grid_point.unique())[:MAX_POINTS]:
             for name, fn in TRIAL_FIGURES.items():
-                written += style.save(fn(run, int(g)), out / f"{name}_{run.slug(int(g))}")
+                if (fig := fn(run, int(g))) is not None:
+                    written += style.save(fig, out / f"{name}_{run.slug(int(g))}")
     swept = run.swept
     for key in swept:
         if _numeric(run, key):

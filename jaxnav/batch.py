@@ -38,4 +38,4 @@ def simulate(params: Params, keys: jax.Array, static: Static, record: bool = Fal
         records: batched per-step Record (B, n_steps, ...) if ``record``, else None.
     """
     final, rec = jax.vmap(lambda p, k: rollout.rollout(p, k, static, record))(params, keys)
-    return jax.vmap(rollout.results)(params, final), final, rec
+    return jax.vmap(lambda p, st: rollout.results(p, st, static))(params, final), final, rec

@@ -1,16 +1,30 @@
-"""Cluster-space control of the five-robot cluster (Section II-B, Appendix A).
+"""Cluster-space control (Section II-B, Appendix A): the paper's five-robot cluster and the
+three-robot triangle of the authors' earlier primitives (Kitts, McDonald and Neumann 2018).
 
-Cluster vector ``C`` (..., 15), in the order of Section II-B:
+Both are a :class:`Formation`: forward and inverse kinematics plus the layout of the cluster
+vector, which is always (cluster pose (x_c, y_c, theta_c), sizes, shape angles, robot headings
+phi_i relative to theta_c). The resolved-rate law and its helpers take the formation as a
+(static) argument and are one code path for both.
+
+Five robots. Cluster vector ``C`` (..., 15), in the order of Section II-B:
 ``(x_c, y_c, theta_c, d2, d3, d4, d5, beta3, beta4, beta5, phi1, phi2, phi3, phi4, phi5)``.
 Robot poses ``R`` (..., 5, 3), rows robots 1..5, columns ``(x, y, theta)``.
 
 Formation at beta = phi = 0, in the cluster frame with robot 1 at the origin: robot 2 at
 (0, +d2), robot 3 at (0, -d3), robot 4 at (d4, +d2), robot 5 at (d5, -d3). The cluster frame's
 x axis is the longitudinal (travel) direction, its y axis the lateral one, towards robot 2.
+
+Three robots (:data:`TRIAD`). ``C`` (..., 9) = ``(x_c, y_c, theta_c, p, q, beta, phi1, phi2,
+phi3)``: the centroid, the heading from the centroid to robot 1 (the nose), the distances
+p = |r2 - r1| and q = |r3 - r1|, the angle beta at robot 1 from robot 2 to robot 3, and the
+headings. Robot 2 is back-left of the nose, robot 3 back-right; the setpoint is the
+equilateral triangle p = q = cluster_size, beta = pi/3.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from typing import NamedTuple
 
 import jax
@@ -21,17 +35,12 @@ from jaxnav.angles import atan2, wrap
 
 N_ROBOTS = 5
 N_CLUSTER = 15
-# Index slices into C.
+# Index slices into the five-robot C.
 POS = slice(0, 3)
 D = slice(3, 7)
 BETA = slice(7, 10)
 PHI = slice(10, 15)
 ANGLES = np.array([2, 7, 8, 9, 10, 11, 12, 13, 14])  # entries of C that are angles
-
-
-def wrap_cluster(dC: jax.Array) -> jax.Array:
-    """Wrap the angle entries of a cluster-space difference (..., 15)."""
-    return dC.at[..., ANGLES].set(wrap(dC[..., ANGLES]))
 
 
 def forward(R: jax.Array) -> jax.Array:
@@ -71,20 +80,139 @@ def inverse(C: jax.Array) -> jax.Array:
     return jnp.stack([xs, ys, th], axis=-1)
 
 
-def inverse_jacobian_apply(C: jax.Array, C_dot: jax.Array) -> jax.Array:
-    """``J^-1(C) C_dot``: robot velocities (..., 5, 3) for cluster velocities (..., 15).
+def triad_forward(R: jax.Array) -> jax.Array:
+    """Three-robot forward kinematics: poses (..., 3, 3) -> cluster vector (..., 9)."""
+    x, y, th = R[..., 0], R[..., 1], R[..., 2]
+    xc, yc = jnp.mean(x, axis=-1), jnp.mean(y, axis=-1)
+    theta_c = atan2(y[..., 0] - yc, x[..., 0] - xc)
+    dx2, dy2 = x[..., 1] - x[..., 0], y[..., 1] - y[..., 0]
+    dx3, dy3 = x[..., 2] - x[..., 0], y[..., 2] - y[..., 0]
+    beta = wrap(atan2(dy3, dx3) - atan2(dy2, dx2))
+    phi = wrap(th - theta_c[..., None])
+    head = jnp.stack([xc, yc, theta_c, jnp.hypot(dx2, dy2), jnp.hypot(dx3, dy3), beta], axis=-1)
+    return jnp.concatenate([head, phi], axis=-1)
+
+
+def triad_inverse(C: jax.Array) -> jax.Array:
+    """Closed-form three-robot inverse kinematics: cluster vector (..., 9) -> poses (..., 3, 3).
+
+    With robot 1 at the origin of a frame rotated by ``rot``, robots 2 and 3 sit at
+    ``-p (cos a, -sin a)`` and ``-q (cos a, sin a)``, a = beta / 2; the centroid is then at
+    ``-g`` with ``g = ((p + q) cos a, (q - p) sin a) / 3``, so ``rot = theta_c - angle(g)``
+    points the centroid-to-nose direction along theta_c.
+    """
+    xc, yc, tc, p, q, beta = (C[..., i] for i in range(6))
+    a = 0.5 * beta
+    gx, gy = (p + q) * jnp.cos(a) / 3.0, (q - p) * jnp.sin(a) / 3.0
+    rot = tc - atan2(gy, gx)
+    g = jnp.hypot(gx, gy)
+    x1, y1 = xc + g * jnp.cos(tc), yc + g * jnp.sin(tc)
+    x2, y2 = x1 - p * jnp.cos(rot - a), y1 - p * jnp.sin(rot - a)
+    x3, y3 = x1 - q * jnp.cos(rot + a), y1 - q * jnp.sin(rot + a)
+    xs, ys = jnp.stack([x1, x2, x3], axis=-1), jnp.stack([y1, y2, y3], axis=-1)
+    th = wrap(tc[..., None] + C[..., 6:9])
+    return jnp.stack([xs, ys, th], axis=-1)
+
+
+def differential_centre(R: jax.Array) -> jax.Array:
+    """(..., 2) centre of robots 2-5 [m]: where eq. 3 balances the longitudinal differentials.
+
+    With robot 1 at the rear (Fig. 2), this point lies d/2 ahead of it, so at a saddle the
+    law holds this point, not robot 1, on the saddle.
+    """
+    return jnp.mean(R[..., 1:, :2], axis=-2)
+
+
+def centroid(R: jax.Array) -> jax.Array:
+    """(..., 2) centroid of all robots [m]."""
+    return jnp.mean(R[..., :2], axis=-2)
+
+
+@dataclasses.dataclass(frozen=True)
+class Formation:
+    """A cluster's kinematics and the layout of its cluster vector (static: sets shapes).
+
+    ``C`` is ``(x_c, y_c, theta_c, sizes..., shape angles..., phi_1..phi_n)``.
+
+    Attributes:
+        name: config name; n_robots: robots in the cluster.
+        forward: poses (..., n, 3) -> C (..., n_cluster); inverse: its closed-form inverse.
+        shape_angles_rad: setpoints of the shape angles (one per angle) [rad].
+        n_sizes: distances in C, each with the setpoint ``cluster_size``.
+        size_names, angle_names: names of the sizes and shape angles (result columns).
+        centre: poses (..., n, 3) -> (..., 2), the point a point goal (saddle, extremum) is
+            held at: where the cluster's readings are balanced.
+    """
+
+    name: str
+    n_robots: int
+    forward: Callable[[jax.Array], jax.Array]
+    inverse: Callable[[jax.Array], jax.Array]
+    shape_angles_rad: tuple[float, ...]
+    size_names: tuple[str, ...]
+    angle_names: tuple[str, ...]
+    centre: Callable[[jax.Array], jax.Array]
+
+    @property
+    def n_sizes(self) -> int:
+        return len(self.size_names)
+
+    @property
+    def n_cluster(self) -> int:
+        return 3 + self.n_sizes + len(self.shape_angles_rad) + self.n_robots
+
+    @property
+    def sizes(self) -> slice:
+        return slice(3, 3 + self.n_sizes)
+
+    @property
+    def shape_angles(self) -> slice:
+        return slice(self.sizes.stop, self.sizes.stop + len(self.shape_angles_rad))
+
+    @property
+    def angles(self) -> np.ndarray:
+        """Entries of C that are angles: theta_c, the shape angles, the headings."""
+        return np.concatenate([[2], np.arange(self.shape_angles.start, self.n_cluster)])
+
+
+FIVE = Formation("five", 5, forward, inverse, (0.0, 0.0, 0.0), ("d2", "d3", "d4", "d5"),
+                 ("beta3", "beta4", "beta5"), differential_centre)
+TRIAD = Formation("triad", 3, triad_forward, triad_inverse, (np.pi / 3,), ("p", "q"),
+                  ("beta",), centroid)
+FORMATIONS = {f.name: f for f in (FIVE, TRIAD)}
+
+
+def wrap_cluster(dC: jax.Array, f: Formation = FIVE) -> jax.Array:
+    """Wrap the angle entries of a cluster-space difference (..., n_cluster)."""
+    return dC.at[..., f.angles].set(wrap(dC[..., f.angles]))
+
+
+def inverse_jacobian_apply(C: jax.Array, C_dot: jax.Array, f: Formation = FIVE) -> jax.Array:
+    """``J^-1(C) C_dot``: robot velocities (..., n, 3) for cluster velocities (..., n_cluster).
 
     The inverse Jacobian is the derivative of the inverse kinematics, so one forward-mode
-    product replaces the 15 x 15 solve of ``J(R) R_dot = C_dot`` (eq. 2).
+    product replaces the solve of ``J(R) R_dot = C_dot`` (eq. 2).
     """
-    return jax.jvp(inverse, (C,), (C_dot,))[1]
+    return jax.jvp(f.inverse, (C,), (C_dot,))[1]
 
 
-def shape_setpoint(cluster_size: jax.Array, C: jax.Array) -> jax.Array:
-    """Desired cluster vector: d_i = cluster_size, beta_i = phi_i = 0, pose as measured."""
-    shape = jnp.concatenate([jnp.broadcast_to(cluster_size, C.shape[:-1] + (4,)),
-                             jnp.zeros(C.shape[:-1] + (8,), C.dtype)], axis=-1)
+def shape_setpoint(cluster_size: jax.Array, C: jax.Array, f: Formation = FIVE) -> jax.Array:
+    """Desired cluster vector: sizes = cluster_size, shape angles at their setpoints,
+    phi_i = 0, pose as measured."""
+    batch = C.shape[:-1]
+    shape = jnp.concatenate([jnp.broadcast_to(cluster_size, batch + (f.n_sizes,)),
+                             jnp.broadcast_to(jnp.asarray(f.shape_angles_rad, C.dtype),
+                                              batch + (len(f.shape_angles_rad),)),
+                             jnp.zeros(batch + (f.n_robots,), C.dtype)], axis=-1)
     return jnp.concatenate([C[..., POS], shape], axis=-1)
+
+
+def shape_errors(C: jax.Array, cluster_size: jax.Array, f: Formation = FIVE
+                 ) -> tuple[jax.Array, jax.Array]:
+    """(sizes - cluster_size [m] (..., n_sizes), shape angles - setpoints [rad] (..., k)), the
+    formation errors of Tables 1, 3, 5 and 7."""
+    return (C[..., f.sizes] - cluster_size,
+            C[..., f.shape_angles] - jnp.asarray(f.shape_angles_rad, C.dtype))
 
 
 class ClusterGains(NamedTuple):
@@ -95,14 +223,16 @@ class ClusterGains(NamedTuple):
     k_phi: jax.Array
 
 
-def gain_vector(g: ClusterGains) -> jax.Array:
-    """Gains as a (15,) vector in C order, zero on the cluster pose."""
-    z = jnp.zeros(3)
-    return jnp.concatenate([z, jnp.full(4, g.k_d), jnp.full(3, g.k_beta), jnp.full(5, g.k_phi)])
+def gain_vector(g: ClusterGains, f: Formation = FIVE) -> jax.Array:
+    """Gains as an (n_cluster,) vector in C order, zero on the cluster pose."""
+    return jnp.concatenate([jnp.zeros(3), jnp.full(f.n_sizes, g.k_d),
+                            jnp.full(len(f.shape_angles_rad), g.k_beta),
+                            jnp.full(f.n_robots, g.k_phi)])
 
 
 def resolved_rate(
-    R_meas: jax.Array, v_cluster: jax.Array, cluster_size: jax.Array, gains: ClusterGains
+    R_meas: jax.Array, v_cluster: jax.Array, cluster_size: jax.Array, gains: ClusterGains,
+    f: Formation = FIVE,
 ) -> tuple[jax.Array, jax.Array]:
     """Resolved-rate law: robot velocity commands from the AN command and the shape errors.
 
@@ -110,22 +240,23 @@ def resolved_rate(
     command rotated from the cluster frame into the world frame.
 
     Arguments:
-        R_meas: (..., 5, 3) measured robot poses [m, m, rad].
+        R_meas: (..., n, 3) measured robot poses [m, m, rad].
         v_cluster: (..., 3) AN command (v_long [m/s], v_lat [m/s], omega [rad/s]) in the
             cluster frame.
-        cluster_size: (...,) d_i setpoint [m].
-        gains: shape gains.
+        cluster_size: (...,) size setpoint [m].
+        gains: shape gains; f: the formation.
 
     Returns:
-        R_dot: (..., 5, 3) world-frame robot velocities [m/s, m/s, rad/s]; C: (..., 15).
+        R_dot: (..., n, 3) world-frame robot velocities [m/s, m/s, rad/s]; C: (..., n_cluster).
     """
-    C = forward(R_meas)
+    C = f.forward(R_meas)
     c, s = jnp.cos(C[..., 2]), jnp.sin(C[..., 2])
     vx, vy, w = v_cluster[..., 0], v_cluster[..., 1], v_cluster[..., 2]
     pose_dot = jnp.stack([c * vx - s * vy, s * vx + c * vy, w], axis=-1)
-    C_dot = jnp.concatenate([pose_dot, jnp.zeros(C.shape[:-1] + (12,), C.dtype)], axis=-1)
-    C_dot = C_dot + gain_vector(gains) * wrap_cluster(shape_setpoint(cluster_size, C) - C)
-    return inverse_jacobian_apply(C, C_dot), C
+    C_dot = jnp.concatenate([pose_dot, jnp.zeros(C.shape[:-1] + (f.n_cluster - 3,), C.dtype)],
+                            axis=-1)
+    C_dot = C_dot + gain_vector(gains, f) * wrap_cluster(shape_setpoint(cluster_size, C, f) - C, f)
+    return inverse_jacobian_apply(C, C_dot, f), C
 
 
 def world_to_body(R: jax.Array, R_dot: jax.Array) -> jax.Array:

@@ -82,7 +82,11 @@ class ScenarioConfig:
     start_heading_rad: float = _param(0.785, NON_NEGATIVE)
     formation_jitter_m: float = _param(0.02, NON_NEGATIVE)
     heading_jitter_rad: float = _param(0.1, NON_NEGATIVE)
-    goal: str = _param("saddle", Allowed(choices=("saddle", "end")))
+    formation: str = _param("five", Allowed(choices=("five", "triad")))
+    primitive: str = _param("feature", Allowed(choices=("feature", "extremum", "contour")))
+    level: float = 0.0
+    level_tol: float = _param(0.05, POSITIVE)
+    goal: str = _param("saddle", Allowed(choices=("saddle", "end", "extremum", "none")))
     goal_inset_m: float = _param(1.2, NON_NEGATIVE)
     goal_radius_m: float = _param(0.15, POSITIVE)
     hold_s: float = _param(5.0, NON_NEGATIVE)
@@ -218,6 +222,7 @@ def validate(cfg: DictConfig) -> None:
     if cfg.shard is not None and cfg.shard >= cfg.shards:
         raise ConfigError(f"shard={cfg.shard}: no such shard of shards={cfg.shards}; shard must "
                           f"be in [0, {cfg.shards - 1}]")
+    _check_primitive(cfg.scenario)
     ct = cfg.controller
     if ct.size_rate_m_s > 0 and not 2 * rb.body_radius_m <= ct.size_min_m <= ct.size_max_m:
         raise ConfigError(
@@ -234,6 +239,21 @@ def validate(cfg: DictConfig) -> None:
             f"sim.robot_hz={sim.robot_hz:g}: a robot substep could turn {turn:.3g} rad; "
             f"the robots (at {rate_hz:g} Hz, a whole multiple of sim.servo_hz) must run at "
             f">= {rate_hz * turn / _MAX_SUBSTEP_TURN_RAD:.3g} Hz for these wheels")
+
+
+# The goal each primitive's trials run to.
+_GOALS = {"feature": ("saddle", "end"), "extremum": ("extremum",), "contour": ("none",)}
+
+
+def _check_primitive(sc) -> None:
+    if sc.primitive == "feature" and sc.formation != "five":
+        raise ConfigError(f"scenario.formation={sc.formation}: the ridge, trench and saddle laws "
+                          f"(scenario.primitive=feature, eqs. 3-7) need the five-robot cluster; "
+                          f"scenario.formation must be five, or primitive extremum or contour")
+    if sc.goal not in _GOALS[sc.primitive]:
+        raise ConfigError(f"scenario.goal={sc.goal}: not a goal of scenario.primitive="
+                          f"{sc.primitive}; scenario.goal must be one of "
+                          f"{', '.join(_GOALS[sc.primitive])}")
 
 
 def _effective(cfg: DictConfig, name: str):
@@ -337,6 +357,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         start_heading_rad=sc.start_heading_rad, formation_jitter_m=sc.formation_jitter_m,
         heading_jitter_rad=sc.heading_jitter_rad, goal_inset_m=sc.goal_inset_m,
         goal_radius_m=sc.goal_radius_m, hold_s=sc.hold_s, duration_s=float(duration_s),
+        level_tol=sc.level_tol,
     )
     sp = _scenario(int(sc.field_preset), float(sc.direction), float(sc.start_v), str(sc.goal),
                    tuple(sorted(extra.items())))
@@ -351,16 +372,17 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         latency_jitter_s=f32(nz.latency_jitter_s),
     )
     robot = omnidrive.RobotParams(**{k: f32(rb[k]) for k in omnidrive.RobotParams._fields})
-    nav = navigation.NavParams(
-        direction=f32(sc.direction),
-        **{k: f32(ct[k]) for k in navigation.NavParams._fields if k != "direction"})
+    from_scenario = {"direction": f32(sc.direction), "level": f32(sc.level),
+                     "primitive": f32(navigation.PRIMITIVES[sc.primitive])}
+    nav = navigation.NavParams(**from_scenario, **{
+        k: f32(ct[k]) for k in navigation.NavParams._fields if k not in from_scenario})
     gains = cluster.ClusterGains(f32(ct.k_d), f32(ct.k_beta), f32(ct.k_phi))
     params = Params(fp, noise, robot, nav, gains, f32(cluster_size), sp)
     static = Static(
         n_steps=int(round(float(duration_s) * sim.servo_hz)), servo_hz=float(sim.servo_hz),
         substeps=_substeps(sim),
         link_slots=int(math.ceil(sim.max_latency_s * sim.servo_hz)) + 1,
-        n_band_modes=int(sim.n_band_modes),
+        n_band_modes=int(sim.n_band_modes), formation=str(sc.formation),
     )
     return params, static
 

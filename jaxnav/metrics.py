@@ -4,6 +4,10 @@ A sample is taken at every servo step while the trial is active (not yet at its 
 the mat, not diverged). Tracking error (Section IV-A) is robot 1's true distance to the
 centerline, RMS over the samples from the first s = 1 on. Formation errors (Tables 1, 3, 5, 7)
 are RMS of d_i - d_des and of wrapped beta_i over all samples, from the true poses.
+
+The other primitives reuse the accumulators: contour following tracks the level error
+(the mean of the robots' noise-free readings minus the level, from the first sample within
+``level_tol`` of it), extremum finding its distance to the extremum at the end.
 """
 
 from __future__ import annotations
@@ -22,8 +26,8 @@ class Metrics(NamedTuple):
     n_samples: jax.Array  # int32, samples taken (cluster active and on the mat)
     n_track: jax.Array  # int32, samples after first s = 1
     track_sq: jax.Array  # sum of squared tracking error [m^2]
-    d_sq: jax.Array  # (4,) sums of squared d_i errors [m^2]
-    beta_sq: jax.Array  # (3,) sums of squared beta_i errors [rad^2]
+    d_sq: jax.Array  # (n_sizes,) sums of squared size errors (d_i; p, q) [m^2]
+    beta_sq: jax.Array  # (n_angles,) sums of squared shape-angle errors [rad^2]
     acquired: jax.Array  # bool, s = 1 has happened
     t_acquire: jax.Array  # [s], first time s = 1 (nan if never)
     n_switches: jax.Array  # int32, changes of s between consecutive samples
@@ -35,15 +39,16 @@ class Metrics(NamedTuple):
     out_of_bounds: jax.Array  # bool, a robot left the mat
     t_out_of_bounds: jax.Array  # [s] when it left (nan if never)
     diverged: jax.Array  # bool, the state became non-finite
-    goal_dist: jax.Array  # (2,) [m] robot 1 and the centre of robots 2-5 to the goal, last sample
+    goal_dist: jax.Array  # (2,) [m] robot 1 and the cluster's centre to the goal, last sample
     min_separation: jax.Array  # [m] closest approach of two robots over the samples
     t_collapse: jax.Array  # [s] first sample with two robots closer than twice their radius
 
 
-def init_metrics() -> Metrics:
+def init_metrics(formation: cluster.Formation = cluster.FIVE) -> Metrics:
     i0, f0, no = jnp.int32(0), jnp.float32(0.0), jnp.bool_(False)
     nan = jnp.float32(jnp.nan)
-    return Metrics(i0, i0, f0, jnp.zeros(4), jnp.zeros(3), no, nan, i0, i0, f0, i0, no, nan,
+    return Metrics(i0, i0, f0, jnp.zeros(formation.n_sizes),
+                   jnp.zeros(len(formation.shape_angles_rad)), no, nan, i0, i0, f0, i0, no, nan,
                    no, nan, no, jnp.full(2, jnp.nan), jnp.float32(jnp.inf), nan)
 
 
@@ -55,18 +60,20 @@ def done(m: Metrics) -> jax.Array:
 def update(
     m: Metrics, t_s: jax.Array, s: jax.Array, track_err_m: jax.Array, d_err_m: jax.Array,
     beta_err_rad: jax.Array, on_mat: jax.Array, in_goal: jax.Array, hold_steps: jax.Array,
-    goal_dist_m: jax.Array, separation_m: jax.Array, collapse_m: jax.Array
+    goal_dist_m: jax.Array, separation_m: jax.Array, collapse_m: jax.Array,
+    acquire: jax.Array | None = None,
 ) -> Metrics:
     """Add the sample at time ``t_s`` of a trial that was active before it.
 
-    A sample with a robot off the mat is not counted; it marks the trial out of bounds (at
+    Tracking starts at the first sample that ``acquire`` (default: s = 1) holds. A sample
+    with a robot off the mat is not counted; it marks the trial out of bounds (at
     ``t_s``). ``separation_m`` is the smallest distance between two robots; below
     ``collapse_m`` (twice the robots' radius) the formation has collapsed.
     """
     take = on_mat
     i = take.astype(jnp.int32)
     on = s > 0.5
-    acquired = m.acquired | (on & take)
+    acquired = m.acquired | ((on if acquire is None else acquire) & take)
     newly = acquired & ~m.acquired
     tracking = acquired & take
     switched = take & (m.n_samples > 0) & (s != m.prev_s)
@@ -101,19 +108,29 @@ def _rms(sq: jax.Array, n: jax.Array) -> jax.Array:
     return jnp.where(n > 0, jnp.sqrt(sq / jnp.maximum(n, 1)), jnp.nan)
 
 
-def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array
-              ) -> dict[str, jax.Array]:
+def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
+              primitive: jax.Array = 0, level_tol: jax.Array = 0.0,
+              formation: cluster.Formation = cluster.FIVE) -> dict[str, jax.Array]:
     """Per-trial results (columns of ``results.parquet``), units in the names.
 
-    Success: acquired, robot 1 reached the goal region (held, for a saddle), tracking RMS under
-    half the cluster width (the d_i setpoint), nothing left the mat, nothing diverged and the
-    formation never collapsed (two robots closer than twice their radius).
+    Success needs that nothing left the mat, nothing diverged and the formation never
+    collapsed (two robots closer than twice their radius), and, by primitive
+    (:data:`jaxnav.navigation.PRIMITIVES`): ridge, trench, saddle: acquired, the goal reached
+    (held, for a saddle) and the tracking RMS under half the cluster width (the d_i setpoint);
+    extremum: the extremum reached and held; contour: the level acquired and its RMS error
+    (``level_rms``, scalar units) under ``level_tol``. ``extremum_dist_m`` is the centre's
+    distance to the extremum at the end.
     """
     track = _rms(m.track_sq, m.n_track)
     collapsed = ~jnp.isnan(m.t_collapse)
+    feature, contour = primitive == 0, primitive == 2  # navigation.FEATURE, CONTOUR
+    ok = ~m.out_of_bounds & ~m.diverged & ~collapsed
+    nan = jnp.float32(jnp.nan)
+    C = formation.forward(final_pose)
     out = {
-        "success": m.acquired & m.goal_reached & (track < cluster_size_m) & ~m.out_of_bounds
-        & ~m.diverged & ~collapsed,
+        "success": ok & jnp.where(
+            feature, m.acquired & m.goal_reached & (track < cluster_size_m),
+            jnp.where(contour, m.acquired & (track < level_tol), m.goal_reached)),
         "acquired": m.acquired,
         "goal_reached": m.goal_reached,
         "out_of_bounds": m.out_of_bounds,
@@ -122,22 +139,24 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array
         "t_out_of_bounds_s": m.t_out_of_bounds,
         "t_collapse_s": m.t_collapse,
         "min_separation_m": m.min_separation,
-        "tracking_rms_m": track,
+        "tracking_rms_m": jnp.where(feature, track, nan),
+        "level_rms": jnp.where(contour, track, nan),
+        "extremum_dist_m": jnp.where(primitive == 1, m.goal_dist[1], nan),
         "t_acquire_s": m.t_acquire,
         "t_goal_s": m.t_goal,
         "n_switches": m.n_switches,
         "frac_s_on": jnp.where(m.n_samples > 0, m.n_s_on / jnp.maximum(m.n_samples, 1), jnp.nan),
-        "final_x_m": final_pose[0, 0],  # robot 1, the cluster's position (footnote 3)
-        "final_y_m": final_pose[0, 1],
-        "final_theta_rad": cluster.forward(final_pose)[2],
+        "final_x_m": C[0],  # the cluster's position: robot 1 of five (footnote 3), a centroid
+        "final_y_m": C[1],
+        "final_theta_rad": C[2],
         # At the last sample: computed inside the scan, where the arithmetic is the same for
         # every batch layout (post-scan fusions may round the last bit differently).
         "goal_dist_m": m.goal_dist[0],
         "centre_goal_dist_m": m.goal_dist[1],
         "n_samples": m.n_samples,
     }
-    for i in range(4):
-        out[f"rms_d{i + 2}_m"] = _rms(m.d_sq[i], m.n_samples)
-    for i in range(3):
-        out[f"rms_beta{i + 3}_rad"] = _rms(m.beta_sq[i], m.n_samples)
+    for i, name in enumerate(formation.size_names):
+        out[f"rms_{name}_m"] = _rms(m.d_sq[i], m.n_samples)
+    for i, name in enumerate(formation.angle_names):
+        out[f"rms_{name}_rad"] = _rms(m.beta_sq[i], m.n_samples)
     return out

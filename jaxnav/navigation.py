@@ -9,6 +9,13 @@ the paper's behaviour at zero: a saturated proportional form of the same laws (`
 exponential filter on the readings the laws and the state machine use (``filter_tau_s``,
 Section IV-E's sensor noise), and a law for the cluster size (``size_rate_m_s``, the paper's
 conclusion).
+
+The other primitives of the authors' earlier work (Kitts, McDonald and Neumann 2018) steer by
+the plane fitted through the cluster's readings (:func:`plane_gradient`, exact through three):
+extremum finding climbs (d = +1, to a maximum) or descends (d = -1, to a minimum) the
+gradient, contour following moves along the level set of ``level`` with a correction across
+it (:func:`plane_command`). ``primitive`` selects the law, so primitives sweep, and switch
+within a trial, like any parameter.
 """
 
 from __future__ import annotations
@@ -38,6 +45,8 @@ class NavParams(NamedTuple):
         size_rate_m_s: fastest change of the cluster size [m/s]; 0: a constant size.
         size_contrast: straddle contrast the size law holds [scalar units].
         size_min_m, size_max_m: the size law's range [m].
+        primitive: :data:`FEATURE` (eqs. 3-7), :data:`EXTREMUM` or :data:`CONTOUR`.
+        level: the contour's level z_des [scalar units].
     """
 
     v_x: jax.Array
@@ -54,6 +63,13 @@ class NavParams(NamedTuple):
     size_contrast: jax.Array
     size_min_m: jax.Array
     size_max_m: jax.Array
+    primitive: jax.Array
+    level: jax.Array
+
+
+# NavParams.primitive: the paper's ridge/trench/saddle laws, extremum finding, contour following.
+FEATURE, EXTREMUM, CONTOUR = 0, 1, 2
+PRIMITIVES = {"feature": FEATURE, "extremum": EXTREMUM, "contour": CONTOUR}
 
 
 def differentials(z: jax.Array) -> jax.Array:
@@ -111,3 +127,64 @@ def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
     hi = jnp.maximum(p.size_max_m, size_m - step_m)
     adapt = (p.size_rate_m_s > 0) & (s > 0.5)
     return jnp.where(adapt, jnp.clip(grown, lo, hi), size_m)
+
+
+def plane_gradient(xy: jax.Array, z: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Least-squares plane through readings ``z`` (..., n) taken at ``xy`` (..., n, 2) [m].
+
+    Returns its gradient (..., 2) [scalar units / m] and its value at the robots' mean
+    position, the mean reading (...,). Three robots not on a line give the plane through them.
+    """
+    dxy = xy - jnp.mean(xy, axis=-2, keepdims=True)
+    z_mean = jnp.mean(z, axis=-1)
+    dz = z - z_mean[..., None]
+    dx, dy = dxy[..., 0], dxy[..., 1]
+    sxx, sxy, syy = (jnp.sum(a * b, axis=-1) for a, b in ((dx, dx), (dx, dy), (dy, dy)))
+    bx, by = jnp.sum(dx * dz, axis=-1), jnp.sum(dy * dz, axis=-1)
+    det = sxx * syy - sxy * sxy  # > 0 unless the robots are collinear
+    det = jnp.where(det > 0, det, 1.0)
+    g = jnp.stack([syy * bx - sxy * by, sxx * by - sxy * bx], axis=-1) / det[..., None]
+    return g, z_mean
+
+
+def saturate_vector(x: jax.Array, band: jax.Array) -> jax.Array:
+    """The vector form of :func:`saturate` on (..., 2): the unit vector of x for ``band = 0``
+    (zero at zero), else x / band shortened to length at most 1."""
+    norm = jnp.linalg.norm(x, axis=-1, keepdims=True)
+    limit = jnp.where(band > 0, jnp.maximum(norm, band), norm)
+    return jnp.where(limit > 0, x / jnp.where(limit > 0, limit, 1.0), 0.0)
+
+
+def plane_command(p: NavParams, xy: jax.Array, z: jax.Array, theta_c: jax.Array,
+                  size_m: jax.Array) -> jax.Array:
+    """Extremum finding or contour following from the plane through the readings.
+
+    Extremum: ``v = d v_x sat(g size, band)``, up the gradient g to a maximum (d = +1) or
+    down it to a minimum (d = -1); scaling g by the cluster size makes ``band`` a difference
+    of readings across the cluster, as in eqs. 3-5. Contour: ``v = v_x t + v_y
+    sat(level - z_mean, band) g_hat`` with ``t = d (-g_hat_y, g_hat_x)``: along the level set
+    (d = +1 keeps the higher side on the right), and across it towards the level. The cluster
+    does not turn (omega = 0): omnidrive robots need no heading, nor does the plane fit.
+
+    The plane is the field's first-order model: where the field's curvature across the
+    cluster outweighs its slope (the top of a narrow ridge, as exp 4's maximum), the fitted
+    gradient is biased, and the cluster can stop short of the extremum or pass it.
+
+    Arguments:
+        xy: (..., n, 2) measured robot positions [m]; z: (..., n) readings; theta_c: (...,)
+        measured cluster heading [rad]; size_m: (...,) cluster size setpoint [m].
+
+    Returns:
+        (..., 3) cluster-frame command (v_long [m/s], v_lat [m/s], omega [rad/s]).
+    """
+    g, z_mean = plane_gradient(xy, z)
+    d = p.direction[..., None]
+    climb = d * p.v_x[..., None] * saturate_vector(g * size_m[..., None], p.band)
+    g_hat = saturate_vector(g, jnp.zeros_like(p.band))
+    along = d * jnp.stack([-g_hat[..., 1], g_hat[..., 0]], axis=-1)
+    across = p.v_y * saturate(p.level - z_mean, p.band)
+    follow = p.v_x[..., None] * along + across[..., None] * g_hat
+    v = jnp.where((p.primitive == CONTOUR)[..., None], follow, climb)
+    c, s = jnp.cos(theta_c), jnp.sin(theta_c)  # world -> cluster frame
+    return jnp.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1],
+                      jnp.zeros_like(c)], axis=-1)

@@ -50,7 +50,9 @@ class Static:
         n_steps: servo steps per trial; servo_hz: servo rate [Hz];
         substeps: robot steps per servo step (robot rate = servo_hz * substeps);
         link_slots: longest command delay the link holds, in steps, plus one;
-        n_band_modes: cosines in the print banding.
+        n_band_modes: cosines in the print banding;
+        formation: ``five`` (the paper's cluster) or ``triad`` (three robots), from
+            :data:`jaxnav.cluster.FORMATIONS`.
     """
 
     n_steps: int = 1200
@@ -58,23 +60,28 @@ class Static:
     substeps: int = 10
     link_slots: int = 11
     n_band_modes: int = 8
+    formation: str = "five"
 
     @property
     def dt_s(self) -> float:
         return 1.0 / self.servo_hz
+
+    @property
+    def cluster(self) -> cluster.Formation:
+        return cluster.FORMATIONS[self.formation]
 
 
 class State(NamedTuple):
     """What evolves during a trial."""
 
     t: jax.Array  # int32 step index
-    pose: jax.Array  # (5, 3) true robot poses [m, m, rad]
+    pose: jax.Array  # (n, 3) true robot poses [m, m, rad] (n = 5, or 3 for the triad)
     wheels: omnidrive.WheelState
-    w_est: jax.Array  # (5, 3) encoder wheel-speed estimates [rad/s]
+    w_est: jax.Array  # (n, 3) encoder wheel-speed estimates [rad/s]
     link: network.Link
     band: sensing.Banding  # fixed for the trial
     metrics: metrics.Metrics
-    z_filt: jax.Array  # (5,) filtered readings the laws used at the last step
+    z_filt: jax.Array  # (n,) filtered readings the laws used at the last step
     s: jax.Array  # controller state of the last step
     s_pending: jax.Array  # int32, steps the criterion has disagreed with s
     size_m: jax.Array  # cluster size setpoint for the next step [m]
@@ -84,16 +91,17 @@ class Record(NamedTuple):
     """Per-step record of one trial, for plots (the state at the step's start)."""
 
     t_s: jax.Array
-    pose: jax.Array  # (5, 3)
+    pose: jax.Array  # (n, 3)
     s: jax.Array
-    z: jax.Array  # (5,) readings [scalar units]
-    diff: jax.Array  # (4,) z2-z4, z3-z5, z2-z3, z4-z5
-    C: jax.Array  # (15,) cluster vector of the true poses
-    R_meas: jax.Array  # (5, 3) tracked poses
+    z: jax.Array  # (n,) readings [scalar units]
+    diff: jax.Array  # (4,) z2-z4, z3-z5, z2-z3, z4-z5 (five robots; (0,) for three)
+    grad: jax.Array  # (2,) gradient of the plane through the readings [scalar units / m]
+    C: jax.Array  # (n_cluster,) cluster vector of the true poses
+    R_meas: jax.Array  # (n, 3) tracked poses
     v_cluster: jax.Array  # (3,) AN command
-    cmd: jax.Array  # (5, 3) body-frame commands sent to the robots
-    applied: jax.Array  # (5, 3) commands the robots executed (after the link)
-    tracking_err_m: jax.Array
+    cmd: jax.Array  # (n, 3) body-frame commands sent to the robots
+    applied: jax.Array  # (n, 3) commands the robots executed (after the link)
+    tracking_err_m: jax.Array  # the primitive's tracking sample (level error for a contour)
     active: jax.Array  # bool, the trial had not finished
     size_m: jax.Array  # cluster size setpoint of the step [m]
 
@@ -106,45 +114,54 @@ def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
 def init(params: Params, key: jax.Array, static: Static) -> State:
     """Initial state of one trial from its key (initial pose and banding)."""
     init_key, _, band_key = split_key(key)
-    pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, init_key)
+    f = static.cluster
+    pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, init_key, f)
     band = sensing.draw_banding(params.noise, band_key, static.n_band_modes)
+    n = f.n_robots
     return State(
-        t=jnp.int32(0), pose=pose, wheels=omnidrive.init_wheels((5,)), w_est=jnp.zeros((5, 3)),
-        link=network.init_link(static.link_slots), band=band, metrics=metrics.init_metrics(),
-        z_filt=jnp.zeros(5), s=jnp.float32(1.0), s_pending=jnp.int32(0),
+        t=jnp.int32(0), pose=pose, wheels=omnidrive.init_wheels((n,)), w_est=jnp.zeros((n, 3)),
+        link=network.init_link(static.link_slots, n), band=band,
+        metrics=metrics.init_metrics(f), z_filt=jnp.zeros(n), s=jnp.float32(1.0),
+        s_pending=jnp.int32(0),
         size_m=jnp.asarray(params.cluster_size, jnp.float32),
     )
 
 
-def differential_centre(pose: jax.Array) -> jax.Array:
-    """(..., 2) centre of robots 2-5 [m]: where eq. 3 balances the longitudinal differentials.
-
-    With robot 1 at the rear (Fig. 2), this point lies d/2 ahead of it, so at a saddle the
-    law holds this point, not robot 1, on the saddle.
-    """
-    return jnp.mean(pose[..., 1:, :2], axis=-2)
-
-
-_PAIRS = tuple((i, j) for i in range(5) for j in range(i + 1, 5))
-
-
 def min_separation(pose: jax.Array) -> jax.Array:
-    """(...,) smallest distance between two of the five robots [m], from poses (..., 5, 3)."""
+    """(...,) smallest distance between two robots [m], from poses (..., n, 3)."""
+    n = pose.shape[-2]
     return jnp.min(jnp.stack([jnp.hypot(pose[..., i, 0] - pose[..., j, 0],
                                         pose[..., i, 1] - pose[..., j, 1])
-                              for i, j in _PAIRS], axis=-1), axis=-1)
+                              for i in range(n) for j in range(i + 1, n)], axis=-1), axis=-1)
 
 
-def _goal(p: Params, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array
+def _goal(p: Params, f: cluster.Formation, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array
           ) -> tuple[jax.Array, jax.Array]:
-    """Is the trial in its goal region; (2,) distances of robot 1 and of the centre of robots
-    2-5 to the goal point [m]."""
+    """Is the trial in its goal region; (2,) distances of robot 1 and of the cluster's centre
+    (:attr:`jaxnav.cluster.Formation.centre`) to the goal point [m]."""
     sp = p.scenario
-    rel = jnp.stack([pose[0, :2], differential_centre(pose)]) - sp.goal_xy_m
+    rel = jnp.stack([pose[0, :2], f.centre(pose)]) - sp.goal_xy_m
     dist = jnp.hypot(rel[:, 0], rel[:, 1])
     near_point = dist[1] < sp.goal_radius_m
     past_line = (sp.travel_sign * (v1 - sp.goal_v) >= 0.0) & (dist1_m < p.cluster_size)
-    return jnp.where(sp.goal_is_point > 0.5, near_point, past_line), dist
+    reached = jnp.where(sp.goal_is_point > 0.5, near_point, past_line)
+    return reached & (sp.has_goal > 0.5), dist
+
+
+def _law(p: Params, f: cluster.Formation, state: State, R_meas: jax.Array, z: jax.Array,
+         dt: float, first: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """The primitive's law on this step's readings: (s, pending steps, AN command (3,),
+    plane gradient (2,)). Extremum finding and contour following run with s = 1; the feature
+    laws (eqs. 3-7) need the five-robot cluster."""
+    theta_c = f.forward(R_meas)[2]
+    v_plane = navigation.plane_command(p.nav, R_meas[:, :2], z, theta_c, state.size_m)
+    grad, _ = navigation.plane_gradient(R_meas[:, :2], z)
+    if f is not cluster.FIVE:
+        return jnp.float32(1.0), state.s_pending, v_plane, grad
+    s, pending = supervisor.switch(p.nav, state.s, state.s_pending, z, dt, first)
+    feature = p.nav.primitive == navigation.FEATURE
+    v = jnp.where(feature, navigation.command(p.nav, z, s), v_plane)
+    return jnp.where(feature, s, 1.0), pending, v, grad
 
 
 def _finite(tree) -> jax.Array:
@@ -164,7 +181,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         the state one servo period later (unchanged if the trial is done), and the record of
         this step.
     """
-    p, dt = params, static.dt_s
+    p, dt, f = params, static.dt_s, static.cluster
     k_track, k_sense, k_link = jax.random.split(key, 3)
     t_s = state.t.astype(jnp.float32) * dt
     active = ~metrics.done(state.metrics) & (t_s < p.scenario.duration_s)
@@ -177,20 +194,26 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     # State machine, AN law, cluster-space control (the first step has no history).
     first = state.t == 0
     z_nav = navigation.filtered(p.nav, state.z_filt, z, dt, first)
-    s, s_pending = supervisor.switch(p.nav, state.s, state.s_pending, z_nav, dt, first)
-    v_cluster = navigation.command(p.nav, z_nav, s)
+    s, s_pending, v_cluster, grad = _law(p, f, state, R_meas, z_nav, dt, first)
     size = state.size_m
-    R_dot, _ = cluster.resolved_rate(R_meas, v_cluster, size, p.gains)
+    R_dot, _ = cluster.resolved_rate(R_meas, v_cluster, size, p.gains, f)
     cmd = cluster.limit_speed(cluster.world_to_body(R_meas, R_dot), p.robot.v_max_m_s,
                               p.robot.omega_max_rad_s)
-    # Metrics from the true state at this step.
-    C_true = cluster.forward(state.pose)
+    # Metrics from the true state at this step. The tracking sample is the primitive's:
+    # robot 1's centerline distance, the centre's distance to the extremum, or the level error.
+    C_true = f.forward(state.pose)
     on = jnp.all(field.on_mat(p.field, xy))
-    in_goal, goal_dist = _goal(p, state.pose, dist_m[0], v_near[0])
+    in_goal, goal_dist = _goal(p, f, state.pose, dist_m[0], v_near[0])
+    level_err = jnp.mean(z_true) - p.nav.level
+    prim = p.nav.primitive
+    track = jnp.where(prim == navigation.FEATURE, dist_m[0],
+                      jnp.where(prim == navigation.CONTOUR, level_err, goal_dist[1]))
+    acquire = jnp.where(prim == navigation.CONTOUR, jnp.abs(level_err) < p.scenario.level_tol,
+                        s > 0.5)
     m_new = metrics.update(
-        state.metrics, t_s, s, dist_m[0], C_true[cluster.D] - size,
-        C_true[cluster.BETA], on, in_goal, jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
-        goal_dist, min_separation(state.pose), 2.0 * p.robot.body_radius_m,
+        state.metrics, t_s, s, track, *cluster.shape_errors(C_true, size, f), on, in_goal,
+        jnp.round(p.scenario.hold_s / dt).astype(jnp.int32), goal_dist,
+        min_separation(state.pose), 2.0 * p.robot.body_radius_m, acquire,
     )
     m = jax.tree.map(lambda a, b: jnp.where(active, a, b), m_new, state.metrics)
     # Servo link and robots.
@@ -204,8 +227,9 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     move = active & ~metrics.done(m) & ok
     frozen = state._replace(t=state.t + 1, metrics=m)
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
-    rec = Record(t_s, state.pose, s, z, navigation.differentials(z), C_true, R_meas, v_cluster,
-                 cmd, link.applied, dist_m[0], active, size)
+    diff = navigation.differentials(z) if f is cluster.FIVE else jnp.zeros(0)
+    rec = Record(t_s, state.pose, s, z, diff, grad, C_true, R_meas, v_cluster, cmd,
+                 link.applied, track, active, size)
     return new, rec
 
 
@@ -231,7 +255,9 @@ def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Sta
     return jax.lax.scan(body, state, None, length=static.n_steps)
 
 
-def results(params: Params, state: State) -> dict[str, jax.Array]:
+def results(params: Params, state: State, static: Static = Static()) -> dict[str, jax.Array]:
     """Per-trial metrics (see :func:`jaxnav.metrics.summarize`) of a final state."""
-    return {**metrics.summarize(state.metrics, state.pose, params.cluster_size),
+    return {**metrics.summarize(state.metrics, state.pose, params.cluster_size,
+                                params.nav.primitive, params.scenario.level_tol,
+                                static.cluster),
             "cluster_size_final_m": state.size_m}

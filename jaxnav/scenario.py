@@ -38,8 +38,11 @@ class ScenarioParams(NamedTuple):
         heading_jitter_rad: std of each robot's heading off the cluster's [rad].
         travel_sign: +1 if travel goes towards increasing centerline parameter, else -1.
         goal_xy_m: (2,) goal point [m]; goal_v: its centerline parameter.
-        goal_is_point: 1 for a point goal (saddle), 0 for a finish line.
+        goal_is_point: 1 for a point goal (saddle, extremum), 0 for a finish line.
+        has_goal: 0 when the trial has no goal (contour following), else 1.
         goal_radius_m: radius of a point goal [m]; hold_s: time to hold it [s].
+        level_tol: contour following: the level error that counts as on the contour
+            (acquisition, and the RMS a success stays under) [scalar units].
         duration_s: the trial stops changing after this time [s].
     """
 
@@ -53,8 +56,10 @@ class ScenarioParams(NamedTuple):
     goal_xy_m: jax.Array
     goal_v: jax.Array
     goal_is_point: jax.Array
+    has_goal: jax.Array
     goal_radius_m: jax.Array
     hold_s: jax.Array
+    level_tol: jax.Array
     duration_s: jax.Array
 
 
@@ -101,11 +106,37 @@ def saddle_goal(fp: field.FieldParams, start_v: float, sign: float,
     return saddles[np.argmin(np.linalg.norm(saddles - target, axis=1))]
 
 
+def extremum_goal(fp: field.FieldParams, start_v: float, direction: float,
+                  step_m: float = 0.01, n_steps: int = 1000) -> np.ndarray:
+    """The maximum (``direction`` +1) or minimum (-1) that the gradient flow from the
+    centerline point at ``start_v`` leads to (steps of ``step_m`` along the unit gradient),
+    snapped to the nearest one the critical-point finder returns."""
+    kind = "max" if direction > 0 else "min"
+    pj = jax.tree.map(jnp.asarray, fp)
+    grad = jax.grad(lambda xy: direction * field.value(pj, xy))
+
+    def climb(xy, _):
+        g = grad(xy)
+        return xy + step_m * g / jnp.maximum(jnp.linalg.norm(g), 1e-12), None
+
+    start = field.centerline_point(pj, jnp.float32(start_v))
+    end = np.asarray(jax.jit(lambda x: jax.lax.scan(climb, x, None, length=n_steps)[0])(start))
+    cp = field.critical_points(fp)
+    found = cp.xy_m[cp.kind == kind]
+    if len(found) == 0:
+        raise ValueError(f"scenario: goal='extremum' but the field has no {kind} on the mat")
+    best = found[np.argmin(np.linalg.norm(found - end, axis=1))]
+    if np.linalg.norm(best - end) > 5 * step_m:
+        raise ValueError(f"scenario: goal='extremum' but the gradient flow from start_v="
+                         f"{start_v} ends at {np.round(end, 3).tolist()} m, at no {kind}")
+    return best
+
+
 def build(
     fp: field.FieldParams, direction: float, start_v: float, goal: str, *,
     start_along_m: float, start_lateral_m: float, start_heading_rad: float,
     formation_jitter_m: float, heading_jitter_rad: float, goal_inset_m: float,
-    goal_radius_m: float, hold_s: float, duration_s: float,
+    goal_radius_m: float, hold_s: float, duration_s: float, level_tol: float = 0.05,
 ) -> ScenarioParams:
     """Scenario parameters with the goal computed from the field (host side)."""
     sign = travel_sign(fp, start_v, direction)
@@ -116,22 +147,30 @@ def build(
     elif goal == "saddle":
         goal_xy = saddle_goal(fp, start_v, sign, direction)
         goal_v, is_point, hold = float(goal_xy[1] / fp.scale_m), 1.0, hold_s
+    elif goal == "extremum":
+        goal_xy = extremum_goal(fp, start_v, direction)
+        goal_v, is_point, hold = float(goal_xy[1] / fp.scale_m), 1.0, hold_s
+    elif goal == "none":
+        goal_xy, goal_v, is_point, hold = np.zeros(2), 0.0, 0.0, 0.0
     else:
-        raise ValueError(f"scenario.goal: {goal!r} is not a goal kind; allowed: 'end', 'saddle'")
+        raise ValueError(f"scenario.goal: {goal!r} is not a goal kind; allowed: 'end', "
+                         f"'saddle', 'extremum', 'none'")
     f32 = np.float32
     return ScenarioParams(
         start_v=f32(start_v), start_along_m=f32(start_along_m),
         start_lateral_m=f32(start_lateral_m), start_heading_rad=f32(start_heading_rad),
         formation_jitter_m=f32(formation_jitter_m), heading_jitter_rad=f32(heading_jitter_rad),
         travel_sign=f32(sign), goal_xy_m=np.asarray(goal_xy, f32), goal_v=f32(goal_v),
-        goal_is_point=f32(is_point), goal_radius_m=f32(goal_radius_m), hold_s=f32(hold),
+        goal_is_point=f32(is_point), has_goal=f32(goal != "none"),
+        goal_radius_m=f32(goal_radius_m), hold_s=f32(hold), level_tol=f32(level_tol),
         duration_s=f32(duration_s),
     )
 
 
 def start_pose(fp: field.FieldParams, sp: ScenarioParams, cluster_size: jax.Array,
-               key: jax.Array) -> jax.Array:
-    """Draw initial robot poses (5, 3) for one trial."""
+               key: jax.Array, formation: cluster.Formation = cluster.FIVE) -> jax.Array:
+    """Draw initial robot poses (n, 3) of one trial: the cluster's position (robot 1 of the
+    five, the triangle's centroid) and heading drawn, each robot but robot 1 jittered."""
     k = jax.random.split(key, 5)
     p0 = field.centerline_point(fp, sp.start_v)
     tangent = sp.travel_sign * field.centerline_tangent(fp, sp.start_v)
@@ -141,9 +180,10 @@ def start_pose(fp: field.FieldParams, sp: ScenarioParams, cluster_size: jax.Arra
     heading = jnp.arctan2(tangent[1], tangent[0]) + sp.start_heading_rad * jax.random.uniform(
         k[2], (), minval=-1.0, maxval=1.0)
     xy1 = p0 + along * tangent + lateral * normal
-    C = jnp.concatenate([xy1, heading[None], jnp.full(4, cluster_size), jnp.zeros(8)])
-    R = cluster.inverse(C)
-    jitter_xy = sp.formation_jitter_m * jax.random.normal(k[3], (5, 2))
-    jitter_xy = jitter_xy.at[0].set(0.0)  # robot 1 is the drawn start point
-    jitter_th = sp.heading_jitter_rad * jax.random.normal(k[4], (5,))
+    C = cluster.shape_setpoint(cluster_size, jnp.concatenate([xy1, heading[None]]), formation)
+    R = formation.inverse(C)
+    n = formation.n_robots
+    jitter_xy = sp.formation_jitter_m * jax.random.normal(k[3], (n, 2))
+    jitter_xy = jitter_xy.at[0].set(0.0)  # robot 1 stays where the formation puts it
+    jitter_th = sp.heading_jitter_rad * jax.random.normal(k[4], (n,))
     return R + jnp.concatenate([jitter_xy, jitter_th[:, None]], axis=-1)

@@ -12,8 +12,10 @@ import pandas as pd
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint
 
-ERROR_COLUMNS = ["rms_d2_m", "rms_d3_m", "rms_d4_m", "rms_d5_m", "rms_beta3_rad",
-                 "rms_beta4_rad", "rms_beta5_rad"]
+# Each primitive's error (results column, summary stem, unit suffix): tracking RMS for ridges,
+# trenches and saddles; the contour's level RMS (scalar units); the distance to the extremum.
+PRIMITIVE_ERRORS = [("tracking_rms_m", "tracking_rms", "_m"), ("level_rms", "level_rms", ""),
+                    ("extremum_dist_m", "extremum_dist", "_m")]
 
 
 def wilson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
@@ -38,26 +40,37 @@ def bootstrap_mean(x: np.ndarray, seed: int = 0, n_resamples: int = 2000
     return float(r.confidence_interval.low), float(r.confidence_interval.high)
 
 
+def describe(x: np.ndarray, stem: str, unit: str) -> dict:
+    """Mean with its bootstrap interval, median, std and p95 of the finite values ``x``, as
+    ``{stem}_mean{unit}``, ``{stem}_mean_lo{unit}``, ... (NaN when there are none)."""
+    some = len(x) > 0
+    lo, hi = bootstrap_mean(x)
+    return {f"{stem}_mean{unit}": float(np.mean(x)) if some else np.nan,
+            f"{stem}_mean_lo{unit}": lo, f"{stem}_mean_hi{unit}": hi,
+            f"{stem}_median{unit}": float(np.median(x)) if some else np.nan,
+            f"{stem}_std{unit}": float(np.std(x, ddof=1)) if len(x) > 1 else np.nan,
+            f"{stem}_p95{unit}": float(np.percentile(x, 95)) if some else np.nan}
+
+
 def summarize_group(df: pd.DataFrame) -> dict:
     """Summary statistics of the trials of one grid point."""
     n = len(df)
     bad = df["diverged"].astype(bool) | df["out_of_bounds"].astype(bool)
     ok = df[~bad]
     k_succ, k_acq = int(df["success"].sum()), int(df["acquired"].sum())
-    track = ok["tracking_rms_m"].to_numpy(float)
-    track = track[np.isfinite(track)]
     row = {"n": n, "success_rate": k_succ / n if n else np.nan}
     row["success_lo"], row["success_hi"] = wilson(k_succ, n)
     row["acquired_rate"] = k_acq / n if n else np.nan
     row["acquired_lo"], row["acquired_hi"] = wilson(k_acq, n)
-    row["tracking_rms_mean_m"] = float(np.mean(track)) if len(track) else np.nan
-    row["tracking_rms_mean_lo_m"], row["tracking_rms_mean_hi_m"] = bootstrap_mean(track)
-    row["tracking_rms_median_m"] = float(np.median(track)) if len(track) else np.nan
-    row["tracking_rms_std_m"] = float(np.std(track, ddof=1)) if len(track) > 1 else np.nan
-    row["tracking_rms_p95_m"] = float(np.percentile(track, 95)) if len(track) else np.nan
-    for c in ERROR_COLUMNS:
-        stem, _, unit = c.rpartition("_")  # rms_d2_m -> rms_d2_mean_m
-        row[f"{stem}_mean_{unit}"] = float(ok[c].mean())
+    for column, stem, unit in PRIMITIVE_ERRORS:
+        x = ok[column].to_numpy(float) if column in ok else np.array([])
+        x = x[np.isfinite(x)]
+        if len(x) or column == "tracking_rms_m":  # tracking columns always: the contract
+            row.update(describe(x, stem, unit))
+    for c in ok.columns:
+        if c.startswith("rms_"):  # formation errors: rms_d2_m -> rms_d2_mean_m
+            stem, _, unit = c.rpartition("_")
+            row[f"{stem}_mean_{unit}"] = float(ok[c].mean())
     row["t_acquire_median_s"] = float(ok["t_acquire_s"].median())
     row["n_diverged"] = int(df["diverged"].sum())
     row["n_out_of_bounds"] = int(df["out_of_bounds"].sum())

@@ -39,7 +39,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from jax.sharding import SingleDeviceSharding
 from omegaconf import OmegaConf
 
-from jaxnav import batch, config, rollout, stats
+from jaxnav import batch, cluster, config, rollout, stats
 from jaxnav.config import ConfigError
 
 SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
@@ -301,7 +301,8 @@ def _build_grid(plan: Plan):
     n_steps = max(s.n_steps for _, s in built)
     shapes = {dataclasses.replace(s, n_steps=n_steps) for _, s in built}
     if len(shapes) > 1:
-        raise ConfigError("sweep: the grid changes shape-setting keys (sim.*); run those values "
+        raise ConfigError("sweep: the grid changes shape-setting keys (sim.*, scenario.formation); "
+                          "run those values "
                          "as separate sweeps")
     params = jax.tree.map(jnp.asarray, batch.stack([p for p, _ in built]))
     return points, cfgs, params, shapes.pop()
@@ -624,7 +625,8 @@ def finish(out: str | Path, failures: dict[int, str] | None = None
     return results, summary
 
 
-def trajectories_frame(rec: rollout.Record, every: int = 1) -> pd.DataFrame:
+def trajectories_frame(rec: rollout.Record, every: int = 1,
+                       formation: cluster.Formation = cluster.FIVE) -> pd.DataFrame:
     """Long table of recorded trials: one row per (trial, kept step), flat named columns."""
     sl = slice(None, None, every)
     n, t = rec.t_s[:, sl].shape
@@ -632,16 +634,19 @@ def trajectories_frame(rec: rollout.Record, every: int = 1) -> pd.DataFrame:
             "active": rec.active[:, sl].ravel(),
             "tracking_err_m": rec.tracking_err_m[:, sl].ravel(),
             "cluster_size_m": rec.size_m[:, sl].ravel()}
-    for i in range(5):
+    f = formation
+    for i in range(f.n_robots):
         for j, name in enumerate(("x", "y", "theta")):
             unit = "rad" if name == "theta" else "m"
             cols[f"{name}{i + 1}_{unit}"] = rec.pose[:, sl, i, j].ravel()
         cols[f"z{i + 1}"] = rec.z[:, sl, i].ravel()
-    for j, name in enumerate(("dz24", "dz35", "dz23", "dz45")):
+    for j, name in enumerate(("dz24", "dz35", "dz23", "dz45")[:rec.diff.shape[2]]):
         cols[name] = rec.diff[:, sl, j].ravel()
-    names = ["x_c_m", "y_c_m", "theta_c_rad", "d2_m", "d3_m", "d4_m", "d5_m", "beta3_rad",
-             "beta4_rad", "beta5_rad", "phi1_rad", "phi2_rad", "phi3_rad", "phi4_rad",
-             "phi5_rad"]
+    for j, name in enumerate(("grad_x_per_m", "grad_y_per_m")):
+        cols[name] = rec.grad[:, sl, j].ravel()
+    names = (["x_c_m", "y_c_m", "theta_c_rad"] + [f"{n}_m" for n in f.size_names]
+             + [f"{n}_rad" for n in f.angle_names]
+             + [f"phi{i + 1}_rad" for i in range(f.n_robots)])
     for j, name in enumerate(names):
         cols[name] = rec.C[:, sl, j].ravel()
     for j, name in enumerate(("v_long_m_s", "v_lat_m_s", "omega_rad_s")):
@@ -661,7 +666,7 @@ def _record(grid, n_rec: int, every: int, out: Path) -> None:
                     devices=jax.local_devices()[:1])
     gi, ti = _flat(len(points), n_rec)
     _, rec = runner(gi, ti, runner.chunk_size(len(gi), len(gi)))
-    frame = trajectories_frame(rec, every)
+    frame = trajectories_frame(rec, every, static.cluster)
     keys = pd.DataFrame([{**{k: column_value(points[g][k]) for k in swept},
                           "grid_point": g, "trial": t} for g, t in zip(gi, ti, strict=True)])
     frame = keys.iloc[frame.pop("row")].reset_index(drop=True).join(frame)

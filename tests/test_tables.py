@@ -31,7 +31,8 @@ def summary(tmp_path_factory):
                               "out_of_bounds": rng.random(n) < 0.05,
                               "tracking_rms_m": rng.gamma(4, 0.02, n),
                               "t_acquire_s": rng.random(n)})
-            for c in stats.ERROR_COLUMNS:
+            for c in ["rms_d2_m", "rms_d3_m", "rms_d4_m", "rms_d5_m", "rms_beta3_rad",
+                      "rms_beta4_rad", "rms_beta5_rad"]:
                 r[c] = rng.gamma(3, 0.01, n)
             rows.append(r)
     csv = tmp_path_factory.mktemp("tables") / "summary.csv"

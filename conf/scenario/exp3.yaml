@@ -10,6 +10,10 @@ start_lateral_m: 0.5
 start_heading_rad: 0.785
 formation_jitter_m: 0.02
 heading_jitter_rad: 0.1
+formation: five          # the paper's five-robot cluster (triad: three robots, Kitts et al. 2018)
+primitive: feature       # the paper's ridge/trench/saddle laws, eqs. 3-7 (or extremum, contour)
+level: 0.0               # contour level z_des [scalar units] (primitive=contour)
+level_tol: 0.05          # contour: level error that counts as on the contour [scalar units]
 goal: end
 goal_inset_m: 1.2
 goal_radius_m: 0.15
