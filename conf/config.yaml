@@ -1,6 +1,7 @@
 # jaxnav: one trial's configuration. Groups select presets; every value can be overridden.
 defaults:
   - scenario: exp4
+  - field: paper         # after scenario: a field file may set the scenario keys it needs
   - noise: paper
   - robot: omnidrive
   - controller: paper

@@ -150,6 +150,9 @@ def params_from(params: Any, static: Any) -> NPParams:
     leaves may be NumPy or JAX arrays) into :class:`NPParams`."""
     fp, nz, rb, nv, g, sp = (params.field, params.noise, params.robot, params.nav,
                              params.gains, params.scenario)
+    if int(np.asarray(fp.kind)) != 0:
+        raise NotImplementedError("numpy_loop: the reference loop has the paper's fields only "
+                                  f"(kind 0), not kind {int(np.asarray(fp.kind))}")
     a = _a(fp.coeffs)
     # Stationarity of f(v) = (u(v) - X)^2 + (v - Y)^2: f'/2 = u u' - X u' + v - Y.
     du = np.array([a[1], 2 * a[2], 3 * a[3]])

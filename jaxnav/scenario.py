@@ -31,7 +31,8 @@ class ScenarioParams(NamedTuple):
     """Start distribution and goal (array leaves).
 
     Attributes:
-        start_v: centerline parameter of the start point [field units].
+        start_v: centerline parameter of the start point (the paper's cubic: its y
+            [field units]; a polyline: arc length from its first point [m]).
         start_along_m, start_lateral_m: half-widths of uniform offsets of robot 1 [m].
         start_heading_rad: half-width of the uniform cluster heading offset [rad].
         formation_jitter_m: std of each robot's position off its slot [m].
@@ -63,6 +64,12 @@ def _centerline_z(fp: field.FieldParams, v: np.ndarray) -> np.ndarray:
     return np.asarray(field.value(fp, pts), np.float64)
 
 
+def _on_line(fp: field.FieldParams, v: np.ndarray) -> np.ndarray:
+    """Parameters ``v`` within [t_lo, t_hi]: a polyline's own length; the cubic's interval
+    holds every centerline point on the mat (so the test changes nothing for it on the mat)."""
+    return (v >= float(fp.t_lo)) & (v <= float(fp.t_hi))
+
+
 def travel_sign(fp: field.FieldParams, start_v: float, direction: float) -> float:
     """+1 or -1: which way along the centerline is downhill (ridge, d=+1) or uphill (d=-1)."""
     z = _centerline_z(fp, np.array([start_v - 0.05, start_v + 0.05]))
@@ -74,7 +81,8 @@ def end_goal(fp: field.FieldParams, start_v: float, sign: float, inset_m: float)
     inner = float(fp.half_size_m) - inset_m
     v = start_v + sign * np.arange(0.0, 20.0, 1e-3)
     pts = np.asarray(field.centerline_point(fp, jnp.asarray(v, jnp.float32)))
-    inside = np.all(np.abs(pts) <= inner, axis=1)
+    # A centerline that ends on the mat (a polyline) ends the feature there too.
+    inside = np.all(np.abs(pts) <= inner, axis=1) & _on_line(fp, v)
     if not inside[0]:
         raise ValueError(f"scenario: start_v={start_v} lies outside the mat inset by {inset_m} m")
     first_out = np.argmin(inside) if not inside.all() else len(v) - 1
@@ -88,7 +96,7 @@ def saddle_goal(fp: field.FieldParams, start_v: float, sign: float,
     finder returns."""
     v = start_v + sign * np.arange(0.0, 10.0, 1e-3)
     pts = np.asarray(field.centerline_point(fp, jnp.asarray(v, jnp.float32)))
-    on = np.all(np.abs(pts) <= float(fp.half_size_m), axis=1)
+    on = np.all(np.abs(pts) <= float(fp.half_size_m), axis=1) & _on_line(fp, v)
     v, pts = v[on.cumprod().astype(bool)], pts[on.cumprod().astype(bool)]
     z = direction * _centerline_z(fp, v)  # descending a ridge or ascending a trench lowers it
     run_min = np.minimum.accumulate(z)
@@ -115,7 +123,8 @@ def build(
         is_point, hold = 0.0, 0.0
     elif goal == "saddle":
         goal_xy = saddle_goal(fp, start_v, sign, direction)
-        goal_v, is_point, hold = float(goal_xy[1] / fp.scale_m), 1.0, hold_s
+        goal_v = float(field.centerline_param(fp, jnp.asarray(goal_xy, jnp.float32)))
+        is_point, hold = 1.0, hold_s
     else:
         raise ValueError(f"scenario.goal: {goal!r} is not a goal kind; allowed: 'end', 'saddle'")
     f32 = np.float32
