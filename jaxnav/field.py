@@ -51,6 +51,10 @@ KINDS = {"paper": KIND_PAPER, "gaussians": KIND_GAUSSIANS, "image": KIND_IMAGE}
 MAX_COMPONENTS = 16  # Gaussian components of one field
 MAX_POLYLINE = 64  # points of a polyline centerline
 MAX_IMAGE_PX = 512  # pixels on the side of a (square) image
+# Polylines have a whole multiple of this many segments (padding repeats the last point): XLA's
+# CPU code rounds the last bit of a distance differently in the vector loop over segments than
+# in its remainder, and a field's values must not depend on how far a sweep pads it.
+SEGMENT_LANES = 16
 
 
 class FieldParams(NamedTuple):
@@ -175,10 +179,14 @@ def paper_field(n: int) -> FieldParams:
 
 
 def _polyline(points_m) -> tuple[np.ndarray, np.ndarray]:
-    """(M, 2) points [m] -> (points, (M,) cumulative arc length [m]), float32."""
+    """(m, 2) points [m] -> (points, cumulative arc length [m]), float32, padded (the last
+    point repeated) to a whole multiple of ``SEGMENT_LANES`` segments."""
     pts = np.asarray(points_m, np.float64).reshape(-1, 2)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    return pts.astype(np.float32), s.astype(np.float32)
+    n_seg = SEGMENT_LANES * -(-(len(pts) - 1) // SEGMENT_LANES)
+    pad = n_seg + 1 - len(pts)
+    return (np.pad(pts, ((0, pad), (0, 0)), mode="edge").astype(np.float32),
+            np.pad(s, (0, pad), mode="edge").astype(np.float32))
 
 
 def _not_paper(half_size_m: float, centerline_m, **leaves) -> FieldParams:
@@ -279,7 +287,7 @@ def pad_to_common(fields: list[FieldParams]) -> list[FieldParams]:
         line_xy, line_s = np.asarray(f.line_xy, f32), np.asarray(f.line_s, f32)
         if M and not m:  # a paper field among polyline fields: any finite line will do
             line_xy, line_s = _polyline([[0.0, 0.0], [1.0, 0.0]])
-            m = 2
+            m = len(line_xy)
         rep["line_xy"] = np.pad(line_xy, ((0, M - m), (0, 0)), mode="edge") if M else line_xy
         rep["line_s"] = np.pad(line_s, (0, M - m), mode="edge") if M else line_s
         rep["image"] = np.pad(np.asarray(f.image, f32), ((0, N - n), (0, N - n)))
@@ -707,8 +715,8 @@ def image_critical_points(p: FieldParams, smooth_px: float = IMAGE_SMOOTH_PX,
     The image is smoothed by a Gaussian of ``smooth_px`` pixels (``scipy.ndimage``; edges
     replicated), which removes the bilinear kinks and the 8-bit steps. At every interior
     pixel the smoothed image's central differences give a gradient g and Hessian H [per m,
-    per m^2]; the pixel holds a critical point where the Newton step ``-H^-1 g`` stays inside
-    it (each coordinate within half a pixel). Candidates in one 3 x 3 neighbourhood are one
+    per m^2]; the pixel holds a critical point where the Newton step ``-H^-1 g`` stays near
+    it (each coordinate within 0.75 pixel). Candidates in one 3 x 3 neighbourhood are one
     point (the smallest step wins); flat ones (an eigenvalue below ``curv_tol`` grey / m^2)
     are dropped. Values are the field's (the unsmoothed bilinear image) at the points.
     """
@@ -720,16 +728,18 @@ def image_critical_points(p: FieldParams, smooth_px: float = IMAGE_SMOOTH_PX,
                                   mode="nearest")
     # Rows run down (-y), columns right (+x).
     zx = (img[1:-1, 2:] - img[1:-1, :-2]) / (2 * pitch)
-    zy = -(img[:-2, 1:-1] - img[2:, 1:-1]) / (2 * pitch)
+    zy = (img[:-2, 1:-1] - img[2:, 1:-1]) / (2 * pitch)  # the row above is +y
     zxx = (img[1:-1, 2:] - 2 * img[1:-1, 1:-1] + img[1:-1, :-2]) / pitch**2
     zyy = (img[:-2, 1:-1] - 2 * img[1:-1, 1:-1] + img[2:, 1:-1]) / pitch**2
-    zxy = -(img[:-2, 2:] - img[:-2, :-2] - img[2:, 2:] + img[2:, :-2]) / (4 * pitch**2)
+    zxy = (img[:-2, 2:] - img[:-2, :-2] - img[2:, 2:] + img[2:, :-2]) / (4 * pitch**2)
     det = zxx * zyy - zxy**2
     safe = np.where(np.abs(det) > 0, det, 1.0)
     dx, dy = -(zyy * zx - zxy * zy) / safe, -(zxx * zy - zxy * zx) / safe
     hess = np.stack([np.stack([zxx, zxy], -1), np.stack([zxy, zyy], -1)], -1)
     eig = np.linalg.eigvalsh(hess)  # (n-2, n-2, 2) ascending
-    inside = (np.abs(dx) <= pitch / 2) & (np.abs(dy) <= pitch / 2) & (np.abs(det) > 0)
+    # Within 0.75 pixel rather than 0.5: a point on a pixel boundary (as a symmetric
+    # field's often is) must not fall between both pixels by rounding.
+    inside = (np.abs(dx) <= 0.75 * pitch) & (np.abs(dy) <= 0.75 * pitch) & (np.abs(det) > 0)
     cand = inside & (np.abs(eig).min(axis=-1) > curv_tol)
     rows, cols = np.nonzero(cand)
     order = np.argsort(np.hypot(dx[cand], dy[cand]))

@@ -39,7 +39,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from jax.sharding import SingleDeviceSharding
 from omegaconf import OmegaConf
 
-from jaxnav import batch, config, rollout, stats
+from jaxnav import batch, config, field, rollout, stats
 from jaxnav.config import ConfigError
 
 SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
@@ -303,7 +303,10 @@ def _build_grid(plan: Plan):
     if len(shapes) > 1:
         raise ConfigError("sweep: the grid changes shape-setting keys (sim.*); run those values "
                          "as separate sweeps")
-    params = jax.tree.map(jnp.asarray, batch.stack([p for p, _ in built]))
+    # Fields of other kinds or sizes pad to common shapes: the whole grid stays one program.
+    fields = field.pad_to_common([p.field for p, _ in built])
+    params = jax.tree.map(jnp.asarray, batch.stack(
+        [p._replace(field=f) for (p, _), f in zip(built, fields, strict=True)]))
     return points, cfgs, params, shapes.pop()
 
 
