@@ -234,58 +234,82 @@ def test_contour_law_follows_the_level_and_corrects_across_it():
 
 
 # ---------------------------------------------------------------------------------------------
-# Whole trials, without noise: one compiled program for every case.
-
-
-def _negated_exp4_params(base):
-    """exp 4's field upside down (its maximum becomes a minimum), descended (d = -1)."""
-    neg = field.make_field(**{**field.PAPER_TABLE[4], "h": -1.0})
-    sp = scenario.build(neg, -1.0, -0.6, "extremum", start_along_m=0.2, start_lateral_m=0.2,
-                        start_heading_rad=3.14, formation_jitter_m=0.02, heading_jitter_rad=0.1,
-                        goal_inset_m=1.2, goal_radius_m=0.15, hold_s=5.0, duration_s=60.0)
-    return base._replace(field=neg, scenario=sp, nav=base.nav._replace(direction=np.float32(-1)))
+# Whole trials, without noise, on conf/field/hill_top.yaml's hill and pit: one compiled
+# program for every case.
 
 
 @pytest.fixture(scope="module")
 def trials():
     n = 32
-    ext, static = config.build(config.compose(["scenario=extremum", "noise=none",
-                                               "scenario.start_lateral_m=0.1"]))
-    # One program: the contour's shorter duration is a parameter, its trials stop there.
-    con, _ = config.build(config.compose(["scenario=contour", "noise=none"]))
-    assert static.formation == "triad"
-    cases = {"max": ext, "min": _negated_exp4_params(ext), "contour": con}
-    params = batch.stack([c for c in cases.values() for _ in range(n)])
-    keys = batch.trial_keys(0, np.tile(np.arange(n), len(cases)))
+    # (15 s of the contour: under half a loop, so its angle round the hill is unambiguous)
+    extra = {"hill_top": [], "pit_bottom": [], "hill_contour": ["duration_s=15"]}
+    built = {name: config.build(config.compose([f"field={name}", "noise=none", *more]))
+             for name, more in extra.items()}
+    static = built["hill_top"][1]  # the longest; the contour's trials stop at its duration
+    assert static.formation == "triad" and all(s.formation == "triad" for _, s in built.values())
+    params = batch.stack([p for p, _ in built.values() for _ in range(n)])
+    keys = batch.trial_keys(0, np.tile(np.arange(n), len(built)))
     res, _, _ = batch.simulate(jax.tree.map(jnp.asarray, params), keys, static)
-    return {name: {k: np.asarray(v)[i * n:(i + 1) * n] for k, v in res.items()}
-            for i, name in enumerate(cases)}
+    out = {name: {k: np.asarray(v)[i * n:(i + 1) * n] for k, v in res.items()}
+           for i, name in enumerate(built)}
+    return out, {name: p for name, (p, _) in built.items()}
 
 
-@pytest.mark.parametrize("case, kind", [("max", "max"), ("min", "min")])
-def test_extremum_finding_reaches_the_critical_point(trials, case, kind):
-    r = trials[case]
-    base = field.paper_field(4)
-    cp = field.critical_points(base if kind == "max" else
-                               field.make_field(**{**field.PAPER_TABLE[4], "h": -1.0}))
+@pytest.mark.parametrize("case, kind, where", [("hill_top", "max", (-0.9, 0.45)),
+                                               ("pit_bottom", "min", (0.9, -0.45))])
+def test_extremum_finding_reaches_the_critical_point(trials, case, kind, where):
+    res, params = trials
+    r = res[case]
+    cp = field.critical_points(params[case].field)
     target = cp.xy_m[cp.kind == kind]
-    assert len(target) == 1
-    np.testing.assert_allclose(target[0], [0.031, -0.344], atol=5e-3)
-    assert r["success"].mean() >= 0.8
-    held = r["success"]
-    final = np.stack([r["final_x_m"][held], r["final_y_m"][held]], -1)
-    assert np.all(np.linalg.norm(final - target[0], axis=1) < 0.15)
-    np.testing.assert_allclose(r["extremum_dist_m"][held],
-                               np.linalg.norm(final - target[0], axis=1), atol=1e-4)
+    assert len(target) == 1  # the finder's, not the Gaussian's centre (the other pulls it)
+    np.testing.assert_allclose(target[0], where, atol=0.02)
+    np.testing.assert_allclose(params[case].scenario.goal_xy_m, target[0], atol=1e-6)
+    assert r["success"].all() and r["goal_reached"].all()
+    final = np.stack([r["final_x_m"], r["final_y_m"]], -1)  # the centroid
+    dist = np.linalg.norm(final - target[0], axis=1)
+    assert np.all(dist < 0.1)  # the goal radius, held for 5 s
+    np.testing.assert_allclose(r["extremum_dist_m"], dist, atol=1e-4)
     assert np.all(np.isnan(r["tracking_rms_m"])) and np.all(np.isnan(r["level_rms"]))
 
 
 def test_contour_following_holds_the_level(trials):
-    r = trials["contour"]
-    assert r["success"].mean() >= 0.9
-    assert np.nanmedian(r["level_rms"]) < 0.01  # scalar units, level_tol 0.02
-    assert np.all(np.isnan(r["extremum_dist_m"])) and not r["goal_reached"].any()
-    assert np.all(r["rms_p_m"] < 0.05) and np.all(np.isfinite(r["rms_beta_rad"]))
+    res, params = trials
+    r = res["hill_contour"]
+    assert r["success"].all() and not r["goal_reached"].any()
+    assert np.median(r["level_rms"]) < 0.01  # scalar units; level_tol 0.05
+    assert np.all(np.isnan(r["extremum_dist_m"])) and np.all(r["rms_p_m"] < 0.05)
+    # The law holds the mean of the three readings at the level, not the centroid's value:
+    # with a 0.5 m triangle on a hill of sigma 0.6 m the centroid sits well inside the level
+    # set (r = 0.71 m). Brute force: along the ray from the hill through the final centroid,
+    # the radius where a perfect triangle of the final heading reads 0.5 on average.
+    end = np.stack([r["final_x_m"], r["final_y_m"]], -1)
+    hill = np.array([-0.9, 0.45])
+    radius = np.linalg.norm(end - hill, axis=1)
+    ray = (end - hill) / radius[:, None]
+    R_grid = np.linspace(0.4, 0.9, 1001)
+    C = np.zeros((len(end), len(R_grid), 9))
+    C[..., :2] = hill + R_grid[None, :, None] * ray[:, None]
+    C[..., 2], C[..., 3:5], C[..., 5] = r["final_theta_rad"][:, None], 0.5, np.pi / 3
+    robots = np.asarray(_inverse(f32(C)))[..., :2]
+    mean_z = np.asarray(field.value(params["hill_contour"].field, f32(robots))).mean(-1)
+    R_star = R_grid[np.argmin(np.abs(mean_z - 0.5), axis=1)]
+    np.testing.assert_allclose(radius, R_star, atol=0.02)
+    assert np.all(radius < 0.68)  # inside the level set
+    # It went round the hill clockwise (the hill on the right, d = +1): about 1.5 m (v_x for
+    # 15 s) along a loop of radius about 0.6 m, 2.5 rad.
+    start = np.array([-1.53, 0.77]) - hill
+    rel = end - hill
+    turned = np.arctan2(start[0] * rel[:, 1] - start[1] * rel[:, 0], rel @ start)
+    assert np.all((turned > -3.1) & (turned < -1.8))
+
+
+def test_exp4_extremum_goal_is_its_maximum():
+    cp = field.critical_points(field.paper_field(4))
+    goal = scenario.extremum_goal(field.paper_field(4), -0.45, 1.0)
+    np.testing.assert_allclose(goal, cp.xy_m[cp.kind == "max"][0])
+    with pytest.raises(ValueError, match="no min on the mat"):
+        scenario.extremum_goal(field.paper_field(4), -0.45, -1.0)
 
 
 def test_triad_config_errors():
@@ -293,6 +317,6 @@ def test_triad_config_errors():
         config.compose(["scenario.formation=triad"])
     with pytest.raises(ConfigError, match=r"scenario.goal=saddle: not a goal of "
                                           r"scenario.primitive=extremum; .* extremum"):
-        config.compose(["scenario=extremum", "scenario.goal=saddle"])
+        config.compose(["field=hill_top", "scenario.goal=saddle"])
     with pytest.raises(ConfigError, match=r"scenario.primitive=spiral"):
         config.compose(["scenario.primitive=spiral"])
