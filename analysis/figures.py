@@ -196,7 +196,8 @@ def formation_distances(run: Run, g: int):
     tr = _active(_trial(run, g))
     fig, ax = style.figure()
     for name in run.formation(g).size_names:
-        ax.plot(tr.t_s, tr[f"{name}_m"], label=f"${name[0]}_{name[1:]}$")
+        ax.plot(tr.t_s, tr[f"{name}_m"], label=f"${name[0]}_{{{name[1:]}}}$" if name[1:]
+                else f"${name}$")
     ax.axhline(float(run.params(g).cluster_size), color=style.REFERENCE, ls="--", lw=0.8,
                label="setpoint")
     ax.set(xlabel="time (s)", ylabel="distance (m)", title=run.label(g))
@@ -283,26 +284,28 @@ ERROR_AXES = [("tracking_rms_m", 1e3, "tracking RMS (mm)"),
 
 
 def tracking_distribution(run: Run):
-    """Distribution of each grid point's error (box plot; excluded trials left out):
-    tracking RMS, or the level RMS or distance to the extremum of the other primitives."""
+    """Distribution of each grid point's error (box plots; excluded trials left out): tracking
+    RMS, or the level RMS or distance to the extremum of the other primitives, one panel for
+    each that the grid holds."""
     r = run.results[~(run.results.diverged | run.results.out_of_bounds)]
-    data, used = [], []
+    panels: dict[str, list[tuple[int, np.ndarray]]] = {}
     for g in range(len(run.points)):
         rg = r[r.grid_point == g]
         col, scale, label = next((a for a in ERROR_AXES if a[0] in rg and rg[a[0]].notna().any()),
                                  ERROR_AXES[0])
-        data.append(scale * rg[col].dropna().to_numpy())
-        used.append(label)
-    many = len(data) > 8
-    fig, ax = style.figure(width_in=style.PAGE_IN if many else style.COLUMN_IN)
-    ax.boxplot(data, showfliers=False, widths=0.6)
-    # Many points: values only, one per line (the keys go in the axis label).
-    labels = ["\n".join(str(v) for v in run.points[g].values()) if many
-              else run.label(g).replace(", ", "\n") for g in range(len(data))]
-    ax.set_xticks(range(1, len(data) + 1), labels, fontsize=6)
-    if many:
-        ax.set_xlabel(" / ".join(run.points[0]))
-    ax.set(ylabel=" / ".join(dict.fromkeys(used)))
+        panels.setdefault(label, []).append((g, scale * rg[col].dropna().to_numpy()))
+    many = len(run.points) > 8
+    fig, axes = style.figure(len(panels), 1, width_in=style.PAGE_IN if many else style.COLUMN_IN,
+                             squeeze=False)
+    for ax, (label, points) in zip(axes[:, 0], panels.items(), strict=True):
+        ax.boxplot([x for _, x in points], showfliers=False, widths=0.6)
+        # Many points: values only, one per line (the keys go in the axis label).
+        ticks = ["\n".join(str(v) for v in run.points[g].values()) if many
+                 else run.label(g).replace(", ", "\n") for g, _ in points]
+        ax.set_xticks(range(1, len(points) + 1), ticks, fontsize=6)
+        ax.set(ylabel=label)
+        if many:
+            ax.set_xlabel(" / ".join(run.points[0]))
     return fig
 
 

@@ -742,8 +742,12 @@ def main(argv: list[str] | None = None) -> None:
 def print_summary(summary: pd.DataFrame, out: Path) -> None:
     """The command line's report: the summary's main columns, then the path of summary.csv."""
     swept = list(summary.columns[1:summary.columns.get_loc("n")])  # after grid_point
+    errors = [[f"{stem}_{q}{unit}" for q in ("mean", "median", "p95")]
+              for _, stem, unit in stats.PRIMITIVE_ERRORS
+              if f"{stem}_mean{unit}" in summary and summary[f"{stem}_mean{unit}"].notna().any()]
     show = [*swept, "n", "success_rate", "success_lo", "success_hi",
-            "tracking_rms_mean_m", "tracking_rms_median_m", "tracking_rms_p95_m",
+            *(sum(errors, []) or ["tracking_rms_mean_m", "tracking_rms_median_m",
+                                  "tracking_rms_p95_m"]),
             "t_acquire_median_s", "n_excluded"]
     with pd.option_context("display.width", 200, "display.max_columns", 40):
         print(summary[show].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
