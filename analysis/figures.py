@@ -104,17 +104,19 @@ def _field_background(ax, p) -> None:
     inside = np.all(np.abs(line) <= h, axis=1)
     ax.plot(line[inside, 0], line[inside, 1], ls="--", color=style.PALETTE[6], lw=0.8,
             label="centerline")
-    primitive = int(p.nav.primitive)
-    if primitive == navigation.CONTOUR:
-        ax.contour(xs, xs, np.asarray(field.value(fp, jnp.asarray(grid))), [float(p.nav.level)],
-                   colors=[style.PALETTE[3]], linewidths=0.8)
-    if float(p.scenario.has_goal) < 0.5:
-        return
-    goal = np.asarray(p.scenario.goal_xy_m)
-    point = float(p.scenario.goal_is_point) > 0.5
-    label = ("extremum" if primitive == navigation.EXTREMUM else "saddle") if point else "goal"
-    ax.plot(*goal, "X" if point else "*", color=style.PALETTE[3], ms=8, mec="white", mew=0.6,
-            zorder=5, label=label)
+    legs = p.scenario.legs
+    for k in range(len(legs.primitive)):  # every leg's goal (a plain scenario has one leg)
+        primitive = int(legs.primitive[k])
+        if primitive == navigation.CONTOUR:
+            ax.contour(xs, xs, np.asarray(field.value(fp, jnp.asarray(grid))),
+                       [float(legs.level[k])], colors=[style.PALETTE[3]], linewidths=0.8)
+        if float(legs.has_goal[k]) < 0.5:
+            continue
+        point = float(legs.goal_is_point[k]) > 0.5
+        label = ("extremum" if primitive == navigation.EXTREMUM else "saddle") if point else "goal"
+        ax.plot(*np.asarray(legs.goal_xy_m[k]), "X" if point else "*", ms=8, mec="white",
+                mew=0.6, zorder=5, color=style.PALETTE[3 + k % 3],
+                label=f"leg {k + 1}: {label}" if len(legs.primitive) > 1 else label)
     ax.set(xlim=(-h, h), ylim=(-h, h), xlabel="x (m)", ylabel="y (m)", aspect="equal")
 
 

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import re
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +89,9 @@ class ScenarioConfig:
     primitive: str = _param("feature", Allowed(choices=("feature", "extremum", "contour")))
     level: float = 0.0
     level_tol: float = _param(0.05, POSITIVE)
+    # A mission's later legs, each {primitive, goal[, direction][, level][, travel]}; see
+    # jaxnav.scenario.
+    then: list[Any] = dataclasses.field(default_factory=list)
     goal: str = _param("saddle", Allowed(choices=("saddle", "end", "extremum", "none")))
     goal_inset_m: float = _param(1.2, NON_NEGATIVE)
     goal_radius_m: float = _param(0.15, POSITIVE)
@@ -251,7 +255,7 @@ def validate(cfg: DictConfig) -> None:
     if cfg.shard is not None and cfg.shard >= cfg.shards:
         raise ConfigError(f"shard={cfg.shard}: no such shard of shards={cfg.shards}; shard must "
                           f"be in [0, {cfg.shards - 1}]")
-    _check_primitive(cfg.scenario)
+    legs(cfg.scenario)
     ct = cfg.controller
     if ct.size_rate_m_s > 0 and not 2 * rb.body_radius_m <= ct.size_min_m <= ct.size_max_m:
         raise ConfigError(
@@ -274,15 +278,46 @@ def validate(cfg: DictConfig) -> None:
 _GOALS = {"feature": ("saddle", "end"), "extremum": ("extremum",), "contour": ("none",)}
 
 
-def _check_primitive(sc) -> None:
-    if sc.primitive == "feature" and sc.formation != "five":
-        raise ConfigError(f"scenario.formation={sc.formation}: the ridge, trench and saddle laws "
-                          f"(scenario.primitive=feature, eqs. 3-7) need the five-robot cluster; "
-                          f"scenario.formation must be five, or primitive extremum or contour")
-    if sc.goal not in _GOALS[sc.primitive]:
-        raise ConfigError(f"scenario.goal={sc.goal}: not a goal of scenario.primitive="
-                          f"{sc.primitive}; scenario.goal must be one of "
-                          f"{', '.join(_GOALS[sc.primitive])}")
+_LEG_KEYS = ("primitive", "direction", "level", "goal", "travel")
+
+
+def legs(sc) -> list[tuple[int, float, float, str, float]]:
+    """The mission's legs, checked: ``(primitive code, direction, level, goal, travel)`` for
+    the scenario's own leg, then each of ``scenario.then``."""
+    out = []
+    own = {k: sc[k] for k in _LEG_KEYS if k != "travel"}
+    for k, leg in enumerate([own, *sc.then]):
+        name = "scenario" if k == 0 else f"scenario.then[{k - 1}]"
+        if not isinstance(leg, Mapping) or not {"primitive", "goal"} <= set(leg) or (
+                set(leg) - set(_LEG_KEYS)):
+            raise ConfigError(f"{name}={leg}: not a leg; write {{primitive, goal}} with "
+                              f"optional direction (default scenario.direction), level and "
+                              f"travel")
+        prim, goal = leg["primitive"], leg["goal"]
+        direction, level = leg.get("direction", sc.direction), leg.get("level", 0.0)
+        if prim not in navigation.PRIMITIVES:
+            raise ConfigError(f"{name}.primitive={prim}: not allowed; {name}.primitive must be "
+                              f"one of {', '.join(navigation.PRIMITIVES)}")
+        if direction not in (-1, 1):
+            raise ConfigError(f"{name}.direction={direction}: not allowed; must be one of -1, 1")
+        travel = leg.get("travel", 0)
+        if travel not in (-1, 0, 1):
+            raise ConfigError(f"{name}.travel={travel}: not allowed; must be one of -1, 1 (the "
+                              f"way along the centerline), or 0 (the leg before's)")
+        if prim == "feature" and sc.formation != "five":
+            raise ConfigError(
+                f"scenario.formation={sc.formation}: the ridge, trench and saddle laws "
+                f"({name}.primitive=feature, eqs. 3-7) need the five-robot cluster; "
+                f"scenario.formation must be five, or primitive extremum or contour")
+        if goal not in _GOALS[prim]:
+            raise ConfigError(f"{name}.goal={goal}: not a goal of {name}.primitive={prim}; "
+                              f"{name}.goal must be one of {', '.join(_GOALS[prim])}")
+        if goal == "none" and k < len(sc.then):
+            raise ConfigError(f"{name}.goal=none: a leg without a goal never ends, so it must "
+                              f"be the mission's last")
+        out.append((navigation.PRIMITIVES[prim], float(direction), float(level), str(goal),
+                    float(travel)))
+    return out
 
 
 def _effective(cfg: DictConfig, name: str):
@@ -543,7 +578,8 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         start_heading_rad=sc.start_heading_rad, formation_jitter_m=sc.formation_jitter_m,
         heading_jitter_rad=sc.heading_jitter_rad, goal_inset_m=sc.goal_inset_m,
         goal_radius_m=sc.goal_radius_m, hold_s=sc.hold_s, duration_s=float(duration_s),
-        level_tol=sc.level_tol,
+        level_tol=sc.level_tol, primitive=navigation.PRIMITIVES[sc.primitive],
+        level=float(sc.level), then=tuple(legs(sc)[1:]),
     )
     sp = _scenario(spec, float(sc.direction), float(sc.start_v), str(sc.goal),
                    tuple(sorted(extra.items())))

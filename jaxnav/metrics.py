@@ -42,14 +42,16 @@ class Metrics(NamedTuple):
     goal_dist: jax.Array  # (2,) [m] robot 1 and the cluster's centre to the goal, last sample
     min_separation: jax.Array  # [m] closest approach of two robots over the samples
     t_collapse: jax.Array  # [s] first sample with two robots closer than twice their radius
+    t_legs: jax.Array  # (L,) [s] when each leg of the mission reached its goal (nan: not yet)
 
 
-def init_metrics(formation: cluster.Formation = cluster.FIVE) -> Metrics:
+def init_metrics(formation: cluster.Formation = cluster.FIVE, n_legs: int = 1) -> Metrics:
     i0, f0, no = jnp.int32(0), jnp.float32(0.0), jnp.bool_(False)
     nan = jnp.float32(jnp.nan)
     return Metrics(i0, i0, f0, jnp.zeros(formation.n_sizes),
                    jnp.zeros(len(formation.shape_angles_rad)), no, nan, i0, i0, f0, i0, no, nan,
-                   no, nan, no, jnp.full(2, jnp.nan), jnp.float32(jnp.inf), nan)
+                   no, nan, no, jnp.full(2, jnp.nan), jnp.float32(jnp.inf), nan,
+                   jnp.full(n_legs, jnp.nan))
 
 
 def done(m: Metrics) -> jax.Array:
@@ -101,7 +103,21 @@ def update(
                                  m.min_separation),
         t_collapse=jnp.where(take & (separation_m < collapse_m) & jnp.isnan(m.t_collapse), t_s,
                              m.t_collapse),
+        t_legs=m.t_legs,
     )
+
+
+def end_leg(m: Metrics, leg: jax.Array, reached: jax.Array, last: jax.Array) -> Metrics:
+    """Record when leg ``leg`` reached its goal (if ``reached`` now) and, unless it is the
+    mission's ``last``, start the next one: its goal and its tracking start afresh, so the
+    trial goes on and the tracking results are the last leg's."""
+    m = m._replace(t_legs=jnp.where(reached & (jnp.arange(m.t_legs.shape[0]) == leg), m.t_goal,
+                                    m.t_legs))
+    nan = jnp.float32(jnp.nan)
+    fresh = m._replace(goal_reached=jnp.bool_(False), t_goal=nan, in_goal_steps=jnp.int32(0),
+                       acquired=jnp.bool_(False), t_acquire=nan, n_track=jnp.int32(0),
+                       track_sq=jnp.float32(0.0))
+    return jax.tree.map(lambda a, b: jnp.where(reached & ~last, a, b), fresh, m)
 
 
 def _rms(sq: jax.Array, n: jax.Array) -> jax.Array:
@@ -110,7 +126,8 @@ def _rms(sq: jax.Array, n: jax.Array) -> jax.Array:
 
 def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
               primitive: jax.Array = 0, level_tol: jax.Array = 0.0,
-              formation: cluster.Formation = cluster.FIVE) -> dict[str, jax.Array]:
+              formation: cluster.Formation = cluster.FIVE, last_leg: jax.Array = True
+              ) -> dict[str, jax.Array]:
     """Per-trial results (columns of ``results.parquet``), units in the names.
 
     Success needs that nothing left the mat, nothing diverged and the formation never
@@ -120,6 +137,10 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
     extremum: the extremum reached and held; contour: the level acquired and its RMS error
     (``level_rms``, scalar units) under ``level_tol``. ``extremum_dist_m`` is the centre's
     distance to the extremum at the end.
+
+    A mission (more than one leg) succeeds as its last leg does, reached through every leg
+    before it (``last_leg``); ``legs_done`` counts the legs that reached their goals and
+    ``t_leg{k}_s`` says when.
     """
     track = _rms(m.track_sq, m.n_track)
     collapsed = ~jnp.isnan(m.t_collapse)
@@ -128,7 +149,7 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
     nan = jnp.float32(jnp.nan)
     C = formation.forward(final_pose)
     out = {
-        "success": ok & jnp.where(
+        "success": ok & last_leg & jnp.where(
             feature, m.acquired & m.goal_reached & (track < cluster_size_m),
             jnp.where(contour, m.acquired & (track < level_tol), m.goal_reached)),
         "acquired": m.acquired,
@@ -155,6 +176,11 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
         "centre_goal_dist_m": m.goal_dist[1],
         "n_samples": m.n_samples,
     }
+    n_legs = m.t_legs.shape[0]
+    if n_legs > 1:
+        out["legs_done"] = jnp.sum(~jnp.isnan(m.t_legs))
+        for k in range(n_legs):
+            out[f"t_leg{k + 1}_s"] = m.t_legs[k]
     for i, name in enumerate(formation.size_names):
         out[f"rms_{name}_m"] = _rms(m.d_sq[i], m.n_samples)
     for i, name in enumerate(formation.angle_names):

@@ -85,6 +85,7 @@ class State(NamedTuple):
     s: jax.Array  # controller state of the last step
     s_pending: jax.Array  # int32, steps the criterion has disagreed with s
     size_m: jax.Array  # cluster size setpoint for the next step [m]
+    leg: jax.Array  # int32, the mission's current leg (0 for a plain scenario)
 
 
 class Record(NamedTuple):
@@ -104,6 +105,7 @@ class Record(NamedTuple):
     tracking_err_m: jax.Array  # the primitive's tracking sample (level error for a contour)
     active: jax.Array  # bool, the trial had not finished
     size_m: jax.Array  # cluster size setpoint of the step [m]
+    leg: jax.Array  # int32, the mission's leg of the step
 
 
 def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -121,10 +123,23 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
     return State(
         t=jnp.int32(0), pose=pose, wheels=omnidrive.init_wheels((n,)), w_est=jnp.zeros((n, 3)),
         link=network.init_link(static.link_slots, n), band=band,
-        metrics=metrics.init_metrics(f), z_filt=jnp.zeros(n), s=jnp.float32(1.0),
-        s_pending=jnp.int32(0),
-        size_m=jnp.asarray(params.cluster_size, jnp.float32),
+        metrics=metrics.init_metrics(f, n_legs(params)), z_filt=jnp.zeros(n),
+        s=jnp.float32(1.0), s_pending=jnp.int32(0),
+        size_m=jnp.asarray(params.cluster_size, jnp.float32), leg=jnp.int32(0),
     )
+
+
+def n_legs(params: Params) -> int:
+    """Legs of the trial's mission (a shape: 1 for a plain scenario)."""
+    return params.scenario.legs.primitive.shape[-1]
+
+
+def at_leg(params: Params, leg: jax.Array) -> Params:
+    """``params`` with the navigation law and the goal of the mission's leg ``leg``."""
+    legs = jax.tree.map(lambda a: a[leg], params.scenario.legs)._asdict()
+    nav = {k: legs.pop(k) for k in scenario.NAV_LEG_FIELDS}
+    return params._replace(nav=params.nav._replace(**nav),
+                           scenario=params.scenario._replace(**legs))
 
 
 def min_separation(pose: jax.Array) -> jax.Array:
@@ -181,7 +196,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         the state one servo period later (unchanged if the trial is done), and the record of
         this step.
     """
-    p, dt, f = params, static.dt_s, static.cluster
+    p, dt, f = at_leg(params, state.leg), static.dt_s, static.cluster
     k_track, k_sense, k_link = jax.random.split(key, 3)
     t_s = state.t.astype(jnp.float32) * dt
     active = ~metrics.done(state.metrics) & (t_s < p.scenario.duration_s)
@@ -216,20 +231,25 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         min_separation(state.pose), 2.0 * p.robot.body_radius_m, acquire,
     )
     m = jax.tree.map(lambda a, b: jnp.where(active, a, b), m_new, state.metrics)
+    # A mission's leg that reaches its goal hands over to the next.
+    reached = m.goal_reached & ~state.metrics.goal_reached
+    last = state.leg >= n_legs(params) - 1
+    m = metrics.end_leg(m, state.leg, reached, last)
+    leg = state.leg + (reached & ~last).astype(jnp.int32)
     # Servo link and robots.
     link = network.send(p.noise, state.link, cmd, state.t, dt, k_link)
     pose, wheels, w_est = omnidrive.drive(p.robot, state.pose, state.wheels, state.w_est,
                                           link.applied, jnp.float32(dt), static.substeps)
     moved = State(state.t + 1, pose, wheels, w_est, link, state.band, m, z_nav, s, s_pending,
-                  navigation.next_size(p.nav, size, z_nav, s, dt))
+                  navigation.next_size(p.nav, size, z_nav, s, dt), leg)
     ok = _finite((pose, wheels, w_est, link.applied))  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))
     move = active & ~metrics.done(m) & ok
-    frozen = state._replace(t=state.t + 1, metrics=m)
+    frozen = state._replace(t=state.t + 1, metrics=m, leg=leg)
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
     diff = navigation.differentials(z) if f is cluster.FIVE else jnp.zeros(0)
     rec = Record(t_s, state.pose, s, z, diff, grad, C_true, R_meas, v_cluster, cmd,
-                 link.applied, track, active, size)
+                 link.applied, track, active, size, state.leg)
     return new, rec
 
 
@@ -256,8 +276,10 @@ def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Sta
 
 
 def results(params: Params, state: State, static: Static = Static()) -> dict[str, jax.Array]:
-    """Per-trial metrics (see :func:`jaxnav.metrics.summarize`) of a final state."""
-    return {**metrics.summarize(state.metrics, state.pose, params.cluster_size,
-                                params.nav.primitive, params.scenario.level_tol,
-                                static.cluster),
+    """Per-trial metrics (see :func:`jaxnav.metrics.summarize`) of a final state, by the
+    primitive of the leg it ended in."""
+    p = at_leg(params, state.leg)
+    return {**metrics.summarize(state.metrics, state.pose, p.cluster_size, p.nav.primitive,
+                                p.scenario.level_tol, static.cluster,
+                                state.leg == n_legs(params) - 1),
             "cluster_size_final_m": state.size_m}

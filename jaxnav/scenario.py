@@ -12,8 +12,18 @@ Goals, computed once per scenario on the host:
   robot 1). Reached when robot 1's nearest centerline point passes it while robot 1 is within
   the cluster half-width (the d_i setpoint) of the centerline.
 - ``saddle``: the saddle point that descending (ridge) or ascending (trench) the feature from
-  the start leads to, from :func:`jaxnav.field.critical_points`. Reached when robot 1 stays
-  within ``goal_radius_m`` of it for ``hold_s``.
+  the start leads to, from :func:`jaxnav.field.critical_points`. Reached when the cluster's
+  centre stays within ``goal_radius_m`` of it for ``hold_s``.
+- ``extremum``: the maximum (d = +1) or minimum (d = -1) that the gradient flow from the start
+  point leads to, from the critical-point finder; reached as a saddle is.
+- ``none``: no goal (contour following runs for the whole trial).
+
+A mission (Section II-D's state machine sequencing primitives) is a list of legs, each a
+primitive, a direction, a level and a goal: the scenario's own, then ``then``. Each later leg
+starts where the one before ends (its goal) and keeps the direction of travel along the
+centerline unless it names one (``travel``: +1 towards increasing centerline parameter, -1
+the other way; from a hilltop both ways descend, so the mission says which way its goal
+lies); :class:`Legs` holds them all, and a plain scenario is a mission of one leg.
 """
 
 from __future__ import annotations
@@ -27,8 +37,32 @@ import numpy as np
 from jaxnav import cluster, field
 
 
+class Legs(NamedTuple):
+    """A mission's legs: each leaf has a leading (L,) axis, the first leg first.
+
+    Attributes:
+        primitive, direction, level: the navigation law's (:class:`jaxnav.navigation.NavParams`).
+        travel_sign, goal_xy_m (L, 2), goal_v, goal_is_point, has_goal, hold_s: the goal's (as
+        in :class:`ScenarioParams`).
+    """
+
+    primitive: jax.Array
+    direction: jax.Array
+    level: jax.Array
+    travel_sign: jax.Array
+    goal_xy_m: jax.Array
+    goal_v: jax.Array
+    goal_is_point: jax.Array
+    has_goal: jax.Array
+    hold_s: jax.Array
+
+
+NAV_LEG_FIELDS = ("primitive", "direction", "level")  # the rest are ScenarioParams fields
+
+
 class ScenarioParams(NamedTuple):
-    """Start distribution and goal (array leaves).
+    """Start distribution and goal (array leaves). The goal fields are the first leg's; a
+    trial's step reads its current leg's from ``legs``.
 
     Attributes:
         start_v: centerline parameter of the start point (the paper's cubic: its y
@@ -45,6 +79,7 @@ class ScenarioParams(NamedTuple):
         level_tol: contour following: the level error that counts as on the contour
             (acquisition, and the RMS a success stays under) [scalar units].
         duration_s: the trial stops changing after this time [s].
+        legs: every leg of the mission (:class:`Legs`).
     """
 
     start_v: jax.Array
@@ -62,6 +97,7 @@ class ScenarioParams(NamedTuple):
     hold_s: jax.Array
     level_tol: jax.Array
     duration_s: jax.Array
+    legs: Legs
 
 
 def _centerline_z(fp: field.FieldParams, v: np.ndarray) -> np.ndarray:
@@ -114,11 +150,11 @@ def saddle_goal(fp: field.FieldParams, start_v: float, sign: float,
     return saddles[np.argmin(np.linalg.norm(saddles - target, axis=1))]
 
 
-def extremum_goal(fp: field.FieldParams, start_v: float, direction: float,
+def extremum_goal(fp: field.FieldParams, start_xy_m: np.ndarray, direction: float,
                   step_m: float = 0.01, n_steps: int = 1000) -> np.ndarray:
-    """The maximum (``direction`` +1) or minimum (-1) that the gradient flow from the
-    centerline point at ``start_v`` leads to (steps of ``step_m`` along the unit gradient),
-    snapped to the nearest one the critical-point finder returns."""
+    """The maximum (``direction`` +1) or minimum (-1) that the gradient flow from
+    ``start_xy_m`` (2,) [m] leads to (steps of ``step_m`` along the unit gradient), snapped
+    to the nearest one the critical-point finder returns."""
     kind = "max" if direction > 0 else "min"
     pj = jax.tree.map(jnp.asarray, fp)
     grad = jax.grad(lambda xy: direction * field.value(pj, xy))
@@ -127,7 +163,7 @@ def extremum_goal(fp: field.FieldParams, start_v: float, direction: float,
         g = grad(xy)
         return xy + step_m * g / jnp.maximum(jnp.linalg.norm(g), 1e-12), None
 
-    start = field.centerline_point(pj, jnp.float32(start_v))
+    start = jnp.asarray(start_xy_m, jnp.float32)
     end = np.asarray(jax.jit(lambda x: jax.lax.scan(climb, x, None, length=n_steps)[0])(start))
     cp = field.critical_points(fp)
     found = cp.xy_m[cp.kind == kind]
@@ -135,8 +171,9 @@ def extremum_goal(fp: field.FieldParams, start_v: float, direction: float,
         raise ValueError(f"scenario: goal='extremum' but the field has no {kind} on the mat")
     best = found[np.argmin(np.linalg.norm(found - end, axis=1))]
     if np.linalg.norm(best - end) > 5 * step_m:
-        raise ValueError(f"scenario: goal='extremum' but the gradient flow from start_v="
-                         f"{start_v} ends at {np.round(end, 3).tolist()} m, at no {kind}")
+        raise ValueError(f"scenario: goal='extremum' but the gradient flow from "
+                         f"{np.round(np.asarray(start_xy_m), 3).tolist()} m ends at "
+                         f"{np.round(end, 3).tolist()} m, at no {kind}")
     return best
 
 
@@ -145,38 +182,53 @@ def _param_of(fp: field.FieldParams, xy: np.ndarray) -> float:
     return float(field.centerline_param(fp, jnp.asarray(xy, jnp.float32)))
 
 
+def goal_of(fp: field.FieldParams, goal: str, start_v: float, sign: float, direction: float,
+            inset_m: float, hold_s: float) -> tuple[np.ndarray, float, float, float]:
+    """(goal point (2,) [m], its centerline parameter, 1 for a point goal, hold [s]) of a leg
+    of kind ``goal`` that starts at the centerline parameter ``start_v``."""
+    if goal == "end":
+        goal_v = end_goal(fp, start_v, sign, inset_m)
+        return np.asarray(field.centerline_point(fp, jnp.float32(goal_v))), goal_v, 0.0, 0.0
+    if goal in ("saddle", "extremum"):
+        start = np.asarray(field.centerline_point(fp, jnp.float32(start_v)))
+        xy = (saddle_goal(fp, start_v, sign, direction) if goal == "saddle"
+              else extremum_goal(fp, start, direction))
+        return xy, _param_of(fp, xy), 1.0, hold_s
+    if goal == "none":
+        return np.zeros(2), 0.0, 0.0, 0.0
+    raise ValueError(f"scenario.goal: {goal!r} is not a goal kind; allowed: 'end', "
+                     f"'saddle', 'extremum', 'none'")
+
+
 def build(
     fp: field.FieldParams, direction: float, start_v: float, goal: str, *,
     start_along_m: float, start_lateral_m: float, start_heading_rad: float,
     formation_jitter_m: float, heading_jitter_rad: float, goal_inset_m: float,
     goal_radius_m: float, hold_s: float, duration_s: float, level_tol: float = 0.05,
+    primitive: int = 0, level: float = 0.0, then: tuple = (),
 ) -> ScenarioParams:
-    """Scenario parameters with the goal computed from the field (host side)."""
+    """Scenario parameters with the goals of its legs computed from the field (host side).
+
+    ``then``: the mission's later legs, each ``(primitive, direction, level, goal, travel)``;
+    each starts from the centerline point nearest the goal before it, travelling along the
+    centerline as the leg before unless ``travel`` is +1 or -1.
+    """
     sign = travel_sign(fp, start_v, direction)
-    if goal == "end":
-        goal_v = end_goal(fp, start_v, sign, goal_inset_m)
-        goal_xy = np.asarray(field.centerline_point(fp, jnp.float32(goal_v)))
-        is_point, hold = 0.0, 0.0
-    elif goal == "saddle":
-        goal_xy = saddle_goal(fp, start_v, sign, direction)
-        goal_v, is_point, hold = _param_of(fp, goal_xy), 1.0, hold_s
-    elif goal == "extremum":
-        goal_xy = extremum_goal(fp, start_v, direction)
-        goal_v, is_point, hold = _param_of(fp, goal_xy), 1.0, hold_s
-    elif goal == "none":
-        goal_xy, goal_v, is_point, hold = np.zeros(2), 0.0, 0.0, 0.0
-    else:
-        raise ValueError(f"scenario.goal: {goal!r} is not a goal kind; allowed: 'end', "
-                         f"'saddle', 'extremum', 'none'")
+    legs, v = [], start_v
+    for prim, d, lvl, kind, travel in ((primitive, direction, level, goal, 0.0), *then):
+        sign = travel or sign
+        xy, goal_v, is_point, hold = goal_of(fp, kind, v, sign, d, goal_inset_m, hold_s)
+        legs.append((prim, d, lvl, sign, xy, goal_v, is_point, float(kind != "none"), hold))
+        v = goal_v
     f32 = np.float32
+    legs = Legs(*(np.asarray(col, f32) for col in zip(*legs, strict=True)))
+    first = {k: col[0] for k, col in legs._asdict().items() if k not in NAV_LEG_FIELDS}
     return ScenarioParams(
         start_v=f32(start_v), start_along_m=f32(start_along_m),
         start_lateral_m=f32(start_lateral_m), start_heading_rad=f32(start_heading_rad),
         formation_jitter_m=f32(formation_jitter_m), heading_jitter_rad=f32(heading_jitter_rad),
-        travel_sign=f32(sign), goal_xy_m=np.asarray(goal_xy, f32), goal_v=f32(goal_v),
-        goal_is_point=f32(is_point), has_goal=f32(goal != "none"),
-        goal_radius_m=f32(goal_radius_m), hold_s=f32(hold), level_tol=f32(level_tol),
-        duration_s=f32(duration_s),
+        goal_radius_m=f32(goal_radius_m), level_tol=f32(level_tol),
+        duration_s=f32(duration_s), legs=legs, **first,
     )
 
 

@@ -72,6 +72,10 @@ def summarize_group(df: pd.DataFrame) -> dict:
             stem, _, unit = c.rpartition("_")
             row[f"{stem}_mean_{unit}"] = float(ok[c].mean())
     row["t_acquire_median_s"] = float(ok["t_acquire_s"].median())
+    if "legs_done" in df:  # a mission: how far trials got, and when each leg ended
+        row["legs_done_mean"] = float(df["legs_done"].mean())
+        for c in (c for c in df.columns if c.startswith("t_leg")):
+            row[c.replace("_s", "_median_s")] = float(df[c].median())
     row["n_diverged"] = int(df["diverged"].sum())
     row["n_out_of_bounds"] = int(df["out_of_bounds"].sum())
     # Collapsed formations fail, but their errors are the model's and stay in the statistics.

@@ -636,7 +636,7 @@ def trajectories_frame(rec: rollout.Record, every: int = 1,
     cols = {"t_s": rec.t_s[:, sl].ravel(), "s": rec.s[:, sl].ravel(),
             "active": rec.active[:, sl].ravel(),
             "tracking_err_m": rec.tracking_err_m[:, sl].ravel(),
-            "cluster_size_m": rec.size_m[:, sl].ravel()}
+            "cluster_size_m": rec.size_m[:, sl].ravel(), "leg": rec.leg[:, sl].ravel()}
     f = formation
     for i in range(f.n_robots):
         for j, name in enumerate(("x", "y", "theta")):
