@@ -9,7 +9,8 @@ Writes each figure as vector PDF and PNG under ``RUN_DIR/figures/``:
   (Figs. 9, 11, 13, 15);
 - for sweeps: success rate against each swept numeric parameter with Wilson 95% error bars
   (one line per value of a second swept parameter), the distribution of tracking RMS per grid
-  point, and a heat map of success over two-parameter grids.
+  point, a heat map of success over two-parameter grids, and for sweeps over ``field`` one
+  panel per field with the recorded paths of robot 1.
 """
 
 from __future__ import annotations
@@ -284,6 +285,31 @@ def success_heatmap(run: Run, key_x: str, key_y: str):
     return fig
 
 
+def fields_overview(run: Run):
+    """One panel per grid point: its printed field, centerline and goal, the paths of robot 1
+    in its recorded trials, and its success rate (for sweeps over ``field``)."""
+    n = len(run.points)
+    cols = min(n, 5)
+    rows = -(-n // cols)
+    panel = style.PAGE_IN / cols
+    fig, axes = style.figure(rows, cols, width_in=style.PAGE_IN, height_in=panel * rows + 0.4,
+                             squeeze=False)
+    t = run.trajectories
+    for g, ax in enumerate(axes.flat):
+        if g >= n:
+            ax.set_axis_off()
+            continue
+        _field_background(ax, run.params(g))
+        if t is not None:
+            for k, (_, tr) in enumerate(t[t.grid_point == g].groupby("trial")):
+                tr = tr[tr.active].sort_values("t_s")
+                ax.plot(tr.x1_m, tr.y1_m, lw=0.7, color=style.PALETTE[k % 5])
+        rate = float(run.summary.success_rate.iloc[g])
+        ax.set_title(f"{run.label(g)}\nsuccess {100 * rate:.1f}%", fontsize=7)
+        ax.set(xlabel="x (m)", ylabel="y (m)" if g % cols == 0 else "")
+    return fig
+
+
 def make_all(run_dir: str | Path) -> list[Path]:
     """Every figure for a run directory; returns the files written."""
     run = load(run_dir)
@@ -303,6 +329,8 @@ def make_all(run_dir: str | Path) -> list[Path]:
         written += style.save(tracking_distribution(run), out / "tracking_rms_distribution")
     if len(swept) == 2:
         written += style.save(success_heatmap(run, *swept), out / "success_heatmap")
+    if "field" in swept:
+        written += style.save(fields_overview(run), out / "fields")
     (out / "index.md").write_text("\n".join(
         [f"- `{p.name}`" for p in written if p.suffix == ".pdf"]
         + ["", "Grid points:"] + [f"- `p{g:02d}`: {run.label(g)}"

@@ -139,11 +139,16 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"jaxnav.bench on {len(devices)} device(s): {', '.join(devices)}")
     print("engine (exp 4 and the paper's effects unless overridden):")
     eng = engine(args.batches, args.steps, args.overrides)
-    print(f"NumPy loop ({args.numpy_trials} trials x {args.numpy_steps} steps):")
-    np_rate = numpy_baseline(eng["params"], eng["static"], args.numpy_trials, args.numpy_steps)
-    print(f"  {np_rate:10.4g} cluster-steps/s")
     best = max(r["cluster_steps_per_s"] for r in eng["rows"].values())
-    print(f"engine / NumPy loop: {best / np_rate:.0f}x (best batch)")
+    if int(eng["params"].field.kind) == 0:
+        print(f"NumPy loop ({args.numpy_trials} trials x {args.numpy_steps} steps):")
+        np_rate = numpy_baseline(eng["params"], eng["static"], args.numpy_trials,
+                                 args.numpy_steps)
+        print(f"  {np_rate:10.4g} cluster-steps/s")
+        print(f"engine / NumPy loop: {best / np_rate:.0f}x (best batch)")
+    else:  # the NumPy loop has the paper's fields only
+        np_rate = None
+        print("NumPy loop: skipped (it has the paper's fields only)")
     report = {
         "cluster_steps_per_s": {str(b): r["cluster_steps_per_s"] for b, r in eng["rows"].items()},
         "numpy_loop_cluster_steps_per_s": np_rate,
@@ -153,7 +158,7 @@ def main(argv: list[str] | None = None) -> dict:
         "peak_rss_mb_after_batch": {str(b): r["peak_rss_mb"] for b, r in eng["rows"].items()},
         "device_peak_mb": {str(b): r["device_peak_mb"] for b, r in eng["rows"].items()},
         "n_steps": eng["n_steps"],
-        "speedup_vs_numpy": best / np_rate,
+        "speedup_vs_numpy": best / np_rate if np_rate else None,
         "devices": devices,
     }
     if args.ops:

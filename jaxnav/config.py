@@ -434,7 +434,8 @@ def read_image(path: str) -> np.ndarray:
             data = np.asarray(im)
     except FileNotFoundError:
         raise ConfigError(f"field.image={path}: no such file (looked for {where}); give a "
-                          f"greyscale PNG, absolute or relative to the cwd or conf/field/") from None
+                          f"greyscale PNG, absolute or relative to the cwd or conf/field/"
+                          ) from None
     except (UnidentifiedImageError, OSError) as err:
         raise ConfigError(f"field.image={path}: not an image ({err}); give a greyscale "
                           f"PNG") from None

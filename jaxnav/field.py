@@ -80,7 +80,8 @@ class FieldParams(NamedTuple):
         image: (N, N) grey in [0, 1], row 0 along the mat's top edge (+y), column 0 along its
             left edge (-x); N = 0 unless kind 2 (padding: rows and columns past image_px).
         image_px: pixels on the image's side (its own N, before padding).
-        line_xy: (M, 2) polyline centerline [m], M = 0 for kind 0 (padding: its last point).
+        line_xy: (M, 2) polyline centerline [m]: M = 0 for kind 0, else M - 1 a whole
+            multiple of ``SEGMENT_LANES`` (padding: the last point repeated).
         line_s: (M,) arc length at each polyline point [m].
     """
 

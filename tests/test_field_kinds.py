@@ -180,8 +180,8 @@ def test_polyline_points_tangents_and_ends():
 
 def test_padding_for_a_sweep_changes_no_value():
     """Fields of every kind padded to common shapes and vmapped give, bit for bit, what each
-    gives in a sweep of its own: padded Gaussians add exactly 0, padded polyline points are never nearest
-    first, padded image pixels are never read."""
+    gives in a sweep of its own: padded Gaussians add exactly 0, padded polyline points are
+    never nearest first, padded image pixels are never read."""
     fields = [field.paper_field(4),
               field.make_gaussian_field(_bumps(), [[-2.0, 0.0], [2.0, 0.5]]),
               field.make_gaussian_field(  # 19 segments: padded to 32, the others to 16
@@ -304,7 +304,8 @@ def _png(path, array, mode=None):
 
 
 BAD_FIELDS = [
-    (["field=image_trench", "field.image=nope/missing.png"], "field.image=nope/missing.png: no such file"),
+    (["field=image_trench", "field.image=nope/missing.png"],
+     "field.image=nope/missing.png: no such file"),
     (["field=two_bumps", "field.centerline=[[0,0]]"], "field.centerline: 1 points; .* 2 to 64"),
     (["field=two_bumps", "field.centerline=[" + ",".join(f"[{i / 100},0]" for i in range(65))
       + "]"], "field.centerline: 65 points; .* 2 to 64"),
@@ -315,9 +316,11 @@ BAD_FIELDS = [
      r"field.components\[0\].sigma=-1: not allowed; .* > 0"),
     (["field=two_bumps", "field.components=[{amp:1,x:0,sigma:1}]"],
      r"field.components\[0\]=.*not a component; write \{amp, sigma, x, y\}"),
-    (["field=ridge", "field.centerline_axis=3"], "field.centerline_axis=3: no such component; allowed: 0 to 0"),
+    (["field=ridge", "field.centerline_axis=3"],
+     "field.centerline_axis=3: no such component; allowed: 0 to 0"),
     (["field=two_bumps", "field.centerline=null"], "needs one of field.centerline"),
-    (["field=image_trench", "field.centerline=null"], "field.centerline=null: an image field needs"),
+    (["field=image_trench", "field.centerline=null"],
+     "field.centerline=null: an image field needs"),
     (["field.kind=nope"], "field.kind=nope: not allowed; .* one of paper, gaussians, image"),
     (["field=nope"], "field=nope: no such field; known: image_exp4, image_trench, paper"),
 ]
