@@ -351,14 +351,19 @@ def test_bad_images_are_refused(tmp_path):
 
 def test_a_sweep_over_two_fields_of_one_kind_is_one_program(tmp_path):
     """field=two_bumps,ridge (Gaussian sums of 2 and 1 components) in one compiled program;
-    each field's rows are its own (they differ, and match the field's goal kind)."""
-    results, summary = sweep.run_sweep(
-        ["field=two_bumps,ridge", "noise=none", "duration_s=3", "trials=4", "chunk_size=32",
-         "record=0", "figures=false"], out_dir=tmp_path)
-    log = (tmp_path / "sweep.log").read_text()
+    each field's rows are its own: they differ, and the ridge's are, bit for bit, those of a
+    sweep of the ridge alone (padded to two components there, one here)."""
+    tiny = ["noise=paper", "duration_s=3", "trials=4", "chunk_size=32", "record=0",
+            "figures=false"]
+    results, summary = sweep.run_sweep(["field=two_bumps,ridge", *tiny],
+                                       out_dir=tmp_path / "both")
+    log = (tmp_path / "both" / "sweep.log").read_text()
     assert re.search(r"rows done, 1 program\(s\) compiled", log), log
     assert list(summary.field) == ["two_bumps", "ridge"] and len(results) == 8
     a, b = (results[results.field == f] for f in ("two_bumps", "ridge"))
     assert not np.allclose(a.tracking_rms_m.to_numpy(), b.tracking_rms_m.to_numpy())
+    alone, _ = sweep.run_sweep(["field=ridge", *tiny], out_dir=tmp_path / "alone")
+    metrics = [c for c in alone.columns if c not in ("field", "grid_point", "seed")]
+    np.testing.assert_array_equal(b[metrics].to_numpy(float), alone[metrics].to_numpy(float))
     built = sweep._build_grid(sweep.parse(["field=two_bumps,ridge"]))[2]
     assert built.field.g_amp.shape == (2, 2) and list(np.asarray(built.field.kind)) == [1, 1]
