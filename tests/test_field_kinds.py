@@ -180,8 +180,8 @@ def test_polyline_points_tangents_and_ends():
 
 def test_padding_for_a_sweep_changes_no_value():
     """Fields of every kind padded to common shapes and vmapped give, bit for bit, what each
-    gives in a sweep of its own: padded Gaussians add exactly 0, padded polyline points are never nearest
-    first, padded image pixels are never read."""
+    gives in a sweep of its own: padded Gaussians add exactly 0, padded polyline points are
+    never nearest first, padded image pixels are never read."""
     fields = [field.paper_field(4),
               field.make_gaussian_field(_bumps(), [[-2.0, 0.0], [2.0, 0.5]]),
               field.make_gaussian_field(  # 19 segments: padded to 32, the others to 16
@@ -304,7 +304,8 @@ def _png(path, array, mode=None):
 
 
 BAD_FIELDS = [
-    (["field=image_trench", "field.image=nope/missing.png"], "field.image=nope/missing.png: no such file"),
+    (["field=image_trench", "field.image=nope/missing.png"],
+     "field.image=nope/missing.png: no such file"),
     (["field=two_bumps", "field.centerline=[[0,0]]"], "field.centerline: 1 points; .* 2 to 64"),
     (["field=two_bumps", "field.centerline=[" + ",".join(f"[{i / 100},0]" for i in range(65))
       + "]"], "field.centerline: 65 points; .* 2 to 64"),
@@ -315,9 +316,11 @@ BAD_FIELDS = [
      r"field.components\[0\].sigma=-1: not allowed; .* > 0"),
     (["field=two_bumps", "field.components=[{amp:1,x:0,sigma:1}]"],
      r"field.components\[0\]=.*not a component; write \{amp, sigma, x, y\}"),
-    (["field=ridge", "field.centerline_axis=3"], "field.centerline_axis=3: no such component; allowed: 0 to 0"),
+    (["field=ridge", "field.centerline_axis=3"],
+     "field.centerline_axis=3: no such component; allowed: 0 to 0"),
     (["field=two_bumps", "field.centerline=null"], "needs one of field.centerline"),
-    (["field=image_trench", "field.centerline=null"], "field.centerline=null: an image field needs"),
+    (["field=image_trench", "field.centerline=null"],
+     "field.centerline=null: an image field needs"),
     (["field.kind=nope"], "field.kind=nope: not allowed; .* one of paper, gaussians, image"),
     (["field=nope"], "field=nope: no such field; known: image_exp4, image_trench, paper"),
 ]
@@ -348,14 +351,19 @@ def test_bad_images_are_refused(tmp_path):
 
 def test_a_sweep_over_two_fields_of_one_kind_is_one_program(tmp_path):
     """field=two_bumps,ridge (Gaussian sums of 2 and 1 components) in one compiled program;
-    each field's rows are its own (they differ, and match the field's goal kind)."""
-    results, summary = sweep.run_sweep(
-        ["field=two_bumps,ridge", "noise=none", "duration_s=3", "trials=4", "chunk_size=32",
-         "record=0", "figures=false"], out_dir=tmp_path)
-    log = (tmp_path / "sweep.log").read_text()
+    each field's rows are its own: they differ, and the ridge's are, bit for bit, those of a
+    sweep of the ridge alone (padded to two components there, one here)."""
+    tiny = ["noise=paper", "duration_s=3", "trials=4", "chunk_size=32", "record=0",
+            "figures=false"]
+    results, summary = sweep.run_sweep(["field=two_bumps,ridge", *tiny],
+                                       out_dir=tmp_path / "both")
+    log = (tmp_path / "both" / "sweep.log").read_text()
     assert re.search(r"rows done, 1 program\(s\) compiled", log), log
     assert list(summary.field) == ["two_bumps", "ridge"] and len(results) == 8
     a, b = (results[results.field == f] for f in ("two_bumps", "ridge"))
     assert not np.allclose(a.tracking_rms_m.to_numpy(), b.tracking_rms_m.to_numpy())
+    alone, _ = sweep.run_sweep(["field=ridge", *tiny], out_dir=tmp_path / "alone")
+    metrics = [c for c in alone.columns if c not in ("field", "grid_point", "seed")]
+    np.testing.assert_array_equal(b[metrics].to_numpy(float), alone[metrics].to_numpy(float))
     built = sweep._build_grid(sweep.parse(["field=two_bumps,ridge"]))[2]
     assert built.field.g_amp.shape == (2, 2) and list(np.asarray(built.field.kind)) == [1, 1]
