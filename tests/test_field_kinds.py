@@ -322,7 +322,7 @@ BAD_FIELDS = [
     (["field=image_trench", "field.centerline=null"],
      "field.centerline=null: an image field needs"),
     (["field.kind=nope"], "field.kind=nope: not allowed; .* one of paper, gaussians, image"),
-    (["field=nope"], "field=nope: no such field; known: image_exp4, image_trench, paper"),
+    (["field=nope"], "field=nope: no such field; known: .*image_exp4, .*paper, .*two_bumps"),
 ]
 
 
