@@ -135,11 +135,18 @@ def n_legs(params: Params) -> int:
 
 
 def at_leg(params: Params, leg: jax.Array) -> Params:
-    """``params`` with the navigation law and the goal of the mission's leg ``leg``."""
-    legs = jax.tree.map(lambda a: a[leg], params.scenario.legs)._asdict()
-    nav = {k: legs.pop(k) for k in scenario.NAV_LEG_FIELDS}
-    return params._replace(nav=params.nav._replace(**nav),
-                           scenario=params.scenario._replace(**legs))
+    """``params`` with the navigation law and the goal of the mission's leg ``leg``: the
+    first leg's are the scalar fields of ``params.nav`` and ``params.scenario`` themselves
+    (so code that sets those sets the first leg), a later leg's come from
+    ``params.scenario.legs``."""
+    nav, sp = params.nav._asdict(), params.scenario._asdict()
+    later = {}
+    for k, col in params.scenario.legs._asdict().items():
+        own = nav[k] if k in scenario.NAV_LEG_FIELDS else sp[k]
+        later[k] = jnp.where(leg == 0, own, col[leg])
+    return params._replace(
+        nav=params.nav._replace(**{k: later.pop(k) for k in scenario.NAV_LEG_FIELDS}),
+        scenario=params.scenario._replace(**later))
 
 
 def min_separation(pose: jax.Array) -> jax.Array:

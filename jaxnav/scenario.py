@@ -61,8 +61,9 @@ NAV_LEG_FIELDS = ("primitive", "direction", "level")  # the rest are ScenarioPar
 
 
 class ScenarioParams(NamedTuple):
-    """Start distribution and goal (array leaves). The goal fields are the first leg's; a
-    trial's step reads its current leg's from ``legs``.
+    """Start distribution and goal (array leaves). The goal fields are the first leg's;
+    ``legs`` holds every leg (its first mirrors those fields), and a trial's step reads a
+    later leg's from it (:func:`jaxnav.rollout.at_leg`).
 
     Attributes:
         start_v: centerline parameter of the start point (the paper's cubic: its y

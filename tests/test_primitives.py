@@ -306,10 +306,11 @@ def test_contour_following_holds_the_level(trials):
 
 def test_exp4_extremum_goal_is_its_maximum():
     cp = field.critical_points(field.paper_field(4))
-    goal = scenario.extremum_goal(field.paper_field(4), -0.45, 1.0)
+    start = np.asarray(field.centerline_point(field.paper_field(4), jnp.float32(-0.45)))
+    goal = scenario.extremum_goal(field.paper_field(4), start, 1.0)
     np.testing.assert_allclose(goal, cp.xy_m[cp.kind == "max"][0])
     with pytest.raises(ValueError, match="no min on the mat"):
-        scenario.extremum_goal(field.paper_field(4), -0.45, -1.0)
+        scenario.extremum_goal(field.paper_field(4), start, -1.0)
 
 
 def test_triad_config_errors():
