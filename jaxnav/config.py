@@ -183,17 +183,25 @@ def _schema_fields(schema=None, prefix: str = ""):
             yield prefix + f.name, f
 
 
-def validate(cfg: DictConfig) -> None:
-    """Check every value against its allowed range, and the rules between values; raise
-    :class:`ConfigError` naming the first bad one (before anything is built or compiled)."""
-
-    for key, f in _schema_fields():
+def check_allowed(cfg: DictConfig, schema=None, prefix: str = "") -> None:
+    """Check every value of ``cfg`` against its field's :class:`Allowed` in ``schema`` (a
+    dataclass, default :class:`Config`; ``prefix`` names its keys in messages); raise
+    :class:`ConfigError` naming the first bad one."""
+    for key, f in _schema_fields(schema):
         value = OmegaConf.select(cfg, key)
         allowed = f.metadata.get("allowed")
         number = isinstance(value, int | float) and not isinstance(value, bool)
         if allowed is not None and value is not None and not (
                 (not number or math.isfinite(value)) and allowed.admits(value)):
-            raise ConfigError(f"{key}={value}: not allowed; {key} must be {allowed}")
+            raise ConfigError(f"{prefix}{key}={value}: not allowed; {prefix}{key} must be "
+                              f"{allowed}")
+
+
+def validate(cfg: DictConfig) -> None:
+    """Check every value against its allowed range, and the rules between values; raise
+    :class:`ConfigError` naming the first bad one (before anything is built or compiled)."""
+
+    check_allowed(cfg)
     nz, rb, sim = cfg.noise, cfg.robot, cfg.sim
     size, duration = _effective(cfg, "cluster_size"), _effective(cfg, "duration_s")
     key = "cluster_size" if cfg.cluster_size is not None else "scenario.cluster_size"
@@ -352,8 +360,9 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
     )
     robot = omnidrive.RobotParams(**{k: f32(rb[k]) for k in omnidrive.RobotParams._fields})
     nav = navigation.NavParams(
-        direction=f32(sc.direction),
-        **{k: f32(ct[k]) for k in navigation.NavParams._fields if k != "direction"})
+        direction=f32(sc.direction), smooth_tau=f32(0.0),  # exact; only jaxnav.tune smooths
+        **{k: f32(ct[k]) for k in navigation.NavParams._fields
+           if k not in ("direction", "smooth_tau")})
     gains = cluster.ClusterGains(f32(ct.k_d), f32(ct.k_beta), f32(ct.k_phi))
     params = Params(fp, noise, robot, nav, gains, f32(cluster_size), sp)
     static = Static(

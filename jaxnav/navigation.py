@@ -9,6 +9,10 @@ the paper's behaviour at zero: a saturated proportional form of the same laws (`
 exponential filter on the readings the laws and the state machine use (``filter_tau_s``,
 Section IV-E's sensor noise), and a law for the cluster size (``size_rate_m_s``, the paper's
 conclusion).
+
+Smoothed for gradients (:mod:`jaxnav.smooth`, ``smooth_tau`` > 0, used by :mod:`jaxnav.tune`
+only): the sign of the bang-bang laws becomes tanh(x / tau), and the size law's "on the
+feature" test s > 1/2 a sigmoid blend. At ``smooth_tau = 0`` (every sweep) nothing changes.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+
+from jaxnav import smooth
 
 
 class NavParams(NamedTuple):
@@ -38,6 +44,9 @@ class NavParams(NamedTuple):
         size_rate_m_s: fastest change of the cluster size [m/s]; 0: a constant size.
         size_contrast: straddle contrast the size law holds [scalar units].
         size_min_m, size_max_m: the size law's range [m].
+        smooth_tau: temperature of the smoothed simulator (:mod:`jaxnav.smooth`) [scalar
+            units for the laws and the criterion]; 0: the exact simulator. Not a config key:
+            only :mod:`jaxnav.tune` sets it.
     """
 
     v_x: jax.Array
@@ -54,6 +63,7 @@ class NavParams(NamedTuple):
     size_contrast: jax.Array
     size_min_m: jax.Array
     size_max_m: jax.Array
+    smooth_tau: jax.Array
 
 
 def differentials(z: jax.Array) -> jax.Array:
@@ -62,19 +72,20 @@ def differentials(z: jax.Array) -> jax.Array:
     return jnp.stack([z2 - z4, z3 - z5, z2 - z3, z4 - z5], axis=-1)
 
 
-def saturate(x: jax.Array, band: jax.Array) -> jax.Array:
-    """sign(x) for ``band = 0`` (bang-bang), else x / band clipped to [-1, 1]."""
+def saturate(x: jax.Array, band: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
+    """sign(x) for ``band = 0`` (bang-bang; tanh(x / tau) when smoothed, ``tau`` > 0), else
+    x / band clipped to [-1, 1] (already continuous, never smoothed)."""
     safe = jnp.where(band > 0, band, 1.0)
-    return jnp.where(band > 0, jnp.clip(x / safe, -1.0, 1.0), jnp.sign(x))
+    return jnp.where(band > 0, jnp.clip(x / safe, -1.0, 1.0), smooth.sign(x, tau))
 
 
 def command(p: NavParams, z: jax.Array, s: jax.Array) -> jax.Array:
     """Eqs. 3-5: cluster-frame command (..., 3) (v_long [m/s], v_lat [m/s], omega [rad/s])."""
     dz = differentials(z)
     d = p.direction
-    vx = s * d * p.v_x * saturate(dz[..., 0] + dz[..., 1], p.band)  # eq. 3
-    vy = d * p.v_y * saturate(dz[..., 2] + dz[..., 3], p.band)  # eq. 4
-    wz = d * p.omega_z * saturate(dz[..., 3] - dz[..., 2], p.band)  # eq. 5
+    vx = s * d * p.v_x * saturate(dz[..., 0] + dz[..., 1], p.band, p.smooth_tau)  # eq. 3
+    vy = d * p.v_y * saturate(dz[..., 2] + dz[..., 3], p.band, p.smooth_tau)  # eq. 4
+    wz = d * p.omega_z * saturate(dz[..., 3] - dz[..., 2], p.band, p.smooth_tau)  # eq. 5
     return jnp.stack([vx, vy, wz], axis=-1)
 
 
@@ -101,7 +112,8 @@ def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
     ``size_contrast`` (the flanks' difference is lost in the noise) and shrinks while it is
     above (the side robots slide down the flanks), at most ``size_rate_m_s``, within
     [size_min_m, size_max_m] (a size outside it moves into it at that rate); off the feature
-    it holds. We size from the contrast rather than from the lateral differentials because
+    it holds (smoothed: the two blended by sigmoid((s - 1/2) / tau)). We size from the
+    contrast rather than from the lateral differentials because
     those vanish whenever the cluster is centred on its feature, whatever its size.
     """
     step_m = dt_s * p.size_rate_m_s
@@ -109,5 +121,8 @@ def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
     grown = size_m + step_m * jnp.clip(err, -1.0, 1.0)
     lo = jnp.minimum(p.size_min_m, size_m + step_m)
     hi = jnp.maximum(p.size_max_m, size_m - step_m)
-    adapt = (p.size_rate_m_s > 0) & (s > 0.5)
-    return jnp.where(adapt, jnp.clip(grown, lo, hi), size_m)
+    on = smooth.step(s - 0.5, p.smooth_tau)
+    law = jnp.clip(grown, lo, hi)
+    adapted = jnp.where(smooth.is_smooth(p.smooth_tau), size_m + on * (law - size_m),
+                        jnp.where(on > 0.5, law, size_m))
+    return jnp.where(p.size_rate_m_s > 0, adapted, size_m)

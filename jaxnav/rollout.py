@@ -7,6 +7,11 @@ Each servo step (10 Hz) runs the paper's Fig. 1 from left to right:
 
 and adds a sample to the online metrics. ``Params`` holds everything a sweep may vary, as
 array leaves; :class:`Static` holds what sets array shapes (changing it recompiles).
+
+The same step serves the smoothed simulator of :mod:`jaxnav.tune` (``params.nav.smooth_tau``
+> 0, see :mod:`jaxnav.smooth`): there a trial never stops early, because stopping at the goal
+or off the mat is a step in time that no gradient passes; the tuner's objective scores the
+whole horizon instead.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from jaxnav import (
     omnidrive,
     scenario,
     sensing,
+    smooth,
     supervisor,
 )
 
@@ -153,6 +159,12 @@ def _finite(tree) -> jax.Array:
     return jnp.all(jnp.stack(leaves))
 
 
+def _stops(p: Params, m: metrics.Metrics) -> jax.Array:
+    """Whether a trial with metrics ``m`` is done: at its goal, off the mat or diverged; in
+    the smoothed simulator only when diverged (see the module's docstring)."""
+    return metrics.done(m) & (~smooth.is_smooth(p.nav.smooth_tau) | m.diverged)
+
+
 def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[State, Record]:
     """Advance one trial by one servo step.
 
@@ -167,7 +179,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     p, dt = params, static.dt_s
     k_track, k_sense, k_link = jax.random.split(key, 3)
     t_s = state.t.astype(jnp.float32) * dt
-    active = ~metrics.done(state.metrics) & (t_s < p.scenario.duration_s)
+    active = ~_stops(p, state.metrics) & (t_s < p.scenario.duration_s)
 
     # Sense: the field under each robot's true position; tracked poses.
     xy = state.pose[:, :2]
@@ -201,7 +213,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
                   navigation.next_size(p.nav, size, z_nav, s, dt))
     ok = _finite((pose, wheels, w_est, link.applied))  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))
-    move = active & ~metrics.done(m) & ok
+    move = active & ~_stops(p, m) & ok
     frozen = state._replace(t=state.t + 1, metrics=m)
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
     rec = Record(t_s, state.pose, s, z, navigation.differentials(z), C_true, R_meas, v_cluster,
@@ -210,25 +222,28 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
 
 
 def rollout(params: Params, key: jax.Array, static: Static,
-            record: bool = False) -> tuple[State, Record | None]:
+            record: bool = False, remat: bool = False) -> tuple[State, Record | None]:
     """Run one trial for ``static.n_steps`` servo steps.
 
     Returns the final state and, if ``record``, the per-step :class:`Record` (leading axis
     n_steps); without it no history is kept and memory does not grow with the steps.
+    ``remat``: recompute each step in reverse mode (``jax.checkpoint``) instead of storing
+    its intermediates, for gradients over long horizons (:mod:`jaxnav.tune`).
     """
     _, noise_key, _ = split_key(key)
-    return rollout_from(params, init(params, key, static), noise_key, static, record)
+    return rollout_from(params, init(params, key, static), noise_key, static, record, remat)
 
 
 def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Static,
-                 record: bool = False) -> tuple[State, Record | None]:
+                 record: bool = False, remat: bool = False) -> tuple[State, Record | None]:
     """Scan :func:`step` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``."""
 
     def body(st, _):
         st, rec = step(params, st, jax.random.fold_in(noise_key, st.t), static)
         return st, (rec if record else None)
 
-    return jax.lax.scan(body, state, None, length=static.n_steps)
+    return jax.lax.scan(jax.checkpoint(body) if remat else body, state, None,
+                        length=static.n_steps)
 
 
 def results(params: Params, state: State) -> dict[str, jax.Array]:

@@ -8,12 +8,22 @@ the surface until the feature is re-acquired; 0: halt).
 Slow switching (Section II-B), beyond the paper: a hysteresis (the criterion lets go only
 below ``margin - hysteresis``) and a dwell time (s follows the criterion only after it has
 disagreed with s for ``dwell_s``). Both at zero give the paper's memoryless machine.
+
+Smoothed for gradients (``nav.smooth_tau`` > 0, :mod:`jaxnav.smooth`, used by
+:mod:`jaxnav.tune` only): each comparison ``d (z1 - z_i) > margin`` becomes
+sigmoid((d (z1 - z_i) - margin) / tau), their "and" a product, and s the blend
+``p + (1 - p) s_off`` of the two states by that probability-like weight p; the hysteresis'
+"s is on" test is smoothed the same way. The dwell counter stays discrete (it counts steps
+on which the criterion and s differ by more than 1/2, the exact ``!=`` at tau = 0), so its
+own parameter dwell_s has no gradient and is not tunable.
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+
+from jaxnav import smooth
 
 
 def criterion(z: jax.Array, direction: jax.Array, margin: jax.Array) -> jax.Array:
@@ -24,9 +34,14 @@ def criterion(z: jax.Array, direction: jax.Array, margin: jax.Array) -> jax.Arra
 
 
 def next_state(z: jax.Array, direction: jax.Array, margin: jax.Array,
-               s_off: jax.Array) -> jax.Array:
-    """Controller state s (...,): 1 on the feature, ``s_off`` otherwise (the paper)."""
-    return jnp.where(criterion(z, direction, margin), 1.0, s_off)
+               s_off: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
+    """Controller state s (...,): 1 on the feature, ``s_off`` otherwise (the paper); smoothed
+    (``tau`` > 0), the blend of the two by the smoothed criterion."""
+    a = direction * (z[..., 0] - z[..., 1])
+    b = direction * (z[..., 0] - z[..., 2])
+    on = smooth.step(a - margin, tau) * smooth.step(b - margin, tau)
+    return jnp.where(smooth.is_smooth(tau), s_off + on * (1.0 - s_off),
+                     jnp.where(criterion(z, direction, margin), 1.0, s_off))
 
 
 def switch(nav, s_prev: jax.Array, pending: jax.Array, z: jax.Array, dt_s: float,
@@ -38,8 +53,10 @@ def switch(nav, s_prev: jax.Array, pending: jax.Array, z: jax.Array, dt_s: float
         pending: consecutive steps the criterion has disagreed with ``s_prev``;
         z: readings (..., 5); first: the trial's first step (s takes the criterion's value).
     """
-    margin = jnp.where(s_prev > 0.5, nav.margin - nav.hysteresis, nav.margin)
-    want = next_state(z, nav.direction, margin, nav.s_off)
-    pending = jnp.where(want != s_prev, pending + 1, 0)
+    tau = nav.smooth_tau
+    margin = nav.margin - nav.hysteresis * smooth.step(s_prev - 0.5, tau)
+    want = next_state(z, nav.direction, margin, nav.s_off, tau)
+    # s takes the values 1 and s_off (-1 or 0), so at tau = 0 this is want != s_prev.
+    pending = jnp.where(jnp.abs(want - s_prev) > 0.5, pending + 1, 0)
     go = first | (pending * dt_s >= nav.dwell_s - 1e-6 * dt_s)
     return jnp.where(go, want, s_prev), jnp.where(go, 0, pending)

@@ -82,12 +82,24 @@ class Plan:
 
 
 def named_sweep(name: str) -> list[str]:
-    """The overrides of ``sweeps/NAME.yaml``."""
-    path = SWEEPS_DIR / f"{name}.yaml"
-    if not path.exists():
+    """The overrides of ``sweeps/NAME.yaml``, or of the file ``NAME`` itself when it ends in
+    ``.yaml`` (such as the ``tuned.yaml`` that ``python -m jaxnav.tune`` writes)."""
+    is_file = name.endswith((".yaml", ".yml"))
+    path = Path(name) if is_file else SWEEPS_DIR / f"{name}.yaml"
+    if not path.is_file():
         known = sorted(p.stem for p in SWEEPS_DIR.glob("*.yaml"))
-        raise ConfigError(f"sweep={name}: no such sweep; known: {', '.join(known)}")
-    return [str(o) for o in yaml.safe_load(path.read_text())["overrides"]]
+        what = "no such file" if is_file else "no such sweep"
+        raise ConfigError(f"sweep={name}: {what}; known: {', '.join(known)} (or a file "
+                          f"PATH.yaml)")
+    try:
+        overrides = (yaml.safe_load(path.read_text()) or {}).get("overrides")
+    except (yaml.YAMLError, AttributeError) as err:
+        raise ConfigError(f"sweep={name}: not a sweep file ({type(err).__name__}); it must "
+                          f"hold a list under the key overrides") from err
+    if not isinstance(overrides, list):
+        raise ConfigError(f"sweep={name}: no list under the key overrides; a sweep file holds "
+                          f"overrides: [key=value, ...]")
+    return [str(o) for o in overrides]
 
 
 def parse(argv: list[str]) -> Plan:
