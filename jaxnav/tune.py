@@ -1,0 +1,526 @@
+"""Controller design by gradient: ``python -m jaxnav.tune [overrides] params=[a,b,...]``.
+
+Optimises the chosen continuous parameters (cluster size, AN speeds, criterion margin, ...) of
+one configuration with optax, through the smoothed simulator, then validates the result in the
+exact one. For example::
+
+    python -m jaxnav.tune scenario=exp4 params=[cluster_size,v_x,v_y,omega_z,margin]
+
+**Simulator.** Training runs :func:`jaxnav.rollout.step` itself with ``nav.smooth_tau = tau``
+> 0 (:mod:`jaxnav.smooth`: sign -> tanh(x / tau) in eqs. 3-5, the criterion's steps ->
+sigmoids, s a blend; trials do not stop early), on ``tune.duration_s`` of each trial and the
+noise of the base config with ``tune.train_overrides`` (default: the print is not quantized,
+since a rounded reading has no derivative along the mat). tau is annealed geometrically from
+``tune.tau0`` to ``tune.tau_end`` over the iterations; it is an array leaf, so nothing
+recompiles.
+
+**Objective** (minimised; the mean over a batch of ``tune.batch`` trials whose starts and
+noise are redrawn every iteration), per trial:
+
+    J = tracking_rms_m + w_time * time_frac + w_fail * p_fail
+
+- ``tracking_rms_m``: robot 1's distance to the centerline, RMS over the steps, each weighted
+  by a soft "acquired" (the running maximum of (s - s_off) / (1 - s_off)), as Section IV-A
+  takes it from the first s = 1 on [m];
+- ``time_frac``: a soft time to goal as a fraction of the horizon: the mean over the steps of
+  sigmoid((g - goal_radius_m) / soft_goal_m), g the distance to the goal (the centre of
+  robots 2-5 to a saddle; robot 1 to the finish line's centerline point, counted until first
+  reached) [1];
+- ``p_fail``: a soft failure, 1 - prod(1 - p_i) over: a robot off the mat (before the goal),
+  tracking RMS above the cluster size, not in the goal region at the end of the horizon, two
+  robots closer than twice their radius; each p_i a sigmoid of its margin over
+  ``soft_fail_m`` [1].
+
+The weights ``w_time`` and ``w_fail`` are in metres (tracking-RMS equivalents).
+
+**Parameters** keep to their intervals by reparameterisation: each is ``lo + (hi - lo)
+sigmoid(u)`` when bounded above, else ``lo + softplus(u)``, and Adam works on u. ``lo`` is the
+config's :class:`~jaxnav.config.Allowed` lower end (cluster_size: twice the robots' radius);
+``hi`` is ``tune.upper[name]`` where given. A start value on the interval's edge starts just
+inside it.
+
+**Optimiser:** ``optax.chain(clip_by_global_norm(tune.clip_norm), adam(schedule))`` with a
+warm-up and cosine decay of the learning rate (on u).
+
+**Written** (``hydra.run.dir=DIR``, default ``runs/tune/DATE/TIME``): ``history.csv`` (one row
+per iteration: objective, its terms, tau, gradient norm, each parameter in its units),
+``tuned.yaml`` (the base overrides and the tuned values, in the format of ``sweeps/``:
+``python -m jaxnav.sweep sweep=DIR/tuned.yaml`` runs it as is), ``validation/start`` and
+``validation/tuned`` (sweeps of ``tune.validation_trials`` held-out trials, exact simulator,
+the scenario's duration and noise, seed ``tune.validation_seed``), ``validation.csv`` and
+``validation.md`` (start beside tuned: success rate with its Wilson 95% interval, tracking RMS
+mean with its bootstrap interval, median), ``figures/tune_history.{pdf,png}`` and
+``tune.log``.
+
+Training keys are ``fold_in(fold_in(key(tune.seed), iteration), trial)``; validation trials
+are the sweep's ``fold_in(key(tune.validation_seed), trial)``, another seed (checked), so the
+held-out starts and noise are never trained on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pandas as pd
+import yaml
+from omegaconf import OmegaConf
+
+from jaxnav import config, rollout, sweep
+from jaxnav.config import Allowed, ConfigError, _param
+from jaxnav.rollout import Params
+
+log = logging.getLogger("jaxnav.tune")
+log.setLevel(logging.INFO)
+TUNE_YAML = config.CONF_DIR / "tune.yaml"
+
+# Tunable parameters: name -> (where it lives in Params, its config key). Continuous ones
+# only: s_off and direction are choices, dwell_s feeds an integer counter (no gradient), the
+# size law's keys act only with size_rate_m_s > 0.
+_NAV = ("v_x", "v_y", "omega_z", "margin", "band", "filter_tau_s", "hysteresis")
+_GAINS = ("k_d", "k_beta", "k_phi")
+TUNABLE = {"cluster_size": ("cluster_size", "cluster_size"),
+           **{n: ("nav", f"controller.{n}") for n in _NAV},
+           **{n: ("gains", f"controller.{n}") for n in _GAINS}}
+
+
+@dataclasses.dataclass
+class TuneConfig:
+    """The tuner's keys (``tune.*`` on the command line; defaults in ``conf/tune.yaml``)."""
+
+    params: list[str] = dataclasses.field(
+        default_factory=lambda: ["cluster_size", "v_x", "v_y", "omega_z", "margin"])
+    iterations: int = _param(40, config.AT_LEAST_1)
+    batch: int = _param(16, config.AT_LEAST_1)
+    duration_s: float | None = _param(60.0, config.POSITIVE)
+    lr: float = _param(0.1, config.POSITIVE)
+    warmup: int = _param(4, config.NON_NEGATIVE)
+    lr_end_frac: float = _param(0.1, config.PROBABILITY)
+    clip_norm: float = _param(1.0, config.POSITIVE)
+    tau0: float = _param(0.05, config.POSITIVE)
+    tau_end: float = _param(0.005, config.POSITIVE)
+    w_time: float = _param(0.1, config.NON_NEGATIVE)
+    w_fail: float = _param(0.3, config.NON_NEGATIVE)
+    soft_goal_m: float = _param(0.25, config.POSITIVE)
+    soft_fail_m: float = _param(0.05, config.POSITIVE)
+    seed: int = _param(0, Allowed(0, 2**32 - 1))
+    validation_trials: int = _param(200, config.AT_LEAST_1)
+    validation_seed: int = _param(1000, Allowed(0, 2**32 - 1))
+    train_overrides: list[str] = dataclasses.field(
+        default_factory=lambda: ["noise.quantize=false"])
+    upper: dict[str, float] = dataclasses.field(default_factory=dict)
+    remat: bool = True
+    figures: bool = True
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line and config
+
+
+def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
+    """(overrides of the simulated config, ``tune.*`` dotlist, output directory) of a
+    command line; ``params=[...]`` is ``tune.params=[...]``."""
+    base, tune, out = [], [], None
+    for a in argv:
+        key, eq, value = a.partition("=")
+        if not eq:
+            raise ConfigError(f"{a}: not an override; {config.OVERRIDE_FORMS}")
+        if key == "params":
+            tune.append(f"params={value}")
+        elif key.startswith("tune."):
+            tune.append(a[len("tune."):])
+        elif key == "hydra.run.dir":
+            out = value
+        else:
+            base.append(a)
+    return base, tune, out
+
+
+def compose_tune(dotlist: list[str]) -> TuneConfig:
+    """The tuner's config: ``conf/tune.yaml`` over :class:`TuneConfig`, then ``dotlist``;
+    every value checked (:class:`ConfigError` names a bad one)."""
+    try:
+        cfg = OmegaConf.merge(OmegaConf.structured(TuneConfig), OmegaConf.load(TUNE_YAML),
+                              OmegaConf.from_dotlist(dotlist))
+    except Exception as err:
+        e = config.explain(err)
+        raise ConfigError(f"tune.{e}" if not str(e).startswith("tune.") else str(e)) from err
+    config.check_allowed(cfg, TuneConfig, "tune.")
+    tc: TuneConfig = OmegaConf.to_object(cfg)
+    if tc.tau_end > tc.tau0:
+        raise ConfigError(f"tune.tau_end={tc.tau_end:g}: above tune.tau0={tc.tau0:g}; tau is "
+                          f"annealed down, tau_end must be <= tau0")
+    if tc.validation_seed == tc.seed:
+        raise ConfigError(f"tune.validation_seed={tc.validation_seed}: the training seed; the "
+                          f"held-out trials need another seed")
+    names = list(tc.params)
+    if not names:
+        raise ConfigError("params=[]: nothing to tune; name at least one of "
+                          + ", ".join(TUNABLE))
+    for n in names:
+        if n not in TUNABLE:
+            why = ("not continuous" if n in ("s_off", "dwell_s", "direction")
+                   else "not a tunable parameter")
+            raise ConfigError(f"params={n}: {why}; params takes continuous parameters among "
+                              f"{', '.join(TUNABLE)}")
+    if len(set(names)) < len(names):
+        raise ConfigError(f"params={','.join(names)}: a parameter named twice")
+    for n in tc.upper:
+        if n not in TUNABLE:
+            raise ConfigError(f"tune.upper.{n}: not a tunable parameter; the keys of "
+                              f"tune.upper are among {', '.join(TUNABLE)}")
+    return tc
+
+
+@dataclasses.dataclass(frozen=True)
+class Interval:
+    """Where a parameter may go and the bijection from the real line onto it.
+
+    ``lo < x < hi`` (``hi`` may be inf): ``x = lo + (hi - lo) sigmoid(u)``, else
+    ``x = lo + softplus(u)``.
+    """
+
+    name: str
+    lo: float
+    hi: float
+
+    def forward(self, u: jax.Array) -> jax.Array:
+        if math.isinf(self.hi):
+            return self.lo + jax.nn.softplus(u)
+        return self.lo + (self.hi - self.lo) * jax.nn.sigmoid(u)
+
+    def inverse(self, x: float) -> float:
+        """u of ``x``; an ``x`` on an edge (the paper's margin = 0, say) starts just inside."""
+        width = 1.0 if math.isinf(self.hi) else self.hi - self.lo
+        inside = min(max(x, self.lo + 1e-3 * width), self.hi - 1e-3 * width)
+        if math.isinf(self.hi):
+            return float(np.log(np.expm1(inside - self.lo)))
+        f = (inside - self.lo) / (self.hi - self.lo)
+        return float(np.log(f) - np.log1p(-f))
+
+
+def start_value(cfg, name: str) -> float:
+    """A parameter's value in a composed config, in its units."""
+    if name == "cluster_size":
+        return float(config._effective(cfg, "cluster_size"))
+    return float(cfg.controller[name])
+
+
+def interval(cfg, tc: TuneConfig, name: str) -> Interval:
+    """The interval of ``name`` (see :class:`Interval`); a start value outside it is a
+    :class:`ConfigError`."""
+    if name == "cluster_size":
+        lo = 2.0 * float(cfg.robot.body_radius_m)  # closer, the robots overlap
+    else:
+        allowed = next(f.metadata["allowed"] for f in dataclasses.fields(config.ControllerConfig)
+                       if f.name == name)
+        lo = float(allowed.lo)
+    hi = float(tc.upper.get(name, math.inf))
+    key = TUNABLE[name][1]
+    if not hi > lo:
+        raise ConfigError(f"tune.upper.{name}={hi:g}: not above {name}'s lower end {lo:g}")
+    x0 = start_value(cfg, name)
+    if not lo <= x0 <= hi:
+        raise ConfigError(f"{key}={x0:g}: outside the interval the tuner keeps {name} in; "
+                          f"{key} must be in [{lo:g}, {hi:g}] (tune.upper.{name})")
+    return Interval(name, lo, hi)
+
+
+# ---------------------------------------------------------------------------------------------
+# Parameters and objective (pure, traced)
+
+
+def with_values(p: Params, names: tuple[str, ...], theta: jax.Array, tau: jax.Array
+                ) -> Params:
+    """``p`` with parameter ``names[i] = theta[i]`` (natural units) and ``smooth_tau = tau``."""
+    nav, gains, size = p.nav._replace(smooth_tau=jnp.asarray(tau, jnp.float32)), p.gains, \
+        p.cluster_size
+    for i, n in enumerate(names):
+        where = TUNABLE[n][0]
+        if where == "cluster_size":
+            size = theta[i]
+        elif where == "nav":
+            nav = nav._replace(**{n: theta[i]})
+        else:
+            gains = gains._replace(**{n: theta[i]})
+    return p._replace(nav=nav, gains=gains, cluster_size=size)
+
+
+@dataclasses.dataclass(frozen=True)
+class Weights:
+    """The objective's weights and widths (see the module's docstring)."""
+
+    w_time: float = 0.1
+    w_fail: float = 0.3
+    soft_goal_m: float = 0.25
+    soft_fail_m: float = 0.05
+
+
+def trial_terms(p: Params, rec: rollout.Record, w: Weights) -> dict[str, jax.Array]:
+    """The objective's terms for one recorded trial (``rec`` fields with a leading (T,) step
+    axis): ``tracking_rms_m``, ``time_frac``, ``p_fail`` and their sum ``objective``."""
+    sp, nav = p.scenario, p.nav
+    on = jnp.clip((rec.s - nav.s_off) / (1.0 - nav.s_off), 0.0, 1.0)
+    acquired = jax.lax.cummax(on) + 1e-3  # never acquired: the plain RMS over the steps
+    track = jnp.sqrt(jnp.sum(acquired * rec.tracking_err_m**2) / jnp.sum(acquired))
+    centre = rollout.differential_centre(rec.pose)  # (T, 2)
+    who = jnp.where(sp.goal_is_point > 0.5, centre, rec.pose[:, 0, :2])
+    g = jnp.hypot(who[:, 0] - sp.goal_xy_m[0], who[:, 1] - sp.goal_xy_m[1])
+    outside = jax.nn.sigmoid((g - sp.goal_radius_m) / w.soft_goal_m)
+    # A finish line counts once crossed (the cluster drives on past it); a saddle is held.
+    outside = jnp.where(sp.goal_is_point > 0.5, outside, jax.lax.cummin(outside))
+    edge = jnp.max(jnp.abs(rec.pose[..., :2]), axis=(-1, -2)) - p.field.half_size_m
+    s = w.soft_fail_m
+    p_off = jnp.max(outside * jax.nn.sigmoid(edge / s))
+    p_lost = jax.nn.sigmoid((track - p.cluster_size) / s)
+    sep = jnp.min(rollout.min_separation(rec.pose))
+    p_collapse = jax.nn.sigmoid((2.0 * p.robot.body_radius_m - sep) / s)
+    p_fail = 1.0 - (1.0 - p_off) * (1.0 - p_lost) * (1.0 - outside[-1]) * (1.0 - p_collapse)
+    time_frac = jnp.mean(outside)
+    return {"objective": track + w.w_time * time_frac + w.w_fail * p_fail,
+            "tracking_rms_m": track, "time_frac": time_frac, "p_fail": p_fail}
+
+
+def batch_objective(theta: jax.Array, tau: jax.Array, keys: jax.Array, base: Params,
+                    names: tuple[str, ...], static: rollout.Static, w: Weights,
+                    remat: bool = True) -> tuple[jax.Array, dict[str, jax.Array]]:
+    """Mean objective over trials ``keys`` (B,) at parameters ``theta`` (k,) [natural units]
+    and temperature ``tau``; also the batch means of its terms."""
+    p = with_values(base, names, theta, tau)
+
+    def one(key):
+        _, rec = rollout.rollout(p, key, static, record=True, remat=remat)
+        return trial_terms(p, rec, w)
+
+    terms = jax.tree.map(jnp.mean, jax.vmap(one)(keys))
+    return terms["objective"], terms
+
+
+def iteration_keys(seed: int, iteration: jax.Array, batch: int) -> jax.Array:
+    """(batch,) training keys of one iteration: ``fold_in(fold_in(key(seed), it), trial)``."""
+    it = jax.random.fold_in(jax.random.key(seed), iteration)
+    return jax.vmap(lambda b: jax.random.fold_in(it, b))(jnp.arange(batch, dtype=jnp.uint32))
+
+
+def tau_at(tc: TuneConfig, i: jax.Array) -> jax.Array:
+    """Geometric annealing: tau0 at iteration 0, tau_end at the last."""
+    frac = i / max(tc.iterations - 1, 1)
+    return tc.tau0 * (tc.tau_end / tc.tau0) ** frac
+
+
+def optimizer(tc: TuneConfig) -> optax.GradientTransformation:
+    """Adam on the unconstrained parameters, gradients clipped by their global norm, the
+    learning rate warmed up then cosine-decayed to ``lr_end_frac`` of its peak."""
+    schedule = optax.warmup_cosine_decay_schedule(
+        init_value=0.0, peak_value=tc.lr, warmup_steps=tc.warmup,
+        decay_steps=max(tc.iterations, tc.warmup + 1), end_value=tc.lr * tc.lr_end_frac)
+    return optax.chain(optax.clip_by_global_norm(tc.clip_norm), optax.adam(schedule))
+
+
+def optimise(loss, u0: np.ndarray, tc: TuneConfig, to_natural, progress=None
+             ) -> tuple[np.ndarray, pd.DataFrame]:
+    """Minimise ``loss(theta, tau, iteration) -> (objective, terms)`` over the unconstrained
+    ``u`` (theta = ``to_natural(u)``), ``tc.iterations`` Adam steps; returns the final u and
+    the history (one row per iteration, at the parameters the step started from).
+
+    One compiled update for every iteration: the iteration index and tau are arguments.
+    """
+    opt = optimizer(tc)
+
+    @jax.jit
+    def update(u, state, i):
+        tau = tau_at(tc, i)
+        (j, terms), g = jax.value_and_grad(lambda v: loss(to_natural(v), tau, i),
+                                           has_aux=True)(u)
+        upd, state = opt.update(g, state, u)
+        return optax.apply_updates(u, upd), state, terms, tau, optax.global_norm(g)
+
+    u = jnp.asarray(u0, jnp.float32)
+    state, rows = opt.init(u), []
+    for i in range(tc.iterations):
+        theta = np.asarray(to_natural(u))
+        u, state, terms, tau, gnorm = update(u, state, jnp.int32(i))
+        row = {"iteration": i, **{k: float(v) for k, v in terms.items()}, "tau": float(tau),
+               "grad_norm": float(gnorm), **dict(enumerate(theta.tolist()))}
+        rows.append(row)
+        if progress:
+            progress(row)
+    return np.asarray(u), pd.DataFrame(rows)
+
+
+# ---------------------------------------------------------------------------------------------
+# The whole job
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def tuned_overrides(base: list[str], names: list[str], values: np.ndarray) -> list[str]:
+    """The base overrides, then ``key=value`` of each tuned parameter (these win)."""
+    keys = {TUNABLE[n][1] for n in names}
+    kept = [o for o in base if o.split("=", 1)[0] not in keys]
+    return kept + [f"{TUNABLE[n][1]}={_fmt(float(v))}" for n, v in zip(names, values,
+                                                                           strict=True)]
+
+
+def write_tuned(path: Path, overrides: list[str], header: str) -> None:
+    """``tuned.yaml`` in the format of ``sweeps/``."""
+    text = "".join(f"# {line}\n" for line in header.splitlines())
+    sweep._write_atomic(path, text + yaml.safe_dump({"overrides": overrides}, sort_keys=False))
+
+
+VALIDATION_COLUMNS = ["candidate", "n", "success_rate", "success_lo", "success_hi",
+                      "tracking_rms_mean_m", "tracking_rms_mean_lo_m", "tracking_rms_mean_hi_m",
+                      "tracking_rms_median_m", "t_acquire_median_s", "n_out_of_bounds",
+                      "n_collapsed"]
+
+
+def validate_exact(out: Path, base: list[str], tuned_yaml: Path, tc: TuneConfig
+                   ) -> pd.DataFrame:
+    """Start and tuned parameters, each a sweep of the exact simulator on the held-out trials
+    (the scenario's duration and noise); their summaries side by side."""
+    common = [f"trials={tc.validation_trials}", f"seed={tc.validation_seed}", "record=0",
+              "figures=false"]
+    rows = []
+    for name, ovs in (("start", base), ("tuned", [f"sweep={tuned_yaml}"])):
+        _, summary = sweep.run_sweep([*ovs, *common], out_dir=out / "validation" / name)
+        rows.append(summary.assign(candidate=name))
+    table = pd.concat(rows, ignore_index=True)
+    return table[[c for c in VALIDATION_COLUMNS if c in table] +
+                 [c for c in table if c not in VALIDATION_COLUMNS]]
+
+
+def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Path]:
+    """Objective (with its terms and tau) and each parameter over the iterations."""
+    from analysis import style
+
+    n_panels = 1 + len(names)
+    ncols = 2 if n_panels > 1 else 1
+    nrows = -(-n_panels // ncols)
+    fig, axes = style.figure(nrows, ncols, width_in=style.PAGE_IN,
+                             height_in=1.6 * nrows + 0.3, squeeze=False)
+    it = history["iteration"]
+    ax = axes.flat[0]
+    ax.plot(it, history["objective"], label="objective J")
+    ax.plot(it, history["tracking_rms_m"], label="tracking RMS [m]")
+    ax.set(xlabel="iteration", ylabel="J (smoothed, training batch)")
+    twin = ax.twinx()
+    twin.semilogy(it, history["tau"], color=style.REFERENCE, ls=":", label="tau")
+    twin.set_ylabel("tau [scalar units]")
+    twin.spines["right"].set_visible(True)
+    ax.legend(loc="upper right")
+    for k, n in enumerate(names):
+        a = axes.flat[k + 1]
+        a.plot(it, history[n], color=style.PALETTE[(k + 2) % len(style.PALETTE)])
+        a.set(xlabel="iteration", ylabel=n)
+    for a in list(axes.flat)[n_panels:]:
+        a.set_visible(False)
+    return style.save(fig, stem)
+
+
+def tune(argv: list[str], out_dir: str | Path | None = None,
+         progress: bool = False) -> dict:
+    """Run the tuner as the command line does (see the module's docstring); returns a dict
+    with ``out``, ``history``, ``validation`` (DataFrames), ``tuned`` (name -> value) and
+    ``tuned_yaml``. Bad input raises :class:`ConfigError` before anything compiles."""
+    base_args, tune_args, run_dir = split_args(argv)
+    plan = sweep.parse(base_args)  # expands sweep=NAME|PATH; refuses malformed overrides
+    if plan.axes:
+        key, values = plan.axes[0]
+        raise ConfigError(f"{key}={','.join(values)}: the tuner optimises one configuration; "
+                          f"{key} takes one value")
+    tc = compose_tune(tune_args)
+    base = [f for f in plan.fixed if sweep._key(f) not in sweep.NOT_SWEPT]
+    cfg = config.compose(base)
+    train = list(tc.train_overrides) + ([f"duration_s={tc.duration_s:g}"] if tc.duration_s
+                                        else [])
+    train_cfg = config.compose(base + train)
+    names = list(tc.params)
+    intervals = [interval(cfg, tc, n) for n in names]
+    x0 = np.array([start_value(cfg, n) for n in names])
+    u0 = np.array([iv.inverse(x) for iv, x in zip(intervals, x0, strict=True)], np.float32)
+
+    out = Path(out_dir or run_dir or Path("runs") / "tune" / datetime.datetime.now().strftime(
+        "%Y-%m-%d/%H-%M-%S"))
+    out.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(out / "tune.log")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
+    log.addHandler(handler)
+    try:
+        base_params, static = config.build(train_cfg)
+        base_params = jax.tree.map(jnp.asarray, base_params)
+        w = Weights(tc.w_time, tc.w_fail, tc.soft_goal_m, tc.soft_fail_m)
+        tnames = tuple(names)
+
+        def to_natural(u):
+            return jnp.stack([iv.forward(u[i]) for i, iv in enumerate(intervals)])
+
+        def loss(theta, tau, i):
+            keys = iteration_keys(tc.seed, i, tc.batch)
+            return batch_objective(theta, tau, keys, base_params, tnames, static, w, tc.remat)
+
+        log.info("tune: %s from %s, %d iterations of %d trials x %d steps (smoothed), on %s",
+                 names, dict(zip(names, x0.tolist(), strict=True)), tc.iterations, tc.batch,
+                 static.n_steps, jax.devices()[0])
+        t0 = time.perf_counter()
+
+        def report(row):
+            msg = (f"tune: it {row['iteration']:3d}  J {row['objective']:.4f}  tau "
+                   f"{row['tau']:.4g}  " + "  ".join(f"{n} {row[k]:.4g}" for k, n in
+                                                    enumerate(names)))
+            log.info(msg)
+            if progress:
+                print(f"{msg}  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+
+        u, history = optimise(loss, u0, tc, to_natural, report)
+        history = history.rename(columns=dict(enumerate(names)))
+        train_s = time.perf_counter() - t0
+        tuned = np.asarray(to_natural(jnp.asarray(u)), np.float64)
+        sweep._write_atomic(out / "history.csv", history)
+        tuned_yaml = out / "tuned.yaml"
+        write_tuned(tuned_yaml, tuned_overrides(base, names, tuned),
+                    f"python -m jaxnav.tune {' '.join(argv)}\n"
+                    f"start: {dict(zip(names, x0.round(6).tolist(), strict=True))}\n"
+                    f"run with: python -m jaxnav.sweep sweep={tuned_yaml}")
+        log.info("tune: trained in %.1f s; tuned %s", train_s,
+                 dict(zip(names, tuned.round(5).tolist(), strict=True)))
+        table = validate_exact(out, base, tuned_yaml, tc)
+        sweep._write_atomic(out / "validation.csv", table)
+        sweep._write_atomic(out / "validation.md",
+                            table[VALIDATION_COLUMNS].to_markdown(index=False, floatfmt=".4g")
+                            + "\n")
+        if tc.figures:
+            plot_history(history, names, out / "figures" / "tune_history")
+        log.info("tune: done in %.1f s", time.perf_counter() - t0)
+    finally:
+        log.removeHandler(handler)
+        handler.close()
+    return {"out": out, "history": history, "validation": table, "train_s": train_s,
+            "tuned": dict(zip(names, tuned.tolist(), strict=True)), "tuned_yaml": tuned_yaml}
+
+
+def main(argv: list[str] | None = None) -> None:
+    sweep.use_all_cpu_cores()
+    sweep.use_compilation_cache()
+    logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
+    argv = sys.argv[1:] if argv is None else argv
+    with sweep.cli_errors("jaxnav.tune"):
+        done = tune(argv, progress=True)
+    with pd.option_context("display.width", 200, "display.max_columns", 40):
+        print(done["validation"][VALIDATION_COLUMNS].to_string(
+            index=False, float_format=lambda v: f"{v:.4g}"))
+    print(done["tuned_yaml"])
+
+
+if __name__ == "__main__":
+    main()
