@@ -221,24 +221,35 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     return new, rec
 
 
-def rollout(params: Params, key: jax.Array, static: Static,
-            record: bool = False, remat: bool = False) -> tuple[State, Record | None]:
+def rollout(params: Params, key: jax.Array, static: Static, record: bool = False,
+            remat: bool = False, truncate: int = 0) -> tuple[State, Record | None]:
     """Run one trial for ``static.n_steps`` servo steps.
 
     Returns the final state and, if ``record``, the per-step :class:`Record` (leading axis
     n_steps); without it no history is kept and memory does not grow with the steps.
     ``remat``: recompute each step in reverse mode (``jax.checkpoint``) instead of storing
-    its intermediates, for gradients over long horizons (:mod:`jaxnav.tune`).
+    its intermediates, for gradients over long horizons (:mod:`jaxnav.tune`). ``truncate``
+    = K > 0: truncated backpropagation, no gradient flows through the state from one window
+    of K steps into the next (values unchanged); gradients of a closed loop of steep smoothed
+    switches grow exponentially with the horizon, and a window bounds that growth.
     """
     _, noise_key, _ = split_key(key)
-    return rollout_from(params, init(params, key, static), noise_key, static, record, remat)
+    return rollout_from(params, init(params, key, static), noise_key, static, record, remat,
+                        truncate)
 
 
 def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Static,
-                 record: bool = False, remat: bool = False) -> tuple[State, Record | None]:
+                 record: bool = False, remat: bool = False, truncate: int = 0
+                 ) -> tuple[State, Record | None]:
     """Scan :func:`step` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``."""
 
     def body(st, _):
+        if truncate > 0:
+            cut = st.t % truncate == 0
+            # The size setpoint is a parameter carried in the state (the size law may move
+            # it), not a chaotic state: its gradient is kept.
+            st = jax.tree.map(lambda a: jnp.where(cut, jax.lax.stop_gradient(a), a),
+                              st)._replace(size_m=st.size_m)
         st, rec = step(params, st, jax.random.fold_in(noise_key, st.t), static)
         return st, (rec if record else None)
 

@@ -99,8 +99,8 @@ class TuneConfig:
 
     params: list[str] = dataclasses.field(
         default_factory=lambda: ["cluster_size", "v_x", "v_y", "omega_z", "margin"])
-    iterations: int = _param(40, config.AT_LEAST_1)
-    batch: int = _param(16, config.AT_LEAST_1)
+    iterations: int = _param(60, config.AT_LEAST_1)
+    batch: int = _param(32, config.AT_LEAST_1)
     duration_s: float | None = _param(60.0, config.POSITIVE)
     lr: float = _param(0.1, config.POSITIVE)
     warmup: int = _param(4, config.NON_NEGATIVE)
@@ -110,8 +110,8 @@ class TuneConfig:
     tau_end: float = _param(0.005, config.POSITIVE)
     w_time: float = _param(0.1, config.NON_NEGATIVE)
     w_fail: float = _param(0.3, config.NON_NEGATIVE)
-    soft_goal_m: float = _param(0.25, config.POSITIVE)
-    soft_fail_m: float = _param(0.05, config.POSITIVE)
+    soft_goal_m: float = _param(0.05, config.POSITIVE)
+    soft_fail_m: float = _param(0.02, config.POSITIVE)
     seed: int = _param(0, Allowed(0, 2**32 - 1))
     validation_trials: int = _param(200, config.AT_LEAST_1)
     validation_seed: int = _param(1000, Allowed(0, 2**32 - 1))
@@ -119,6 +119,7 @@ class TuneConfig:
         default_factory=lambda: ["noise.quantize=false"])
     upper: dict[str, float] = dataclasses.field(default_factory=dict)
     remat: bool = True
+    truncate_steps: int = _param(20, config.NON_NEGATIVE)
     figures: bool = True
 
 
@@ -261,8 +262,8 @@ class Weights:
 
     w_time: float = 0.1
     w_fail: float = 0.3
-    soft_goal_m: float = 0.25
-    soft_fail_m: float = 0.05
+    soft_goal_m: float = 0.05
+    soft_fail_m: float = 0.02
 
 
 def trial_terms(p: Params, rec: rollout.Record, w: Weights) -> dict[str, jax.Array]:
@@ -292,13 +293,16 @@ def trial_terms(p: Params, rec: rollout.Record, w: Weights) -> dict[str, jax.Arr
 
 def batch_objective(theta: jax.Array, tau: jax.Array, keys: jax.Array, base: Params,
                     names: tuple[str, ...], static: rollout.Static, w: Weights,
-                    remat: bool = True) -> tuple[jax.Array, dict[str, jax.Array]]:
+                    remat: bool = True, truncate: int = 0
+                    ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Mean objective over trials ``keys`` (B,) at parameters ``theta`` (k,) [natural units]
-    and temperature ``tau``; also the batch means of its terms."""
+    and temperature ``tau``; also the batch means of its terms. ``remat``, ``truncate``: see
+    :func:`jaxnav.rollout.rollout`."""
     p = with_values(base, names, theta, tau)
 
     def one(key):
-        _, rec = rollout.rollout(p, key, static, record=True, remat=remat)
+        _, rec = rollout.rollout(p, key, static, record=True, remat=remat,
+                                 truncate=truncate)
         return trial_terms(p, rec, w)
 
     terms = jax.tree.map(jnp.mean, jax.vmap(one)(keys))
@@ -381,7 +385,7 @@ def write_tuned(path: Path, overrides: list[str], header: str) -> None:
 
 VALIDATION_COLUMNS = ["candidate", "n", "success_rate", "success_lo", "success_hi",
                       "tracking_rms_mean_m", "tracking_rms_mean_lo_m", "tracking_rms_mean_hi_m",
-                      "tracking_rms_median_m", "t_acquire_median_s", "n_out_of_bounds",
+                      "tracking_rms_median_m", "t_goal_median_s", "n_out_of_bounds",
                       "n_collapsed"]
 
 
@@ -393,8 +397,10 @@ def validate_exact(out: Path, base: list[str], tuned_yaml: Path, tc: TuneConfig
               "figures=false"]
     rows = []
     for name, ovs in (("start", base), ("tuned", [f"sweep={tuned_yaml}"])):
-        _, summary = sweep.run_sweep([*ovs, *common], out_dir=out / "validation" / name)
-        rows.append(summary.assign(candidate=name))
+        results, summary = sweep.run_sweep([*ovs, *common], out_dir=out / "validation" / name)
+        # The summary has no time to goal; the median over the trials that reached it.
+        rows.append(summary.assign(candidate=name,
+                                   t_goal_median_s=float(results["t_goal_s"].median())))
     table = pd.concat(rows, ignore_index=True)
     return table[[c for c in VALIDATION_COLUMNS if c in table] +
                  [c for c in table if c not in VALIDATION_COLUMNS]]
@@ -428,11 +434,11 @@ def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Pa
     return style.save(fig, stem)
 
 
-def tune(argv: list[str], out_dir: str | Path | None = None,
-         progress: bool = False) -> dict:
+def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
     """Run the tuner as the command line does (see the module's docstring); returns a dict
     with ``out``, ``history``, ``validation`` (DataFrames), ``tuned`` (name -> value) and
-    ``tuned_yaml``. Bad input raises :class:`ConfigError` before anything compiles."""
+    ``tuned_yaml``; progress goes to the ``jaxnav.tune`` logger. Bad input raises
+    :class:`ConfigError` before anything compiles."""
     base_args, tune_args, run_dir = split_args(argv)
     plan = sweep.parse(base_args)  # expands sweep=NAME|PATH; refuses malformed overrides
     if plan.axes:
@@ -467,7 +473,8 @@ def tune(argv: list[str], out_dir: str | Path | None = None,
 
         def loss(theta, tau, i):
             keys = iteration_keys(tc.seed, i, tc.batch)
-            return batch_objective(theta, tau, keys, base_params, tnames, static, w, tc.remat)
+            return batch_objective(theta, tau, keys, base_params, tnames, static, w, tc.remat,
+                                   tc.truncate_steps)
 
         log.info("tune: %s from %s, %d iterations of %d trials x %d steps (smoothed), on %s",
                  names, dict(zip(names, x0.tolist(), strict=True)), tc.iterations, tc.batch,
@@ -475,12 +482,10 @@ def tune(argv: list[str], out_dir: str | Path | None = None,
         t0 = time.perf_counter()
 
         def report(row):
-            msg = (f"tune: it {row['iteration']:3d}  J {row['objective']:.4f}  tau "
-                   f"{row['tau']:.4g}  " + "  ".join(f"{n} {row[k]:.4g}" for k, n in
-                                                    enumerate(names)))
-            log.info(msg)
-            if progress:
-                print(f"{msg}  ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+            log.info("tune: it %3d  J %.4f  tau %.4g  %s  (%.0f s)", row["iteration"],
+                     row["objective"], row["tau"], "  ".join(
+                         f"{n} {row[k]:.4g}" for k, n in enumerate(names)),
+                     time.perf_counter() - t0)
 
         u, history = optimise(loss, u0, tc, to_natural, report)
         history = history.rename(columns=dict(enumerate(names)))
@@ -515,7 +520,7 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
     argv = sys.argv[1:] if argv is None else argv
     with sweep.cli_errors("jaxnav.tune"):
-        done = tune(argv, progress=True)
+        done = tune(argv)
     with pd.option_context("display.width", 200, "display.max_columns", 40):
         print(done["validation"][VALIDATION_COLUMNS].to_string(
             index=False, float_format=lambda v: f"{v:.4g}"))
