@@ -9,9 +9,12 @@ lr: 0.1                # peak learning rate on the unconstrained parameters u
 warmup: 4              # linear warm-up steps, then cosine decay ...
 lr_end_frac: 0.1       # ... to this fraction of the peak
 clip_norm: 1.0         # gradients clipped to this global norm
-tau0: 0.05             # smoothing temperature at the start [scalar units]: about half the median
-                       # |differential| of exp 4 with the paper's effects (0.09)
-tau_end: 0.005         # ... annealed geometrically to this (the 10th percentile is 0.012)
+tau0: 0.2              # smoothing temperature at the start [scalar units], about twice the
+                       # median |differential| of exp 4 with the paper's effects (0.09) ...
+tau_end: 0.02          # ... annealed geometrically to this (near the differentials' 10th
+                       # percentile, 0.012). Measured on exp 4: from 0.05 to 0.005 (and 2 s
+                       # windows) the tuner did not improve the exact simulator's results;
+                       # from 0.2 to 0.02 with 5 s windows it did (README)
 w_time: 0.1            # weight of the soft time to goal (fraction of the horizon) [m]
 w_fail: 0.3            # weight of the soft failure probability [m]: about five tracking RMSs
 soft_goal_m: 0.05      # width of the soft "outside the goal region" [m], a third of exp 4's
@@ -22,13 +25,16 @@ validation_trials: 200 # held-out trials per candidate (exact simulator)
 validation_seed: 1000  # the sweep's seed for them: never the training seed
 train_overrides:       # the training simulator differs from the validated one only in these:
   - noise.quantize=false  # a quantized reading is flat along the mat: no gradient
+  - robot.counts_per_rev=0  # ideal encoders: through the counts' floor, AD sees a PID loop
+                            # without its feedback and overestimates gradients 1.5-4x
+                            # (measured against central differences)
 upper:                 # upper ends of the intervals (none: unbounded above, softplus)
-  cluster_size: 1.0    # controller.size_max_m's default: wider clusters straddle both flanks of nothing
+  cluster_size: 1.0    # controller.size_max_m's default (the size law's range)
   v_x: 0.3             # robot.v_max_m_s: faster commands are scaled down anyway
   v_y: 0.3
   omega_z: 2.0         # robot.omega_max_rad_s
-truncate_steps: 20     # truncated backpropagation in windows of 20 servo steps (2 s); 0: none.
-                       # Measured: without it the gradient grows ~10x per second of horizon at
-                       # tau = 0.05 (1e10 after 10 s); with it, it stays O(1-100)
+truncate_steps: 50     # truncated backpropagation in windows of 50 servo steps (5 s); 0: none.
+                       # Measured: without it the gradient grows about 10x per second of
+                       # horizon at tau = 0.05 (1e10 after 10 s), inf in 10 s windows
 remat: true            # recompute each step in reverse mode: memory flat in the horizon
 figures: true          # figures/tune_history.{pdf,png}

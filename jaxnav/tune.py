@@ -9,8 +9,10 @@ exact one. For example::
 **Simulator.** Training runs :func:`jaxnav.rollout.step` itself with ``nav.smooth_tau = tau``
 > 0 (:mod:`jaxnav.smooth`: sign -> tanh(x / tau) in eqs. 3-5, the criterion's steps ->
 sigmoids, s a blend; trials do not stop early), on ``tune.duration_s`` of each trial and the
-noise of the base config with ``tune.train_overrides`` (default: the print is not quantized,
-since a rounded reading has no derivative along the mat). tau is annealed geometrically from
+noise of the base config with ``tune.train_overrides`` (default: the print is not quantized
+and the encoders are ideal: a rounded reading has no derivative along the mat, and through
+the encoder counts' floor automatic differentiation sees the wheel PID loop without its
+feedback). tau is annealed geometrically from
 ``tune.tau0`` to ``tune.tau_end`` over the iterations; it is an array leaf, so nothing
 recompiles.
 
@@ -88,6 +90,8 @@ TUNE_YAML = config.CONF_DIR / "tune.yaml"
 # size law's keys act only with size_rate_m_s > 0.
 _NAV = ("v_x", "v_y", "omega_z", "margin", "band", "filter_tau_s", "hysteresis")
 _GAINS = ("k_d", "k_beta", "k_phi")
+UNITS = {"cluster_size": "m", "v_x": "m/s", "v_y": "m/s", "omega_z": "rad/s",
+         "margin": "scalar", "band": "scalar", "hysteresis": "scalar", "filter_tau_s": "s"}
 TUNABLE = {"cluster_size": ("cluster_size", "cluster_size"),
            **{n: ("nav", f"controller.{n}") for n in _NAV},
            **{n: ("gains", f"controller.{n}") for n in _GAINS}}
@@ -106,8 +110,8 @@ class TuneConfig:
     warmup: int = _param(4, config.NON_NEGATIVE)
     lr_end_frac: float = _param(0.1, config.PROBABILITY)
     clip_norm: float = _param(1.0, config.POSITIVE)
-    tau0: float = _param(0.05, config.POSITIVE)
-    tau_end: float = _param(0.005, config.POSITIVE)
+    tau0: float = _param(0.2, config.POSITIVE)
+    tau_end: float = _param(0.02, config.POSITIVE)
     w_time: float = _param(0.1, config.NON_NEGATIVE)
     w_fail: float = _param(0.3, config.NON_NEGATIVE)
     soft_goal_m: float = _param(0.05, config.POSITIVE)
@@ -116,10 +120,10 @@ class TuneConfig:
     validation_trials: int = _param(200, config.AT_LEAST_1)
     validation_seed: int = _param(1000, Allowed(0, 2**32 - 1))
     train_overrides: list[str] = dataclasses.field(
-        default_factory=lambda: ["noise.quantize=false"])
+        default_factory=lambda: ["noise.quantize=false", "robot.counts_per_rev=0"])
     upper: dict[str, float] = dataclasses.field(default_factory=dict)
     remat: bool = True
-    truncate_steps: int = _param(20, config.NON_NEGATIVE)
+    truncate_steps: int = _param(50, config.NON_NEGATIVE)
     figures: bool = True
 
 
@@ -323,11 +327,16 @@ def tau_at(tc: TuneConfig, i: jax.Array) -> jax.Array:
 
 def optimizer(tc: TuneConfig) -> optax.GradientTransformation:
     """Adam on the unconstrained parameters, gradients clipped by their global norm, the
-    learning rate warmed up then cosine-decayed to ``lr_end_frac`` of its peak."""
+    learning rate warmed up then cosine-decayed to ``lr_end_frac`` of its peak; a step with a
+    non-finite gradient is skipped."""
     schedule = optax.warmup_cosine_decay_schedule(
         init_value=0.0, peak_value=tc.lr, warmup_steps=tc.warmup,
         decay_steps=max(tc.iterations, tc.warmup + 1), end_value=tc.lr * tc.lr_end_frac)
-    return optax.chain(optax.clip_by_global_norm(tc.clip_norm), optax.adam(schedule))
+    # A non-finite gradient (a trial whose smoothed loop blew up) skips its step instead of
+    # turning every parameter into nan.
+    return optax.apply_if_finite(
+        optax.chain(optax.clip_by_global_norm(tc.clip_norm), optax.adam(schedule)),
+        max_consecutive_errors=max(tc.iterations, 1))
 
 
 def optimise(loss, u0: np.ndarray, tc: TuneConfig, to_natural, progress=None
@@ -346,7 +355,7 @@ def optimise(loss, u0: np.ndarray, tc: TuneConfig, to_natural, progress=None
         (j, terms), g = jax.value_and_grad(lambda v: loss(to_natural(v), tau, i),
                                            has_aux=True)(u)
         upd, state = opt.update(g, state, u)
-        return optax.apply_updates(u, upd), state, terms, tau, optax.global_norm(g)
+        return optax.apply_updates(u, upd), state, terms, tau, jnp.linalg.norm(g)
 
     u = jnp.asarray(u0, jnp.float32)
     state, rows = opt.init(u), []
@@ -419,16 +428,16 @@ def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Pa
     ax = axes.flat[0]
     ax.plot(it, history["objective"], label="objective J")
     ax.plot(it, history["tracking_rms_m"], label="tracking RMS [m]")
-    ax.set(xlabel="iteration", ylabel="J (smoothed, training batch)")
+    ax.set(xlabel="iteration", ylabel="J, training batch [m]")
     twin = ax.twinx()
     twin.semilogy(it, history["tau"], color=style.REFERENCE, ls=":", label="tau")
     twin.set_ylabel("tau [scalar units]")
     twin.spines["right"].set_visible(True)
-    ax.legend(loc="upper right")
+    ax.legend(loc="upper left")
     for k, n in enumerate(names):
         a = axes.flat[k + 1]
         a.plot(it, history[n], color=style.PALETTE[(k + 2) % len(style.PALETTE)])
-        a.set(xlabel="iteration", ylabel=n)
+        a.set(xlabel="iteration", ylabel=f"{n} [{UNITS.get(n, '1/s')}]")
     for a in list(axes.flat)[n_panels:]:
         a.set_visible(False)
     return style.save(fig, stem)

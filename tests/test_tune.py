@@ -22,8 +22,8 @@ NAMES = ("cluster_size", "v_x", "v_y", "omega_z", "margin")
 
 
 def _short(seconds: float, noise: str = "none"):
-    """Exp 4, a short horizon, as the tuner trains it (no quantized print)."""
-    cfg = config.compose(["scenario=exp4", f"noise={noise}", "noise.quantize=false",
+    """Exp 4, a short horizon, as the tuner trains it (tune.train_overrides)."""
+    cfg = config.compose(["scenario=exp4", f"noise={noise}", *tune.TuneConfig().train_overrides,
                           f"duration_s={seconds}"])
     params, static = config.build(cfg)
     return jax.tree.map(jnp.asarray, params), static
@@ -45,28 +45,25 @@ def test_smoothed_gradients_agree_with_central_differences():
     fd = np.array([(float(f_jit(theta.at[i].add(h[i]))) - float(f_jit(theta.at[i].add(-h[i]))))
                    / (2 * h[i]) for i in range(len(NAMES))])
     assert np.all(np.isfinite(grad)) and np.abs(grad).max() > 1e-3  # not a vanishing gradient
-    np.testing.assert_allclose(grad, fd, rtol=0.05, atol=2e-3 * np.abs(fd).max())
+    # Measured: agreement to 1e-3 relative (float32); quantized encoders gave 1.5-4x errors.
+    np.testing.assert_allclose(grad, fd, rtol=0.02, atol=1e-3 * np.abs(fd).max())
 
 
 def test_smoothed_rollout_converges_to_the_exact_one_and_is_it_at_tau_zero():
-    params, static = _short(4.0)
+    params, static = _short(1.5)
     key = jax.random.key(3)
     start = jnp.array([float(params.cluster_size), *(float(getattr(params.nav, n))
                                                      for n in NAMES[1:])])
-    taus = jnp.array([0.0, 1e-2, 1e-3, 1e-4, 1e-5], jnp.float32)
-
-    @jax.jit
-    def poses(tau):
-        p = tune.with_values(params, NAMES, start, tau)
-        return jax.vmap(lambda t: rollout.rollout(p._replace(nav=p.nav._replace(
-            smooth_tau=t)), key, static, record=True)[1].pose)(tau)
-
-    got = np.asarray(poses(taus))
-    exact = np.asarray(jax.jit(lambda: rollout.rollout(params, key, static, True)[1].pose)())
-    assert np.array_equal(got[0], exact)  # tau = 0 is the exact simulator, bit for bit
-    err = np.abs(got[1:] - exact).max(axis=(1, 2, 3))
-    assert err[0] > 1e-4  # tau = 0.01 really smooths
-    assert np.all(np.diff(err) <= 1e-6) and err[-1] < 1e-3 * err[0] + 1e-5, err
+    poses = jax.jit(lambda p: rollout.rollout(p, key, static, record=True)[1].pose)
+    exact = np.asarray(poses(params))  # the config's own params: smooth_tau = 0
+    taus = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5)
+    got = {tau: np.asarray(poses(tune.with_values(params, NAMES, start, jnp.float32(tau))))
+           for tau in (0.0, *taus)}
+    assert np.array_equal(got[0.0], exact)  # tau = 0 is the exact simulator, bit for bit
+    err = np.array([np.abs(got[tau] - exact).max() for tau in taus])  # [m]
+    # Measured: 0.073, 0.016, 0.0017, 7e-9, 0 m. (Over longer horizons the bang-bang chatter
+    # needs smaller tau before trajectories agree; they do, at 1e-6 over 4 s.)
+    assert err[0] > 1e-2 and np.all(np.diff(err) <= 0) and err[-1] < 1e-6, err
 
 
 def test_optimiser_finds_a_known_optimum_inside_the_intervals():
@@ -144,7 +141,8 @@ def test_tuner_end_to_end_writes_a_tuned_yaml_the_sweep_runs_as_is(tmp_path):
     val = pd.read_csv(tmp_path / "validation.csv")
     assert list(val["candidate"]) == ["start", "tuned"] and list(val["n"]) == [3, 3]
     assert (val["success_lo"] <= val["success_rate"]).all()
-    assert "| candidate |" in (tmp_path / "validation.md").read_text().replace("|   ", "| ")
+    header = (tmp_path / "validation.md").read_text().splitlines()[0]
+    assert header.split("|")[1].strip() == "candidate" and "success_lo" in header
     # And sweep=PATH takes it from the command line's parser too.
     plan = sweep.parse([f"sweep={done['tuned_yaml']}", "trials=2"])
     assert plan.fixed[:len(overrides)] == overrides
