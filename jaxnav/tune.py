@@ -14,7 +14,11 @@ and the encoders are ideal: a rounded reading has no derivative along the mat, a
 the encoder counts' floor automatic differentiation sees the wheel PID loop without its
 feedback). tau is annealed geometrically from
 ``tune.tau0`` to ``tune.tau_end`` over the iterations; it is an array leaf, so nothing
-recompiles.
+recompiles. Gradients flow back through windows of ``tune.truncate_steps`` servo steps
+only (truncated backpropagation, :func:`jaxnav.rollout.rollout`): through the whole horizon
+the closed loop of steep switches makes them grow about tenfold per simulated second.
+Within a window they are exact (tests/test_tune.py checks them against central
+differences); across windows they are biased towards effects that show within one.
 
 **Objective** (minimised; the mean over a batch of ``tune.batch`` trials whose starts and
 noise are redrawn every iteration), per trial:
