@@ -16,6 +16,10 @@ extremum finding climbs (d = +1, to a maximum) or descends (d = -1, to a minimum
 gradient, contour following moves along the level set of ``level`` with a correction across
 it (:func:`plane_command`). ``primitive`` selects the law, so primitives sweep, and switch
 within a trial, like any parameter.
+
+Smoothed for gradients (:mod:`jaxnav.smooth`, ``smooth_tau`` > 0, used by :mod:`jaxnav.tune`
+only): the sign of the bang-bang laws becomes tanh(x / tau), and the size law's "on the
+feature" test s > 1/2 a sigmoid blend. At ``smooth_tau = 0`` (every sweep) nothing changes.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+
+from jaxnav import smooth
 
 
 class NavParams(NamedTuple):
@@ -47,6 +53,9 @@ class NavParams(NamedTuple):
         size_min_m, size_max_m: the size law's range [m].
         primitive: :data:`FEATURE` (eqs. 3-7), :data:`EXTREMUM` or :data:`CONTOUR`.
         level: the contour's level z_des [scalar units].
+        smooth_tau: temperature of the smoothed simulator (:mod:`jaxnav.smooth`) [scalar
+            units for the laws and the criterion]; 0: the exact simulator. Not a config key:
+            only :mod:`jaxnav.tune` sets it.
     """
 
     v_x: jax.Array
@@ -65,6 +74,7 @@ class NavParams(NamedTuple):
     size_max_m: jax.Array
     primitive: jax.Array
     level: jax.Array
+    smooth_tau: jax.Array
 
 
 # NavParams.primitive: the paper's ridge/trench/saddle laws, extremum finding, contour following.
@@ -78,19 +88,20 @@ def differentials(z: jax.Array) -> jax.Array:
     return jnp.stack([z2 - z4, z3 - z5, z2 - z3, z4 - z5], axis=-1)
 
 
-def saturate(x: jax.Array, band: jax.Array) -> jax.Array:
-    """sign(x) for ``band = 0`` (bang-bang), else x / band clipped to [-1, 1]."""
+def saturate(x: jax.Array, band: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
+    """sign(x) for ``band = 0`` (bang-bang; tanh(x / tau) when smoothed, ``tau`` > 0), else
+    x / band clipped to [-1, 1] (already continuous, never smoothed)."""
     safe = jnp.where(band > 0, band, 1.0)
-    return jnp.where(band > 0, jnp.clip(x / safe, -1.0, 1.0), jnp.sign(x))
+    return jnp.where(band > 0, jnp.clip(x / safe, -1.0, 1.0), smooth.sign(x, tau))
 
 
 def command(p: NavParams, z: jax.Array, s: jax.Array) -> jax.Array:
     """Eqs. 3-5: cluster-frame command (..., 3) (v_long [m/s], v_lat [m/s], omega [rad/s])."""
     dz = differentials(z)
     d = p.direction
-    vx = s * d * p.v_x * saturate(dz[..., 0] + dz[..., 1], p.band)  # eq. 3
-    vy = d * p.v_y * saturate(dz[..., 2] + dz[..., 3], p.band)  # eq. 4
-    wz = d * p.omega_z * saturate(dz[..., 3] - dz[..., 2], p.band)  # eq. 5
+    vx = s * d * p.v_x * saturate(dz[..., 0] + dz[..., 1], p.band, p.smooth_tau)  # eq. 3
+    vy = d * p.v_y * saturate(dz[..., 2] + dz[..., 3], p.band, p.smooth_tau)  # eq. 4
+    wz = d * p.omega_z * saturate(dz[..., 3] - dz[..., 2], p.band, p.smooth_tau)  # eq. 5
     return jnp.stack([vx, vy, wz], axis=-1)
 
 
@@ -117,7 +128,8 @@ def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
     ``size_contrast`` (the flanks' difference is lost in the noise) and shrinks while it is
     above (the side robots slide down the flanks), at most ``size_rate_m_s``, within
     [size_min_m, size_max_m] (a size outside it moves into it at that rate); off the feature
-    it holds. We size from the contrast rather than from the lateral differentials because
+    it holds (smoothed: the two blended by sigmoid((s - 1/2) / tau)). We size from the
+    contrast rather than from the lateral differentials because
     those vanish whenever the cluster is centred on its feature, whatever its size.
     """
     step_m = dt_s * p.size_rate_m_s
@@ -125,8 +137,11 @@ def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
     grown = size_m + step_m * jnp.clip(err, -1.0, 1.0)
     lo = jnp.minimum(p.size_min_m, size_m + step_m)
     hi = jnp.maximum(p.size_max_m, size_m - step_m)
-    adapt = (p.size_rate_m_s > 0) & (s > 0.5)
-    return jnp.where(adapt, jnp.clip(grown, lo, hi), size_m)
+    on = smooth.step(s - 0.5, p.smooth_tau)
+    law = jnp.clip(grown, lo, hi)
+    adapted = jnp.where(smooth.is_smooth(p.smooth_tau), size_m + on * (law - size_m),
+                        jnp.where(on > 0.5, law, size_m))
+    return jnp.where(p.size_rate_m_s > 0, adapted, size_m)
 
 
 def plane_gradient(xy: jax.Array, z: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -182,7 +197,7 @@ def plane_command(p: NavParams, xy: jax.Array, z: jax.Array, theta_c: jax.Array,
     climb = d * p.v_x[..., None] * saturate_vector(g * size_m[..., None], p.band)
     g_hat = saturate_vector(g, jnp.zeros_like(p.band))
     along = d * jnp.stack([-g_hat[..., 1], g_hat[..., 0]], axis=-1)
-    across = p.v_y * saturate(p.level - z_mean, p.band)
+    across = p.v_y * saturate(p.level - z_mean, p.band, p.smooth_tau)
     follow = p.v_x[..., None] * along + across[..., None] * g_hat
     v = jnp.where((p.primitive == CONTOUR)[..., None], follow, climb)
     c, s = jnp.cos(theta_c), jnp.sin(theta_c)  # world -> cluster frame
