@@ -89,6 +89,31 @@ def test_optimiser_finds_a_known_optimum_inside_the_intervals():
         assert np.isfinite(iv.inverse(x)) and iv.forward(jnp.float32(iv.inverse(x))) > x
 
 
+def test_tuner_finds_the_brute_force_optimum_of_a_simulated_objective():
+    # One parameter of the real smoothed objective (exp 4, 3 s, four fixed trials, fixed tau):
+    # its minimum by brute force over a grid, then the tuner's own loop (reparameterised Adam)
+    # from 0.45 m.
+    params, static = _short(3.0)
+    keys = tune.iteration_keys(0, 0, 4)
+    tau, names = jnp.float32(0.05), ("cluster_size",)
+
+    def loss(theta, tau_, i):
+        return tune.batch_objective(theta, tau_, keys, params, names, static, tune.Weights())
+
+    f = jax.jit(lambda x: loss(jnp.stack([x]), tau, 0)[0])
+    grid = np.arange(0.22, 0.6, 0.005)
+    values = np.array([float(f(jnp.float32(x))) for x in grid])
+    best = grid[np.argmin(values)]
+    assert 0.25 < best < 0.32  # an interior minimum (measured: 0.2775 m)
+    iv = tune.Interval("cluster_size", 0.2, math.inf)
+    tc = tune.TuneConfig(iterations=80, lr=0.05, warmup=3, tau0=0.05, tau_end=0.05)
+    u, hist = tune.optimise(loss, np.array([iv.inverse(0.45)], np.float32), tc,
+                            lambda u: jnp.stack([iv.forward(u[0])]))
+    x = float(iv.forward(jnp.asarray(u[0])))
+    assert abs(x - best) < 0.02  # from 0.17 m away; the bottom is flat
+    assert float(f(jnp.float32(x))) - values.min() < 2e-4 * values.min()
+
+
 @pytest.mark.parametrize("argv, words", [
     (["params=[s_off]"], ["params=s_off", "not continuous", "cluster_size, v_x"]),
     (["params=[speed]"], ["params=speed", "not a tunable parameter", "omega_z"]),
