@@ -615,6 +615,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         substeps=_substeps(sim),
         link_slots=int(math.ceil(sim.max_latency_s * sim.servo_hz)) + 1,
         n_band_modes=int(sim.n_band_modes), formation=str(sc.formation),
+        plane_laws=any(leg[0] != navigation.FEATURE for leg in legs(sc)),
     )
     return params, static
 

@@ -113,6 +113,8 @@ def end_leg(m: Metrics, leg: jax.Array, reached: jax.Array, last: jax.Array) -> 
     trial goes on and the tracking results are the last leg's."""
     m = m._replace(t_legs=jnp.where(reached & (jnp.arange(m.t_legs.shape[0]) == leg), m.t_goal,
                                     m.t_legs))
+    if m.t_legs.shape[0] == 1:  # one leg: nothing follows it (a shape, decided when tracing)
+        return m
     nan = jnp.float32(jnp.nan)
     fresh = m._replace(goal_reached=jnp.bool_(False), t_goal=nan, in_goal_steps=jnp.int32(0),
                        acquired=jnp.bool_(False), t_acquire=nan, n_track=jnp.int32(0),

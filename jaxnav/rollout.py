@@ -58,7 +58,9 @@ class Static:
         link_slots: longest command delay the link holds, in steps, plus one;
         n_band_modes: cosines in the print banding;
         formation: ``five`` (the paper's cluster) or ``triad`` (three robots), from
-            :data:`jaxnav.cluster.FORMATIONS`.
+            :data:`jaxnav.cluster.FORMATIONS`;
+        plane_laws: whether some leg may run extremum finding or contour following (else
+            the five robots' step computes the paper's laws alone, as fast as before).
     """
 
     n_steps: int = 1200
@@ -67,6 +69,7 @@ class Static:
     link_slots: int = 11
     n_band_modes: int = 8
     formation: str = "five"
+    plane_laws: bool = False
 
     @property
     def dt_s(self) -> float:
@@ -145,6 +148,8 @@ def at_leg(params: Params, leg: jax.Array) -> Params:
     first leg's are the scalar fields of ``params.nav`` and ``params.scenario`` themselves
     (so code that sets those sets the first leg), a later leg's come from
     ``params.scenario.legs``."""
+    if n_legs(params) == 1:  # a plain scenario (a shape: decided when tracing)
+        return params
     nav, sp = params.nav._asdict(), params.scenario._asdict()
     later = {}
     for k, col in params.scenario.legs._asdict().items():
@@ -177,19 +182,23 @@ def _goal(p: Params, f: cluster.Formation, pose: jax.Array, dist1_m: jax.Array, 
 
 
 def _law(p: Params, f: cluster.Formation, state: State, R_meas: jax.Array, z: jax.Array,
-         dt: float, first: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+         dt: float, first: jax.Array, plane_laws: bool
+         ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
     """The primitive's law on this step's readings: (s, pending steps, AN command (3,),
-    plane gradient (2,)). Extremum finding and contour following run with s = 1; the feature
-    laws (eqs. 3-7) need the five-robot cluster."""
-    theta_c = f.forward(R_meas)[2]
-    v_plane = navigation.plane_command(p.nav, R_meas[:, :2], z, theta_c, state.size_m)
+    plane gradient (2,), for the record). Extremum finding and contour following run with
+    s = 1; the feature laws (eqs. 3-7) need the five-robot cluster."""
     grad, _ = navigation.plane_gradient(R_meas[:, :2], z)
+    theta_c = f.forward(R_meas)[2]
     if f is not cluster.FIVE:
+        v_plane = navigation.plane_command(p.nav, R_meas[:, :2], z, theta_c, state.size_m)
         return jnp.float32(1.0), state.s_pending, v_plane, grad
     s, pending = supervisor.switch(p.nav, state.s, state.s_pending, z, dt, first)
+    v = navigation.command(p.nav, z, s)
+    if not plane_laws:
+        return s, pending, v, grad
+    v_plane = navigation.plane_command(p.nav, R_meas[:, :2], z, theta_c, state.size_m)
     feature = p.nav.primitive == navigation.FEATURE
-    v = jnp.where(feature, navigation.command(p.nav, z, s), v_plane)
-    return jnp.where(feature, s, 1.0), pending, v, grad
+    return jnp.where(feature, s, 1.0), pending, jnp.where(feature, v, v_plane), grad
 
 
 def _finite(tree) -> jax.Array:
@@ -228,7 +237,8 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     # State machine, AN law, cluster-space control (the first step has no history).
     first = state.t == 0
     z_nav = navigation.filtered(p.nav, state.z_filt, z, dt, first)
-    s, s_pending, v_cluster, grad = _law(p, f, state, R_meas, z_nav, dt, first)
+    s, s_pending, v_cluster, grad = _law(p, f, state, R_meas, z_nav, dt, first,
+                                         static.plane_laws)
     size = state.size_m
     R_dot, _ = cluster.resolved_rate(R_meas, v_cluster, size, p.gains, f)
     cmd = cluster.limit_speed(cluster.world_to_body(R_meas, R_dot), p.robot.v_max_m_s,

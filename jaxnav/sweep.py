@@ -311,11 +311,14 @@ def _build_grid(plan: Plan):
     cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
     built = [config.build(c) for c in cfgs]
     n_steps = max(s.n_steps for _, s in built)
-    shapes = {dataclasses.replace(s, n_steps=n_steps) for _, s in built}
+    if len({p.scenario.legs.primitive.shape for p, _ in built}) > 1:
+        raise ConfigError("sweep: the grid changes the number of a mission's legs "
+                          "(scenario.then); run those values as separate sweeps")
+    plane = any(s.plane_laws for _, s in built)  # one program: the plane laws if any needs them
+    shapes = {dataclasses.replace(s, n_steps=n_steps, plane_laws=plane) for _, s in built}
     if len(shapes) > 1:
-        raise ConfigError("sweep: the grid changes shape-setting keys (sim.*, scenario.formation); "
-                          "run those values "
-                         "as separate sweeps")
+        raise ConfigError("sweep: the grid changes shape-setting keys (sim.*, "
+                          "scenario.formation); run those values as separate sweeps")
     # Fields of other kinds or sizes pad to common shapes: the whole grid stays one program.
     fields = field.pad_to_common([p.field for p, _ in built])
     params = jax.tree.map(jnp.asarray, batch.stack(
