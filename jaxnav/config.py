@@ -582,13 +582,14 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
     cluster_size, duration_s = _effective(cfg, "cluster_size"), _effective(cfg, "duration_s")
     spec = _field_spec(cfg)
     fp = _field(spec)
+    mission = legs(sc)
     extra = dict(
         start_along_m=sc.start_along_m, start_lateral_m=sc.start_lateral_m,
         start_heading_rad=sc.start_heading_rad, formation_jitter_m=sc.formation_jitter_m,
         heading_jitter_rad=sc.heading_jitter_rad, goal_inset_m=sc.goal_inset_m,
         goal_radius_m=sc.goal_radius_m, hold_s=sc.hold_s, duration_s=float(duration_s),
         level_tol=sc.level_tol, primitive=navigation.PRIMITIVES[sc.primitive],
-        level=float(sc.level), then=tuple(legs(sc)[1:]),
+        level=float(sc.level), then=tuple(mission[1:]),
     )
     sp = _scenario(spec, float(sc.direction), float(sc.start_v), str(sc.goal),
                    tuple(sorted(extra.items())))
@@ -615,7 +616,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         substeps=_substeps(sim),
         link_slots=int(math.ceil(sim.max_latency_s * sim.servo_hz)) + 1,
         n_band_modes=int(sim.n_band_modes), formation=str(sc.formation),
-        plane_laws=any(leg[0] != navigation.FEATURE for leg in legs(sc)),
+        plane_laws=any(leg[0] != navigation.FEATURE for leg in mission),
     )
     return params, static
 

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav import cluster
+from jaxnav import cluster, navigation
 
 
 class Metrics(NamedTuple):
@@ -146,7 +146,7 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
     """
     track = _rms(m.track_sq, m.n_track)
     collapsed = ~jnp.isnan(m.t_collapse)
-    feature, contour = primitive == 0, primitive == 2  # navigation.FEATURE, CONTOUR
+    feature, contour = primitive == navigation.FEATURE, primitive == navigation.CONTOUR
     ok = ~m.out_of_bounds & ~m.diverged & ~collapsed
     nan = jnp.float32(jnp.nan)
     C = formation.forward(final_pose)
@@ -164,7 +164,7 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
         "min_separation_m": m.min_separation,
         "tracking_rms_m": jnp.where(feature, track, nan),
         "level_rms": jnp.where(contour, track, nan),
-        "extremum_dist_m": jnp.where(primitive == 1, m.goal_dist[1], nan),
+        "extremum_dist_m": jnp.where(primitive == navigation.EXTREMUM, m.goal_dist[1], nan),
         "t_acquire_s": m.t_acquire,
         "t_goal_s": m.t_goal,
         "n_switches": m.n_switches,

@@ -71,11 +71,12 @@ def ang_diff(a, b):
     return np.angle(np.exp(1j * (np.asarray(a, np.float64) - np.asarray(b, np.float64))))
 
 
-def assert_C_close(C, C_ref, atol=2e-5):
+def assert_C_close(C, C_ref, atol=2e-5, angle_idx=ANGLE_IDX):
+    """Cluster vectors equal: lengths plainly, the entries ``angle_idx`` modulo 2 pi."""
     C, C_ref = np.asarray(C, np.float64), np.asarray(C_ref, np.float64)
-    lin = [i for i in range(15) if i not in ANGLE_IDX]
+    lin = [i for i in range(C.shape[-1]) if i not in angle_idx]
     np.testing.assert_allclose(C[..., lin], C_ref[..., lin], atol=atol)
-    np.testing.assert_allclose(ang_diff(C[..., ANGLE_IDX], C_ref[..., ANGLE_IDX]), 0.0, atol=atol)
+    np.testing.assert_allclose(ang_diff(C[..., angle_idx], C_ref[..., angle_idx]), 0.0, atol=atol)
 
 
 def assert_R_close(R, R_ref, atol=2e-5):

@@ -10,6 +10,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import test_cluster
+from test_cluster import ang_diff
 
 from jaxnav import batch, cluster, config, field, navigation, scenario
 from jaxnav.config import ConfigError
@@ -54,15 +56,8 @@ def random_C(rng, k):
                            rng.uniform(-np.pi, np.pi, (k, 3))], -1)
 
 
-def ang_diff(a, b):
-    return np.angle(np.exp(1j * (np.asarray(a, np.float64) - np.asarray(b, np.float64))))
-
-
 def assert_C_close(C, C_ref, atol=2e-5):
-    C, C_ref = np.asarray(C, np.float64), np.asarray(C_ref, np.float64)
-    lin = [i for i in range(9) if i not in ANGLE_IDX]
-    np.testing.assert_allclose(C[..., lin], C_ref[..., lin], atol=atol)
-    np.testing.assert_allclose(ang_diff(C[..., ANGLE_IDX], C_ref[..., ANGLE_IDX]), 0.0, atol=atol)
+    test_cluster.assert_C_close(C, C_ref, atol, ANGLE_IDX)
 
 
 def f32(a):
