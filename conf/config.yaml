@@ -26,4 +26,5 @@ sim:
   servo_hz: 10.0        # Section II-D / III: "approximately 10 Hz" servo rate
   robot_hz: 100.0       # robot-level PID and motor integration rate (ours; above the servo rate)
   max_latency_s: 1.0    # longest command delay the link can hold (Section IV-E: "up to 1 sec")
+  max_tracking_delay_s: 0.5  # longest tracking delay the pose history holds (ours)
   n_band_modes: 8       # cosines in the print banding

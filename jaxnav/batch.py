@@ -2,19 +2,42 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import rollout
+from jaxnav import field, rollout
+from jaxnav.config import ConfigError
 from jaxnav.rollout import Params, Static
 
 
 def stack(trees: list) -> Params:
     """Stack pytrees with equal structure along a new leading (batch) axis."""
     return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *trees)
+
+
+def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
+    """One program for grid points built apart: their Params stacked along a grid axis
+    (fields padded to common shapes) and the Static that serves them all (the longest trial,
+    the plane laws and the testbed effects if any point needs them). Raises
+    :class:`jaxnav.config.ConfigError` when the points differ in a shape-setting key."""
+    if len({p.scenario.legs.primitive.shape for p, _ in built}) > 1:
+        raise ConfigError("sweep: the grid changes the number of a mission's legs "
+                          "(scenario.then); run those values as separate sweeps")
+    common = dict(n_steps=max(s.n_steps for _, s in built),
+                  plane_laws=any(s.plane_laws for _, s in built),
+                  testbed=any(s.testbed for _, s in built))
+    shapes = {dataclasses.replace(s, **common) for _, s in built}
+    if len(shapes) > 1:
+        raise ConfigError("sweep: the grid changes shape-setting keys (sim.*, "
+                          "scenario.formation); run those values as separate sweeps")
+    fields = field.pad_to_common([p.field for p, _ in built])
+    params = jax.tree.map(jnp.asarray, stack(
+        [p._replace(field=f) for (p, _), f in zip(built, fields, strict=True)]))
+    return params, shapes.pop()
 
 
 def broadcast(params: Params, n: int) -> Params:

@@ -93,6 +93,7 @@ class ScenarioConfig:
     # jaxnav.scenario.
     then: list[Any] = dataclasses.field(default_factory=list)
     goal: str = _param("saddle", Allowed(choices=("saddle", "end", "extremum", "none")))
+    goal_saddle: int = _param(1, AT_LEAST_1)  # goal=saddle: the n-th saddle along the travel
     goal_inset_m: float = _param(1.2, NON_NEGATIVE)
     goal_radius_m: float = _param(0.15, POSITIVE)
     hold_s: float = _param(5.0, NON_NEGATIVE)
@@ -136,6 +137,12 @@ class NoiseConfig:
     dropout_prob: float = _param(0.0, PROBABILITY)
     latency_s: float = _param(0.0, NON_NEGATIVE)
     latency_jitter_s: float = _param(0.0, NON_NEGATIVE)
+    # Beyond the paper's list (its testbed has them; see jaxnav/sensing.py, omnidrive.py).
+    footprint_m: float = _param(0.0, NON_NEGATIVE)
+    tracking_delay_s: float = _param(0.0, NON_NEGATIVE)
+    wheel_radius_sigma: float = _param(0.0, Allowed(0.0, 0.2))
+    motor_gain_sigma: float = _param(0.0, Allowed(0.0, 0.5))
+    slip_sigma: float = _param(0.0, Allowed(0.0, 0.5))
 
 
 @dataclasses.dataclass
@@ -179,6 +186,7 @@ class SimConfig:
     servo_hz: float = _param(10.0, POSITIVE)
     robot_hz: float = _param(100.0, POSITIVE)
     max_latency_s: float = _param(1.0, NON_NEGATIVE)
+    max_tracking_delay_s: float = _param(0.5, NON_NEGATIVE)
     n_band_modes: int = _param(8, AT_LEAST_1)
 
 
@@ -256,6 +264,11 @@ def validate(cfg: DictConfig) -> None:
             f"noise.latency_s={nz.latency_s:g} (+ latency_jitter_s={nz.latency_jitter_s:g}): "
             f"longer than the link holds (sim.max_latency_s={sim.max_latency_s:g}); the delay "
             f"must be <= sim.max_latency_s (raise it to simulate longer delays)")
+    if nz.tracking_delay_s > sim.max_tracking_delay_s + 1e-9:
+        raise ConfigError(
+            f"noise.tracking_delay_s={nz.tracking_delay_s:g}: longer than the pose history "
+            f"holds (sim.max_tracking_delay_s={sim.max_tracking_delay_s:g}); it must be <= "
+            f"sim.max_tracking_delay_s (raise it to simulate longer delays)")
     if nz.banding_wavelength_min_m > nz.banding_wavelength_max_m:
         raise ConfigError(
             f"noise.banding_wavelength_min_m={nz.banding_wavelength_min_m:g}: above "
@@ -575,6 +588,12 @@ def _scenario(spec: str, direction: float, start_v: float, goal: str, items: tup
         raise ConfigError(f"scenario.start_v={start_v:g}, scenario.goal={goal}: {err}") from err
 
 
+# The noise keys beyond the paper's list; any of them above zero traces their code
+# (rollout.Static.testbed).
+TESTBED_EFFECTS = ("footprint_m", "tracking_delay_s", "wheel_radius_sigma", "motor_gain_sigma",
+                   "slip_sigma")
+
+
 def build(cfg: DictConfig) -> tuple[Params, Static]:
     """Params (array leaves) and Static (shapes) of one composed config."""
     sc, nz, rb, ct, sim = cfg.scenario, cfg.noise, cfg.robot, cfg.controller, cfg.sim
@@ -589,7 +608,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         heading_jitter_rad=sc.heading_jitter_rad, goal_inset_m=sc.goal_inset_m,
         goal_radius_m=sc.goal_radius_m, hold_s=sc.hold_s, duration_s=float(duration_s),
         level_tol=sc.level_tol, primitive=navigation.PRIMITIVES[sc.primitive],
-        level=float(sc.level), then=tuple(mission[1:]),
+        level=float(sc.level), then=tuple(mission[1:]), goal_saddle=int(sc.goal_saddle),
     )
     sp = _scenario(spec, float(sc.direction), float(sc.start_v), str(sc.goal),
                    tuple(sorted(extra.items())))
@@ -602,6 +621,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
                                  nz.tracking_sigma_theta_rad], f32),
         dropout_prob=f32(nz.dropout_prob), latency_s=f32(nz.latency_s),
         latency_jitter_s=f32(nz.latency_jitter_s),
+        **{k: f32(nz[k]) for k in TESTBED_EFFECTS},
     )
     robot = omnidrive.RobotParams(**{k: f32(rb[k]) for k in omnidrive.RobotParams._fields})
     from_scenario = {"direction": f32(sc.direction), "level": f32(sc.level),
@@ -615,8 +635,10 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         n_steps=int(round(float(duration_s) * sim.servo_hz)), servo_hz=float(sim.servo_hz),
         substeps=_substeps(sim),
         link_slots=int(math.ceil(sim.max_latency_s * sim.servo_hz)) + 1,
+        track_slots=int(math.floor(sim.max_tracking_delay_s * sim.servo_hz + 1e-9)) + 2,
         n_band_modes=int(sim.n_band_modes), formation=str(sc.formation),
         plane_laws=any(leg[0] != navigation.FEATURE for leg in mission),
+        testbed=any(nz[k] > 0 for k in TESTBED_EFFECTS),
     )
     return params, static
 

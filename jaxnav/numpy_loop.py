@@ -76,7 +76,8 @@ class NPParams(NamedTuple):
     ``stat_y`` (6,): coefficients (ascending powers of v) of the stationarity polynomial
     ``base + X stat_x + Y stat_y``; ``stat_deg``: its degree (5, 3 or 1).
     Noise: ``sensor_sigma, banding_sigma`` [scalar units], ``quantize`` (0/1),
-    ``tracking_sigma`` (3,) [m, m, rad], ``dropout_prob``, ``latency_s, latency_jitter_s`` [s].
+    ``tracking_sigma`` (3,) [m, m, rad], ``dropout_prob``, ``latency_s, latency_jitter_s`` [s],
+    ``footprint_m`` [m], ``tracking_delay_s`` [s], ``slip_sigma`` (relative).
     Robot: ``wheel_radius_m, base_radius_m, motor_tau_s`` [m, m, s], ``wheel_speed_max``
     [rad/s], ``kp, ki, kd``, ``counts_per_rev``, ``v_max`` [m/s], ``omega_max`` [rad/s],
     ``wheel_matrix`` (3, 3) body velocity -> wheel speeds, ``wheel_matrix_inv`` (3, 3).
@@ -113,6 +114,9 @@ class NPParams(NamedTuple):
     dropout_prob: float
     latency_s: float
     latency_jitter_s: float
+    footprint_m: float
+    tracking_delay_s: float
+    slip_sigma: float
     wheel_radius_m: float
     base_radius_m: float
     motor_tau_s: float
@@ -179,7 +183,8 @@ def params_from(params: Any, static: Any) -> NPParams:
         sensor_sigma=_f(nz.sensor_sigma), banding_sigma=_f(nz.banding_sigma),
         quantize=_f(nz.quantize), tracking_sigma=_a(nz.tracking_sigma),
         dropout_prob=_f(nz.dropout_prob), latency_s=_f(nz.latency_s),
-        latency_jitter_s=_f(nz.latency_jitter_s),
+        latency_jitter_s=_f(nz.latency_jitter_s), footprint_m=_f(nz.footprint_m),
+        tracking_delay_s=_f(nz.tracking_delay_s), slip_sigma=_f(nz.slip_sigma),
         wheel_radius_m=r, base_radius_m=L, motor_tau_s=_f(rb.motor_tau_s),
         wheel_speed_max=_f(rb.wheel_speed_max_rad_s), kp=_f(rb.kp), ki=_f(rb.ki), kd=_f(rb.kd),
         counts_per_rev=_f(rb.counts_per_rev), v_max=_f(rb.v_max_m_s),
@@ -207,6 +212,9 @@ class NPState(NamedTuple):
         link_arrive: (L, 5) int64 step each arrives (NEVER if lost);
         applied: (5, 3) command each robot executes; applied_sent: (5,) int64 its send step.
         band_k, band_phase: (K,) print banding wavenumbers [rad/m] and phases [rad].
+        wheel_scale, motor_scale: (5, 3) each wheel's radius and motor gain over nominal
+            (drawn by the engine at the trial's start; ones without its testbed effects).
+        history: (H, 5, 3) true poses of the last steps, newest first (the tracking delay).
         in_goal_steps (int), goal_reached, out_of_bounds, diverged (bool): termination.
         s, z (5,), v_cluster (3,), cmd (5, 3), tracking_err_m: the last step's controller
             state, readings [scalar units], AN command, robot commands and robot 1's
@@ -226,6 +234,9 @@ class NPState(NamedTuple):
     applied_sent: np.ndarray
     band_k: np.ndarray
     band_phase: np.ndarray
+    wheel_scale: np.ndarray
+    motor_scale: np.ndarray
+    history: np.ndarray
     in_goal_steps: int
     goal_reached: bool
     out_of_bounds: bool
@@ -247,6 +258,9 @@ def state_from(engine_state: Any) -> NPState:
         link_cmd=_a(lk.cmd), link_arrive=np.array(np.asarray(lk.arrive), np.int64),
         applied=_a(lk.applied), applied_sent=np.array(np.asarray(lk.applied_sent), np.int64),
         band_k=_a(st.band.wavenumber), band_phase=_a(st.band.phase),
+        wheel_scale=np.ones((N_ROBOTS, 3)) if st.hw is None else _a(st.hw.wheel_scale),
+        motor_scale=np.ones((N_ROBOTS, 3)) if st.hw is None else _a(st.hw.motor_scale),
+        history=_a(st.pose)[None] if st.pose_hist is None else _a(st.pose_hist),
         in_goal_steps=int(np.asarray(m.in_goal_steps)),
         goal_reached=bool(np.asarray(m.goal_reached)),
         out_of_bounds=bool(np.asarray(m.out_of_bounds)), diverged=bool(np.asarray(m.diverged)),
@@ -310,8 +324,10 @@ def read(p: NPParams, state: NPState, z_true: np.ndarray, xy: np.ndarray,
     then sensor noise ``sensor_sigma * eps`` in grey, saturation, back to scalar units."""
     band = 0.0
     if len(state.band_k):
-        amp = p.banding_sigma * np.sqrt(2.0 / len(state.band_k))
-        band = amp * np.cos(np.outer(xy[:, 1], state.band_k) + state.band_phase).sum(axis=1)
+        # A Gaussian spot of std footprint_m averages cos(k y) to exp(-(k footprint_m)^2/2) of it.
+        amp = p.banding_sigma * np.sqrt(2.0 / len(state.band_k)) * np.exp(
+            -0.5 * (state.band_k * p.footprint_m) ** 2)
+        band = (amp * np.cos(np.outer(xy[:, 1], state.band_k) + state.band_phase)).sum(axis=1)
     grey_per_unit = (p.grey_max - p.grey_min) / (p.z_hi - p.z_lo)
     grey = p.grey_min + (z_true + band - p.z_lo) * grey_per_unit
     res = p.grey_res * p.quantize
@@ -423,10 +439,25 @@ def _link(p: NPParams, state: NPState, cmd: np.ndarray, u_drop: np.ndarray,
     return ring, arrive, applied, applied_sent
 
 
-def _drive(p: NPParams, state: NPState, v_body: np.ndarray):
+def tracked(p: NPParams, history: np.ndarray) -> np.ndarray:
+    """The poses (5, 3) the tracking system reports: the true poses ``tracking_delay_s``
+    ago, from ``history`` (newest first), linear between servo steps, headings unwrapped."""
+    lag = p.tracking_delay_s / p.dt
+    if lag == 0:
+        return history[0]
+    k = min(int(np.floor(lag)), len(history) - 2)
+    frac = min(lag - k, 1.0)
+    out = (1.0 - frac) * history[k] + frac * history[k + 1]
+    out[:, 2] = history[k][:, 2] + frac * wrap(history[k + 1][:, 2] - history[k][:, 2])
+    return out
+
+
+def _drive(p: NPParams, state: NPState, v_body: np.ndarray, slip: np.ndarray):
     """Hold body-frame commands (5, 3) for one servo period in ``substeps`` robot steps:
     per wheel PID (anti-windup) on the encoder estimate, first-order motor (exact
-    discretisation), encoder counts, forward kinematics, midpoint-heading pose update."""
+    discretisation, the wheel's own gain), encoder counts, forward kinematics with each
+    wheel's own radius, the period's slip factors (5, 3) on the body velocity,
+    midpoint-heading pose update."""
     dt = p.dt / p.substeps
     decay = 1.0 - np.exp(-dt / p.motor_tau_s)
     w_ref = v_body @ p.wheel_matrix.T
@@ -440,7 +471,7 @@ def _drive(p: NPParams, state: NPState, v_body: np.ndarray):
         u = np.clip(u_raw, -1.0, 1.0)
         hold = (u != u_raw) & (np.sign(err) == np.sign(u_raw))
         integral = np.where(hold, integral, trial)
-        new_speed = speed + decay * (p.wheel_speed_max * u - speed)
+        new_speed = speed + decay * (p.wheel_speed_max * state.motor_scale * u - speed)
         mean = 0.5 * (speed + new_speed)
         new_angle = angle + mean * dt
         if per_count:
@@ -449,7 +480,7 @@ def _drive(p: NPParams, state: NPState, v_body: np.ndarray):
         else:
             w_est = (new_angle - angle) / dt
         speed, angle, prev_err = new_speed, new_angle, err
-        v = mean @ p.wheel_matrix_inv.T  # (5, 3) body velocity
+        v = slip * ((mean * state.wheel_scale) @ p.wheel_matrix_inv.T)  # (5, 3) body velocity
         mid = pose[:, 2] + 0.5 * v[:, 2] * dt
         c, s = np.cos(mid), np.sin(mid)
         pose[:, 0] += (c * v[:, 0] - s * v[:, 1]) * dt
@@ -473,6 +504,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     eps_track = rng.standard_normal((N_ROBOTS, 3))
     eps_sense = rng.standard_normal(N_ROBOTS)
     u_drop, u_jit = rng.random(N_ROBOTS), rng.random(N_ROBOTS)
+    # Drawn only when on, so that the streams of a model without slip stay as they were.
+    slip = 1.0 + p.slip_sigma * rng.standard_normal((N_ROBOTS, 3)) if p.slip_sigma else 1.0
     active = not (state.goal_reached or state.out_of_bounds or state.diverged) and (
         state.t * p.dt < p.duration_s)
 
@@ -480,7 +513,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     xy = state.pose[:, :2]
     z_true, dist_m, v_near = value_and_distance(p, xy)
     z = read(p, state, z_true, xy, eps_sense)
-    R_meas = state.pose + p.tracking_sigma * eps_track
+    history = np.concatenate([state.pose[None], state.history[:-1]])
+    R_meas = tracked(p, history) + p.tracking_sigma * eps_track
     d = p.direction
     on_feature = d * (z[0] - z[1]) > p.margin and d * (z[0] - z[2]) > p.margin
     s = 1.0 if on_feature else p.s_off
@@ -515,7 +549,7 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
 
     # Servo link and robots.
     ring, arrive, applied, applied_sent = _link(p, state, cmd, u_drop, u_jit)
-    pose, speed_w, angle, integral, prev_err, w_est = _drive(p, state, applied)
+    pose, speed_w, angle, integral, prev_err, w_est = _drive(p, state, applied, slip)
     ok = all(np.isfinite(a).all() for a in (pose, speed_w, angle, integral, prev_err, w_est,
                                             applied))
     diverged = state.diverged or (active and not ok)
@@ -526,7 +560,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
         return state._replace(**outputs)
     return state._replace(pose=pose, speed=speed_w, angle=angle, integral=integral,
                           prev_err=prev_err, w_est=w_est, link_cmd=ring, link_arrive=arrive,
-                          applied=applied, applied_sent=applied_sent, **outputs)
+                          applied=applied, applied_sent=applied_sent, history=history,
+                          **outputs)
 
 
 def run(p: NPParams, init_state: NPState, n_steps: int, rng: np.random.Generator

@@ -5,6 +5,12 @@ closes a PID loop per wheel on an encoder estimate of the wheel speed, drives a 
 motor with saturated voltage, and moves by the forward kinematics of the wheel speeds that
 result. All of it runs at the robot rate, ``substeps`` times per 10 Hz servo step.
 
+Two imperfections of real robots, each off at zero (see :class:`Hardware`): robots that differ
+from one another, drawn once per trial (each wheel's effective radius and each motor's gain off
+the nominal values the robot's own controller assumes, so that a robot drives a little faster
+or slower than commanded), and wheel slip, a random relative error of each robot's body
+velocity, drawn anew every servo period.
+
 Wheel j sits at angle ``alpha_j = alpha_0 + 2 pi j / 3`` on a circle of radius L (the base
 radius) and rolls tangentially, so its rim speed is
 ``r w_j = -sin(alpha_j) v_x + cos(alpha_j) v_y + L omega``.
@@ -46,6 +52,42 @@ class RobotParams(NamedTuple):
     counts_per_rev: jax.Array
     v_max_m_s: jax.Array
     omega_max_rad_s: jax.Array
+
+
+class Hardware(NamedTuple):
+    """One trial's robots as built, each (..., n, 3): robots x wheels.
+
+    Attributes:
+        wheel_scale: effective wheel radius over the nominal ``wheel_radius_m`` (worn or
+            compressed tyres, a wheel's contact point): rim speed is ``w r wheel_scale``.
+        motor_scale: motor gain over the nominal (free speed at full voltage is
+            ``wheel_speed_max_rad_s motor_scale``).
+    """
+
+    wheel_scale: jax.Array
+    motor_scale: jax.Array
+
+
+def nominal_hardware(shape: tuple[int, ...]) -> Hardware:
+    """Robots exactly as designed: every scale 1."""
+    one = jnp.ones(shape + (3,))
+    return Hardware(one, one)
+
+
+def draw_hardware(wheel_radius_sigma: jax.Array, motor_gain_sigma: jax.Array, key: jax.Array,
+                  n_robots: int) -> Hardware:
+    """Each wheel's radius and motor gain off nominal by relative Gaussian errors of the
+    given stds, independently per robot and wheel (exactly nominal at zero)."""
+    k_r, k_m = jax.random.split(key)
+    shape = (n_robots, 3)
+    return Hardware(1.0 + wheel_radius_sigma * jax.random.normal(k_r, shape),
+                    1.0 + motor_gain_sigma * jax.random.normal(k_m, shape))
+
+
+def draw_slip(slip_sigma: jax.Array, key: jax.Array, n_robots: int) -> jax.Array:
+    """(n, 3) factors on each robot's body velocity (v_x, v_y, omega) for one servo period:
+    ``1 + slip_sigma N(0, 1)`` (exactly 1 at zero)."""
+    return 1.0 + slip_sigma * jax.random.normal(key, (n_robots, 3))
 
 
 class WheelState(NamedTuple):
@@ -104,8 +146,11 @@ def _inverse_cols(p: RobotParams, v: Cols, k: Constants) -> Cols:
                  / p.wheel_radius_m for j in range(3))
 
 
-def _forward_cols(p: RobotParams, w: Cols, k: Constants) -> Cols:
+def _forward_cols(p: RobotParams, w: Cols, k: Constants, rim_scale: Cols | None = None) -> Cols:
+    """Body velocity from wheel speeds; ``rim_scale``: each wheel's radius over nominal."""
     rim = [wj * p.wheel_radius_m for wj in w]
+    if rim_scale is not None:
+        rim = [r * c for r, c in zip(rim, rim_scale, strict=True)]
     vx = -(2.0 / 3.0) * sum(k.sin_a[..., j] * rim[j] for j in range(3))
     vy = (2.0 / 3.0) * sum(k.cos_a[..., j] * rim[j] for j in range(3))
     return vx, vy, sum(rim) / (3.0 * p.base_radius_m)
@@ -143,8 +188,9 @@ def _encoder_speed(p: RobotParams, angle_old: jax.Array, angle_new: jax.Array,
 
 
 def _wheel_step(p: RobotParams, k: Constants, dt: jax.Array, speed, angle, integral, prev_err,
-                w_ref, w_est):
-    """PID, motor and encoder of one wheel column (each argument (..., 5))."""
+                w_ref, w_est, w_max):
+    """PID, motor and encoder of one wheel column (each argument (..., 5); ``w_max`` the
+    motors' free speed [rad/s])."""
     err = w_ref - w_est
     new_integral = integral + err * dt
     u_raw = p.kp * err + p.ki * new_integral + p.kd * (err - prev_err) / dt
@@ -153,7 +199,7 @@ def _wheel_step(p: RobotParams, k: Constants, dt: jax.Array, speed, angle, integ
     new_integral = jnp.where((u != u_raw) & (jnp.sign(err) == jnp.sign(u_raw)), integral,
                              new_integral)
     # Exact discretisation of tau dw/dt = w_max u - w (stable for any dt).
-    new_speed = speed + k.decay * (p.wheel_speed_max_rad_s * u - speed)
+    new_speed = speed + k.decay * (w_max * u - speed)
     mean_speed = 0.5 * (speed + new_speed)
     new_angle = angle + mean_speed * dt
     w_est = _encoder_speed(p, angle, new_angle, dt)
@@ -161,12 +207,19 @@ def _wheel_step(p: RobotParams, k: Constants, dt: jax.Array, speed, angle, integ
 
 
 def _substep_cols(p: RobotParams, k: Constants, dt: jax.Array, pose: Cols, wheels: WheelState,
-                  w_ref: Cols, w_est: Cols, heading_cs: tuple[jax.Array, jax.Array]):
-    """:func:`robot_substep` on columns (``wheels`` holds a Cols per field)."""
-    out = [_wheel_step(p, k, dt, *(f[j] for f in wheels), w_ref[j], w_est[j])
+                  w_ref: Cols, w_est: Cols, heading_cs: tuple[jax.Array, jax.Array],
+                  hw: Hardware | None = None, slip: Cols | None = None):
+    """:func:`robot_substep` on columns (``wheels`` holds a Cols per field; ``hw`` a Cols
+    per field, ``slip`` the body-velocity factors)."""
+    w_max = ([p.wheel_speed_max_rad_s] * 3 if hw is None
+             else [p.wheel_speed_max_rad_s * c for c in hw.motor_scale])
+    out = [_wheel_step(p, k, dt, *(f[j] for f in wheels), w_ref[j], w_est[j], w_max[j])
            for j in range(3)]
     new_wheels = WheelState(*zip(*(o[0] for o in out), strict=True))
-    vx, vy, om = _forward_cols(p, tuple(o[1] for o in out), k)
+    vx, vy, om = _forward_cols(p, tuple(o[1] for o in out), k,
+                               None if hw is None else hw.wheel_scale)
+    if slip is not None:
+        vx, vy, om = vx * slip[0], vy * slip[1], om * slip[2]
     # Midpoint rule in the heading: turn half the substep's angle, move, turn the other half.
     # The turn is small, so its rotation comes from a series rather than sin and cos.
     half_c, half_s = small_rotation(0.5 * om * dt)
@@ -210,9 +263,14 @@ def robot_substep(
 
 def drive(
     p: RobotParams, pose: jax.Array, wheels: WheelState, w_est: jax.Array,
-    v_body_cmd: jax.Array, dt_servo: jax.Array, substeps: int
+    v_body_cmd: jax.Array, dt_servo: jax.Array, substeps: int,
+    hw: Hardware | None = None, slip: jax.Array | None = None,
 ) -> tuple[jax.Array, WheelState, jax.Array]:
     """Hold a body-frame command (..., 5, 3) for one servo period, ``substeps`` robot steps.
+
+    ``hw``: the trial's robots as built (default: nominal); ``slip``: (..., 5, 3) factors on
+    each robot's body velocity during this period (default: none). The robots' own
+    controllers (the inverse kinematics, the PID) assume the nominal values.
 
     The heading is wrapped once at the end of the period, not at every substep, and its sine
     and cosine are taken once at the start: substeps turn them by small rotations.
@@ -220,9 +278,11 @@ def drive(
     dt = dt_servo / substeps
     k = constants(p, dt)
     w_ref = _inverse_cols(p, _cols(v_body_cmd), k)
+    hw_cols = None if hw is None else Hardware(*map(_cols, hw))
+    slip_cols = None if slip is None else _cols(slip)
 
     def body(carry, _):
-        return _substep_cols(p, k, dt, *carry[:2], w_ref, *carry[2:]), None
+        return _substep_cols(p, k, dt, *carry[:2], w_ref, *carry[2:], hw_cols, slip_cols), None
 
     x, y, theta = _cols(pose)
     carry = ((x, y, theta), WheelState(*map(_cols, wheels)), _cols(w_est),

@@ -56,20 +56,29 @@ class Static:
         n_steps: servo steps per trial; servo_hz: servo rate [Hz];
         substeps: robot steps per servo step (robot rate = servo_hz * substeps);
         link_slots: longest command delay the link holds, in steps, plus one;
+        track_slots: servo steps of true poses kept for the tracking delay (the longest
+            delay, in whole steps, plus two);
         n_band_modes: cosines in the print banding;
         formation: ``five`` (the paper's cluster) or ``triad`` (three robots), from
             :data:`jaxnav.cluster.FORMATIONS`;
         plane_laws: whether some leg may run extremum finding or contour following (else
-            the five robots' step computes the paper's laws alone, as fast as before).
+            the five robots' step computes the paper's laws alone, as fast as before);
+        testbed: whether some trial has one of the effects beyond the paper's list (sensor
+            footprint, tracking delay, robot-to-robot differences, wheel slip). Else their
+            code is not traced and the step is the one without them, bit for bit: XLA
+            contracts products into fused multiply-adds, so even a factor of exactly 1 in a
+            product would move last bits.
     """
 
     n_steps: int = 1200
     servo_hz: float = 10.0
     substeps: int = 10
     link_slots: int = 11
+    track_slots: int = 2
     n_band_modes: int = 8
     formation: str = "five"
     plane_laws: bool = False
+    testbed: bool = False
 
     @property
     def dt_s(self) -> float:
@@ -89,6 +98,10 @@ class State(NamedTuple):
     w_est: jax.Array  # (n, 3) encoder wheel-speed estimates [rad/s]
     link: network.Link
     band: sensing.Banding  # fixed for the trial
+    # With Static.testbed (else None): the trial's robots as built (fixed for the trial), and
+    # (track_slots, n, 3) true poses of the last steps, newest first (the tracking delay).
+    hw: omnidrive.Hardware | None
+    pose_hist: jax.Array | None
     metrics: metrics.Metrics
     z_filt: jax.Array  # (n,) filtered readings the laws used at the last step
     s: jax.Array  # controller state of the last step
@@ -117,21 +130,30 @@ class Record(NamedTuple):
     leg: jax.Array  # int32, the mission's leg of the step
 
 
-def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """A trial key -> (initial-condition key, per-step noise key, print-banding key)."""
-    return tuple(jax.random.fold_in(key, i) for i in range(3))
+def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+    """A trial key -> (initial-condition key, per-step noise key, print-banding key, robot
+    hardware key)."""
+    return tuple(jax.random.fold_in(key, i) for i in range(4))
+
+
+# fold_in(key, n) hashes the counter pair (0, n) and split(key, 3) the pairs (0, 3), (1, 4),
+# (2, 5): a stream folded in with n >= 6 is independent of the step's other three.
+_SLIP_STREAM = 6
 
 
 def init(params: Params, key: jax.Array, static: Static) -> State:
-    """Initial state of one trial from its key (initial pose and banding)."""
-    init_key, _, band_key = split_key(key)
-    f = static.cluster
+    """Initial state of one trial from its key (initial pose, banding, robot hardware)."""
+    init_key, _, band_key, hw_key = split_key(key)
+    f, nz = static.cluster, params.noise
     pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, init_key, f)
-    band = sensing.draw_banding(params.noise, band_key, static.n_band_modes)
-    n = f.n_robots
+    band = sensing.draw_banding(nz, band_key, static.n_band_modes, footprint=static.testbed)
+    n, on = f.n_robots, static.testbed
     return State(
         t=jnp.int32(0), pose=pose, wheels=omnidrive.init_wheels((n,)), w_est=jnp.zeros((n, 3)),
         link=network.init_link(static.link_slots, n), band=band,
+        hw=omnidrive.draw_hardware(nz.wheel_radius_sigma, nz.motor_gain_sigma, hw_key, n)
+        if on else None,
+        pose_hist=sensing.init_history(pose, static.track_slots) if on else None,
         metrics=metrics.init_metrics(f, n_legs(params)), z_filt=jnp.zeros(n),
         s=jnp.float32(1.0), s_pending=jnp.int32(0),
         size_m=jnp.asarray(params.cluster_size, jnp.float32), leg=jnp.int32(0),
@@ -233,7 +255,9 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     xy = state.pose[:, :2]
     z_true, dist_m, v_near = field.value_and_projection(p.field, xy)
     z = sensing.read(p.field, p.noise, state.band, z_true, xy, k_sense)
-    R_meas = sensing.track(p.noise, state.pose, k_track)
+    pose_seen, pose_hist = (sensing.delayed(p.noise, state.pose_hist, state.pose, dt)
+                            if static.testbed else (state.pose, None))
+    R_meas = sensing.track(p.noise, pose_seen, k_track)
     # State machine, AN law, cluster-space control (the first step has no history).
     first = state.t == 0
     z_nav = navigation.filtered(p.nav, state.z_filt, z, dt, first)
@@ -267,10 +291,13 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     leg = state.leg + (reached & ~last).astype(jnp.int32)
     # Servo link and robots.
     link = network.send(p.noise, state.link, cmd, state.t, dt, k_link)
+    slip = (omnidrive.draw_slip(p.noise.slip_sigma, jax.random.fold_in(key, _SLIP_STREAM),
+                                f.n_robots) if static.testbed else None)
     pose, wheels, w_est = omnidrive.drive(p.robot, state.pose, state.wheels, state.w_est,
-                                          link.applied, jnp.float32(dt), static.substeps)
-    moved = State(state.t + 1, pose, wheels, w_est, link, state.band, m, z_nav, s, s_pending,
-                  navigation.next_size(p.nav, size, z_nav, s, dt), leg)
+                                          link.applied, jnp.float32(dt), static.substeps,
+                                          state.hw, slip)
+    moved = State(state.t + 1, pose, wheels, w_est, link, state.band, state.hw, pose_hist, m,
+                  z_nav, s, s_pending, navigation.next_size(p.nav, size, z_nav, s, dt), leg)
     ok = _finite((pose, wheels, w_est, link.applied))  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))
     move = active & ~_stops(p, m) & ok
@@ -294,7 +321,7 @@ def rollout(params: Params, key: jax.Array, static: Static, record: bool = False
     of K steps into the next (values unchanged); gradients of a closed loop of steep smoothed
     switches grow exponentially with the horizon, and a window bounds that growth.
     """
-    _, noise_key, _ = split_key(key)
+    noise_key = split_key(key)[1]
     return rollout_from(params, init(params, key, static), noise_key, static, record, remat,
                         truncate)
 

@@ -131,23 +131,43 @@ def end_goal(fp: field.FieldParams, start_v: float, sign: float, inset_m: float)
     return float(v[max(first_out - 1, 0)])
 
 
+def _minima(z: np.ndarray, tol: float) -> list[int]:
+    """Indices of the successive minima of a profile ``z``: each is the lowest point of a
+    descent that the profile later climbs ``tol`` above (float32 wiggles are not extrema)."""
+    out, lo, hi, falling = [], 0, 0, True
+    for i in range(1, len(z)):
+        if falling:
+            if z[i] < z[lo]:
+                lo = i
+            elif z[i] > z[lo] + tol:
+                out.append(lo)
+                falling, hi = False, i
+        elif z[i] > z[hi]:
+            hi = i
+        elif z[i] < z[hi] - tol:
+            falling, lo = True, i
+    return out
+
+
 def saddle_goal(fp: field.FieldParams, start_v: float, sign: float,
-                direction: float) -> np.ndarray:
-    """The saddle the travel from ``start_v`` leads to: the first extremum of z along the
-    centerline in the direction of travel, snapped to the nearest saddle the critical-point
-    finder returns."""
+                direction: float, nth: int = 1) -> np.ndarray:
+    """The saddle the travel from ``start_v`` leads to: the ``nth`` minimum of z along the
+    centerline in the direction of travel (descending a ridge, ascending a trench: the first
+    is where the primitive stops; a later one is reached only by crossing the rise between),
+    snapped to the nearest saddle the critical-point finder returns."""
     v = start_v + sign * np.arange(0.0, 10.0, 1e-3)
     pts = np.asarray(field.centerline_point(fp, jnp.asarray(v, jnp.float32)))
     on = np.all(np.abs(pts) <= float(fp.half_size_m), axis=1) & _on_line(fp, v)
     v, pts = v[on.cumprod().astype(bool)], pts[on.cumprod().astype(bool)]
     z = direction * _centerline_z(fp, v)  # descending a ridge or ascending a trench lowers it
-    run_min = np.minimum.accumulate(z)
-    rising = np.nonzero(z > run_min + 1e-4)[0]  # tolerance: float32 wiggles are not extrema
+    minima = _minima(z, 1e-4)
     cp = field.critical_points(fp)
     saddles = cp.xy_m[cp.kind == "saddle"]
-    if len(rising) == 0 or len(saddles) == 0:
-        raise ValueError("scenario: goal='saddle' but the travel from start_v meets no saddle")
-    target = pts[np.argmin(z[: rising[0]])]
+    if len(minima) < nth or len(saddles) == 0:
+        raise ValueError(f"scenario: goal='saddle' but the travel from start_v meets "
+                         f"{'no' if not minima else f'only {len(minima)}'} saddle(s), not "
+                         f"saddle number {nth} (scenario.goal_saddle)")
+    target = pts[minima[nth - 1]]
     return saddles[np.argmin(np.linalg.norm(saddles - target, axis=1))]
 
 
@@ -184,15 +204,17 @@ def _param_of(fp: field.FieldParams, xy: np.ndarray) -> float:
 
 
 def goal_of(fp: field.FieldParams, goal: str, start_v: float, sign: float, direction: float,
-            inset_m: float, hold_s: float) -> tuple[np.ndarray, float, float, float]:
+            inset_m: float, hold_s: float, nth_saddle: int = 1
+            ) -> tuple[np.ndarray, float, float, float]:
     """(goal point (2,) [m], its centerline parameter, 1 for a point goal, hold [s]) of a leg
-    of kind ``goal`` that starts at the centerline parameter ``start_v``."""
+    of kind ``goal`` that starts at the centerline parameter ``start_v`` (a saddle goal: the
+    ``nth_saddle``-th along the travel)."""
     if goal == "end":
         goal_v = end_goal(fp, start_v, sign, inset_m)
         return np.asarray(field.centerline_point(fp, jnp.float32(goal_v))), goal_v, 0.0, 0.0
     if goal in ("saddle", "extremum"):
         start = np.asarray(field.centerline_point(fp, jnp.float32(start_v)))
-        xy = (saddle_goal(fp, start_v, sign, direction) if goal == "saddle"
+        xy = (saddle_goal(fp, start_v, sign, direction, nth_saddle) if goal == "saddle"
               else extremum_goal(fp, start, direction))
         return xy, _param_of(fp, xy), 1.0, hold_s
     if goal == "none":
@@ -206,9 +228,11 @@ def build(
     start_along_m: float, start_lateral_m: float, start_heading_rad: float,
     formation_jitter_m: float, heading_jitter_rad: float, goal_inset_m: float,
     goal_radius_m: float, hold_s: float, duration_s: float, level_tol: float = 0.05,
-    primitive: int = 0, level: float = 0.0, then: tuple = (),
+    primitive: int = 0, level: float = 0.0, then: tuple = (), goal_saddle: int = 1,
 ) -> ScenarioParams:
     """Scenario parameters with the goals of its legs computed from the field (host side).
+
+    ``goal_saddle``: the first leg's saddle goal is the ``goal_saddle``-th along its travel.
 
     ``then``: the mission's later legs, each ``(primitive, direction, level, goal, travel)``;
     each starts from the centerline point nearest the goal before it, travelling along the
@@ -216,9 +240,11 @@ def build(
     """
     sign = travel_sign(fp, start_v, direction)
     legs, v = [], start_v
-    for prim, d, lvl, kind, travel in ((primitive, direction, level, goal, 0.0), *then):
+    for k, (prim, d, lvl, kind, travel) in enumerate(((primitive, direction, level, goal, 0.0),
+                                                      *then)):
         sign = travel or sign
-        xy, goal_v, is_point, hold = goal_of(fp, kind, v, sign, d, goal_inset_m, hold_s)
+        xy, goal_v, is_point, hold = goal_of(fp, kind, v, sign, d, goal_inset_m, hold_s,
+                                             goal_saddle if k == 0 else 1)
         legs.append((prim, d, lvl, sign, xy, goal_v, is_point, float(kind != "none"), hold))
         v = goal_v
     f32 = np.float32

@@ -4,11 +4,18 @@ Each effect is one parameter of :class:`NoiseParams` and switches off at zero:
 
 - print banding: spatial noise on the printed field, fixed for a trial (stripes across the
   print direction, a random sum of cosines drawn at the trial's start) [scalar units];
+- the sensor's footprint: a reflectivity sensor sees a spot, not a point; a Gaussian spot of
+  std ``footprint_m`` averages each banding cosine of wavenumber k by exp(-(k footprint_m)^2 / 2)
+  (exact for a cosine; the smooth field itself varies too little over a spot of millimetres to
+  matter, and the grey is quantized at the spot's centre);
 - grey quantization and saturation: the printed grey is the field's colormap rounded to its
   resolution (Table 10) and clipped to [0, 1];
 - sensor noise: white noise on each reflectivity reading [scalar units];
 - tracking noise: white noise on each robot's tracked pose, per axis [m, m, rad];
-- packet dropout and servo latency: see :mod:`jaxnav.network`.
+- tracking delay: the tracked pose is the true pose ``tracking_delay_s`` old (camera
+  exposure, processing and the hop to the workstation), interpolated between servo steps;
+- packet dropout and servo latency: see :mod:`jaxnav.network`;
+- robot-to-robot differences and wheel slip: see :mod:`jaxnav.omnidrive`.
 
 A reading is the printed grey under the robot plus sensor noise, saturated and expressed in
 scalar units (the inverse grey map), so differentials are in the paper's scalar units.
@@ -22,6 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav import field
+from jaxnav.angles import wrap
 
 
 class NoiseParams(NamedTuple):
@@ -36,6 +44,12 @@ class NoiseParams(NamedTuple):
         dropout_prob: probability that a command packet is lost.
         latency_s: delay of every command packet [s].
         latency_jitter_s: extra delay, uniform in [0, latency_jitter_s], per packet [s].
+        footprint_m: std of the sensor's Gaussian spot on the print [m].
+        tracking_delay_s: age of the tracked poses the controller receives [s].
+        wheel_radius_sigma, motor_gain_sigma, slip_sigma: robot-to-robot differences and
+            wheel slip (relative stds; see :mod:`jaxnav.omnidrive`).
+
+    The fields after ``latency_jitter_s`` default to 0 (the model without them).
     """
 
     sensor_sigma: jax.Array
@@ -47,29 +61,49 @@ class NoiseParams(NamedTuple):
     dropout_prob: jax.Array
     latency_s: jax.Array
     latency_jitter_s: jax.Array
+    footprint_m: jax.Array | float = 0.0
+    tracking_delay_s: jax.Array | float = 0.0
+    wheel_radius_sigma: jax.Array | float = 0.0
+    motor_gain_sigma: jax.Array | float = 0.0
+    slip_sigma: jax.Array | float = 0.0
 
 
 class Banding(NamedTuple):
-    """Print banding of one trial: ``sum_k amp cos(k_k y + phase_k)``, each (K,)."""
+    """Print banding of one trial as the sensor sees it:
+    ``amp sum_k seen_k cos(k_k y + phase_k)``, each (K,)."""
 
     wavenumber: jax.Array  # [rad / m]
     phase: jax.Array  # [rad]
+    seen: jax.Array | None = None  # the footprint's attenuation of each mode; None: a point
 
 
-def draw_banding(noise: NoiseParams, key: jax.Array, n_modes: int) -> Banding:
-    """Banding modes for one trial, wavelengths log-uniform in the configured range."""
+def draw_banding(noise: NoiseParams, key: jax.Array, n_modes: int, footprint: bool = False
+                 ) -> Banding:
+    """Banding modes for one trial, wavelengths log-uniform in the configured range; with
+    ``footprint``, as a sensor of ``noise.footprint_m`` sees them (else as a point does)."""
     k1, k2 = jax.random.split(key)
     lo, hi = jnp.log(noise.banding_wavelength_min_m), jnp.log(noise.banding_wavelength_max_m)
     wavelength = jnp.exp(lo + (hi - lo) * jax.random.uniform(k1, (n_modes,)))
     phase = 2.0 * jnp.pi * jax.random.uniform(k2, (n_modes,))
-    return Banding(2.0 * jnp.pi / wavelength, phase)
+    wavenumber = 2.0 * jnp.pi / wavelength
+    return Banding(wavenumber, phase,
+                   footprint_gain(noise.footprint_m, wavenumber) if footprint else None)
+
+
+def footprint_gain(footprint_m: jax.Array, wavenumber: jax.Array) -> jax.Array:
+    """(K,) factor by which a Gaussian spot of std ``footprint_m`` [m] averages cosines of
+    wavenumbers (K,) [rad / m]: the spot's Fourier transform, exp(-(k footprint_m)^2 / 2)
+    (exactly 1 at footprint_m = 0)."""
+    return jnp.exp(-0.5 * jnp.square(wavenumber * footprint_m))
 
 
 def banding_at(noise: NoiseParams, band: Banding, xy: jax.Array) -> jax.Array:
-    """Banding offset [scalar units] at positions (..., 2); its std over space is banding_sigma."""
+    """Banding offset [scalar units] the sensor sees at positions (..., 2); its std over space
+    is banding_sigma for a point sensor, less under a wider footprint."""
     n = band.phase.shape[-1]
     amp = noise.banding_sigma * jnp.sqrt(2.0 / n)
-    return amp * jnp.sum(jnp.cos(band.wavenumber * xy[..., 1:2] + band.phase), axis=-1)
+    modes = jnp.cos(band.wavenumber * xy[..., 1:2] + band.phase)
+    return amp * jnp.sum(modes if band.seen is None else band.seen * modes, axis=-1)
 
 
 def read(
@@ -94,3 +128,30 @@ def track(noise: NoiseParams, pose: jax.Array, key: jax.Array) -> jax.Array:
     """Tracked poses (..., 5, 3): true poses plus per-axis Gaussian noise."""
     eps = jax.random.normal(key, pose.shape, pose.dtype)
     return pose + noise.tracking_sigma * eps
+
+
+def init_history(pose: jax.Array, n_slots: int) -> jax.Array:
+    """(H, n, 3) pose history of a trial's start: the initial poses (n, 3) in every slot."""
+    return jnp.broadcast_to(pose, (n_slots, *pose.shape))
+
+
+def delayed(noise: NoiseParams, history: jax.Array, pose: jax.Array, dt_s: float
+            ) -> tuple[jax.Array, jax.Array]:
+    """The poses the tracking system reports now, ``tracking_delay_s`` old.
+
+    Arguments:
+        history: (H, n, 3) true poses of the last H servo steps, newest first;
+        pose: (n, 3) true poses now [m, m, rad]; dt_s: servo period [s].
+
+    Returns:
+        (the delayed poses (n, 3), interpolated linearly between servo steps (headings by
+        their wrapped difference), the new history with ``pose`` first). Delays beyond
+        H - 2 steps are held at H - 2 (the configuration refuses them).
+    """
+    history = jnp.concatenate([pose[None], history[:-1]], axis=0)
+    lag = noise.tracking_delay_s / dt_s
+    k = jnp.clip(jnp.floor(lag), 0, history.shape[0] - 2).astype(jnp.int32)
+    frac = jnp.clip(lag - k, 0.0, 1.0)
+    newer, older = history[k], history[k + 1]
+    step = (older - newer).at[:, 2].set(wrap(older[:, 2] - newer[:, 2]))
+    return jnp.where(lag > 0, newer + frac * step, pose), history

@@ -31,7 +31,6 @@ import uuid
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import yaml
@@ -39,7 +38,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from jax.sharding import SingleDeviceSharding
 from omegaconf import OmegaConf
 
-from jaxnav import batch, cluster, config, field, rollout, stats
+from jaxnav import batch, cluster, config, rollout, stats
 from jaxnav.config import ConfigError
 
 SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
@@ -309,21 +308,8 @@ def _build_grid(plan: Plan):
     grid axis, Static)."""
     points = plan.points()
     cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
-    built = [config.build(c) for c in cfgs]
-    n_steps = max(s.n_steps for _, s in built)
-    if len({p.scenario.legs.primitive.shape for p, _ in built}) > 1:
-        raise ConfigError("sweep: the grid changes the number of a mission's legs "
-                          "(scenario.then); run those values as separate sweeps")
-    plane = any(s.plane_laws for _, s in built)  # one program: the plane laws if any needs them
-    shapes = {dataclasses.replace(s, n_steps=n_steps, plane_laws=plane) for _, s in built}
-    if len(shapes) > 1:
-        raise ConfigError("sweep: the grid changes shape-setting keys (sim.*, "
-                          "scenario.formation); run those values as separate sweeps")
-    # Fields of other kinds or sizes pad to common shapes: the whole grid stays one program.
-    fields = field.pad_to_common([p.field for p, _ in built])
-    params = jax.tree.map(jnp.asarray, batch.stack(
-        [p._replace(field=f) for (p, _), f in zip(built, fields, strict=True)]))
-    return points, cfgs, params, shapes.pop()
+    params, static = batch.stack_grid([config.build(c) for c in cfgs])
+    return points, cfgs, params, static
 
 
 class Runner:
@@ -341,7 +327,7 @@ class Runner:
         self.traces = 0
         self.devices = devices or jax.local_devices()
         self.n_devices = len(self.devices)
-        self._grids = [jax.device_put(params_grid, d) for d in self.devices]
+        self.set_grid(params_grid)
         self._compiled: dict[int, list] = {}
 
         def run(params_grid, grid_idx, trial_idx):
@@ -352,6 +338,11 @@ class Runner:
             return res, rec
 
         self._run = jax.jit(run)
+
+    def set_grid(self, params_grid) -> None:
+        """Run later chunks on another grid of the same shapes (no recompilation), as
+        :mod:`jaxnav.calibrate` does for each generation of candidates."""
+        self._grids = [jax.device_put(params_grid, d) for d in self.devices]
 
     def compile(self, size: int) -> float:
         """Compile the program for chunks of ``size``; returns the seconds it took."""

@@ -55,7 +55,7 @@ def engine_runs():
     key = batch.trial_keys(0, np.arange(1))[0]
 
     def one(pj):
-        _, noise_key, _ = rollout.split_key(key)
+        noise_key = rollout.split_key(key)[1]
 
         def body(st, _):
             new, rec = rollout.step(pj, st, jax.random.fold_in(noise_key, st.t), static)

@@ -10,3 +10,9 @@ tracking_sigma_theta_rad: 0.002  # ours: the paper gives no heading figure
 dropout_prob: 0.15               # ours: "packet loss was frequently high"
 latency_s: 0.1                   # ours: one servo period of network delay ...
 latency_jitter_s: 0.4            # ... plus up to 0.4 s; with dropouts, gaps reach 1 s
+# Effects the testbed has but the paper gives no figure for: off here (noise=calibrated fits them).
+footprint_m: 0.0                 # sensor spot std [m]
+tracking_delay_s: 0.0            # age of the tracked poses [s]
+wheel_radius_sigma: 0.0          # robot-to-robot wheel radius differences (relative std)
+motor_gain_sigma: 0.0            # ... and motor gain differences (relative std)
+slip_sigma: 0.0                  # wheel slip on the body velocity, per servo period (relative std)

@@ -16,6 +16,7 @@ level: 0.0               # contour level z_des [scalar units] (primitive=contour
 level_tol: 0.05          # contour: level error that counts as on the contour [scalar units]
 then: []               # a mission's later legs (see jaxnav/scenario.py); none: one leg
 goal: saddle             # the saddle the descent leads to, from the critical-point finder
+goal_saddle: 1           # the first along the descent (2: the next, across the rise between)
 goal_inset_m: 1.2
 goal_radius_m: 0.15      # centre of robots 2-5 within 0.15 m of the saddle ...
 hold_s: 5.0              # ... for 5 s: "reached and held"
