@@ -1,0 +1,119 @@
+"""python -m jaxnav.calibrate: the score against closed forms and brute force, the loop
+recovering a known parameter from a synthetic testbed's trials (the user-CSV path end to
+end), its outputs, and bad target files refused by name."""
+
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from scipy import stats as sps
+
+from jaxnav import calibrate, config, sweep
+from jaxnav.config import ConfigError
+
+
+def test_crps_against_its_definition_and_the_gaussian_closed_form():
+    rng = np.random.default_rng(0)
+    x, y = rng.normal(size=7), np.array([-0.3, 0.4, 2.5])
+    pairs = [abs(a - b) for a, b in itertools.permutations(x, 2)]
+    brute = [np.mean(np.abs(x - v)) - 0.5 * np.mean(pairs) for v in y]
+    np.testing.assert_allclose(calibrate.crps(x, y), brute, rtol=1e-12)
+    # Of N(mu, s): s [z (2 Phi(z) - 1) + 2 phi(z) - 1 / sqrt(pi)], z = (y - mu) / s.
+    big = rng.normal(1.0, 0.5, 40000)
+    z = (y - 1.0) / 0.5
+    exact = 0.5 * (z * (2 * sps.norm.cdf(z) - 1) + 2 * sps.norm.pdf(z) - 1 / np.sqrt(np.pi))
+    np.testing.assert_allclose(calibrate.crps(big, y), exact, atol=4e-3)
+    # Proper: a sample from the measured values' own distribution scores best.
+    obs = rng.normal(0.0, 1.0, 200)
+    scores = {s: calibrate.crps(rng.normal(0.0, s, 4000), obs).mean() for s in (0.5, 1, 2)}
+    assert min(scores, key=scores.get) == 1
+
+
+def test_the_paper_targets_are_tables_1_to_8():
+    t = calibrate.paper_targets()
+    assert len(t) == 4 * (5 + 7)
+    exp4 = t[(t.scenario == "exp4") & (t.metric == "tracking_rms_m")]["value"]
+    np.testing.assert_allclose(exp4.mean() * 1e3, 70.854, atol=0.01)  # the text's 70.85 mm
+    assert t[(t.scenario == "exp3") & (t.metric == "rms_beta5_rad")]["value"].item() == 0.3675
+
+
+TRUTH = 1.0  # controller.k_d of the synthetic testbed (the fit starts at 2.5)
+MODEL = ["scenario.duration_s=15", "noise.sensor_sigma=0.003", "robot.counts_per_rev=0"]
+
+
+@pytest.fixture(scope="module")
+def recovered(tmp_path_factory):
+    """A synthetic testbed: 48 exp 1 trials of a model whose formation gain k_d is 1, as a
+    lab's CSV (its d_i errors); then a fit of k_d from 2.5 to those trials."""
+    tmp = tmp_path_factory.mktemp("calibrate")
+    cfgs = {"exp1": config.compose(["scenario=exp1", "noise=none", *MODEL])}
+    lab = calibrate.Batch(cfgs, ["controller.k_d"], 4, seed=7, chunk_rows=64)
+    rows = lab.run(np.array([[TRUTH]]), 48, trial0=5000)
+    csv = tmp / "lab.csv"
+    rows[["scenario", "rms_d2_m", "rms_d3_m", "rms_d4_m", "rms_d5_m"]].to_csv(csv, index=False)
+    argv = [f"targets={csv}", "params=[controller.k_d]", "calibrate.base=[noise=none]",
+            "calibrate.generations=8", "calibrate.popsize=6", "calibrate.trials=32",
+            "calibrate.validation_trials=16", "calibrate.sigma0=0.2", "calibrate.w_fail=0",
+            "calibrate.figures=false", *MODEL, "controller.k_d=2.5"]
+    return calibrate.calibrate(argv, tmp / "run"), cfgs
+
+
+def test_the_fit_recovers_the_testbeds_gain(recovered):
+    res, _ = recovered
+    (fitted,) = res["fitted"]
+    assert abs(fitted - TRUTH) < 0.25, fitted
+    h = res["history"]
+    assert h.best_loss.iloc[-1] < h.best_loss.iloc[0]
+    val = res["validation"]
+    # The calibrated model ranks the lab's trials closer to the middle than the start does.
+    assert (val.rank_calibrated - 50).abs().mean() < (val.rank_start - 50).abs().mean()
+
+
+def test_the_outputs_run_as_a_preset_and_as_a_sweep(recovered):
+    res, _ = recovered
+    out = res["out"]
+    for f in ("calibrated.yaml", "sweep.yaml", "history.csv", "validation.csv",
+              "validation.md"):
+        assert (out / f).is_file(), f
+    preset = yaml.safe_load((out / "calibrated.yaml").read_text())
+    assert preset["controller"]["k_d"] == pytest.approx(res["fitted"][0], rel=1e-3)
+    assert (out / "calibrated.yaml").read_text().startswith("# @package _global_")
+    plan = sweep.parse([f"sweep={out / 'sweep.yaml'}"])
+    fixed = dict(o.split("=", 1) for o in plan.fixed)
+    assert float(fixed["controller.k_d"]) == pytest.approx(res["fitted"][0], rel=1e-3)
+    cfg = config.compose(plan.fixed)
+    assert cfg.controller.k_d == pytest.approx(res["fitted"][0], rel=1e-3)
+    assert len(pd.read_csv(out / "history.csv")) == 8
+
+
+@pytest.mark.parametrize("content, says", [
+    ("trial,tracking_rms_m\n1,0.1\n", "no 'scenario' column"),
+    ("scenario,tracking_rms_mm\nexp1,82\n", "unknown column(s) tracking_rms_mm"),
+    ("scenario,tracking_rms_m\nexp9,0.1\n", "scenario(s) exp9 not in conf/scenario"),
+    ("scenario,tracking_rms_m\nexp1,-0.1\n", "tracking_rms_m=-0.1"),
+    ("scenario,tracking_rms_m\nexp1,abc\n", "no numeric metric value"),
+    ("", "not a CSV file"),
+])
+def test_bad_target_files_are_refused_by_name(tmp_path, content, says):
+    path = tmp_path / "t.csv"
+    path.write_text(content)
+    with pytest.raises(ConfigError, match=None) as err:
+        calibrate.csv_targets(path)
+    assert says in str(err.value) and str(path) in str(err.value)
+    with pytest.raises(ConfigError, match="no such file"):
+        calibrate.csv_targets(tmp_path / "missing.csv")
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["params=[noise.nonsense]"], "params=noise.nonsense: no plausible range"),
+    (["params=[]"], "nothing to fit"),
+    (["calibrate.ranges.noise.slip_sigma=[0.3,0.1]"], "not a range"),
+    (["calibrate.trials=0"], "calibrate.trials=0"),
+    (["holdout=exp7"], "holdout=exp7: not a scenario of the targets"),
+])
+def test_bad_settings_are_refused_before_anything_runs(argv, says):
+    with pytest.raises(ConfigError) as err:
+        calibrate.calibrate(argv)
+    assert says in str(err.value)
