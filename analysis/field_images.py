@@ -12,15 +12,13 @@ files in ``conf/field/``.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import jax.numpy as jnp
 import numpy as np
 from PIL import Image
 
-from jaxnav import field
+from jaxnav import config, field
 
-OUT = Path(__file__).resolve().parent.parent / "conf" / "field" / "images"
+OUT = config.CONF_DIR / "field" / "images"
 N_PX = 128
 HALF_M = 2.5
 TRENCH_SIGMA_M = 0.3

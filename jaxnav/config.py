@@ -8,13 +8,18 @@ API and command-line style overrides; :func:`build` turns a composed config into
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import difflib
 import functools
+import inspect
+import io
 import json
 import math
 import os
 import re
+import textwrap
+import tokenize
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -25,7 +30,18 @@ from omegaconf import DictConfig, OmegaConf
 from jaxnav import cluster, field, navigation, omnidrive, scenario, sensing
 from jaxnav.rollout import Params, Static
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+def _data_dir(name: str) -> Path:
+    """``conf/`` or ``sweeps/``: inside the package when it is installed from a wheel (which
+    carries them there), else at the top of the repository it runs from."""
+    package = Path(__file__).resolve().parent
+    return package / name if (package / name).is_dir() else package.parent / name
+
+
+CONF_DIR = _data_dir("conf")
+SWEEPS_DIR = _data_dir("sweeps")
+# Whether jaxnav runs from a source tree (a clone), not from an installed wheel.
+IN_SOURCE_TREE = CONF_DIR.parent == Path(__file__).resolve().parent.parent
 
 
 class ConfigError(ValueError):
@@ -74,12 +90,12 @@ AT_LEAST_1 = Allowed(1.0)
 
 @dataclasses.dataclass
 class ScenarioConfig:
-    name: str = "exp4"
-    field_preset: int = _param(4, Allowed(choices=(1, 2, 3, 4)))
-    direction: float = _param(1.0, Allowed(choices=(-1.0, 1.0)))
-    cluster_size: float = _param(0.5, POSITIVE)
-    duration_s: float = _param(120.0, POSITIVE)
-    start_v: float = -0.4
+    name: str = "exp4"  # the scenario's name, in figure titles
+    field_preset: int = _param(4, Allowed(choices=(1, 2, 3, 4)))  # Table 9's row (field=paper)
+    direction: float = _param(1.0, Allowed(choices=(-1.0, 1.0)))  # d: +1 ridge, -1 trench
+    cluster_size: float = _param(0.5, POSITIVE)  # the paper's d_i setpoint [m]
+    duration_s: float = _param(120.0, POSITIVE)  # trial length
+    start_v: float = -0.4  # start: the centerline's parameter there (a polyline's: arc length)
     start_along_m: float = _param(0.2, NON_NEGATIVE)
     start_lateral_m: float = _param(0.25, NON_NEGATIVE)
     start_heading_rad: float = _param(0.785, NON_NEGATIVE)
@@ -87,8 +103,8 @@ class ScenarioConfig:
     heading_jitter_rad: float = _param(0.1, NON_NEGATIVE)
     formation: str = _param("five", Allowed(choices=("five", "triad")))
     primitive: str = _param("feature", Allowed(choices=("feature", "extremum", "contour")))
-    level: float = 0.0
-    level_tol: float = _param(0.05, POSITIVE)
+    level: float = 0.0  # contour: the level followed [scalar units]
+    level_tol: float = _param(0.05, POSITIVE)  # contour: on the level within [scalar units]
     # A mission's later legs, each {primitive, goal[, direction][, level][, travel]}; see
     # jaxnav.scenario.
     then: list[Any] = dataclasses.field(default_factory=list)
@@ -125,15 +141,15 @@ class FieldConfig:
 
 @dataclasses.dataclass
 class NoiseConfig:
-    sensor_sigma: float = _param(0.0, NON_NEGATIVE)
-    banding_sigma: float = _param(0.0, NON_NEGATIVE)
+    sensor_sigma: float = _param(0.0, NON_NEGATIVE)  # per reading [scalar units]
+    banding_sigma: float = _param(0.0, NON_NEGATIVE)  # print banding [scalar units]
     banding_wavelength_min_m: float = _param(0.02, POSITIVE)
     banding_wavelength_max_m: float = _param(0.2, POSITIVE)
-    quantize: bool = False
+    quantize: bool = False  # grey saturation and quantization (Table 10)
     tracking_sigma_x_m: float = _param(0.0, NON_NEGATIVE)
     tracking_sigma_y_m: float = _param(0.0, NON_NEGATIVE)
     tracking_sigma_theta_rad: float = _param(0.0, NON_NEGATIVE)
-    dropout_prob: float = _param(0.0, PROBABILITY)
+    dropout_prob: float = _param(0.0, PROBABILITY)  # a servo step's command is lost
     latency_s: float = _param(0.0, NON_NEGATIVE)
     latency_jitter_s: float = _param(0.0, NON_NEGATIVE)
 
@@ -156,11 +172,11 @@ class RobotConfig:
 
 @dataclasses.dataclass
 class ControllerConfig:
-    v_x: float = _param(0.1, NON_NEGATIVE)
-    v_y: float = _param(0.1, NON_NEGATIVE)
-    omega_z: float = _param(0.3, NON_NEGATIVE)
-    margin: float = _param(0.0, NON_NEGATIVE)
-    s_off: float = _param(-1.0, Allowed(choices=(-1.0, 0.0)))
+    v_x: float = _param(0.1, NON_NEGATIVE)  # AN speed, longitudinal (eq. 3) [m/s]
+    v_y: float = _param(0.1, NON_NEGATIVE)  # AN speed, lateral (eq. 4) [m/s]
+    omega_z: float = _param(0.3, NON_NEGATIVE)  # AN turn rate (eq. 5) [rad/s]
+    margin: float = _param(0.0, NON_NEGATIVE)  # eqs. 6-7's margin [scalar units]
+    s_off: float = _param(-1.0, Allowed(choices=(-1.0, 0.0)))  # s when the criterion fails
     k_d: float = _param(1.0, NON_NEGATIVE)
     k_beta: float = _param(1.0, NON_NEGATIVE)
     k_phi: float = _param(1.0, NON_NEGATIVE)
@@ -190,18 +206,19 @@ class Config:
     robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
     controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
     sim: SimConfig = dataclasses.field(default_factory=SimConfig)
-    seed: int = _param(0, Allowed(0, 2**32 - 1))
+    seed: int = _param(0, Allowed(0, 2**32 - 1))  # trial k's key: fold_in(key(seed), k)
+    # d_i setpoint [m]; null takes the scenario's
     cluster_size: float | None = _param(None, POSITIVE)
-    duration_s: float | None = _param(None, POSITIVE)
-    trials: int = _param(1000, AT_LEAST_1)
-    chunk_size: int = _param(2048, AT_LEAST_1)
-    record: int = _param(5, NON_NEGATIVE)
-    record_every: int = _param(1, AT_LEAST_1)
-    figures: bool = True
-    sweep: str | None = None
-    resume: str | None = None
-    shards: int = _param(1, AT_LEAST_1)
-    shard: int | None = _param(None, NON_NEGATIVE)
+    duration_s: float | None = _param(None, POSITIVE)  # trial length; null: the scenario's
+    trials: int = _param(1000, AT_LEAST_1)  # trials (initial conditions) per grid point
+    chunk_size: int = _param(2048, AT_LEAST_1)  # trials per compiled batch
+    record: int = _param(5, NON_NEGATIVE)  # trials per grid point whose trajectories are kept
+    record_every: int = _param(1, AT_LEAST_1)  # keep every n-th servo step of those
+    figures: bool = True  # draw figures/ when the sweep ends
+    sweep: str | None = None  # a named sweep (sweeps/NAME.yaml) or a sweep file PATH.yaml
+    resume: str | None = None  # a sweep's directory: run only its missing chunks
+    shards: int = _param(1, AT_LEAST_1)  # jobs to split the rows into (hydra/launcher=...)
+    shard: int | None = _param(None, NON_NEGATIVE)  # run only this shard, do not merge
 
 
 # Largest turn of one robot substep that angles.small_rotation covers (|a| <= 0.5 rad for
@@ -340,7 +357,14 @@ def _substeps(sim) -> int:
 
 def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
     """The composed, type-checked and validated config of ``conf/config.yaml`` with Hydra
-    overrides; a bad override raises :class:`ConfigError`."""
+    overrides (``hydra.searchpath=[DIR, ...]`` adds the config groups of the user's
+    directories); a bad override raises :class:`ConfigError`."""
+    return compose_with_choices(overrides)[0]
+
+
+def compose_with_choices(overrides: list[str] | tuple[str, ...] = ()
+                         ) -> tuple[DictConfig, dict[str, str]]:
+    """:func:`compose`, and the choice of each config group (``{"scenario": "exp4", ...}``)."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
@@ -349,13 +373,106 @@ def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
         GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = typed(hydra_compose(config_name="config", overrides=list(overrides)))
+            raw = hydra_compose(config_name="config", overrides=list(overrides),
+                                return_hydra_config=True)
+            choices = {g: str(raw.hydra.runtime.choices[g]) for g in GROUPS}
+            cfg = typed(raw)  # drops the hydra key
     except Exception as err:
         if os.environ.get("HYDRA_FULL_ERROR") == "1" or isinstance(err, ConfigError):
             raise
-        raise explain(err) from err
+        raise explain(err, search_dirs(overrides)) from err
     validate(cfg)
-    return cfg
+    return cfg, choices
+
+
+GROUPS = ("scenario", "field", "noise", "robot", "controller")
+
+
+def search_dirs(overrides: list[str] | tuple[str, ...]) -> list[Path]:
+    """The user's config directories that the last ``hydra.searchpath=[...]`` override names
+    (``file://`` or plain paths; ``pkg://`` entries are Hydra's alone), in order."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    given = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") == "hydra.searchpath"]
+    if not given:
+        return []
+    try:
+        value = OverridesParser.create().parse_override(given[-1]).value()
+    except Exception as err:
+        raise ConfigError(f"{given[-1]}: cannot parse it; write hydra.searchpath=[DIR, ...] "
+                          f"(or --config-dir DIR)") from err
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise ConfigError(f"{given[-1]}: not a list of directories; write "
+                          f"hydra.searchpath=[DIR, ...] (or --config-dir DIR)")
+    dirs = [Path(v.removeprefix("file://")) for v in value if not v.startswith("pkg://")]
+    for d in dirs:
+        if not d.is_dir():
+            raise ConfigError(f"hydra.searchpath: {d}: no such directory; give directories "
+                              f"that hold field/, scenario/, noise/, robot/, controller/ or "
+                              f"sweeps/ files")
+    return dirs
+
+
+def group_choices(group: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The choices of a config group: the shipped ``conf/GROUP/*.yaml`` and those of the
+    user's directories ``dirs``, sorted."""
+    return sorted({p.stem for d in [*dirs, CONF_DIR] for p in (d / group).glob("*.yaml")})
+
+
+def schema_owner(key: str, schema=None) -> type:
+    """The dataclass of ``schema`` (default :class:`Config`) that holds the dotted key's
+    leaf."""
+    owner = schema or Config
+    for part in key.split(".")[:-1]:
+        owner = next(f.default_factory for f in dataclasses.fields(owner) if f.name == part)
+    return owner
+
+
+@functools.cache
+def schema_comments(schema: type) -> dict[str, str]:
+    """The comments on each field of a dataclass's source: the comment lines right above it
+    and the one at its end, joined."""
+    src = textwrap.dedent(inspect.getsource(schema))
+    lines = src.splitlines()
+    notes = {tok.start[0]: tok.string.lstrip("#").strip()
+             for tok in tokenize.generate_tokens(io.StringIO(src).readline)
+             if tok.type == tokenize.COMMENT}
+    own_line = {n for n in notes if lines[n - 1].lstrip().startswith("#")}
+    out = {}
+    for node in ast.parse(src).body[0].body:
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            above, n = [], node.lineno - 1
+            while n in own_line:
+                above.insert(0, notes[n])
+                n -= 1
+            ends = [notes[k] for k in range(node.lineno, node.end_lineno + 1)
+                    if k in notes and k not in own_line]
+            out[node.target.id] = " ".join(above + ends)
+    return out
+
+
+# Units read from a key's suffix, longest first (``omega_max_rad_s`` is rad/s, not s).
+UNIT_SUFFIXES = {"_rad_s": "rad/s", "_m_s": "m/s", "_hz": "Hz", "_rad": "rad", "_deg": "deg",
+                 "_m": "m", "_s": "s"}
+
+
+def unit_of(key: str, note: str = "") -> str:
+    """A key's unit: from its name's suffix (``latency_s``: s), else the last ``[unit]`` of
+    its comment in the schema (``note``), else empty."""
+    name = key.rsplit(".", 1)[-1]
+    for suffix, unit in UNIT_SUFFIXES.items():
+        if name.endswith(suffix):
+            return unit
+    found = re.findall(r"\[([^\[\],{}]{1,24})\]", note)  # one unit, not a list
+    return found[-1] if found else ""
+
+
+def value_label(key: str, value) -> str:
+    """``key=value`` with the value's unit: ``cluster_size=0.5 m``."""
+    owner = schema_owner(key) if key in known_keys() else None
+    note = schema_comments(owner).get(key.rsplit(".", 1)[-1], "") if owner else ""
+    unit = unit_of(key, note) if key in known_keys() else ""
+    return f"{key}={value}{' ' + unit if unit and unit != 'scalar units' else ''}"
 
 
 def known_keys() -> list[str]:
@@ -367,8 +484,9 @@ OVERRIDE_FORMS = ("write key=value, a comma list (key=a,b) or a range "
                   "(key='range(0,1,0.1)'), with no empty items")
 
 
-def explain(err: Exception) -> ConfigError:
-    """A Hydra or OmegaConf error as one :class:`ConfigError` line for the user."""
+def explain(err: Exception, dirs: list[Path] | tuple[Path, ...] = ()) -> ConfigError:
+    """A Hydra or OmegaConf error as one :class:`ConfigError` line for the user (``dirs``:
+    the user's config directories, whose choices a missing one is listed with)."""
     from hydra.errors import (
         ConfigCompositionException,
         MissingConfigException,
@@ -380,7 +498,7 @@ def explain(err: Exception) -> ConfigError:
     if isinstance(err, MissingConfigException) and (
             m := re.search(r"Could not find '(\w+)/([^']*)'", msg)):
         group, choice = m.groups()
-        known = sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+        known = group_choices(group, dirs)
         return ConfigError(f"{group}={choice}: no such {group}; known: {', '.join(known)}")
     if isinstance(err, ConfigCompositionException | ConfigKeyError) and (
             m := re.search(r"(?:override|Key) '([^']+)'", msg)):

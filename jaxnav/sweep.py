@@ -39,10 +39,10 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from jax.sharding import SingleDeviceSharding
 from omegaconf import OmegaConf
 
-from jaxnav import batch, cluster, config, field, rollout, stats
+from jaxnav import batch, cli, cluster, config, field, rollout, stats
 from jaxnav.config import ConfigError
 
-SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
+SWEEPS_DIR = config.SWEEPS_DIR
 # Trials per device in a chunk come in whole multiples of LANES: XLA's CPU code for other
 # batch widths may round differently, and a trial must not depend on the chunk it ran in.
 LANES = 32
@@ -81,16 +81,28 @@ class Plan:
                 for combo in itertools.product(*(v for _, v in self.axes))]
 
 
-def named_sweep(name: str) -> list[str]:
-    """The overrides of ``sweeps/NAME.yaml``, or of the file ``NAME`` itself when it ends in
-    ``.yaml`` (such as the ``tuned.yaml`` that ``python -m jaxnav.tune`` writes)."""
+def sweeps_dirs(dirs: list[Path] | tuple[Path, ...] = ()) -> list[Path]:
+    """Where named sweeps are looked for, first wins: ``DIR/sweeps/`` of each of the user's
+    config directories ``dirs`` (``--config-dir``), then the shipped ``sweeps/``."""
+    return [*(Path(d) / "sweeps" for d in dirs), SWEEPS_DIR]
+
+
+def sweep_names(dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The names ``sweep=NAME`` takes, the user's (in ``dirs``) and the shipped ones."""
+    return sorted({p.stem for d in sweeps_dirs(dirs) for p in d.glob("*.yaml")})
+
+
+def named_sweep(name: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The overrides of ``sweeps/NAME.yaml`` (the first found in the user's config
+    directories ``dirs``, then the shipped ones), or of the file ``NAME`` itself when it
+    ends in ``.yaml`` (such as the ``tuned.yaml`` that ``python -m jaxnav.tune`` writes)."""
     is_file = name.endswith((".yaml", ".yml"))
-    path = Path(name) if is_file else SWEEPS_DIR / f"{name}.yaml"
+    found = [d / f"{name}.yaml" for d in sweeps_dirs(dirs) if (d / f"{name}.yaml").is_file()]
+    path = Path(name) if is_file else (found or [SWEEPS_DIR / f"{name}.yaml"])[0]
     if not path.is_file():
-        known = sorted(p.stem for p in SWEEPS_DIR.glob("*.yaml"))
         what = "no such file" if is_file else "no such sweep"
-        raise ConfigError(f"sweep={name}: {what}; known: {', '.join(known)} (or a file "
-                          f"PATH.yaml)")
+        raise ConfigError(f"sweep={name}: {what}; known: {', '.join(sweep_names(dirs))} (or "
+                          f"a file PATH.yaml)")
     try:
         overrides = (yaml.safe_load(path.read_text()) or {}).get("overrides")
     except (yaml.YAMLError, AttributeError) as err:
@@ -105,9 +117,10 @@ def named_sweep(name: str) -> list[str]:
 def parse(argv: list[str]) -> Plan:
     """Parse Hydra overrides into a :class:`Plan`; ``sweep=NAME`` expands in place."""
     expanded: list[str] = []
+    dirs = config.search_dirs(argv)
     for a in argv:
         if a.startswith("sweep="):
-            expanded += named_sweep(a.split("=", 1)[1])
+            expanded += named_sweep(a.split("=", 1)[1], dirs)
         expanded.append(a)
     plan = Plan([], [])
     latest: dict[str, list[str]] = {}  # later overrides of a key win
@@ -128,8 +141,8 @@ def parse(argv: list[str]) -> Plan:
             plan.run_dir, plan.resume = ((path, plan.resume) if key != "resume"
                                          else (plan.run_dir, path))
             continue
-        if key.startswith(("hydra.", "hydra/")):
-            plan.hydra.append(ov.input_line)
+        if key.startswith(("hydra.", "hydra/")) and key != "hydra.searchpath":
+            plan.hydra.append(ov.input_line)  # how to launch; the search path makes the rows
             continue
         if len(values) > 1 and key in NOT_SWEPT:
             raise ConfigError(f"{key}={','.join(values)}: {key} takes one value, not a list")
@@ -268,14 +281,15 @@ def provenance() -> dict:
     from importlib import metadata
 
     root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
-                                capture_output=True, text=True, timeout=10).stdout.strip()
-        dirty = bool(subprocess.run(["git", "-C", str(root), "status", "--porcelain",
-                                     "--untracked-files=no"], capture_output=True, text=True,
-                                    timeout=10).stdout.strip())
-    except (OSError, subprocess.SubprocessError):
-        commit, dirty = None, None
+    commit = dirty = None
+    # Installed from a wheel, root is site-packages: a git repository around it is not ours.
+    with contextlib.suppress(OSError, subprocess.SubprocessError):
+        if config.IN_SOURCE_TREE:
+            commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
+                                    capture_output=True, text=True, timeout=10).stdout.strip()
+            dirty = bool(subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                         "--untracked-files=no"], capture_output=True,
+                                        text=True, timeout=10).stdout.strip())
     versions = {}
     for dist in ("jax", "jaxlib", "numpy", "hydra-core", "omegaconf", "pandas", "pyarrow",
                  "scipy", "statsmodels"):
@@ -393,11 +407,36 @@ class Runner:
         return res, rec
 
 
-def _progress(done: int, total: int, t0: float) -> None:
-    eta = (time.perf_counter() - t0) / done * (total - done)
-    bar = "#" * int(30 * done / total)
-    print(f"\r[{bar:<30}] chunk {done}/{total}  ETA {eta:6.1f} s", end="", file=sys.stderr,
-          flush=True)
+class _Lines:
+    """A stream for tqdm that gets each refresh as a line of its own: a log file holds no
+    carriage returns."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text: str) -> None:
+        text = text.replace("\r", "").strip("\n")
+        if text.strip():
+            self.stream.write(text + "\n")
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+def progress_bar(total: int, file=None, **kwargs):
+    """A tqdm bar over ``total`` chunks: a widget in a notebook, a bar redrawn in place in a
+    terminal, one line per refresh (at most every 10 s) in a file or pipe; ``file`` default
+    stderr."""
+    from tqdm import std
+    from tqdm.auto import tqdm
+
+    file = sys.stderr if file is None else file
+    common = dict(total=total, unit="chunk", desc="sweep", **kwargs)
+    if tqdm is not std.tqdm:  # tqdm.auto found a notebook
+        return tqdm(**common)
+    if getattr(file, "isatty", lambda: False)():
+        return std.tqdm(file=file, **common)
+    return std.tqdm(file=_Lines(file), mininterval=10.0, ascii=True, ncols=80, **common)
 
 
 def _write_atomic(path: Path, data, exclusive: bool = False) -> None:
@@ -557,14 +596,12 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
                  if len(gaps) > 1 or gaps[0] != (lo, hi) else "")
         flat_grid, flat_trial = _flat(len(points), trials)
         t0 = time.perf_counter()
-        for c, (a, b) in enumerate(todo):
-            res, _ = runner(flat_grid[a:b], flat_trial[a:b], chunk)
-            table = pd.DataFrame({"row": np.arange(a, b), **res})
-            _write_atomic(chunks_dir / f"rows_{a:09d}_{b:09d}.parquet", table)
-            if progress:
-                _progress(c + 1, len(todo), t0)
-        if progress:
-            print(file=sys.stderr)
+        with progress_bar(len(todo), disable=not progress) as bar:
+            for a, b in todo:
+                res, _ = runner(flat_grid[a:b], flat_trial[a:b], chunk)
+                table = pd.DataFrame({"row": np.arange(a, b), **res})
+                _write_atomic(chunks_dir / f"rows_{a:09d}_{b:09d}.parquet", table)
+                bar.update()
         elapsed = time.perf_counter() - t0
         n_run = sum(b - a for a, b in todo)
         log.info("sweep: rows done, %d program(s) compiled (once per device); %.1f s, %.3g "
@@ -738,6 +775,11 @@ def main(argv: list[str] | None = None) -> None:
     out = None
     try:
         with cli_errors("jaxnav.sweep"):
+            flags, argv = cli.hydra_flags(argv)
+            if flags.help or flags.info or flags.cfg:
+                print(cli.sweep_help("python -m jaxnav.sweep", __doc__, argv) if flags.help
+                      else cli.info_text(argv) if flags.info else composed_configs(argv))
+                return
             plan = parse(argv)
             _require_shared_dir(plan, None)
             out = _out_dir(plan.resume or plan.run_dir)
@@ -752,6 +794,18 @@ def main(argv: list[str] | None = None) -> None:
               f"finished: python -m jaxnav.merge {out}", file=sys.stderr)
         return
     print_summary(done[1], out)
+
+
+def composed_configs(overrides: list[str]) -> str:
+    """``--cfg job``: the composed config of each grid point, as YAML, each under a comment
+    that names its point."""
+    plan = parse(overrides)
+    parts = []
+    for g, point in enumerate(plan.points()):
+        cfg = config.compose(plan.fixed + [f"{k}={v}" for k, v in point.items()])
+        name = ", ".join(f"{k}={v}" for k, v in point.items()) or "the only one"
+        parts.append(f"# grid point {g}: {name}\n{OmegaConf.to_yaml(cfg)}")
+    return "\n".join(parts)
 
 
 def print_summary(summary: pd.DataFrame, out: Path) -> None:

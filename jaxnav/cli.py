@@ -1,0 +1,188 @@
+"""What every command line shares: Hydra's flags, a help generated from the schema, and
+argument errors in one line.
+
+:func:`hydra_flags` splits the flags a Hydra user types (``--help``, ``--cfg job``, ``-m``,
+``--config-dir DIR``, ``--info``) off a list of overrides; ``--config-dir DIR`` becomes the
+override ``hydra.searchpath=[file://DIR]``, which adds the user's config files to the shipped
+ones. :func:`keys_table` lists every key of a schema dataclass of :mod:`jaxnav.config` with
+its type, unit, allowed range and value, so ``--help`` is never a second hand-written list.
+:class:`ArgumentParser` is argparse's, except that a bad argument is answered in one line
+(and exit status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import textwrap
+from pathlib import Path
+
+from jaxnav import config
+from jaxnav.config import ConfigError
+
+MULTIRUN = ("-m", "--multirun")
+HELP = ("-h", "--help", "--hydra-help")
+CFG_CHOICES = ("job", "all")
+# Hydra's --info takes an optional topic; every topic prints the same short report here.
+INFO_TOPICS = ("all", "config", "defaults", "defaults-tree", "plugins", "searchpath")
+FLAGS = "--help, --cfg job, -m/--multirun, --config-dir DIR (-cd DIR), --info"
+
+
+@dataclasses.dataclass
+class Flags:
+    """Hydra's flags of one command line."""
+
+    help: bool = False
+    cfg: str | None = None  # --cfg job: print the composed config instead of running
+    info: bool = False
+    config_dirs: list[Path] = dataclasses.field(default_factory=list)
+
+
+def hydra_flags(argv: list[str]) -> tuple[Flags, list[str]]:
+    """Split Hydra's flags off ``argv``; returns them and the overrides, where each
+    ``--config-dir DIR`` (``-cd DIR``, ``--config-dir=DIR``) has become one
+    ``hydra.searchpath=[file:///abs/DIR, ...]`` in front (a later ``hydra.searchpath=``
+    override wins over it). ``-m``/``--multirun`` is accepted and dropped: every grid is a
+    multirun here. Raises :class:`ConfigError` for an unknown flag or a missing directory."""
+    flags, rest = Flags(), []
+    args = list(argv)
+    while args:
+        a = args.pop(0)
+        name, eq, value = a.partition("=")
+        if a in HELP:
+            flags.help = True
+        elif a in MULTIRUN:
+            continue
+        elif name in ("--cfg", "-c"):
+            value = value if eq else (args.pop(0) if args else "")
+            if value not in CFG_CHOICES:
+                raise ConfigError(f"--cfg {value}: not allowed; --cfg must be job (the "
+                                  f"composed config of each grid point; all is the same here)")
+            flags.cfg = value
+        elif name == "--info":
+            if not eq and args and args[0] in INFO_TOPICS:
+                args.pop(0)
+            flags.info = True
+        elif name in ("--config-dir", "-cd"):
+            value = value if eq else (args.pop(0) if args else "")
+            where = Path(value).expanduser()
+            if not value or not where.is_dir():
+                raise ConfigError(f"--config-dir {value}: no such directory; give a directory "
+                                  f"that holds field/, scenario/, noise/, robot/, controller/ "
+                                  f"or sweeps/ files")
+            flags.config_dirs.append(where.resolve())
+        elif a.startswith("-"):
+            raise ConfigError(f"{a}: unknown flag; allowed: {FLAGS}, then key=value overrides")
+        else:
+            rest.append(a)
+    if flags.config_dirs:
+        urls = ",".join(f"'file://{d}'" for d in flags.config_dirs)
+        rest.insert(0, f"hydra.searchpath=[{urls}]")
+    return flags, rest
+
+
+# ---------------------------------------------------------------------------------------------
+# The help, from the schema.
+
+
+def _type_name(annotation) -> str:
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__",
+                                                                  str(annotation))
+    text = text.replace("list[Any]", "list").replace("typing.", "")
+    return text.replace(" | None", " or null")
+
+
+def _value_text(value, width: int = 28) -> str:
+    text = "null" if value is None else (
+        json.dumps(value) if isinstance(value, list | dict) else str(value))
+    text = text.lower() if isinstance(value, bool) else text
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def keys_table(values, schema: type = config.Config, prefix: str = "") -> list[list[str]]:
+    """One row per key of ``schema``: key, type, unit, allowed values, the value in
+    ``values`` (a composed config of that schema), and the key's comment in the schema."""
+    from omegaconf import OmegaConf
+
+    rows = []
+    for key, f in config._schema_fields(schema):
+        owner = config.schema_owner(key, schema)
+        note = config.schema_comments(owner).get(f.name, "")
+        allowed = f.metadata.get("allowed")
+        value = OmegaConf.select(values, key)
+        value = OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+        rows.append([prefix + key, _type_name(f.type), config.unit_of(key, note),
+                     str(allowed) if allowed else "", _value_text(value), note])
+    return rows
+
+
+def format_table(rows: list[list[str]], header: list[str], width: int = 96) -> str:
+    """Rows as aligned columns, each row's last column (its note) wrapped on the lines below
+    it."""
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header) - 1)]
+    out = []
+    for row in [header[:-1], *rows]:
+        out.append("  ".join(f"{c:<{w}}" for c, w in zip(row, widths, strict=False)).rstrip())
+        if len(row) == len(header) and row[-1]:
+            out += textwrap.wrap(row[-1], width, initial_indent="    ",
+                                 subsequent_indent="    ")
+    return "\n".join(out)
+
+
+def sweep_help(prog: str, doc: str, overrides: list[str]) -> str:
+    """``--help`` of the sweep command: usage, flags, config groups and their choices (the
+    user's from ``--config-dir`` included), named sweeps, and every key with type, unit,
+    allowed values and the value it takes with ``overrides``."""
+    from jaxnav import sweep
+
+    plan = sweep.parse(overrides)
+    point = plan.points()[0]
+    cfg, choices = config.compose_with_choices(plan.fixed + [f"{k}={v}"
+                                                             for k, v in point.items()])
+    dirs = config.search_dirs(overrides)
+    groups = [f"  {g + ':':<12}" + ", ".join(
+        f"[{c}]" if c == choices.get(g) else c for c in config.group_choices(g, dirs))
+        for g in config.GROUPS]
+    sweeps = ", ".join(sweep.sweep_names(dirs))
+    keys = format_table(keys_table(cfg), ["key", "type", "unit", "allowed", "value", ""])
+    return "\n".join([
+        f"usage: {prog} [--help] [--cfg job] [-m] [--config-dir DIR] [--info] "
+        f"[key=value ...]", "", doc.strip(), "",
+        "flags:",
+        "  --help             this help (with overrides: the values they compose to)",
+        "  --cfg job          print the composed config of each grid point, run nothing",
+        "  -m, --multirun     accepted: a comma list or range always makes a grid here",
+        "  --config-dir DIR   add DIR's field/, scenario/, noise/, robot/, controller/ and",
+        "                     sweeps/ files to the shipped ones (hydra.searchpath=[DIR])",
+        "  --info             where configs and sweeps are looked for", "",
+        "config groups (GROUP=NAME; [the one chosen]):", *groups, "",
+        f"named sweeps (sweep=NAME): {sweeps}", "",
+        "keys (key=value; a comma list a,b or range(start,stop,step) makes a sweep axis):",
+        keys, ""])
+
+
+def info_text(overrides: list[str]) -> str:
+    """``--info``: where config groups and named sweeps are looked for, in order."""
+    from jaxnav import sweep
+
+    dirs = config.search_dirs(overrides)
+    return "\n".join(["config search path (first wins):",
+                      *[f"  {d}" for d in [*dirs, config.CONF_DIR]],
+                      "named sweeps (first wins):",
+                      *[f"  {d}" for d in sweep.sweeps_dirs(dirs)], ""])
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser, whose errors are one line, ``PROG: error: ...``, with exit status
+    2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def exists(path: Path, what: str, hint: str) -> Path:
+    """``path``, or :class:`ConfigError` naming it when it is not there."""
+    if not Path(path).exists():
+        raise ConfigError(f"{path}: no such {what}; {hint}")
+    return Path(path)
