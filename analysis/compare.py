@@ -10,13 +10,14 @@ and quantity, see ``python -m analysis.paper RUN_DIR``.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from analysis.paper import PAPER_VALUES, paper_values
+from jaxnav import cli, sweep
+from jaxnav.config import ConfigError
 
 __all__ = ["PAPER_VALUES", "comparison", "main", "paper_values"]
 D_COLS = ["rms_d2_mean_m", "rms_d3_mean_m", "rms_d4_mean_m", "rms_d5_mean_m"]
@@ -26,8 +27,8 @@ BETA_COLS = ["rms_beta3_mean_rad", "rms_beta4_mean_rad", "rms_beta5_mean_rad"]
 def comparison(summary: pd.DataFrame) -> pd.DataFrame:
     """One row for the paper and one per simulated grid point, per experiment."""
     if "scenario" not in summary:
-        raise SystemExit("analysis.compare: the run did not sweep `scenario`; run e.g. "
-                         "`python -m jaxnav.sweep sweep=paper`")
+        raise ConfigError("the run did not sweep scenario; compare the output of e.g. "
+                          "`python -m jaxnav.sweep sweep=paper`")
     rows = []
     for exp, ref in paper_values().items():
         track, form = np.asarray(ref["tracking_rms_mm"]), ref["formation"]
@@ -55,11 +56,14 @@ def comparison(summary: pd.DataFrame) -> pd.DataFrame:
 
 
 def main(argv: list[str] | None = None) -> None:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        raise SystemExit("usage: python -m analysis.compare RUN_DIR")
-    summary = pd.read_csv(Path(argv[0]) / "summary.csv")
-    print(comparison(summary).to_markdown(index=False))
+    parser = cli.ArgumentParser(prog="python -m analysis.compare",
+                                description=__doc__.split("\n\n")[0])
+    parser.add_argument("run_dir", type=Path, help="the output directory of sweep=paper")
+    args = parser.parse_args(argv)
+    with sweep.cli_errors("analysis.compare"):
+        summary = pd.read_csv(cli.run_dir(args.run_dir) / "summary.csv")
+        table = comparison(summary)
+    print(table.to_markdown(index=False))
 
 
 if __name__ == "__main__":

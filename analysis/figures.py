@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import sys
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -26,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import style
-from jaxnav import cluster, config, field, navigation, sweep
+from jaxnav import cli, cluster, config, field, navigation, sweep
 
 MAX_POINTS = 12  # grid points that get per-trial figures
 MA_SAMPLES = 50  # Fig. 16's moving average
@@ -55,8 +54,9 @@ class Run:
         """The (Params, Static) of grid point ``g``, rebuilt from the run's overrides."""
         if g not in self._params:
             overrides = self.plan.fixed + [f"{k}={v}" for k, v in self.points[g].items()]
-            self._params[g] = config.build(config.compose(overrides))
-        return self._params[g]
+            cfg, choices = config.compose_with_choices(overrides)
+            self._params[g] = (*config.build(cfg), title(cfg, choices, self.plan, self.points[g]))
+        return self._params[g][:2]
 
     def params(self, g: int):
         return self.built(g)[0]
@@ -65,10 +65,29 @@ class Run:
         return self.built(g)[1].cluster
 
     def label(self, g: int) -> str:
-        return ", ".join(f"{k}={v}" for k, v in self.points[g].items()) or "default"
+        """What grid point ``g`` changes: its swept values (its :meth:`title` when nothing is
+        swept)."""
+        return ", ".join(f"{k}={v}" for k, v in self.points[g].items()) or self.title(g)
+
+    def title(self, g: int) -> str:
+        """Grid point ``g`` by its parameters: ``exp4, noise=paper, cluster_size=0.5 m``."""
+        self.built(g)
+        return self._params[g][2]
 
     def slug(self, g: int) -> str:
         return f"p{g:02d}"
+
+
+def title(cfg, choices: dict[str, str], plan: sweep.Plan, point: dict[str, str]) -> str:
+    """A grid point named by its parameters: the scenario, the noise preset and every other
+    config group the command line chose, the cluster size, then its other swept values, with
+    their units (``exp4, noise=paper, cluster_size=0.5 m, noise.latency_s=0.2 s``)."""
+    named = {sweep._key(f) for f in plan.fixed} | set(point)
+    groups = [f"{g}={choices[g]}" for g in config.GROUPS[1:] if g == "noise" or g in named]
+    size = config.value_label("cluster_size", f"{config._effective(cfg, 'cluster_size'):g}")
+    rest = [config.value_label(k, v) for k, v in point.items()
+            if k not in (*config.GROUPS, "cluster_size", "scenario.cluster_size")]
+    return ", ".join([str(cfg.scenario.name), *groups, size, *rest])
 
 
 def load(run_dir: str | Path) -> Run:
@@ -146,7 +165,7 @@ def robot_paths(run: Run, g: int):
     ax.plot(tr.x1_m.iloc[0], tr.y1_m.iloc[0], "o", color="white", mec="black", ms=4, zorder=5,
             label="start")
     _legend_below(ax, ncols=4)
-    ax.set_title(run.label(g))
+    ax.set_title(run.title(g))
     return fig
 
 
@@ -163,7 +182,7 @@ def cluster_paths(run: Run, g: int):
         ax.plot(tr.x_c_m.iloc[0], tr.y_c_m.iloc[0], "o", color=style.PALETTE[k % 5], ms=3,
                 zorder=5)
     _legend_below(ax, ncols=4)
-    ax.set_title(run.label(g))
+    ax.set_title(run.title(g))
     return fig
 
 
@@ -180,7 +199,7 @@ def tracking_error(run: Run, g: int):
     scale, label = TRACKING_LABELS[int(run.params(g).nav.primitive)]
     fig, ax = style.figure()
     ax.plot(tr.t_s, np.abs(tr.tracking_err_m) * scale)
-    ax.set(xlabel="time (s)", ylabel=label, title=run.label(g))
+    ax.set(xlabel="time (s)", ylabel=label, title=run.title(g))
     return fig
 
 
@@ -189,7 +208,7 @@ def controller_state(run: Run, g: int):
     tr = _active(_trial(run, g))
     fig, ax = style.figure(height_in=1.6)
     ax.step(tr.t_s, tr.s, where="post")
-    ax.set(xlabel="time (s)", ylabel="state s", yticks=[-1, 0, 1], title=run.label(g))
+    ax.set(xlabel="time (s)", ylabel="state s", yticks=[-1, 0, 1], title=run.title(g))
     return fig
 
 
@@ -203,7 +222,7 @@ def formation_distances(run: Run, g: int):
                 else f"${name}$")
     ax.axhline(float(run.params(g).cluster_size), color=style.REFERENCE, ls="--", lw=0.8,
                label="setpoint")
-    ax.set(xlabel="time (s)", ylabel="distance (m)", title=run.label(g))
+    ax.set(xlabel="time (s)", ylabel="distance (m)", title=run.title(g))
     ax.legend(ncols=5, loc="lower center", bbox_to_anchor=(0.5, 1.08), borderaxespad=0)
     return fig
 
@@ -223,7 +242,7 @@ def differentials(run: Run, g: int):
         ax.axhline(0.0, color=style.REFERENCE, lw=0.5)
         ax.set(ylabel=f"{name} (scalar units)")
     axes[0].legend(loc="upper right")
-    axes[0].set_title(run.label(g))
+    axes[0].set_title(run.title(g))
     axes[1].set(xlabel="time (s)")
     return fig
 
@@ -237,7 +256,7 @@ TRIAL_FIGURES = {"robot_paths": robot_paths, "cluster_paths": cluster_paths,
 # Sweep figures.
 
 
-UNITS = {"_m": "m", "_s": "s", "_rad": "rad", "_hz": "Hz", "_m_s": "m/s", "_rad_s": "rad/s"}
+UNITS = config.UNIT_SUFFIXES
 KNOWN = {"cluster_size": "cluster size $d_i$ (m)",
          "noise.dropout_prob": "packet dropout probability",
          "noise.latency_s": "servo latency (s)",
@@ -378,17 +397,20 @@ def make_all(run_dir: str | Path) -> list[Path]:
         written += style.save(fields_overview(run), out / "fields")
     (out / "index.md").write_text("\n".join(
         [f"- `{p.name}`" for p in written if p.suffix == ".pdf"]
-        + ["", "Grid points:"] + [f"- `p{g:02d}`: {run.label(g)}"
+        + ["", "Grid points:"] + [f"- `p{g:02d}`: {run.title(g)}"
                                   for g in range(len(run.points))]) + "\n")
     return written
 
 
 def main(argv: list[str] | None = None) -> None:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        raise SystemExit("usage: python -m analysis.figures RUN_DIR")
-    written = make_all(argv[0])
-    print(f"{len(written)} files in {Path(argv[0]) / 'figures'}")
+    parser = cli.ArgumentParser(prog="python -m analysis.figures",
+                                description=__doc__.split("\n\n")[0])
+    parser.add_argument("run_dir", type=Path, help="a sweep's output directory")
+    args = parser.parse_args(argv)
+    with sweep.cli_errors("analysis.figures"):
+        cli.run_dir(args.run_dir)
+        written = make_all(args.run_dir)
+    print(f"{len(written)} files in {args.run_dir / 'figures'}")
 
 
 if __name__ == "__main__":

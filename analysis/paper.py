@@ -22,10 +22,8 @@ The paper's values come only from ``paper_values.yaml``.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +32,8 @@ import yaml
 from scipy import stats as sps
 
 from analysis.tables import escape
+from jaxnav import cli, sweep
+from jaxnav.config import ConfigError
 
 PAPER_VALUES = Path(__file__).with_name("paper_values.yaml")
 EXPERIMENTS = ("exp1", "exp2", "exp3", "exp4")
@@ -131,8 +131,8 @@ def distributions(results: pd.DataFrame) -> pd.DataFrame:
     """Long table: one row per experiment, quantity and condition, with the trial counts, the
     simulated median and quartiles (in the paper's unit) and the paper value's rank."""
     if "scenario" not in results:
-        raise SystemExit("analysis.paper: the run has no `scenario` column; run e.g. "
-                         "`python -m jaxnav.sweep sweep=paper`")
+        raise ConfigError("the run has no scenario column; compare the output of e.g. "
+                          "`python -m jaxnav.sweep sweep=paper`")
     paper = paper_table()
     bad_all = results["diverged"].astype(bool) | results["out_of_bounds"].astype(bool)
     rows = []
@@ -344,7 +344,8 @@ def load(run_dir: str | Path) -> pd.DataFrame:
     run_dir = Path(run_dir)
     path = run_dir / "results.parquet"
     if not path.exists():
-        raise SystemExit(f"analysis.paper: no results.parquet in {run_dir}")
+        raise ConfigError(f"{run_dir}: no results.parquet there; give a sweep's output "
+                          f"directory")
     results = pd.read_parquet(path)
     cfg = run_dir / "config.yaml"
     if "scenario" not in results and cfg.exists():
@@ -365,7 +366,7 @@ def run_paper_sweep(trials: int, out_dir: str | Path | None = None) -> tuple[pd.
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
+    parser = cli.ArgumentParser(
         prog="python -m analysis.paper",
         description="The paper's Tables 1-8 beside a sweep's simulated distributions; writes "
                     "paper_comparison.md and paper_comparison.tex into the run directory.")
@@ -374,14 +375,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--trials", type=int,
                         help=f"trials per grid point of the sweep run without RUN_DIR "
                              f"(default {DEFAULT_TRIALS})")
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    if args.run_dir is not None:
-        if args.trials is not None:
-            parser.error("--trials applies only without RUN_DIR (when the sweep runs here)")
-        run_dir, results = args.run_dir, load(args.run_dir)
-    else:
-        results, run_dir = run_paper_sweep(args.trials or DEFAULT_TRIALS)
-    md, tex = write(results, run_dir)
+    args = parser.parse_args(argv)
+    if args.run_dir is not None and args.trials is not None:
+        parser.error("--trials applies only without RUN_DIR (when the sweep runs here)")
+    if args.trials is not None and args.trials < 1:
+        parser.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
+    with sweep.cli_errors("analysis.paper"):
+        if args.run_dir is not None:
+            run_dir, results = args.run_dir, load(args.run_dir)
+        else:
+            results, run_dir = run_paper_sweep(args.trials or DEFAULT_TRIALS)
+        md, tex = write(results, run_dir)
     print(md.read_text())
     print(md)
     print(tex)

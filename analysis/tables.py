@@ -14,9 +14,7 @@ a dependency here). The document needs ``\\usepackage{booktabs}``.
 
 from __future__ import annotations
 
-import argparse
 import numbers
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -128,7 +126,10 @@ def to_latex(summary: pd.DataFrame, columns: list[str] | None = None, *,
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
+    from jaxnav import cli, sweep
+    from jaxnav.config import ConfigError
+
+    parser = cli.ArgumentParser(
         prog="python -m analysis.tables",
         description="Write a sweep's summary.csv as a LaTeX booktabs table; columns with "
                     "lo/hi partners become 'value [lo, hi]' cells.")
@@ -138,8 +139,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--floatfmt", default=".4g", help="format of floats (default .4g)")
     parser.add_argument("--caption", help="wrap in a table environment with this caption")
     parser.add_argument("--label", help="wrap in a table environment with this label")
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    summary = pd.read_csv(args.summary_csv)
+    args = parser.parse_args(argv)
+    if not args.summary_csv.is_file():
+        parser.error(f"{args.summary_csv}: no such file; give a sweep's summary.csv")
+    with sweep.cli_errors("analysis.tables"):
+        try:
+            summary = pd.read_csv(args.summary_csv)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+            raise ConfigError(f"{args.summary_csv}: not a CSV table ({err})") from None
     columns = ([c.strip() for c in args.columns.split(",") if c.strip()]
                if args.columns else None)
     try:
@@ -147,6 +154,8 @@ def main(argv: list[str] | None = None) -> None:
                        label=args.label)
     except KeyError as e:
         parser.error(e.args[0])
+    except ValueError as e:  # a --floatfmt that is no format
+        parser.error(f"--floatfmt {args.floatfmt}: not a float format ({e})")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(tex)

@@ -117,7 +117,9 @@ def _positive(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(prog="python -m jaxnav.bench", description=__doc__.split(
+    from jaxnav import cli
+
+    parser = cli.ArgumentParser(prog="python -m jaxnav.bench", description=__doc__.split(
         "\n\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the figures to FILE as JSON")
     parser.add_argument("--batches", type=_positive, nargs="+",
@@ -138,7 +140,8 @@ def main(argv: list[str] | None = None) -> dict:
     devices = [str(d) for d in jax.local_devices()]
     print(f"jaxnav.bench on {len(devices)} device(s): {', '.join(devices)}")
     print("engine (exp 4 and the paper's effects unless overridden):")
-    eng = engine(args.batches, args.steps, args.overrides)
+    with sweep.cli_errors("jaxnav.bench"):
+        eng = engine(args.batches, args.steps, args.overrides)
     best = max(r["cluster_steps_per_s"] for r in eng["rows"].values())
     if int(eng["params"].field.kind) == 0:
         print(f"NumPy loop ({args.numpy_trials} trials x {args.numpy_steps} steps):")

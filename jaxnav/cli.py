@@ -181,8 +181,12 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def exists(path: Path, what: str, hint: str) -> Path:
-    """``path``, or :class:`ConfigError` naming it when it is not there."""
-    if not Path(path).exists():
-        raise ConfigError(f"{path}: no such {what}; {hint}")
-    return Path(path)
+def run_dir(path: Path | str) -> Path:
+    """``path`` if it holds a finished sweep (its ``summary.csv`` and ``results.parquet``),
+    else :class:`ConfigError` saying so."""
+    path = Path(path)
+    if not (path / "results.parquet").is_file() or not (path / "summary.csv").is_file():
+        what = "no such directory" if not path.is_dir() else "no finished sweep there"
+        raise ConfigError(f"{path}: {what} (no results.parquet and summary.csv); give a "
+                          f"sweep's output directory")
+    return path

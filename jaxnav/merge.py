@@ -8,15 +8,14 @@ for row. While rows are missing it names the shards that lack them and exits wit
 
 from __future__ import annotations
 
-import argparse
 import logging
 from pathlib import Path
 
-from jaxnav import sweep
+from jaxnav import cli, sweep
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m jaxnav.merge", description=__doc__.split(
+    parser = cli.ArgumentParser(prog="python -m jaxnav.merge", description=__doc__.split(
         "\n\n")[0])
     parser.add_argument("run_dir", type=Path, help="the sweep's output directory")
     args = parser.parse_args(argv)

@@ -81,7 +81,7 @@ import pandas as pd
 import yaml
 from omegaconf import OmegaConf
 
-from jaxnav import cluster, config, rollout, sweep
+from jaxnav import cli, cluster, config, rollout, sweep
 from jaxnav.config import Allowed, ConfigError, _param
 from jaxnav.rollout import Params
 
@@ -533,12 +533,40 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
             "tuned": dict(zip(names, tuned.tolist(), strict=True)), "tuned_yaml": tuned_yaml}
 
 
+def help_text(argv: list[str]) -> str:
+    """``--help``: the usage, the tuner's keys (from :class:`TuneConfig`) with the values
+    ``argv`` gives them, and where the simulated config's keys are listed."""
+    _, tune_args, _ = split_args(argv)
+    rows = cli.keys_table(OmegaConf.structured(compose_tune(tune_args)), TuneConfig, "tune.")
+    return "\n".join([
+        "usage: python -m jaxnav.tune [--help] [--cfg job] [--config-dir DIR] [overrides] "
+        "params=[a,b,...]", "", __doc__.split("\n\n")[1], "",
+        f"tunable parameters (params=[...]): {', '.join(TUNABLE)}", "",
+        "the tuner's keys (tune.KEY=value):",
+        cli.format_table(rows, ["key", "type", "unit", "allowed", "value", ""]), "",
+        "the simulated configuration's groups and keys: python -m jaxnav.sweep --help", ""])
+
+
+def configs_text(argv: list[str]) -> str:
+    """``--cfg job``: the tuner's composed config and the simulated configuration's."""
+    base, tune_args, _ = split_args(argv)
+    plan = sweep.parse(base)
+    tc = OmegaConf.structured(compose_tune(tune_args))
+    return (f"# tune\n{OmegaConf.to_yaml(tc)}\n# the configuration tuned\n"
+            f"{OmegaConf.to_yaml(config.compose(plan.fixed))}")
+
+
 def main(argv: list[str] | None = None) -> None:
     sweep.use_all_cpu_cores()
     sweep.use_compilation_cache()
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
     argv = sys.argv[1:] if argv is None else argv
     with sweep.cli_errors("jaxnav.tune"):
+        flags, argv = cli.hydra_flags(argv)  # Hydra's flags, handled before the overrides
+        if flags.help or flags.info or flags.cfg:
+            print(help_text(argv) if flags.help else cli.info_text(argv) if flags.info
+                  else configs_text(argv))
+            return
         done = tune(argv)
     with pd.option_context("display.width", 200, "display.max_columns", 40):
         print(done["validation"][VALIDATION_COLUMNS].to_string(
