@@ -132,8 +132,16 @@ def parse(argv: list[str]) -> Plan:
             raise ConfigError(f"{text}: cannot parse it; {config.OVERRIDE_FORMS}") from err
     for ov in overrides:
         key = ov.key_or_group
-        values = (list(ov.sweep_string_iterator()) if ov.is_sweep_override()
-                  else [ov.get_value_element_as_str()])
+        if not key:
+            raise ConfigError(f"{ov.input_line}: no key; {config.OVERRIDE_FORMS}")
+        try:
+            values = (list(ov.sweep_string_iterator()) if ov.is_sweep_override()
+                      else [ov.get_value_element_as_str()])
+        except Exception as err:  # range(0,1,0), interval(), glob(): no list of values
+            why = f" ({err})" if isinstance(err, ValueError) else ""
+            raise ConfigError(f"{ov.input_line}: not a list of values{why}; a sweep axis is a "
+                              f"comma list (a,b), range(start,stop,step) with step != 0, or "
+                              f"choice(a,b)") from err
         if not values:
             raise ConfigError(f"{ov.input_line}: the list of values is empty")
         if key in ("hydra.run.dir", "hydra.sweep.dir", "resume"):
