@@ -435,16 +435,16 @@ def progress_bar(total: int, file=None, **kwargs):
     """A tqdm bar over ``total`` chunks: a widget in a notebook, a bar redrawn in place in a
     terminal, one line per refresh (at most every 10 s) in a file or pipe; ``file`` default
     stderr."""
-    from tqdm import std
-    from tqdm.auto import tqdm
+    from tqdm import autonotebook, notebook, std
 
     file = sys.stderr if file is None else file
-    common = dict(total=total, unit="chunk", desc="sweep", **kwargs)
-    if tqdm is not std.tqdm:  # tqdm.auto found a notebook
-        return tqdm(**common)
+    common = {"total": total, "unit": "chunk", "desc": "sweep", **kwargs}
+    if issubclass(autonotebook.tqdm, notebook.tqdm):  # running in a notebook: a widget
+        return autonotebook.tqdm(**common)
     if getattr(file, "isatty", lambda: False)():
         return std.tqdm(file=file, **common)
-    return std.tqdm(file=_Lines(file), mininterval=10.0, ascii=True, ncols=80, **common)
+    return std.tqdm(**{"file": _Lines(file), "mininterval": 10.0, "ascii": True, "ncols": 80,
+                       **common})
 
 
 def _write_atomic(path: Path, data, exclusive: bool = False) -> None:

@@ -44,6 +44,34 @@ def test_grid_points_are_labelled_with_the_values_they_ran(run):
         assert float(run.params(g).cluster_size) == pytest.approx(first.loc[g, "cluster_size"])
 
 
+def test_titles_and_the_index_name_each_grid_point_by_its_parameters(run):
+    first = run.results.groupby("grid_point").first()
+    index = (run.dir / "figures" / "index.md")
+    figures.make_all(run.dir) if not index.exists() else None
+    for g in range(4):
+        title = (f"exp4, noise=paper, cluster_size={first.loc[g, 'cluster_size']:g} m, "
+                 f"noise.dropout_prob={first.loc[g, 'noise.dropout_prob']:g}")
+        assert run.title(g) == title
+        assert f"- `p{g:02d}`: {title}" in index.read_text()
+    assert "default" not in index.read_text()
+
+
+def test_an_animation_has_one_frame_per_stride_of_recorded_steps(run, tmp_path):
+    import imageio_ffmpeg
+    from PIL import Image
+
+    from analysis import animate
+
+    n_steps = int(run.trajectories.query("grid_point == 1 and trial == 0").shape[0])
+    mp4, gif = animate.animate(run, 1, trials=2, stride=4, out_dir=tmp_path)
+    frames = len(range(0, n_steps, 4))
+    assert imageio_ffmpeg.count_frames_and_secs(str(mp4))[0] == frames
+    with Image.open(gif) as im:
+        assert im.n_frames == frames
+    with pytest.raises(sweep.ConfigError, match="--point 9: no such grid point"):
+        animate.animate(run, 9, out_dir=tmp_path)
+
+
 def test_moving_average_matches_numpy_convolution():
     x = np.random.default_rng(0).normal(size=300)
     ma = figures.moving_average(x, 50)

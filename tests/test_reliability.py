@@ -58,6 +58,19 @@ BAD = [
     (["shards=2,4"], ["shards=2,4", "takes one value"]),
     (["shards=2", "hydra/launcher=nope"], ["hydra/launcher", "no such launcher", "joblib",
                                            "submitit_local", "submitit_slurm"]),
+    (["cluster_size=range(0,1,0)"], ["cluster_size=range(0,1,0)", "step != 0"]),
+    (["cluster_size=interval(0,1)"], ["cluster_size=interval(0,1)", "not a list of values"]),
+    (["=0.5"], ["=0.5", "no key"]),
+    (["scenario=[exp1]"], ["scenario=[exp1]", "takes one choice"]),
+    (["scenario.then=3"], ["scenario.then='3'", "takes a list"]),
+    (["scenario.then.x=1"], ["scenario.then.x=1", "takes a whole list"]),
+    (["figures=maybe"], ["figures='maybe'", "takes true or false"]),
+    (["field.components=[{amp: 1}]"], ["field.components", "field=paper (kind paper)",
+                                       "field kind gaussians", "ridge", "field=NAME"]),
+    (["field=ridge", "field.preset=2"], ["field.preset", "field=ridge (kind gaussians)",
+                                         "field kind paper (field=paper)"]),
+    (["hydra.searchpath=[/no/such/dir]"], ["hydra.searchpath", "/no/such/dir",
+                                           "no such directory"]),
 ]
 
 

@@ -1,0 +1,149 @@
+"""The front door: Hydra's flags, the help generated from the schema, the user's own config
+directory, one-line errors from every entry point, and the progress bar."""
+
+import io
+import re
+
+import numpy as np
+import pytest
+import yaml
+
+from jaxnav import cli, config, sweep
+from jaxnav.config import ConfigError
+
+CONF = config.CONF_DIR
+
+
+def test_hydra_flags_are_split_off_and_config_dirs_become_the_search_path(tmp_path):
+    flags, rest = cli.hydra_flags(["-m", "cluster_size=0.5,0.6", "--config-dir", str(tmp_path),
+                                   "--cfg", "job", f"-cd={tmp_path}", "--multirun"])
+    assert (flags.cfg, flags.help, flags.info) == ("job", False, False)
+    assert rest == [f"hydra.searchpath=['file://{tmp_path}','file://{tmp_path}']",
+                    "cluster_size=0.5,0.6"]
+    assert config.search_dirs(rest) == [tmp_path, tmp_path]
+    assert cli.hydra_flags(["--help"])[0].help and cli.hydra_flags(["--info"])[0].info
+    for bad, says in [(["--cfg", "hydra"], "--cfg hydra"), (["--nope"], "--nope"),
+                      (["--config-dir", str(tmp_path / "missing")], "no such directory"),
+                      (["--config-dir"], "--config-dir")]:
+        with pytest.raises(ConfigError, match=re.escape(says)):
+            cli.hydra_flags(bad)
+
+
+def test_units_come_from_suffixes_and_schema_comments():
+    assert config.unit_of("noise.latency_s") == "s"
+    assert config.unit_of("robot.omega_max_rad_s") == "rad/s"
+    assert config.unit_of("controller.v_x", config.schema_comments(config.ControllerConfig)
+                          ["v_x"]) == "m/s"
+    assert config.unit_of("scenario.then", "[primitive, goal[, level]]") == ""  # no unit
+    assert config.value_label("cluster_size", 0.5) == "cluster_size=0.5 m"
+
+
+def test_help_lists_every_group_choice_and_every_key_with_its_composed_value():
+    text = cli.sweep_help("python -m jaxnav.sweep", "doc", ["scenario=exp1", "noise=none"])
+    rows = {line.split()[0]: line for line in text.splitlines() if line[:1].isalpha()}
+    for key in config.known_keys():
+        assert key in rows, key
+    for group in config.GROUPS:
+        line = next(ln for ln in text.splitlines() if ln.strip().startswith(f"{group}:"))
+        assert {p.stem for p in (CONF / group).glob("*.yaml")} <= set(
+            re.findall(r"[\w]+", line.split(":", 1)[1]))
+    assert "[exp1]" in text and "[none]" in text  # the chosen ones are marked
+    exp1 = yaml.safe_load((CONF / "scenario" / "exp1.yaml").read_text())
+    assert rows["scenario.cluster_size"].split()[-1] == str(float(exp1["cluster_size"]))
+    assert rows["scenario.cluster_size"].split()[2:4] == ["m", ">"]
+    assert "in [0, 1]" in rows["noise.dropout_prob"]
+    assert rows["noise.dropout_prob"].split()[-1] == str(float(yaml.safe_load(
+        (CONF / "noise" / "none.yaml").read_text())["dropout_prob"]))
+
+
+def test_cfg_job_prints_the_composed_config_of_each_grid_point():
+    text = sweep.composed_configs(["cluster_size=0.5,0.6", "noise=none", "trials=7"])
+    parts = text.split("# grid point ")[1:]
+    assert len(parts) == 2
+    none = yaml.safe_load((CONF / "noise" / "none.yaml").read_text())
+    for part, size in zip(parts, (0.5, 0.6), strict=True):
+        cfg = yaml.safe_load(part.split("\n", 1)[1])
+        assert (cfg["cluster_size"], cfg["trials"]) == (size, 7)
+        assert cfg["noise"] == {k: none.get(k, v) for k, v in cfg["noise"].items()}
+
+
+@pytest.fixture(scope="module")
+def user_dir(tmp_path_factory):
+    """A user's config directory: a field (the shipped ridge, narrower) and a named sweep."""
+    d = tmp_path_factory.mktemp("myconf")
+    ridge = yaml.safe_load((CONF / "field" / "ridge.yaml").read_text())
+    ridge["field"]["components"][0]["sigma_across"] = 0.3
+    ridge["scenario"]["name"] = "my_ridge"
+    (d / "field").mkdir()
+    (d / "field" / "my_ridge.yaml").write_text("# @package _global_\n" + yaml.safe_dump(ridge))
+    (d / "sweeps").mkdir()
+    (d / "sweeps" / "mine.yaml").write_text(yaml.safe_dump(
+        {"overrides": ["field=my_ridge", "cluster_size=0.4,0.6"]}))
+    return d, ridge
+
+
+def test_a_users_field_and_sweep_from_config_dir(user_dir):
+    d, ridge = user_dir
+    _, argv = cli.hydra_flags(["--config-dir", str(d), "sweep=mine", "trials=2"])
+    plan = sweep.parse(argv)
+    assert plan.axes == [("cluster_size", ["0.4", "0.6"])]
+    cfg, choices = config.compose_with_choices(plan.fixed)
+    assert choices["field"] == "my_ridge" and cfg.scenario.name == "my_ridge"
+    # The same field written inline on the command line over the shipped ridge.
+    comp = ridge["field"]["components"][0]
+    inline = config.build(config.compose(["field=ridge", "field.components=[{" + ", ".join(
+        f"{k}: {v}" for k, v in comp.items()) + "}]"]))[0].field
+    for a, b in zip(config.build(cfg)[0].field, inline, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert "my_ridge" in config.group_choices("field", [d])
+    with pytest.raises(ConfigError, match="known: .*my_ridge"):
+        config.compose([*argv[:1], "field=my_ridg"])
+    with pytest.raises(ConfigError, match="no such sweep; known: .*mine"):
+        sweep.parse([*argv[:1], "sweep=mien"])
+    assert "my_ridge" not in config.group_choices("field")  # the shipped ones are untouched
+
+
+MAINS = ["jaxnav.sweep", "jaxnav.tune", "jaxnav.merge", "jaxnav.bench", "analysis.figures",
+         "analysis.tables", "analysis.paper", "analysis.compare", "analysis.animate"]
+
+
+def _main(module):
+    import importlib
+
+    return importlib.import_module(module).main
+
+
+@pytest.mark.parametrize("module", MAINS)
+def test_every_entry_point_has_help_and_refuses_bad_arguments_in_one_line(module, capsys,
+                                                                          tmp_path):
+    try:
+        _main(module)(["--help"])
+    except SystemExit as end:
+        assert end.code == 0
+    assert "usage:" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as end:
+        _main(module)(["--no-such-flag", str(tmp_path)])
+    assert end.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--no-such-flag" in err, err
+
+
+@pytest.mark.parametrize("module", ["analysis.figures", "analysis.compare", "analysis.animate",
+                                    "jaxnav.merge"])
+def test_a_directory_without_a_sweep_is_refused_in_one_line(module, capsys, tmp_path):
+    with pytest.raises(SystemExit) as end:
+        _main(module)([str(tmp_path)])
+    assert end.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(tmp_path) in err, err
+
+
+def test_progress_in_a_file_is_one_line_per_refresh():
+    out = io.StringIO()
+    with sweep.progress_bar(3, file=out, mininterval=0) as bar:
+        for _ in range(3):
+            bar.update()
+    text = out.getvalue()
+    assert "\r" not in text and text.endswith("\n")
+    assert text.splitlines()[-1].count("3/3") == 1
+    assert all("sweep" in line for line in text.splitlines())
