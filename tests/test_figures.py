@@ -46,8 +46,9 @@ def test_grid_points_are_labelled_with_the_values_they_ran(run):
 
 def test_titles_and_the_index_name_each_grid_point_by_its_parameters(run):
     first = run.results.groupby("grid_point").first()
-    index = (run.dir / "figures" / "index.md")
-    figures.make_all(run.dir) if not index.exists() else None
+    index = run.dir / "figures" / "index.md"
+    if not index.exists():  # when this test runs alone
+        figures.make_all(run.dir)
     for g in range(4):
         title = (f"exp4, noise=paper, cluster_size={first.loc[g, 'cluster_size']:g} m, "
                  f"noise.dropout_prob={first.loc[g, 'noise.dropout_prob']:g}")
