@@ -38,3 +38,6 @@ exp4:
   formation_table: 7       # the trial of Fig. 14
   formation: {beta3_rad: 0.2298, beta4_rad: 0.0981, beta5_rad: 0.1689,
               d2_m: 0.0217, d3_m: 0.0394, d4_m: 0.0311, d5_m: 0.0696}
+  # The text of IV-D on Fig. 16 (the trial of Fig. 14): "... until we reach the saddle point,
+  # which occurs at around 70 s into the trial".
+  saddle_reached_s: 70

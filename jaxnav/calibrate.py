@@ -12,10 +12,14 @@ choice, and metric columns named as in ``results.parquet``, e.g. ``tracking_rms_
 simulated distribution of that metric by the continuous ranked probability score,
 ``CRPS = E|X - y| - E|X - X'| / 2`` (X, X' independent simulated trials; the unbiased
 ensemble estimator), divided by the mean measured value of that metric and scenario so that
-metrics of different units count alike; the loss is the mean over all measured values, plus
-``w_fail`` times the fraction of simulated trials that diverged, left the mat or never
-acquired the feature. CRPS is a proper scoring rule (its expectation is smallest when the
-simulated distribution is the one the measurements come from), it needs no density estimate,
+metrics of different units count alike; the loss is the mean, over the kinds of measurement
+(tracking errors, formation errors, and each other metric such as exp 4's time to reach its
+saddle), of the mean over their measured values, plus ``w_fail`` times the fraction of
+simulated trials that diverged, left the mat, never acquired the feature or never reached
+their goal (the paper's trials all did).
+
+CRPS is a proper scoring rule (its expectation is smallest when the simulated distribution
+is the one the measurements come from), it needs no density estimate,
 and it is defined for one measured value (a formation table) as for five (the tracking
 tables): a likelihood would need a density of the simulated errors from a few dozen trials, and
 a quantile distance quantiles that five values do not have. (Scoring rules of ensembles are a
@@ -62,7 +66,8 @@ PAPER_VALUES = config.CONF_DIR.parent / "analysis" / "paper_values.yaml"
 PAPER_SCENARIOS = ("exp1", "exp2", "exp3", "exp4")
 FORMATION = ("beta3_rad", "beta4_rad", "beta5_rad", "d2_m", "d3_m", "d4_m", "d5_m")
 # The per-trial metrics a target may name (results.parquet columns).
-METRICS = ("tracking_rms_m", *(f"rms_{k}" for k in FORMATION), "t_goal_s", "t_acquire_s")
+# t_reach_s: when the held visit of a point goal began (t_goal_s less the scenario's hold_s).
+METRICS = ("tracking_rms_m", *(f"rms_{k}" for k in FORMATION), "t_reach_s", "t_acquire_s")
 # Validation trials start here, past any fit's trial indices (fold_in keys: independent).
 HELD_OUT_TRIAL0 = 1 << 20
 
@@ -155,6 +160,10 @@ def paper_targets(path: Path = PAPER_VALUES) -> pd.DataFrame:
                   "table": int(ref["tracking_table"])} for v in ref["tracking_rms_mm"]]
         rows += [{"scenario": scn, "metric": f"rms_{k}", "value": float(ref["formation"][k]),
                   "table": int(ref["formation_table"])} for k in FORMATION]
+        if "saddle_reached_s" in ref:
+            rows.append({"scenario": scn, "metric": "t_reach_s",
+                         "value": float(ref["saddle_reached_s"]),
+                         "table": int(ref["formation_table"])})
     return pd.DataFrame(rows)
 
 
@@ -218,23 +227,31 @@ def excluded(rows: pd.DataFrame) -> pd.Series:
             | ~rows["acquired"].astype(bool))
 
 
+def kind(metric: str) -> str:
+    """The loss's groups: tracking, formation, and each other metric on its own."""
+    return ("tracking" if metric == "tracking_rms_m"
+            else "formation" if metric.startswith("rms_") else metric)
+
+
 def loss(sim: pd.DataFrame, targets: pd.DataFrame, w_fail: float) -> float:
     """The calibration loss of one candidate's simulated trials ``sim`` (results rows with a
     ``scenario`` column) against ``targets`` (see the module docstring); inf when a scored
     metric has fewer than two usable simulated trials."""
-    terms, fails = [], []
+    terms: dict[str, list] = {}
+    fails = []
     for scn, tg in targets.groupby("scenario", sort=False):
         rows = sim[sim["scenario"] == scn]
         bad = excluded(rows)
-        fails.append(float(bad.mean()))
+        fails.append(float((bad | ~rows["goal_reached"].astype(bool)).mean()))
         for metric, t in tg.groupby("metric", sort=False):
             x = rows.loc[~bad, metric].to_numpy(np.float64)
             x = x[np.isfinite(x)]
             if len(x) < 2:
                 return np.inf
             scale = max(float(t["value"].mean()), 1e-12)
-            terms.append(crps(x, t["value"].to_numpy()) / scale)
-    return float(np.concatenate(terms).mean() + w_fail * np.mean(fails))
+            terms.setdefault(kind(metric), []).append(crps(x, t["value"].to_numpy()) / scale)
+    return float(np.mean([np.concatenate(v).mean() for v in terms.values()])
+                 + w_fail * np.mean(fails))
 
 
 def percentile_ranks(sim: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
@@ -322,6 +339,8 @@ class Batch:
         out.insert(0, "trial", trial_idx)
         out.insert(0, "scenario", np.array(self.scenarios)[grid_idx % len(self.scenarios)])
         out.insert(0, "candidate", grid_idx // len(self.scenarios))
+        hold_s = out["scenario"].map({s: float(c.scenario.hold_s) for s, c in self.cfgs.items()})
+        out["t_reach_s"] = out["t_goal_s"] - hold_s
         return out
 
 

@@ -33,7 +33,8 @@ def test_crps_against_its_definition_and_the_gaussian_closed_form():
 
 def test_the_paper_targets_are_tables_1_to_8():
     t = calibrate.paper_targets()
-    assert len(t) == 4 * (5 + 7)
+    assert len(t) == 4 * (5 + 7) + 1  # and exp 4's time to its saddle (IV-D)
+    assert t[t.metric == "t_reach_s"]["value"].item() == 70
     exp4 = t[(t.scenario == "exp4") & (t.metric == "tracking_rms_m")]["value"]
     np.testing.assert_allclose(exp4.mean() * 1e3, 70.854, atol=0.01)  # the text's 70.85 mm
     assert t[(t.scenario == "exp3") & (t.metric == "rms_beta5_rad")]["value"].item() == 0.3675
