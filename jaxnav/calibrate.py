@@ -56,15 +56,14 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 from scipy import stats as sps
 
+from analysis import paper
 from jaxnav import batch, config, population, sweep
 from jaxnav.config import Allowed, ConfigError, _param
 
 log = logging.getLogger("jaxnav.calibrate")
 
 CALIBRATE_YAML = config.CONF_DIR / "calibrate.yaml"
-PAPER_VALUES = config.CONF_DIR.parent / "analysis" / "paper_values.yaml"
-PAPER_SCENARIOS = ("exp1", "exp2", "exp3", "exp4")
-FORMATION = ("beta3_rad", "beta4_rad", "beta5_rad", "d2_m", "d3_m", "d4_m", "d5_m")
+FORMATION = paper.FORMATION
 # The per-trial metrics a target may name (results.parquet columns).
 # t_reach_s: when the held visit of a point goal began (t_goal_s less the scenario's hold_s).
 METRICS = ("tracking_rms_m", *(f"rms_{k}" for k in FORMATION), "t_reach_s", "t_acquire_s")
@@ -149,12 +148,13 @@ def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
 # Targets
 
 
-def paper_targets(path: Path = PAPER_VALUES) -> pd.DataFrame:
-    """The paper's Tables 1-8 as targets: one row per measured value (scenario, metric,
-    value in the results' units, table)."""
-    values = yaml.safe_load(Path(path).read_text())
+def paper_targets() -> pd.DataFrame:
+    """The paper's Tables 1-8 (and exp 4's time to its saddle) as targets, from
+    ``analysis/paper_values.yaml``: one row per measured value (scenario, metric, value in
+    the results' units, table)."""
+    values = paper.paper_values()
     rows = []
-    for scn in PAPER_SCENARIOS:
+    for scn in paper.EXPERIMENTS:
         ref = values[scn]
         rows += [{"scenario": scn, "metric": "tracking_rms_m", "value": v / 1e3,
                   "table": int(ref["tracking_table"])} for v in ref["tracking_rms_mm"]]

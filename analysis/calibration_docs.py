@@ -1,0 +1,118 @@
+"""Regenerate the calibration's documented results (``docs/calibration.md``).
+
+``python -m analysis.calibration_docs [--out DIR] [--generations N] [--ship]``
+
+1. the fit to the paper's Tables 1-8 with the parameters of ``FIT`` (``DIR/fit``);
+2. the four leave-one-experiment-out fits (``DIR/holdout_expN``);
+3. with ``--ship``: the fit's preset becomes ``conf/noise/calibrated.yaml``;
+4. ``python -m jaxnav.sweep sweep=paper noise=paper,calibrated trials=200`` (``DIR/check``),
+   scored against the issue's targets: the paper's tracking and formation values inside the
+   simulated 5-95% ranges, the simulated tracking medians against the paper's, exp 4's median
+   time to reach its saddle;
+
+and writes ``DIR/calibration_results.md``, the tables the docs page shows. A step whose
+output is already in ``DIR`` is not run again.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis import paper
+from jaxnav import calibrate, config, sweep
+
+FIT = ["noise.sensor_sigma", "noise.banding_sigma", "noise.footprint_m", "noise.latency_s",
+       "noise.latency_jitter_s", "noise.dropout_prob", "noise.tracking_delay_s",
+       "noise.wheel_radius_sigma", "noise.motor_gain_sigma", "noise.slip_sigma",
+       "robot.v_max_m_s", "controller.k_d", "controller.k_beta", "controller.k_phi"]
+
+
+def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
+    return [f"params=[{','.join(FIT)}]", f"calibrate.generations={generations}",
+            *([f"holdout={holdout}"] if holdout else [])]
+
+
+def run_fit(out: Path, argv: list[str]) -> Path:
+    if not (out / "validation.csv").exists():
+        calibrate.calibrate(argv, out)
+    return out
+
+
+def target_scores(results: pd.DataFrame) -> pd.DataFrame:
+    """Per noise preset: the issue's target quantities from a ``sweep=paper`` run."""
+    targets = calibrate.paper_targets()
+    rows = []
+    hold_s = float(config.compose(["scenario=exp4"]).scenario.hold_s)
+    for noise, sim in results.groupby("noise", sort=False):
+        sim = sim.assign(t_reach_s=sim["t_goal_s"] - hold_s)
+        rank = calibrate.percentile_ranks(sim, targets)
+        inside = (rank >= 5) & (rank <= 95)
+        track = targets.metric == "tracking_rms_m"
+        form = targets.metric.str.startswith("rms_")
+        medians = []
+        for exp in paper.EXPERIMENTS:
+            g = sim[(sim.scenario == exp) & ~calibrate.excluded(sim)]
+            measured = targets[track & (targets.scenario == exp)]["value"]
+            medians.append(np.median(measured) / np.nanmedian(g["tracking_rms_m"]))
+        exp4 = sim[sim.scenario == "exp4"]
+        rows.append({"noise": noise,
+                     "tracking inside (of 20)": int(inside[track].sum()),
+                     "formation inside (of 28)": int(inside[form].sum()),
+                     "paper / simulated tracking median, exp 1-4":
+                         ", ".join(f"{m:.2f}" for m in medians),
+                     "exp 4 median time to saddle (s)": float(np.nanmedian(exp4["t_reach_s"])),
+                     "exp 4 saddle reached": f"{exp4['goal_reached'].mean():.1%}"})
+    return pd.DataFrame(rows)
+
+
+def holdout_rows(out: Path) -> pd.DataFrame:
+    rows = []
+    for exp in paper.EXPERIMENTS:
+        val = pd.read_csv(out / f"holdout_{exp}" / "validation.csv")
+        held = val[(val.scenario == exp) & (val.metric == "tracking_rms_m")]
+        rows.append({"held out": exp, "tracking inside before (of 5)":
+                     int(held.inside_start.sum()), "after (of 5)":
+                     int(held.inside_calibrated.sum()),
+                     "ranks after": ", ".join(f"{r:.0f}" for r in held.rank_calibrated)})
+    return pd.DataFrame(rows)
+
+
+def main(argv: list[str] | None = None) -> None:
+    from jaxnav import cli
+
+    ap = cli.ArgumentParser(prog="analysis.calibration_docs", description=__doc__.split(
+        "\n\n")[0])
+    ap.add_argument("--out", default="runs/calibration_docs", help="output directory")
+    ap.add_argument("--generations", type=int, default=48, help="CMA-ES generations per fit")
+    ap.add_argument("--trials", type=int, default=200, help="trials per check sweep point")
+    ap.add_argument("--ship", action="store_true",
+                    help="write the fit's preset to conf/noise/calibrated.yaml")
+    args = ap.parse_args(argv)
+    sweep.use_all_cpu_cores()
+    sweep.use_compilation_cache()
+    out = Path(args.out)
+    fit = run_fit(out / "fit", fit_argv(args.generations))
+    for exp in paper.EXPERIMENTS:
+        run_fit(out / f"holdout_{exp}", fit_argv(args.generations, exp))
+    if args.ship:
+        shutil.copy(fit / "calibrated.yaml", config.CONF_DIR / "noise" / "calibrated.yaml")
+    check = out / "check"
+    if not (check / "results.parquet").exists():
+        sweep.run_sweep(["sweep=paper", "noise=paper,calibrated", f"trials={args.trials}",
+                         "record=0", "figures=false"], out_dir=check)
+    results = pd.read_parquet(check / "results.parquet")
+    text = ["## Targets, 200 trials per experiment", "",
+            target_scores(results).to_markdown(index=False, floatfmt=".1f"), "",
+            "## Leave one experiment out", "",
+            holdout_rows(out).to_markdown(index=False), "",
+            "## The fit", "", (fit / "calibrated.yaml").read_text()]
+    (out / "calibration_results.md").write_text("\n".join(text) + "\n")
+    print(out / "calibration_results.md")
+
+
+if __name__ == "__main__":
+    main()
