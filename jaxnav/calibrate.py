@@ -57,7 +57,7 @@ from omegaconf import DictConfig, OmegaConf
 from scipy import stats as sps
 
 from analysis import paper
-from jaxnav import batch, config, population, sweep
+from jaxnav import batch, cli, config, population, sweep
 from jaxnav.config import Allowed, ConfigError, _param
 
 log = logging.getLogger("jaxnav.calibrate")
@@ -100,20 +100,7 @@ class CalibrateConfig:
 def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
     """(overrides of the simulated model, ``calibrate.*`` dotlist, output directory) of a
     command line; ``params=``, ``targets=`` and ``holdout=`` need no prefix."""
-    model, own, out = [], [], None
-    for a in argv:
-        key, eq, value = a.partition("=")
-        if not eq:
-            raise ConfigError(f"{a}: not an override; {config.OVERRIDE_FORMS}")
-        if key in ("params", "targets", "holdout"):
-            own.append(a)
-        elif key.startswith("calibrate."):
-            own.append(a[len("calibrate."):])
-        elif key == "hydra.run.dir":
-            out = value
-        else:
-            model.append(a)
-    return model, own, out
+    return cli.split_tool_args(argv, "calibrate", ("params", "targets", "holdout"))
 
 
 def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
@@ -518,12 +505,28 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
             "cluster_steps": steps}
 
 
+def help_text(argv: list[str]) -> str:
+    """``--help``: usage, the calibration's keys with the values ``argv`` gives them."""
+    cc = compose_calibrate(split_args(argv)[1])
+    return cli.tool_help(
+        "python -m jaxnav.calibrate [--help] [--config-dir DIR] [model overrides] "
+        "[params=[a,b,...]] [targets=paper|FILE.csv] [holdout=SCENARIO]",
+        __doc__.split("\n\n")[1], OmegaConf.structured(cc), CalibrateConfig, "calibrate",
+        (f"keys with a range to fit (params=[...]): {', '.join(cc.range_of())}", ""))
+
+
 def main(argv: list[str] | None = None) -> None:
     sweep.use_all_cpu_cores()
     sweep.use_compilation_cache()
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
     argv = sys.argv[1:] if argv is None else argv
     with sweep.cli_errors("jaxnav.calibrate"):
+        flags, argv = cli.hydra_flags(argv)  # Hydra's flags, handled before the overrides
+        if flags.help or flags.info or flags.cfg:
+            print(help_text(argv) if flags.help else cli.info_text(argv) if flags.info
+                  else OmegaConf.to_yaml(OmegaConf.structured(
+                      compose_calibrate(split_args(argv)[1]))))
+            return
         res = calibrate(argv)
     for line in res["summary"]:
         print(line)

@@ -173,6 +173,39 @@ def info_text(overrides: list[str]) -> str:
                       *[f"  {d}" for d in sweep.sweeps_dirs(dirs)], ""])
 
 
+def split_tool_args(argv: list[str], prefix: str, bare: tuple[str, ...] = ()
+                    ) -> tuple[list[str], list[str], str | None]:
+    """A tool's command line on top of the model (``jaxnav.tune``, ``jaxnav.calibrate``):
+    (overrides of the simulated model, the tool's own dotlist, ``hydra.run.dir``). The tool's
+    keys are ``PREFIX.KEY=value``, or ``KEY=value`` for the keys in ``bare``."""
+    model, own, out = [], [], None
+    for a in argv:
+        key, eq, value = a.partition("=")
+        if not eq:
+            raise ConfigError(f"{a}: not an override; {config.OVERRIDE_FORMS}")
+        if key in bare:
+            own.append(a)
+        elif key.startswith(f"{prefix}."):
+            own.append(a[len(prefix) + 1:])
+        elif key == "hydra.run.dir":
+            out = value
+        else:
+            model.append(a)
+    return model, own, out
+
+
+def tool_help(usage: str, doc: str, values, schema: type, prefix: str,
+              extra: tuple[str, ...] = ()) -> str:
+    """``--help`` of a tool: usage, its docstring's summary, ``extra`` lines, and its own keys
+    (``PREFIX.KEY``, from the schema dataclass) with the values ``values`` gives them."""
+    rows = keys_table(values, schema, f"{prefix}.")
+    return "\n".join([
+        f"usage: {usage}", "", doc.strip(), "", *extra,
+        f"the tool's keys ({prefix}.KEY=value):",
+        format_table(rows, ["key", "type", "unit", "allowed", "value", ""]), "",
+        "the simulated configuration's groups and keys: python -m jaxnav.sweep --help", ""])
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """argparse's parser, whose errors are one line, ``PROG: error: ...``, with exit status
     2."""
