@@ -33,8 +33,21 @@ upper:                 # upper ends of the intervals (none: unbounded above, sof
   v_x: 0.3             # robot.v_max_m_s: faster commands are scaled down anyway
   v_y: 0.3
   omega_z: 2.0         # robot.omega_max_rad_s
+  margin: 0.1          # about the median |differential| of exp 4 (0.09): a wider margin
+                       # keeps s off most of the time
 truncate_steps: 50     # truncated backpropagation in windows of 50 servo steps (5 s); 0: none.
                        # Measured: without it the gradient grows about 10x per second of
                        # horizon at tau = 0.05 (1e10 after 10 s), inf in 10 s windows
 remat: true            # recompute each step in reverse mode: memory flat in the horizon
 figures: true          # figures/tune_history.{pdf,png}
+method: gradient       # gradient: Adam through the smoothed simulator; cmaes: CMA-ES, each
+                       # generation one batch of the exact simulator (tune.popsize candidates
+                       # x tune.batch trials, the same trials for every candidate)
+clip_percentile: 0     # gradient: clip each trial's gradient to this percentile of the
+                       # batch's per-trial gradient norms before averaging (0: off)
+crn: false             # gradient: the same training trials every iteration (common random
+                       # numbers across iterates) instead of a fresh batch each time
+popsize: 8             # cmaes: candidates per generation (tune.iterations generations)
+sigma0: 0.2            # cmaes: first step size, a fraction of each parameter's interval
+candidates: 5          # iterates kept (evenly spaced, the last included), validated beside
+                       # the start on the exact simulator; the best of them is returned

@@ -67,6 +67,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import functools
 import logging
 import math
 import sys
@@ -81,13 +82,14 @@ import pandas as pd
 import yaml
 from omegaconf import OmegaConf
 
-from jaxnav import cluster, config, rollout, sweep
+from jaxnav import batch, cluster, config, population, rollout, stats, sweep
 from jaxnav.config import Allowed, ConfigError, _param
 from jaxnav.rollout import Params
 
 log = logging.getLogger("jaxnav.tune")
 log.setLevel(logging.INFO)
 TUNE_YAML = config.CONF_DIR / "tune.yaml"
+METHODS = ("gradient", "cmaes")
 
 # Tunable parameters: name -> (where it lives in Params, its config key). Continuous ones
 # only: s_off and direction are choices, dwell_s feeds an integer counter (no gradient), the
@@ -129,6 +131,12 @@ class TuneConfig:
     remat: bool = True
     truncate_steps: int = _param(50, config.NON_NEGATIVE)
     figures: bool = True
+    method: str = _param("gradient", Allowed(choices=METHODS))
+    clip_percentile: float = _param(0.0, Allowed(0.0, 100.0))
+    crn: bool = False
+    popsize: int = _param(8, Allowed(2, 10**6))
+    sigma0: float = _param(0.2, Allowed(0.0, 1.0, lo_open=True))
+    candidates: int = _param(5, config.AT_LEAST_1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -301,20 +309,49 @@ def trial_terms(p: Params, rec: rollout.Record, w: Weights) -> dict[str, jax.Arr
 
 def batch_objective(theta: jax.Array, tau: jax.Array, keys: jax.Array, base: Params,
                     names: tuple[str, ...], static: rollout.Static, w: Weights,
-                    remat: bool = True, truncate: int = 0
+                    remat: bool = True, truncate: int = 0, clip_percentile: float = 0.0
                     ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Mean objective over trials ``keys`` (B,) at parameters ``theta`` (k,) [natural units]
     and temperature ``tau``; also the batch means of its terms. ``remat``, ``truncate``: see
-    :func:`jaxnav.rollout.rollout`."""
-    p = with_values(base, names, theta, tau)
+    :func:`jaxnav.rollout.rollout`.
 
-    def one(key):
+    ``clip_percentile`` = q > 0: the value is the same, but its gradient is the mean of the
+    per-trial gradients (with respect to theta) each scaled down to at most the q-th
+    percentile of their norms, a non-finite one dropped: a few trials whose loop turned
+    chaotic within a window then cannot dominate the batch's direction.
+    """
+
+    def one(th, key):
+        p = with_values(base, names, th, tau)
         _, rec = rollout.rollout(p, key, static, record=True, remat=remat,
                                  truncate=truncate)
         return trial_terms(p, rec, w)
 
-    terms = jax.tree.map(jnp.mean, jax.vmap(one)(keys))
-    return terms["objective"], terms
+    if clip_percentile <= 0:
+        terms = jax.tree.map(jnp.mean, jax.vmap(one, in_axes=(None, 0))(theta, keys))
+        return terms["objective"], terms
+    def scored(th, key):
+        t = one(th, key)
+        return t["objective"], t
+
+    fixed = jax.lax.stop_gradient(theta)  # the per-trial gradients are taken here, once
+    (_, terms), g = jax.vmap(jax.value_and_grad(scored, has_aux=True),
+                             in_axes=(None, 0))(fixed, keys)
+    g_clip = clip_by_percentile(g, clip_percentile)
+    terms = jax.tree.map(jnp.mean, terms)
+    # Value J, gradient the clipped mean: d/dtheta of J + (theta - fixed) . g_clip.
+    return terms["objective"] + jnp.dot(theta - fixed, g_clip), terms
+
+
+def clip_by_percentile(g: jax.Array, q: float) -> jax.Array:
+    """Mean over the rows of per-trial gradients ``g`` (B, k), each row scaled to a norm of
+    at most the ``q``-th percentile of the finite rows' norms; non-finite rows count as 0."""
+    norm = jnp.linalg.norm(g, axis=1)
+    finite = jnp.isfinite(norm)
+    limit = jnp.nanpercentile(jnp.where(finite, norm, jnp.nan), q)
+    scale = jnp.minimum(1.0, limit / jnp.maximum(norm, 1e-30))
+    rows = jnp.where(finite[:, None], g * scale[:, None], 0.0)
+    return jnp.sum(rows, axis=0) / jnp.maximum(jnp.sum(finite), 1)
 
 
 def iteration_keys(seed: int, iteration: jax.Array, batch: int) -> jax.Array:
@@ -390,33 +427,120 @@ def tuned_overrides(base: list[str], names: list[str], values: np.ndarray) -> li
                                                                            strict=True)]
 
 
-def write_tuned(path: Path, overrides: list[str], header: str) -> None:
-    """``tuned.yaml`` in the format of ``sweeps/``."""
+def write_tuned(path: Path, overrides: list[str], header: str, about: dict | None = None
+                ) -> None:
+    """``tuned.yaml`` in the format of ``sweeps/`` (the sweep reads only ``overrides``;
+    ``about`` goes under the key ``tune``)."""
     text = "".join(f"# {line}\n" for line in header.splitlines())
-    sweep._write_atomic(path, text + yaml.safe_dump({"overrides": overrides}, sort_keys=False))
+    body = {"overrides": overrides, **({"tune": about} if about else {})}
+    sweep._write_atomic(path, text + yaml.safe_dump(body, sort_keys=False))
+
+
+@functools.partial(jax.jit, static_argnames=("names", "static"))
+def exact_results(thetas: jax.Array, keys: jax.Array, base: Params, names: tuple[str, ...],
+                  static: rollout.Static) -> dict[str, jax.Array]:
+    """Per-trial metrics (:func:`jaxnav.rollout.results`) of candidates ``thetas`` (P, k)
+    [natural units] on trials ``keys`` (B,), the same trials for every candidate, in the
+    exact simulator (smooth_tau = 0); each value (P, B). One batch of P x B trials."""
+    n_cand, n_trials = thetas.shape[0], keys.shape[0]
+    params = jax.vmap(lambda th: with_values(base, names, th, 0.0))(thetas)
+    flat = jax.tree.map(lambda x: jnp.repeat(x, n_trials, axis=0), params)
+    res, _, _ = batch.simulate(flat, keys[jnp.tile(jnp.arange(n_trials), n_cand)], static)
+    return jax.tree.map(lambda x: x.reshape(n_cand, n_trials), res)
+
+
+def exact_objective(res: dict[str, np.ndarray], horizon_s: float, w: Weights) -> np.ndarray:
+    """The objective's exact counterpart per trial (same shape as ``res``'s values): tracking
+    RMS [m] (the cluster size when there is none) + ``w_time`` x time to goal / horizon (1
+    when never reached) + ``w_fail`` x (1 - success)."""
+    track = np.where(np.isfinite(res["tracking_rms_m"]), res["tracking_rms_m"],
+                     res["cluster_size_final_m"])
+    t_goal = np.asarray(res["t_goal_s"], np.float64)
+    time_frac = np.where(np.isfinite(t_goal), t_goal / horizon_s, 1.0)
+    fail = 1.0 - np.asarray(res["success"], np.float64)
+    return track + w.w_time * time_frac + w.w_fail * fail
+
+
+def paired_verdict(start: pd.DataFrame, cand: pd.DataFrame, alpha: float = 0.05) -> dict:
+    """Is ``cand`` better than ``start``, on the same trials (rows in trial order)?
+
+    Better: a success rate significantly higher (exact McNemar test of the paired outcomes,
+    p < alpha) with a tracking RMS not significantly higher; or a success rate at least the
+    start's with a tracking RMS significantly lower. The tracking RMS is compared by the
+    paired differences over the trials where both have one (neither diverged nor off the
+    mat): significant when their bootstrap 95% interval of the mean excludes 0.
+    """
+    from statsmodels.stats.contingency_tables import mcnemar
+
+    a, b = start["success"].to_numpy(bool), cand["success"].to_numpy(bool)
+    table = [[np.sum(a & b), np.sum(a & ~b)], [np.sum(~a & b), np.sum(~a & ~b)]]
+    p = float(mcnemar(table, exact=True).pvalue) if table[0][1] + table[1][0] else 1.0
+    ok = lambda df: ~(df["diverged"].to_numpy(bool) | df["out_of_bounds"].to_numpy(bool))  # noqa: E731
+    both = ok(start) & ok(cand)
+    diff = (cand["tracking_rms_m"].to_numpy(float) - start["tracking_rms_m"].to_numpy(float))
+    diff = diff[both & np.isfinite(diff)]
+    mean = float(diff.mean()) if len(diff) else np.nan
+    lo, hi = stats.bootstrap_mean(diff) if len(diff) else (np.nan, np.nan)
+    more, fewer = int(np.sum(~a & b)), int(np.sum(a & ~b))
+    if more > fewer and p < alpha and not lo > 0:
+        verdict, better = "better: more successes", True
+    elif more >= fewer and hi < 0:
+        verdict, better = "better: lower tracking RMS", True
+    elif fewer > more and p < alpha:
+        verdict, better = "worse: fewer successes", False
+    elif lo > 0:
+        verdict, better = "worse: higher tracking RMS", False
+    else:
+        verdict, better = "not better", False
+    return {"better": better, "verdict": verdict, "success_diff": (more - fewer) / len(a),
+            "mcnemar_p": p, "tracking_diff_mean_m": mean, "tracking_diff_lo_m": lo,
+            "tracking_diff_hi_m": hi}
 
 
 VALIDATION_COLUMNS = ["candidate", "n", "success_rate", "success_lo", "success_hi",
                       "tracking_rms_mean_m", "tracking_rms_mean_lo_m", "tracking_rms_mean_hi_m",
                       "tracking_rms_median_m", "t_goal_median_s", "n_out_of_bounds",
-                      "n_collapsed"]
+                      "n_collapsed", "verdict", "chosen"]
 
 
-def validate_exact(out: Path, base: list[str], tuned_yaml: Path, tc: TuneConfig
-                   ) -> pd.DataFrame:
-    """Start and tuned parameters, each a sweep of the exact simulator on the held-out trials
-    (the scenario's duration and noise); their summaries side by side."""
-    common = [f"trials={tc.validation_trials}", f"seed={tc.validation_seed}", "record=0",
-              "figures=false"]
+def validate_candidates(thetas: np.ndarray, labels: list[str], params: Params,
+                        names: tuple[str, ...], static: rollout.Static, tc: TuneConfig
+                        ) -> tuple[pd.DataFrame, pd.DataFrame, int]:
+    """Candidates ``thetas`` (P, k), row 0 the start, on the held-out trials (the sweep's
+    keys ``fold_in(key(tune.validation_seed), trial)``, the same for every candidate) in the
+    exact simulator ``params``/``static``. Returns the per-trial rows (a ``candidate``
+    column), one summary row per candidate with its :func:`paired_verdict` against the
+    start, and the row of the chosen one: among those better than the start the one with
+    the most successes, then the lowest tracking RMS mean; the start when none is."""
+    keys = batch.trial_keys(tc.validation_seed, np.arange(tc.validation_trials))
+    res = {k: np.asarray(v) for k, v in exact_results(jnp.asarray(thetas, jnp.float32), keys,
+                                                       params, names, static).items()}
+    trials = [pd.DataFrame({k: v[i] for k, v in res.items()}).assign(
+        candidate=label, trial=np.arange(tc.validation_trials))
+        for i, label in enumerate(labels)]
     rows = []
-    for name, ovs in (("start", base), ("tuned", [f"sweep={tuned_yaml}"])):
-        results, summary = sweep.run_sweep([*ovs, *common], out_dir=out / "validation" / name)
-        # The summary has no time to goal; the median over the trials that reached it.
-        rows.append(summary.assign(candidate=name,
-                                   t_goal_median_s=float(results["t_goal_s"].median())))
-    table = pd.concat(rows, ignore_index=True)
-    return table[[c for c in VALIDATION_COLUMNS if c in table] +
-                 [c for c in table if c not in VALIDATION_COLUMNS]]
+    for i, df in enumerate(trials):
+        verdict = ({"better": False, "verdict": "start"} if i == 0
+                   else paired_verdict(trials[0], df))
+        rows.append({"candidate": labels[i], **stats.summarize_group(df),
+                     "t_goal_median_s": float(df["t_goal_s"].median()), **verdict,
+                     **dict(zip(names, np.asarray(thetas[i], float).tolist(), strict=True))})
+    table = pd.DataFrame(rows)
+    better = table.index[table["better"]]
+    chosen = 0
+    if len(better):
+        chosen = int(table.loc[better].sort_values(
+            ["success_rate", "tracking_rms_mean_m"], ascending=[False, True]).index[0])
+    table["chosen"] = table.index == chosen
+    table = table[[c for c in VALIDATION_COLUMNS if c in table] +
+                  [c for c in table if c not in VALIDATION_COLUMNS]]
+    return pd.concat(trials, ignore_index=True), table, chosen
+
+
+def kept_iterations(n_iterations: int, k: int) -> list[int]:
+    """``k`` evenly spaced iterations in 1..n_iterations (the last included): the iterates
+    kept as candidates, each the parameters after that many steps."""
+    return sorted({int(round(x)) for x in np.linspace(0, n_iterations, k + 1)[1:]})
 
 
 def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Path]:
@@ -433,10 +557,11 @@ def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Pa
     ax.plot(it, history["objective"], label="objective J")
     ax.plot(it, history["tracking_rms_m"], label="tracking RMS [m]")
     ax.set(xlabel="iteration", ylabel="J, training batch [m]")
-    twin = ax.twinx()
-    twin.semilogy(it, history["tau"], color=style.REFERENCE, ls=":", label="tau")
-    twin.set_ylabel("tau [scalar units]")
-    twin.spines["right"].set_visible(True)
+    if "tau" in history:  # the gradient method's temperature
+        twin = ax.twinx()
+        twin.semilogy(it, history["tau"], color=style.REFERENCE, ls=":", label="tau")
+        twin.set_ylabel("tau [scalar units]")
+        twin.spines["right"].set_visible(True)
     ax.legend(loc="upper left")
     for k, n in enumerate(names):
         a = axes.flat[k + 1]
@@ -447,11 +572,76 @@ def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Pa
     return style.save(fig, stem)
 
 
+def run_gradient(tc: TuneConfig, names: tuple[str, ...], intervals: list[Interval],
+                 x0: np.ndarray, params: Params, static: rollout.Static, w: Weights,
+                 progress) -> tuple[pd.DataFrame, np.ndarray, list[str]]:
+    """Adam through the smoothed simulator (``params``: the training config). Returns the
+    history, the kept iterates (K, k) and their labels."""
+    u0 = np.array([iv.inverse(x) for iv, x in zip(intervals, x0, strict=True)], np.float32)
+
+    def to_natural(u):
+        return jnp.stack([iv.forward(u[i]) for i, iv in enumerate(intervals)])
+
+    def loss(theta, tau, i):
+        keys = iteration_keys(tc.seed, 0 if tc.crn else i, tc.batch)
+        return batch_objective(theta, tau, keys, params, names, static, w, tc.remat,
+                               tc.truncate_steps, tc.clip_percentile)
+
+    u, history = optimise(loss, u0, tc, to_natural, progress)
+    history = history.rename(columns=dict(enumerate(names)))
+    history["sim_steps"] = (history["iteration"] + 1) * tc.batch * static.n_steps
+    final = np.asarray(to_natural(jnp.asarray(u)), np.float64)
+    kept = kept_iterations(tc.iterations, tc.candidates)
+    thetas = np.stack([final if i == tc.iterations else
+                       history.loc[i, list(names)].to_numpy(np.float64) for i in kept])
+    return history, thetas, [f"iteration {i}" for i in kept]
+
+
+def run_cmaes(tc: TuneConfig, names: tuple[str, ...], intervals: list[Interval],
+              x0: np.ndarray, params: Params, static: rollout.Static, w: Weights,
+              progress) -> tuple[pd.DataFrame, np.ndarray, list[str]]:
+    """CMA-ES (:func:`jaxnav.population.cma_minimize`) on the exact simulator ``params``:
+    each generation is one batch of ``popsize x batch`` trials, every candidate on the
+    generation's same trials. Returns the history, the kept candidates (the search
+    distribution's means at evenly spaced generations, and the best candidate evaluated)
+    and their labels."""
+    horizon = static.n_steps * static.dt_s
+    terms = []
+
+    def evaluate(x):
+        keys = iteration_keys(tc.seed, len(terms), tc.batch)
+        res = {k: np.asarray(v) for k, v in exact_results(jnp.asarray(x, jnp.float32), keys,
+                                                           params, names, static).items()}
+        terms.append({"tracking_rms_m": float(np.nanmean(res["tracking_rms_m"])),
+                      "success_rate": float(np.mean(res["success"]))})
+        return exact_objective(res, horizon, w).mean(axis=1)
+
+    def report(g, x, losses):
+        progress({"iteration": g, "objective": float(np.mean(losses)), "tau": 0.0,
+                  **dict(enumerate(x[int(np.argmin(losses))].tolist()))})
+
+    pop = population.cma_minimize(
+        evaluate, x0, [iv.lo for iv in intervals], [iv.hi for iv in intervals],
+        sigma0=tc.sigma0, generations=tc.iterations, popsize=tc.popsize, seed=tc.seed,
+        callback=report, names=list(names))
+    history = pd.DataFrame({
+        "iteration": pop["generation"], "objective": pop["mean_loss"],
+        "best_objective": pop["best_loss"], **pd.DataFrame(terms),
+        **{n: pop[f"mean_{n}"] for n in names}, **{f"best_{n}": pop[n] for n in names},
+        "sigma": pop["sigma"], "sim_steps": pop["n_evaluations"] * tc.batch * static.n_steps})
+    kept = [g - 1 for g in kept_iterations(tc.iterations, tc.candidates)]
+    best = int(pop["best_loss"].idxmin())
+    thetas = np.stack([*(pop.loc[g, [f"mean_{n}" for n in names]].to_numpy(np.float64)
+                         for g in kept), pop.loc[best, list(names)].to_numpy(np.float64)])
+    return history, thetas, [f"mean at generation {g}" for g in kept] + [
+        f"best of generation {best}"]
+
+
 def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
     """Run the tuner as the command line does (see the module's docstring); returns a dict
-    with ``out``, ``history``, ``validation`` (DataFrames), ``tuned`` (name -> value) and
-    ``tuned_yaml``; progress goes to the ``jaxnav.tune`` logger. Bad input raises
-    :class:`ConfigError` before anything compiles."""
+    with ``out``, ``history``, ``validation`` (DataFrames), ``tuned`` (name -> value),
+    ``beats_start`` and ``tuned_yaml``; progress goes to the ``jaxnav.tune`` logger. Bad
+    input raises :class:`ConfigError` before anything compiles."""
     base_args, tune_args, run_dir = split_args(argv)
     plan = sweep.parse(base_args)  # expands sweep=NAME|PATH; refuses malformed overrides
     if plan.axes:
@@ -461,13 +651,14 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
     tc = compose_tune(tune_args)
     base = [f for f in plan.fixed if sweep._key(f) not in sweep.NOT_SWEPT]
     cfg = config.compose(base)
-    train = list(tc.train_overrides) + ([f"duration_s={tc.duration_s:g}"] if tc.duration_s
-                                        else [])
+    horizon = [f"duration_s={tc.duration_s:g}"] if tc.duration_s else []
+    # The gradient trains on the smoothed simulator, which needs tune.train_overrides; CMA-ES
+    # on the exact one with the scenario's own noise.
+    train = (list(tc.train_overrides) if tc.method == "gradient" else []) + horizon
     train_cfg = config.compose(base + train)
     names = list(tc.params)
     intervals = [interval(cfg, tc, n) for n in names]
     x0 = np.array([start_value(cfg, n) for n in names])
-    u0 = np.array([iv.inverse(x) for iv, x in zip(intervals, x0, strict=True)], np.float32)
 
     sc = train_cfg.scenario
     if sc.formation != "five" or sc.primitive != "feature" or len(sc.then):
@@ -475,6 +666,12 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
             f"scenario.primitive={sc.primitive} (scenario.formation={sc.formation}, "
             f"{1 + len(sc.then)} leg(s)): the tuner's objective scores the paper's ridge, trench "
             f"and saddle tasks; tune a five-robot scenario of one leg with primitive=feature")
+    if tc.method == "cmaes":
+        for iv in intervals:
+            if math.isinf(iv.hi):
+                raise ConfigError(f"tune.upper.{iv.name}: not set; tune.method=cmaes searches "
+                                  f"a bounded box: set tune.upper.{iv.name} to a value above "
+                                  f"{iv.lo:g}")
     out = Path(out_dir or run_dir or Path("runs") / "tune" / datetime.datetime.now().strftime(
         "%Y-%m-%d/%H-%M-%S"))
     out.mkdir(parents=True, exist_ok=True)
@@ -482,22 +679,14 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
     log.addHandler(handler)
     try:
-        base_params, static = config.build(train_cfg)
-        base_params = jax.tree.map(jnp.asarray, base_params)
+        train_params, static = config.build(train_cfg)
+        train_params = jax.tree.map(jnp.asarray, train_params)
         w = Weights(tc.w_time, tc.w_fail, tc.soft_goal_m, tc.soft_fail_m)
         tnames = tuple(names)
-
-        def to_natural(u):
-            return jnp.stack([iv.forward(u[i]) for i, iv in enumerate(intervals)])
-
-        def loss(theta, tau, i):
-            keys = iteration_keys(tc.seed, i, tc.batch)
-            return batch_objective(theta, tau, keys, base_params, tnames, static, w, tc.remat,
-                                   tc.truncate_steps)
-
-        log.info("tune: %s from %s, %d iterations of %d trials x %d steps (smoothed), on %s",
-                 names, dict(zip(names, x0.tolist(), strict=True)), tc.iterations, tc.batch,
-                 static.n_steps, jax.devices()[0])
+        log.info("tune: %s %s from %s, %d iterations of %d trials x %d steps, on %s",
+                 tc.method, names, dict(zip(names, x0.tolist(), strict=True)), tc.iterations,
+                 tc.batch * (tc.popsize if tc.method == "cmaes" else 1), static.n_steps,
+                 jax.devices()[0])
         t0 = time.perf_counter()
 
         def report(row):
@@ -506,23 +695,38 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
                          f"{n} {row[k]:.4g}" for k, n in enumerate(names)),
                      time.perf_counter() - t0)
 
-        u, history = optimise(loss, u0, tc, to_natural, report)
-        history = history.rename(columns=dict(enumerate(names)))
+        run = run_gradient if tc.method == "gradient" else run_cmaes
+        history, thetas, labels = run(tc, tnames, intervals, x0, train_params, static, w,
+                                      report)
         train_s = time.perf_counter() - t0
-        tuned = np.asarray(to_natural(jnp.asarray(u)), np.float64)
         sweep._write_atomic(out / "history.csv", history)
+        log.info("tune: trained in %.1f s, %d simulated trial-steps", train_s,
+                 int(history["sim_steps"].iloc[-1]))
+
+        exact_params, exact_static = config.build(cfg)
+        trials, table, chosen = validate_candidates(
+            np.concatenate([x0[None], thetas]), ["start", *labels],
+            jax.tree.map(jnp.asarray, exact_params), tnames, exact_static, tc)
+        valid = out / "validation"
+        valid.mkdir(exist_ok=True)
+        sweep._write_atomic(valid / "trials.parquet", trials)
+        sweep._write_atomic(out / "validation.csv", table)
+        sweep._write_atomic(out / "validation.md", table[VALIDATION_COLUMNS].to_markdown(
+            index=False, floatfmt=".4g") + "\n")
+        tuned = np.concatenate([x0[None], thetas])[chosen]
+        beats = chosen > 0
+        verdict = (f"chosen: {table['candidate'][chosen]} ({table['verdict'][chosen]})"
+                   if beats else "no candidate beat the start: these are the start's values")
         tuned_yaml = out / "tuned.yaml"
         write_tuned(tuned_yaml, tuned_overrides(base, names, tuned),
                     f"python -m jaxnav.tune {' '.join(argv)}\n"
                     f"start: {dict(zip(names, x0.round(6).tolist(), strict=True))}\n"
-                    f"run with: python -m jaxnav.sweep sweep={tuned_yaml}")
-        log.info("tune: trained in %.1f s; tuned %s", train_s,
-                 dict(zip(names, tuned.round(5).tolist(), strict=True)))
-        table = validate_exact(out, base, tuned_yaml, tc)
-        sweep._write_atomic(out / "validation.csv", table)
-        sweep._write_atomic(out / "validation.md",
-                            table[VALIDATION_COLUMNS].to_markdown(index=False, floatfmt=".4g")
-                            + "\n")
+                    f"{verdict}\n"
+                    f"run with: python -m jaxnav.sweep sweep={tuned_yaml}",
+                    {"method": tc.method, "beats_start": bool(beats),
+                     "chosen": str(table["candidate"][chosen]), "verdict": verdict})
+        log.info("tune: %s; %s", verdict, dict(zip(names, tuned.round(5).tolist(),
+                                                    strict=True)))
         if tc.figures:
             plot_history(history, names, out / "figures" / "tune_history")
         log.info("tune: done in %.1f s", time.perf_counter() - t0)
@@ -530,7 +734,8 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
         log.removeHandler(handler)
         handler.close()
     return {"out": out, "history": history, "validation": table, "train_s": train_s,
-            "tuned": dict(zip(names, tuned.tolist(), strict=True)), "tuned_yaml": tuned_yaml}
+            "tuned": dict(zip(names, tuned.tolist(), strict=True)), "beats_start": beats,
+            "verdict": verdict, "trials": trials, "tuned_yaml": tuned_yaml}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -543,6 +748,7 @@ def main(argv: list[str] | None = None) -> None:
     with pd.option_context("display.width", 200, "display.max_columns", 40):
         print(done["validation"][VALIDATION_COLUMNS].to_string(
             index=False, float_format=lambda v: f"{v:.4g}"))
+    print(done["verdict"])
     print(done["tuned_yaml"])
 
 

@@ -1,0 +1,136 @@
+"""Regenerate the tuning page's tables and figures: ``python -m analysis.tuning_docs``.
+
+Runs each documented tuning command (:data:`RUNS`) into ``runs/tuning_docs/NAME``, then
+rewrites the blocks between ``<!-- tuning_docs:KEY -->`` and ``<!-- /tuning_docs:KEY -->``
+in ``docs/tuning.md`` and ``README.md`` with tables made from the runs' own outputs, and
+copies the history figures to ``docs/figures/``. ``--only NAME,...`` reruns some runs and
+reuses the others' outputs; ``--tables`` reruns none.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import time
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNS_DIR = ROOT / "runs" / "tuning_docs"
+EXAMPLE = ["scenario=exp4", "params=[cluster_size,v_x,v_y,omega_z,margin]"]
+# name -> (what it is, the command's overrides). Every run spends the same budget of
+# simulated trial-steps: 60 x 32 x 600 = 30 x 64 x 600 = 30 generations x 8 x 8 x 600.
+RUNS = {
+    "gradient": ("gradient, defaults (the README's example)", EXAMPLE),
+    "gradient_clip": ("gradient, per-trial clipping at the 90th percentile",
+                      [*EXAMPLE, "tune.clip_percentile=90"]),
+    "gradient_crn": ("gradient, common random numbers, batch 64 x 30 iterations",
+                     [*EXAMPLE, "tune.crn=true", "tune.batch=64", "tune.iterations=30"]),
+    "cmaes": ("CMA-ES, 30 generations of 8 candidates x 8 trials",
+              [*EXAMPLE, "tune.method=cmaes", "tune.iterations=30", "tune.batch=8",
+               "tune.popsize=8"]),
+}
+
+
+def run(name: str) -> None:
+    """One documented run into ``RUNS_DIR/name`` (its wall time in ``timing.json``)."""
+    from jaxnav import sweep, tune
+
+    sweep.use_compilation_cache()
+    out = RUNS_DIR / name
+    shutil.rmtree(out, ignore_errors=True)
+    t0 = time.perf_counter()
+    done = tune.tune(RUNS[name][1], out_dir=out)
+    (out / "timing.json").write_text(json.dumps(
+        {"wall_s": time.perf_counter() - t0, "train_s": done["train_s"]}))
+
+
+def _pct(rate: float, lo: float, hi: float) -> str:
+    return f"{100 * rate:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def _rms(row) -> str:
+    return (f"{row['tracking_rms_mean_m']:.4f} [{row['tracking_rms_mean_lo_m']:.4f}, "
+            f"{row['tracking_rms_mean_hi_m']:.4f}]")
+
+
+def validation_table(name: str) -> str:
+    """Every candidate of one run beside the start (``validation.csv``)."""
+    v = pd.read_csv(RUNS_DIR / name / "validation.csv")
+    lines = ["| candidate | success [Wilson 95%] | tracking RMS mean [95%] (m) | "
+             "median time to goal (s) | paired verdict vs start | returned |",
+             "|:--|:--|:--|--:|:--|:--|"]
+    for _, r in v.iterrows():
+        rate = _pct(r["success_rate"], r["success_lo"], r["success_hi"])
+        lines.append(f"| {r['candidate']} | {rate} | {_rms(r)} | "
+                     f"{r['t_goal_median_s']:.1f} | {r['verdict']} | "
+                     f"{'**yes**' if r['chosen'] else ''} |")
+    return "\n".join(lines)
+
+
+def methods_table() -> str:
+    """One row per run: budget, time, what it returned and how that validated."""
+    lines = ["| run | command (after `python -m jaxnav.tune " + " ".join(EXAMPLE) + "`) | "
+             "trial-steps | wall time (s) | returned | success | tracking RMS mean (m) | "
+             "median time to goal (s) | parameters returned |",
+             "|:--|:--|--:|--:|:--|:--|:--|--:|:--|"]
+    for name, (what, argv) in RUNS.items():
+        out = RUNS_DIR / name
+        if not (out / "validation.csv").exists():
+            continue
+        v = pd.read_csv(out / "validation.csv")
+        h = pd.read_csv(out / "history.csv")
+        t = json.loads((out / "timing.json").read_text())
+        r = v[v["chosen"]].iloc[0]
+        params = [c for c in ("cluster_size", "v_x", "v_y", "omega_z", "margin") if c in v]
+        values = ", ".join(f"{p} {r[p]:.3g}" for p in params)
+        extra = " ".join(f"`{a}`" for a in argv[len(EXAMPLE):]) or "(defaults)"
+        lines.append(f"| {what} | {extra} | {int(h['sim_steps'].iloc[-1]):,} | "
+                     f"{t['wall_s']:.0f} | {r['candidate']} | "
+                     f"{_pct(r['success_rate'], r['success_lo'], r['success_hi'])} | "
+                     f"{_rms(r)} | {r['t_goal_median_s']:.1f} | {values} |")
+    return "\n".join(lines)
+
+
+def replace_block(path: Path, key: str, text: str) -> None:
+    """Rewrite the block between the markers of ``key`` in ``path`` (both must exist)."""
+    src = path.read_text()
+    pattern = re.compile(rf"(<!-- tuning_docs:{key} -->\n).*?(<!-- /tuning_docs:{key} -->)",
+                         re.S)
+    if not pattern.search(src):
+        raise SystemExit(f"{path}: no block <!-- tuning_docs:{key} --> to rewrite")
+    path.write_text(pattern.sub(lambda m: m.group(1) + text + "\n" + m.group(2), src))
+
+
+def tables() -> None:
+    """Rewrite the documented tables and copy the figures from the runs' outputs."""
+    page = ROOT / "docs" / "tuning.md"
+    replace_block(page, "methods", methods_table())
+    for name in RUNS:
+        if (RUNS_DIR / name / "validation.csv").exists():
+            replace_block(page, f"validation_{name}", validation_table(name))
+            fig = RUNS_DIR / name / "figures" / "tune_history.png"
+            if fig.exists():
+                shutil.copy(fig, ROOT / "docs" / "figures" / f"tune_history_{name}.png")
+    replace_block(ROOT / "README.md", "example", validation_table("gradient"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", help="comma-separated runs to redo, among " + ", ".join(RUNS))
+    ap.add_argument("--tables", action="store_true", help="rerun nothing, rewrite the tables")
+    args = ap.parse_args()
+    names = [] if args.tables else (args.only.split(",") if args.only else list(RUNS))
+    for n in names:
+        if n not in RUNS:
+            raise SystemExit(f"--only {n}: not a documented run; one of {', '.join(RUNS)}")
+        print(f"tuning_docs: {n}: python -m jaxnav.tune {' '.join(RUNS[n][1])}", flush=True)
+        run(n)
+    tables()
+
+
+if __name__ == "__main__":
+    main()
