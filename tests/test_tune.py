@@ -144,35 +144,128 @@ def test_command_line_bad_input_exits_2_with_one_line():
         "parameters among " + ", ".join(tune.TUNABLE)]
 
 
-def test_tuner_end_to_end_writes_a_tuned_yaml_the_sweep_runs_as_is(tmp_path):
-    argv = ["scenario=exp4", "noise=paper", "params=[cluster_size,v_y]",
-            "tune.iterations=3", "tune.batch=2", "tune.duration_s=1.5", "tune.warmup=0",
-            "tune.validation_trials=3", "tune.figures=false"]
-    done = tune.tune(argv, out_dir=tmp_path)
-    hist = pd.read_csv(tmp_path / "history.csv")
-    assert list(hist["iteration"]) == [0, 1, 2]
-    assert {"objective", "tau", "cluster_size", "v_y", "grad_norm"} <= set(hist)
-    assert np.all(np.isfinite(hist[["objective", "grad_norm"]]))
-    assert hist["v_y"].iloc[0] == pytest.approx(0.1) and hist["v_y"].iloc[-1] != hist["v_y"][0]
-    # tuned.yaml: the base overrides, then the tuned values, in the sweeps/ format.
+# The documented example at a tiny budget; both methods keep three candidates beside the
+# start, so the exact validation compiles once for the two.
+SMALL = ["scenario=exp4", "params=[cluster_size,v_x,v_y,omega_z,margin]", "tune.batch=2",
+         "tune.duration_s=1.5", "tune.warmup=0", "tune.validation_trials=6",
+         "tune.figures=false"]
+
+
+@pytest.fixture(scope="module", params=["gradient", "cmaes"])
+def small_run(request, tmp_path_factory):
+    method = request.param
+    extra = (["tune.iterations=2", "tune.candidates=2"] if method == "gradient" else
+             ["tune.method=cmaes", "tune.iterations=2", "tune.popsize=3", "tune.candidates=1"])
+    out = tmp_path_factory.mktemp(method)
+    return method, out, tune.tune([*SMALL, *extra], out_dir=out)
+
+
+def test_the_returned_candidate_validates_no_worse_than_the_start(small_run):
+    method, out, done = small_run
+    val = pd.read_csv(out / "validation.csv")
+    assert val["candidate"][0] == "start" and len(val) == 3 and list(val["n"]) == [6] * 3
+    assert val["chosen"].sum() == 1
+    chosen = val[val["chosen"]].iloc[0]
+    trials = pd.read_parquet(out / "validation" / "trials.parquet")
+    start = trials[trials["candidate"] == "start"].reset_index(drop=True)
+    mine = trials[trials["candidate"] == chosen["candidate"]].reset_index(drop=True)
+    # No worse by the stated criterion: the start itself, or a verdict of better, and then at
+    # least as many successes on the same trials.
+    assert chosen["candidate"] == "start" or tune.paired_verdict(start, mine)["better"]
+    assert mine["success"].sum() >= start["success"].sum()
+    about = yaml.safe_load(done["tuned_yaml"].read_text())["tune"]
+    assert about["beats_start"] == (chosen["candidate"] != "start") == done["beats_start"]
+    assert about["method"] == method and about["chosen"] == chosen["candidate"]
+    hist = pd.read_csv(out / "history.csv")
+    assert list(hist["iteration"]) == [0, 1] and np.all(np.isfinite(hist["objective"]))
+    steps = 15 * 2 * (1 if method == "gradient" else 3)  # 1.5 s at 10 Hz, 2 trials
+    assert list(hist["sim_steps"]) == [steps, 2 * steps]
+
+
+def test_the_validation_is_what_the_sweep_gives_for_tuned_yaml(small_run, tmp_path):
+    # tuned.yaml runs as is; on the held-out seed it reproduces the returned candidate's
+    # validation trials (values rounded to 6 digits in the YAML: within 1e-4 relative).
+    _, out, done = small_run
     overrides = yaml.safe_load(done["tuned_yaml"].read_text())["overrides"]
-    assert overrides[:2] == ["scenario=exp4", "noise=paper"]
-    assert [o.split("=")[0] for o in overrides[2:]] == ["cluster_size", "controller.v_y"]
-    # The validation ran it through the sweep engine as is: its resolved config holds the
-    # tuned values, on the held-out seed, the exact simulator and the scenario's duration.
-    tuned_cfg = OmegaConf.load(tmp_path / "validation" / "tuned" / "config.yaml")
-    assert tuned_cfg.cluster_size == pytest.approx(done["tuned"]["cluster_size"], rel=1e-5)
-    assert tuned_cfg.controller.v_y == pytest.approx(done["tuned"]["v_y"], rel=1e-5)
-    assert tuned_cfg.seed == 1000 and tuned_cfg.duration_s is None
-    assert tuned_cfg.noise.quantize is True
-    val = pd.read_csv(tmp_path / "validation.csv")
-    assert list(val["candidate"]) == ["start", "tuned"] and list(val["n"]) == [3, 3]
-    assert (val["success_lo"] <= val["success_rate"]).all()
-    header = (tmp_path / "validation.md").read_text().splitlines()[0]
-    assert header.split("|")[1].strip() == "candidate" and "success_lo" in header
-    # And sweep=PATH takes it from the command line's parser too.
-    plan = sweep.parse([f"sweep={done['tuned_yaml']}", "trials=2"])
-    assert plan.fixed[:len(overrides)] == overrides
+    assert overrides[0] == "scenario=exp4"
+    results, _ = sweep.run_sweep([f"sweep={done['tuned_yaml']}", "trials=6", "seed=1000",
+                                  "record=0", "figures=false"], out_dir=tmp_path)
+    trials = pd.read_parquet(out / "validation" / "trials.parquet")
+    val = pd.read_csv(out / "validation.csv")
+    mine = trials[trials["candidate"] == val[val["chosen"]]["candidate"].iloc[0]]
+    np.testing.assert_array_equal(results["success"], mine["success"])
+    np.testing.assert_allclose(results["tracking_rms_m"], mine["tracking_rms_m"], rtol=1e-3)
+    for name, value in done["tuned"].items():
+        key = tune.TUNABLE[name][1]
+        assert OmegaConf.select(OmegaConf.load(tmp_path / "config.yaml"), key) == \
+            pytest.approx(value, rel=1e-5)
+
+
+def _trials(success, track, out=None):
+    n = len(success)
+    return pd.DataFrame({"success": success, "tracking_rms_m": track,
+                         "diverged": np.zeros(n, bool),
+                         "out_of_bounds": np.zeros(n, bool) if out is None else out})
+
+
+def test_paired_verdict_against_brute_force_cases():
+    rng = np.random.default_rng(0)
+    track = 0.06 + 0.01 * rng.standard_normal(200)
+    ok = np.ones(200, bool)
+    start = _trials(ok, track)
+    lower = tune.paired_verdict(start, _trials(ok, track - 0.002))
+    assert lower["better"] and lower["verdict"] == "better: lower tracking RMS"
+    np.testing.assert_allclose(lower["tracking_diff_mean_m"], -0.002, rtol=1e-6)
+    assert not tune.paired_verdict(start, _trials(ok, track))["better"]  # the same: not better
+    # Lower tracking but one success fewer: never better.
+    one_less = ok.copy()
+    one_less[3] = False
+    assert not tune.paired_verdict(start, _trials(one_less, track - 0.002))["better"]
+    # 12 successes more (McNemar exact p = 2 * 0.5^12) with equal tracking: better.
+    fewer = ok.copy()
+    fewer[:12] = False
+    more = tune.paired_verdict(_trials(fewer, track), _trials(ok, track))
+    assert more["better"] and more["mcnemar_p"] == pytest.approx(2 * 0.5**12)
+    worse = tune.paired_verdict(_trials(ok, track), _trials(fewer, track))
+    assert worse["verdict"] == "worse: fewer successes" and worse["success_diff"] == -0.06
+    # Trials off the mat in either run are left out of the paired tracking differences.
+    off = np.zeros(200, bool)
+    off[:100] = True
+    shifted = track.copy()
+    shifted[:100] += 1.0
+    half = tune.paired_verdict(start, _trials(ok, shifted - 0.002, off))
+    np.testing.assert_allclose(half["tracking_diff_mean_m"], -0.002, rtol=1e-6)
+
+
+def test_clip_by_percentile_against_numpy():
+    rng = np.random.default_rng(1)
+    g = rng.standard_normal((32, 5)) * rng.lognormal(0, 2, (32, 1))
+    g[7] = np.nan
+    norm = np.linalg.norm(g, axis=1)
+    finite = np.isfinite(norm)
+    limit = np.percentile(norm[finite], 90)
+    expected = np.mean(g[finite] * np.minimum(1, limit / norm[finite])[:, None], axis=0)
+    got = np.asarray(tune.clip_by_percentile(jnp.asarray(g), 90.0))
+    np.testing.assert_allclose(got, expected, rtol=1e-5)
+    # At the 100th percentile nothing is scaled: the mean of the finite rows.
+    np.testing.assert_allclose(np.asarray(tune.clip_by_percentile(jnp.asarray(g), 100.0)),
+                               g[finite].mean(axis=0), rtol=1e-5)
+
+
+def test_exact_objective_by_hand():
+    res = {"tracking_rms_m": np.array([[0.05, np.nan]]), "cluster_size_final_m":
+           np.array([[0.5, 0.5]]), "t_goal_s": np.array([[30.0, np.nan]]),
+           "success": np.array([[True, False]])}
+    w = tune.Weights(w_time=0.1, w_fail=0.3)
+    np.testing.assert_allclose(tune.exact_objective(res, 60.0, w),
+                               [[0.05 + 0.1 * 0.5, 0.5 + 0.1 + 0.3]])
+
+
+def test_cmaes_needs_a_bounded_box(tmp_path):
+    with pytest.raises(ConfigError, match="tune.upper.band: not set; tune.method=cmaes"):
+        tune.tune(["scenario=exp4", "params=[band]", "tune.method=cmaes"], out_dir=tmp_path)
+    with pytest.raises(ConfigError, match="tune.method=adam: .*gradient, cmaes"):
+        tune.tune(["tune.method=adam"], out_dir=tmp_path)
 
 
 def test_sweep_refuses_a_missing_or_malformed_sweep_file(tmp_path):
