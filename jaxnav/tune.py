@@ -1,8 +1,11 @@
-"""Controller design by gradient: ``python -m jaxnav.tune [overrides] params=[a,b,...]``.
+"""Controller design: ``python -m jaxnav.tune [overrides] params=[a,b,...]`` (docs/tuning.md).
 
 Optimises the chosen continuous parameters (cluster size, AN speeds, criterion margin, ...) of
-one configuration with optax, through the smoothed simulator, then validates the result in the
-exact one. For example::
+one configuration, by gradient (``tune.method=gradient``: optax through the smoothed
+simulator) or by CMA-ES (``tune.method=cmaes``: :mod:`jaxnav.population` on the exact
+simulator, one generation one batch), then validates ``tune.candidates`` kept candidates and
+the start in the exact simulator on the same held-out trials and returns the best of them by
+:func:`paired_verdict`, the start when none is better. For example::
 
     python -m jaxnav.tune scenario=exp4 params=[cluster_size,v_x,v_y,omega_z,margin]
 
@@ -49,14 +52,14 @@ inside it.
 warm-up and cosine decay of the learning rate (on u).
 
 **Written** (``hydra.run.dir=DIR``, default ``runs/tune/DATE/TIME``): ``history.csv`` (one row
-per iteration: objective, its terms, tau, gradient norm, each parameter in its units),
-``tuned.yaml`` (the base overrides and the tuned values, in the format of ``sweeps/``:
-``python -m jaxnav.sweep sweep=DIR/tuned.yaml`` runs it as is), ``validation/start`` and
-``validation/tuned`` (sweeps of ``tune.validation_trials`` held-out trials, exact simulator,
-the scenario's duration and noise, seed ``tune.validation_seed``), ``validation.csv`` and
-``validation.md`` (start beside tuned: success rate with its Wilson 95% interval, tracking RMS
-mean with its bootstrap interval, median), ``figures/tune_history.{pdf,png}`` and
-``tune.log``.
+per iteration or generation: objective, its terms, tau and gradient norm or sigma, each
+parameter in its units, ``sim_steps``), ``validation/trials.parquet`` (every candidate's
+held-out trials), ``validation.csv`` and ``validation.md`` (one row per candidate: success
+rate with its Wilson 95% interval, tracking RMS mean with its bootstrap interval, median,
+the paired verdict against the start, ``chosen``), ``tuned.yaml`` (the base overrides and
+the returned values, in the format of ``sweeps/``: ``python -m jaxnav.sweep
+sweep=DIR/tuned.yaml`` runs it as is; under ``tune:`` whether it beat the start),
+``figures/tune_history.{pdf,png}`` and ``tune.log``.
 
 Training keys are ``fold_in(fold_in(key(tune.seed), iteration), trial)``; validation trials
 are the sweep's ``fold_in(key(tune.validation_seed), trial)``, another seed (checked), so the
