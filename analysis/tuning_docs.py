@@ -3,8 +3,9 @@
 Runs each documented tuning command (:data:`RUNS`) into ``runs/tuning_docs/NAME``, then
 rewrites the blocks between ``<!-- tuning_docs:KEY -->`` and ``<!-- /tuning_docs:KEY -->``
 in ``docs/tuning.md`` and ``README.md`` with tables made from the runs' own outputs, and
-copies the history figures to ``docs/figures/``. ``--only NAME,...`` reruns some runs and
-reuses the others' outputs; ``--tables`` reruns none.
+copies the history figures to ``docs/figures/``. A run that returned another candidate than
+the start is checked on 500 fresh trials (:func:`confirm`). ``--only NAME,...`` reruns some
+runs and reuses the others' outputs; ``--tables`` reruns none.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = ROOT / "runs" / "tuning_docs"
@@ -46,6 +48,50 @@ def run(name: str) -> None:
     done = tune.tune(RUNS[name][1], out_dir=out)
     (out / "timing.json").write_text(json.dumps(
         {"wall_s": time.perf_counter() - t0, "train_s": done["train_s"]}))
+
+
+CONFIRM = ["trials=500", "seed=2000", "record=0", "figures=false"]  # fresh held-out trials
+
+
+def confirm(name: str) -> None:
+    """The returned candidate and the start, each a sweep on 500 fresh trials (seed 2000,
+    neither trained on nor selected on), when the run returned another candidate."""
+    from jaxnav import sweep
+
+    out = RUNS_DIR / name
+    about = yaml.safe_load((out / "tuned.yaml").read_text())["tune"]
+    if not about["beats_start"]:
+        return
+    start = RUNS_DIR / "confirm_start"
+    if not (start / "results.parquet").exists():
+        sweep.run_sweep([*EXAMPLE[:1], *CONFIRM], out_dir=start)
+    sweep.run_sweep([f"sweep={out / 'tuned.yaml'}", *CONFIRM], out_dir=out / "confirm")
+
+
+def confirm_table() -> str:
+    """Start and each run's returned candidate on the fresh trials, with the paired verdict."""
+    from jaxnav import tune
+
+    start = pd.read_parquet(RUNS_DIR / "confirm_start" / "results.parquet").sort_values("trial")
+    lines = ["| run | success [Wilson 95%] | tracking RMS mean [95%] (m) | median time to goal "
+             "(s) | paired verdict vs start |", "|:--|:--|:--|--:|:--|"]
+    s = pd.read_csv(RUNS_DIR / "confirm_start" / "summary.csv").iloc[0]
+    lines.append(f"| start | {_pct(s['success_rate'], s['success_lo'], s['success_hi'])} | "
+                 f"{_rms(s)} | {start['t_goal_s'].median():.1f} | |")
+    for name, (what, _) in RUNS.items():
+        res = RUNS_DIR / name / "confirm" / "results.parquet"
+        if not res.exists():
+            continue
+        r = pd.read_parquet(res).sort_values("trial")
+        s = pd.read_csv(RUNS_DIR / name / "confirm" / "summary.csv").iloc[0]
+        v = tune.paired_verdict(start.reset_index(drop=True), r.reset_index(drop=True))
+        lines.append(f"| {what} | {_pct(s['success_rate'], s['success_lo'], s['success_hi'])}"
+                     f" | {_rms(s)} | {r['t_goal_s'].median():.1f} | {v['verdict']} "
+                     f"(McNemar p = {v['mcnemar_p']:.2g}, tracking difference "
+                     f"{1000 * v['tracking_diff_mean_m']:+.1f} mm "
+                     f"[{1000 * v['tracking_diff_lo_m']:+.1f}, "
+                     f"{1000 * v['tracking_diff_hi_m']:+.1f}]) |")
+    return "\n".join(lines)
 
 
 def _pct(rate: float, lo: float, hi: float) -> str:
@@ -109,6 +155,8 @@ def tables() -> None:
     """Rewrite the documented tables and copy the figures from the runs' outputs."""
     page = ROOT / "docs" / "tuning.md"
     replace_block(page, "methods", methods_table())
+    if (RUNS_DIR / "confirm_start" / "summary.csv").exists():
+        replace_block(page, "confirm", confirm_table())
     for name in RUNS:
         if (RUNS_DIR / name / "validation.csv").exists():
             replace_block(page, f"validation_{name}", validation_table(name))
@@ -129,6 +177,10 @@ def main() -> None:
             raise SystemExit(f"--only {n}: not a documented run; one of {', '.join(RUNS)}")
         print(f"tuning_docs: {n}: python -m jaxnav.tune {' '.join(RUNS[n][1])}", flush=True)
         run(n)
+    if names and not args.only:  # everything again: the start's fresh trials too
+        shutil.rmtree(RUNS_DIR / "confirm_start", ignore_errors=True)
+    for n in names:
+        confirm(n)
     tables()
 
 
