@@ -170,8 +170,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="comma-separated runs to redo, among " + ", ".join(RUNS))
     ap.add_argument("--tables", action="store_true", help="rerun nothing, rewrite the tables")
+    ap.add_argument("--confirm", action="store_true",
+                    help="rerun no tuning; check every run's result on fresh trials again")
     args = ap.parse_args()
-    names = [] if args.tables else (args.only.split(",") if args.only else list(RUNS))
+    names = args.only.split(",") if args.only else list(RUNS)
+    names = [] if args.tables or args.confirm else names
     for n in names:
         if n not in RUNS:
             raise SystemExit(f"--only {n}: not a documented run; one of {', '.join(RUNS)}")
@@ -179,7 +182,7 @@ def main() -> None:
         run(n)
     if names and not args.only:  # everything again: the start's fresh trials too
         shutil.rmtree(RUNS_DIR / "confirm_start", ignore_errors=True)
-    for n in names:
+    for n in (list(RUNS) if args.confirm else names):
         confirm(n)
     tables()
 
