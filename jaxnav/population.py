@@ -47,8 +47,8 @@ def _check(x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, sigma0: float,
         raise ConfigError(f"sigma0={sigma0:g}: a fraction of each range; must be in (0, 1]")
     if generations < 1:
         raise ConfigError(f"generations={generations}: must be >= 1")
-    if popsize is not None and popsize < 2:
-        raise ConfigError(f"popsize={popsize}: must be >= 2 (or None: 4 + 3 ln D)")
+    if popsize is not None and popsize < 4:  # below 4 the package's weights divide by zero
+        raise ConfigError(f"popsize={popsize}: must be >= 4 (or None: 4 + 3 ln D)")
     if len(set(names)) != len(names):
         raise ConfigError(f"names={list(names)}: a name given twice")
 

@@ -137,7 +137,7 @@ class TuneConfig:
     method: str = _param("gradient", Allowed(choices=METHODS))
     clip_percentile: float = _param(0.0, Allowed(0.0, 100.0))
     crn: bool = False
-    popsize: int = _param(8, Allowed(2, 10**6))
+    popsize: int = _param(8, Allowed(4, 10**6))
     sigma0: float = _param(0.2, Allowed(0.0, 1.0, lo_open=True))
     candidates: int = _param(5, config.AT_LEAST_1)
 

@@ -83,7 +83,7 @@ def test_same_seed_same_history_and_nonfinite_ranked_last():
     (dict(x0=[0.5, 0.5], lower=[0.0], upper=[1.0]), "shapes"),
     (dict(sigma0=0.0), "sigma0=0"),
     (dict(generations=0), "generations=0"),
-    (dict(popsize=1), "popsize=1"),
+    (dict(popsize=3), "popsize=3: must be >= 4"),
     (dict(names=["a", "b"]), "2 names for D=1"),
 ])
 def test_bad_input(kwargs, match):

@@ -151,17 +151,26 @@ SMALL = ["scenario=exp4", "params=[cluster_size,v_x,v_y,omega_z,margin]", "tune.
          "tune.figures=false"]
 
 
-@pytest.fixture(scope="module", params=["gradient", "cmaes"])
-def small_run(request, tmp_path_factory):
-    method = request.param
-    extra = (["tune.iterations=2", "tune.candidates=2"] if method == "gradient" else
-             ["tune.method=cmaes", "tune.iterations=2", "tune.popsize=3", "tune.candidates=1"])
-    out = tmp_path_factory.mktemp(method)
-    return method, out, tune.tune([*SMALL, *extra], out_dir=out)
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """method -> (method, output directory, tune's result), each run once per module."""
+    done = {}
+
+    def run(method):
+        if method not in done:
+            extra = (["tune.iterations=2", "tune.candidates=2"] if method == "gradient" else
+                     ["tune.method=cmaes", "tune.iterations=2", "tune.popsize=4",
+                      "tune.candidates=1"])
+            out = tmp_path_factory.mktemp(method)
+            done[method] = (method, out, tune.tune([*SMALL, *extra], out_dir=out))
+        return done[method]
+
+    return run
 
 
-def test_the_returned_candidate_validates_no_worse_than_the_start(small_run):
-    method, out, done = small_run
+@pytest.mark.parametrize("method", ["gradient", "cmaes"])
+def test_the_returned_candidate_validates_no_worse_than_the_start(small_run, method):
+    _, out, done = small_run(method)
     val = pd.read_csv(out / "validation.csv")
     assert val["candidate"][0] == "start" and len(val) == 3 and list(val["n"]) == [6] * 3
     assert val["chosen"].sum() == 1
@@ -178,14 +187,15 @@ def test_the_returned_candidate_validates_no_worse_than_the_start(small_run):
     assert about["method"] == method and about["chosen"] == chosen["candidate"]
     hist = pd.read_csv(out / "history.csv")
     assert list(hist["iteration"]) == [0, 1] and np.all(np.isfinite(hist["objective"]))
-    steps = 15 * 2 * (1 if method == "gradient" else 3)  # 1.5 s at 10 Hz, 2 trials
+    steps = 15 * 2 * (1 if method == "gradient" else 4)  # 1.5 s at 10 Hz, 2 trials
     assert list(hist["sim_steps"]) == [steps, 2 * steps]
 
 
 def test_the_validation_is_what_the_sweep_gives_for_tuned_yaml(small_run, tmp_path):
     # tuned.yaml runs as is; on the held-out seed it reproduces the returned candidate's
-    # validation trials (values rounded to 6 digits in the YAML: within 1e-4 relative).
-    _, out, done = small_run
+    # validation trials (values rounded to 6 digits in the YAML). One method suffices: the
+    # path from the candidate to the YAML is shared.
+    _, out, done = small_run("cmaes")
     overrides = yaml.safe_load(done["tuned_yaml"].read_text())["overrides"]
     assert overrides[0] == "scenario=exp4"
     results, _ = sweep.run_sweep([f"sweep={done['tuned_yaml']}", "trials=6", "seed=1000",
