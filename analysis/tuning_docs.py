@@ -117,12 +117,16 @@ def validation_table(name: str) -> str:
     return "\n".join(lines)
 
 
-def methods_table() -> str:
-    """One row per run: budget, time, what it returned and how that validated."""
-    lines = ["| run | command (after `python -m jaxnav.tune " + " ".join(EXAMPLE) + "`) | "
-             "trial-steps | wall time (s) | returned | success | tracking RMS mean (m) | "
-             "median time to goal (s) | parameters returned |",
-             "|:--|:--|--:|--:|:--|:--|:--|--:|:--|"]
+def methods_table(compact: bool = False) -> str:
+    """One row per run: budget, time, what it returned and how that validated (``compact``:
+    without the command and the parameters)."""
+    lines = (["| run | trial-steps | wall time (s) | returned | success | "
+              "tracking RMS mean (m) | median time to goal (s) |",
+              "|:--|--:|--:|:--|:--|:--|--:|"] if compact else
+             ["| run | command (after `python -m jaxnav.tune " + " ".join(EXAMPLE) + "`) | "
+              "trial-steps | wall time (s) | returned | success | tracking RMS mean (m) | "
+              "median time to goal (s) | parameters returned |",
+              "|:--|:--|--:|--:|:--|:--|:--|--:|:--|"])
     for name, (what, argv) in RUNS.items():
         out = RUNS_DIR / name
         if not (out / "validation.csv").exists():
@@ -134,10 +138,12 @@ def methods_table() -> str:
         params = [c for c in ("cluster_size", "v_x", "v_y", "omega_z", "margin") if c in v]
         values = ", ".join(f"{p} {r[p]:.3g}" for p in params)
         extra = " ".join(f"`{a}`" for a in argv[len(EXAMPLE):]) or "(defaults)"
-        lines.append(f"| {what} | {extra} | {int(h['sim_steps'].iloc[-1]):,} | "
-                     f"{t['wall_s']:.0f} | {r['candidate']} | "
-                     f"{_pct(r['success_rate'], r['success_lo'], r['success_hi'])} | "
-                     f"{_rms(r)} | {r['t_goal_median_s']:.1f} | {values} |")
+        cells = [what, extra, f"{int(h['sim_steps'].iloc[-1]):,}", f"{t['wall_s']:.0f}",
+                 r["candidate"], _pct(r["success_rate"], r["success_lo"], r["success_hi"]),
+                 _rms(r), f"{r['t_goal_median_s']:.1f}", values]
+        if compact:
+            cells = cells[:1] + cells[2:-1]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -163,7 +169,7 @@ def tables() -> None:
             fig = RUNS_DIR / name / "figures" / "tune_history.png"
             if fig.exists():
                 shutil.copy(fig, ROOT / "docs" / "figures" / f"tune_history_{name}.png")
-    replace_block(ROOT / "README.md", "example", validation_table("gradient"))
+    replace_block(ROOT / "README.md", "example", methods_table(compact=True))
 
 
 def main() -> None:
