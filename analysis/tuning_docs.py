@@ -159,6 +159,8 @@ def replace_block(path: Path, key: str, text: str) -> None:
 
 def tables() -> None:
     """Rewrite the documented tables and copy the figures from the runs' outputs."""
+    from jaxnav import tune
+
     page = ROOT / "docs" / "tuning.md"
     replace_block(page, "methods", methods_table())
     if (RUNS_DIR / "confirm_start" / "summary.csv").exists():
@@ -166,9 +168,12 @@ def tables() -> None:
     for name in RUNS:
         if (RUNS_DIR / name / "validation.csv").exists():
             replace_block(page, f"validation_{name}", validation_table(name))
-            fig = RUNS_DIR / name / "figures" / "tune_history.png"
-            if fig.exists():
-                shutil.copy(fig, ROOT / "docs" / "figures" / f"tune_history_{name}.png")
+            # Drawn again from history.csv, so the figures follow the plotting code.
+            stem = RUNS_DIR / name / "figures" / "tune_history"
+            history = pd.read_csv(RUNS_DIR / name / "history.csv")
+            tune.plot_history(history, [n for n in tune.TUNABLE if n in history], stem)
+            shutil.copy(stem.with_suffix(".png"),
+                        ROOT / "docs" / "figures" / f"tune_history_{name}.png")
     replace_block(ROOT / "README.md", "example", methods_table(compact=True))
 
 

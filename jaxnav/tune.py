@@ -547,7 +547,8 @@ def kept_iterations(n_iterations: int, k: int) -> list[int]:
 
 
 def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Path]:
-    """Objective (with its terms and tau) and each parameter over the iterations."""
+    """Objective (with its terms and tau) and each parameter over the iterations (CMA-ES:
+    the generations, the search distribution's mean)."""
     from analysis import style
 
     n_panels = 1 + len(names)
@@ -556,10 +557,13 @@ def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Pa
     fig, axes = style.figure(nrows, ncols, width_in=style.PAGE_IN,
                              height_in=1.6 * nrows + 0.3, squeeze=False)
     it = history["iteration"]
+    population = "sigma" in history  # CMA-ES: generations, the population's mean J
+    step = "generation" if population else "iteration"
     ax = axes.flat[0]
     ax.plot(it, history["objective"], label="objective J")
     ax.plot(it, history["tracking_rms_m"], label="tracking RMS [m]")
-    ax.set(xlabel="iteration", ylabel="J, training batch [m]")
+    ax.set(xlabel=step, ylabel="J, population mean [m]" if population
+           else "J, training batch [m]")
     if "tau" in history:  # the gradient method's temperature
         twin = ax.twinx()
         twin.semilogy(it, history["tau"], color=style.REFERENCE, ls=":", label="tau")
@@ -569,7 +573,8 @@ def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Pa
     for k, n in enumerate(names):
         a = axes.flat[k + 1]
         a.plot(it, history[n], color=style.PALETTE[(k + 2) % len(style.PALETTE)])
-        a.set(xlabel="iteration", ylabel=f"{n} [{UNITS.get(n, '1/s')}]")
+        a.set(xlabel=step, ylabel=f"{n} [{UNITS.get(n, '1/s')}]"
+              + (", search mean" if population else ""))
     for a in list(axes.flat)[n_panels:]:
         a.set_visible(False)
     return style.save(fig, stem)
