@@ -34,6 +34,9 @@ RUNS = {
     "cmaes": ("CMA-ES, 30 generations of 8 candidates x 8 trials",
               [*EXAMPLE, "tune.method=cmaes", "tune.iterations=30", "tune.batch=8",
                "tune.popsize=8"]),
+    "cmaes_seed1": ("CMA-ES, as above, training seed 1",
+                    [*EXAMPLE, "tune.method=cmaes", "tune.iterations=30", "tune.batch=8",
+                     "tune.popsize=8", "tune.seed=1"]),
 }
 
 

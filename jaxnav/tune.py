@@ -84,6 +84,7 @@ import optax
 import pandas as pd
 import yaml
 from omegaconf import OmegaConf
+from statsmodels.stats.contingency_tables import mcnemar
 
 from jaxnav import batch, cluster, config, population, rollout, stats, sweep
 from jaxnav.config import Allowed, ConfigError, _param
@@ -464,6 +465,12 @@ def exact_objective(res: dict[str, np.ndarray], horizon_s: float, w: Weights) ->
     return track + w.w_time * time_frac + w.w_fail * fail
 
 
+def _kept(trials: pd.DataFrame) -> np.ndarray:
+    """(n,) bool: the trials whose errors the statistics keep (neither diverged nor off the
+    mat, as :func:`jaxnav.stats.summarize_group`)."""
+    return ~(trials["diverged"].to_numpy(bool) | trials["out_of_bounds"].to_numpy(bool))
+
+
 def paired_verdict(start: pd.DataFrame, cand: pd.DataFrame, alpha: float = 0.05) -> dict:
     """Is ``cand`` better than ``start``, on the same trials (rows in trial order)?
 
@@ -473,13 +480,10 @@ def paired_verdict(start: pd.DataFrame, cand: pd.DataFrame, alpha: float = 0.05)
     paired differences over the trials where both have one (neither diverged nor off the
     mat): significant when their bootstrap 95% interval of the mean excludes 0.
     """
-    from statsmodels.stats.contingency_tables import mcnemar
-
     a, b = start["success"].to_numpy(bool), cand["success"].to_numpy(bool)
     table = [[np.sum(a & b), np.sum(a & ~b)], [np.sum(~a & b), np.sum(~a & ~b)]]
     p = float(mcnemar(table, exact=True).pvalue) if table[0][1] + table[1][0] else 1.0
-    ok = lambda df: ~(df["diverged"].to_numpy(bool) | df["out_of_bounds"].to_numpy(bool))  # noqa: E731
-    both = ok(start) & ok(cand)
+    both = _kept(start) & _kept(cand)
     diff = (cand["tracking_rms_m"].to_numpy(float) - start["tracking_rms_m"].to_numpy(float))
     diff = diff[both & np.isfinite(diff)]
     mean = float(diff.mean()) if len(diff) else np.nan
