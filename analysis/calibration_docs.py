@@ -28,7 +28,9 @@ from jaxnav import calibrate, config, sweep
 FIT = ["noise.sensor_sigma", "noise.banding_sigma", "noise.footprint_m", "noise.latency_s",
        "noise.latency_jitter_s", "noise.dropout_prob", "noise.tracking_delay_s",
        "noise.wheel_radius_sigma", "noise.motor_gain_sigma", "noise.slip_sigma",
-       "robot.v_max_m_s", "controller.k_d", "controller.k_beta", "controller.k_phi"]
+       "robot.v_max_m_s", "controller.k_d", "controller.k_beta", "controller.k_phi",
+       "scenario.start_lateral_m", "scenario.start_heading_rad", "scenario.formation_jitter_m",
+       "scenario.heading_jitter_rad"]
 
 
 def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
@@ -87,7 +89,9 @@ def main(argv: list[str] | None = None) -> None:
     ap = cli.ArgumentParser(prog="analysis.calibration_docs", description=__doc__.split(
         "\n\n")[0])
     ap.add_argument("--out", default="runs/calibration_docs", help="output directory")
-    ap.add_argument("--generations", type=int, default=48, help="CMA-ES generations per fit")
+    ap.add_argument("--generations", type=int, default=48, help="CMA-ES generations of the fit")
+    ap.add_argument("--holdout-generations", type=int, default=24,
+                    help="CMA-ES generations of each leave-one-out fit")
     ap.add_argument("--trials", type=int, default=200, help="trials per check sweep point")
     ap.add_argument("--ship", action="store_true",
                     help="write the fit's preset to conf/noise/calibrated.yaml")
@@ -97,7 +101,7 @@ def main(argv: list[str] | None = None) -> None:
     out = Path(args.out)
     fit = run_fit(out / "fit", fit_argv(args.generations))
     for exp in paper.EXPERIMENTS:
-        run_fit(out / f"holdout_{exp}", fit_argv(args.generations, exp))
+        run_fit(out / f"holdout_{exp}", fit_argv(args.holdout_generations, exp))
     if args.ship:
         shutil.copy(fit / "calibrated.yaml", config.CONF_DIR / "noise" / "calibrated.yaml")
     check = out / "check"

@@ -42,6 +42,11 @@ ranges:
   robot:
     v_max_m_s: [0.2, 0.6]               # a later robot of the lab: about 0.3 m/s
     motor_tau_s: [0.02, 0.2]
+  scenario:                             # the hand-placed starts, as one testbed's habit
+    start_lateral_m: [0.0, 0.8]         # robot 1 off the feature: "off the feature" (IV)
+    start_heading_rad: [0.0, 1.57]      # "aligned and misaligned with ... travel" (IV)
+    formation_jitter_m: [0.0, 0.1]      # each robot placed off its slot by hand
+    heading_jitter_rad: [0.0, 0.5]
   controller:
     k_d: [0.3, 3.0]                     # resolved-rate gains: the paper gives none
     k_beta: [0.3, 3.0]

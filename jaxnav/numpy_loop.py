@@ -9,11 +9,13 @@ substeps, the servo steps and the trials. It imports no JAX (not even through ot
 
 Each servo step (10 Hz) does what the engine's step does for the dynamics:
 
-    sense (field value and centerline distance under each robot, print banding, grey map,
-    quantization and saturation, sensor noise; tracking noise on the poses)
+    sense (field value and centerline distance under each robot, print banding seen through
+    the sensor's footprint, grey map, quantization and saturation, sensor noise; tracking
+    delay and noise on the poses)
     -> s (eqs. 6-7) -> AN command (eqs. 3-5) -> resolved rate (eq. 2, Appendix A)
     -> world to body frame -> speed limits -> servo link (dropout, latency, jitter)
-    -> robots (wheel PID, motor, encoders, kinematics), ``substeps`` times.
+    -> robots (wheel PID, motor with its own gain, encoders, kinematics with each wheel's own
+    radius, slip on the body velocity), ``substeps`` times.
 
 and keeps the few termination flags that decide whether a trial still moves (goal reached
 and held, a robot off the mat, a non-finite state, the trial's duration); the engine's other
