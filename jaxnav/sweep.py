@@ -35,11 +35,10 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import yaml
-from hydra.core.override_parser.overrides_parser import OverridesParser
 from jax.sharding import SingleDeviceSharding
 from omegaconf import OmegaConf
 
-from jaxnav import batch, cluster, config, field, rollout, stats
+from jaxnav import batch, cluster, config, design, field, rollout, stats
 from jaxnav.config import ConfigError
 
 SWEEPS_DIR = config.CONF_DIR.parent / "sweeps"
@@ -65,6 +64,10 @@ class Plan:
     run_dir: str | None = None
     resume: str | None = None
     hydra: list[str] = dataclasses.field(default_factory=list)
+    # A design (jaxnav.design) instead of a grid: its points are the grid points, and its
+    # factors the swept keys (``axes`` then holds each factor's description).
+    design: design.Design | None = None
+    design_points: list[dict[str, str]] | None = None
 
     @property
     def launcher(self) -> bool:
@@ -76,7 +79,10 @@ class Plan:
         return [k for k, _ in self.axes]
 
     def points(self) -> list[dict[str, str]]:
-        """Cartesian product of the axes: one dict of key -> value string per grid point."""
+        """Cartesian product of the axes, or the design's points: one dict of key -> value
+        string per grid point."""
+        if self.design_points is not None:
+            return self.design_points
         return [dict(zip(self.swept, combo, strict=True))
                 for combo in itertools.product(*(v for _, v in self.axes))]
 
@@ -110,8 +116,9 @@ def parse(argv: list[str]) -> Plan:
             expanded += named_sweep(a.split("=", 1)[1])
         expanded.append(a)
     plan = Plan([], [])
-    latest: dict[str, list[str]] = {}  # later overrides of a key win
-    parser, overrides = OverridesParser.create(), []
+    latest: dict[str, list[str] | tuple] = {}  # later overrides of a key win
+    design_args = dict(design.DEFAULTS)
+    parser, overrides = design.override_parser(), []
     for text in expanded:
         try:
             overrides += parser.parse_overrides([text])
@@ -119,6 +126,15 @@ def parse(argv: list[str]) -> Plan:
             raise ConfigError(f"{text}: cannot parse it; {config.OVERRIDE_FORMS}") from err
     for ov in overrides:
         key = ov.key_or_group
+        if key in design.KEYS:
+            if ov.is_sweep_override():
+                raise ConfigError(f"{ov.input_line}: {key} takes one value, not a list")
+            design_args[key] = ov.get_value_element_as_str()
+            continue
+        if (interval := design.interval_of(ov)) is not None:
+            latest.pop(key, None)
+            latest[key] = interval  # a design's range
+            continue
         values = (list(ov.sweep_string_iterator()) if ov.is_sweep_override()
                   else [ov.get_value_element_as_str()])
         if not values:
@@ -135,11 +151,41 @@ def parse(argv: list[str]) -> Plan:
             raise ConfigError(f"{key}={','.join(values)}: {key} takes one value, not a list")
         latest.pop(key, None)
         latest[key] = values
+    if design_args["design"] != "grid":
+        return _design_plan(plan, latest, design_args)
     for key, values in latest.items():
+        if isinstance(values, tuple):
+            raise ConfigError(f"{key}=interval({values[0]:g},{values[1]:g}): a range needs a "
+                              f"design; add design=lhs, sobol, saltelli or morris and points=N")
         if len(values) > 1:
             plan.axes.append((key, values))
         else:
             plan.fixed.append(f"{key}={values[0]}")
+    if given := [k for k in design.KEYS if design_args[k] != design.DEFAULTS[k]]:
+        raise ConfigError(f"{given[0]}={design_args[given[0]]}: only for a design; add "
+                          f"design=lhs, sobol, saltelli or morris")
+    return plan
+
+
+def _design_plan(plan: Plan, latest: dict, args: dict) -> Plan:
+    """The plan of a design: ranges and lists become its factors, its points the grid
+    points; everything else is fixed. A design records no trajectories unless ``record=``
+    says so (the first trials of every point would be thousands)."""
+    factors = []
+    for key, values in latest.items():
+        if isinstance(values, tuple):
+            factors.append(design.factor(key, values[:2], log=values[2]))
+        elif len(values) > 1:
+            factors.append(design.factor(key, values))
+        else:
+            plan.fixed.append(f"{key}={values[0]}")
+    seed = int(latest["seed"][0]) if "seed" in latest else config.Config.seed
+    plan.design = design.make(args["design"], args["points"], factors, seed,
+                              args["second_order"], args["morris_levels"])
+    plan.design_points = plan.design.points()
+    plan.axes = [(f.key, [f.describe()]) for f in plan.design.factors]
+    if "record" not in latest:
+        plan.fixed.append("record=0")
     return plan
 
 
@@ -165,9 +211,14 @@ def read_meta(run_dir: str | Path) -> dict:
 def load_plan(run_dir: str | Path) -> Plan:
     """The :class:`Plan` a run directory's ``sweep.yaml`` records (axes in their order)."""
     meta = read_meta(run_dir)
-    return Plan(list(meta["fixed"]), [(k, [str(x) for x in v]) for ax in
+    plan = Plan(list(meta["fixed"]), [(k, [str(x) for x in v]) for ax in
                                       meta["identity"]["axes"] for k, v in ax.items()],
                 hydra=list(meta.get("hydra", [])))
+    if "design" in meta["identity"]:  # the points as they ran, not sampled again
+        plan.design = design.from_dict(meta["identity"]["design"])
+        plan.design_points = [{k: str(v) for k, v in p.items()}
+                              for p in meta["identity"]["points"]]
+    return plan
 
 
 def shard_rows(n_total: int, shards: int, shard: int) -> tuple[int, int]:
@@ -219,7 +270,8 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
     plan = parse(overrides)
     if plan.resume and not (Path(plan.resume) / "sweep.yaml").exists():
         raise ConfigError(f"resume={plan.resume}: no sweep to resume there (no sweep.yaml)")
-    if plan.resume and not plan.axes and all(_key(f) in ROW_NEUTRAL for f in plan.fixed):
+    if plan.resume and not plan.axes and plan.design is None and all(
+            _key(f) in ROW_NEUTRAL for f in plan.fixed):
         held = load_plan(plan.resume)  # resume=DIR alone (or with how to run it)
         given = {_key(f) for f in plan.fixed}
         plan = dataclasses.replace(
@@ -296,20 +348,27 @@ def _identity(plan: Plan, points, static: rollout.Static, trials: int, seed: int
     """What makes a sweep's rows (``prov``: :func:`provenance`): equal identities give equal
     rows, whatever the chunking, the shards or the number of devices, so their chunks may be
     combined. Another backend (CPU, GPU) or XLA version rounds differently: another sweep."""
-    return {"fixed": [f for f in plan.fixed if _key(f) not in ROW_NEUTRAL],
-            "axes": [{k: v} for k, v in plan.axes], "points": points,
-            "n_steps": static.n_steps, "trials": trials, "seed": seed,
-            "jaxnav": prov["jaxnav"], "git_commit": prov["git_commit"],
-            "jax": prov["versions"]["jax"], "jaxlib": prov["versions"]["jaxlib"],
-            "backend": prov["backend"]}
+    identity = {"fixed": [f for f in plan.fixed if _key(f) not in ROW_NEUTRAL],
+                "axes": [{k: v} for k, v in plan.axes], "points": points,
+                "n_steps": static.n_steps, "trials": trials, "seed": seed,
+                "jaxnav": prov["jaxnav"], "git_commit": prov["git_commit"],
+                "jax": prov["versions"]["jax"], "jaxlib": prov["versions"]["jaxlib"],
+                "backend": prov["backend"]}
+    if plan.design is not None:
+        identity["design"] = plan.design.to_dict()
+    return identity
 
 
 def _build_grid(plan: Plan):
     """Compose, validate and build every grid point: (points, configs, Params stacked along a
-    grid axis, Static)."""
+    grid axis, Static). A design keeps the config of its first point only."""
     points = plan.points()
-    cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
-    built = [config.build(c) for c in cfgs]
+    if plan.design is not None:
+        cfgs, built = _design_configs(plan.fixed, points)
+    else:
+        cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()])
+                for pt in points]
+        built = [config.build(c) for c in cfgs]
     n_steps = max(s.n_steps for _, s in built)
     if len({p.scenario.legs.primitive.shape for p, _ in built}) > 1:
         raise ConfigError("sweep: the grid changes the number of a mission's legs "
@@ -324,6 +383,31 @@ def _build_grid(plan: Plan):
     params = jax.tree.map(jnp.asarray, batch.stack(
         [p._replace(field=f) for (p, _), f in zip(built, fields, strict=True)]))
     return points, cfgs, params, shapes.pop()
+
+
+def _design_configs(fixed: list[str], points: list[dict[str, str]]):
+    """([config of the first point], (Params, Static) of every point) of a design.
+
+    Composing thousands of points with Hydra takes a tenth of a second each, so only the
+    first is composed; every other point sets its factors' values on a copy of it (numeric
+    leaves of the schema, which converts them as Hydra does) and is validated as a composed
+    config is. Only the first config is kept: the others differ from it only in the factors.
+    """
+    from omegaconf import OmegaConf
+
+    first = config.compose(fixed + [f"{k}={v}" for k, v in points[0].items()])
+    work = first.copy()
+    built = []
+    for g, pt in enumerate(points):
+        for k, v in pt.items():
+            OmegaConf.update(work, k, v, merge=False)
+        try:
+            config.validate(work)
+            built.append(config.build(work))
+        except ConfigError as err:
+            where = ", ".join(f"{k}={v}" for k, v in pt.items())
+            raise ConfigError(f"design point {g} ({where}): {err}") from None
+    return [first], built
 
 
 class Runner:
