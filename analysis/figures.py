@@ -8,6 +8,8 @@ Writes each figure as vector PDF and PNG under ``RUN_DIR/figures/``:
   setpoint (Fig. 8), the longitudinal differentials raw and after a 50-sample moving average
   (Fig. 16, five robots); and the cluster paths of all its recorded trials (Figs. 9, 11, 13,
   15);
+- for designs (``design=``, :mod:`jaxnav.design`), the figures of :mod:`analysis.sensitivity`
+  (indices, where the design has them, and response curves) instead of those below;
 - for sweeps: success rate against each swept numeric parameter with Wilson 95% error bars
   (one line per value of a second swept parameter), the distribution of tracking RMS per grid
   point, a heat map of success over two-parameter grids, and for sweeps over ``field`` one
@@ -364,6 +366,13 @@ def make_all(run_dir: str | Path) -> list[Path]:
             for name, fn in TRIAL_FIGURES.items():
                 if (fig := fn(run, int(g))) is not None:
                     written += style.save(fig, out / f"{name}_{run.slug(int(g))}")
+    if run.plan.design is not None:  # a design's points: its sensitivity figures instead
+        from analysis import sensitivity as sensitivity_figures
+        from jaxnav import sensitivity
+
+        sensitivity.analyze_run(run.dir, figures=False)
+        written += sensitivity_figures.make_all(run.dir)
+        return written
     swept = run.swept
     for key in swept:
         if _numeric(run, key):

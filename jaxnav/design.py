@@ -138,6 +138,14 @@ class Design:
         columns = [f.values(u[:, j]) for j, f in enumerate(self.factors)]
         return [dict(zip(self.names, row, strict=True)) for row in zip(*columns, strict=True)]
 
+    def independent_rows(self) -> np.ndarray:
+        """Indices of the points whose values are drawn independently: Saltelli's base
+        samples A and B (its other points recombine their values), every point otherwise."""
+        if self.kind != "saltelli":
+            return np.arange(self.n_points())
+        step = self.n_points() // self.n
+        return np.sort(np.r_[np.arange(self.n) * step, np.arange(self.n) * step + step - 1])
+
     def n_points(self) -> int:
         d = len(self.factors)
         return {"lhs": self.n, "sobol": self.n, "morris": self.n * (d + 1),
@@ -150,11 +158,13 @@ class Design:
                 "factors": [{f.key: f.describe()} for f in self.factors]}
 
 
-def from_dict(d: dict) -> Design:
+def from_dict(d: dict, key_info: Callable[[str], KeyInfo] | None = None) -> Design:
+    """The :class:`Design` that :meth:`Design.to_dict` recorded (``key_info``: as for
+    :func:`factor`, default the config schema)."""
     factors = []
     for item in d["factors"]:
         ((key, text),) = item.items()
-        factors.append(factor(key, *_spec(text)))
+        factors.append(factor(key, *_spec(text), key_info=key_info or schema_key))
     return Design(d["kind"], int(d["points"]), tuple(factors), int(d["seed"]),
                   bool(d["second_order"]), int(d["morris_levels"]))
 

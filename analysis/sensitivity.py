@@ -1,0 +1,128 @@
+"""Figures of a sensitivity study (:mod:`jaxnav.sensitivity`), as vector PDF and PNG in
+``RUN_DIR/figures/``:
+
+- ``sobol_indices``: first-order and total Sobol' indices with their intervals, horizontal
+  bars, one panel per output, parameters sorted by total index;
+- ``morris``: Morris mu* (with its interval) against sigma, one panel per output;
+- ``response_OUTPUT``: the output against each parameter, the others averaged over the
+  design, with 95% intervals (one panel per parameter).
+
+``python -m analysis.sensitivity RUN_DIR`` draws them from ``indices.csv`` and
+``response.csv``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib import ticker
+
+from analysis import style
+from analysis.figures import axis_label
+from jaxnav import sensitivity, sweep
+
+
+def _label(output: str) -> str:
+    o = sensitivity.OUTPUTS.get(output)
+    return o.label if o else output
+
+
+def _grid(n: int, cols: int, panel_h: float):
+    cols = min(n, cols)
+    rows = -(-n // cols)
+    fig, axes = style.figure(rows, cols, width_in=style.PAGE_IN if cols > 1 else style.COLUMN_IN,
+                             height_in=panel_h * rows + 0.3, squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_axis_off()
+    return fig, axes.flat
+
+
+def sobol_bars(table: pd.DataFrame):
+    """S1 and ST with intervals as horizontal bars, one panel per output."""
+    outputs = list(dict.fromkeys(table.output))
+    n_par = table.parameter.nunique()
+    fig, axes = _grid(len(outputs), 2, 0.25 * n_par + 0.7)
+    for ax, out in zip(axes, outputs, strict=False):
+        t = table[table.output == out].sort_values("ST")
+        y = np.arange(len(t))
+        for k, (col, dy) in enumerate((("S1", -0.2), ("ST", 0.2))):
+            err = np.clip(np.vstack([t[col] - t[f"{col}_lo"], t[f"{col}_hi"] - t[col]]), 0,
+                          None)
+            ax.barh(y + dy, t[col], height=0.38, xerr=err, color=style.PALETTE[k],
+                    error_kw={"lw": 0.7, "capsize": 1.5}, label="first order" if k == 0
+                    else "total")
+        ax.set_yticks(y, [axis_label(p) for p in t.parameter], fontsize=6)
+        ax.axvline(0, color=style.REFERENCE, lw=0.5)
+        ax.set(title=_label(out), xlabel="Sobol' index")
+    axes[0].legend(loc="lower right")
+    return fig
+
+
+def morris_scatter(table: pd.DataFrame):
+    """Morris mu* (with its interval) against sigma, one panel per output."""
+    outputs = list(dict.fromkeys(table.output))
+    fig, axes = _grid(len(outputs), 3, 2.0)
+    for ax, out in zip(axes, outputs, strict=False):
+        t = table[table.output == out]
+        err = np.clip(np.vstack([t.mu_star - t.mu_star_lo, t.mu_star_hi - t.mu_star]), 0, None)
+        ax.errorbar(t.mu_star, t.sigma, xerr=err, fmt="o", ms=3, capsize=1.5, lw=0.7)
+        top = t.nlargest(3, "mu_star")
+        for _, r in top.iterrows():
+            ax.annotate(axis_label(r.parameter), (r.mu_star, r.sigma), fontsize=5,
+                        xytext=(2, 2), textcoords="offset points")
+        ax.set(title=_label(out), xlabel=r"$\mu^*$ (per unit range)", ylabel=r"$\sigma$")
+    return fig
+
+
+def response_curves(curves: pd.DataFrame, output: str, log_keys=()):
+    """``output`` against each parameter (the others averaged), with 95% intervals."""
+    c = curves[curves.output == output]
+    params = list(dict.fromkeys(c.parameter))
+    fig, axes = _grid(len(params), 3, 1.6)
+    for ax, key in zip(axes, params, strict=False):
+        t = c[c.parameter == key].sort_values("x")
+        ax.fill_between(t.x, t.mean_lo, t.mean_hi, color=style.PALETTE[0], alpha=0.25, lw=0)
+        ax.plot(t.x, t["mean"], marker="o", ms=2.5, color=style.PALETTE[0])
+        if key in log_keys:
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(ticker.NullFormatter())
+        else:
+            ax.xaxis.set_major_locator(ticker.MaxNLocator(4))
+        ax.set_xlabel(axis_label(key), fontsize=6)
+    axes[0].set_ylabel(_label(output))
+    return fig
+
+
+def make_all(run_dir: str | Path, table: pd.DataFrame | None = None,
+             curves: pd.DataFrame | None = None, design=None) -> list[Path]:
+    """Every sensitivity figure of a run directory; returns the files written."""
+    d = Path(run_dir)
+    if table is None and (d / "indices.csv").exists():
+        table = pd.read_csv(d / "indices.csv")
+    curves = pd.read_csv(d / "response.csv") if curves is None else curves
+    design = sweep.load_plan(d).design if design is None else design
+    out = d / "figures"
+    written: list[Path] = []
+    if table is not None and "ST" in table:
+        written += style.save(sobol_bars(table), out / "sobol_indices")
+    if table is not None and "mu_star" in table:
+        written += style.save(morris_scatter(table), out / "morris")
+    logs = {f.key for f in design.factors if f.log}
+    for output in dict.fromkeys(curves.output):
+        written += style.save(response_curves(curves, output, logs), out / f"response_{output}")
+    return written
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        raise SystemExit("usage: python -m analysis.sensitivity RUN_DIR")
+    written = make_all(argv[0])
+    print(f"{len(written)} files in {Path(argv[0]) / 'figures'}")
+
+
+if __name__ == "__main__":
+    main()

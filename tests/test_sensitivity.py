@@ -1,0 +1,250 @@
+"""Designs and sensitivity indices: the Ishigami function and linear functions with known
+indices through the same design, row layout and estimation code as a sweep; a design's
+points are its rows' parameters; a design sweep shards and resumes like a grid; bad input."""
+
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pandas as pd
+import pytest
+
+from jaxnav import config, design, sensitivity, sweep
+from jaxnav.config import ConfigError
+
+FLOAT = design.KeyInfo("float")
+
+
+def _factor(key, values, log=False):
+    return design.factor(key, values, log, key_info=lambda k: FLOAT)
+
+
+def _rows(dsg, model, trials, noise=None):
+    """A results frame as a sweep writes it (one row per point and trial, the points' values
+    in their columns, grid point major) with the model's output ``y``; ``noise(point,
+    trial)`` is added."""
+    points = dsg.points()
+    g, t = sweep._flat(len(points), trials)
+    frame = pd.DataFrame([{k: sweep.column_value(points[i][k]) for k in dsg.names} for i in g])
+    x = np.column_stack([f.numeric(frame[f.key]) for f in dsg.factors])
+    y = model(x) + (0.0 if noise is None else noise(g, t))
+    return frame.assign(grid_point=g, trial=t, y=y)
+
+
+def _values(dsg, frame):
+    return {"y": sensitivity.trial_matrix(frame, lambda r, d: r["y"].to_numpy(),
+                                          dsg.n_points())}
+
+
+def ishigami(x, a=7.0, b=0.1):
+    return np.sin(x[:, 0]) + a * np.sin(x[:, 1]) ** 2 + b * x[:, 2] ** 4 * np.sin(x[:, 0])
+
+
+def ishigami_indices(a=7.0, b=0.1, variance=False):
+    """Analytic S1 and ST of the Ishigami function on [-pi, pi]^3 (or its variance)."""
+    pi4, pi8 = np.pi ** 4, np.pi ** 8
+    v1 = 0.5 * (1 + b * pi4 / 5) ** 2
+    v2 = a ** 2 / 8
+    v13 = b ** 2 * pi8 * (1 / 18 - 1 / 50)
+    v = v1 + v2 + v13
+    if variance:
+        return v
+    return np.array([v1, v2, 0.0]) / v, np.array([v1 + v13, v2, v13]) / v
+
+
+def _within(table, col, expected):
+    t = table.set_index("parameter")
+    for key, e in expected.items():
+        lo, hi = t.loc[key, f"{col}_lo"], t.loc[key, f"{col}_hi"]
+        assert lo <= e <= hi, f"{col} of {key}: {e:.4f} not in [{lo:.4f}, {hi:.4f}]"
+        assert hi - lo < 0.25, f"{col} of {key}: interval [{lo:.3f}, {hi:.3f}] too wide"
+
+
+@pytest.fixture(scope="module")
+def ishigami_design():
+    return design.make("saltelli", 1024, [_factor(f"x{i}", (-np.pi, np.pi)) for i in (1, 2, 3)],
+                       seed=1)
+
+
+def test_ishigami_sobol_indices_match_the_analytic_values(ishigami_design):
+    dsg = ishigami_design
+    # Trial noise common to every point (common random numbers) shifts every estimate alike.
+    rng = np.random.default_rng(0)
+    eps = rng.normal(size=4)
+    frame = _rows(dsg, ishigami, 4, noise=lambda g, t: eps[t])
+    table, second = sensitivity.indices(dsg, _values(dsg, frame), replicates=10,
+                                        conf_level=0.99)
+    s1, st = ishigami_indices()
+    _within(table, "S1", dict(zip(dsg.names, s1, strict=True)))
+    _within(table, "ST", dict(zip(dsg.names, st, strict=True)))
+    assert table.noise_share.max() < 1e-9  # common noise cancels from every comparison
+    assert (table.ST_sd_trials < 1e-9).all()
+    s13 = second.set_index(["parameter_1", "parameter_2"]).loc[("x1", "x3")]
+    assert abs(s13.S2 - (st[0] - s1[0])) < 3 * s13.S2_conf
+
+
+def test_independent_trial_noise_is_measured_and_widens_the_intervals(ishigami_design):
+    dsg = ishigami_design
+    rng = np.random.default_rng(1)
+    sigma, trials = 3.0, 4
+    noise = rng.normal(scale=sigma, size=(dsg.n_points(), trials))
+    frame = _rows(dsg, ishigami, trials, noise=lambda g, t: noise[g, t])
+    table, _ = sensitivity.indices(dsg, _values(dsg, frame), replicates=20)
+    v_f = ishigami_indices(variance=True)
+    expected = (sigma ** 2 / trials) / (v_f + sigma ** 2 / trials)
+    assert table.noise_share.iloc[0] == pytest.approx(expected, rel=0.1)
+    assert (table.S1_sd_trials > 0).all() and (table.ST_sd_trials > 0).all()
+    # The indices shrink by the noise's share (here about a fifth).
+    s1 = table.set_index("parameter").S1
+    assert s1["x2"] == pytest.approx(ishigami_indices()[0][1] * (1 - expected), abs=0.06)
+
+
+@pytest.fixture(scope="module")
+def linear_factors():
+    # y = 1 x1 + 2 x2 + 3 x3, x1 on [0, 2], x2 on [1, 3], x3 one of 0, 1 (a listed factor).
+    return [_factor("x1", (0.0, 2.0)), _factor("x2", (1.0, 3.0)),
+            design.factor("x3", ["0", "1"], key_info=lambda k: FLOAT)]
+
+
+def _linear(x):
+    return x @ np.array([1.0, 2.0, 3.0])
+
+
+def test_linear_function_sobol_indices(linear_factors):
+    dsg = design.make("saltelli", 1024, linear_factors, seed=2, second_order=False)
+    frame = _rows(dsg, _linear, 1)
+    table, second = sensitivity.indices(dsg, _values(dsg, frame), conf_level=0.99)
+    var = np.array([1 * 4 / 12, 4 * 4 / 12, 9 / 4])  # a^2 (hi - lo)^2 / 12; 9 p (1 - p)
+    s = dict(zip(dsg.names, var / var.sum(), strict=True))
+    _within(table, "S1", s)
+    _within(table, "ST", s)
+    assert second is None
+
+
+def test_linear_function_morris_effects(linear_factors):
+    dsg = design.make("morris", 40, linear_factors, seed=3)
+    frame = _rows(dsg, _linear, 2)
+    table, _ = sensitivity.indices(dsg, _values(dsg, frame), replicates=5)
+    t = table.set_index("parameter")
+    # An elementary effect is the change per unit of the unit interval: a (hi - lo) for a
+    # range; a listed factor's level flips at every Morris step of 2/3 (4 levels).
+    np.testing.assert_allclose(t.mu_star, [2.0, 4.0, 3.0 / (2 / 3)], rtol=1e-5)
+    np.testing.assert_allclose(t.sigma, 0.0, atol=1e-4)
+    np.testing.assert_allclose(t.mu, t.mu_star, rtol=1e-5)
+
+
+def test_designs_sample_their_ranges_and_levels():
+    f = [_factor("a", (0.1, 10.0), log=True), _factor("b", (-1.0, 1.0)),
+         design.factor("c", ["2", "5", "7"], key_info=lambda k: FLOAT)]
+    for kind, n, size in (("lhs", 30, 30), ("sobol", 32, 32), ("saltelli", 8, 64),
+                          ("morris", 5, 20)):
+        dsg = design.make(kind, n, f, seed=0)
+        pts = dsg.points()
+        assert len(pts) == size == dsg.n_points()
+        a = f[0].numeric([p["a"] for p in pts])
+        b = f[1].numeric([p["b"] for p in pts])
+        assert (a >= 0.1).all() and (a <= 10).all() and (abs(b) <= 1).all()
+        assert {p["c"] for p in pts} <= {"2", "5", "7"}
+        assert all(float(p["a"]) == float(np.float32(p["a"])) for p in pts)  # float32 values
+        assert design.from_dict(dsg.to_dict(), lambda k: FLOAT).points() == pts
+    lhs = design.make("lhs", 300, f, seed=0).points()
+    assert np.median(np.log10([float(p["a"]) for p in lhs])) == pytest.approx(0.0, abs=0.05)
+    counts = pd.Series([p["c"] for p in lhs]).value_counts()
+    assert counts.to_dict() == {"2": 100, "5": 100, "7": 100}  # a Latin hypercube's shares
+
+
+# ---------------------------------------------------------------------------------------------
+# Through the simulator: tiny trials.
+
+DESIGN = ["scenario=exp4", "noise=paper", "design=lhs", "points=4", "duration_s=4",
+          "noise.sensor_sigma=interval(0,0.01)", "cluster_size=log_interval(0.4,0.6)",
+          "noise.quantize=false,true", "trials=6", "chunk_size=8", "figures=false"]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("design")
+    results, _ = sweep.run_sweep(DESIGN, out_dir=out)
+    return out, results
+
+
+def test_a_designs_points_are_its_rows_parameters(reference):
+    out, results = reference
+    plan = sweep.parse(DESIGN)
+    points = plan.points()
+    assert sweep.load_plan(out).points() == points
+    for g, pt in enumerate(points):
+        rows = results[results.grid_point == g]
+        assert len(rows) == 6
+        for k, v in pt.items():
+            assert (rows[k] == sweep.column_value(v)).all()
+    _, _, params, _ = sweep._build_grid(plan)
+    for g, pt in enumerate(points):  # the values the model ran with: float32 of the points
+        assert params.noise.sensor_sigma[g] == np.float32(pt["noise.sensor_sigma"])
+        assert params.cluster_size[g] == np.float32(pt["cluster_size"])
+        assert params.noise.quantize[g] == (pt["noise.quantize"] == "True")
+    # Built without Hydra per point, yet the same Params as composing each point.
+    for g in (1, 3):
+        by_hydra, _ = config.build(config.compose(plan.fixed + [f"{k}={v}"
+                                                                for k, v in points[g].items()]))
+        jax.tree.map(np.testing.assert_array_equal,
+                     jax.tree.map(lambda x, g=g: np.asarray(x)[g], params), by_hydra)
+
+
+def test_a_design_sweep_shards_and_resumes_like_a_grid(reference, tmp_path):
+    out, results = reference
+    run = tmp_path / "sharded"
+    sweep.run_sweep([*DESIGN, "shards=2", "shard=0", f"hydra.run.dir={run}"])
+    with pytest.raises(sweep.IncompleteSweep, match="shard 1 lacks rows 12..23"):
+        sweep.finish(run)
+    again, _ = sweep.run_sweep([f"resume={run}"])  # the design comes back from sweep.yaml
+    pd.testing.assert_frame_equal(again, results, check_exact=True)
+    both = tmp_path / "both"
+    merged, _ = sweep.run_sweep([*DESIGN, "shards=2"], out_dir=both)
+    pd.testing.assert_frame_equal(merged, results, check_exact=True)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["noise.sensor_sigma=interval(0,0.01)"], "a range needs a design"),
+    (["points=8"], "points=8: only for a design"),
+    (["design=lhs", "noise.sensor_sigma=interval(0,0.01)"], "needs points=N"),
+    (["design=foo", "points=8", "noise.sensor_sigma=interval(0,1)"], "design=foo: not allowed"),
+    (["design=lhs", "points=8"], "no factors"),
+    (["design=sobol", "points=100", "noise.sensor_sigma=interval(0,1)"], "power of two"),
+    (["design=lhs", "points=8", "noise.sensr_sigma=interval(0,1)"],
+     "noise.sensr_sigma: no such key; did you mean noise.sensor_sigma"),
+    (["design=lhs", "points=8", "noise=none,paper"], "noise is not a numeric key"),
+    (["design=lhs", "points=8", "scenario.goal=saddle,end"], "scenario.goal is not a numeric"),
+    (["design=lhs", "points=8", "noise.sensor_sigma=interval(0.5,0.1)"], "not a range"),
+    (["design=lhs", "points=8", "noise.sensor_sigma=log_interval(0,0.1)"], "needs lo > 0"),
+    (["design=lhs", "points=8", "noise.dropout_prob=interval(0,1.5)"],
+     r"noise.dropout_prob=1.5 not allowed; noise.dropout_prob must be in \[0, 1\]"),
+    (["design=lhs", "points=8", "sim.n_band_modes=interval(1,9)"], "list its values"),
+    (["design=lhs", "points=8", "noise.quantize=false,maybe"], "noise.quantize=maybe"),
+    (["design=lhs", "points=8", "trials=interval(1,9)"], "a runner key"),
+    (["design=morris", "points=8", "morris_levels=3", "cluster_size=interval(0.4,0.6)"],
+     "morris_levels=3: not allowed"),
+])
+def test_bad_designs_are_refused_before_anything_is_built(args, message):
+    with pytest.raises(ConfigError, match=message):
+        sweep.parse(args)
+
+
+def test_a_point_that_breaks_a_rule_between_keys_is_named():
+    plan = sweep.parse(["design=lhs", "points=4", "noise.latency_s=interval(0.5,0.9)",
+                        "noise.latency_jitter_s=0.4"])
+    with pytest.raises(ConfigError, match=r"design point 0 \(noise.latency_s=.*longer than"):
+        sweep._build_grid(plan)
+
+
+def test_sensitivity_command_refuses_bad_input_with_status_2():
+    done = subprocess.run([sys.executable, "-m", "jaxnav.sensitivity", "design=saltelli",
+                           "points=8", "noise.sensor_sigma=interval(0,0.01)",
+                           "outputs=success,speed"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "jaxnav.sensitivity: error: outputs=success,speed: no output speed; allowed: success, "
+        "tracking_rms_m, t_goal_s, formation_rms_m, out_of_bounds"]
+    with pytest.raises(ConfigError, match="design=lhs: indices need design=saltelli"):
+        sensitivity.run(["design=lhs", "points=8", "noise.sensor_sigma=interval(0,0.01)"])
