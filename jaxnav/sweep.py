@@ -395,19 +395,28 @@ def _design_configs(fixed: list[str], points: list[dict[str, str]]):
     """
     from omegaconf import OmegaConf
 
-    first = config.compose(fixed + [f"{k}={v}" for k, v in points[0].items()])
+    def named(g: int, err: ConfigError) -> ConfigError:
+        where = ", ".join(f"{k}={v}" for k, v in points[g].items())
+        return ConfigError(f"design point {g} ({where}): {err}")
+
+    try:
+        first = config.compose(fixed + [f"{k}={v}" for k, v in points[0].items()])
+    except ConfigError as err:
+        raise named(0, err) from None
     work = first.copy()
-    built = []
-    for g, pt in enumerate(points):
-        for k, v in pt.items():
-            OmegaConf.update(work, k, v, merge=False)
-        try:
-            config.validate(work)
-            built.append(config.build(work))
-        except ConfigError as err:
-            where = ", ".join(f"{k}={v}" for k, v in pt.items())
-            raise ConfigError(f"design point {g} ({where}): {err}") from None
-    return [first], built
+
+    def each_point(fn):
+        for g, pt in enumerate(points):
+            for k, v in pt.items():
+                OmegaConf.update(work, k, v, merge=False)
+            try:
+                yield fn(work)
+            except ConfigError as err:
+                raise named(g, err) from None
+
+    for _ in each_point(config.validate):  # every point checked before any is built
+        pass
+    return [first], list(each_point(config.build))
 
 
 class Runner:
