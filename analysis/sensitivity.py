@@ -77,8 +77,9 @@ def morris_scatter(table: pd.DataFrame):
     return fig
 
 
-def response_curves(curves: pd.DataFrame, output: str, log_keys=()):
-    """``output`` against each parameter (the others averaged), with 95% intervals."""
+def response_curves(curves: pd.DataFrame, output: str, log_keys=(), level_keys=()):
+    """``output`` against each parameter (the others averaged), with 95% intervals;
+    ``log_keys`` on log axes, ``level_keys`` (listed factors) ticked at their levels."""
     c = curves[curves.output == output]
     params = list(dict.fromkeys(c.parameter))
     fig, axes = _grid(len(params), 3, 1.6)
@@ -88,7 +89,11 @@ def response_curves(curves: pd.DataFrame, output: str, log_keys=()):
         ax.plot(t.x, t["mean"], marker="o", ms=2.5, color=style.PALETTE[0])
         if key in log_keys:
             ax.set_xscale("log")
+            ax.xaxis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+            ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
             ax.xaxis.set_minor_formatter(ticker.NullFormatter())
+        elif key in level_keys:
+            ax.set_xticks(t.x)
         else:
             ax.xaxis.set_major_locator(ticker.MaxNLocator(4))
         ax.set_xlabel(axis_label(key), fontsize=6)
@@ -111,8 +116,10 @@ def make_all(run_dir: str | Path, table: pd.DataFrame | None = None,
     if table is not None and "mu_star" in table:
         written += style.save(morris_scatter(table), out / "morris")
     logs = {f.key for f in design.factors if f.log}
+    levels = {f.key for f in design.factors if f.levels}
     for output in dict.fromkeys(curves.output):
-        written += style.save(response_curves(curves, output, logs), out / f"response_{output}")
+        written += style.save(response_curves(curves, output, logs, levels),
+                              out / f"response_{output}")
     return written
 
 

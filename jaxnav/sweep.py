@@ -50,6 +50,10 @@ NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep", 
 # Keys that change how a sweep runs but none of its rows: a directory's rows may be finished
 # with other values of them.
 ROW_NEUTRAL = ("chunk_size", "figures", "shards", "shard")
+# libyaml's safe loader and dumper where PyYAML has them: a design's sweep.yaml lists
+# thousands of points, which the pure-Python ones take tens of seconds to read.
+YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 log = logging.getLogger("jaxnav.sweep")
 log.setLevel(logging.INFO)
 
@@ -205,7 +209,7 @@ def read_meta(run_dir: str | Path) -> dict:
     path = Path(run_dir) / "sweep.yaml"
     if not path.exists():
         raise ConfigError(f"{run_dir}: no sweep there (no sweep.yaml)")
-    return yaml.safe_load(path.read_text())
+    return yaml.load(path.read_text(), Loader=YAML_LOADER)
 
 
 def load_plan(run_dir: str | Path) -> Plan:
@@ -560,12 +564,12 @@ def _prepare(plan: Plan, grid, out: Path) -> None:
     meta_path = out / "sweep.yaml"
     if meta_path.exists():
         _refuse_other(out, identity)
-    meta = yaml.safe_dump(
+    meta = yaml.dump(
         {"identity": identity, "fixed": [f for f in plan.fixed if _key(f) != "shard"],
          "hydra": plan.hydra, "record": min(int(cfg0.record), int(cfg0.trials)),
          "record_every": int(cfg0.record_every), "figures": bool(cfg0.figures),
          "chunk_size": int(cfg0.chunk_size), "shards": int(cfg0.shards),
-         "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False)
+         "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False, Dumper=YAML_DUMPER)
     shard = cfg0.shard
     if shard is None:
         _write_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg0))
