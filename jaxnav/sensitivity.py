@@ -133,9 +133,10 @@ def noise_share(values: np.ndarray) -> float:
     bad at every point) shifts all points alike and cancels; the interaction is the noise
     that differs between points. Its variance, over T for a mean of T trials, over the
     variance across points (NaN where undefined)."""
+    values = values[np.isfinite(values).sum(axis=1) >= 2]  # points with a spread
     ok = np.isfinite(values)
     n_p, n_t = values.shape
-    if n_t < 2 or ok.sum(axis=1).min() < 1:
+    if n_t < 2 or n_p < 2:
         return np.nan
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

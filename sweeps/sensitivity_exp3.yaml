@@ -1,6 +1,6 @@
 # Global sensitivity of exp 3 (wide cubic ridge) to the paper's effects
 # and the cluster size: Saltelli's design for Sobol' indices, N = 1024 base samples
-# (N (2D + 2) = 22,528 points for D = 10) x 4 trials. Ranges run from none of the effect to
+# (N (2D + 2) = 20,480 points for D = 9) x 4 trials. Ranges run from none of the effect to
 # about the `harsh` preset, around the paper's figures (conf/noise/paper.yaml); tracking
 # noise in y and heading stays at the paper's. python -m jaxnav.sensitivity sweep=sensitivity_exp3
 overrides:
@@ -18,4 +18,3 @@ overrides:
   - noise.latency_jitter_s=interval(0,0.6)                 # paper 0.4
   - noise.dropout_prob=interval(0,0.4)                     # paper 0.15
   - cluster_size=interval(0.6,1.0)                         # paper 0.8
-  - controller.size_contrast=interval(0.1,0.2)  # a dummy: unused while the size law is off; its indices are the noise floor
