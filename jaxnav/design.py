@@ -76,7 +76,7 @@ class Factor:
     def describe(self) -> str:
         if self.levels:
             return ",".join(self.levels)
-        return f"{'log_' if self.log else ''}interval({self.lo:g},{self.hi:g})"
+        return f"{'log_' if self.log else ''}interval({self.lo!r},{self.hi!r})"  # exact
 
 
 def _as_number(v) -> float:

@@ -148,6 +148,8 @@ def test_designs_sample_their_ranges_and_levels():
         assert {p["c"] for p in pts} <= {"2", "5", "7"}
         assert all(float(p["a"]) == float(np.float32(p["a"])) for p in pts)  # float32 values
         assert design.from_dict(dsg.to_dict(), lambda k: FLOAT).points() == pts
+    odd = design.make("lhs", 4, [_factor("a", (0.123456789, 1 / 3))])
+    assert design.from_dict(odd.to_dict(), lambda k: FLOAT) == odd  # ranges recorded exactly
     lhs = design.make("lhs", 300, f, seed=0).points()
     assert np.median(np.log10([float(p["a"]) for p in lhs])) == pytest.approx(0.0, abs=0.05)
     counts = pd.Series([p["c"] for p in lhs]).value_counts()
