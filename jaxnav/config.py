@@ -233,11 +233,14 @@ def check_allowed(cfg: DictConfig, schema=None, prefix: str = "") -> None:
                               f"{allowed}")
 
 
-def validate(cfg: DictConfig) -> None:
-    """Check every value against its allowed range, and the rules between values; raise
-    :class:`ConfigError` naming the first bad one (before anything is built or compiled)."""
+def validate(cfg: DictConfig, ranges: bool = True) -> None:
+    """Check every value against its allowed range (unless ``ranges`` is false: a design's
+    points, whose factors were checked at both ends of their ranges), and the rules between
+    values; raise :class:`ConfigError` naming the first bad one (before anything is built or
+    compiled)."""
 
-    check_allowed(cfg)
+    if ranges:
+        check_allowed(cfg)
     _field_spec(cfg)  # a bad field raises here
     nz, rb, sim = cfg.noise, cfg.robot, cfg.sim
     size, duration = _effective(cfg, "cluster_size"), _effective(cfg, "duration_s")

@@ -418,7 +418,9 @@ def _design_configs(fixed: list[str], points: list[dict[str, str]]):
             except ConfigError as err:
                 raise named(g, err) from None
 
-    for _ in each_point(config.validate):  # every point checked before any is built
+    # Every point checked before any is built; the factors' ranges were checked at their
+    # ends (jaxnav.design.factor), the rules between keys are checked here.
+    for _ in each_point(lambda cfg: config.validate(cfg, ranges=False)):
         pass
     return [first], list(each_point(config.build))
 
