@@ -361,13 +361,14 @@ def split_args(argv: list[str]) -> tuple[list[str], dict]:
     if "outputs" in own:
         own["outputs"] = check_outputs([o for o in own["outputs"].split(",") if o])
     if "replicates" in own:
+        given = own["replicates"]
         try:
-            own["replicates"] = int(own["replicates"])
+            own["replicates"] = int(given)
         except ValueError:
             own["replicates"] = -1
         if own["replicates"] < 0:
-            raise ConfigError(f"replicates={a.partition('=')[2]}: not allowed; replicates must "
-                              f"be a whole number >= 0")
+            raise ConfigError(f"replicates={given}: not allowed; replicates must be a whole "
+                              f"number >= 0")
     return rest, own
 
 

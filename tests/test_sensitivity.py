@@ -245,5 +245,7 @@ def test_sensitivity_command_refuses_bad_input_with_status_2():
     assert done.stderr.strip().splitlines() == [
         "jaxnav.sensitivity: error: outputs=success,speed: no output speed; allowed: success, "
         "tracking_rms_m, t_goal_s, formation_rms_m, out_of_bounds"]
+    with pytest.raises(ConfigError, match="replicates=many: not allowed"):
+        sensitivity.split_args(["replicates=many", "design=saltelli"])
     with pytest.raises(ConfigError, match="design=lhs: indices need design=saltelli"):
         sensitivity.run(["design=lhs", "points=8", "noise.sensor_sigma=interval(0,0.01)"])
