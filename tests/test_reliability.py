@@ -59,7 +59,7 @@ BAD = [
     (["shards=2", "hydra/launcher=nope"], ["hydra/launcher", "no such launcher", "joblib",
                                            "submitit_local", "submitit_slurm"]),
     (["cluster_size=range(0,1,0)"], ["cluster_size=range(0,1,0)", "step != 0"]),
-    (["cluster_size=interval(0,1)"], ["cluster_size=interval(0,1)", "not a list of values"]),
+    (["cluster_size=interval(0,1)"], ["cluster_size=interval(0,1)", "a range needs a design"]),
     (["=0.5"], ["=0.5", "no key"]),
     (["scenario=[exp1]"], ["scenario=[exp1]", "takes one choice"]),
     (["scenario.then=3"], ["scenario.then='3'", "takes a list"]),
