@@ -767,13 +767,28 @@ def _field(spec: str) -> field.FieldParams:
     return field.make_image_field(read_image(s["image"]), s["centerline"], s["half_size_m"])
 
 
+# ScenarioParams fields no goal depends on: set after the (cached) goal computation, so that
+# a fit or a design over start spreads does not rerun the critical-point finder.
+_NOT_GOALS = ("start_along_m", "start_lateral_m", "start_heading_rad", "formation_jitter_m",
+              "heading_jitter_rad", "goal_radius_m", "duration_s", "level_tol")
+
+
 @functools.lru_cache(maxsize=256)
-def _scenario(spec: str, direction: float, start_v: float, goal: str, items: tuple
-              ) -> scenario.ScenarioParams:
+def _goals(spec: str, direction: float, start_v: float, goal: str, items: tuple
+           ) -> scenario.ScenarioParams:
     try:
-        return scenario.build(_field(spec), direction, start_v, goal, **dict(items))
+        return scenario.build(_field(spec), direction, start_v, goal, **dict(items),
+                              **dict.fromkeys(_NOT_GOALS, 0.0))
     except ValueError as err:
         raise ConfigError(f"scenario.start_v={start_v:g}, scenario.goal={goal}: {err}") from err
+
+
+def _scenario(spec: str, direction: float, start_v: float, goal: str, items: tuple
+              ) -> scenario.ScenarioParams:
+    given = dict(items)
+    sp = _goals(spec, direction, start_v, goal,
+                tuple((k, v) for k, v in items if k not in _NOT_GOALS))
+    return sp._replace(**{k: np.float32(given[k]) for k in _NOT_GOALS})
 
 
 # The noise keys beyond the paper's list; any of them above zero traces their code
