@@ -281,12 +281,14 @@ class Batch:
         self.steps_run = 0
 
     def configs(self, x: np.ndarray) -> list[DictConfig]:
-        """The composed config of each scenario with the values ``x`` (D,) set."""
+        """The composed config of each scenario with the values ``x`` (D,) set; a NaN keeps
+        each scenario's own value (the start of a fit over a per-scenario key)."""
         out = []
         for scn in self.scenarios:
             cfg = self.cfgs[scn].copy()
             for k, v in zip(self.names, x, strict=True):
-                OmegaConf.update(cfg, k, float(v))
+                if not np.isnan(v):
+                    OmegaConf.update(cfg, k, float(v))
             config.validate(cfg)
             out.append(cfg)
         return out
@@ -451,8 +453,9 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     names, ranges = list(cc.params), cc.range_of()
     lo = np.array([ranges[k][0] for k in names], np.float64)
     hi = np.array([ranges[k][1] for k in names], np.float64)
-    start = np.array([float(OmegaConf.select(cfgs[scenarios[0]], k)) for k in names])
-    x0 = np.clip(start, lo, hi)
+    # The search starts from the first scenario's values (clipped into the ranges); the start
+    # that is validated is the base model itself, each scenario with its own values.
+    x0 = np.clip([float(OmegaConf.select(cfgs[scenarios[0]], k)) for k in names], lo, hi)
     popsize = cc.popsize or 4 + int(3 * np.log(len(names)))
     out = Path(out_dir or run_dir or Path("outputs") / "calibrate"
                / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S"))
@@ -481,7 +484,8 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     best_row = history.loc[history.best_loss.idxmin()]
     best = np.array([best_row[n] for n in names])
     # Validation: start and fit on held-out trials, as one batch of two candidates.
-    sims = fit.run(np.stack([x0, best]), cc.validation_trials, HELD_OUT_TRIAL0)
+    sims = fit.run(np.stack([np.full_like(best, np.nan), best]), cc.validation_trials,
+                   HELD_OUT_TRIAL0)
     before, after = (sims[sims.candidate == i] for i in (0, 1))
     val = validation_table(targets, before, after, cc.holdout)
     lines = summary_lines(val, before, after)
