@@ -113,7 +113,8 @@ def main(argv: list[str] | None = None) -> None:
             target_scores(results).to_markdown(index=False, floatfmt=".1f"), "",
             "## Leave one experiment out", "",
             holdout_rows(out).to_markdown(index=False), "",
-            "## The fit", "", (fit / "calibrated.yaml").read_text()]
+            "## The fit (conf/noise/calibrated.yaml)", "", "```yaml",
+            (fit / "calibrated.yaml").read_text().rstrip(), "```"]
     (out / "calibration_results.md").write_text("\n".join(text) + "\n")
     print(out / "calibration_results.md")
 
