@@ -480,7 +480,7 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
                                       generations=cc.generations, popsize=popsize,
                                       seed=cc.seed, callback=report, names=names)
     fit_s = time.perf_counter() - t0
-    # The fit: the best candidate met (on the fit's trials), or the final search mean.
+    # The fit: the best candidate met, on the fit's trials (common keys: a deterministic loss).
     best_row = history.loc[history.best_loss.idxmin()]
     best = np.array([best_row[n] for n in names])
     # Validation: start and fit on held-out trials, as one batch of two candidates.
@@ -520,18 +520,13 @@ def help_text(argv: list[str]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    sweep.use_all_cpu_cores()
-    sweep.use_compilation_cache()
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
-    argv = sys.argv[1:] if argv is None else argv
-    with sweep.cli_errors("jaxnav.calibrate"):
-        flags, argv = cli.hydra_flags(argv)  # Hydra's flags, handled before the overrides
-        if flags.help or flags.info or flags.cfg:
-            print(help_text(argv) if flags.help else cli.info_text(argv) if flags.info
-                  else OmegaConf.to_yaml(OmegaConf.structured(
-                      compose_calibrate(split_args(argv)[1]))))
-            return
-        res = calibrate(argv)
+    res = cli.tool_main(
+        "jaxnav.calibrate", sys.argv[1:] if argv is None else argv, help_text,
+        lambda a: OmegaConf.to_yaml(OmegaConf.structured(compose_calibrate(split_args(a)[1]))),
+        calibrate)
+    if res is None:
+        return
     for line in res["summary"]:
         print(line)
     print(res["out"] / "calibrated.yaml")

@@ -206,6 +206,23 @@ def tool_help(usage: str, doc: str, values, schema: type, prefix: str,
         "the simulated configuration's groups and keys: python -m jaxnav.sweep --help", ""])
 
 
+def tool_main(prog: str, argv: list[str], help_text, cfg_text, run):
+    """A tool's command line: Hydra's flags first (``--help`` prints ``help_text(argv)``,
+    ``--cfg job`` ``cfg_text(argv)``, ``--info`` the search path), else ``run(argv)``; bad
+    input is one line and exit status 2. Returns what ``run`` returns (None for a flag)."""
+    from jaxnav import sweep
+
+    sweep.use_all_cpu_cores()
+    sweep.use_compilation_cache()
+    with sweep.cli_errors(prog):
+        flags, argv = hydra_flags(argv)
+        if flags.help or flags.info or flags.cfg:
+            print(help_text(argv) if flags.help else info_text(argv) if flags.info
+                  else cfg_text(argv))
+            return None
+        return run(argv)
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """argparse's parser, whose errors are one line, ``PROG: error: ...``, with exit status
     2."""

@@ -757,17 +757,11 @@ def configs_text(argv: list[str]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    sweep.use_all_cpu_cores()
-    sweep.use_compilation_cache()
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
-    argv = sys.argv[1:] if argv is None else argv
-    with sweep.cli_errors("jaxnav.tune"):
-        flags, argv = cli.hydra_flags(argv)  # Hydra's flags, handled before the overrides
-        if flags.help or flags.info or flags.cfg:
-            print(help_text(argv) if flags.help else cli.info_text(argv) if flags.info
-                  else configs_text(argv))
-            return
-        done = tune(argv)
+    done = cli.tool_main("jaxnav.tune", sys.argv[1:] if argv is None else argv, help_text,
+                         configs_text, tune)
+    if done is None:
+        return
     with pd.option_context("display.width", 200, "display.max_columns", 40):
         print(done["validation"][VALIDATION_COLUMNS].to_string(
             index=False, float_format=lambda v: f"{v:.4g}"))
