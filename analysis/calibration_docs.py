@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
         "\n\n")[0])
     ap.add_argument("--out", default="runs/calibration_docs", help="output directory")
     ap.add_argument("--generations", type=int, default=48, help="CMA-ES generations of the fit")
-    ap.add_argument("--holdout-generations", type=int, default=24,
+    ap.add_argument("--holdout-generations", type=int, default=16,
                     help="CMA-ES generations of each leave-one-out fit")
     ap.add_argument("--trials", type=int, default=200, help="trials per check sweep point")
     ap.add_argument("--ship", action="store_true",
