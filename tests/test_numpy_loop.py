@@ -27,8 +27,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _engine import states_and_records
 
-from jaxnav import batch, cluster, config, field, rollout
+from jaxnav import batch, cluster, config, field
 from jaxnav import numpy_loop as nl
 
 N_STEPS = 200  # engine steps stored per trial (20 s: each trial's s switches early on)
@@ -53,17 +54,7 @@ def engine_runs():
     static = dataclasses.replace(ps[0][1], n_steps=N_STEPS)
     params = batch.stack([p for p, _ in ps])
     key = batch.trial_keys(0, np.arange(1))[0]
-
-    def one(pj):
-        noise_key = rollout.split_key(key)[1]
-
-        def body(st, _):
-            new, rec = rollout.step(pj, st, jax.random.fold_in(noise_key, st.t), static)
-            return new, (st, rec)
-
-        return jax.lax.scan(body, rollout.init(pj, key, static), None, length=N_STEPS)
-
-    _, (states, recs) = jax.jit(jax.vmap(one))(params)
+    states, recs = jax.jit(jax.vmap(lambda pj: states_and_records(pj, key, static)))(params)
     states, recs = jax.tree.map(np.asarray, (states, recs))
     np_params = [nl.params_from(p, static) for p, _ in ps]
     return np_params, states, recs

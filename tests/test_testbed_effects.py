@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _engine import states_and_records
 
 from jaxnav import batch, config, omnidrive, rollout, sensing
 from jaxnav import numpy_loop as nl
@@ -54,17 +55,7 @@ def effects_run():
                                                      "noise.banding_sigma=0.05", *EFFECTS])
     static = dataclasses.replace(static, n_steps=120)
     key = batch.trial_keys(0, np.arange(1))[0]
-
-    def run(p):
-        noise_key = rollout.split_key(key)[1]
-
-        def body(st, _):
-            new, rec = rollout.step(p, st, jax.random.fold_in(noise_key, st.t), static)
-            return new, (st, rec)
-
-        return jax.lax.scan(body, rollout.init(p, key, static), None, length=static.n_steps)
-
-    _, (states, recs) = jax.jit(run)(params)
+    states, recs = jax.jit(lambda p: states_and_records(p, key, static))(params)
     return nl.params_from(params, static), jax.tree.map(np.asarray, (states, recs))
 
 
