@@ -57,3 +57,33 @@ def small_rotation(a: jax.Array) -> tuple[jax.Array, jax.Array]:
     c = 1.0 + a2 * (-1 / 2 + a2 * (1 / 24 + a2 * (-1 / 720 + a2 * (1 / 40320))))
     s = a * (1.0 + a2 * (-1 / 6 + a2 * (1 / 120 + a2 * (-1 / 5040 + a2 * (1 / 362880)))))
     return c, s
+
+
+# Cody-Waite split of pi/2: the first part has 8 significant bits, so q * part is exact for
+# |q| < 2^16 and the reduction loses nothing for the arguments the step sees (|a| < 1e3).
+_PIO2 = (1.5703125, 4.837512969970703125e-4, 7.54978995489188216e-8)
+
+
+@jax.custom_jvp
+def sincos(a: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(sin a, cos a) [rad], as ``jnp.sin`` and ``jnp.cos``: reduction by multiples of pi/2
+    to [-pi/4, pi/4], then Cephes' single-precision polynomials (multiplies, adds and
+    selects, which XLA vectorises; its own sin and cos cost about 8 ns an element on a CPU).
+    """
+    q = jnp.round(a * (2.0 / np.pi))
+    r = ((a - q * _PIO2[0]) - q * _PIO2[1]) - q * _PIO2[2]
+    r2 = r * r
+    s = r + r * r2 * (-1.6666654611e-1 + r2 * (8.3321608736e-3 + r2 * -1.9515295891e-4))
+    c = 1.0 - 0.5 * r2 + r2 * r2 * (4.166664568298827e-2 + r2 * (-1.388731625493765e-3
+                                                                + r2 * 2.443315711809948e-5))
+    quadrant = q.astype(jnp.int32) & 3
+    sin = jnp.where(quadrant == 0, s, jnp.where(quadrant == 1, c, jnp.where(quadrant == 2, -s, -c)))
+    cos = jnp.where(quadrant == 0, c, jnp.where(quadrant == 1, -s, jnp.where(quadrant == 2, -c, s)))
+    return sin, cos
+
+
+@sincos.defjvp
+def _sincos_jvp(primals, tangents):
+    (a,), (da,) = primals, tangents
+    sin, cos = sincos(a)
+    return (sin, cos), (cos * da, -sin * da)

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import field, rollout
+from jaxnav import field, lanes, rollout
 from jaxnav.config import ConfigError
 from jaxnav.rollout import Params, Static
 
@@ -56,9 +56,17 @@ def trial_keys(seed: int, trials: np.ndarray | jax.Array) -> jax.Array:
 def simulate(params: Params, keys: jax.Array, static: Static, record: bool = False):
     """Run a batch of trials: ``params`` and ``keys`` carry a leading batch axis.
 
+    Each trial starts from its own :func:`jaxnav.rollout.init`; then the whole batch steps as
+    one, in the lanes layout (:mod:`jaxnav.lanes`: the batch axis last, where XLA's CPU code
+    vectorises it), and the outputs come back with the batch first.
+
     Returns:
         results: dict of (B,) per-trial metrics; final: batched final State;
         records: batched per-step Record (B, n_steps, ...) if ``record``, else None.
     """
-    final, rec = jax.vmap(lambda p, k: rollout.rollout(p, k, static, record))(params, keys)
-    return jax.vmap(lambda p, st: rollout.results(p, st, static))(params, final), final, rec
+    start = jax.vmap(lambda p, k: rollout.init(p, k, static))(params, keys)
+    noise_keys = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
+    lane_params, lane_start = lanes.to_lanes((params, start))
+    final, rec = rollout.rollout_from(lane_params, lane_start, noise_keys, static, record)
+    res = rollout.results(lane_params, final, static)
+    return lanes.from_lanes(res), lanes.from_lanes(final), lanes.from_lanes(rec)

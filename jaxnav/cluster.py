@@ -31,7 +31,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav.angles import atan2, wrap
+from jaxnav import lanes
+from jaxnav.angles import atan2, sincos, wrap
 
 N_ROBOTS = 5
 N_CLUSTER = 15
@@ -43,11 +44,11 @@ PHI = slice(10, 15)
 ANGLES = np.array([2, 7, 8, 9, 10, 11, 12, 13, 14])  # entries of C that are angles
 
 
-def forward(R: jax.Array) -> jax.Array:
-    """Forward kinematics, eqs. 8-22: robot poses (..., 5, 3) -> cluster vector (..., 15)."""
-    x, y, th = R[..., 0], R[..., 1], R[..., 2]
-    x1, x2, x3, x4, x5 = (x[..., i] for i in range(5))
-    y1, y2, y3, y4, y5 = (y[..., i] for i in range(5))
+def _forward(R: jax.Array) -> jax.Array:
+    """Eqs. 8-22 in the lanes layout (:mod:`jaxnav.lanes`): R (5, 3, ...) -> C (15, ...)."""
+    x, y, th = R[:, 0], R[:, 1], R[:, 2]
+    x1, x2, x3, x4, x5 = (x[i] for i in range(5))
+    y1, y2, y3, y4, y5 = (y[i] for i in range(5))
     theta_c = atan2(x1 - x2, y2 - y1)  # eq. 10
     d2 = jnp.hypot(x2 - x1, y2 - y1)  # eq. 12
     d3 = jnp.hypot(x3 - x1, y3 - y1)  # eq. 14
@@ -56,52 +57,50 @@ def forward(R: jax.Array) -> jax.Array:
     beta3 = wrap(atan2(x3 - x1, y1 - y3) - theta_c)  # eq. 16
     beta4 = wrap(atan2(y4 - y2, x4 - x2) - theta_c)  # eq. 19
     beta5 = wrap(atan2(y5 - y3, x5 - x3) - theta_c)  # eq. 22
-    phi = wrap(th - theta_c[..., None])  # eqs. 11, 13, 15, 18, 21
-    head = jnp.stack([x1, y1, theta_c, d2, d3, d4, d5, beta3, beta4, beta5], axis=-1)  # eqs. 8-9
-    return jnp.concatenate([head, phi], axis=-1)
+    phi = wrap(th - theta_c)  # eqs. 11, 13, 15, 18, 21
+    head = jnp.stack([x1, y1, theta_c, d2, d3, d4, d5, beta3, beta4, beta5])  # eqs. 8-9
+    return jnp.concatenate([head, phi])
 
 
-def inverse(C: jax.Array) -> jax.Array:
-    """Closed-form inverse kinematics: cluster vector (..., 15) -> robot poses (..., 5, 3).
+def _inverse(C: jax.Array) -> jax.Array:
+    """The closed-form inverse in the lanes layout: C (15, ...) -> R (5, 3, ...).
 
     Two serial chains of the virtual mechanism, 1 -> 2 -> 4 and 1 -> 3 -> 5 (Fig. 2).
     """
-    xc, yc, tc = C[..., 0], C[..., 1], C[..., 2]
-    d2, d3, d4, d5 = (C[..., 3 + i] for i in range(4))
-    b3, b4, b5 = (C[..., 7 + i] for i in range(3))
-    phi = C[..., PHI]
-    x2, y2 = xc - d2 * jnp.sin(tc), yc + d2 * jnp.cos(tc)
-    x3, y3 = xc + d3 * jnp.sin(tc + b3), yc - d3 * jnp.cos(tc + b3)
-    x4, y4 = x2 + d4 * jnp.cos(tc + b4), y2 + d4 * jnp.sin(tc + b4)
-    x5, y5 = x3 + d5 * jnp.cos(tc + b5), y3 + d5 * jnp.sin(tc + b5)
-    xs = jnp.stack([xc, x2, x3, x4, x5], axis=-1)
-    ys = jnp.stack([yc, y2, y3, y4, y5], axis=-1)
-    th = wrap(tc[..., None] + phi)
-    return jnp.stack([xs, ys, th], axis=-1)
+    xc, yc, tc = C[0], C[1], C[2]
+    d2, d3, d4, d5 = (C[3 + i] for i in range(4))
+    b3, b4, b5 = (C[7 + i] for i in range(3))
+    (s1, c1), (s3, c3), (s4, c4), (s5, c5) = (sincos(tc + b) for b in (0.0, b3, b4, b5))
+    x2, y2 = xc - d2 * s1, yc + d2 * c1
+    x3, y3 = xc + d3 * s3, yc - d3 * c3
+    x4, y4 = x2 + d4 * c4, y2 + d4 * s4
+    x5, y5 = x3 + d5 * c5, y3 + d5 * s5
+    xs = jnp.stack([xc, x2, x3, x4, x5])
+    ys = jnp.stack([yc, y2, y3, y4, y5])
+    return jnp.stack([xs, ys, wrap(tc + C[PHI])], axis=1)
 
 
-def triad_forward(R: jax.Array) -> jax.Array:
-    """Three-robot forward kinematics: poses (..., 3, 3) -> cluster vector (..., 9)."""
-    x, y, th = R[..., 0], R[..., 1], R[..., 2]
-    xc, yc = jnp.mean(x, axis=-1), jnp.mean(y, axis=-1)
-    theta_c = atan2(y[..., 0] - yc, x[..., 0] - xc)
-    dx2, dy2 = x[..., 1] - x[..., 0], y[..., 1] - y[..., 0]
-    dx3, dy3 = x[..., 2] - x[..., 0], y[..., 2] - y[..., 0]
+def _triad_forward(R: jax.Array) -> jax.Array:
+    """Three robots, lanes layout: R (3, 3, ...) -> C (9, ...)."""
+    x, y, th = R[:, 0], R[:, 1], R[:, 2]
+    xc, yc = jnp.mean(x, axis=0), jnp.mean(y, axis=0)
+    theta_c = atan2(y[0] - yc, x[0] - xc)
+    dx2, dy2 = x[1] - x[0], y[1] - y[0]
+    dx3, dy3 = x[2] - x[0], y[2] - y[0]
     beta = wrap(atan2(dy3, dx3) - atan2(dy2, dx2))
-    phi = wrap(th - theta_c[..., None])
-    head = jnp.stack([xc, yc, theta_c, jnp.hypot(dx2, dy2), jnp.hypot(dx3, dy3), beta], axis=-1)
-    return jnp.concatenate([head, phi], axis=-1)
+    head = jnp.stack([xc, yc, theta_c, jnp.hypot(dx2, dy2), jnp.hypot(dx3, dy3), beta])
+    return jnp.concatenate([head, wrap(th - theta_c)])
 
 
-def triad_inverse(C: jax.Array) -> jax.Array:
-    """Closed-form three-robot inverse kinematics: cluster vector (..., 9) -> poses (..., 3, 3).
+def _triad_inverse(C: jax.Array) -> jax.Array:
+    """Closed-form three-robot inverse kinematics, lanes layout: C (9, ...) -> R (3, 3, ...).
 
     With robot 1 at the origin of a frame rotated by ``rot``, robots 2 and 3 sit at
     ``-p (cos a, -sin a)`` and ``-q (cos a, sin a)``, a = beta / 2; the centroid is then at
     ``-g`` with ``g = ((p + q) cos a, (q - p) sin a) / 3``, so ``rot = theta_c - angle(g)``
     points the centroid-to-nose direction along theta_c.
     """
-    xc, yc, tc, p, q, beta = (C[..., i] for i in range(6))
+    xc, yc, tc, p, q, beta = (C[i] for i in range(6))
     a = 0.5 * beta
     gx, gy = (p + q) * jnp.cos(a) / 3.0, (q - p) * jnp.sin(a) / 3.0
     rot = tc - atan2(gy, gx)
@@ -109,23 +108,61 @@ def triad_inverse(C: jax.Array) -> jax.Array:
     x1, y1 = xc + g * jnp.cos(tc), yc + g * jnp.sin(tc)
     x2, y2 = x1 - p * jnp.cos(rot - a), y1 - p * jnp.sin(rot - a)
     x3, y3 = x1 - q * jnp.cos(rot + a), y1 - q * jnp.sin(rot + a)
-    xs, ys = jnp.stack([x1, x2, x3], axis=-1), jnp.stack([y1, y2, y3], axis=-1)
-    th = wrap(tc[..., None] + C[..., 6:9])
-    return jnp.stack([xs, ys, th], axis=-1)
+    xs, ys = jnp.stack([x1, x2, x3]), jnp.stack([y1, y2, y3])
+    return jnp.stack([xs, ys, wrap(tc + C[6:9])], axis=1)
 
 
+def _differential_centre(R: jax.Array) -> jax.Array:
+    return jnp.mean(R[1:, :2], axis=0)
+
+
+def _centroid(R: jax.Array) -> jax.Array:
+    return jnp.mean(R[:, :2], axis=0)
+
+
+# The public forms take leading batch axes: views of the lanes forms above (no work for one
+# trial).
+
+
+@lanes.view(2, out_ndims=1)
+def forward(R: jax.Array) -> jax.Array:
+    """Forward kinematics, eqs. 8-22: robot poses (..., 5, 3) -> cluster vector (..., 15)."""
+    return _forward(R)
+
+
+@lanes.view(1, out_ndims=2)
+def inverse(C: jax.Array) -> jax.Array:
+    """Closed-form inverse kinematics: cluster vector (..., 15) -> robot poses (..., 5, 3)."""
+    return _inverse(C)
+
+
+@lanes.view(2, out_ndims=1)
+def triad_forward(R: jax.Array) -> jax.Array:
+    """Three-robot forward kinematics: poses (..., 3, 3) -> cluster vector (..., 9)."""
+    return _triad_forward(R)
+
+
+@lanes.view(1, out_ndims=2)
+def triad_inverse(C: jax.Array) -> jax.Array:
+    """Three-robot inverse kinematics: cluster vector (..., 9) -> poses (..., 3, 3)."""
+    return _triad_inverse(C)
+
+
+@lanes.view(2, out_ndims=1)
 def differential_centre(R: jax.Array) -> jax.Array:
-    """(..., 2) centre of robots 2-5 [m]: where eq. 3 balances the longitudinal differentials.
+    """(..., 2) centre of robots 2-5 [m], from poses (..., 5, 3): where eq. 3 balances the
+    longitudinal differentials.
 
     With robot 1 at the rear (Fig. 2), this point lies d/2 ahead of it, so at a saddle the
     law holds this point, not robot 1, on the saddle.
     """
-    return jnp.mean(R[..., 1:, :2], axis=-2)
+    return _differential_centre(R)
 
 
+@lanes.view(2, out_ndims=1)
 def centroid(R: jax.Array) -> jax.Array:
-    """(..., 2) centroid of all robots [m]."""
-    return jnp.mean(R[..., :2], axis=-2)
+    """(..., 2) centroid of all robots [m], from poses (..., n, 3)."""
+    return _centroid(R)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,11 +173,12 @@ class Formation:
 
     Attributes:
         name: config name; n_robots: robots in the cluster.
-        forward: poses (..., n, 3) -> C (..., n_cluster); inverse: its closed-form inverse.
+        forward: poses (n, 3, ...) -> C (n_cluster, ...); inverse: its closed-form inverse
+            (the lanes layout of :mod:`jaxnav.lanes`: a trial's axes first, any batch last).
         shape_angles_rad: setpoints of the shape angles (one per angle) [rad].
         n_sizes: distances in C, each with the setpoint ``cluster_size``.
         size_names, angle_names: names of the sizes and shape angles (result columns).
-        centre: poses (..., n, 3) -> (..., 2), the point a point goal (saddle, extremum) is
+        centre: poses (n, 3, ...) -> (2, ...), the point a point goal (saddle, extremum) is
             held at: where the cluster's readings are balanced.
     """
 
@@ -175,20 +213,25 @@ class Formation:
         return np.concatenate([[2], np.arange(self.shape_angles.start, self.n_cluster)])
 
 
-FIVE = Formation("five", 5, forward, inverse, (0.0, 0.0, 0.0), ("d2", "d3", "d4", "d5"),
-                 ("beta3", "beta4", "beta5"), differential_centre)
-TRIAD = Formation("triad", 3, triad_forward, triad_inverse, (np.pi / 3,), ("p", "q"),
-                  ("beta",), centroid)
+FIVE = Formation("five", 5, _forward, _inverse, (0.0, 0.0, 0.0), ("d2", "d3", "d4", "d5"),
+                 ("beta3", "beta4", "beta5"), _differential_centre)
+TRIAD = Formation("triad", 3, _triad_forward, _triad_inverse, (np.pi / 3,), ("p", "q"),
+                  ("beta",), _centroid)
 FORMATIONS = {f.name: f for f in (FIVE, TRIAD)}
 
 
+# From here on, the lanes layout: a trial's arrays with any batch axes last (C (n_cluster, ...),
+# poses (n, 3, ...)); for one trial that is the documented shape.
+
+
 def wrap_cluster(dC: jax.Array, f: Formation = FIVE) -> jax.Array:
-    """Wrap the angle entries of a cluster-space difference (..., n_cluster)."""
-    return dC.at[..., f.angles].set(wrap(dC[..., f.angles]))
+    """Wrap the angle entries of a cluster-space difference (n_cluster, ...)."""
+    a = f.shape_angles.start
+    return jnp.concatenate([dC[:2], wrap(dC[2:3]), dC[3:a], wrap(dC[a:])])
 
 
 def inverse_jacobian_apply(C: jax.Array, C_dot: jax.Array, f: Formation = FIVE) -> jax.Array:
-    """``J^-1(C) C_dot``: robot velocities (..., n, 3) for cluster velocities (..., n_cluster).
+    """``J^-1(C) C_dot``: robot velocities (n, 3, ...) for cluster velocities (n_cluster, ...).
 
     The inverse Jacobian is the derivative of the inverse kinematics, so one forward-mode
     product replaces the solve of ``J(R) R_dot = C_dot`` (eq. 2).
@@ -196,23 +239,27 @@ def inverse_jacobian_apply(C: jax.Array, C_dot: jax.Array, f: Formation = FIVE) 
     return jax.jvp(f.inverse, (C,), (C_dot,))[1]
 
 
+def _column(values, batch: tuple[int, ...], dtype) -> jax.Array:
+    """Constants (k,) as (k, *batch)."""
+    v = jnp.asarray(values, dtype)
+    return jnp.broadcast_to(v.reshape(v.shape + (1,) * len(batch)), v.shape + batch)
+
+
 def shape_setpoint(cluster_size: jax.Array, C: jax.Array, f: Formation = FIVE) -> jax.Array:
-    """Desired cluster vector: sizes = cluster_size, shape angles at their setpoints,
-    phi_i = 0, pose as measured."""
-    batch = C.shape[:-1]
-    shape = jnp.concatenate([jnp.broadcast_to(cluster_size, batch + (f.n_sizes,)),
-                             jnp.broadcast_to(jnp.asarray(f.shape_angles_rad, C.dtype),
-                                              batch + (len(f.shape_angles_rad),)),
-                             jnp.zeros(batch + (f.n_robots,), C.dtype)], axis=-1)
-    return jnp.concatenate([C[..., POS], shape], axis=-1)
+    """Desired cluster vector (n_cluster, ...): sizes = cluster_size (...), shape angles at
+    their setpoints, phi_i = 0, pose as measured."""
+    batch = C.shape[1:]
+    return jnp.concatenate([C[POS], jnp.broadcast_to(cluster_size, (f.n_sizes,) + batch),
+                            _column(f.shape_angles_rad, batch, C.dtype),
+                            jnp.zeros((f.n_robots,) + batch, C.dtype)])
 
 
 def shape_errors(C: jax.Array, cluster_size: jax.Array, f: Formation = FIVE
                  ) -> tuple[jax.Array, jax.Array]:
-    """(sizes - cluster_size [m] (..., n_sizes), shape angles - setpoints [rad] (..., k)), the
-    formation errors of Tables 1, 3, 5 and 7."""
-    return (C[..., f.sizes] - cluster_size,
-            C[..., f.shape_angles] - jnp.asarray(f.shape_angles_rad, C.dtype))
+    """(sizes - cluster_size [m] (n_sizes, ...), shape angles - setpoints [rad] (k, ...)), the
+    formation errors of Tables 1, 3, 5 and 7, from C (n_cluster, ...)."""
+    return (C[f.sizes] - cluster_size,
+            C[f.shape_angles] - _column(f.shape_angles_rad, C.shape[1:], C.dtype))
 
 
 class ClusterGains(NamedTuple):
@@ -224,10 +271,11 @@ class ClusterGains(NamedTuple):
 
 
 def gain_vector(g: ClusterGains, f: Formation = FIVE) -> jax.Array:
-    """Gains as an (n_cluster,) vector in C order, zero on the cluster pose."""
-    return jnp.concatenate([jnp.zeros(3), jnp.full(f.n_sizes, g.k_d),
-                            jnp.full(len(f.shape_angles_rad), g.k_beta),
-                            jnp.full(f.n_robots, g.k_phi)])
+    """Gains as an (n_cluster, ...) vector in C order, zero on the cluster pose."""
+    batch = jnp.shape(g.k_d)
+    return jnp.concatenate([jnp.zeros((3,) + batch), jnp.broadcast_to(g.k_d, (f.n_sizes,) + batch),
+                            jnp.broadcast_to(g.k_beta, (len(f.shape_angles_rad),) + batch),
+                            jnp.broadcast_to(g.k_phi, (f.n_robots,) + batch)])
 
 
 def resolved_rate(
@@ -240,35 +288,34 @@ def resolved_rate(
     command rotated from the cluster frame into the world frame.
 
     Arguments:
-        R_meas: (..., n, 3) measured robot poses [m, m, rad].
-        v_cluster: (..., 3) AN command (v_long [m/s], v_lat [m/s], omega [rad/s]) in the
+        R_meas: (n, 3, ...) measured robot poses [m, m, rad].
+        v_cluster: (3, ...) AN command (v_long [m/s], v_lat [m/s], omega [rad/s]) in the
             cluster frame.
-        cluster_size: (...,) size setpoint [m].
+        cluster_size: (...) size setpoint [m].
         gains: shape gains; f: the formation.
 
     Returns:
-        R_dot: (..., n, 3) world-frame robot velocities [m/s, m/s, rad/s]; C: (..., n_cluster).
+        R_dot: (n, 3, ...) world-frame robot velocities [m/s, m/s, rad/s]; C: (n_cluster, ...).
     """
     C = f.forward(R_meas)
-    c, s = jnp.cos(C[..., 2]), jnp.sin(C[..., 2])
-    vx, vy, w = v_cluster[..., 0], v_cluster[..., 1], v_cluster[..., 2]
-    pose_dot = jnp.stack([c * vx - s * vy, s * vx + c * vy, w], axis=-1)
-    C_dot = jnp.concatenate([pose_dot, jnp.zeros(C.shape[:-1] + (f.n_cluster - 3,), C.dtype)],
-                            axis=-1)
+    s, c = sincos(C[2])
+    vx, vy, w = v_cluster[0], v_cluster[1], v_cluster[2]
+    pose_dot = jnp.stack([c * vx - s * vy, s * vx + c * vy, w])
+    C_dot = jnp.concatenate([pose_dot, jnp.zeros((f.n_cluster - 3,) + C.shape[1:], C.dtype)])
     C_dot = C_dot + gain_vector(gains, f) * wrap_cluster(shape_setpoint(cluster_size, C, f) - C, f)
     return inverse_jacobian_apply(C, C_dot, f), C
 
 
 def world_to_body(R: jax.Array, R_dot: jax.Array) -> jax.Array:
-    """Rotate world-frame robot velocities (..., 5, 3) into each robot's body frame."""
-    c, s = jnp.cos(R[..., 2]), jnp.sin(R[..., 2])
-    vx, vy = R_dot[..., 0], R_dot[..., 1]
-    return jnp.stack([c * vx + s * vy, -s * vx + c * vy, R_dot[..., 2]], axis=-1)
+    """Rotate world-frame robot velocities (n, 3, ...) into each robot's body frame."""
+    s, c = sincos(R[:, 2])
+    vx, vy = R_dot[:, 0], R_dot[:, 1]
+    return jnp.stack([c * vx + s * vy, -s * vx + c * vy, R_dot[:, 2]], axis=1)
 
 
 def limit_speed(cmd: jax.Array, v_max: jax.Array, omega_max: jax.Array) -> jax.Array:
-    """Scale each robot's command (..., 5, 3) down to the speed limits, keeping its direction."""
-    v = jnp.hypot(cmd[..., 0], cmd[..., 1])
+    """Scale each robot's command (n, 3, ...) down to the speed limits, keeping its direction."""
+    v = jnp.hypot(cmd[:, 0], cmd[:, 1])
     scale = jnp.minimum(1.0, jnp.minimum(v_max / jnp.maximum(v, 1e-12),
-                                         omega_max / jnp.maximum(jnp.abs(cmd[..., 2]), 1e-12)))
-    return cmd * scale[..., None]
+                                         omega_max / jnp.maximum(jnp.abs(cmd[:, 2]), 1e-12)))
+    return cmd * scale[:, None]

@@ -40,6 +40,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxnav import lanes
+
 # Resolution of the centerline search (see `_project`): a static shape, not a parameter.
 N_T_GRID = 64
 N_NEWTON = 4
@@ -327,8 +329,18 @@ def _poly(c: jax.Array, v: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     return u, du, ddu
 
 
-def _project(p: FieldParams, uv: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Nearest centerline point of ``uv`` (field units, (..., 2)).
+# From here to the public functions, positions come as two arrays x, y of any one shape, and
+# a field's leaves may carry batch axes last (the lanes layout of :mod:`jaxnav.lanes`): a
+# field's scalars broadcast against positions (n, ...), its vectors (K, ...) are spread.
+
+
+def _n_inner(p: FieldParams, x: jax.Array) -> int:
+    """Axes of the positions ``x`` before the field's batch axes (robots, grid points)."""
+    return x.ndim - jnp.ndim(p.h)
+
+
+def _project(p: FieldParams, X: jax.Array, Y: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Nearest centerline point of field-unit positions ``(X, Y)``.
 
     Samples the squared distance f(v) on a fixed grid over [t_lo, t_hi], keeps its sampled
     local minima (a cubic centerline gives f at most three local minima), refines each by
@@ -337,24 +349,21 @@ def _project(p: FieldParams, uv: jax.Array) -> tuple[jax.Array, jax.Array]:
     derivatives of the field are exact too.
 
     Returns:
-        d2: (...,) squared distance [field units^2]; v: (...,) parameter of the nearest point.
+        d2: squared distance [field units^2]; v: parameter of the nearest point (shape of X).
     """
-    X, Y = uv[..., 0:1], uv[..., 1:2]
-    frac = jnp.linspace(0.0, 1.0, N_T_GRID, dtype=uv.dtype)
-    v_grid = p.t_lo + frac * (p.t_hi - p.t_lo)
+    frac = jnp.linspace(0.0, 1.0, N_T_GRID, dtype=X.dtype).reshape((N_T_GRID,) + (1,) * X.ndim)
+    v_grid = p.t_lo + frac * (p.t_hi - p.t_lo)  # (N, 1..., batch)
     cell = (p.t_hi - p.t_lo) / (N_T_GRID - 1)
     u_grid, _, _ = _poly(p.coeffs, v_grid)
 
     # A sampled local minimum is no higher than its left neighbour and lower than its right.
     # f is materialised before it is shifted: recomputed inside each comparison, it could
     # round differently there and lose a minimum on a tie.
-    f = jax.lax.optimization_barrier((u_grid - X) ** 2 + (v_grid - Y) ** 2)  # (..., N)
-    is_min = jnp.concatenate([f[..., :1] < f[..., 1:2],
-                              (f[..., 1:-1] <= f[..., :-2]) & (f[..., 1:-1] < f[..., 2:]),
-                              f[..., -1:] <= f[..., -2:-1]], axis=-1)
-    # Newton from each candidate, one (...,) column each: short trailing axes vectorise
-    # poorly on a CPU. The best refined point wins; ties go to the first along the curve.
-    X, Y = X[..., 0], Y[..., 0]
+    f = jax.lax.optimization_barrier((u_grid - X) ** 2 + (v_grid - Y) ** 2)  # (N, *X.shape)
+    is_min = jnp.concatenate([f[:1] < f[1:2], (f[1:-1] <= f[:-2]) & (f[1:-1] < f[2:]),
+                              f[-1:] <= f[-2:-1]])
+    # Newton from each candidate: the best refined point wins; ties go to the first along
+    # the curve.
     best_d2 = best_v = None
     for i in _local_minima(is_min):
         v0 = jax.lax.stop_gradient(p.t_lo + i * cell)
@@ -375,7 +384,7 @@ def _project(p: FieldParams, uv: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 
 def _local_minima(is_min: jax.Array) -> list[jax.Array]:
-    """Indices (3 arrays (...,)) of the sampled local minima flagged in ``is_min`` (..., N).
+    """Indices (3 arrays (...)) of the sampled local minima flagged in ``is_min`` (N, ...).
 
     A sampled local minimum brackets a true one, and f has at most three, so at most three
     are flagged: the first, the last and (when there are three) the one between, which is
@@ -383,37 +392,33 @@ def _local_minima(is_min: jax.Array) -> list[jax.Array]:
     sums and extrema, not ``lax.top_k`` or ``argmin``, which XLA runs on a CPU as a sort or a
     pair reduction per row, several times slower.
     """
-    n_grid = is_min.shape[-1]
-    n = jnp.arange(n_grid)
-    first = jnp.min(jnp.where(is_min, n, n_grid - 1), axis=-1)
-    last = jnp.max(jnp.where(is_min, n, first[..., None]), axis=-1)
-    total = jnp.sum(jnp.where(is_min, n, 0), axis=-1)
-    count = jnp.sum(is_min, axis=-1)
+    n_grid = is_min.shape[0]
+    n = jnp.arange(n_grid).reshape((n_grid,) + (1,) * (is_min.ndim - 1))
+    first = jnp.min(jnp.where(is_min, n, n_grid - 1), axis=0)
+    last = jnp.max(jnp.where(is_min, n, first), axis=0)
+    total = jnp.sum(jnp.where(is_min, n, 0), axis=0)
+    count = jnp.sum(is_min, axis=0)
     middle = jnp.where(count == 3, jnp.clip(total - first - last, 0, n_grid - 1), first)
     return [first, middle, last]
 
 
-def _to_units(p: FieldParams, xy: jax.Array) -> jax.Array:
-    return xy / p.scale_m
-
-
-def _value_units(p: FieldParams, uv: jax.Array, d2: jax.Array) -> jax.Array:
+def _value_units(p: FieldParams, u: jax.Array, v: jax.Array, d2: jax.Array) -> jax.Array:
     """Appendix B formula at field-unit positions given the squared centerline distance."""
-    u, v = uv[..., 0], uv[..., 1]
     x_nl = jnp.where(u < p.nl_cut, p.nl_amp * (u + p.nl_shift) ** 2, 0.0)
     return p.h * (p.y_s * v + 1.0) * (p.x_s * u + 1.0 + x_nl) / (d2 / p.d_hv**2 + 1.0)
 
 
-def _paper_value(p: FieldParams, xy: jax.Array) -> jax.Array:
-    uv = _to_units(p, xy)
-    d2, _ = _project(p, uv)
-    return _value_units(p, uv, d2)
+def _paper_value(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
+    u, v = x / p.scale_m, y / p.scale_m
+    d2, _ = _project(p, u, v)
+    return _value_units(p, u, v, d2)
 
 
-def _paper_projection(p: FieldParams, xy: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    uv = _to_units(p, xy)
-    d2, v = _project(p, uv)
-    return _value_units(p, uv, d2), jnp.sqrt(d2) * p.scale_m, v
+def _paper_projection(p: FieldParams, x: jax.Array, y: jax.Array
+                      ) -> tuple[jax.Array, jax.Array, jax.Array]:
+    u, v = x / p.scale_m, y / p.scale_m
+    d2, t = _project(p, u, v)
+    return _value_units(p, u, v, d2), jnp.sqrt(d2) * p.scale_m, t
 
 
 def _cubic_point(p: FieldParams, v: jax.Array) -> jax.Array:
@@ -431,16 +436,15 @@ def _cubic_tangent(p: FieldParams, v: jax.Array) -> jax.Array:
 # Sums of Gaussians, images and polylines (kinds 1 and 2).
 
 
-def _gaussians_value(p: FieldParams, xy: jax.Array) -> jax.Array:
-    """Plane plus Gaussian components at ``xy`` (..., 2) [m] -> (...,) [scalar units].
+def _gaussians_value(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
+    """Plane plus Gaussian components at ``(x, y)`` [m] [scalar units].
 
     A Python loop over the (few) components rather than a sum over a K axis: padding
     components (amplitude 0) then add exactly 0, so a field's values do not depend on how
     far a sweep pads it.
     """
-    x, y = xy[..., 0], xy[..., 1]
     z = p.g_offset + p.g_slope[0] * x + p.g_slope[1] * y
-    for k in range(p.g_amp.shape[-1]):
+    for k in range(p.g_amp.shape[0]):
         dx, dy = x - p.g_x[k], y - p.g_y[k]
         cos, sin = jnp.cos(p.g_angle[k]), jnp.sin(p.g_angle[k])
         along, across = cos * dx + sin * dy, cos * dy - sin * dx
@@ -449,17 +453,19 @@ def _gaussians_value(p: FieldParams, xy: jax.Array) -> jax.Array:
     return z
 
 
-def _image_value(p: FieldParams, xy: jax.Array) -> jax.Array:
-    """Bilinear interpolation of the image at ``xy`` (..., 2) [m] -> (...,) grey in [0, 1].
+def _image_value(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
+    """Bilinear interpolation of the image at ``(x, y)`` [m]: grey in [0, 1].
 
     Pixel (row r, column c) of an n x n image covers a square of side 2 H / n; its value sits
     at its centre, x = -H + (c + 1/2) 2H/n, y = H - (r + 1/2) 2H/n. Between the outermost
     centres and the mat's edge the edge pixels' values extend (clamped coordinates).
     """
+    if jnp.ndim(p.h) > 0:  # a gather needs each lane's own image: one lane at a time
+        return lanes.per_lane(_image_value, jnp.ndim(p.h))(p, x, y)
     n = p.image_px
     pitch = 2.0 * p.half_size_m / n
-    col = jnp.clip((xy[..., 0] + p.half_size_m) / pitch - 0.5, 0.0, n - 1.0)
-    row = jnp.clip((p.half_size_m - xy[..., 1]) / pitch - 0.5, 0.0, n - 1.0)
+    col = jnp.clip((x + p.half_size_m) / pitch - 0.5, 0.0, n - 1.0)
+    row = jnp.clip((p.half_size_m - y) / pitch - 0.5, 0.0, n - 1.0)
     # The lower corner stops one short of the last pixel, so that its neighbour exists; at
     # the last centre the weight of that neighbour is then exactly 1.
     c0 = jnp.minimum(jnp.floor(col), n - 2.0)
@@ -472,26 +478,28 @@ def _image_value(p: FieldParams, xy: jax.Array) -> jax.Array:
     return (1.0 - fr) * top + fr * bottom
 
 
-def _project_polyline(p: FieldParams, xy: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Nearest point of the polyline to ``xy`` (..., 2) [m]: exact point-to-segment distance,
+def _project_polyline(p: FieldParams, x: jax.Array, y: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Nearest point of the polyline to ``(x, y)`` [m]: exact point-to-segment distance,
     smallest over the segments.
 
     Returns:
-        dist_m: (...,) distance [m]; v: (...,) arc length of the nearest point [m] (of two
-        equally near points, the one with the smaller arc length).
+        dist_m: distance [m]; v: arc length of the nearest point [m] (of two equally near
+        points, the one with the smaller arc length).
     """
-    a, b = p.line_xy[:-1], p.line_xy[1:]  # (S, 2) segment ends
-    ab = b - a
-    len2 = jnp.sum(ab * ab, axis=-1)
-    rel = xy[..., None, :] - a  # (..., S, 2)
+    inner = _n_inner(p, x)
+    a, b = p.line_xy[:-1], p.line_xy[1:]  # (S, 2, batch) segment ends
+    ax, ay = lanes.spread(a[:, 0], inner), lanes.spread(a[:, 1], inner)
+    abx, aby = lanes.spread(b[:, 0], inner) - ax, lanes.spread(b[:, 1], inner) - ay
+    len2 = abx * abx + aby * aby
+    rx, ry = x - ax, y - ay  # (S, *x.shape)
     # Padding segments have length 0: their nearest point is their start.
-    t = jnp.clip(jnp.sum(rel * ab, axis=-1) / jnp.where(len2 > 0, len2, 1.0), 0.0, 1.0)
-    off = rel - t[..., None] * ab
-    d2 = jnp.sum(off * off, axis=-1)  # (..., S)
-    v = p.line_s[:-1] + t * jnp.sqrt(len2)
-    best = jnp.min(d2, axis=-1, keepdims=True)
-    v_best = jnp.min(jnp.where(d2 == best, v, jnp.inf), axis=-1)
-    return jnp.sqrt(best[..., 0]), v_best
+    t = jnp.clip((rx * abx + ry * aby) / jnp.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+    ox, oy = rx - t * abx, ry - t * aby
+    d2 = ox * ox + oy * oy
+    v = lanes.spread(p.line_s[:-1], inner) + t * jnp.sqrt(len2)
+    best = jnp.min(d2, axis=0)
+    v_best = jnp.min(jnp.where(d2 == best, v, jnp.inf), axis=0)
+    return jnp.sqrt(best), v_best
 
 
 def _segment_at(p: FieldParams, v: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -520,9 +528,9 @@ def _polyline_tangent(p: FieldParams, v: jax.Array) -> jax.Array:
     return d / jnp.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def _polyline_projection(p: FieldParams, z_fn, xy: jax.Array):
-    dist_m, v = _project_polyline(p, xy)
-    return z_fn(p, xy), dist_m, v
+def _polyline_projection(p: FieldParams, z_fn, x: jax.Array, y: jax.Array):
+    dist_m, v = _project_polyline(p, x, y)
+    return z_fn(p, x, y), dist_m, v
 
 
 # ---------------------------------------------------------------------------------------------
@@ -533,7 +541,7 @@ def kinds_present(p: FieldParams) -> tuple[int, ...]:
     """Kinds whose arrays are non-empty in ``p``: the kinds a traced function must compute.
     A static property of the shapes (one field, or a sweep padded to common shapes)."""
     return tuple(k for k, leaf in ((KIND_PAPER, p.coeffs), (KIND_GAUSSIANS, p.g_amp),
-                                   (KIND_IMAGE, p.image)) if np.shape(leaf)[-1] > 0)
+                                   (KIND_IMAGE, p.image)) if np.size(leaf) > 0)
 
 
 def _by_kind(p: FieldParams, branches: dict):
@@ -551,17 +559,31 @@ def _line_kinds(p: FieldParams, fn) -> dict:
     return {KIND_GAUSSIANS: fn, KIND_IMAGE: fn}
 
 
+def value_at(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
+    """:func:`value` at positions given as x and y [m] of one shape; ``p``'s leaves may
+    carry batch axes last (the engine's layout, :mod:`jaxnav.lanes`)."""
+    return _by_kind(p, {KIND_PAPER: lambda: _paper_value(p, x, y),
+                        KIND_GAUSSIANS: lambda: _gaussians_value(p, x, y),
+                        KIND_IMAGE: lambda: _image_value(p, x, y)})
+
+
+def value_and_projection_at(p: FieldParams, x: jax.Array, y: jax.Array
+                            ) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """:func:`value_and_projection` at positions given as x and y [m] of one shape (the
+    engine's layout, as :func:`value_at`)."""
+    return _by_kind(p, {KIND_PAPER: lambda: _paper_projection(p, x, y),
+                        KIND_GAUSSIANS: lambda: _polyline_projection(p, _gaussians_value, x, y),
+                        KIND_IMAGE: lambda: _polyline_projection(p, _image_value, x, y)})
+
+
 def value(p: FieldParams, xy: jax.Array) -> jax.Array:
     """Scalar value z [scalar units] at positions ``xy`` (..., 2) [m]."""
-    return _by_kind(p, {KIND_PAPER: lambda: _paper_value(p, xy),
-                        KIND_GAUSSIANS: lambda: _gaussians_value(p, xy),
-                        KIND_IMAGE: lambda: _image_value(p, xy)})
+    return value_at(p, xy[..., 0], xy[..., 1])
 
 
 def centerline_distance(p: FieldParams, xy: jax.Array) -> jax.Array:
     """Shortest distance [m] from ``xy`` (..., 2) [m] to the feature's centerline."""
-    return _by_kind(p, {KIND_PAPER: lambda: jnp.sqrt(_project(p, _to_units(p, xy))[0])
-                        * p.scale_m, **_line_kinds(p, lambda: _project_polyline(p, xy)[0])})
+    return value_and_projection(p, xy)[1]
 
 
 def value_and_projection(p: FieldParams, xy: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -572,9 +594,7 @@ def value_and_projection(p: FieldParams, xy: jax.Array) -> tuple[jax.Array, jax.
         nearest point, for progress along the feature (the paper's cubic: its y coordinate
         [field units]; a polyline: its arc length [m]).
     """
-    return _by_kind(p, {KIND_PAPER: lambda: _paper_projection(p, xy),
-                        KIND_GAUSSIANS: lambda: _polyline_projection(p, _gaussians_value, xy),
-                        KIND_IMAGE: lambda: _polyline_projection(p, _image_value, xy)})
+    return value_and_projection_at(p, xy[..., 0], xy[..., 1])
 
 
 def centerline_param(p: FieldParams, xy: jax.Array) -> jax.Array:
@@ -592,6 +612,12 @@ def centerline_tangent(p: FieldParams, v: jax.Array) -> jax.Array:
     """Unit tangent (..., 2) of the centerline at ``v``, pointing towards increasing v."""
     return _by_kind(p, {KIND_PAPER: lambda: _cubic_tangent(p, v),
                         **_line_kinds(p, lambda: _polyline_tangent(p, v))})
+
+
+def inside(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
+    """True where ``(x, y)`` [m] lies on the printed mat (the engine's layout, as
+    :func:`value_at`)."""
+    return (jnp.abs(x) <= p.half_size_m) & (jnp.abs(y) <= p.half_size_m)
 
 
 def on_mat(p: FieldParams, xy: jax.Array) -> jax.Array:

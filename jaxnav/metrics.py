@@ -111,9 +111,10 @@ def end_leg(m: Metrics, leg: jax.Array, reached: jax.Array, last: jax.Array) -> 
     """Record when leg ``leg`` reached its goal (if ``reached`` now) and, unless it is the
     mission's ``last``, start the next one: its goal and its tracking start afresh, so the
     trial goes on and the tracking results are the last leg's."""
-    m = m._replace(t_legs=jnp.where(reached & (jnp.arange(m.t_legs.shape[0]) == leg), m.t_goal,
-                                    m.t_legs))
-    if m.t_legs.shape[0] == 1:  # one leg: nothing follows it (a shape, decided when tracing)
+    n_legs = m.t_legs.shape[0]
+    index = jnp.arange(n_legs).reshape((n_legs,) + (1,) * jnp.ndim(leg))
+    m = m._replace(t_legs=jnp.where(reached & (index == leg), m.t_goal, m.t_legs))
+    if n_legs == 1:  # one leg: nothing follows it (a shape, decided when tracing)
         return m
     nan = jnp.float32(jnp.nan)
     fresh = m._replace(goal_reached=jnp.bool_(False), t_goal=nan, in_goal_steps=jnp.int32(0),
@@ -180,7 +181,7 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
     }
     n_legs = m.t_legs.shape[0]
     if n_legs > 1:
-        out["legs_done"] = jnp.sum(~jnp.isnan(m.t_legs))
+        out["legs_done"] = jnp.sum(~jnp.isnan(m.t_legs), axis=0)
         for k in range(n_legs):
             out[f"t_leg{k + 1}_s"] = m.t_legs[k]
     for i, name in enumerate(formation.size_names):

@@ -83,9 +83,9 @@ PRIMITIVES = {"feature": FEATURE, "extremum": EXTREMUM, "contour": CONTOUR}
 
 
 def differentials(z: jax.Array) -> jax.Array:
-    """(..., 4): longitudinal (z2-z4, z3-z5), then lateral (z2-z3, z4-z5), from z (..., 5)."""
-    z1, z2, z3, z4, z5 = (z[..., i] for i in range(5))
-    return jnp.stack([z2 - z4, z3 - z5, z2 - z3, z4 - z5], axis=-1)
+    """(4, ...): longitudinal (z2-z4, z3-z5), then lateral (z2-z3, z4-z5), from z (5, ...)."""
+    z1, z2, z3, z4, z5 = (z[i] for i in range(5))
+    return jnp.stack([z2 - z4, z3 - z5, z2 - z3, z4 - z5])
 
 
 def saturate(x: jax.Array, band: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
@@ -96,18 +96,19 @@ def saturate(x: jax.Array, band: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
 
 
 def command(p: NavParams, z: jax.Array, s: jax.Array) -> jax.Array:
-    """Eqs. 3-5: cluster-frame command (..., 3) (v_long [m/s], v_lat [m/s], omega [rad/s])."""
+    """Eqs. 3-5 on readings z (5, ...): cluster-frame command (3, ...) (v_long [m/s], v_lat
+    [m/s], omega [rad/s])."""
     dz = differentials(z)
     d = p.direction
-    vx = s * d * p.v_x * saturate(dz[..., 0] + dz[..., 1], p.band, p.smooth_tau)  # eq. 3
-    vy = d * p.v_y * saturate(dz[..., 2] + dz[..., 3], p.band, p.smooth_tau)  # eq. 4
-    wz = d * p.omega_z * saturate(dz[..., 3] - dz[..., 2], p.band, p.smooth_tau)  # eq. 5
-    return jnp.stack([vx, vy, wz], axis=-1)
+    vx = s * d * p.v_x * saturate(dz[0] + dz[1], p.band, p.smooth_tau)  # eq. 3
+    vy = d * p.v_y * saturate(dz[2] + dz[3], p.band, p.smooth_tau)  # eq. 4
+    wz = d * p.omega_z * saturate(dz[3] - dz[2], p.band, p.smooth_tau)  # eq. 5
+    return jnp.stack([vx, vy, wz])
 
 
 def filtered(p: NavParams, z_prev: jax.Array, z: jax.Array, dt_s: float,
              first: jax.Array) -> jax.Array:
-    """Exponential filter of the readings (..., 5): ``z`` itself at the first step or with
+    """Exponential filter of the readings (n, ...): ``z`` itself at the first step or with
     ``filter_tau_s = 0``. Linear, so the differentials of the filtered readings are the
     filtered differentials."""
     alpha = dt_s / (p.filter_tau_s + dt_s)
@@ -117,7 +118,7 @@ def filtered(p: NavParams, z_prev: jax.Array, z: jax.Array, dt_s: float,
 def contrast(z: jax.Array, direction: jax.Array) -> jax.Array:
     """Straddle contrast d (z1 - (z2 + z3) / 2) [scalar units]: how far robots 2 and 3 sit
     down the feature's flanks from robot 1 (positive while the criterion holds)."""
-    return direction * (z[..., 0] - 0.5 * (z[..., 1] + z[..., 2]))
+    return direction * (z[0] - 0.5 * (z[1] + z[2]))
 
 
 def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
@@ -145,27 +146,26 @@ def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
 
 
 def plane_gradient(xy: jax.Array, z: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Least-squares plane through readings ``z`` (..., n) taken at ``xy`` (..., n, 2) [m].
+    """Least-squares plane through readings ``z`` (n, ...) taken at ``xy`` (n, 2, ...) [m].
 
-    Returns its gradient (..., 2) [scalar units / m] and its value at the robots' mean
-    position, the mean reading (...,). Three robots not on a line give the plane through them.
+    Returns its gradient (2, ...) [scalar units / m] and its value at the robots' mean
+    position, the mean reading (...). Three robots not on a line give the plane through them.
     """
-    dxy = xy - jnp.mean(xy, axis=-2, keepdims=True)
-    z_mean = jnp.mean(z, axis=-1)
-    dz = z - z_mean[..., None]
-    dx, dy = dxy[..., 0], dxy[..., 1]
-    sxx, sxy, syy = (jnp.sum(a * b, axis=-1) for a, b in ((dx, dx), (dx, dy), (dy, dy)))
-    bx, by = jnp.sum(dx * dz, axis=-1), jnp.sum(dy * dz, axis=-1)
+    dxy = xy - jnp.mean(xy, axis=0)
+    z_mean = jnp.mean(z, axis=0)
+    dz = z - z_mean
+    dx, dy = dxy[:, 0], dxy[:, 1]
+    sxx, sxy, syy = (jnp.sum(a * b, axis=0) for a, b in ((dx, dx), (dx, dy), (dy, dy)))
+    bx, by = jnp.sum(dx * dz, axis=0), jnp.sum(dy * dz, axis=0)
     det = sxx * syy - sxy * sxy  # > 0 unless the robots are collinear
     det = jnp.where(det > 0, det, 1.0)
-    g = jnp.stack([syy * bx - sxy * by, sxx * by - sxy * bx], axis=-1) / det[..., None]
-    return g, z_mean
+    return jnp.stack([syy * bx - sxy * by, sxx * by - sxy * bx]) / det, z_mean
 
 
 def saturate_vector(x: jax.Array, band: jax.Array) -> jax.Array:
-    """The vector form of :func:`saturate` on (..., 2): the unit vector of x for ``band = 0``
+    """The vector form of :func:`saturate` on (2, ...): the unit vector of x for ``band = 0``
     (zero at zero), else x / band shortened to length at most 1."""
-    norm = jnp.linalg.norm(x, axis=-1, keepdims=True)
+    norm = jnp.hypot(x[0], x[1])
     limit = jnp.where(band > 0, jnp.maximum(norm, band), norm)
     return jnp.where(limit > 0, x / jnp.where(limit > 0, limit, 1.0), 0.0)
 
@@ -186,20 +186,19 @@ def plane_command(p: NavParams, xy: jax.Array, z: jax.Array, theta_c: jax.Array,
     gradient is biased, and the cluster can stop short of the extremum or pass it.
 
     Arguments:
-        xy: (..., n, 2) measured robot positions [m]; z: (..., n) readings; theta_c: (...,)
-        measured cluster heading [rad]; size_m: (...,) cluster size setpoint [m].
+        xy: (n, 2, ...) measured robot positions [m]; z: (n, ...) readings; theta_c: (...)
+        measured cluster heading [rad]; size_m: (...) cluster size setpoint [m].
 
     Returns:
-        (..., 3) cluster-frame command (v_long [m/s], v_lat [m/s], omega [rad/s]).
+        (3, ...) cluster-frame command (v_long [m/s], v_lat [m/s], omega [rad/s]).
     """
     g, z_mean = plane_gradient(xy, z)
-    d = p.direction[..., None]
-    climb = d * p.v_x[..., None] * saturate_vector(g * size_m[..., None], p.band)
+    d = p.direction
+    climb = d * p.v_x * saturate_vector(g * size_m, p.band)
     g_hat = saturate_vector(g, jnp.zeros_like(p.band))
-    along = d * jnp.stack([-g_hat[..., 1], g_hat[..., 0]], axis=-1)
+    along = d * jnp.stack([-g_hat[1], g_hat[0]])
     across = p.v_y * saturate(p.level - z_mean, p.band, p.smooth_tau)
-    follow = p.v_x[..., None] * along + across[..., None] * g_hat
-    v = jnp.where((p.primitive == CONTOUR)[..., None], follow, climb)
+    follow = p.v_x * along + across * g_hat
+    v = jnp.where(p.primitive == CONTOUR, follow, climb)
     c, s = jnp.cos(theta_c), jnp.sin(theta_c)  # world -> cluster frame
-    return jnp.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1],
-                      jnp.zeros_like(c)], axis=-1)
+    return jnp.stack([c * v[0] + s * v[1], -s * v[0] + c * v[1], jnp.zeros_like(c)])

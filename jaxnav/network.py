@@ -16,6 +16,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from jaxnav import lanes
 from jaxnav.sensing import NoiseParams
 
 NEVER = jnp.iinfo(jnp.int32).max
@@ -25,10 +26,12 @@ class Link(NamedTuple):
     """In-flight commands, newest first.
 
     Attributes:
-        cmd: (..., L, 5, 3) commands sent at steps t, t-1, ..., t-L+1.
-        arrive: (..., L, 5) step at which each arrives (NEVER if lost), int32.
-        applied: (..., 5, 3) command each robot is executing.
-        applied_sent: (..., 5) step at which the applied command was sent, int32.
+        cmd: (L, n, 3, ...) commands sent at steps t, t-1, ..., t-L+1.
+        arrive: (L, n, ...) step at which each arrives (NEVER if lost), int32.
+        applied: (n, 3, ...) command each robot is executing.
+        applied_sent: (n, ...) step at which the applied command was sent, int32.
+
+    (The lanes layout of :mod:`jaxnav.lanes`: any batch axes last.)
     """
 
     cmd: jax.Array
@@ -47,25 +50,25 @@ def init_link(n_slots: int, n_robots: int = 5) -> Link:
 
 
 def send(noise: NoiseParams, link: Link, cmd: jax.Array, t: jax.Array, dt_s: float,
-         key: jax.Array) -> Link:
-    """Send ``cmd`` (5, 3) at step ``t`` and deliver what has arrived by then.
+         u_drop: jax.Array, u_jit: jax.Array) -> Link:
+    """Send ``cmd`` (n, 3, ...) at step ``t`` and deliver what has arrived by then.
 
-    Returns the new link; ``link.applied`` is what the robots execute during step ``t``.
+    ``u_drop``, ``u_jit`` (n, ...): uniform draws in [0, 1) for each packet's loss and
+    latency jitter. Returns the new link; ``link.applied`` is what the robots execute during
+    step ``t``.
     """
     n_slots = link.cmd.shape[0]
-    k_drop, k_jit = jax.random.split(key)
-    n = cmd.shape[0]
-    lost = jax.random.uniform(k_drop, (n,)) < noise.dropout_prob
-    delay_s = noise.latency_s + noise.latency_jitter_s * jax.random.uniform(k_jit, (n,))
+    lost = u_drop < noise.dropout_prob
+    delay_s = noise.latency_s + noise.latency_jitter_s * u_jit
     delay = jnp.clip(jnp.round(delay_s / dt_s), 0, n_slots - 1).astype(jnp.int32)
     arrive_new = jnp.where(lost, NEVER, t + delay)
     cmds = jnp.concatenate([cmd[None], link.cmd[:-1]], axis=0)
     arrive = jnp.concatenate([arrive_new[None], link.arrive[:-1]], axis=0)
-    arrived = arrive <= t  # (L, 5)
+    arrived = arrive <= t  # (L, n, ...)
     newest = jnp.argmax(arrived, axis=0)  # first True = most recently sent
     sent = t - newest
     take = jnp.any(arrived, axis=0) & (sent > link.applied_sent)
-    candidate = jnp.take_along_axis(cmds, newest[None, :, None], axis=0)[0]
+    candidate = lanes.select(cmds, newest[:, None])
     applied = jnp.where(take[:, None], candidate, link.applied)
     applied_sent = jnp.where(take, sent, link.applied_sent)
     return Link(cmds, arrive, applied, applied_sent)

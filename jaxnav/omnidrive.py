@@ -23,7 +23,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav.angles import small_rotation, wrap
+from jaxnav.angles import sincos, small_rotation, wrap
 
 
 class RobotParams(NamedTuple):
@@ -55,7 +55,7 @@ class RobotParams(NamedTuple):
 
 
 class Hardware(NamedTuple):
-    """One trial's robots as built, each (..., n, 3): robots x wheels.
+    """One trial's robots as built, each (n, 3, ...): robots x wheels.
 
     Attributes:
         wheel_scale: effective wheel radius over the nominal ``wheel_radius_m`` (worn or
@@ -84,14 +84,14 @@ def draw_hardware(wheel_radius_sigma: jax.Array, motor_gain_sigma: jax.Array, ke
                     1.0 + motor_gain_sigma * jax.random.normal(k_m, shape))
 
 
-def draw_slip(slip_sigma: jax.Array, key: jax.Array, n_robots: int) -> jax.Array:
-    """(n, 3) factors on each robot's body velocity (v_x, v_y, omega) for one servo period:
-    ``1 + slip_sigma N(0, 1)`` (exactly 1 at zero)."""
-    return 1.0 + slip_sigma * jax.random.normal(key, (n_robots, 3))
+def slip_factors(slip_sigma: jax.Array, eps: jax.Array) -> jax.Array:
+    """(n, 3, ...) factors on each robot's body velocity (v_x, v_y, omega) for one servo
+    period: ``1 + slip_sigma eps`` from standard normal draws ``eps`` (exactly 1 at zero)."""
+    return 1.0 + slip_sigma * eps
 
 
 class WheelState(NamedTuple):
-    """Per-wheel state, each (..., 5, 3): robots x wheels.
+    """Per-wheel state, each (n, 3, ...): robots x wheels (any batch axes last).
 
     Attributes:
         speed: true wheel speed [rad/s]; angle: wheel angle [rad] (drives the encoder);
@@ -105,8 +105,9 @@ class WheelState(NamedTuple):
 
 
 def wheel_angles(p: RobotParams) -> jax.Array:
-    """(3,) wheel angles alpha_j [rad] in the body frame."""
-    return p.alpha0_rad + jnp.array([0.0, 2.0, 4.0]) * (jnp.pi / 3.0)
+    """(3, ...) wheel angles alpha_j [rad] in the body frame."""
+    steps = jnp.array([0.0, 2.0, 4.0]).reshape((3,) + (1,) * jnp.ndim(p.alpha0_rad))
+    return p.alpha0_rad + steps * (jnp.pi / 3.0)
 
 
 class Constants(NamedTuple):
@@ -127,22 +128,28 @@ def constants(p: RobotParams, dt: jax.Array) -> Constants:
     return Constants(jnp.sin(a), jnp.cos(a), 1.0 - jnp.exp(-dt / p.motor_tau_s))
 
 
-# The robot-rate loop works on columns: a (..., 5, 3) array as a tuple of three (..., 5)
-# arrays (x, y, theta or wheels 1-3). XLA's CPU code for (..., 5, 3) arrays slices and
-# re-stacks the short last axis at every substep, which costs twice the arithmetic.
+# The robot-rate loop works on columns: an (n, 3, ...) array as a tuple of three (n, ...)
+# arrays (x, y, theta or wheels 1-3), so that it never slices or re-stacks the short axis
+# of three at a substep. The public per-robot functions take (..., 3) and split the last axis.
 Cols = tuple[jax.Array, jax.Array, jax.Array]
 
 
 def _cols(a: jax.Array) -> Cols:
-    return a[..., 0], a[..., 1], a[..., 2]
+    """(n, 3, ...) -> three (n, ...) columns (the lanes layout of :mod:`jaxnav.lanes`)."""
+    return a[:, 0], a[:, 1], a[:, 2]
 
 
 def _stack(c: Cols) -> jax.Array:
-    return jnp.stack(c, axis=-1)
+    return jnp.stack(c, axis=1)
+
+
+def _last_cols(a: jax.Array) -> Cols:
+    """(..., 3) -> three (...) columns."""
+    return a[..., 0], a[..., 1], a[..., 2]
 
 
 def _inverse_cols(p: RobotParams, v: Cols, k: Constants) -> Cols:
-    return tuple((-k.sin_a[..., j] * v[0] + k.cos_a[..., j] * v[1] + p.base_radius_m * v[2])
+    return tuple((-k.sin_a[j] * v[0] + k.cos_a[j] * v[1] + p.base_radius_m * v[2])
                  / p.wheel_radius_m for j in range(3))
 
 
@@ -151,8 +158,8 @@ def _forward_cols(p: RobotParams, w: Cols, k: Constants, rim_scale: Cols | None 
     rim = [wj * p.wheel_radius_m for wj in w]
     if rim_scale is not None:
         rim = [r * c for r, c in zip(rim, rim_scale, strict=True)]
-    vx = -(2.0 / 3.0) * sum(k.sin_a[..., j] * rim[j] for j in range(3))
-    vy = (2.0 / 3.0) * sum(k.cos_a[..., j] * rim[j] for j in range(3))
+    vx = -(2.0 / 3.0) * sum(k.sin_a[j] * rim[j] for j in range(3))
+    vy = (2.0 / 3.0) * sum(k.cos_a[j] * rim[j] for j in range(3))
     return vx, vy, sum(rim) / (3.0 * p.base_radius_m)
 
 
@@ -160,7 +167,7 @@ def inverse_kinematics(p: RobotParams, v_body: jax.Array,
                        k: Constants | None = None) -> jax.Array:
     """Body velocity (..., 3) [v_x, v_y, omega] -> wheel speeds (..., 3) [rad/s]."""
     k = constants(p, 1.0) if k is None else k
-    return _stack(_inverse_cols(p, _cols(v_body), k))
+    return jnp.stack(_inverse_cols(p, _last_cols(v_body), k), axis=-1)
 
 
 def forward_kinematics(p: RobotParams, w: jax.Array, k: Constants | None = None) -> jax.Array:
@@ -170,7 +177,7 @@ def forward_kinematics(p: RobotParams, w: jax.Array, k: Constants | None = None)
     M^T M = diag(3/2, 3/2, 3 L^2), so M^-1 = (M^T M)^-1 M^T and no solve is needed.
     """
     k = constants(p, 1.0) if k is None else k
-    return _stack(_forward_cols(p, _cols(w), k))
+    return jnp.stack(_forward_cols(p, _last_cols(w), k), axis=-1)
 
 
 def init_wheels(shape: tuple[int, ...]) -> WheelState:
@@ -256,9 +263,10 @@ def robot_substep(
     if heading_cs is None:
         heading_cs = (jnp.cos(pose[..., 2]), jnp.sin(pose[..., 2]))
     pose, wheels, w_est, cs = _substep_cols(
-        p, k, dt, _cols(pose), WheelState(*map(_cols, wheels)), _cols(w_ref), _cols(w_est),
-        heading_cs)
-    return _stack(pose), WheelState(*map(_stack, wheels)), _stack(w_est), cs
+        p, k, dt, _last_cols(pose), WheelState(*map(_last_cols, wheels)), _last_cols(w_ref),
+        _last_cols(w_est), heading_cs)
+    out = [jnp.stack(c, axis=-1) for c in (pose, *wheels, w_est)]
+    return out[0], WheelState(*out[1:5]), out[5], cs
 
 
 def drive(
@@ -266,9 +274,11 @@ def drive(
     v_body_cmd: jax.Array, dt_servo: jax.Array, substeps: int,
     hw: Hardware | None = None, slip: jax.Array | None = None,
 ) -> tuple[jax.Array, WheelState, jax.Array]:
-    """Hold a body-frame command (..., 5, 3) for one servo period, ``substeps`` robot steps.
+    """Hold a body-frame command (n, 3, ...) for one servo period, ``substeps`` robot steps.
 
-    ``hw``: the trial's robots as built (default: nominal); ``slip``: (..., 5, 3) factors on
+    Poses, wheel states and ``hw`` are (n, 3, ...) too (the lanes layout of
+    :mod:`jaxnav.lanes`: any batch axes last). ``hw``: the trial's robots as built (default:
+    nominal); ``slip``: (n, 3, ...) factors on
     each robot's body velocity during this period (default: none). The robots' own
     controllers (the inverse kinematics, the PID) assume the nominal values.
 
@@ -285,8 +295,8 @@ def drive(
         return _substep_cols(p, k, dt, *carry[:2], w_ref, *carry[2:], hw_cols, slip_cols), None
 
     x, y, theta = _cols(pose)
-    carry = ((x, y, theta), WheelState(*map(_cols, wheels)), _cols(w_est),
-             (jnp.cos(theta), jnp.sin(theta)))
+    sin, cos = sincos(theta)
+    carry = ((x, y, theta), WheelState(*map(_cols, wheels)), _cols(w_est), (cos, sin))
     (pose, wheels, w_est, _), _ = jax.lax.scan(body, carry, None, length=substeps)
-    return (jnp.stack([pose[0], pose[1], wrap(pose[2])], axis=-1),
+    return (_stack((pose[0], pose[1], wrap(pose[2]))),
             WheelState(*map(_stack, wheels)), _stack(w_est))

@@ -8,6 +8,10 @@ Each servo step (10 Hz) runs the paper's Fig. 1 from left to right:
 and adds a sample to the online metrics. ``Params`` holds everything a sweep may vary, as
 array leaves; :class:`Static` holds what sets array shapes (changing it recompiles).
 
+The step is written in the lanes layout of :mod:`jaxnav.lanes`: a trial's arrays in their
+documented shapes, any batch axes last. One call of :func:`step` advances one trial or a
+whole batch (:func:`jaxnav.batch.simulate`), with the same code.
+
 The same step serves the smoothed simulator of :mod:`jaxnav.tune` (``params.nav.smooth_tau``
 > 0, see :mod:`jaxnav.smooth`): there a trial never stops early, because stopping at the goal
 or off the mat is a step in time that no gradient passes; the tuner's objective scores the
@@ -25,10 +29,12 @@ import jax.numpy as jnp
 from jaxnav import (
     cluster,
     field,
+    lanes,
     metrics,
     navigation,
     network,
     omnidrive,
+    randoms,
     scenario,
     sensing,
     smooth,
@@ -136,9 +142,27 @@ def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Arra
     return tuple(jax.random.fold_in(key, i) for i in range(4))
 
 
-# fold_in(key, n) hashes the counter pair (0, n) and split(key, 3) the pairs (0, 3), (1, 4),
-# (2, 5): a stream folded in with n >= 6 is independent of the step's other three.
-_SLIP_STREAM = 6
+class StepDraws(NamedTuple):
+    """One step's random numbers for each trial, from one hash of its step key
+    (:mod:`jaxnav.randoms`): standard normals for the tracking noise (n, 3, ...), the sensor
+    noise (n, ...) and, with the testbed's effects, the wheel slip (n, 3, ...); uniforms in
+    [0, 1) for each packet's loss and latency jitter (n, ...)."""
+
+    track: jax.Array
+    sense: jax.Array
+    drop: jax.Array
+    jitter: jax.Array
+    slip: jax.Array | None
+
+    @staticmethod
+    def of(key: jax.Array, n: int, testbed: bool) -> StepDraws:
+        bits = randoms.words(key, 9 * n if testbed else 6 * n)
+        batch = key.shape
+        return StepDraws(
+            track=randoms.normal(bits[:3 * n]).reshape((n, 3) + batch),
+            sense=randoms.normal(bits[3 * n:4 * n]),
+            drop=randoms.uniform(bits[4 * n:5 * n]), jitter=randoms.uniform(bits[5 * n:6 * n]),
+            slip=randoms.normal(bits[6 * n:]).reshape((n, 3) + batch) if testbed else None)
 
 
 def init(params: Params, key: jax.Array, static: Static) -> State:
@@ -162,7 +186,7 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
 
 def n_legs(params: Params) -> int:
     """Legs of the trial's mission (a shape: 1 for a plain scenario)."""
-    return params.scenario.legs.primitive.shape[-1]
+    return params.scenario.legs.primitive.shape[0]
 
 
 def at_leg(params: Params, leg: jax.Array) -> Params:
@@ -176,26 +200,30 @@ def at_leg(params: Params, leg: jax.Array) -> Params:
     later = {}
     for k, col in params.scenario.legs._asdict().items():
         own = nav[k] if k in scenario.NAV_LEG_FIELDS else sp[k]
-        later[k] = jnp.where(leg == 0, own, col[leg])
+        later[k] = jnp.where(leg == 0, own, lanes.select(col, leg))
     return params._replace(
         nav=params.nav._replace(**{k: later.pop(k) for k in scenario.NAV_LEG_FIELDS}),
         scenario=params.scenario._replace(**later))
 
 
+def _min_separation(pose: jax.Array) -> jax.Array:
+    n = pose.shape[0]
+    return jnp.min(jnp.stack([jnp.hypot(pose[i, 0] - pose[j, 0], pose[i, 1] - pose[j, 1])
+                              for i in range(n) for j in range(i + 1, n)]), axis=0)
+
+
+@lanes.view(2)
 def min_separation(pose: jax.Array) -> jax.Array:
     """(...,) smallest distance between two robots [m], from poses (..., n, 3)."""
-    n = pose.shape[-2]
-    return jnp.min(jnp.stack([jnp.hypot(pose[..., i, 0] - pose[..., j, 0],
-                                        pose[..., i, 1] - pose[..., j, 1])
-                              for i in range(n) for j in range(i + 1, n)], axis=-1), axis=-1)
+    return _min_separation(pose)
 
 
 def _goal(p: Params, f: cluster.Formation, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array
           ) -> tuple[jax.Array, jax.Array]:
-    """Is the trial in its goal region; (2,) distances of robot 1 and of the cluster's centre
-    (:attr:`jaxnav.cluster.Formation.centre`) to the goal point [m]."""
+    """Is the trial in its goal region; (2, ...) distances of robot 1 and of the cluster's
+    centre (:attr:`jaxnav.cluster.Formation.centre`) to the goal point [m]."""
     sp = p.scenario
-    rel = jnp.stack([pose[0, :2], f.centre(pose)]) - sp.goal_xy_m
+    rel = jnp.stack([pose[0, :2], f.centre(pose)]) - sp.goal_xy_m  # (2, 2, ...)
     dist = jnp.hypot(rel[:, 0], rel[:, 1])
     near_point = dist[1] < sp.goal_radius_m
     past_line = (sp.travel_sign * (v1 - sp.goal_v) >= 0.0) & (dist1_m < p.cluster_size)
@@ -213,7 +241,7 @@ def _law(p: Params, f: cluster.Formation, state: State, R_meas: jax.Array, z: ja
     theta_c = f.forward(R_meas)[2]
     if f is not cluster.FIVE:
         v_plane = navigation.plane_command(p.nav, R_meas[:, :2], z, theta_c, state.size_m)
-        return jnp.float32(1.0), state.s_pending, v_plane, grad
+        return jnp.ones_like(state.s), state.s_pending, v_plane, grad
     s, pending = supervisor.switch(p.nav, state.s, state.s_pending, z, dt, first)
     v = navigation.command(p.nav, z, s)
     if not plane_laws:
@@ -223,10 +251,11 @@ def _law(p: Params, f: cluster.Formation, state: State, R_meas: jax.Array, z: ja
     return jnp.where(feature, s, 1.0), pending, jnp.where(feature, v, v_plane), grad
 
 
-def _finite(tree) -> jax.Array:
-    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)
-              if jnp.issubdtype(x.dtype, jnp.floating)]
-    return jnp.all(jnp.stack(leaves))
+def _finite(tree, n_batch: int) -> jax.Array:
+    """Whether every float of each lane's ``tree`` is finite (shape: the batch's)."""
+    leaves = [lanes.reduce_trial(jnp.all, jnp.isfinite(x), n_batch)
+              for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.floating)]
+    return jnp.all(jnp.stack(leaves), axis=0)
 
 
 def _stops(p: Params, m: metrics.Metrics) -> jax.Array:
@@ -240,24 +269,26 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
 
     Arguments:
         params: trial parameters; state: trial state at step ``state.t``;
-        key: this step's noise key; static: shape-setting configuration.
+        key: this step's noise key; static: shape-setting configuration. All of them may
+        carry batch axes last (:mod:`jaxnav.lanes`; ``key`` of the batch's shape): then the
+        step advances every trial of the batch.
 
     Returns:
         the state one servo period later (unchanged if the trial is done), and the record of
         this step.
     """
     p, dt, f = at_leg(params, state.leg), static.dt_s, static.cluster
-    k_track, k_sense, k_link = jax.random.split(key, 3)
+    draws = StepDraws.of(key, f.n_robots, static.testbed)
     t_s = state.t.astype(jnp.float32) * dt
     active = ~_stops(p, state.metrics) & (t_s < p.scenario.duration_s)
 
     # Sense: the field under each robot's true position; tracked poses.
-    xy = state.pose[:, :2]
-    z_true, dist_m, v_near = field.value_and_projection(p.field, xy)
-    z = sensing.read(p.field, p.noise, state.band, z_true, xy, k_sense)
+    x, y = state.pose[:, 0], state.pose[:, 1]
+    z_true, dist_m, v_near = field.value_and_projection_at(p.field, x, y)
+    z = sensing.read(p.field, p.noise, state.band, z_true, state.pose[:, :2], draws.sense)
     pose_seen, pose_hist = (sensing.delayed(p.noise, state.pose_hist, state.pose, dt)
                             if static.testbed else (state.pose, None))
-    R_meas = sensing.track(p.noise, pose_seen, k_track)
+    R_meas = sensing.track(p.noise, pose_seen, draws.track)
     # State machine, AN law, cluster-space control (the first step has no history).
     first = state.t == 0
     z_nav = navigation.filtered(p.nav, state.z_filt, z, dt, first)
@@ -270,9 +301,9 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     # Metrics from the true state at this step. The tracking sample is the primitive's:
     # robot 1's centerline distance, the centre's distance to the extremum, or the level error.
     C_true = f.forward(state.pose)
-    on = jnp.all(field.on_mat(p.field, xy))
+    on = jnp.all(field.inside(p.field, x, y), axis=0)
     in_goal, goal_dist = _goal(p, f, state.pose, dist_m[0], v_near[0])
-    level_err = jnp.mean(z_true) - p.nav.level
+    level_err = jnp.mean(z_true, axis=0) - p.nav.level
     prim = p.nav.primitive
     track = jnp.where(prim == navigation.FEATURE, dist_m[0],
                       jnp.where(prim == navigation.CONTOUR, level_err, goal_dist[1]))
@@ -281,7 +312,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     m_new = metrics.update(
         state.metrics, t_s, s, track, *cluster.shape_errors(C_true, size, f), on, in_goal,
         jnp.round(p.scenario.hold_s / dt).astype(jnp.int32), goal_dist,
-        min_separation(state.pose), 2.0 * p.robot.body_radius_m, acquire,
+        _min_separation(state.pose), 2.0 * p.robot.body_radius_m, acquire,
     )
     m = jax.tree.map(lambda a, b: jnp.where(active, a, b), m_new, state.metrics)
     # A mission's leg that reaches its goal hands over to the next.
@@ -290,20 +321,19 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     m = metrics.end_leg(m, state.leg, reached, last)
     leg = state.leg + (reached & ~last).astype(jnp.int32)
     # Servo link and robots.
-    link = network.send(p.noise, state.link, cmd, state.t, dt, k_link)
-    slip = (omnidrive.draw_slip(p.noise.slip_sigma, jax.random.fold_in(key, _SLIP_STREAM),
-                                f.n_robots) if static.testbed else None)
+    link = network.send(p.noise, state.link, cmd, state.t, dt, draws.drop, draws.jitter)
+    slip = omnidrive.slip_factors(p.noise.slip_sigma, draws.slip) if static.testbed else None
     pose, wheels, w_est = omnidrive.drive(p.robot, state.pose, state.wheels, state.w_est,
                                           link.applied, jnp.float32(dt), static.substeps,
                                           state.hw, slip)
     moved = State(state.t + 1, pose, wheels, w_est, link, state.band, state.hw, pose_hist, m,
                   z_nav, s, s_pending, navigation.next_size(p.nav, size, z_nav, s, dt), leg)
-    ok = _finite((pose, wheels, w_est, link.applied))  # metrics hold nan until set
+    ok = _finite((pose, wheels, w_est, link.applied), key.ndim)  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))
     move = active & ~_stops(p, m) & ok
     frozen = state._replace(t=state.t + 1, metrics=m, leg=leg)
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
-    diff = navigation.differentials(z) if f is cluster.FIVE else jnp.zeros(0)
+    diff = navigation.differentials(z) if f is cluster.FIVE else jnp.zeros((0,) + key.shape)
     rec = Record(t_s, state.pose, s, z, diff, grad, C_true, R_meas, v_cluster, cmd,
                  link.applied, track, active, size, state.leg)
     return new, rec
@@ -329,7 +359,9 @@ def rollout(params: Params, key: jax.Array, static: Static, record: bool = False
 def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Static,
                  record: bool = False, remat: bool = False, truncate: int = 0
                  ) -> tuple[State, Record | None]:
-    """Scan :func:`step` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``."""
+    """Scan :func:`step` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``
+    (one trial, or a batch in the lanes layout with ``noise_key`` of the batch's shape;
+    records then get a leading (n_steps,) axis and the batch's axes last)."""
 
     def body(st, _):
         if truncate > 0:
@@ -338,7 +370,7 @@ def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Sta
             # it), not a chaotic state: its gradient is kept.
             st = jax.tree.map(lambda a: jnp.where(cut, jax.lax.stop_gradient(a), a),
                               st)._replace(size_m=st.size_m)
-        st, rec = step(params, st, jax.random.fold_in(noise_key, st.t), static)
+        st, rec = step(params, st, lanes.keyed(jax.random.fold_in, noise_key, st.t), static)
         return st, (rec if record else None)
 
     return jax.lax.scan(jax.checkpoint(body) if remat else body, state, None,

@@ -28,8 +28,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav import field
-from jaxnav.angles import wrap
+from jaxnav import field, lanes
+from jaxnav.angles import sincos, wrap
 
 
 class NoiseParams(NamedTuple):
@@ -97,41 +97,45 @@ def footprint_gain(footprint_m: jax.Array, wavenumber: jax.Array) -> jax.Array:
     return jnp.exp(-0.5 * jnp.square(wavenumber * footprint_m))
 
 
-def banding_at(noise: NoiseParams, band: Banding, xy: jax.Array) -> jax.Array:
-    """Banding offset [scalar units] the sensor sees at positions (..., 2); its std over space
-    is banding_sigma for a point sensor, less under a wider footprint."""
-    n = band.phase.shape[-1]
-    amp = noise.banding_sigma * jnp.sqrt(2.0 / n)
-    modes = jnp.cos(band.wavenumber * xy[..., 1:2] + band.phase)
-    return amp * jnp.sum(modes if band.seen is None else band.seen * modes, axis=-1)
+def banding_at(noise: NoiseParams, band: Banding, y: jax.Array) -> jax.Array:
+    """Banding offset [scalar units] the sensor sees at ``y`` [m] (n, ...) (the bands run
+    along x); its std over space is banding_sigma for a point sensor, less under a wider
+    footprint. ``band``'s modes are (K, ...), with the batch axes of ``y``."""
+    n_modes, n_inner = band.phase.shape[0], y.ndim - band.phase.ndim + 1
+    amp = noise.banding_sigma * jnp.sqrt(2.0 / n_modes)
+    k, phase = lanes.spread(band.wavenumber, n_inner), lanes.spread(band.phase, n_inner)
+    modes = sincos(k * y + phase)[1]
+    return amp * jnp.sum(modes if band.seen is None else lanes.spread(band.seen, n_inner) * modes,
+                         axis=0)
 
 
 def read(
     fp: field.FieldParams, noise: NoiseParams, band: Banding, z_true: jax.Array,
-    xy: jax.Array, key: jax.Array
+    xy: jax.Array, eps: jax.Array
 ) -> jax.Array:
-    """Readings [scalar units] (...,) of sensors at ``xy`` (..., 2) where the field is ``z_true``.
+    """Readings [scalar units] (n, ...) of sensors at ``xy`` (n, 2, ...) where the field is
+    ``z_true`` (n, ...); ``eps`` (n, ...): standard normal draws for the sensor noise.
 
     Print: z + banding, mapped to grey, quantized, saturated. Sensor: grey + noise, saturated,
     mapped back to scalar units.
     """
     res = fp.grey_res * noise.quantize
-    printed = jnp.clip(field.quantize(field.to_grey(fp, z_true + banding_at(noise, band, xy)),
-                                      res), 0.0, 1.0)
+    printed = jnp.clip(field.quantize(
+        field.to_grey(fp, z_true + banding_at(noise, band, xy[:, 1])), res), 0.0, 1.0)
     grey_per_unit = (fp.grey_max - fp.grey_min) / (fp.z_hi - fp.z_lo)
-    eps = jax.random.normal(key, z_true.shape, z_true.dtype)
     measured = jnp.clip(printed + noise.sensor_sigma * grey_per_unit * eps, 0.0, 1.0)
     return field.from_grey(fp, measured)
 
 
-def track(noise: NoiseParams, pose: jax.Array, key: jax.Array) -> jax.Array:
-    """Tracked poses (..., 5, 3): true poses plus per-axis Gaussian noise."""
-    eps = jax.random.normal(key, pose.shape, pose.dtype)
+def track(noise: NoiseParams, pose: jax.Array, eps: jax.Array) -> jax.Array:
+    """Tracked poses (n, 3, ...): true poses plus per-axis Gaussian noise (``eps``: standard
+    normal draws of the poses' shape)."""
     return pose + noise.tracking_sigma * eps
 
 
 def init_history(pose: jax.Array, n_slots: int) -> jax.Array:
-    """(H, n, 3) pose history of a trial's start: the initial poses (n, 3) in every slot."""
+    """(H, n, 3, ...) pose history of a trial's start: the initial poses (n, 3, ...) in every
+    slot."""
     return jnp.broadcast_to(pose, (n_slots, *pose.shape))
 
 
@@ -140,11 +144,11 @@ def delayed(noise: NoiseParams, history: jax.Array, pose: jax.Array, dt_s: float
     """The poses the tracking system reports now, ``tracking_delay_s`` old.
 
     Arguments:
-        history: (H, n, 3) true poses of the last H servo steps, newest first;
-        pose: (n, 3) true poses now [m, m, rad]; dt_s: servo period [s].
+        history: (H, n, 3, ...) true poses of the last H servo steps, newest first;
+        pose: (n, 3, ...) true poses now [m, m, rad]; dt_s: servo period [s].
 
     Returns:
-        (the delayed poses (n, 3), interpolated linearly between servo steps (headings by
+        (the delayed poses (n, 3, ...), interpolated linearly between servo steps (headings by
         their wrapped difference), the new history with ``pose`` first). Delays beyond
         H - 2 steps are held at H - 2 (the configuration refuses them).
     """
@@ -152,6 +156,7 @@ def delayed(noise: NoiseParams, history: jax.Array, pose: jax.Array, dt_s: float
     lag = noise.tracking_delay_s / dt_s
     k = jnp.clip(jnp.floor(lag), 0, history.shape[0] - 2).astype(jnp.int32)
     frac = jnp.clip(lag - k, 0.0, 1.0)
-    newer, older = history[k], history[k + 1]
-    step = (older - newer).at[:, 2].set(wrap(older[:, 2] - newer[:, 2]))
+    newer, older = lanes.select(history[:-1], k), lanes.select(history[1:], k)
+    step = older - newer
+    step = jnp.stack([step[:, 0], step[:, 1], wrap(step[:, 2])], axis=1)
     return jnp.where(lag > 0, newer + frac * step, pose), history

@@ -27,9 +27,9 @@ from jaxnav import smooth
 
 
 def criterion(z: jax.Array, direction: jax.Array, margin: jax.Array) -> jax.Array:
-    """Eqs. 6-7 for readings ``z`` (..., 5) of robots 1..5; True when straddling."""
-    a = direction * (z[..., 0] - z[..., 1])
-    b = direction * (z[..., 0] - z[..., 2])
+    """Eqs. 6-7 for readings ``z`` (5, ...) of robots 1..5; True when straddling."""
+    a = direction * (z[0] - z[1])
+    b = direction * (z[0] - z[2])
     return (a > margin) & (b > margin)
 
 
@@ -37,8 +37,8 @@ def next_state(z: jax.Array, direction: jax.Array, margin: jax.Array,
                s_off: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
     """Controller state s (...,): 1 on the feature, ``s_off`` otherwise (the paper); smoothed
     (``tau`` > 0), the blend of the two by the smoothed criterion."""
-    a = direction * (z[..., 0] - z[..., 1])
-    b = direction * (z[..., 0] - z[..., 2])
+    a = direction * (z[0] - z[1])
+    b = direction * (z[0] - z[2])
     on = smooth.step(a - margin, tau) * smooth.step(b - margin, tau)
     return jnp.where(smooth.is_smooth(tau), s_off + on * (1.0 - s_off),
                      jnp.where(criterion(z, direction, margin), 1.0, s_off))
@@ -51,7 +51,7 @@ def switch(nav, s_prev: jax.Array, pending: jax.Array, z: jax.Array, dt_s: float
     Arguments:
         nav: :class:`jaxnav.navigation.NavParams`; s_prev: s of the previous step;
         pending: consecutive steps the criterion has disagreed with ``s_prev``;
-        z: readings (..., 5); first: the trial's first step (s takes the criterion's value).
+        z: readings (5, ...); first: the trial's first step (s takes the criterion's value).
     """
     tau = nav.smooth_tau
     margin = nav.margin - nav.hysteresis * smooth.step(s_prev - 0.5, tau)

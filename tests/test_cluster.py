@@ -129,7 +129,7 @@ def test_inverse_of_forward_and_forward_of_inverse():
 
 _J = jax.jit(jax.vmap(jax.jacfwd(lambda r: cluster.forward(r.reshape(5, 3)))))
 _Jinv = jax.jit(jax.vmap(lambda c: jax.jacfwd(cluster.inverse)(c).reshape(15, 15)))
-_apply = jax.jit(cluster.inverse_jacobian_apply)
+_apply = jax.jit(jax.vmap(cluster.inverse_jacobian_apply))
 
 
 def np_jacobian(R, h=1e-6):
@@ -170,7 +170,7 @@ def test_jacobian_times_inverse_jacobian_is_identity():
 
 
 GAINS = cluster.ClusterGains(np.float32(0.7), np.float32(1.3), np.float32(0.9))
-_rr = jax.jit(cluster.resolved_rate)
+_rr = jax.jit(jax.vmap(cluster.resolved_rate, in_axes=(0, 0, None, None)))
 
 
 def perfect(rng, k, size):
@@ -239,8 +239,8 @@ def test_limit_speed():
     rng = np.random.default_rng(7)
     v_max, w_max = 0.3, 2.0
     cmd = rng.normal(size=(400, 5, 3)) * np.array([0.3, 0.3, 2.0])
-    out = np.asarray(cluster.limit_speed(f32(cmd), np.float32(v_max), np.float32(w_max)),
-                     np.float64)
+    out = np.asarray(jax.vmap(cluster.limit_speed, in_axes=(0, None, None))(
+        f32(cmd), np.float32(v_max), np.float32(w_max)), np.float64)
     ratio = np.maximum(np.hypot(cmd[..., 0], cmd[..., 1]) / v_max, np.abs(cmd[..., 2]) / w_max)
     under, over = ratio <= 1.0, ratio > 1.0
     assert under.sum() > 100 and over.sum() > 100
@@ -276,8 +276,8 @@ def test_wrap():
     np.testing.assert_allclose(np.asarray(cluster.wrap(jnp.asarray([0.5, -2.0, 3.0]))),
                                [0.5, -2.0, 3.0], atol=1e-6)
     # wrap_cluster wraps only the angle entries.
-    d = np.full((1, 15), 2.5 * np.pi, np.float32)
-    out = np.asarray(cluster.wrap_cluster(jnp.asarray(d)))[0]
+    d = np.full(15, 2.5 * np.pi, np.float32)
+    out = np.asarray(cluster.wrap_cluster(jnp.asarray(d)))
     lin = [i for i in range(15) if i not in ANGLE_IDX]
     np.testing.assert_allclose(out[lin], 2.5 * np.pi, rtol=1e-6)
     np.testing.assert_allclose(out[ANGLE_IDX], 0.5 * np.pi, atol=1e-5)

@@ -20,7 +20,8 @@ def test_state_machine_eqs_6_7_with_margin_and_s_off():
     z = rng.normal(size=(2000, 5)).astype(np.float32)
     for d, s_off, margin in [(1.0, -1.0, 0.0), (-1.0, -1.0, 0.0), (1.0, 0.0, 0.3),
                              (-1.0, 0.0, 0.3)]:
-        s = np.asarray(supervisor.next_state(jnp.asarray(z), d, margin, s_off))
+        # The layers take a trial's axes first, any batch last (jaxnav.lanes).
+        s = np.asarray(supervisor.next_state(jnp.asarray(z.T), d, margin, s_off))
         if d > 0:  # ridge: z1 > z2 and z1 > z3 (eq. 6), by the margin
             ok = (z[:, 0] > z[:, 1] + margin) & (z[:, 0] > z[:, 2] + margin)
         else:  # trench: z1 < z2 and z1 < z3 (eq. 7)
@@ -34,7 +35,7 @@ def test_an_laws_eqs_3_5_written_out():
     z = rng.normal(size=(1000, 5)).astype(np.float32)
     s = rng.choice([-1.0, 0.0, 1.0], size=1000).astype(np.float32)
     for d in (1.0, -1.0):
-        v = np.asarray(navigation.command(_nav(d), jnp.asarray(z), jnp.asarray(s)))
+        v = np.asarray(navigation.command(_nav(d), jnp.asarray(z.T), jnp.asarray(s))).T
         z1, z2, z3, z4, z5 = z.T
         np.testing.assert_allclose(v[:, 0], s * d * 0.1 * np.sign((z2 - z4) + (z3 - z5)))
         np.testing.assert_allclose(v[:, 1], d * 0.1 * np.sign((z2 - z3) + (z4 - z5)))
@@ -62,14 +63,15 @@ def test_sensor_noise_and_banding_have_their_configured_std():
     xy = jnp.asarray(np.random.default_rng(2).uniform(-1, 1, (20000, 2)), jnp.float32)
     z = field.value(fp, xy)
     key = jax.random.key(0)
+    eps = jax.random.normal(key, z.shape)
     band0 = sensing.draw_banding(sensing.NoiseParams(**base), key, 8)
-    clean = sensing.read(fp, sensing.NoiseParams(**base), band0, z, xy, key)
+    clean = sensing.read(fp, sensing.NoiseParams(**base), band0, z, xy, eps)
     np.testing.assert_allclose(np.asarray(clean), np.asarray(z), atol=1e-5)
     noisy = sensing.read(fp, sensing.NoiseParams(**{**base, "sensor_sigma": 0.01}), band0, z,
-                         xy, key)
+                         xy, eps)
     assert abs(float(jnp.std(noisy - z)) - 0.01) < 0.001
     nb = sensing.NoiseParams(**{**base, "banding_sigma": 0.05})
-    stds = [float(jnp.std(sensing.read(fp, nb, sensing.draw_banding(nb, k, 8), z, xy, key) - z))
+    stds = [float(jnp.std(sensing.read(fp, nb, sensing.draw_banding(nb, k, 8), z, xy, eps) - z))
             for k in jax.random.split(key, 20)]
     assert abs(np.mean(stds) - 0.05) < 0.01
 
@@ -78,7 +80,7 @@ def test_tracking_noise_per_axis():
     nz = sensing.NoiseParams(0.0, 0.0, 0.02, 0.2, 0.0, jnp.array([0.007, 0.003, 0.002]), 0.0,
                              0.0, 0.0)
     pose = jnp.zeros((20000, 5, 3))
-    err = np.asarray(sensing.track(nz, pose, jax.random.key(0)))
+    err = np.asarray(sensing.track(nz, pose, jax.random.normal(jax.random.key(0), pose.shape)))
     np.testing.assert_allclose(err.reshape(-1, 3).std(0), [0.007, 0.003, 0.002], rtol=0.03)
 
 
@@ -89,7 +91,8 @@ def _run_link(dropout, latency, jitter, n_steps=200):
     cmds = jnp.arange(1, n_steps + 1, dtype=jnp.float32)[:, None, None] * jnp.ones((1, 5, 3))
 
     def body(link, t):
-        link = network.send(nz, link, cmds[t], t, 0.1, jax.random.fold_in(jax.random.key(0), t))
+        u_drop, u_jit = jax.random.uniform(jax.random.fold_in(jax.random.key(0), t), (2, 5))
+        link = network.send(nz, link, cmds[t], t, 0.1, u_drop, u_jit)
         return link, (link.applied[:, 0], link.applied_sent)
 
     _, (applied, sent) = jax.lax.scan(body, network.init_link(11), jnp.arange(n_steps))

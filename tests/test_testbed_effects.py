@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from _engine import states_and_records
 
-from jaxnav import batch, config, omnidrive, rollout, sensing
+from jaxnav import batch, config, lanes, omnidrive, rollout, sensing
 from jaxnav import numpy_loop as nl
 from jaxnav.config import ConfigError
 
@@ -117,15 +117,15 @@ def test_footprint_averages_the_banding_as_a_spot_would():
     point_band = sensing.draw_banding(base, key, 8)
     spot_band = sensing.draw_banding(spot, key, 8, footprint=True)
     y = np.linspace(-2.0, 2.0, 4001)
-    xy = jnp.asarray(np.stack([np.zeros_like(y), y], -1), jnp.float32)
-    seen = np.asarray(sensing.banding_at(spot, spot_band, xy), np.float64)
+    y32 = jnp.asarray(y, jnp.float32)
+    seen = np.asarray(sensing.banding_at(spot, spot_band, y32), np.float64)
     nodes, weights = np.polynomial.hermite_e.hermegauss(40)  # E[f(y + s N(0,1))]
     k, ph = np.asarray(point_band.wavenumber, np.float64), np.asarray(point_band.phase)
     amp = 0.05 * np.sqrt(2.0 / 8)
     printed = amp * np.cos(np.multiply.outer(y[:, None] + 0.004 * nodes, k) + ph).sum(-1)
     brute = printed @ weights / weights.sum()
     np.testing.assert_allclose(seen, brute, atol=2e-6)
-    point = np.asarray(sensing.banding_at(base, point_band, xy))
+    point = np.asarray(sensing.banding_at(base, point_band, y32))
     assert seen.std() < 0.9 * point.std()
 
 
@@ -133,7 +133,10 @@ def _drive(hw=None, slip=None, n_servo=30, v=(0.1, 0.0, 0.0), n=1):
     """Robots held at body command ``v`` for ``n_servo`` servo periods from rest; poses
     (n_servo + 1, n, 5, 3)."""
     params, static = config.paper_params(1, "none", ["robot.counts_per_rev=0"])
-    cmd = jnp.broadcast_to(jnp.asarray(v, jnp.float32), (n, 5, 3))
+    # The n clusters as one batch in the engine's layout: robots' axes first, the batch last.
+    cmd = lanes.to_lanes(jnp.broadcast_to(jnp.asarray(v, jnp.float32), (n, 5, 3)))
+    hw = None if hw is None else lanes.to_lanes(
+        omnidrive.Hardware(*(jnp.broadcast_to(h, (n, 5, 3)) for h in hw)))
 
     def period(carry, slip_t):
         pose, wheels, w_est = carry
@@ -141,10 +144,11 @@ def _drive(hw=None, slip=None, n_servo=30, v=(0.1, 0.0, 0.0), n=1):
                                               jnp.float32(0.1), static.substeps, hw, slip_t)
         return (pose, wheels, w_est), pose
 
-    init = (jnp.zeros((n, 5, 3)), omnidrive.init_wheels((n, 5)), jnp.zeros((n, 5, 3)))
-    xs = None if slip is None else slip
+    init = lanes.to_lanes((jnp.zeros((n, 5, 3)), omnidrive.init_wheels((n, 5)),
+                           jnp.zeros((n, 5, 3))))
+    xs = None if slip is None else jnp.moveaxis(slip, 1, -1)
     _, poses = jax.lax.scan(period, init, xs, length=n_servo)
-    return np.concatenate([np.zeros((1, n, 5, 3)), np.asarray(poses)])
+    return np.concatenate([np.zeros((1, n, 5, 3)), np.moveaxis(np.asarray(poses), -1, 1)])
 
 
 def test_larger_wheels_drive_further_and_weaker_motors_only_later():
@@ -166,12 +170,12 @@ def test_slip_spreads_the_robots_without_biasing_them():
     """Slip factors of std 0.1 per servo period on 64 robots: their end points spread by
     about 0.1 x speed x sqrt(periods) x period along the motion, their mean stays."""
     n, n_servo, sigma = 64, 30, 0.1
-    slip = omnidrive.draw_slip(jnp.float32(sigma), jax.random.key(0), n * 5 * n_servo)
-    slip = slip.reshape(n_servo, n, 5, 3)
+    slip = omnidrive.slip_factors(jnp.float32(sigma),
+                                  jax.random.normal(jax.random.key(0), (n_servo, n, 5, 3)))
     nominal = _drive(n_servo=n_servo, n=1)[-1, 0, :, 0]
     x = _drive(slip=slip, n_servo=n_servo, n=n)[-1, ..., 0]  # (n, 5)
     expect = sigma * 0.1 * 0.1 * np.sqrt(n_servo)  # sum of independent per-period errors
     assert 0.7 * expect < x.std() < 1.3 * expect, (x.std(), expect)
     assert abs(x.mean() - nominal.mean()) < 4 * expect / np.sqrt(x.size)
-    np.testing.assert_array_equal(np.asarray(omnidrive.draw_slip(jnp.float32(0), jax.random.key(1),
-                                                                 5)), 1.0)
+    eps = jax.random.normal(jax.random.key(1), (5, 3))
+    np.testing.assert_array_equal(np.asarray(omnidrive.slip_factors(jnp.float32(0), eps)), 1.0)
