@@ -2,7 +2,7 @@
 
 Runs each documented tuning command (:data:`RUNS`) into ``runs/tuning_docs/NAME``, then
 rewrites the blocks between ``<!-- tuning_docs:KEY -->`` and ``<!-- /tuning_docs:KEY -->``
-in ``docs/tuning.md`` and ``README.md`` with tables made from the runs' own outputs, and
+in ``docs/tuning.md`` with tables made from the runs' own outputs, and
 copies the history figures to ``docs/figures/``. A run that returned another candidate than
 the start is checked on 500 fresh trials (:func:`confirm`). ``--only NAME,...`` reruns some
 runs and reuses the others' outputs; ``--tables`` reruns none.
@@ -120,16 +120,12 @@ def validation_table(name: str) -> str:
     return "\n".join(lines)
 
 
-def methods_table(compact: bool = False) -> str:
-    """One row per run: budget, time, what it returned and how that validated (``compact``:
-    without the command and the parameters)."""
-    lines = (["| run | trial-steps | wall time (s) | returned | success | "
-              "tracking RMS mean (m) | median time to goal (s) |",
-              "|:--|--:|--:|:--|:--|:--|--:|"] if compact else
-             ["| run | command (after `python -m jaxnav.tune " + " ".join(EXAMPLE) + "`) | "
-              "trial-steps | wall time (s) | returned | success | tracking RMS mean (m) | "
-              "median time to goal (s) | parameters returned |",
-              "|:--|:--|--:|--:|:--|:--|:--|--:|:--|"])
+def methods_table() -> str:
+    """One row per run: its command, budget, time, what it returned and how that validated."""
+    lines = ["| run | command (after `python -m jaxnav.tune " + " ".join(EXAMPLE) + "`) | "
+             "trial-steps | wall time (s) | returned | success | tracking RMS mean (m) | "
+             "median time to goal (s) | parameters returned |",
+             "|:--|:--|--:|--:|:--|:--|:--|--:|:--|"]
     for name, (what, argv) in RUNS.items():
         out = RUNS_DIR / name
         if not (out / "validation.csv").exists():
@@ -144,8 +140,6 @@ def methods_table(compact: bool = False) -> str:
         cells = [what, extra, f"{int(h['sim_steps'].iloc[-1]):,}", f"{t['wall_s']:.0f}",
                  r["candidate"], _pct(r["success_rate"], r["success_lo"], r["success_hi"]),
                  _rms(r), f"{r['t_goal_median_s']:.1f}", values]
-        if compact:
-            cells = cells[:1] + cells[2:-1]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -177,7 +171,6 @@ def tables() -> None:
             tune.plot_history(history, [n for n in tune.TUNABLE if n in history], stem)
             shutil.copy(stem.with_suffix(".png"),
                         ROOT / "docs" / "figures" / f"tune_history_{name}.png")
-    replace_block(ROOT / "README.md", "example", methods_table(compact=True))
 
 
 def main() -> None:
