@@ -1,0 +1,101 @@
+"""The README and the documentation pages (docs/, built by ``mkdocs build --strict`` in CI):
+what they promise exists. The README keeps the install and test commands that ``.ci/run``
+follows; every link resolves; every ``python -m`` command and every ``jaxnav.*`` name they
+mention exists; the configuration reference lists every key of the schema; the results
+contract lists every column a trial writes."""
+
+import importlib
+import importlib.util
+import re
+from pathlib import Path
+
+import pytest
+
+from jaxnav import config
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = ROOT / "docs"
+PAGES = [README, *sorted(DOCS.glob("*.md"))]
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+MODULE_COMMAND = re.compile(r"python -m ([\w.]+)")
+NAME = re.compile(r"`(jaxnav(?:\.\w+)+)`")
+EXTERNAL = {"build"}  # python -m build: the wheel's builder, not part of jaxnav
+
+
+def test_the_readme_is_short_and_keeps_the_commands_ci_follows():
+    text = README.read_text()
+    assert len(text.splitlines()) <= 250
+    assert 'pip install -e ".[dev]"' in text  # .ci/run: "install the project as the README says"
+    assert re.search(r"^pytest -q\b", text, re.M)  # .ci/run: "the README's test command"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert 'pip install -q -e ".[dev]"' in ci and re.search(r"^pytest -q$", ci, re.M)
+    assert "mkdocs build --strict" in ci
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_every_relative_link_resolves(page):
+    for target in LINK.findall(page.read_text()):
+        if re.match(r"[a-z]+:", target) or target.startswith("#"):
+            continue
+        path = target.split("#", 1)[0]
+        if page.parent == DOCS and path.startswith("reference/"):
+            continue  # the API reference, generated when the site is built
+        assert (page.parent / path).exists(), f"{page.name}: {target}"
+
+
+def test_every_documented_command_and_name_exists():
+    commands, names = set(), set()
+    for page in PAGES:
+        text = page.read_text()
+        commands |= set(MODULE_COMMAND.findall(text)) - EXTERNAL
+        names |= set(NAME.findall(text))
+    assert "jaxnav.sweep" in commands and len(commands) > 10
+    for module in sorted(commands):
+        assert importlib.util.find_spec(module) is not None, f"python -m {module}"
+    for name in sorted(names):
+        parts = name.split(".")
+        for i in range(len(parts), 0, -1):  # the longest importable prefix, then attributes
+            try:
+                obj = importlib.import_module(".".join(parts[:i]))
+            except ModuleNotFoundError:
+                continue
+            for attr in parts[i:]:
+                assert hasattr(obj, attr), name
+                obj = getattr(obj, attr)
+            break
+        else:
+            raise AssertionError(name)
+
+
+def test_the_configuration_reference_lists_every_key_group_choice_and_sweep():
+    spec = importlib.util.spec_from_file_location("docs_hooks", DOCS / "scripts" / "hooks.py")
+    hooks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hooks)
+    page = (DOCS / "configuration.md").read_text()
+    assert hooks.BEGIN in page and hooks.END in page
+    text = hooks.config_reference()
+    for key in config.known_keys():
+        assert f"| `{key}` |" in text, key
+    for group in config.GROUPS:
+        for choice in config.group_choices(group):
+            assert f"| `{choice}`" in text, (group, choice)
+    from jaxnav import sweep
+
+    for name in sweep.sweep_names():
+        assert f"| `{name}` |" in text, name
+    assert "| `tune.method` |" in text and "| `calibrate.generations` |" in text
+
+
+def test_the_results_contract_lists_every_column_of_a_trial():
+    import jax
+
+    import jaxnav
+
+    params, static = jaxnav.paper_params(4, noise="paper")
+    results = jax.eval_shape(lambda p, k: jaxnav.simulate(p, k, static)[0],
+                             jaxnav.batch.broadcast(params, 2), jaxnav.trial_keys(0, range(2)))
+    page = (DOCS / "sweeps.md").read_text()
+    contract = page.split("## `results.parquet`", 1)[1].split("\n## ", 1)[0]
+    for column in results:
+        assert f"`{column}`" in contract, column
