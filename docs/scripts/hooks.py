@@ -38,13 +38,18 @@ def _short(value, width: int = 48) -> str:
 
 
 def _comment(path: Path) -> str:
-    """The leading comment block of a YAML file, without ``# @package`` lines."""
+    """The leading comment block of a YAML file, without ``# @package`` lines; for a file a
+    tool wrote (its header starts with the tool's command), which tool."""
     lines = []
     for line in path.read_text().splitlines():
         if not line.startswith("#"):
             break
         if not line.startswith("# @package"):
             lines.append(line.lstrip("#").strip())
+    if lines and lines[0].startswith("python -m "):
+        tool = lines[0].split()[2]
+        return (f"Written by python -m {tool}; the file's header holds the command, the fitted "
+                "values and their scores.")
     return " ".join(lines)
 
 
