@@ -115,23 +115,39 @@ class Constants(NamedTuple):
 
     Attributes:
         sin_a, cos_a: (3,) sines and cosines of the wheel angles;
-        decay: 1 - exp(-dt / motor_tau_s), the motor's exact one-step response.
+        decay: 1 - exp(-dt / motor_tau_s), the motor's exact one-step response;
+        inv_dt: 1 / dt [1/s]; kd_dt: the PID's kd / dt;
+        encoder: whether the robot counts encoder ticks (``counts_per_rev`` > 0);
+        per_count: wheel angle of one tick [rad] (2 pi without an encoder).
+
+    Divisions cost a CPU several multiplies each, so the substeps multiply by these.
     """
 
     sin_a: jax.Array
     cos_a: jax.Array
     decay: jax.Array
+    inv_dt: jax.Array
+    kd_dt: jax.Array
+    encoder: jax.Array
+    per_count: jax.Array
 
 
 def constants(p: RobotParams, dt: jax.Array) -> Constants:
     a = wheel_angles(p)
-    return Constants(jnp.sin(a), jnp.cos(a), 1.0 - jnp.exp(-dt / p.motor_tau_s))
+    encoder = p.counts_per_rev > 0
+    per_count = 2.0 * jnp.pi / jnp.where(encoder, p.counts_per_rev, 1.0)
+    return Constants(jnp.sin(a), jnp.cos(a), 1.0 - jnp.exp(-dt / p.motor_tau_s), 1.0 / dt,
+                     p.kd / dt, encoder, per_count)
 
 
 # The robot-rate loop works on columns: an (n, 3, ...) array as a tuple of three (n, ...)
 # arrays (x, y, theta or wheels 1-3), so that it never slices or re-stacks the short axis
 # of three at a substep. The public per-robot functions take (..., 3) and split the last axis.
 Cols = tuple[jax.Array, jax.Array, jax.Array]
+# Substeps unrolled in groups of this many: XLA then fuses across them (4.2 against 5.2 ms a
+# servo step at batch 2048 on one CPU core); unrolled all ten, its fusion recomputes shared
+# terms and runs a thousand times slower.
+UNROLL_SUBSTEPS = 5
 
 
 def _cols(a: jax.Array) -> Cols:
@@ -185,43 +201,42 @@ def init_wheels(shape: tuple[int, ...]) -> WheelState:
     return WheelState(z, z, z, z)
 
 
-def _encoder_speed(p: RobotParams, angle_old: jax.Array, angle_new: jax.Array,
-                   dt: jax.Array) -> jax.Array:
-    """Wheel speed estimated from encoder counts over one robot step [rad/s]."""
-    cpr = jnp.where(p.counts_per_rev > 0, p.counts_per_rev, 1.0)
-    per_count = 2.0 * jnp.pi / cpr
-    counts = jnp.floor(angle_new / per_count) - jnp.floor(angle_old / per_count)
-    return jnp.where(p.counts_per_rev > 0, counts * per_count, angle_new - angle_old) / dt
+def _ticks(k: Constants, angle: jax.Array) -> jax.Array:
+    """Encoder ticks counted at wheel angle ``angle`` [rad] (a float count)."""
+    return jnp.floor(angle / k.per_count)
 
 
-def _wheel_step(p: RobotParams, k: Constants, dt: jax.Array, speed, angle, integral, prev_err,
-                w_ref, w_est, w_max):
-    """PID, motor and encoder of one wheel column (each argument (..., 5); ``w_max`` the
-    motors' free speed [rad/s])."""
+def _wheel_step(k: Constants, p: RobotParams, dt: jax.Array, speed, angle, integral, prev_err,
+                ticks, w_ref, w_est, w_max):
+    """PID, motor and encoder of one wheel column (each argument (n, ...); ``ticks``: the
+    encoder's count at ``angle``; ``w_max`` the motors' free speed [rad/s])."""
     err = w_ref - w_est
     new_integral = integral + err * dt
-    u_raw = p.kp * err + p.ki * new_integral + p.kd * (err - prev_err) / dt
+    u_raw = p.kp * err + p.ki * new_integral + k.kd_dt * (err - prev_err)
     u = jnp.clip(u_raw, -1.0, 1.0)
-    # Anti-windup: hold the integrator while the voltage is saturated in the error's direction.
-    new_integral = jnp.where((u != u_raw) & (jnp.sign(err) == jnp.sign(u_raw)), integral,
+    # Anti-windup: hold the integrator while the voltage is saturated in the error's direction
+    # (saturated, u_raw is not zero).
+    new_integral = jnp.where((u != u_raw) & jnp.where(u_raw > 0, err > 0, err < 0), integral,
                              new_integral)
     # Exact discretisation of tau dw/dt = w_max u - w (stable for any dt).
     new_speed = speed + k.decay * (w_max * u - speed)
     mean_speed = 0.5 * (speed + new_speed)
     new_angle = angle + mean_speed * dt
-    w_est = _encoder_speed(p, angle, new_angle, dt)
-    return (new_speed, new_angle, new_integral, err), mean_speed, w_est
+    # The encoder's estimate: ticks counted over the step (the exact angle without one).
+    new_ticks = _ticks(k, new_angle)
+    w_est = jnp.where(k.encoder, (new_ticks - ticks) * k.per_count, new_angle - angle) * k.inv_dt
+    return (new_speed, new_angle, new_integral, err), mean_speed, w_est, new_ticks
 
 
 def _substep_cols(p: RobotParams, k: Constants, dt: jax.Array, pose: Cols, wheels: WheelState,
-                  w_ref: Cols, w_est: Cols, heading_cs: tuple[jax.Array, jax.Array],
+                  ticks: Cols, w_ref: Cols, w_est: Cols, heading_cs: tuple[jax.Array, jax.Array],
                   hw: Hardware | None = None, slip: Cols | None = None):
-    """:func:`robot_substep` on columns (``wheels`` holds a Cols per field; ``hw`` a Cols
-    per field, ``slip`` the body-velocity factors)."""
+    """:func:`robot_substep` on columns (``wheels`` holds a Cols per field; ``ticks`` each
+    wheel's encoder count; ``hw`` a Cols per field, ``slip`` the body-velocity factors)."""
     w_max = ([p.wheel_speed_max_rad_s] * 3 if hw is None
              else [p.wheel_speed_max_rad_s * c for c in hw.motor_scale])
-    out = [_wheel_step(p, k, dt, *(f[j] for f in wheels), w_ref[j], w_est[j], w_max[j])
-           for j in range(3)]
+    out = [_wheel_step(k, p, dt, *(f[j] for f in wheels), ticks[j], w_ref[j], w_est[j],
+                       w_max[j]) for j in range(3)]
     new_wheels = WheelState(*zip(*(o[0] for o in out), strict=True))
     vx, vy, om = _forward_cols(p, tuple(o[1] for o in out), k,
                                None if hw is None else hw.wheel_scale)
@@ -233,7 +248,8 @@ def _substep_cols(p: RobotParams, k: Constants, dt: jax.Array, pose: Cols, wheel
     c, s = _rotate(heading_cs, half_c, half_s)
     new_pose = (pose[0] + (c * vx - s * vy) * dt, pose[1] + (s * vx + c * vy) * dt,
                 pose[2] + om * dt)
-    return new_pose, new_wheels, tuple(o[2] for o in out), _rotate((c, s), half_c, half_s)
+    return (new_pose, new_wheels, tuple(o[3] for o in out), tuple(o[2] for o in out),
+            _rotate((c, s), half_c, half_s))
 
 
 def _rotate(cs: tuple[jax.Array, jax.Array], c: jax.Array, s: jax.Array
@@ -262,9 +278,10 @@ def robot_substep(
     k = constants(p, dt) if k is None else k
     if heading_cs is None:
         heading_cs = (jnp.cos(pose[..., 2]), jnp.sin(pose[..., 2]))
-    pose, wheels, w_est, cs = _substep_cols(
-        p, k, dt, _last_cols(pose), WheelState(*map(_last_cols, wheels)), _last_cols(w_ref),
-        _last_cols(w_est), heading_cs)
+    wheel_cols = WheelState(*map(_last_cols, wheels))
+    pose, wheels, _, w_est, cs = _substep_cols(
+        p, k, dt, _last_cols(pose), wheel_cols, tuple(_ticks(k, a) for a in wheel_cols.angle),
+        _last_cols(w_ref), _last_cols(w_est), heading_cs)
     out = [jnp.stack(c, axis=-1) for c in (pose, *wheels, w_est)]
     return out[0], WheelState(*out[1:5]), out[5], cs
 
@@ -292,11 +309,14 @@ def drive(
     slip_cols = None if slip is None else _cols(slip)
 
     def body(carry, _):
-        return _substep_cols(p, k, dt, *carry[:2], w_ref, *carry[2:], hw_cols, slip_cols), None
+        return _substep_cols(p, k, dt, *carry[:3], w_ref, *carry[3:], hw_cols, slip_cols), None
 
     x, y, theta = _cols(pose)
     sin, cos = sincos(theta)
-    carry = ((x, y, theta), WheelState(*map(_cols, wheels)), _cols(w_est), (cos, sin))
-    (pose, wheels, w_est, _), _ = jax.lax.scan(body, carry, None, length=substeps)
+    wheel_cols = WheelState(*map(_cols, wheels))
+    carry = ((x, y, theta), wheel_cols, tuple(_ticks(k, a) for a in wheel_cols.angle),
+             _cols(w_est), (cos, sin))
+    (pose, wheels, _, w_est, _), _ = jax.lax.scan(body, carry, None, length=substeps,
+                                                  unroll=min(UNROLL_SUBSTEPS, substeps))
     return (_stack((pose[0], pose[1], wrap(pose[2]))),
             WheelState(*map(_stack, wheels)), _stack(w_est))
