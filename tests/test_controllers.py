@@ -19,7 +19,9 @@ def test_saturated_laws_are_bang_bang_at_zero_band_and_clipped_proportional_abov
     s = rng.choice([-1.0, 0.0, 1.0], size=2000).astype(np.float32)
     z1, z2, z3, z4, z5 = z.T
     for band in (0.0, 0.1, 0.5):
-        v = np.asarray(navigation.command(_nav(1.0, band=band), jnp.asarray(z), jnp.asarray(s)))
+        # The layers take a trial's axes first, any batch last (jaxnav.lanes): z.T is (5, 2000).
+        v = np.asarray(navigation.command(_nav(1.0, band=band), jnp.asarray(z.T),
+                                          jnp.asarray(s))).T
         def shape(x, band=band):
             return np.sign(x) if band == 0 else np.clip(x / band, -1.0, 1.0)
 
@@ -28,9 +30,9 @@ def test_saturated_laws_are_bang_bang_at_zero_band_and_clipped_proportional_abov
         np.testing.assert_allclose(v[:, 2], 0.3 * shape((z4 - z5) - (z2 - z3)), atol=1e-6)
         inside = np.abs((z2 - z4) + (z3 - z5)) < band
         assert band == 0 or 0 < inside.sum() < len(inside)  # both regimes exercised
-    paper = navigation.command(_nav(1.0), jnp.asarray(z), jnp.asarray(s))
+    paper = navigation.command(_nav(1.0), jnp.asarray(z.T), jnp.asarray(s))
     assert np.array_equal(np.asarray(paper), np.asarray(navigation.command(
-        _nav(1.0, band=0.0), jnp.asarray(z), jnp.asarray(s))))
+        _nav(1.0, band=0.0), jnp.asarray(z.T), jnp.asarray(s))))
 
 
 def _filter_numpy(z, tau):
@@ -88,11 +90,11 @@ def test_slow_switching_against_the_rule_written_out(hysteresis, dwell_s):
     for k in range(len(z)):
         s, pending = supervisor.switch(p, s, pending, jnp.asarray(z[k]), DT, jnp.bool_(k == 0))
         got.append(float(s))
-    on = np.asarray(supervisor.criterion(jnp.asarray(z), 1.0, margin))
-    off = np.asarray(supervisor.criterion(jnp.asarray(z), 1.0, margin - hysteresis))
+    on = np.asarray(supervisor.criterion(jnp.asarray(z.T), 1.0, margin))
+    off = np.asarray(supervisor.criterion(jnp.asarray(z.T), 1.0, margin - hysteresis))
     want = _machine_python(on, off, -1.0, round(dwell_s / DT))
     np.testing.assert_array_equal(np.array(got), want)
-    paper = np.asarray(supervisor.next_state(jnp.asarray(z), 1.0, margin, -1.0))
+    paper = np.asarray(supervisor.next_state(jnp.asarray(z.T), 1.0, margin, -1.0))
     switches = np.count_nonzero(np.diff(want))
     if hysteresis == dwell_s == 0:
         np.testing.assert_array_equal(want, paper)  # the paper's memoryless machine
@@ -107,7 +109,7 @@ def test_size_law_against_numpy():
     s = rng.choice([-1.0, 1.0], 3000).astype(np.float32)
     for d in (1.0, -1.0):
         p = _nav(d, size_rate_m_s=0.05, size_contrast=0.15, size_min_m=0.3, size_max_m=1.0)
-        got = np.asarray(navigation.next_size(p, jnp.asarray(size), jnp.asarray(z),
+        got = np.asarray(navigation.next_size(p, jnp.asarray(size), jnp.asarray(z.T),
                                               jnp.asarray(s), DT))
         c = d * (z[:, 0] - 0.5 * (z[:, 1] + z[:, 2]))
         step = DT * 0.05
@@ -120,7 +122,7 @@ def test_size_law_against_numpy():
         assert np.all(np.abs(got - size) <= step * (1 + 1e-5))
         outside = (s == 1.0) & ((size < 0.3 - step) | (size > 1.0 + step))
         assert outside.any() and np.all(np.abs(got - size)[outside] >= step * (1 - 1e-5))
-    frozen = navigation.next_size(_nav(1.0), jnp.asarray(size), jnp.asarray(z),
+    frozen = navigation.next_size(_nav(1.0), jnp.asarray(size), jnp.asarray(z.T),
                                   jnp.ones(3000), DT)
     assert np.array_equal(np.asarray(frozen), size)  # rate 0: the paper's constant size
 

@@ -13,7 +13,7 @@ import pytest
 import test_cluster
 from test_cluster import ang_diff
 
-from jaxnav import batch, cluster, config, field, navigation, scenario
+from jaxnav import batch, cluster, config, field, lanes, navigation, scenario
 from jaxnav.config import ConfigError
 
 T = cluster.TRIAD
@@ -64,7 +64,9 @@ def f32(a):
     return jnp.asarray(a, jnp.float32)
 
 
-_forward, _inverse = jax.jit(T.forward), jax.jit(T.inverse)
+# The formation's kinematics in the engine's layout (a trial's axes first, any batch last),
+# seen with the batch first as the tests' arrays are.
+_forward, _inverse = jax.jit(cluster.triad_forward), jax.jit(cluster.triad_inverse)
 
 
 def test_triad_forward_and_inverse_against_the_hand_placement():
@@ -106,7 +108,8 @@ def test_triad_jacobian_times_inverse_jacobian_is_identity():
 
 
 GAINS = cluster.ClusterGains(np.float32(0.7), np.float32(1.3), np.float32(0.9))
-_rr = jax.jit(lambda R, v, s: cluster.resolved_rate(R, v, s, GAINS, T))
+_rr = jax.jit(jax.vmap(lambda R, v, s: cluster.resolved_rate(R, v, s, GAINS, T),
+                      in_axes=(0, 0, None)))
 
 
 def perfect(rng, k, size):
@@ -164,11 +167,12 @@ def test_plane_gradient_is_least_squares(n):
     xy = rng.uniform(-1, 1, (200, n, 2))
     a, b, c = rng.normal(size=(3, 200))
     z_lin = a[:, None] * xy[..., 0] + b[:, None] * xy[..., 1] + c[:, None]
-    g, z_mean = navigation.plane_gradient(f32(xy), f32(z_lin))
+    g, z_mean = lanes.from_lanes(navigation.plane_gradient(*lanes.to_lanes((f32(xy),
+                                                                             f32(z_lin)))))
     np.testing.assert_allclose(np.asarray(g), np.stack([a, b], -1), rtol=1e-3, atol=1e-3)
     np.testing.assert_allclose(np.asarray(z_mean), z_lin.mean(-1), atol=1e-5)
     z = z_lin + rng.normal(size=z_lin.shape)
-    g, _ = navigation.plane_gradient(f32(xy), f32(z))
+    g, _ = lanes.from_lanes(navigation.plane_gradient(*lanes.to_lanes((f32(xy), f32(z)))))
     want = [np.linalg.lstsq(np.c_[x, np.ones(n)], zz, rcond=None)[0][:2]
             for x, zz in zip(xy, z, strict=True)]
     np.testing.assert_allclose(np.asarray(g), want, rtol=1e-3, atol=1e-3)
@@ -177,6 +181,12 @@ def test_plane_gradient_is_least_squares(n):
 def _nav(**given):
     zero = {k: 0.0 for k in navigation.NavParams._fields}
     return navigation.NavParams(**{**zero, **{k: jnp.float32(v) for k, v in given.items()}})
+
+
+def _plane_command(nav, xy, z, theta, size):
+    """:func:`navigation.plane_command` of a batch given batch first, (batch, 3)."""
+    return np.asarray(lanes.from_lanes(navigation.plane_command(
+        nav, *lanes.to_lanes((f32(xy), f32(z), f32(theta))), f32(size))))
 
 
 def _world(cmd, theta_c):
@@ -197,13 +207,13 @@ def test_extremum_law_climbs_or_descends_the_gradient():
     g_hat = np.array([0.6, -0.8])
     for d in (1.0, -1.0):
         nav = _nav(v_x=0.1, direction=d, primitive=navigation.EXTREMUM)
-        cmd = np.asarray(navigation.plane_command(nav, f32(xy), f32(z), f32(theta), f32(0.5)))
+        cmd = _plane_command(nav, xy, z, theta, 0.5)
         want = np.broadcast_to(d * 0.1 * g_hat, (50, 2))
         np.testing.assert_allclose(_world(cmd, theta), want, atol=1e-5)
         np.testing.assert_allclose(cmd[:, 2], 0.0)
     # Inside the band the speed is proportional: |g| size / band = 0.25 / 0.5 of v_x.
     nav = _nav(v_x=0.1, direction=1.0, band=0.5, primitive=navigation.EXTREMUM)
-    cmd = np.asarray(navigation.plane_command(nav, f32(xy), f32(z), f32(theta), f32(0.5)))
+    cmd = _plane_command(nav, xy, z, theta, 0.5)
     np.testing.assert_allclose(np.linalg.norm(_world(cmd, theta), axis=-1), 0.05, atol=1e-5)
 
 
@@ -215,15 +225,14 @@ def test_contour_law_follows_the_level_and_corrects_across_it():
     # (a band: bang-bang would correct at full speed on either side of a rounding error)
     nav = _nav(v_x=0.1, v_y=0.05, direction=1.0, band=0.1, primitive=navigation.CONTOUR)
     on = nav._replace(level=jnp.asarray(z_mean, jnp.float32))
-    v = _world(np.asarray(navigation.plane_command(on, f32(xy), f32(z), f32(theta), f32(0.5))),
-               theta)
+    v = _world(_plane_command(on, xy, z, theta, 0.5), theta)
     # On the level: along the level set only, heading -x, which keeps the higher side (+y)
     # on the right.
     np.testing.assert_allclose(v[:, 1], 0.0, atol=1e-4)
     np.testing.assert_allclose(v[:, 0], -0.1, atol=1e-4)
     # Below the level it also climbs towards it at v_y; direction -1 reverses the travel.
     low = nav._replace(level=jnp.float32(z_mean.max() + 1), direction=jnp.float32(-1.0))
-    below = np.asarray(navigation.plane_command(low, f32(xy), f32(z), f32(theta), f32(0.5)))
+    below = _plane_command(low, xy, z, theta, 0.5)
     np.testing.assert_allclose(_world(below, theta), np.broadcast_to([0.1, 0.05], (50, 2)),
                                atol=1e-4)
 
