@@ -1,4 +1,5 @@
-"""The benchmark: ``python -m jaxnav.bench [--json FILE] [--batches ...] [--steps N] [--ops]``.
+"""The benchmark: ``python -m jaxnav.bench [--json FILE] [--batches ...] [--steps N] [--ops]
+[--layers BATCH]``.
 
 Runs the engine on the default scenario (exp 4, the paper's effects, 120 s at 10 Hz, robots at
 their normal rate) at several batch sizes, sharded across all local devices as a sweep runs,
@@ -6,7 +7,8 @@ and prints for each: cluster-steps per second after compilation (one cluster-ste
 step of one five-robot trial, everything included), compile time and peak memory. Then the
 same model as a plain NumPy loop over trials and steps (:mod:`jaxnav.numpy_loop`) on a few
 trials, and the ratio. ``--ops`` adds the per-element cost of the XLA functions the step
-leans on, next to the forms in :mod:`jaxnav.angles`.
+leans on, next to the forms in :mod:`jaxnav.angles`; ``--layers BATCH`` the time of each
+layer's function alone in a servo step (the profile of where the time goes).
 """
 
 from __future__ import annotations
@@ -109,6 +111,60 @@ def ops(n: int = 1 << 16, reps: int = 200) -> dict[str, float]:
     return out
 
 
+def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, float]:
+    """ms per servo step of each layer's function alone, compiled for the first device on a batch
+    of ``batch_size`` trials in the lanes layout (:mod:`jaxnav.lanes`), at the trials' start
+    states; beside them the whole step. Best of five rounds of ``reps`` calls."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxnav import batch, cluster, field, lanes, network, omnidrive, rollout, sensing
+
+    grid = jax.tree.map(jnp.asarray, batch.broadcast(params, batch_size))
+    keys = batch.trial_keys(0, np.arange(batch_size))
+    start = jax.jit(jax.vmap(lambda p, k: rollout.init(p, k, static)))(grid, keys)
+    p, st = lanes.to_lanes((grid, start))
+    noise = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
+    step_key = jax.jit(lambda k, t: lanes.keyed(jax.random.fold_in, k, t))(noise, st.t)
+    draws = rollout.StepDraws.of(step_key, static.cluster.n_robots, static.testbed)
+    v = jnp.zeros((3, batch_size))
+    # Each case gets the arrays as arguments: closed over, they would be constants that XLA
+    # folds away.
+    cases = {
+        "whole step": lambda p, st, d, k: rollout.step(p, st, k, static)[0],
+        "field: value and centerline search": lambda p, st, d, k: field.value_and_projection_at(
+            p.field, st.pose[:, 0], st.pose[:, 1]),
+        "sensing: reading (banding, grey, noise)": lambda p, st, d, k: sensing.read(
+            p.field, p.noise, st.band, st.pose[:, 0], st.pose[:, :2], d.sense),
+        "random numbers: step key": lambda p, st, d, k: lanes.keyed(
+            jax.random.fold_in, noise, st.t),
+        "random numbers: the step's draws": lambda p, st, d, k: rollout.StepDraws.of(
+            k, static.cluster.n_robots, static.testbed),
+        "cluster: resolved rate": lambda p, st, d, k: cluster.resolved_rate(
+            st.pose, v + st.t, p.cluster_size, p.gains, static.cluster),
+        "link: send and deliver": lambda p, st, d, k: network.send(
+            p.noise, st.link, st.pose, st.t, static.dt_s, d.drop, d.jitter),
+        "robots: the substeps of a servo step": lambda p, st, d, k: omnidrive.drive(
+            p.robot, st.pose, st.wheels, st.w_est, 0.1 * st.pose, jnp.float32(static.dt_s),
+            static.substeps),
+    }
+    args = (p, st, draws, step_key)
+    out = {}
+    for name, fn in cases.items():
+        f = jax.jit(fn)
+        jax.block_until_ready(f(*args))
+        best = np.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                res = f(*args)
+            jax.block_until_ready(res)
+            best = min(best, (time.perf_counter() - t0) / reps)
+        out[name] = best * 1e3
+        print(f"  {name:40s} {out[name]:7.3f} ms", flush=True)
+    return out
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value <= 0:
@@ -129,6 +185,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--numpy-trials", type=_positive, default=2)
     parser.add_argument("--numpy-steps", type=_positive, default=100)
     parser.add_argument("--ops", action="store_true", help="also time single XLA operations")
+    parser.add_argument("--layers", type=_positive, metavar="BATCH", default=None,
+                        help="also time each layer's function alone at this batch, one device")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of the scenario")
     args = parser.parse_args(argv)
 
@@ -164,6 +222,9 @@ def main(argv: list[str] | None = None) -> dict:
         "speedup_vs_numpy": best / np_rate if np_rate else None,
         "devices": devices,
     }
+    if args.layers:
+        print(f"each layer alone, one device, batch {args.layers} (ms per servo step):")
+        report["layers_ms_per_step"] = layers(eng["params"], eng["static"], args.layers)
     if args.ops:
         print("single operations:")
         report["ops_ns_per_element"] = ops()
