@@ -19,6 +19,10 @@ phi3)``: the centroid, the heading from the centroid to robot 1 (the nose), the 
 p = |r2 - r1| and q = |r3 - r1|, the angle beta at robot 1 from robot 2 to robot 3, and the
 headings. Robot 2 is back-left of the nose, robot 3 back-right; the setpoint is the
 equilateral triangle p = q = cluster_size, beta = pi/3.
+
+The functions are written in the lanes layout of :mod:`jaxnav.lanes` (a trial's axes first,
+any batch axes last: R (5, 3, ...), C (15, ...)); :func:`forward`, :func:`inverse` and the
+centres are also given with leading batch axes, as documented above.
 """
 
 from __future__ import annotations
@@ -124,31 +128,31 @@ def _centroid(R: jax.Array) -> jax.Array:
 # trial).
 
 
-@lanes.view(2, out_ndims=1)
+@lanes.view(2, out_ndim=1)
 def forward(R: jax.Array) -> jax.Array:
     """Forward kinematics, eqs. 8-22: robot poses (..., 5, 3) -> cluster vector (..., 15)."""
     return _forward(R)
 
 
-@lanes.view(1, out_ndims=2)
+@lanes.view(1, out_ndim=2)
 def inverse(C: jax.Array) -> jax.Array:
     """Closed-form inverse kinematics: cluster vector (..., 15) -> robot poses (..., 5, 3)."""
     return _inverse(C)
 
 
-@lanes.view(2, out_ndims=1)
+@lanes.view(2, out_ndim=1)
 def triad_forward(R: jax.Array) -> jax.Array:
     """Three-robot forward kinematics: poses (..., 3, 3) -> cluster vector (..., 9)."""
     return _triad_forward(R)
 
 
-@lanes.view(1, out_ndims=2)
+@lanes.view(1, out_ndim=2)
 def triad_inverse(C: jax.Array) -> jax.Array:
     """Three-robot inverse kinematics: cluster vector (..., 9) -> poses (..., 3, 3)."""
     return _triad_inverse(C)
 
 
-@lanes.view(2, out_ndims=1)
+@lanes.view(2, out_ndim=1)
 def differential_centre(R: jax.Array) -> jax.Array:
     """(..., 2) centre of robots 2-5 [m], from poses (..., 5, 3): where eq. 3 balances the
     longitudinal differentials.
@@ -159,7 +163,7 @@ def differential_centre(R: jax.Array) -> jax.Array:
     return _differential_centre(R)
 
 
-@lanes.view(2, out_ndims=1)
+@lanes.view(2, out_ndim=1)
 def centroid(R: jax.Array) -> jax.Array:
     """(..., 2) centroid of all robots [m], from poses (..., n, 3)."""
     return _centroid(R)

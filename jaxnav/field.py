@@ -29,7 +29,9 @@ to the centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3`` and
 printed formula's ``x_s y`` is read as ``y_s y`` (see DESIGN.md); Table 9 gives no ``y_nl``.
 
 Every coefficient is an array leaf of :class:`FieldParams`, so fields can be swept and
-``vmap``-ed like any other parameter. Positions are in metres, shape ``(..., 2)``.
+``vmap``-ed like any other parameter. Positions are in metres, shape ``(..., 2)``; the
+engine's step calls the ``*_at`` forms with x and y apart and the field's leaves carrying the
+batch axes last (:mod:`jaxnav.lanes`).
 """
 
 from __future__ import annotations

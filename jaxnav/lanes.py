@@ -36,29 +36,19 @@ def from_lanes(tree, n_batch: int = 1):
     return jax.tree.map(move, tree)
 
 
-def view(*struct_ndims: int, out_ndims: int | tuple[int, ...] = 0):
+def view(*struct_ndims: int, out_ndim: int = 0):
     """Decorator: a function of the lanes layout as one of leading batch axes.
 
     ``struct_ndims[i]`` is the trial's own rank of array argument i (2 for poses (n, 3)),
-    ``out_ndims`` that of each output. Arguments beyond ``struct_ndims`` (parameters of one
-    field or robot) pass unchanged; an argument of exactly its own rank (one trial) is not
+    ``out_ndim`` that of the output. An argument of exactly its own rank (one trial) is not
     moved at all.
     """
     def wrap(fn):
         @functools.wraps(fn)
-        def viewed(*args, **kwargs):
-            arrays = [jnp.asarray(a) for a in args[:len(struct_ndims)]]
-            n = max(a.ndim - k for a, k in zip(arrays, struct_ndims, strict=True))
-            if n == 0:
-                return fn(*arrays, *args[len(struct_ndims):], **kwargs)
-            moved = [to_lanes(a, a.ndim - k) if a.ndim > k else a
-                     for a, k in zip(arrays, struct_ndims, strict=True)]
-            out = fn(*moved, *args[len(struct_ndims):], **kwargs)
-            if isinstance(out, tuple):
-                dims = out_ndims if isinstance(out_ndims, tuple) else (out_ndims,) * len(out)
-                return tuple(from_lanes(o, o.ndim - d) if o.ndim > d else o
-                             for o, d in zip(out, dims, strict=True))
-            return from_lanes(out, out.ndim - out_ndims) if out.ndim > out_ndims else out
+        def viewed(*arrays):
+            arrays = [jnp.asarray(a) for a in arrays]
+            out = fn(*(to_lanes(a, a.ndim - k) for a, k in zip(arrays, struct_ndims, strict=True)))
+            return from_lanes(out, out.ndim - out_ndim)
         return viewed
     return wrap
 

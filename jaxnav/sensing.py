@@ -70,7 +70,7 @@ class NoiseParams(NamedTuple):
 
 class Banding(NamedTuple):
     """Print banding of one trial as the sensor sees it:
-    ``amp sum_k seen_k cos(k_k y + phase_k)``, each (K,)."""
+    ``amp sum_k seen_k cos(k_k y + phase_k)``, each (K, ...) (any batch axes last)."""
 
     wavenumber: jax.Array  # [rad / m]
     phase: jax.Array  # [rad]
