@@ -124,11 +124,16 @@ def make_all(run_dir: str | Path, table: pd.DataFrame | None = None,
 
 
 def main(argv: list[str] | None = None) -> None:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        raise SystemExit("usage: python -m analysis.sensitivity RUN_DIR")
-    written = make_all(argv[0])
-    print(f"{len(written)} files in {Path(argv[0]) / 'figures'}")
+    from jaxnav import cli, sweep
+
+    parser = cli.ArgumentParser(prog="python -m analysis.sensitivity",
+                                description=__doc__.split("\n\n")[0])
+    parser.add_argument("run_dir", help="a finished run of python -m jaxnav.sensitivity")
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    with sweep.cli_errors("analysis.sensitivity"):
+        out = cli.run_dir(args.run_dir)
+        written = make_all(out)
+    print(f"{len(written)} files in {out / 'figures'}")
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ runs and reuses the others' outputs; ``--tables`` reruns none.
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import shutil
@@ -173,18 +172,21 @@ def tables() -> None:
                         ROOT / "docs" / "figures" / f"tune_history_{name}.png")
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    from jaxnav import cli
+
+    ap = cli.ArgumentParser(prog="python -m analysis.tuning_docs",
+                            description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="comma-separated runs to redo, among " + ", ".join(RUNS))
     ap.add_argument("--tables", action="store_true", help="rerun nothing, rewrite the tables")
     ap.add_argument("--confirm", action="store_true",
                     help="rerun no tuning; check every run's result on fresh trials again")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     names = args.only.split(",") if args.only else list(RUNS)
     names = [] if args.tables or args.confirm else names
     for n in names:
         if n not in RUNS:
-            raise SystemExit(f"--only {n}: not a documented run; one of {', '.join(RUNS)}")
+            ap.error(f"--only {n}: not a documented run; one of {', '.join(RUNS)}")
         print(f"tuning_docs: {n}: python -m jaxnav.tune {' '.join(RUNS[n][1])}", flush=True)
         run(n)
     if names and not args.only:  # everything again: the start's fresh trials too

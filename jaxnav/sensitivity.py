@@ -43,8 +43,8 @@ import pandas as pd
 import yaml
 from scipy import stats as sps
 
+from jaxnav import cli, sweep
 from jaxnav import design as design_mod
-from jaxnav import sweep
 from jaxnav.config import ConfigError
 
 log = logging.getLogger("jaxnav.sensitivity")
@@ -396,19 +396,36 @@ def run(argv: list[str], progress: bool = False) -> tuple[Path, pd.DataFrame]:
     return out, table
 
 
+def help_text(argv: list[str]) -> str:
+    """``--help``: usage, what the command does, its own keys and the outputs."""
+    outputs = "\n".join(f"  {name:18s} {o.label}" for name, o in OUTPUTS.items())
+    return "\n".join([
+        "usage: python -m jaxnav.sensitivity [overrides] [outputs=a,b] [replicates=R] "
+        "[analyze=DIR]", "", __doc__.split("\n\n")[1].strip(), "",
+        "the command's own keys:",
+        "  outputs=a,b       the outputs to analyse (default: all of them)",
+        f"  replicates=R      trial-resampling replicates for the intervals (default "
+        f"{DEFAULT_REPLICATES}; 0: none)",
+        "  analyze=DIR       compute the indices again from a finished run, run nothing", "",
+        "outputs:", outputs, "",
+        "the sweep's keys, designs and ranges: python -m jaxnav.sweep --help", ""])
+
+
 def main(argv: list[str] | None = None) -> None:
-    sweep.use_all_cpu_cores()
-    sweep.use_compilation_cache()
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
     signal.signal(signal.SIGTERM, sweep._interrupt)
     argv = sys.argv[1:] if argv is None else argv
     try:
-        with sweep.cli_errors("jaxnav.sensitivity"):
-            out, table = run(argv, progress=True)
+        res = cli.tool_main("jaxnav.sensitivity", argv, help_text,
+                            lambda a: sweep.composed_configs(split_args(a)[0]),
+                            lambda a: run(a, progress=True))
     except KeyboardInterrupt:
         print("\njaxnav.sensitivity: interrupted; finished chunks are kept: run the same "
               "command again (or with resume=DIR) to finish", file=sys.stderr)
         sys.exit(130)
+    if res is None:  # a flag (--help, --cfg job, --info) answered
+        return
+    out, table = res
     if table is not None:
         main_cols = [c for c in ("output", "parameter", "S1", "S1_lo", "S1_hi", "ST", "ST_lo",
                                  "ST_hi", "mu_star", "mu_star_lo", "mu_star_hi", "sigma",

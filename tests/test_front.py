@@ -105,7 +105,8 @@ def test_a_users_field_and_sweep_from_config_dir(user_dir):
 
 MAINS = ["jaxnav.sweep", "jaxnav.tune", "jaxnav.merge", "jaxnav.bench", "analysis.figures",
          "analysis.tables", "analysis.paper", "analysis.compare", "analysis.animate",
-         "jaxnav.calibrate", "analysis.calibration_docs"]
+         "jaxnav.calibrate", "analysis.calibration_docs", "jaxnav.sensitivity",
+         "analysis.sensitivity", "analysis.tuning_docs"]
 
 
 def _main(module):
