@@ -265,7 +265,7 @@ def _stops(p: Params, m: metrics.Metrics) -> jax.Array:
 
 
 def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[State, Record]:
-    """Advance one trial by one servo step.
+    """Advance one trial, or a batch of them, by one servo step.
 
     Arguments:
         params: trial parameters; state: trial state at step ``state.t``;
