@@ -585,7 +585,9 @@ def value(p: FieldParams, xy: jax.Array) -> jax.Array:
 
 def centerline_distance(p: FieldParams, xy: jax.Array) -> jax.Array:
     """Shortest distance [m] from ``xy`` (..., 2) [m] to the feature's centerline."""
-    return value_and_projection(p, xy)[1]
+    x, y = xy[..., 0], xy[..., 1]
+    return _by_kind(p, {KIND_PAPER: lambda: jnp.sqrt(_project(p, x / p.scale_m, y / p.scale_m)[0])
+                        * p.scale_m, **_line_kinds(p, lambda: _project_polyline(p, x, y)[0])})
 
 
 def value_and_projection(p: FieldParams, xy: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
