@@ -19,7 +19,7 @@ import pandas as pd
 
 from analysis import figures, style
 from jaxnav import cli, sweep
-from jaxnav.config import ConfigError
+from jaxnav.engine.config import ConfigError
 
 FORMATS = ("mp4", "gif")
 SIZE_IN = (5.0, 5.4)  # at MP4_DPI: an even number of pixels each way, as H.264 needs

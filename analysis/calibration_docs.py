@@ -23,7 +23,8 @@ import numpy as np
 import pandas as pd
 
 from analysis import paper
-from jaxnav import calibrate, config, sweep
+from jaxnav import calibrate, sweep
+from jaxnav.engine import config
 
 FIT = ["noise.sensor_sigma", "noise.banding_sigma", "noise.footprint_m", "noise.latency_s",
        "noise.latency_jitter_s", "noise.dropout_prob", "noise.tracking_delay_s",

@@ -17,7 +17,7 @@ import pandas as pd
 
 from analysis.paper import PAPER_VALUES, paper_values
 from jaxnav import cli, sweep
-from jaxnav.config import ConfigError
+from jaxnav.engine.config import ConfigError
 
 __all__ = ["PAPER_VALUES", "comparison", "main", "paper_values"]
 D_COLS = ["rms_d2_mean_m", "rms_d3_mean_m", "rms_d4_mean_m", "rms_d5_mean_m"]

@@ -16,7 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 from PIL import Image
 
-from jaxnav import config, field
+from jaxnav.engine import config
+from jaxnav.model import field
 
 OUT = config.CONF_DIR / "field" / "images"
 N_PX = 128

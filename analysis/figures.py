@@ -27,7 +27,9 @@ import numpy as np
 import pandas as pd
 
 from analysis import style
-from jaxnav import cli, cluster, config, field, navigation, sweep
+from jaxnav import cli, sweep
+from jaxnav.engine import config
+from jaxnav.model import cluster, field, navigation
 
 MAX_POINTS = 12  # grid points that get per-trial figures
 MA_SAMPLES = 50  # Fig. 16's moving average

@@ -33,7 +33,7 @@ from scipy import stats as sps
 
 from analysis.tables import escape
 from jaxnav import cli, sweep
-from jaxnav.config import ConfigError
+from jaxnav.engine.config import ConfigError
 
 PAPER_VALUES = Path(__file__).with_name("paper_values.yaml")
 EXPERIMENTS = ("exp1", "exp2", "exp3", "exp4")

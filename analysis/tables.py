@@ -127,7 +127,7 @@ def to_latex(summary: pd.DataFrame, columns: list[str] | None = None, *,
 
 def main(argv: list[str] | None = None) -> None:
     from jaxnav import cli, sweep
-    from jaxnav.config import ConfigError
+    from jaxnav.engine.config import ConfigError
 
     parser = cli.ArgumentParser(
         prog="python -m analysis.tables",

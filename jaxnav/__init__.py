@@ -1,29 +1,33 @@
 """jaxnav: multirobot adaptive navigation (McDonald, Kitts & Neumann, IEEE Access 2019) in JAX.
 
-The modules follow the paper's Fig. 1, field to robots:
-``field`` -> ``sensing`` -> ``supervisor`` -> ``navigation`` -> ``cluster`` -> ``network``
--> ``omnidrive``; ``rollout`` is the time loop, ``metrics`` its online accumulators,
-``scenario`` the start poses and goals, ``batch`` the vmapped batch, ``config`` the Hydra
-configuration.
+The package has three parts:
+
+- :mod:`jaxnav.model`: the paper's layers, field to robots, and the time step (pure JAX);
+- :mod:`jaxnav.engine`: configuration, batches, designs, summaries and launchers that run
+  the model at scale;
+- the commands at the top: ``sweep``, ``merge``, ``tune``, ``calibrate``, ``sensitivity``,
+  ``bench``, with ``cli`` (what they share) and ``numpy_loop`` (the NumPy oracle).
+
+Each module of the first two parts is also importable by its short name
+(``jaxnav.field`` is ``jaxnav.model.field``), the paths the documentation has always used.
 """
 
-from jaxnav import (
-    batch,
-    cluster,
-    config,
-    field,
-    metrics,
-    navigation,
-    network,
-    omnidrive,
-    rollout,
-    scenario,
-    sensing,
-    supervisor,
-)
-from jaxnav.batch import simulate, trial_keys
-from jaxnav.config import paper_params
-from jaxnav.rollout import Params, State, Static, init, step
+import importlib
+import sys
+
+from jaxnav.engine.batch import simulate, trial_keys
+from jaxnav.engine.config import paper_params
+from jaxnav.model.rollout import Params, State, Static, init, step
+
+_MODEL = ("angles", "cluster", "field", "lanes", "metrics", "navigation", "network",
+          "omnidrive", "randoms", "rollout", "scenario", "sensing", "smooth", "supervisor")
+_ENGINE = ("batch", "config", "design", "launch", "population", "stats")
+# Short names for the modules of the two parts: ``import jaxnav.field`` and ``from jaxnav
+# import field`` give the module itself, not a copy.
+for _name in _MODEL + _ENGINE:
+    _part = "model" if _name in _MODEL else "engine"
+    sys.modules[f"{__name__}.{_name}"] = globals()[_name] = importlib.import_module(
+        f"{__name__}.{_part}.{_name}")
 
 __version__ = "0.1.0"
 

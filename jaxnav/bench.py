@@ -36,7 +36,8 @@ def engine(batches: list[int], n_steps: int | None, overrides: list[str]) -> dic
     """Cluster-steps/s, compile time and peak memory of the engine at each batch size."""
     import jax
 
-    from jaxnav import batch, config, sweep
+    from jaxnav import sweep
+    from jaxnav.engine import batch, config
 
     cfg = config.compose(overrides)
     params, static = config.build(cfg)
@@ -68,7 +69,9 @@ def numpy_baseline(params, static, n_trials: int, n_steps: int) -> float:
     """Cluster-steps/s of the plain NumPy loop on ``n_trials`` trials of ``n_steps`` steps."""
     import jax
 
-    from jaxnav import batch, numpy_loop, rollout
+    from jaxnav import numpy_loop
+    from jaxnav.engine import batch
+    from jaxnav.model import rollout
 
     keys = batch.trial_keys(0, np.arange(n_trials))
     np_params = numpy_loop.params_from(params, static)
@@ -85,7 +88,7 @@ def ops(n: int = 1 << 16, reps: int = 200) -> dict[str, float]:
     import jax
     import jax.numpy as jnp
 
-    from jaxnav import angles
+    from jaxnav.model import angles
 
     x = jax.random.uniform(jax.random.key(0), (n,), minval=0.1, maxval=0.9)
     cases = {
@@ -118,7 +121,8 @@ def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, 
     import jax
     import jax.numpy as jnp
 
-    from jaxnav import batch, cluster, field, lanes, network, omnidrive, rollout, sensing
+    from jaxnav.engine import batch
+    from jaxnav.model import cluster, field, lanes, network, omnidrive, rollout, sensing
 
     grid = jax.tree.map(jnp.asarray, batch.broadcast(params, batch_size))
     keys = batch.trial_keys(0, np.arange(batch_size))

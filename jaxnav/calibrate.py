@@ -57,8 +57,9 @@ from omegaconf import DictConfig, OmegaConf
 from scipy import stats as sps
 
 from analysis import paper
-from jaxnav import batch, cli, config, population, sweep
-from jaxnav.config import Allowed, ConfigError, _param
+from jaxnav import cli, sweep
+from jaxnav.engine import batch, config, population
+from jaxnav.engine.config import Allowed, ConfigError, _param
 
 log = logging.getLogger("jaxnav.calibrate")
 

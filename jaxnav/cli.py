@@ -18,8 +18,8 @@ import json
 import textwrap
 from pathlib import Path
 
-from jaxnav import config
-from jaxnav.config import ConfigError
+from jaxnav.engine import config
+from jaxnav.engine.config import ConfigError
 
 MULTIRUN = ("-m", "--multirun")
 HELP = ("-h", "--help", "--hydra-help")

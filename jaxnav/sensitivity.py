@@ -44,8 +44,8 @@ import yaml
 from scipy import stats as sps
 
 from jaxnav import cli, sweep
-from jaxnav import design as design_mod
-from jaxnav.config import ConfigError
+from jaxnav.engine import design as design_mod
+from jaxnav.engine.config import ConfigError
 
 log = logging.getLogger("jaxnav.sensitivity")
 KEYS = ("outputs", "replicates", "analyze")  # this command's own keys

@@ -37,8 +37,10 @@ import yaml
 from jax.sharding import SingleDeviceSharding
 from omegaconf import OmegaConf
 
-from jaxnav import batch, cli, cluster, config, design, rollout, stats
-from jaxnav.config import ConfigError
+from jaxnav import cli
+from jaxnav.engine import batch, config, design, stats
+from jaxnav.engine.config import ConfigError
+from jaxnav.model import cluster, rollout
 
 SWEEPS_DIR = config.SWEEPS_DIR
 # Trials per device in a chunk come in whole multiples of LANES: XLA's CPU code for other
@@ -308,7 +310,7 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
     out = _out_dir(out_dir or plan.resume or plan.run_dir)
     launching = shard is None and (int(cfg0.shards) > 1 or plan.launcher)
     if launching:
-        from jaxnav import launch
+        from jaxnav.engine import launch
 
         launcher = launch.configure(plan.hydra, out)  # a bad launcher is bad input too
     logs = _log_dir(out, shard)

@@ -86,9 +86,11 @@ import yaml
 from omegaconf import OmegaConf
 from statsmodels.stats.contingency_tables import mcnemar
 
-from jaxnav import batch, cli, cluster, config, population, rollout, stats, sweep
-from jaxnav.config import Allowed, ConfigError, _param
-from jaxnav.rollout import Params
+from jaxnav import cli, sweep
+from jaxnav.engine import batch, config, population, stats
+from jaxnav.engine.config import Allowed, ConfigError, _param
+from jaxnav.model import cluster, rollout
+from jaxnav.model.rollout import Params
 
 log = logging.getLogger("jaxnav.tune")
 log.setLevel(logging.INFO)

@@ -2,7 +2,7 @@
 
 import jax
 
-from jaxnav import rollout
+from jaxnav.model import rollout
 
 
 def states_and_records(params, key, static):

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import angles
+from jaxnav.model import angles
 
 
 def _points():

@@ -10,8 +10,9 @@ import pytest
 import yaml
 from scipy import stats as sps
 
-from jaxnav import calibrate, config, sweep
-from jaxnav.config import ConfigError
+from jaxnav import calibrate, sweep
+from jaxnav.engine import config
+from jaxnav.engine.config import ConfigError
 
 
 def test_crps_against_its_definition_and_the_gaussian_closed_form():

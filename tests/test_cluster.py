@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav import cluster
+from jaxnav.model import cluster
 
 TWO_PI = 2.0 * np.pi
 ANGLE_IDX = [2, 7, 8, 9, 10, 11, 12, 13, 14]  # theta_c, beta3..5, phi1..5 in C

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from test_layers import _nav
 
-from jaxnav import batch, config, navigation, supervisor
+from jaxnav.engine import batch, config
+from jaxnav.model import navigation, supervisor
 
 DT = 0.1
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from jaxnav import config
+from jaxnav.engine import config
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav import field
+from jaxnav.model import field
 
 SCALE = 1.25  # metres per field unit: the +-2 unit field printed at +-2.5 m
 HALF_M = 2.5  # half side of the printed mat [m]

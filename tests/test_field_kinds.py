@@ -11,8 +11,10 @@ import pytest
 from PIL import Image
 from scipy.interpolate import RegularGridInterpolator
 
-from jaxnav import batch, config, field, scenario, sweep
-from jaxnav.config import ConfigError
+from jaxnav import sweep
+from jaxnav.engine import batch, config
+from jaxnav.engine.config import ConfigError
+from jaxnav.model import field, scenario
 
 HALF_M = 2.5
 G = field.Gaussian

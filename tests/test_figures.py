@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from analysis import figures, style
-from jaxnav import stats, sweep
+from jaxnav import sweep
+from jaxnav.engine import stats
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import yaml
 
-from jaxnav import cli, config, sweep
-from jaxnav.config import ConfigError
+from jaxnav import cli, sweep
+from jaxnav.engine import config
+from jaxnav.engine.config import ConfigError
 
 CONF = config.CONF_DIR
 

@@ -4,7 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import config, field, navigation, network, sensing, supervisor
+from jaxnav.engine import config
+from jaxnav.model import field, navigation, network, sensing, supervisor
 
 
 def _nav(direction=1.0, s_off=-1.0, margin=0.0, **beyond):

@@ -10,8 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav import batch, config, field, navigation, rollout
-from jaxnav.config import ConfigError
+from jaxnav.engine import batch, config
+from jaxnav.engine.config import ConfigError
+from jaxnav.model import field, navigation, rollout
 
 
 @pytest.fixture(scope="module")

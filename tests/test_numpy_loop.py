@@ -29,8 +29,9 @@ import numpy as np
 import pytest
 from _engine import states_and_records
 
-from jaxnav import batch, cluster, config, field
 from jaxnav import numpy_loop as nl
+from jaxnav.engine import batch, config
+from jaxnav.model import cluster, field
 
 N_STEPS = 200  # engine steps stored per trial (20 s: each trial's s switches early on)
 N_TRAJ = 40  # trajectory comparison: 4 s

@@ -8,7 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav import config, omnidrive
+from jaxnav.engine import config
+from jaxnav.model import omnidrive
 
 
 @functools.cache

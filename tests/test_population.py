@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from jaxnav.config import ConfigError
-from jaxnav.population import cma_minimize
+from jaxnav.engine.config import ConfigError
+from jaxnav.engine.population import cma_minimize
 
 
 def quadratic(centre, scale):

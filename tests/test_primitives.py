@@ -13,8 +13,9 @@ import pytest
 import test_cluster
 from test_cluster import ang_diff
 
-from jaxnav import batch, cluster, config, field, lanes, navigation, scenario
-from jaxnav.config import ConfigError
+from jaxnav.engine import batch, config
+from jaxnav.engine.config import ConfigError
+from jaxnav.model import cluster, field, lanes, navigation, scenario
 
 T = cluster.TRIAD
 ANGLE_IDX = list(T.angles)  # theta_c, beta, phi1..3

@@ -14,8 +14,10 @@ import pandas as pd
 import pytest
 import yaml
 
-from jaxnav import batch, config, rollout, stats, sweep
-from jaxnav.config import ConfigError
+from jaxnav import sweep
+from jaxnav.engine import batch, config, stats
+from jaxnav.engine.config import ConfigError
+from jaxnav.model import rollout
 
 TINY = ["duration_s=3", "trials=4", "chunk_size=32", "record=0", "figures=false"]
 

@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav import batch, config, field, rollout
+from jaxnav.engine import batch, config
+from jaxnav.model import field, rollout
 
 N_PER_EXP = 6
 

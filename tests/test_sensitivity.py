@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from jaxnav import config, design, sensitivity, sweep
-from jaxnav.config import ConfigError
+from jaxnav import sensitivity, sweep
+from jaxnav.engine import config, design
+from jaxnav.engine.config import ConfigError
 
 FLOAT = design.KeyInfo("float")
 

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from jaxnav import sweep
-from jaxnav.config import ConfigError
+from jaxnav.engine.config import ConfigError
 
 # Three grid points of 20 trials: two shards of 30 rows, so shard 0 ends inside grid point 1.
 # The paper's effects, so any difference in a trial's arithmetic would change its row.

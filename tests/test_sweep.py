@@ -10,8 +10,9 @@ import pytest
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint
 
-from jaxnav import stats, sweep
-from jaxnav.config import ConfigError
+from jaxnav import sweep
+from jaxnav.engine import stats
+from jaxnav.engine.config import ConfigError
 
 TINY = ["duration_s=4", "trials=6", "chunk_size=8", "record=0"]
 

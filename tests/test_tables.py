@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from analysis import tables
-from jaxnav import stats
+from jaxnav.engine import stats
 
 SHOWN = ["scenario", "noise", "n", "success_rate", "acquired_rate", "tracking_rms_mean_m",
          "rms_beta3_mean_rad"]

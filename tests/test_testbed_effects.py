@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 from _engine import states_and_records
 
-from jaxnav import batch, config, lanes, omnidrive, rollout, sensing
 from jaxnav import numpy_loop as nl
-from jaxnav.config import ConfigError
+from jaxnav.engine import batch, config
+from jaxnav.engine.config import ConfigError
+from jaxnav.model import lanes, omnidrive, rollout, sensing
 
 EFFECTS = ["noise.footprint_m=0.004", "noise.tracking_delay_s=0.15",
            "noise.wheel_radius_sigma=0.03", "noise.motor_gain_sigma=0.1"]

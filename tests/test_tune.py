@@ -15,8 +15,10 @@ import pytest
 import yaml
 from omegaconf import OmegaConf
 
-from jaxnav import config, rollout, sweep, tune
-from jaxnav.config import ConfigError
+from jaxnav import sweep, tune
+from jaxnav.engine import config
+from jaxnav.engine.config import ConfigError
+from jaxnav.model import rollout
 
 NAMES = ("cluster_size", "v_x", "v_y", "omega_z", "margin")
 

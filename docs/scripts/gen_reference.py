@@ -1,5 +1,5 @@
 """Build-time pages for the API reference (mkdocs-gen-files): one page per module of the
-``jaxnav`` and ``analysis`` packages, rendered from the docstrings by mkdocstrings, and the
+``jaxnav`` (with its subpackages) and ``analysis`` packages, rendered from the docstrings by mkdocstrings, and the
 section's navigation (``reference/SUMMARY.md``, read by mkdocs-literate-nav).
 
 The modules are found on disk, so a new module gets its page without an edit here.
@@ -19,10 +19,11 @@ with mkdocs_gen_files.open("reference/index.md", "w") as f:
             "Fig. 1, and the equations each implements: [The paper's layers](../paper.md).\n")
 nav["Overview"] = "index.md"
 for package in PACKAGES:
-    for path in sorted((ROOT / package).glob("*.py")):
+    for path in sorted((ROOT / package).rglob("*.py")):
         if path.stem == "__main__" or (path.stem.startswith("_") and path.stem != "__init__"):
             continue
-        module = package if path.stem == "__init__" else f"{package}.{path.stem}"
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        module = ".".join(parts[:-1] if path.stem == "__init__" else parts)
         doc = f"{module}.md"
         nav[module] = doc
         with mkdocs_gen_files.open(f"reference/{doc}", "w") as f:

@@ -74,7 +74,8 @@ def config_reference() -> str:
     """The generated part of ``configuration.md``, as Markdown."""
     from omegaconf import OmegaConf
 
-    from jaxnav import calibrate, cli, config, sweep, tune
+    from jaxnav import calibrate, cli, sweep, tune
+    from jaxnav.engine import config
 
     cfg, choices = config.compose_with_choices([])
     default = _flat(OmegaConf.to_container(cfg))

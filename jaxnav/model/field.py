@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import lanes
+from jaxnav.model import lanes
 
 # Resolution of the centerline search (see `_project`): a static shape, not a parameter.
 N_T_GRID = 64

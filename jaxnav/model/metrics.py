@@ -17,7 +17,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav import cluster, navigation
+from jaxnav.model import cluster, navigation
 
 
 class Metrics(NamedTuple):

@@ -9,9 +9,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import field, lanes, rollout
-from jaxnav.config import ConfigError
-from jaxnav.rollout import Params, Static
+from jaxnav.engine.config import ConfigError
+from jaxnav.model import field, lanes, rollout
+from jaxnav.model.rollout import Params, Static
 
 
 def stack(trees: list) -> Params:

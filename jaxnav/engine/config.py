@@ -27,21 +27,21 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from jaxnav import cluster, field, navigation, omnidrive, scenario, sensing
-from jaxnav.rollout import Params, Static
+from jaxnav.model import cluster, field, navigation, omnidrive, scenario, sensing
+from jaxnav.model.rollout import Params, Static
 
 
 def _data_dir(name: str) -> Path:
     """``conf/`` or ``sweeps/``: inside the package when it is installed from a wheel (which
     carries them there), else at the top of the repository it runs from."""
-    package = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parents[1]  # jaxnav/
     return package / name if (package / name).is_dir() else package.parent / name
 
 
 CONF_DIR = _data_dir("conf")
 SWEEPS_DIR = _data_dir("sweeps")
 # Whether jaxnav runs from a source tree (a clone), not from an installed wheel.
-IN_SOURCE_TREE = CONF_DIR.parent == Path(__file__).resolve().parent.parent
+IN_SOURCE_TREE = CONF_DIR.parent == Path(__file__).resolve().parents[2]
 
 
 class ConfigError(ValueError):

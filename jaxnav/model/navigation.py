@@ -29,7 +29,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav import smooth
+from jaxnav.model import smooth
 
 
 class NavParams(NamedTuple):

@@ -23,7 +23,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxnav import smooth
+from jaxnav.model import smooth
 
 
 def criterion(z: jax.Array, direction: jax.Array, margin: jax.Array) -> jax.Array:

@@ -25,8 +25,8 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from jaxnav import config
-from jaxnav.config import ConfigError
+from jaxnav.engine import config
+from jaxnav.engine.config import ConfigError
 
 TASK = "jaxnav_shard"  # Hydra's job name
 log = logging.getLogger("jaxnav.sweep")

@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import cluster, field
+from jaxnav.model import cluster, field
 
 
 class Legs(NamedTuple):

@@ -28,8 +28,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav import field, lanes
-from jaxnav.angles import sincos, wrap
+from jaxnav.model import field, lanes
+from jaxnav.model.angles import sincos, wrap
 
 
 class NoiseParams(NamedTuple):

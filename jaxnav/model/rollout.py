@@ -26,7 +26,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav import (
+from jaxnav.model import (
     cluster,
     field,
     lanes,

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 from cmaes import CMA
 
-from jaxnav.config import ConfigError
+from jaxnav.engine.config import ConfigError
 
 Evaluate = Callable[[np.ndarray], np.ndarray]
 

@@ -35,8 +35,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import lanes
-from jaxnav.angles import atan2, sincos, wrap
+from jaxnav.model import lanes
+from jaxnav.model.angles import atan2, sincos, wrap
 
 N_ROBOTS = 5
 N_CLUSTER = 15

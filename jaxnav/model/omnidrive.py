@@ -23,7 +23,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav.angles import sincos, small_rotation, wrap
+from jaxnav.model.angles import sincos, small_rotation, wrap
 
 
 class RobotParams(NamedTuple):

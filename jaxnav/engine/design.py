@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from jaxnav.config import ConfigError
+from jaxnav.engine.config import ConfigError
 
 KINDS = ("grid", "lhs", "sobol", "saltelli", "morris")
 # Command-line keys of a design (never passed to the config).
@@ -193,7 +193,7 @@ class KeyInfo:
 def schema_key(key: str) -> KeyInfo:
     """A key of the config schema as a :class:`KeyInfo`; raises :class:`ConfigError` for a
     key the schema does not have."""
-    from jaxnav import config
+    from jaxnav.engine import config
 
     fields = dict(config._schema_fields())
     groups = {k.split(".")[0] for k in fields if "." in k}

@@ -16,8 +16,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav import lanes
-from jaxnav.sensing import NoiseParams
+from jaxnav.model import lanes
+from jaxnav.model.sensing import NoiseParams
 
 NEVER = jnp.iinfo(jnp.int32).max
 
