@@ -88,7 +88,7 @@ def title(cfg, choices: dict[str, str], plan: sweep.Plan, point: dict[str, str])
     their units (``exp4, noise=paper, cluster_size=0.5 m, noise.latency_s=0.2 s``)."""
     named = {sweep._key(f) for f in plan.fixed} | set(point)
     groups = [f"{g}={choices[g]}" for g in config.GROUPS[1:] if g == "noise" or g in named]
-    size = config.value_label("cluster_size", f"{config._effective(cfg, 'cluster_size'):g}")
+    size = config.value_label("cluster_size", f"{config.effective(cfg, 'cluster_size'):g}")
     rest = [config.value_label(k, v) for k, v in point.items()
             if k not in (*config.GROUPS, "cluster_size", "scenario.cluster_size")]
     return ", ".join([str(cfg.scenario.name), *groups, size, *rest])

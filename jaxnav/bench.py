@@ -144,8 +144,9 @@ def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, 
             jax.random.fold_in, noise, st.t),
         "random numbers: the step's draws": lambda p, st, d, k: rollout.StepDraws.of(
             k, static.cluster.n_robots, static.testbed),
-        "cluster: resolved rate": lambda p, st, d, k: cluster.resolved_rate(
-            st.pose, v + st.t, p.cluster_size, p.gains, static.cluster),
+        "cluster: forward kinematics and resolved rate": lambda p, st, d, k: cluster.resolved_rate(
+            static.cluster.forward(st.pose), v + st.t, p.cluster_size, p.gains,
+            static.cluster),
         "link: send and deliver": lambda p, st, d, k: network.send(
             p.noise, st.link, st.pose, st.t, static.dt_s, d.drop, d.jitter),
         "robots: the substeps of a servo step": lambda p, st, d, k: omnidrive.drive(

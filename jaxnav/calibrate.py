@@ -59,7 +59,7 @@ from scipy import stats as sps
 from analysis import paper
 from jaxnav import cli, sweep
 from jaxnav.engine import batch, config, population
-from jaxnav.engine.config import Allowed, ConfigError, _param
+from jaxnav.engine.config import Allowed, ConfigError, param
 
 log = logging.getLogger("jaxnav.calibrate")
 
@@ -81,14 +81,14 @@ class CalibrateConfig:
     targets: str = "paper"
     holdout: str | None = None
     base: list[str] = dataclasses.field(default_factory=lambda: ["noise=paper"])
-    trials: int = _param(32, config.AT_LEAST_1)
-    generations: int = _param(16, config.AT_LEAST_1)
-    popsize: int | None = _param(None, Allowed(4.0))
-    sigma0: float = _param(0.25, Allowed(0.0, 1.0, lo_open=True))
-    seed: int = _param(0, Allowed(0, 2**32 - 1))
-    validation_trials: int = _param(200, config.AT_LEAST_1)
-    w_fail: float = _param(1.0, config.NON_NEGATIVE)
-    chunk_size: int = _param(2048, config.AT_LEAST_1)
+    trials: int = param(32, config.AT_LEAST_1)
+    generations: int = param(16, config.AT_LEAST_1)
+    popsize: int | None = param(None, Allowed(4.0))
+    sigma0: float = param(0.25, Allowed(0.0, 1.0, lo_open=True))
+    seed: int = param(0, Allowed(0, 2**32 - 1))
+    validation_trials: int = param(200, config.AT_LEAST_1)
+    w_fail: float = param(1.0, config.NON_NEGATIVE)
+    chunk_size: int = param(2048, config.AT_LEAST_1)
     figures: bool = True
     # {group: {key: [lo, hi]}}: calibrate.ranges.noise.slip_sigma=[0,0.3] on the command line
     ranges: dict[str, dict[str, list[float]]] = dataclasses.field(default_factory=dict)

@@ -106,7 +106,7 @@ def keys_table(values, schema: type = config.Config, prefix: str = "") -> list[l
     from omegaconf import OmegaConf
 
     rows = []
-    for key, f in config._schema_fields(schema):
+    for key, f in config.schema_fields(schema):
         owner = config.schema_owner(key, schema)
         note = config.schema_comments(owner).get(f.name, "")
         allowed = f.metadata.get("allowed")

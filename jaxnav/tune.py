@@ -88,7 +88,7 @@ from statsmodels.stats.contingency_tables import mcnemar
 
 from jaxnav import cli, sweep
 from jaxnav.engine import batch, config, population, stats
-from jaxnav.engine.config import Allowed, ConfigError, _param
+from jaxnav.engine.config import Allowed, ConfigError, param
 from jaxnav.model import cluster, rollout
 from jaxnav.model.rollout import Params
 
@@ -115,34 +115,34 @@ class TuneConfig:
 
     params: list[str] = dataclasses.field(
         default_factory=lambda: ["cluster_size", "v_x", "v_y", "omega_z", "margin"])
-    iterations: int = _param(60, config.AT_LEAST_1)
-    batch: int = _param(32, config.AT_LEAST_1)
-    duration_s: float | None = _param(60.0, config.POSITIVE)
-    lr: float = _param(0.1, config.POSITIVE)
-    warmup: int = _param(4, config.NON_NEGATIVE)
-    lr_end_frac: float = _param(0.1, config.PROBABILITY)
-    clip_norm: float = _param(1.0, config.POSITIVE)
-    tau0: float = _param(0.2, config.POSITIVE)
-    tau_end: float = _param(0.02, config.POSITIVE)
-    w_time: float = _param(0.1, config.NON_NEGATIVE)
-    w_fail: float = _param(0.3, config.NON_NEGATIVE)
-    soft_goal_m: float = _param(0.05, config.POSITIVE)
-    soft_fail_m: float = _param(0.02, config.POSITIVE)
-    seed: int = _param(0, Allowed(0, 2**32 - 1))
-    validation_trials: int = _param(200, config.AT_LEAST_1)
-    validation_seed: int = _param(1000, Allowed(0, 2**32 - 1))
+    iterations: int = param(60, config.AT_LEAST_1)
+    batch: int = param(32, config.AT_LEAST_1)
+    duration_s: float | None = param(60.0, config.POSITIVE)
+    lr: float = param(0.1, config.POSITIVE)
+    warmup: int = param(4, config.NON_NEGATIVE)
+    lr_end_frac: float = param(0.1, config.PROBABILITY)
+    clip_norm: float = param(1.0, config.POSITIVE)
+    tau0: float = param(0.2, config.POSITIVE)
+    tau_end: float = param(0.02, config.POSITIVE)
+    w_time: float = param(0.1, config.NON_NEGATIVE)
+    w_fail: float = param(0.3, config.NON_NEGATIVE)
+    soft_goal_m: float = param(0.05, config.POSITIVE)
+    soft_fail_m: float = param(0.02, config.POSITIVE)
+    seed: int = param(0, Allowed(0, 2**32 - 1))
+    validation_trials: int = param(200, config.AT_LEAST_1)
+    validation_seed: int = param(1000, Allowed(0, 2**32 - 1))
     train_overrides: list[str] = dataclasses.field(
         default_factory=lambda: ["noise.quantize=false", "robot.counts_per_rev=0"])
     upper: dict[str, float] = dataclasses.field(default_factory=dict)
     remat: bool = True
-    truncate_steps: int = _param(50, config.NON_NEGATIVE)
+    truncate_steps: int = param(50, config.NON_NEGATIVE)
     figures: bool = True
-    method: str = _param("gradient", Allowed(choices=METHODS))
-    clip_percentile: float = _param(0.0, Allowed(0.0, 100.0))
+    method: str = param("gradient", Allowed(choices=METHODS))
+    clip_percentile: float = param(0.0, Allowed(0.0, 100.0))
     crn: bool = False
-    popsize: int = _param(8, Allowed(4, 10**6))
-    sigma0: float = _param(0.2, Allowed(0.0, 1.0, lo_open=True))
-    candidates: int = _param(5, config.AT_LEAST_1)
+    popsize: int = param(8, Allowed(4, 10**6))
+    sigma0: float = param(0.2, Allowed(0.0, 1.0, lo_open=True))
+    candidates: int = param(5, config.AT_LEAST_1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -221,7 +221,7 @@ class Interval:
 def start_value(cfg, name: str) -> float:
     """A parameter's value in a composed config, in its units."""
     if name == "cluster_size":
-        return float(config._effective(cfg, "cluster_size"))
+        return float(config.effective(cfg, "cluster_size"))
     return float(cfg.controller[name])
 
 

@@ -170,7 +170,15 @@ def test_jacobian_times_inverse_jacobian_is_identity():
 
 
 GAINS = cluster.ClusterGains(np.float32(0.7), np.float32(1.3), np.float32(0.9))
-_rr = jax.jit(jax.vmap(cluster.resolved_rate, in_axes=(0, 0, None, None)))
+
+
+def _resolved_rate(R, v, size, gains, f=cluster.FIVE):
+    """:func:`cluster.resolved_rate` at the cluster vector of poses ``R``: (R_dot, C)."""
+    C = f.forward(R)
+    return cluster.resolved_rate(C, v, size, gains, f), C
+
+
+_rr = jax.jit(jax.vmap(_resolved_rate, in_axes=(0, 0, None, None)))
 
 
 def perfect(rng, k, size):

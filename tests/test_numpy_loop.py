@@ -192,7 +192,8 @@ def test_jacobian_and_resolved_rate():
     v = rng.uniform(-0.1, 0.1, (k, 3))
     gains = cluster.ClusterGains(jnp.float32(1.0), jnp.float32(2.0), jnp.float32(0.5))
     R_dot_eng = np.asarray(jax.jit(jax.vmap(cluster.resolved_rate, in_axes=(0, 0, None, None)))(
-        jnp.asarray(R, jnp.float32), jnp.asarray(v, jnp.float32), jnp.float32(0.6), gains)[0])
+        cluster.forward(jnp.asarray(R, jnp.float32)), jnp.asarray(v, jnp.float32),
+        jnp.float32(0.6), gains))
     p = nl.params_from(*config.paper_params(1, "none"))._replace(
         cluster_size=0.6, gains=np.concatenate([np.zeros(3), np.full(4, 1.0), np.full(3, 2.0),
                                                 np.full(5, 0.5)]))

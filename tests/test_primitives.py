@@ -109,7 +109,7 @@ def test_triad_jacobian_times_inverse_jacobian_is_identity():
 
 
 GAINS = cluster.ClusterGains(np.float32(0.7), np.float32(1.3), np.float32(0.9))
-_rr = jax.jit(jax.vmap(lambda R, v, s: cluster.resolved_rate(R, v, s, GAINS, T),
+_rr = jax.jit(jax.vmap(lambda R, v, s: cluster.resolved_rate(T.forward(R), v, s, GAINS, T),
                       in_axes=(0, 0, None)))
 
 
@@ -124,18 +124,18 @@ def test_triad_resolved_rate_rest_translation_and_turn():
     k, size = 40, 0.6
     C = perfect(rng, k, size)
     R = place(C)
-    at_rest = _rr(f32(R), f32(np.zeros((k, 3))), np.float32(size))[0]
+    at_rest = _rr(f32(R), f32(np.zeros((k, 3))), np.float32(size))
     np.testing.assert_allclose(np.asarray(at_rest), 0.0, atol=2e-5)
     tc = C[:, 2]
     v = np.tile([0.1, -0.05, 0.0], (k, 1))
     want = np.stack([np.cos(tc) * 0.1 + np.sin(tc) * 0.05,
                      np.sin(tc) * 0.1 - np.cos(tc) * 0.05], -1)
-    R_dot = np.asarray(_rr(f32(R), f32(v), np.float32(size))[0], np.float64)
+    R_dot = np.asarray(_rr(f32(R), f32(v), np.float32(size)), np.float64)
     np.testing.assert_allclose(R_dot[..., :2], np.broadcast_to(want[:, None], (k, 3, 2)),
                                atol=2e-5)
     # A pure turn rotates every robot about the centroid (the triangle's position).
     w = 0.3
-    R_dot = np.asarray(_rr(f32(R), f32(np.tile([0.0, 0.0, w], (k, 1))), np.float32(size))[0])
+    R_dot = np.asarray(_rr(f32(R), f32(np.tile([0.0, 0.0, w], (k, 1))), np.float32(size)))
     rel = R[..., :2] - C[:, None, :2]
     np.testing.assert_allclose(R_dot[..., 0], -w * rel[..., 1], atol=2e-5)
     np.testing.assert_allclose(R_dot[..., 1], w * rel[..., 0], atol=2e-5)
@@ -150,7 +150,7 @@ def test_triad_single_shape_error_is_corrected_in_that_entry_only(entry, err, ga
     C = perfect(rng, k, size)
     C[:, entry] += err
     R = place(C)
-    Rd = np.asarray(_rr(f32(R), f32(np.zeros((k, 3))), np.float32(size))[0], np.float64)
+    Rd = np.asarray(_rr(f32(R), f32(np.zeros((k, 3))), np.float32(size)), np.float64)
     h = 1e-6
     C_rate = ang_diff(np_forward(R + h * Rd), np_forward(R - h * Rd)) / (2 * h)
     want = np.zeros((k, 9))
@@ -186,8 +186,9 @@ def _nav(**given):
 
 def _plane_command(nav, xy, z, theta, size):
     """:func:`navigation.plane_command` of a batch given batch first, (batch, 3)."""
+    xy, z, theta = lanes.to_lanes((f32(xy), f32(z), f32(theta)))
     return np.asarray(lanes.from_lanes(navigation.plane_command(
-        nav, *lanes.to_lanes((f32(xy), f32(z), f32(theta))), f32(size))))
+        nav, *navigation.plane_gradient(xy, z), theta, f32(size))))
 
 
 def _world(cmd, theta_c):

@@ -195,7 +195,7 @@ def schema_key(key: str) -> KeyInfo:
     key the schema does not have."""
     from jaxnav.engine import config
 
-    fields = dict(config._schema_fields())
+    fields = dict(config.schema_fields())
     groups = {k.split(".")[0] for k in fields if "." in k}
     if key in groups or (key.startswith(tuple(f"{g}/" for g in groups))):
         return KeyInfo(None)  # a config group's choice

@@ -283,31 +283,30 @@ def gain_vector(g: ClusterGains, f: Formation = FIVE) -> jax.Array:
 
 
 def resolved_rate(
-    R_meas: jax.Array, v_cluster: jax.Array, cluster_size: jax.Array, gains: ClusterGains,
+    C: jax.Array, v_cluster: jax.Array, cluster_size: jax.Array, gains: ClusterGains,
     f: Formation = FIVE,
-) -> tuple[jax.Array, jax.Array]:
+) -> jax.Array:
     """Resolved-rate law: robot velocity commands from the AN command and the shape errors.
 
     ``R_dot = J^-1(C) (C_dot_AN + K * wrap(C_des - C))``, where ``C_dot_AN`` carries the AN
     command rotated from the cluster frame into the world frame.
 
     Arguments:
-        R_meas: (n, 3, ...) measured robot poses [m, m, rad].
+        C: (n_cluster, ...) measured cluster vector, ``f.forward`` of the measured poses.
         v_cluster: (3, ...) AN command (v_long [m/s], v_lat [m/s], omega [rad/s]) in the
             cluster frame.
         cluster_size: (...) size setpoint [m].
         gains: shape gains; f: the formation.
 
     Returns:
-        R_dot: (n, 3, ...) world-frame robot velocities [m/s, m/s, rad/s]; C: (n_cluster, ...).
+        R_dot: (n, 3, ...) world-frame robot velocities [m/s, m/s, rad/s].
     """
-    C = f.forward(R_meas)
     s, c = sincos(C[2])
     vx, vy, w = v_cluster[0], v_cluster[1], v_cluster[2]
     pose_dot = jnp.stack([c * vx - s * vy, s * vx + c * vy, w])
     C_dot = jnp.concatenate([pose_dot, jnp.zeros((f.n_cluster - 3,) + C.shape[1:], C.dtype)])
     C_dot = C_dot + gain_vector(gains, f) * wrap_cluster(shape_setpoint(cluster_size, C, f) - C, f)
-    return inverse_jacobian_apply(C, C_dot, f), C
+    return inverse_jacobian_apply(C, C_dot, f)
 
 
 def world_to_body(R: jax.Array, R_dot: jax.Array) -> jax.Array:

@@ -170,7 +170,7 @@ def saturate_vector(x: jax.Array, band: jax.Array) -> jax.Array:
     return jnp.where(limit > 0, x / jnp.where(limit > 0, limit, 1.0), 0.0)
 
 
-def plane_command(p: NavParams, xy: jax.Array, z: jax.Array, theta_c: jax.Array,
+def plane_command(p: NavParams, g: jax.Array, z_mean: jax.Array, theta_c: jax.Array,
                   size_m: jax.Array) -> jax.Array:
     """Extremum finding or contour following from the plane through the readings.
 
@@ -186,13 +186,13 @@ def plane_command(p: NavParams, xy: jax.Array, z: jax.Array, theta_c: jax.Array,
     gradient is biased, and the cluster can stop short of the extremum or pass it.
 
     Arguments:
-        xy: (n, 2, ...) measured robot positions [m]; z: (n, ...) readings; theta_c: (...)
-        measured cluster heading [rad]; size_m: (...) cluster size setpoint [m].
+        g, z_mean: the plane through the readings, :func:`plane_gradient`'s (2, ...) gradient
+        [scalar units / m] and (...) mean reading; theta_c: (...) measured cluster heading
+        [rad]; size_m: (...) cluster size setpoint [m].
 
     Returns:
         (3, ...) cluster-frame command (v_long [m/s], v_lat [m/s], omega [rad/s]).
     """
-    g, z_mean = plane_gradient(xy, z)
     d = p.direction
     climb = d * p.v_x * saturate_vector(g * size_m, p.band)
     g_hat = saturate_vector(g, jnp.zeros_like(p.band))

@@ -231,22 +231,22 @@ def _goal(p: Params, f: cluster.Formation, pose: jax.Array, dist1_m: jax.Array, 
     return reached & (sp.has_goal > 0.5), dist
 
 
-def _law(p: Params, f: cluster.Formation, state: State, R_meas: jax.Array, z: jax.Array,
-         dt: float, first: jax.Array, plane_laws: bool
+def _law(p: Params, f: cluster.Formation, state: State, xy_meas: jax.Array,
+         theta_c: jax.Array, z: jax.Array, dt: float, first: jax.Array, plane_laws: bool
          ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
-    """The primitive's law on this step's readings: (s, pending steps, AN command (3,),
-    plane gradient (2,), for the record). Extremum finding and contour following run with
-    s = 1; the feature laws (eqs. 3-7) need the five-robot cluster."""
-    grad, _ = navigation.plane_gradient(R_meas[:, :2], z)
-    theta_c = f.forward(R_meas)[2]
+    """The primitive's law on this step's readings ``z`` (n, ...) at the measured positions
+    ``xy_meas`` (n, 2, ...), with the measured cluster heading ``theta_c``: (s, pending
+    steps, AN command (3,), plane gradient (2,), for the record). Extremum finding and contour
+    following run with s = 1; the feature laws (eqs. 3-7) need the five-robot cluster."""
+    grad, z_mean = navigation.plane_gradient(xy_meas, z)
     if f is not cluster.FIVE:
-        v_plane = navigation.plane_command(p.nav, R_meas[:, :2], z, theta_c, state.size_m)
+        v_plane = navigation.plane_command(p.nav, grad, z_mean, theta_c, state.size_m)
         return jnp.ones_like(state.s), state.s_pending, v_plane, grad
     s, pending = supervisor.switch(p.nav, state.s, state.s_pending, z, dt, first)
     v = navigation.command(p.nav, z, s)
     if not plane_laws:
         return s, pending, v, grad
-    v_plane = navigation.plane_command(p.nav, R_meas[:, :2], z, theta_c, state.size_m)
+    v_plane = navigation.plane_command(p.nav, grad, z_mean, theta_c, state.size_m)
     feature = p.nav.primitive == navigation.FEATURE
     return jnp.where(feature, s, 1.0), pending, jnp.where(feature, v, v_plane), grad
 
@@ -292,10 +292,11 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     # State machine, AN law, cluster-space control (the first step has no history).
     first = state.t == 0
     z_nav = navigation.filtered(p.nav, state.z_filt, z, dt, first)
-    s, s_pending, v_cluster, grad = _law(p, f, state, R_meas, z_nav, dt, first,
-                                         static.plane_laws)
+    C_meas = f.forward(R_meas)  # once: the law's heading and the resolved rate's C
+    s, s_pending, v_cluster, grad = _law(p, f, state, R_meas[:, :2], C_meas[2], z_nav, dt,
+                                         first, static.plane_laws)
     size = state.size_m
-    R_dot, _ = cluster.resolved_rate(R_meas, v_cluster, size, p.gains, f)
+    R_dot = cluster.resolved_rate(C_meas, v_cluster, size, p.gains, f)
     cmd = cluster.limit_speed(cluster.world_to_body(R_meas, R_dot), p.robot.v_max_m_s,
                               p.robot.omega_max_rad_s)
     # Metrics from the true state at this step. The tracking sample is the primitive's:

@@ -1,0 +1,193 @@
+"""Composing ``conf/`` with Hydra and command-line overrides, and explaining a bad override
+in one line that names the key, the value and what is allowed."""
+
+from __future__ import annotations
+
+import difflib
+import os
+import re
+from collections.abc import Mapping
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from jaxnav.engine.config.keys import known_keys
+from jaxnav.engine.config.schema import CONF_DIR, Config, ConfigError
+from jaxnav.engine.config.validate import validate
+
+
+def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
+    """The composed, type-checked and validated config of ``conf/config.yaml`` with Hydra
+    overrides (``hydra.searchpath=[DIR, ...]`` adds the config groups of the user's
+    directories); a bad override raises :class:`ConfigError`."""
+    return compose_with_choices(overrides)[0]
+
+
+def _raw_compose(overrides) -> DictConfig:
+    """Hydra's composition of ``conf/config.yaml`` with ``overrides``, its ``hydra`` key
+    kept; not typed, not checked."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():
+        GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return hydra_compose(config_name="config", overrides=list(overrides),
+                             return_hydra_config=True)
+
+
+def compose_with_choices(overrides: list[str] | tuple[str, ...] = ()
+                         ) -> tuple[DictConfig, dict[str, str]]:
+    """:func:`compose`, and the choice of each config group (``{"scenario": "exp4", ...}``)."""
+    try:
+        raw = _raw_compose(overrides)
+        choices = {g: raw.hydra.runtime.choices.get(g) for g in GROUPS}
+        for g, c in choices.items():
+            if c is None:  # Hydra's list of choices ([a, b]): several files at once
+                raise ConfigError(f"{g}={_given(g, overrides)}: a group takes one choice; "
+                                  f"a comma list ({g}=a,b) makes a sweep axis")
+        cfg = typed(raw)  # drops the hydra key
+    except Exception as err:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1" or isinstance(err, ConfigError):
+            raise
+        raise explain(err, overrides) from err
+    validate(cfg)
+    return cfg, choices
+
+
+GROUPS = ("scenario", "field", "noise", "robot", "controller")
+
+
+def search_dirs(overrides: list[str] | tuple[str, ...]) -> list[Path]:
+    """The user's config directories that the last ``hydra.searchpath=[...]`` override names
+    (``file://`` or plain paths; ``pkg://`` entries are Hydra's alone), in order."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    given = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") == "hydra.searchpath"]
+    if not given:
+        return []
+    try:
+        value = OverridesParser.create().parse_override(given[-1]).value()
+    except Exception as err:
+        raise ConfigError(f"{given[-1]}: cannot parse it; write hydra.searchpath=[DIR, ...] "
+                          f"(or --config-dir DIR)") from err
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise ConfigError(f"{given[-1]}: not a list of directories; write "
+                          f"hydra.searchpath=[DIR, ...] (or --config-dir DIR)")
+    dirs = [Path(v.removeprefix("file://")) for v in value if not v.startswith("pkg://")]
+    for d in dirs:
+        if not d.is_dir():
+            raise ConfigError(f"hydra.searchpath: {d}: no such directory; give directories "
+                              f"that hold field/, scenario/, noise/, robot/, controller/ or "
+                              f"sweeps/ files")
+    return dirs
+
+
+def group_choices(group: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The choices of a config group: the shipped ``conf/GROUP/*.yaml`` and those of the
+    user's directories ``dirs``, sorted."""
+    return sorted({p.stem for d in [*dirs, CONF_DIR] for p in (d / group).glob("*.yaml")})
+
+
+
+OVERRIDE_FORMS = ("write key=value, a comma list (key=a,b) or a range "
+                  "(key='range(0,1,0.1)'), with no empty items")
+
+
+def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> ConfigError:
+    """A Hydra or OmegaConf error as one :class:`ConfigError` line for the user, who gave
+    ``overrides`` (their ``hydra.searchpath`` names the user's config directories)."""
+    from hydra.errors import (
+        ConfigCompositionException,
+        MissingConfigException,
+        OverrideParseException,
+    )
+    from omegaconf.errors import ConfigKeyError, ValidationError
+
+    msg = str(err)
+    dirs = search_dirs(overrides)
+    if isinstance(err, MissingConfigException) and (
+            m := re.search(r"Could not find '(\w+)/([^']*)'", msg)):
+        group, choice = m.groups()
+        known = group_choices(group, dirs)
+        return ConfigError(f"{group}={choice}: no such {group}; known: {', '.join(known)}")
+    if isinstance(err, ConfigCompositionException | ConfigKeyError) and (
+            m := re.search(r"(?:override|Key) '([^']+)'", msg)):
+        key = m.group(1)
+        if key in known_keys() and key.split(".")[0] in GROUPS:
+            return _key_of_other_choices(key, overrides, dirs)
+        near = difflib.get_close_matches(key, known_keys(), n=1, cutoff=0.6)
+        hint = f"; did you mean {near[0]}?" if near else "; see conf/ for the keys"
+        return ConfigError(f"{key}: no such key{hint}")
+    if isinstance(err, ValidationError) and (m := re.search(r"full_key: (\S+)", msg)):
+        key = m.group(1)
+        value = re.search(r"Value '(.*)' (?:of type|is not)", msg)
+        value = value.group(1) if value else _given(key, overrides)
+        kind = re.search(r"converted to (\w+)|not a valid (\w+)|not a (ListConfig)", msg)
+        kind = {"Float": "a number", "float": "a number", "Integer": "a whole number",
+                "int": "a whole number", "Boolean": "true or false", "bool": "true or false",
+                "ListConfig": "a list [a, b, ...]"}.get(
+            next((k for k in kind.groups() if k), "") if kind else "", "another type")
+        return ConfigError(f"{key}={value!r}: not a valid value; {key} takes {kind}")
+    if isinstance(err, OverrideParseException):
+        return ConfigError(f"{msg.splitlines()[0]}: {OVERRIDE_FORMS}")
+    line = msg.splitlines()[0] if msg else type(err).__name__
+    # Hydra names no key when an override indexes into a list (scenario.then.x=1): name the
+    # first override whose key is neither a schema key nor a group nor Hydra's.
+    odd = [o for o in overrides if (k := o.split("=", 1)[0].lstrip("+~")) not in known_keys()
+           and k not in GROUPS and not k.startswith("hydra")]
+    if odd:
+        return ConfigError(f"{odd[0]}: cannot apply it ({line}); a list key takes a whole "
+                           f"list, key=[a, b]")
+    return ConfigError(line)
+
+
+def _given(key: str, overrides) -> str:
+    """The value the last override of ``key`` gives, as written ("?" if none does)."""
+    given = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0].lstrip("+~") == key]
+    return given[-1] if given else "?"
+
+
+def _key_of_other_choices(key: str, overrides, dirs) -> ConfigError:
+    """A schema key that the chosen group file does not set (``field.components`` under
+    ``field=paper``): which choices of that group set it (each composed, so that a file's
+    own defaults count)."""
+    group = key.split(".")[0]
+    absent = object()
+    having, kinds = [], set()
+    for c in group_choices(group, dirs):
+        raw = _raw_compose([*_searchpath(overrides), f"{group}={c}"])
+        if OmegaConf.select(raw, key, default=absent) is not absent:
+            having.append(c)
+            kinds.add(str(raw.field.kind) if group == "field" else "")
+    chosen = _given(group, overrides)
+    chosen = f"{group}={_default_choice(group) if chosen == '?' else chosen}"
+    if group == "field":
+        chosen += f" (kind {_raw_compose([*_searchpath(overrides), chosen]).field.kind})"
+        which = f"a key of field kind {' and '.join(sorted(kinds))}"
+    else:
+        which = "a key of other choices"
+    if not having:
+        return ConfigError(f"{key}: not a key of {chosen}, nor of any other {group}= choice")
+    return ConfigError(f"{key}: not a key of {chosen}; {key} is {which} "
+                       f"({group}={', '.join(having)}): choose one of those with {group}=NAME")
+
+
+def _searchpath(overrides) -> list[str]:
+    return [o for o in overrides if o.split("=", 1)[0].lstrip("+~") == "hydra.searchpath"][-1:]
+
+
+def _default_choice(group: str) -> str:
+    """The group's choice in ``conf/config.yaml``'s defaults list."""
+    for entry in OmegaConf.load(CONF_DIR / "config.yaml").defaults:
+        if isinstance(entry, Mapping) and group in entry:
+            return str(entry[group])
+    return "?"
+
+
+def typed(cfg: DictConfig) -> DictConfig:
+    """Merge ``cfg`` into the structured schema, which checks every key and type."""
+    schema = OmegaConf.structured(Config)
+    known = {k: cfg[k] for k in cfg if k in schema}
+    return OmegaConf.merge(schema, known)

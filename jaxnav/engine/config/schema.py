@@ -1,0 +1,209 @@
+"""The configuration schema: every key's type, default and allowed range, and the data
+directories (``conf/``, ``sweeps/``) it is read from."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+from jaxnav.model import field
+
+
+def _data_dir(name: str) -> Path:
+    """``conf/`` or ``sweeps/``: inside the package when it is installed from a wheel (which
+    carries them there), else at the top of the repository it runs from."""
+    package = Path(__file__).resolve().parents[2]  # jaxnav/
+    return package / name if (package / name).is_dir() else package.parent / name
+
+
+CONF_DIR = _data_dir("conf")
+SWEEPS_DIR = _data_dir("sweeps")
+# Whether jaxnav runs from a source tree (a clone), not from an installed wheel.
+IN_SOURCE_TREE = CONF_DIR.parent == Path(__file__).resolve().parents[3]
+
+
+class ConfigError(ValueError):
+    """A bad configuration value: the message names the parameter, the value given and what
+    is allowed. ``python -m jaxnav.sweep`` prints it and exits with status 2."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Allowed:
+    """What a parameter may be: an interval (``lo``/``hi``, each end open or closed) or one of
+    ``choices``."""
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple = ()
+
+    def admits(self, v) -> bool:
+        if self.choices:
+            return v in self.choices
+        return ((v > self.lo if self.lo_open else v >= self.lo)
+                and (v < self.hi if self.hi_open else v <= self.hi))
+
+    def __str__(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(str(c) for c in self.choices)
+        def num(x):
+            return str(int(x)) if float(x).is_integer() else f"{x:g}"
+
+        if self.hi == math.inf:
+            return f"{'>' if self.lo_open else '>='} {num(self.lo)}"
+        return (f"in {'(' if self.lo_open else '['}{num(self.lo)}, {num(self.hi)}"
+                f"{')' if self.hi_open else ']'}")
+
+
+def param(default, allowed: Allowed | None = None):
+    return dataclasses.field(default=default, metadata={"allowed": allowed})
+
+
+POSITIVE = Allowed(0.0, lo_open=True)
+NON_NEGATIVE = Allowed(0.0)
+PROBABILITY = Allowed(0.0, 1.0)
+AT_LEAST_1 = Allowed(1.0)
+
+
+@dataclasses.dataclass
+class ScenarioConfig:
+    name: str = "exp4"  # the scenario's name, in figure titles
+    field_preset: int = param(4, Allowed(choices=(1, 2, 3, 4)))  # Table 9's row (field=paper)
+    direction: float = param(1.0, Allowed(choices=(-1.0, 1.0)))  # d: +1 ridge, -1 trench
+    cluster_size: float = param(0.5, POSITIVE)  # the paper's d_i setpoint [m]
+    duration_s: float = param(120.0, POSITIVE)  # trial length
+    start_v: float = -0.4  # start: the centerline's parameter there (a polyline's: arc length)
+    start_along_m: float = param(0.2, NON_NEGATIVE)
+    start_lateral_m: float = param(0.25, NON_NEGATIVE)
+    start_heading_rad: float = param(0.785, NON_NEGATIVE)
+    formation_jitter_m: float = param(0.02, NON_NEGATIVE)
+    heading_jitter_rad: float = param(0.1, NON_NEGATIVE)
+    formation: str = param("five", Allowed(choices=("five", "triad")))
+    primitive: str = param("feature", Allowed(choices=("feature", "extremum", "contour")))
+    level: float = 0.0  # contour: the level followed [scalar units]
+    level_tol: float = param(0.05, POSITIVE)  # contour: on the level within [scalar units]
+    # A mission's later legs, each {primitive, goal[, direction][, level][, travel]}; see
+    # jaxnav.scenario.
+    then: list[Any] = dataclasses.field(default_factory=list)
+    goal: str = param("saddle", Allowed(choices=("saddle", "end", "extremum", "none")))
+    goal_saddle: int = param(1, AT_LEAST_1)  # goal=saddle: the n-th saddle along the travel
+    goal_inset_m: float = param(1.2, NON_NEGATIVE)
+    goal_radius_m: float = param(0.15, POSITIVE)
+    hold_s: float = param(5.0, NON_NEGATIVE)
+
+
+@dataclasses.dataclass
+class FieldConfig:
+    """The scalar field (``conf/field/``): the paper's (``kind: paper``), a sum of Gaussians
+    (``gaussians``) or a greyscale image (``image``); see :mod:`jaxnav.field`."""
+
+    kind: str = param("paper", Allowed(choices=tuple(field.KINDS)))
+    # paper: Table 9's row; null takes scenario.field_preset.
+    preset: int | None = param(None, Allowed(choices=(1, 2, 3, 4)))
+    half_size_m: float = param(2.5, POSITIVE)  # gaussians, image: half side of the mat [m]
+    # gaussians: z = offset + slope . xy + the components [scalar units, per m].
+    offset: float = 0.0
+    slope: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+    # Each {amp, x, y, sigma} (a bump) or {amp, x, y, sigma_along, sigma_across, angle_deg}
+    # (a ridge) [scalar units, m, m, m, deg].
+    components: list[Any] = dataclasses.field(default_factory=list)
+    # The polyline centerline [[x, y], ...] [m] (gaussians, image), or (gaussians) the index
+    # of the component whose axis, clipped to the mat, is the centerline.
+    centerline: list[Any] | None = None
+    centerline_axis: int | None = None
+    image: str | None = None  # image: a greyscale PNG; relative: to the cwd, else conf/field/
+    grey_min: float = param(0.0, PROBABILITY)  # gaussians: grey map (image: z = grey)
+    grey_max: float = param(1.0, PROBABILITY)
+    grey_res: float = param(0.0, NON_NEGATIVE)
+
+
+@dataclasses.dataclass
+class NoiseConfig:
+    sensor_sigma: float = param(0.0, NON_NEGATIVE)  # per reading [scalar units]
+    banding_sigma: float = param(0.0, NON_NEGATIVE)  # print banding [scalar units]
+    banding_wavelength_min_m: float = param(0.02, POSITIVE)
+    banding_wavelength_max_m: float = param(0.2, POSITIVE)
+    quantize: bool = False  # grey saturation and quantization (Table 10)
+    tracking_sigma_x_m: float = param(0.0, NON_NEGATIVE)
+    tracking_sigma_y_m: float = param(0.0, NON_NEGATIVE)
+    tracking_sigma_theta_rad: float = param(0.0, NON_NEGATIVE)
+    dropout_prob: float = param(0.0, PROBABILITY)  # a servo step's command is lost
+    latency_s: float = param(0.0, NON_NEGATIVE)
+    latency_jitter_s: float = param(0.0, NON_NEGATIVE)
+    # Beyond the paper's list (its testbed has them; see jaxnav/sensing.py, omnidrive.py).
+    footprint_m: float = param(0.0, NON_NEGATIVE)
+    tracking_delay_s: float = param(0.0, NON_NEGATIVE)
+    wheel_radius_sigma: float = param(0.0, Allowed(0.0, 0.2))
+    motor_gain_sigma: float = param(0.0, Allowed(0.0, 0.5))
+    slip_sigma: float = param(0.0, Allowed(0.0, 0.5))
+
+
+@dataclasses.dataclass
+class RobotConfig:
+    wheel_radius_m: float = param(0.024, POSITIVE)
+    base_radius_m: float = param(0.08, POSITIVE)
+    alpha0_rad: float = 0.0
+    body_radius_m: float = param(0.1, POSITIVE)
+    motor_tau_s: float = param(0.05, POSITIVE)
+    wheel_speed_max_rad_s: float = param(16.7, POSITIVE)
+    kp: float = param(0.06, NON_NEGATIVE)
+    ki: float = param(1.2, NON_NEGATIVE)
+    kd: float = param(0.0, NON_NEGATIVE)
+    counts_per_rev: float = param(2400.0, NON_NEGATIVE)
+    v_max_m_s: float = param(0.3, POSITIVE)
+    omega_max_rad_s: float = param(2.0, POSITIVE)
+
+
+@dataclasses.dataclass
+class ControllerConfig:
+    v_x: float = param(0.1, NON_NEGATIVE)  # AN speed, longitudinal (eq. 3) [m/s]
+    v_y: float = param(0.1, NON_NEGATIVE)  # AN speed, lateral (eq. 4) [m/s]
+    omega_z: float = param(0.3, NON_NEGATIVE)  # AN turn rate (eq. 5) [rad/s]
+    margin: float = param(0.0, NON_NEGATIVE)  # eqs. 6-7's margin [scalar units]
+    s_off: float = param(-1.0, Allowed(choices=(-1.0, 0.0)))  # s when the criterion fails
+    k_d: float = param(1.0, NON_NEGATIVE)
+    k_beta: float = param(1.0, NON_NEGATIVE)
+    k_phi: float = param(1.0, NON_NEGATIVE)
+    band: float = param(0.0, NON_NEGATIVE)
+    filter_tau_s: float = param(0.0, NON_NEGATIVE)
+    hysteresis: float = param(0.0, NON_NEGATIVE)
+    dwell_s: float = param(0.0, NON_NEGATIVE)
+    size_rate_m_s: float = param(0.0, NON_NEGATIVE)
+    size_contrast: float = param(0.15, POSITIVE)
+    size_min_m: float = param(0.3, POSITIVE)
+    size_max_m: float = param(1.0, POSITIVE)
+
+
+@dataclasses.dataclass
+class SimConfig:
+    servo_hz: float = param(10.0, POSITIVE)
+    robot_hz: float = param(100.0, POSITIVE)
+    max_latency_s: float = param(1.0, NON_NEGATIVE)
+    max_tracking_delay_s: float = param(0.5, NON_NEGATIVE)
+    n_band_modes: int = param(8, AT_LEAST_1)
+
+
+@dataclasses.dataclass
+class Config:
+    scenario: ScenarioConfig = dataclasses.field(default_factory=ScenarioConfig)
+    field: FieldConfig = dataclasses.field(default_factory=FieldConfig)
+    noise: NoiseConfig = dataclasses.field(default_factory=NoiseConfig)
+    robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
+    controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
+    sim: SimConfig = dataclasses.field(default_factory=SimConfig)
+    seed: int = param(0, Allowed(0, 2**32 - 1))  # trial k's key: fold_in(key(seed), k)
+    # d_i setpoint [m]; null takes the scenario's
+    cluster_size: float | None = param(None, POSITIVE)
+    duration_s: float | None = param(None, POSITIVE)  # trial length; null: the scenario's
+    trials: int = param(1000, AT_LEAST_1)  # trials (initial conditions) per grid point
+    chunk_size: int = param(2048, AT_LEAST_1)  # trials per compiled batch
+    record: int = param(5, NON_NEGATIVE)  # trials per grid point whose trajectories are kept
+    record_every: int = param(1, AT_LEAST_1)  # keep every n-th servo step of those
+    figures: bool = True  # draw figures/ when the sweep ends
+    sweep: str | None = None  # a named sweep (sweeps/NAME.yaml) or a sweep file PATH.yaml
+    resume: str | None = None  # a sweep's directory: run only its missing chunks
+    shards: int = param(1, AT_LEAST_1)  # jobs to split the rows into (hydra/launcher=...)
+    shard: int | None = param(None, NON_NEGATIVE)  # run only this shard, do not merge
