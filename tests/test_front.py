@@ -150,3 +150,21 @@ def test_progress_in_a_file_is_one_line_per_refresh():
     assert "\r" not in text and text.endswith("\n")
     assert text.splitlines()[-1].count("3/3") == 1
     assert all("sweep" in line for line in text.splitlines())
+
+
+def test_the_short_module_names_are_the_moved_modules_themselves():
+    """``jaxnav.field`` (the documented path) is ``jaxnav.model.field``, one module object,
+    whether reached by import or as an attribute; likewise every module of both parts."""
+    import importlib
+
+    import jaxnav
+
+    for name in jaxnav._MODEL + jaxnav._ENGINE:
+        part = "model" if name in jaxnav._MODEL else "engine"
+        real = importlib.import_module(f"jaxnav.{part}.{name}")
+        assert importlib.import_module(f"jaxnav.{name}") is real, name
+        assert getattr(jaxnav, name) is real, name
+    from jaxnav.field import value_and_projection
+
+    model_field = importlib.import_module("jaxnav.model.field")
+    assert value_and_projection is model_field.value_and_projection

@@ -7,7 +7,7 @@ s_off: -1.0     # s when the criterion fails: -1 (paper) or 0
 k_d: 1.0        # resolved-rate gains on shape errors [1/s] (ours; the paper gives none)
 k_beta: 1.0
 k_phi: 1.0
-# Beyond the paper (jaxnav/navigation.py, supervisor.py); 0 everywhere is the paper's controller.
+# Beyond the paper (jaxnav/model/navigation.py, supervisor.py); 0 everywhere is the paper's controller.
 band: 0.0           # eqs. 3-5 reach their setpoints at this differential [scalar units]; 0: bang-bang
 filter_tau_s: 0.0   # exponential filter on the readings [s]; 0: none
 hysteresis: 0.0     # the criterion lets go below margin - hysteresis [scalar units]

@@ -14,7 +14,7 @@ formation: five          # the paper's five-robot cluster (triad: three robots, 
 primitive: feature       # the paper's ridge/trench/saddle laws, eqs. 3-7 (or extremum, contour)
 level: 0.0               # contour level z_des [scalar units] (primitive=contour)
 level_tol: 0.05          # contour: level error that counts as on the contour [scalar units]
-then: []               # a mission's later legs (see jaxnav/scenario.py); none: one leg
+then: []               # a mission's later legs (see jaxnav/model/scenario.py); none: one leg
 goal: end
 goal_inset_m: 1.2        # finish line where the trench leaves the mat inset by 1.2 m
 goal_radius_m: 0.15

@@ -2,8 +2,9 @@
 
 - ``configuration.md``: the block between ``<!-- config-reference -->`` and
   ``<!-- /config-reference -->`` is replaced, at build time, by tables generated from the
-  schema in ``jaxnav/config.py`` (through :func:`jaxnav.cli.keys_table`, the code that writes
-  ``--help``), the shipped config groups in ``conf/`` and the named sweeps in ``sweeps/``.
+  schema in ``jaxnav/engine/config/schema.py`` (through :func:`jaxnav.cli.keys_table`, the
+  code that writes ``--help``), the shipped config groups in ``conf/`` and the named sweeps
+  in ``sweeps/``.
   There is no second, hand-written list of keys to keep in step.
 
 ``python docs/scripts/hooks.py`` prints the generated reference (what the page shows).
@@ -112,8 +113,8 @@ def config_reference() -> str:
     sections = {"": "Runner keys", "sim": "Simulation (`sim.*`)"}
     rows = cli.keys_table(cfg)
     out += ["## Keys", "",
-            "Every key of the schema (`jaxnav/config.py`), with its type, unit, allowed "
-            "values and its value in the default composition (`scenario=exp4`, "
+            "Every key of the schema (`jaxnav/engine/config/schema.py`), with its type, unit, "
+            "allowed values and its value in the default composition (`scenario=exp4`, "
             "`noise=paper`, the others `paper` / `omnidrive`); a group's choice changes "
             "the defaults of its keys (see \"sets\" above). `python -m jaxnav.sweep --help "
             "[overrides]` prints the same table with the values the overrides compose to.",

@@ -133,7 +133,7 @@ class NoiseConfig:
     dropout_prob: float = param(0.0, PROBABILITY)  # a servo step's command is lost
     latency_s: float = param(0.0, NON_NEGATIVE)
     latency_jitter_s: float = param(0.0, NON_NEGATIVE)
-    # Beyond the paper's list (its testbed has them; see jaxnav/sensing.py, omnidrive.py).
+    # Beyond the paper's list (its testbed has them; see jaxnav/model/sensing.py, omnidrive.py).
     footprint_m: float = param(0.0, NON_NEGATIVE)
     tracking_delay_s: float = param(0.0, NON_NEGATIVE)
     wheel_radius_sigma: float = param(0.0, Allowed(0.0, 0.2))
