@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import figures, style
-from jaxnav import cli, sweep
+from jaxnav import cli
 from jaxnav.engine.config import ConfigError
 
 FORMATS = ("mp4", "gif")
@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> None:
     if not formats or set(formats) - set(FORMATS):
         parser.error(f"--formats {args.formats}: not allowed; --formats takes mp4, gif or "
                      f"mp4,gif")
-    with sweep.cli_errors("analysis.animate"):
+    with cli.cli_errors("analysis.animate"):
         run = figures.load(cli.run_dir(args.run_dir))
         written = animate(run, args.point, args.trials, args.stride, args.fps, formats,
                           args.out)

@@ -23,8 +23,8 @@ import numpy as np
 import pandas as pd
 
 from analysis import paper
-from jaxnav import calibrate, sweep
-from jaxnav.engine import config
+from jaxnav import calibrate
+from jaxnav.engine import config, runner
 
 FIT = ["noise.sensor_sigma", "noise.banding_sigma", "noise.footprint_m", "noise.latency_s",
        "noise.latency_jitter_s", "noise.dropout_prob", "noise.tracking_delay_s",
@@ -97,8 +97,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--ship", action="store_true",
                     help="write the fit's preset to conf/noise/calibrated.yaml")
     args = ap.parse_args(argv)
-    sweep.use_all_cpu_cores()
-    sweep.use_compilation_cache()
+    runner.use_all_cpu_cores()
+    runner.use_compilation_cache()
     out = Path(args.out)
     fit = run_fit(out / "fit", fit_argv(args.generations))
     for exp in paper.EXPERIMENTS:
@@ -107,8 +107,8 @@ def main(argv: list[str] | None = None) -> None:
         shutil.copy(fit / "calibrated.yaml", config.CONF_DIR / "noise" / "calibrated.yaml")
     check = out / "check"
     if not (check / "results.parquet").exists():
-        sweep.run_sweep(["sweep=paper", "noise=paper,calibrated", f"trials={args.trials}",
-                         "record=0", "figures=false"], out_dir=check)
+        runner.run_sweep(["sweep=paper", "noise=paper,calibrated", f"trials={args.trials}",
+                          "record=0", "figures=false"], out_dir=check)
     results = pd.read_parquet(check / "results.parquet")
     text = ["## Targets, 200 trials per experiment", "",
             target_scores(results).to_markdown(index=False, floatfmt=".1f"), "",

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.paper import PAPER_VALUES, paper_values
-from jaxnav import cli, sweep
+from jaxnav import cli
 from jaxnav.engine.config import ConfigError
 
 __all__ = ["PAPER_VALUES", "comparison", "main", "paper_values"]
@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
                                 description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", type=Path, help="the output directory of sweep=paper")
     args = parser.parse_args(argv)
-    with sweep.cli_errors("analysis.compare"):
+    with cli.cli_errors("analysis.compare"):
         summary = pd.read_csv(cli.run_dir(args.run_dir) / "summary.csv")
         table = comparison(summary)
     print(table.to_markdown(index=False))

@@ -27,8 +27,9 @@ import numpy as np
 import pandas as pd
 
 from analysis import style
-from jaxnav import cli, sweep
-from jaxnav.engine import config
+from jaxnav import cli
+from jaxnav.engine import columns, config, rundir
+from jaxnav.engine.plan import Plan, column_value, override_key
 from jaxnav.model import cluster, field, navigation
 
 MAX_POINTS = 12  # grid points that get per-trial figures
@@ -43,7 +44,7 @@ class Run:
     results: pd.DataFrame
     summary: pd.DataFrame
     trajectories: pd.DataFrame | None
-    plan: sweep.Plan
+    plan: Plan
     _params: dict = dataclasses.field(default_factory=dict, repr=False)
 
     @property
@@ -82,11 +83,11 @@ class Run:
         return f"p{g:02d}"
 
 
-def title(cfg, choices: dict[str, str], plan: sweep.Plan, point: dict[str, str]) -> str:
+def title(cfg, choices: dict[str, str], plan: Plan, point: dict[str, str]) -> str:
     """A grid point named by its parameters: the scenario, the noise preset and every other
     config group the command line chose, the cluster size, then its other swept values, with
     their units (``exp4, noise=paper, cluster_size=0.5 m, noise.latency_s=0.2 s``)."""
-    named = {sweep._key(f) for f in plan.fixed} | set(point)
+    named = {override_key(f) for f in plan.fixed} | set(point)
     groups = [f"{g}={choices[g]}" for g in config.GROUPS[1:] if g == "noise" or g in named]
     size = config.value_label("cluster_size", f"{config._effective(cfg, 'cluster_size'):g}")
     rest = [config.value_label(k, v) for k, v in point.items()
@@ -98,11 +99,11 @@ def load(run_dir: str | Path) -> Run:
     d = Path(run_dir)
     traj = d / "trajectories.parquet"
     run = Run(d, pd.read_parquet(d / "results.parquet"), pd.read_csv(d / "summary.csv"),
-              pd.read_parquet(traj) if traj.exists() else None, sweep.load_plan(d))
+              pd.read_parquet(traj) if traj.exists() else None, rundir.load_plan(d))
     first = run.results.groupby("grid_point").first()
     for g, point in enumerate(run.points):  # the grid points are the rows that ran them
         for k, v in point.items():
-            if str(first.loc[g, k]) != v and first.loc[g, k] != sweep.column_value(v):
+            if str(first.loc[g, k]) != v and first.loc[g, k] != column_value(v):
                 raise ValueError(f"{d}: grid point {g} has {k}={first.loc[g, k]}, not {v}")
     return run
 
@@ -190,20 +191,14 @@ def cluster_paths(run: Run, g: int):
     return fig
 
 
-# The tracking sample's meaning by primitive: (scale, y label).
-TRACKING_LABELS = {navigation.FEATURE: (1e3, "|tracking error| (mm)"),
-                   navigation.EXTREMUM: (1e3, "distance to the extremum (mm)"),
-                   navigation.CONTOUR: (1.0, "|level error| (scalar units)")}
-
-
 def tracking_error(run: Run, g: int):
     """|tracking error| against time (Fig. 6): robot 1's distance to the centerline, the
     cluster's distance to the extremum, or its level error on a contour."""
     tr = _active(_trial(run, g))
-    scale, label = TRACKING_LABELS[int(run.params(g).nav.primitive)]
+    error = columns.BY_PRIMITIVE[int(run.params(g).nav.primitive)]
     fig, ax = style.figure()
-    ax.plot(tr.t_s, np.abs(tr.tracking_err_m) * scale)
-    ax.set(xlabel="time (s)", ylabel=label, title=run.title(g))
+    ax.plot(tr.t_s, np.abs(tr.tracking_err_m) * error.scale)
+    ax.set(xlabel="time (s)", ylabel=error.sample_label, title=run.title(g))
     return fig
 
 
@@ -303,12 +298,6 @@ def success_vs(run: Run, key: str, by: list[str]):
     return fig
 
 
-# Each primitive's error in results.parquet: (column, scale, axis label).
-ERROR_AXES = [("tracking_rms_m", 1e3, "tracking RMS (mm)"),
-              ("level_rms", 1.0, "level RMS (scalar units)"),
-              ("extremum_dist_m", 1e3, "distance to the extremum (mm)")]
-
-
 def tracking_distribution(run: Run):
     """Distribution of each grid point's error (box plots; excluded trials left out): tracking
     RMS, or the level RMS or distance to the extremum of the other primitives, one panel for
@@ -317,9 +306,9 @@ def tracking_distribution(run: Run):
     panels: dict[str, list[tuple[int, np.ndarray]]] = {}
     for g in range(len(run.points)):
         rg = r[r.grid_point == g]
-        col, scale, label = next((a for a in ERROR_AXES if a[0] in rg and rg[a[0]].notna().any()),
-                                 ERROR_AXES[0])
-        panels.setdefault(label, []).append((g, scale * rg[col].dropna().to_numpy()))
+        e = next((e for e in columns.PRIMITIVE_ERRORS
+                  if e.column in rg and rg[e.column].notna().any()), columns.PRIMITIVE_ERRORS[0])
+        panels.setdefault(e.label, []).append((g, e.scale * rg[e.column].dropna().to_numpy()))
     many = len(run.points) > 8
     fig, axes = style.figure(len(panels), 1, width_in=style.PAGE_IN if many else style.COLUMN_IN,
                              squeeze=False)
@@ -388,11 +377,10 @@ def make_all(run_dir: str | Path) -> list[Path]:
                 if (fig := fn(run, int(g))) is not None:
                     written += style.save(fig, out / f"{name}_{run.slug(int(g))}")
     if run.plan.design is not None:  # a design's points: its sensitivity figures instead
-        from analysis import sensitivity as sensitivity_figures
-        from jaxnav import sensitivity
+        from analysis import sensitivity  # it draws with this module's axis labels
 
         sensitivity.analyze_run(run.dir, figures=False)
-        written += sensitivity_figures.make_all(run.dir)
+        written += sensitivity.make_all(run.dir)
         return written
     swept = run.swept
     for key in swept:
@@ -413,12 +401,23 @@ def make_all(run_dir: str | Path) -> list[Path]:
     return written
 
 
+def after_run(run_dir: str | Path) -> list[Path]:
+    """A finished sweep's last step: every figure (:func:`make_all`), unless it said
+    ``figures=false``; returns the files written."""
+    out = Path(run_dir)
+    if not rundir.read_meta(out)["figures"]:
+        return []
+    written = make_all(out)
+    rundir.log.info("sweep: %d figure files in %s", len(written), out / "figures")
+    return written
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(prog="python -m analysis.figures",
                                 description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", type=Path, help="a sweep's output directory")
     args = parser.parse_args(argv)
-    with sweep.cli_errors("analysis.figures"):
+    with cli.cli_errors("analysis.figures"):
         cli.run_dir(args.run_dir)
         written = make_all(args.run_dir)
     print(f"{len(written)} files in {args.run_dir / 'figures'}")

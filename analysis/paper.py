@@ -31,8 +31,10 @@ import pandas as pd
 import yaml
 from scipy import stats as sps
 
+from analysis import figures
 from analysis.tables import escape
-from jaxnav import cli, sweep
+from jaxnav import cli
+from jaxnav.engine import rundir, runner
 from jaxnav.engine.config import ConfigError
 
 PAPER_VALUES = Path(__file__).with_name("paper_values.yaml")
@@ -354,14 +356,15 @@ def load(run_dir: str | Path) -> pd.DataFrame:
 
 
 def run_paper_sweep(trials: int, out_dir: str | Path | None = None) -> tuple[pd.DataFrame, Path]:
-    """Run ``sweep=paper trials=N`` into ``out_dir`` (default ``outputs/paper/DATE/TIME``)."""
-    from jaxnav import sweep  # JAX only when a sweep runs
-
-    sweep.use_all_cpu_cores()
+    """Run ``sweep=paper trials=N`` into ``out_dir`` (default ``outputs/paper/DATE/TIME``) as
+    ``python -m jaxnav.sweep`` does, figures included."""
+    runner.use_all_cpu_cores()
     out = Path(out_dir or Path("outputs") / "paper" / datetime.datetime.now().strftime(
         "%Y-%m-%d/%H-%M-%S"))
-    results, _ = sweep.run_sweep(["sweep=paper", f"trials={trials}"], out_dir=out,
-                                 progress=True)
+    results, _ = runner.run_sweep(["sweep=paper", f"trials={trials}"], out_dir=out,
+                                  progress=True)
+    with rundir.logging_to(out):
+        figures.after_run(out)
     return results, out
 
 
@@ -380,7 +383,7 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--trials applies only without RUN_DIR (when the sweep runs here)")
     if args.trials is not None and args.trials < 1:
         parser.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
-    with sweep.cli_errors("analysis.paper"):
+    with cli.cli_errors("analysis.paper"):
         if args.run_dir is not None:
             run_dir, results = args.run_dir, load(args.run_dir)
         else:

@@ -8,7 +8,9 @@
   design, with 95% intervals (one panel per parameter).
 
 ``python -m analysis.sensitivity RUN_DIR`` draws them from ``indices.csv`` and
-``response.csv``.
+``response.csv``. Before them, :func:`analyze_run` computes the indices of a finished design
+run (:mod:`jaxnav.engine.indices`) and writes those files, and the others of the study,
+beside its results.
 """
 
 from __future__ import annotations
@@ -18,15 +20,18 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import yaml
 from matplotlib import ticker
 
-from analysis import style
+from analysis import style, tables
 from analysis.figures import axis_label
-from jaxnav import sensitivity, sweep
+from jaxnav import cli
+from jaxnav.engine import indices, rundir
+from jaxnav.engine.config import ConfigError
 
 
 def _label(output: str) -> str:
-    o = sensitivity.OUTPUTS.get(output)
+    o = indices.OUTPUTS.get(output)
     return o.label if o else output
 
 
@@ -108,7 +113,7 @@ def make_all(run_dir: str | Path, table: pd.DataFrame | None = None,
     if table is None and (d / "indices.csv").exists():
         table = pd.read_csv(d / "indices.csv")
     curves = pd.read_csv(d / "response.csv") if curves is None else curves
-    design = sweep.load_plan(d).design if design is None else design
+    design = rundir.load_plan(d).design if design is None else design
     out = d / "figures"
     written: list[Path] = []
     if table is not None and "ST" in table:
@@ -123,14 +128,56 @@ def make_all(run_dir: str | Path, table: pd.DataFrame | None = None,
     return written
 
 
-def main(argv: list[str] | None = None) -> None:
-    from jaxnav import cli, sweep
+def _duration_s(run_dir: Path) -> float:
+    cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
+    return float(cfg["duration_s"] if cfg.get("duration_s") is not None
+                 else cfg["scenario"]["duration_s"])
 
+
+def analyze_run(run_dir: str | Path, outputs: list[str] | None = None,
+                replicates: int = indices.DEFAULT_REPLICATES, figures: bool = True
+                ) -> pd.DataFrame:
+    """Indices, response curves and figures of a finished design run in ``run_dir``; writes
+    them there and returns the indices."""
+    out = Path(run_dir)
+    plan = rundir.load_plan(out)
+    if plan.design is None:
+        raise ConfigError(f"analyze={out}: not a design run (its sweep.yaml has no design)")
+    dsg = plan.design
+    outputs = indices.check_outputs(outputs or indices.DEFAULT_OUTPUTS)
+    points = plan.points()
+    # The design sampled again must give the points that ran (else another SALib version).
+    if dsg.points() != points:
+        raise ConfigError(f"analyze={out}: the design sampled again differs from the points "
+                          f"that ran (another SALib or SciPy version?)")
+    results = pd.read_parquet(out / "results.parquet")
+    duration = _duration_s(out)
+    values = {o: indices.trial_matrix(results, indices.OUTPUTS[o].per_trial, len(points),
+                                      duration) for o in outputs}
+    table, second = indices.indices(dsg, values, replicates) if dsg.kind in (
+        "saltelli", "morris") else (None, None)
+    curves = indices.response(dsg, points, values)
+    rundir.write_atomic(out / "response.csv", curves)
+    if table is not None:
+        rundir.write_atomic(out / "indices.csv", table)
+        rundir.write_atomic(out / "indices.md",
+                            table.to_markdown(index=False, floatfmt=".3g") + "\n")
+        shown = ["output", "parameter", *(["S1", "ST"] if dsg.kind == "saltelli"
+                                          else ["mu_star", "sigma"])]
+        rundir.write_atomic(out / "indices.tex", tables.to_latex(table, shown, floatfmt=".3f"))
+    if second is not None:
+        rundir.write_atomic(out / "indices_s2.csv", second)
+    if figures:
+        make_all(out, table, curves, dsg)
+    return table
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(prog="python -m analysis.sensitivity",
                                 description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", help="a finished run of python -m jaxnav.sensitivity")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    with sweep.cli_errors("analysis.sensitivity"):
+    with cli.cli_errors("analysis.sensitivity"):
         out = cli.run_dir(args.run_dir)
         written = make_all(out)
     print(f"{len(written)} files in {out / 'figures'}")

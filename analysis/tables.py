@@ -126,7 +126,7 @@ def to_latex(summary: pd.DataFrame, columns: list[str] | None = None, *,
 
 
 def main(argv: list[str] | None = None) -> None:
-    from jaxnav import cli, sweep
+    from jaxnav import cli
     from jaxnav.engine.config import ConfigError
 
     parser = cli.ArgumentParser(
@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if not args.summary_csv.is_file():
         parser.error(f"{args.summary_csv}: no such file; give a sweep's summary.csv")
-    with sweep.cli_errors("analysis.tables"):
+    with cli.cli_errors("analysis.tables"):
         try:
             summary = pd.read_csv(args.summary_csv)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:

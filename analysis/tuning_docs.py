@@ -41,9 +41,10 @@ RUNS = {
 
 def run(name: str) -> None:
     """One documented run into ``RUNS_DIR/name`` (its wall time in ``timing.json``)."""
-    from jaxnav import sweep, tune
+    from jaxnav import tune
+    from jaxnav.engine import runner
 
-    sweep.use_compilation_cache()
+    runner.use_compilation_cache()
     out = RUNS_DIR / name
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()
@@ -58,7 +59,7 @@ CONFIRM = ["trials=500", "seed=2000", "record=0", "figures=false"]  # fresh held
 def confirm(name: str) -> None:
     """The returned candidate and the start, each a sweep on 500 fresh trials (seed 2000,
     neither trained on nor selected on), when the run returned another candidate."""
-    from jaxnav import sweep
+    from jaxnav.engine import runner
 
     out = RUNS_DIR / name
     about = yaml.safe_load((out / "tuned.yaml").read_text())["tune"]
@@ -66,8 +67,8 @@ def confirm(name: str) -> None:
         return
     start = RUNS_DIR / "confirm_start"
     if not (start / "results.parquet").exists():
-        sweep.run_sweep([*EXAMPLE[:1], *CONFIRM], out_dir=start)
-    sweep.run_sweep([f"sweep={out / 'tuned.yaml'}", *CONFIRM], out_dir=out / "confirm")
+        runner.run_sweep([*EXAMPLE[:1], *CONFIRM], out_dir=start)
+    runner.run_sweep([f"sweep={out / 'tuned.yaml'}", *CONFIRM], out_dir=out / "confirm")
 
 
 def confirm_table() -> str:

@@ -33,7 +33,8 @@ __version__ = "0.1.0"
 
 
 def run_sweep(overrides: list[str], **kwargs):
-    """Run a sweep as ``python -m jaxnav.sweep`` does; see :func:`jaxnav.sweep.run_sweep`."""
+    """Run a sweep as ``python -m jaxnav.sweep`` does, figures included; see
+    :func:`jaxnav.sweep.run_sweep`."""
     from jaxnav import sweep  # imported on use, so ``python -m jaxnav.sweep`` runs it fresh
 
     return sweep.run_sweep(overrides, **kwargs)

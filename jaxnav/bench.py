@@ -36,8 +36,8 @@ def engine(batches: list[int], n_steps: int | None, overrides: list[str]) -> dic
     """Cluster-steps/s, compile time and peak memory of the engine at each batch size."""
     import jax
 
-    from jaxnav import sweep
     from jaxnav.engine import batch, config
+    from jaxnav.engine.runner import Runner
 
     cfg = config.compose(overrides)
     params, static = config.build(cfg)
@@ -48,7 +48,7 @@ def engine(batches: list[int], n_steps: int | None, overrides: list[str]) -> dic
     grid = jax.tree.map(jax.numpy.asarray, batch.stack([params]))
     rows = {}
     for b in batches:
-        runner = sweep.Runner(static, seed=0, record=False, params_grid=grid)
+        runner = Runner(static, seed=0, record=False, params_grid=grid)
         size = runner.chunk_size(b, b)
         gi, ti = np.zeros(size, np.int32), np.arange(size)
         compile_s = runner.compile(size)
@@ -194,15 +194,15 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of the scenario")
     args = parser.parse_args(argv)
 
-    from jaxnav import sweep
+    from jaxnav.engine import runner
 
-    sweep.use_all_cpu_cores()
+    runner.use_all_cpu_cores()
     import jax
 
     devices = [str(d) for d in jax.local_devices()]
     print(f"jaxnav.bench on {len(devices)} device(s): {', '.join(devices)}")
     print("engine (exp 4 and the paper's effects unless overridden):")
-    with sweep.cli_errors("jaxnav.bench"):
+    with cli.cli_errors("jaxnav.bench"):
         eng = engine(args.batches, args.steps, args.overrides)
     best = max(r["cluster_steps_per_s"] for r in eng["rows"].values())
     if int(eng["params"].field.kind) == 0:

@@ -57,9 +57,10 @@ from omegaconf import DictConfig, OmegaConf
 from scipy import stats as sps
 
 from analysis import paper
-from jaxnav import cli, sweep
+from jaxnav import cli
 from jaxnav.engine import batch, config, population
 from jaxnav.engine.config import Allowed, ConfigError, _param
+from jaxnav.engine.runner import Runner
 
 log = logging.getLogger("jaxnav.calibrate")
 
@@ -276,7 +277,7 @@ class Batch:
         self.cfgs, self.names, self.seed = cfgs, names, seed
         self.scenarios = list(cfgs)
         self.n_candidates, self.chunk_rows = n_candidates, chunk_rows
-        self.runner: sweep.Runner | None = None
+        self.runner: Runner | None = None
         self.static = None
         self.chunk = 0
         self.steps_run = 0
@@ -304,7 +305,7 @@ class Batch:
         # One program for the whole fit: effects traced even for a candidate with none.
         static = dataclasses.replace(static, testbed=True)
         if self.runner is None:
-            self.runner, self.static = sweep.Runner(static, self.seed, False, params), static
+            self.runner, self.static = Runner(static, self.seed, False, params), static
             self.chunk = self.runner.chunk_size(self.chunk_rows, self.chunk_rows)
         elif static != self.static:
             raise ValueError(f"the candidates changed a shape-setting key: {static}")

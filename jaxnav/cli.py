@@ -7,19 +7,24 @@ override ``hydra.searchpath=[file://DIR]``, which adds the user's config files t
 ones. :func:`keys_table` lists every key of a schema dataclass of :mod:`jaxnav.config` with
 its type, unit, allowed range and value, so ``--help`` is never a second hand-written list.
 :class:`ArgumentParser` is argparse's, except that a bad argument is answered in one line
-(and exit status 2).
+(and exit status 2); :func:`cli_errors` answers bad input and unfinished sweeps the same
+way (exit status 2 and 1).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import os
+import sys
 import textwrap
 from pathlib import Path
 
-from jaxnav.engine import config
+from jaxnav.engine import config, plan, runner
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.rundir import IncompleteSweep
 
 MULTIRUN = ("-m", "--multirun")
 HELP = ("-h", "--help", "--hydra-help")
@@ -134,17 +139,15 @@ def sweep_help(prog: str, doc: str, overrides: list[str]) -> str:
     """``--help`` of the sweep command: usage, flags, config groups and their choices (the
     user's from ``--config-dir`` included), named sweeps, and every key with type, unit,
     allowed values and the value it takes with ``overrides``."""
-    from jaxnav import sweep
-
-    plan = sweep.parse(overrides)
-    point = plan.points()[0]
-    cfg, choices = config.compose_with_choices(plan.fixed + [f"{k}={v}"
-                                                             for k, v in point.items()])
+    parsed = plan.parse(overrides)
+    point = parsed.points()[0]
+    cfg, choices = config.compose_with_choices(parsed.fixed + [f"{k}={v}"
+                                                               for k, v in point.items()])
     dirs = config.search_dirs(overrides)
     groups = [f"  {g + ':':<12}" + ", ".join(
         f"[{c}]" if c == choices.get(g) else c for c in config.group_choices(g, dirs))
         for g in config.GROUPS]
-    sweeps = ", ".join(sweep.sweep_names(dirs))
+    sweeps = ", ".join(plan.sweep_names(dirs))
     keys = format_table(keys_table(cfg), ["key", "type", "unit", "allowed", "value", ""])
     return "\n".join([
         f"usage: {prog} [--help] [--cfg job] [-m] [--config-dir DIR] [--info] "
@@ -164,13 +167,11 @@ def sweep_help(prog: str, doc: str, overrides: list[str]) -> str:
 
 def info_text(overrides: list[str]) -> str:
     """``--info``: where config groups and named sweeps are looked for, in order."""
-    from jaxnav import sweep
-
     dirs = config.search_dirs(overrides)
     return "\n".join(["config search path (first wins):",
                       *[f"  {d}" for d in [*dirs, config.CONF_DIR]],
                       "named sweeps (first wins):",
-                      *[f"  {d}" for d in sweep.sweeps_dirs(dirs)], ""])
+                      *[f"  {d}" for d in plan.sweeps_dirs(dirs)], ""])
 
 
 def split_tool_args(argv: list[str], prefix: str, bare: tuple[str, ...] = ()
@@ -210,17 +211,33 @@ def tool_main(prog: str, argv: list[str], help_text, cfg_text, run):
     """A tool's command line: Hydra's flags first (``--help`` prints ``help_text(argv)``,
     ``--cfg job`` ``cfg_text(argv)``, ``--info`` the search path), else ``run(argv)``; bad
     input is one line and exit status 2. Returns what ``run`` returns (None for a flag)."""
-    from jaxnav import sweep
-
-    sweep.use_all_cpu_cores()
-    sweep.use_compilation_cache()
-    with sweep.cli_errors(prog):
+    runner.use_all_cpu_cores()
+    runner.use_compilation_cache()
+    with cli_errors(prog):
         flags, argv = hydra_flags(argv)
         if flags.help or flags.info or flags.cfg:
             print(help_text(argv) if flags.help else info_text(argv) if flags.info
                   else cfg_text(argv))
             return None
         return run(argv)
+
+
+@contextlib.contextmanager
+def cli_errors(prog: str):
+    """A command line's errors as one line on stderr: bad input exits with status 2, a sweep
+    with rows missing with status 1 (``HYDRA_FULL_ERROR=1`` shows the traceback)."""
+    try:
+        yield
+    except (ConfigError, IncompleteSweep) as err:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        sys.exit(2 if isinstance(err, ConfigError) else 1)
+
+
+def interrupt(signum, frame):
+    """A SIGTERM handler: a sweep ends as with Ctrl-C (finished chunks are kept)."""
+    raise KeyboardInterrupt
 
 
 class ArgumentParser(argparse.ArgumentParser):

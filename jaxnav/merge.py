@@ -3,7 +3,8 @@ summary.csv.
 
 For shards that ran apart from the launcher (``shard=I`` jobs of a scheduler array, or shards
 rerun after a failure). The merged files equal those of the same sweep run in one process, row
-for row. While rows are missing it names the shards that lack them and exits with status 1.
+for row. Then it draws the sweep's figures, unless the sweep said ``figures=false``. While rows
+are missing it names the shards that lack them and exits with status 1.
 """
 
 from __future__ import annotations
@@ -11,7 +12,9 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+from analysis import figures
 from jaxnav import cli, sweep
+from jaxnav.engine import rundir
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -20,8 +23,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("run_dir", type=Path, help="the sweep's output directory")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
-    with sweep.cli_errors("jaxnav.merge"):
-        _, summary = sweep.finish(args.run_dir)
+    with cli.cli_errors("jaxnav.merge"):
+        _, summary = rundir.finish(args.run_dir)
+        figures.after_run(args.run_dir)
     sweep.print_summary(summary, args.run_dir)
 
 

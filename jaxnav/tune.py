@@ -86,9 +86,11 @@ import yaml
 from omegaconf import OmegaConf
 from statsmodels.stats.contingency_tables import mcnemar
 
-from jaxnav import cli, sweep
+from jaxnav import cli
 from jaxnav.engine import batch, config, population, stats
 from jaxnav.engine.config import Allowed, ConfigError, _param
+from jaxnav.engine.plan import NOT_SWEPT, override_key, parse
+from jaxnav.engine.rundir import write_atomic
 from jaxnav.model import cluster, rollout
 from jaxnav.model.rollout import Params
 
@@ -426,7 +428,7 @@ def write_tuned(path: Path, overrides: list[str], header: str, about: dict | Non
     ``about`` goes under the key ``tune``)."""
     text = "".join(f"# {line}\n" for line in header.splitlines())
     body = {"overrides": overrides, **({"tune": about} if about else {})}
-    sweep._write_atomic(path, text + yaml.safe_dump(body, sort_keys=False))
+    write_atomic(path, text + yaml.safe_dump(body, sort_keys=False))
 
 
 @functools.partial(jax.jit, static_argnames=("names", "static"))
@@ -644,13 +646,13 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
     ``beats_start`` and ``tuned_yaml``; progress goes to the ``jaxnav.tune`` logger. Bad
     input raises :class:`ConfigError` before anything compiles."""
     base_args, tune_args, run_dir = split_args(argv)
-    plan = sweep.parse(base_args)  # expands sweep=NAME|PATH; refuses malformed overrides
+    plan = parse(base_args)  # expands sweep=NAME|PATH; refuses malformed overrides
     if plan.axes:
         key, values = plan.axes[0]
         raise ConfigError(f"{key}={','.join(values)}: the tuner optimises one configuration; "
                           f"{key} takes one value")
     tc = compose_tune(tune_args)
-    base = [f for f in plan.fixed if sweep._key(f) not in sweep.NOT_SWEPT]
+    base = [f for f in plan.fixed if override_key(f) not in NOT_SWEPT]
     cfg = config.compose(base)
     horizon = [f"duration_s={tc.duration_s:g}"] if tc.duration_s else []
     # The gradient trains on the smoothed simulator, which needs tune.train_overrides; CMA-ES
@@ -700,7 +702,7 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
         history, thetas, labels = run(tc, tnames, intervals, x0, train_params, static, w,
                                       report)
         train_s = time.perf_counter() - t0
-        sweep._write_atomic(out / "history.csv", history)
+        write_atomic(out / "history.csv", history)
         log.info("tune: trained in %.1f s, %d simulated trial-steps", train_s,
                  int(history["sim_steps"].iloc[-1]))
 
@@ -710,9 +712,9 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
             jax.tree.map(jnp.asarray, exact_params), tnames, exact_static, tc)
         valid = out / "validation"
         valid.mkdir(exist_ok=True)
-        sweep._write_atomic(valid / "trials.parquet", trials)
-        sweep._write_atomic(out / "validation.csv", table)
-        sweep._write_atomic(out / "validation.md", table[VALIDATION_COLUMNS].to_markdown(
+        write_atomic(valid / "trials.parquet", trials)
+        write_atomic(out / "validation.csv", table)
+        write_atomic(out / "validation.md", table[VALIDATION_COLUMNS].to_markdown(
             index=False, floatfmt=".4g") + "\n")
         tuned = np.concatenate([x0[None], thetas])[chosen]
         beats = chosen > 0
@@ -752,7 +754,7 @@ def help_text(argv: list[str]) -> str:
 def configs_text(argv: list[str]) -> str:
     """``--cfg job``: the tuner's composed config and the simulated configuration's."""
     base, tune_args, _ = split_args(argv)
-    plan = sweep.parse(base)
+    plan = parse(base)
     tc = OmegaConf.structured(compose_tune(tune_args))
     return (f"# tune\n{OmegaConf.to_yaml(tc)}\n# the configuration tuned\n"
             f"{OmegaConf.to_yaml(config.compose(plan.fixed))}")

@@ -10,9 +10,10 @@ import pytest
 import yaml
 from scipy import stats as sps
 
-from jaxnav import calibrate, sweep
+from jaxnav import calibrate
 from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import parse
 
 
 def test_crps_against_its_definition_and_the_gaussian_closed_form():
@@ -82,7 +83,7 @@ def test_the_outputs_run_as_a_preset_and_as_a_sweep(recovered):
     preset = yaml.safe_load((out / "calibrated.yaml").read_text())
     assert preset["controller"]["k_d"] == pytest.approx(res["fitted"][0], rel=1e-3)
     assert (out / "calibrated.yaml").read_text().startswith("# @package _global_")
-    plan = sweep.parse([f"sweep={out / 'sweep.yaml'}"])
+    plan = parse([f"sweep={out / 'sweep.yaml'}"])
     fixed = dict(o.split("=", 1) for o in plan.fixed)
     assert float(fixed["controller.k_d"]) == pytest.approx(res["fitted"][0], rel=1e-3)
     cfg = config.compose(plan.fixed)

@@ -80,9 +80,9 @@ def test_the_configuration_reference_lists_every_key_group_choice_and_sweep():
     for group in config.GROUPS:
         for choice in config.group_choices(group):
             assert f"| `{choice}`" in text, (group, choice)
-    from jaxnav import sweep
+    from jaxnav.engine.plan import sweep_names
 
-    for name in sweep.sweep_names():
+    for name in sweep_names():
         assert f"| `{name}` |" in text, name
     assert "| `tune.method` |" in text and "| `calibrate.generations` |" in text
 

@@ -14,6 +14,7 @@ from scipy.interpolate import RegularGridInterpolator
 from jaxnav import sweep
 from jaxnav.engine import batch, config
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import build_grid, parse
 from jaxnav.model import field, scenario
 
 HALF_M = 2.5
@@ -367,5 +368,5 @@ def test_a_sweep_over_two_fields_of_one_kind_is_one_program(tmp_path):
     alone, _ = sweep.run_sweep(["field=ridge", *tiny], out_dir=tmp_path / "alone")
     metrics = [c for c in alone.columns if c not in ("field", "grid_point", "seed")]
     np.testing.assert_array_equal(b[metrics].to_numpy(float), alone[metrics].to_numpy(float))
-    built = sweep._build_grid(sweep.parse(["field=two_bumps,ridge"]))[2]
+    built = build_grid(parse(["field=two_bumps,ridge"]))[2]
     assert built.field.g_amp.shape == (2, 2) and list(np.asarray(built.field.kind)) == [1, 1]

@@ -7,6 +7,7 @@ import pytest
 from analysis import figures, style
 from jaxnav import sweep
 from jaxnav.engine import stats
+from jaxnav.engine.config import ConfigError
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +71,7 @@ def test_an_animation_has_one_frame_per_stride_of_recorded_steps(run, tmp_path):
     assert imageio_ffmpeg.count_frames_and_secs(str(mp4))[0] == frames
     with Image.open(gif) as im:
         assert im.n_frames == frames
-    with pytest.raises(sweep.ConfigError, match="--point 9: no such grid point"):
+    with pytest.raises(ConfigError, match="--point 9: no such grid point"):
         animate.animate(run, 9, out_dir=tmp_path)
 
 

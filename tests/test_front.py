@@ -11,6 +11,8 @@ import yaml
 from jaxnav import cli, sweep
 from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import parse
+from jaxnav.engine.runner import progress_bar
 
 CONF = config.CONF_DIR
 
@@ -86,7 +88,7 @@ def user_dir(tmp_path_factory):
 def test_a_users_field_and_sweep_from_config_dir(user_dir):
     d, ridge = user_dir
     _, argv = cli.hydra_flags(["--config-dir", str(d), "sweep=mine", "trials=2"])
-    plan = sweep.parse(argv)
+    plan = parse(argv)
     assert plan.axes == [("cluster_size", ["0.4", "0.6"])]
     cfg, choices = config.compose_with_choices(plan.fixed)
     assert choices["field"] == "my_ridge" and cfg.scenario.name == "my_ridge"
@@ -100,7 +102,7 @@ def test_a_users_field_and_sweep_from_config_dir(user_dir):
     with pytest.raises(ConfigError, match="known: .*my_ridge"):
         config.compose([*argv[:1], "field=my_ridg"])
     with pytest.raises(ConfigError, match="no such sweep; known: .*mine"):
-        sweep.parse([*argv[:1], "sweep=mien"])
+        parse([*argv[:1], "sweep=mien"])
     assert "my_ridge" not in config.group_choices("field")  # the shipped ones are untouched
 
 
@@ -143,7 +145,7 @@ def test_a_directory_without_a_sweep_is_refused_in_one_line(module, capsys, tmp_
 
 def test_progress_in_a_file_is_one_line_per_refresh():
     out = io.StringIO()
-    with sweep.progress_bar(3, file=out, mininterval=0) as bar:
+    with progress_bar(3, file=out, mininterval=0) as bar:
         for _ in range(3):
             bar.update()
     text = out.getvalue()

@@ -144,16 +144,17 @@ def test_writes_markdown_and_booktabs_latex(run):
 
 def test_without_run_dir_runs_the_paper_sweep(run, monkeypatch, tmp_path):
     _, results, summary = run
-    from jaxnav import sweep
+    from jaxnav.engine import runner
 
     calls = []
 
     def fake_run_sweep(overrides, out_dir=None, progress=False):
         calls.append((overrides, Path(out_dir)))
         Path(out_dir).mkdir(parents=True)
+        (Path(out_dir) / "sweep.yaml").write_text("figures: false\n")  # no figures to draw
         return results, summary
 
-    monkeypatch.setattr(sweep, "run_sweep", fake_run_sweep)
+    monkeypatch.setattr(runner, "run_sweep", fake_run_sweep)
     monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", ""))  # restored afterwards
     monkeypatch.chdir(tmp_path)
     paper.main(["--trials", "7"])

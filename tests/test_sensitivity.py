@@ -11,8 +11,10 @@ import pandas as pd
 import pytest
 
 from jaxnav import sensitivity, sweep
-from jaxnav.engine import config, design
+from jaxnav.engine import config, design, indices
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import build_grid, column_value, parse
+from jaxnav.engine.rundir import IncompleteSweep, finish, flat_rows, load_plan
 
 FLOAT = design.KeyInfo("float")
 
@@ -26,16 +28,16 @@ def _rows(dsg, model, trials, noise=None):
     in their columns, grid point major) with the model's output ``y``; ``noise(point,
     trial)`` is added."""
     points = dsg.points()
-    g, t = sweep._flat(len(points), trials)
-    frame = pd.DataFrame([{k: sweep.column_value(points[i][k]) for k in dsg.names} for i in g])
+    g, t = flat_rows(len(points), trials)
+    frame = pd.DataFrame([{k: column_value(points[i][k]) for k in dsg.names} for i in g])
     x = np.column_stack([f.numeric(frame[f.key]) for f in dsg.factors])
     y = model(x) + (0.0 if noise is None else noise(g, t))
     return frame.assign(grid_point=g, trial=t, y=y)
 
 
 def _values(dsg, frame):
-    return {"y": sensitivity.trial_matrix(frame, lambda r, d: r["y"].to_numpy(),
-                                          dsg.n_points())}
+    return {"y": indices.trial_matrix(frame, lambda r, d: r["y"].to_numpy(),
+                                      dsg.n_points())}
 
 
 def ishigami(x, a=7.0, b=0.1):
@@ -74,8 +76,8 @@ def test_ishigami_sobol_indices_match_the_analytic_values(ishigami_design):
     rng = np.random.default_rng(0)
     eps = rng.normal(size=4)
     frame = _rows(dsg, ishigami, 4, noise=lambda g, t: eps[t])
-    table, second = sensitivity.indices(dsg, _values(dsg, frame), replicates=10,
-                                        conf_level=0.99)
+    table, second = indices.indices(dsg, _values(dsg, frame), replicates=10,
+                                    conf_level=0.99)
     s1, st = ishigami_indices()
     _within(table, "S1", dict(zip(dsg.names, s1, strict=True)))
     _within(table, "ST", dict(zip(dsg.names, st, strict=True)))
@@ -91,7 +93,7 @@ def test_independent_trial_noise_is_measured_and_widens_the_intervals(ishigami_d
     sigma, trials = 3.0, 4
     noise = rng.normal(scale=sigma, size=(dsg.n_points(), trials))
     frame = _rows(dsg, ishigami, trials, noise=lambda g, t: noise[g, t])
-    table, _ = sensitivity.indices(dsg, _values(dsg, frame), replicates=20)
+    table, _ = indices.indices(dsg, _values(dsg, frame), replicates=20)
     v_f = ishigami_indices(variance=True)
     expected = (sigma ** 2 / trials) / (v_f + sigma ** 2 / trials)
     assert table.noise_share.iloc[0] == pytest.approx(expected, rel=0.1)
@@ -115,7 +117,7 @@ def _linear(x):
 def test_linear_function_sobol_indices(linear_factors):
     dsg = design.make("saltelli", 1024, linear_factors, seed=2, second_order=False)
     frame = _rows(dsg, _linear, 1)
-    table, second = sensitivity.indices(dsg, _values(dsg, frame), conf_level=0.99)
+    table, second = indices.indices(dsg, _values(dsg, frame), conf_level=0.99)
     var = np.array([1 * 4 / 12, 4 * 4 / 12, 9 / 4])  # a^2 (hi - lo)^2 / 12; 9 p (1 - p)
     s = dict(zip(dsg.names, var / var.sum(), strict=True))
     _within(table, "S1", s)
@@ -126,7 +128,7 @@ def test_linear_function_sobol_indices(linear_factors):
 def test_linear_function_morris_effects(linear_factors):
     dsg = design.make("morris", 40, linear_factors, seed=3)
     frame = _rows(dsg, _linear, 2)
-    table, _ = sensitivity.indices(dsg, _values(dsg, frame), replicates=5)
+    table, _ = indices.indices(dsg, _values(dsg, frame), replicates=5)
     t = table.set_index("parameter")
     # An elementary effect is the change per unit of the unit interval: a (hi - lo) for a
     # range; a listed factor's level flips at every Morris step of 2/3 (4 levels).
@@ -174,15 +176,15 @@ def reference(tmp_path_factory):
 
 def test_a_designs_points_are_its_rows_parameters(reference):
     out, results = reference
-    plan = sweep.parse(DESIGN)
+    plan = parse(DESIGN)
     points = plan.points()
-    assert sweep.load_plan(out).points() == points
+    assert load_plan(out).points() == points
     for g, pt in enumerate(points):
         rows = results[results.grid_point == g]
         assert len(rows) == 6
         for k, v in pt.items():
-            assert (rows[k] == sweep.column_value(v)).all()
-    _, _, params, _ = sweep._build_grid(plan)
+            assert (rows[k] == column_value(v)).all()
+    _, _, params, _ = build_grid(plan)
     for g, pt in enumerate(points):  # the values the model ran with: float32 of the points
         assert params.noise.sensor_sigma[g] == np.float32(pt["noise.sensor_sigma"])
         assert params.cluster_size[g] == np.float32(pt["cluster_size"])
@@ -199,8 +201,8 @@ def test_a_design_sweep_shards_and_resumes_like_a_grid(reference, tmp_path):
     out, results = reference
     run = tmp_path / "sharded"
     sweep.run_sweep([*DESIGN, "shards=2", "shard=0", f"hydra.run.dir={run}"])
-    with pytest.raises(sweep.IncompleteSweep, match="shard 1 lacks rows 12..23"):
-        sweep.finish(run)
+    with pytest.raises(IncompleteSweep, match="shard 1 lacks rows 12..23"):
+        finish(run)
     again, _ = sweep.run_sweep([f"resume={run}"])  # the design comes back from sweep.yaml
     pd.testing.assert_frame_equal(again, results, check_exact=True)
 
@@ -228,14 +230,14 @@ def test_a_design_sweep_shards_and_resumes_like_a_grid(reference, tmp_path):
 ])
 def test_bad_designs_are_refused_before_anything_is_built(args, message):
     with pytest.raises(ConfigError, match=message):
-        sweep.parse(args)
+        parse(args)
 
 
 def test_a_point_that_breaks_a_rule_between_keys_is_named():
-    plan = sweep.parse(["design=lhs", "points=4", "noise.latency_s=interval(0.7,0.9)",
-                        "noise.latency_jitter_s=0.4"])
+    plan = parse(["design=lhs", "points=4", "noise.latency_s=interval(0.7,0.9)",
+                  "noise.latency_jitter_s=0.4"])
     with pytest.raises(ConfigError, match=r"design point 0 \(noise.latency_s=.*longer than"):
-        sweep._build_grid(plan)
+        build_grid(plan)
 
 
 def test_sensitivity_command_refuses_bad_input_with_status_2():

@@ -14,6 +14,8 @@ import yaml
 
 from jaxnav import sweep
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import parse
+from jaxnav.engine.rundir import require_shared_dir
 
 # Three grid points of 20 trials: two shards of 30 rows, so shard 0 ends inside grid point 1.
 # The paper's effects, so any difference in a trial's arithmetic would change its row.
@@ -170,7 +172,7 @@ def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):
 
 def test_a_shard_needs_a_named_directory():
     with pytest.raises(ConfigError, match="shard=1: needs the directory every shard shares"):
-        sweep._require_shared_dir(sweep.parse(["shards=2", "shard=1"]), None)
+        require_shared_dir(parse(["shards=2", "shard=1"]), None)
 
 
 def test_basic_launcher_runs_the_shards_in_this_process(tmp_path, reference):

@@ -13,12 +13,13 @@ from statsmodels.stats.proportion import proportion_confint
 from jaxnav import sweep
 from jaxnav.engine import stats
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import parse
 
 TINY = ["duration_s=4", "trials=6", "chunk_size=8", "record=0"]
 
 
 def test_grid_expansion_of_lists_ranges_and_groups():
-    plan = sweep.parse(
+    plan = parse(
         ["cluster_size=0.5,0.7", "scenario=exp1,exp4", "noise.latency_s=range(0,0.3,0.1)",
          "seed=3", "trials=10", "hydra.run.dir=/tmp/x"])
     assert plan.run_dir == "/tmp/x" and plan.fixed == ["seed=3", "trials=10"]
@@ -30,15 +31,15 @@ def test_grid_expansion_of_lists_ranges_and_groups():
 
 
 def test_named_sweep_expands_to_its_overrides():
-    plan = sweep.parse(["sweep=paper"])
+    plan = parse(["sweep=paper"])
     assert dict(plan.axes)["scenario"] == ["exp1", "exp2", "exp3", "exp4"]
     # The command line's own overrides come after the named sweep's and win.
-    assert dict(sweep.parse(["sweep=paper", "noise=paper"]).axes) == {
+    assert dict(parse(["sweep=paper", "noise=paper"]).axes) == {
         "scenario": ["exp1", "exp2", "exp3", "exp4"]}
     with pytest.raises(ConfigError, match="sweep=nope: no such sweep; known: .*paper"):
-        sweep.parse(["sweep=nope"])
+        parse(["sweep=nope"])
     with pytest.raises(ConfigError, match="takes one value"):
-        sweep.parse(["trials=10,20"])
+        parse(["trials=10,20"])
 
 
 @pytest.fixture(scope="module")

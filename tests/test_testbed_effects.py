@@ -29,9 +29,10 @@ def test_the_effects_are_traced_only_when_some_trial_has_one(tmp_path):
     for ov in EFFECTS + ["noise.slip_sigma=0.05"]:
         assert config.paper_params(1, "none", [ov])[1].testbed, ov
     # A grid where one point has an effect runs them for every point (one program).
-    from jaxnav import sweep
-    _, _, _, static = sweep._build_grid(sweep.parse(["scenario=exp1", "noise=none",
-                                                     "noise.slip_sigma=0,0.05"]))
+    from jaxnav.engine.plan import build_grid, parse
+
+    _, _, _, static = build_grid(parse(["scenario=exp1", "noise=none",
+                                        "noise.slip_sigma=0,0.05"]))
     assert static.testbed
     params, static = config.paper_params(1, "none")
     st = jax.eval_shape(lambda k: rollout.init(params, k, static), jax.random.key(0))

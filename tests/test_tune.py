@@ -18,6 +18,7 @@ from omegaconf import OmegaConf
 from jaxnav import sweep, tune
 from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import named_sweep
 from jaxnav.model import rollout
 
 NAMES = ("cluster_size", "v_x", "v_y", "omega_z", "margin")
@@ -282,8 +283,8 @@ def test_cmaes_needs_a_bounded_box(tmp_path):
 
 def test_sweep_refuses_a_missing_or_malformed_sweep_file(tmp_path):
     with pytest.raises(ConfigError, match="no such file"):
-        sweep.named_sweep(str(tmp_path / "nope.yaml"))
+        named_sweep(str(tmp_path / "nope.yaml"))
     bad = tmp_path / "bad.yaml"
     bad.write_text("cluster_size: 0.5\n")
     with pytest.raises(ConfigError, match="no list under the key overrides"):
-        sweep.named_sweep(str(bad))
+        named_sweep(str(bad))

@@ -1,6 +1,7 @@
 """Build-time pages for the API reference (mkdocs-gen-files): one page per module of the
-``jaxnav`` (with its subpackages) and ``analysis`` packages, rendered from the docstrings by mkdocstrings, and the
-section's navigation (``reference/SUMMARY.md``, read by mkdocs-literate-nav).
+``jaxnav`` (with its subpackages) and ``analysis`` packages, rendered from the docstrings by
+mkdocstrings, and the section's navigation (``reference/SUMMARY.md``, read by
+mkdocs-literate-nav).
 
 The modules are found on disk, so a new module gets its page without an edit here.
 """

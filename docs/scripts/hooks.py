@@ -74,8 +74,8 @@ def config_reference() -> str:
     """The generated part of ``configuration.md``, as Markdown."""
     from omegaconf import OmegaConf
 
-    from jaxnav import calibrate, cli, sweep, tune
-    from jaxnav.engine import config
+    from jaxnav import calibrate, cli, tune
+    from jaxnav.engine import config, plan
 
     cfg, choices = config.compose_with_choices([])
     default = _flat(OmegaConf.to_container(cfg))
@@ -102,7 +102,7 @@ def config_reference() -> str:
             "| sweep | what it is | overrides |", "|:--|:--|:--|"]
     import yaml
 
-    for name in sweep.sweep_names():
+    for name in plan.sweep_names():
         path = config.SWEEPS_DIR / f"{name}.yaml"
         overrides = (yaml.safe_load(path.read_text()) or {}).get("overrides", [])
         out.append(f"| `{name}` | {_cell(_comment(path))} | "

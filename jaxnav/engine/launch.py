@@ -6,7 +6,8 @@ this process) prepares the sweep's directory, then launches one job per unfinish
 ``resume=DIR shard=I shards=N``. Each job rebuilds the sweep from ``DIR/sweep.yaml``, checks
 that its code makes the same rows (the identity), runs its contiguous slice of rows on all of
 its local devices and writes them to ``DIR/chunks/``; shard 0 also records the trajectories.
-When the launcher returns, :func:`jaxnav.sweep.finish` merges the chunks, or names the shards
+Each job's task is :func:`jaxnav.engine.runner.shard_job`, handed in by the runner. When the
+launcher returns, :func:`jaxnav.engine.rundir.finish` merges the chunks, or names the shards
 that failed. The shards share nothing but the directory, so it must be on a file system that
 every node sees.
 
@@ -21,12 +22,15 @@ import dataclasses
 import logging
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 from omegaconf import DictConfig
 
 from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.rundir import IncompleteSweep
+from jaxnav.engine.shards import running_elsewhere
 
 TASK = "jaxnav_shard"  # Hydra's job name
 log = logging.getLogger("jaxnav.sweep")
@@ -49,25 +53,25 @@ def _hydra_error(err: Exception) -> ConfigError:
 
 @dataclasses.dataclass
 class Launch:
-    """A Hydra launcher, configured for one sweep directory."""
+    """A Hydra launcher, configured for one sweep directory, and the task its jobs run."""
 
     hydra: object  # hydra._internal.hydra.Hydra
     cfg: DictConfig
+    task: Callable[[DictConfig], int]  # one shard's job: its config -> the shard index
 
     def run(self, out: Path, shards_todo: list[int], shards: int) -> dict[int, str]:
         """Launch one job per shard in ``shards_todo`` (of ``shards``) and wait for them;
         returns shard -> error for the jobs that failed (which rows are there,
-        :func:`jaxnav.sweep.finish` reads from the directory). If the launcher itself stops
-        (a job killed under submitit, a refused submission), it first waits for the shards
-        still running on this host, and raises :class:`~jaxnav.sweep.IncompleteSweep` if some
-        may still run on other hosts."""
+        :func:`jaxnav.engine.rundir.finish` reads from the directory). If the launcher itself
+        stops (a job killed under submitit, a refused submission), it first waits for the
+        shards still running on this host, and raises
+        :class:`~jaxnav.engine.rundir.IncompleteSweep` if some may still run on other
+        hosts."""
         from hydra._internal.callbacks import Callbacks
         from hydra.core.global_hydra import GlobalHydra
         from hydra.core.plugins import Plugins
         from hydra.core.utils import JobStatus
         from hydra.types import HydraContext
-
-        from jaxnav.sweep import IncompleteSweep, running_elsewhere
 
         if not shards_todo:
             return {}
@@ -86,7 +90,7 @@ class Launch:
             launcher = Plugins.instance().instantiate_launcher(
                 hydra_context=HydraContext(config_loader=self.hydra.config_loader,
                                            callbacks=Callbacks(self.cfg)),
-                task_function=shard_job, config=self.cfg)
+                task_function=self.task, config=self.cfg)
             jobs = [[f"resume='{Path(out).resolve()}'", f"shard={i}", f"shards={shards}"]
                     for i in shards_todo]
             returns = launcher.launch(jobs, initial_job_idx=0)
@@ -118,10 +122,10 @@ class Launch:
         return failures
 
 
-def configure(overrides: list[str], out: Path) -> Launch:
+def configure(overrides: list[str], out: Path, task: Callable[[DictConfig], int]) -> Launch:
     """Compose Hydra's own config with the command line's ``hydra/...`` and ``hydra.*``
-    overrides, each shard's job writing to ``DIR/shards/I/``; a launcher that is not
-    installed, or a bad launcher setting, raises :class:`ConfigError`."""
+    overrides, each shard's job running ``task`` and writing to ``DIR/shards/I/``; a launcher
+    that is not installed, or a bad launcher setting, raises :class:`ConfigError`."""
     from hydra._internal.hydra import Hydra
     from hydra._internal.utils import create_config_search_path
     from hydra.core.global_hydra import GlobalHydra
@@ -143,21 +147,5 @@ def configure(overrides: list[str], out: Path) -> Launch:
         raise _hydra_error(err) from err
     finally:
         GlobalHydra.instance().clear()
-    return Launch(hydra, cfg)
+    return Launch(hydra, cfg, task)
 
-
-def shard_job(cfg: DictConfig) -> int:
-    """The task each launched job runs: shard ``cfg.shard`` of ``cfg.shards`` of the sweep in
-    ``cfg.resume``. Returns the shard index."""
-    from jaxnav import sweep
-
-    sweep.use_all_cpu_cores()  # a fresh process: JAX has not started yet
-    sweep.use_compilation_cache()
-    jax_log = logging.getLogger("jax")
-    level = jax_log.level
-    jax_log.setLevel(logging.WARNING)  # Hydra's job logging shows INFO
-    try:  # an error is logged to shards/I/shard.log and reaches the launcher
-        sweep.run_sweep([f"resume='{cfg.resume}'", f"shard={cfg.shard}", f"shards={cfg.shards}"])
-    finally:
-        jax_log.setLevel(level)
-    return int(cfg.shard)

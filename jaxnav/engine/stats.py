@@ -12,10 +12,7 @@ import pandas as pd
 from scipy import stats as sps
 from statsmodels.stats.proportion import proportion_confint
 
-# Each primitive's error (results column, summary stem, unit suffix): tracking RMS for ridges,
-# trenches and saddles; the contour's level RMS (scalar units); the distance to the extremum.
-PRIMITIVE_ERRORS = [("tracking_rms_m", "tracking_rms", "_m"), ("level_rms", "level_rms", ""),
-                    ("extremum_dist_m", "extremum_dist", "_m")]
+from jaxnav.engine.columns import PRIMITIVE_ERRORS
 
 
 def wilson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
@@ -62,11 +59,11 @@ def summarize_group(df: pd.DataFrame) -> dict:
     row["success_lo"], row["success_hi"] = wilson(k_succ, n)
     row["acquired_rate"] = k_acq / n if n else np.nan
     row["acquired_lo"], row["acquired_hi"] = wilson(k_acq, n)
-    for column, stem, unit in PRIMITIVE_ERRORS:
-        x = ok[column].to_numpy(float) if column in ok else np.array([])
+    for e in PRIMITIVE_ERRORS:
+        x = ok[e.column].to_numpy(float) if e.column in ok else np.array([])
         x = x[np.isfinite(x)]
-        if len(x) or column == "tracking_rms_m":  # tracking columns always: the contract
-            row.update(describe(x, stem, unit))
+        if len(x) or e.column == "tracking_rms_m":  # tracking columns always: the contract
+            row.update(describe(x, e.stem, e.unit))
     for c in ok.columns:
         if c.startswith("rms_"):  # formation errors: rms_d2_m -> rms_d2_mean_m
             stem, _, unit = c.rpartition("_")

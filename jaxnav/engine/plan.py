@@ -1,0 +1,251 @@
+"""A sweep's plan: the command line's overrides parsed into a grid (or a design) of points.
+
+:func:`parse` turns Hydra overrides into a :class:`Plan`: the overrides every point shares
+(``fixed``), the sweep axes (a comma list, a ``range()``, a list of group choices; all axes
+together form a Cartesian grid) or a design's factors (``design=lhs|sobol|saltelli|morris``,
+:mod:`jaxnav.engine.design`), and the Hydra overrides that say where the sweep writes and
+how its shards are launched. ``sweep=NAME`` expands in place into the overrides of
+``sweeps/NAME.yaml`` (:func:`named_sweep`; the command line's own come after them and win).
+:func:`build_grid` composes, validates and builds every point, before anything compiles.
+
+Nothing here runs or writes anything; :mod:`jaxnav.engine.rundir` reads a plan back from a
+run directory, :mod:`jaxnav.engine.runner` runs one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from pathlib import Path
+
+import yaml
+
+from jaxnav.engine import batch, config, design
+from jaxnav.engine.config import ConfigError
+
+SWEEPS_DIR = config.SWEEPS_DIR
+# Keys that take one value: how the sweep runs and what it keeps, never an axis.
+NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep", "figures",
+             "resume", "shards", "shard")
+# Keys that change how a sweep runs but none of its rows: a directory's rows may be finished
+# with other values of them.
+ROW_NEUTRAL = ("chunk_size", "figures", "shards", "shard")
+
+
+@dataclasses.dataclass
+class Plan:
+    """A parsed command line: overrides for every grid point, the sweep axes, and the Hydra
+    overrides that say how shards are launched (``hydra/launcher=...``, ``hydra.launcher.*``)."""
+
+    fixed: list[str]
+    axes: list[tuple[str, list[str]]]
+    run_dir: str | None = None
+    resume: str | None = None
+    hydra: list[str] = dataclasses.field(default_factory=list)
+    # A design (jaxnav.design) instead of a grid: its points are the grid points, and its
+    # factors the swept keys (``axes`` then holds each factor's description).
+    design: design.Design | None = None
+    design_points: list[dict[str, str]] | None = None
+
+    @property
+    def launcher(self) -> bool:
+        """Whether the command line chose a Hydra launcher."""
+        return any(o.startswith("hydra/launcher=") for o in self.hydra)
+
+    @property
+    def swept(self) -> list[str]:
+        return [k for k, _ in self.axes]
+
+    def points(self) -> list[dict[str, str]]:
+        """Cartesian product of the axes, or the design's points: one dict of key -> value
+        string per grid point."""
+        if self.design_points is not None:
+            return self.design_points
+        return [dict(zip(self.swept, combo, strict=True))
+                for combo in itertools.product(*(v for _, v in self.axes))]
+
+
+def sweeps_dirs(dirs: list[Path] | tuple[Path, ...] = ()) -> list[Path]:
+    """Where named sweeps are looked for, first wins: ``DIR/sweeps/`` of each of the user's
+    config directories ``dirs`` (``--config-dir``), then the shipped ``sweeps/``."""
+    return [*(Path(d) / "sweeps" for d in dirs), SWEEPS_DIR]
+
+
+def sweep_names(dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The names ``sweep=NAME`` takes, the user's (in ``dirs``) and the shipped ones."""
+    return sorted({p.stem for d in sweeps_dirs(dirs) for p in d.glob("*.yaml")})
+
+
+def named_sweep(name: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The overrides of ``sweeps/NAME.yaml`` (the first found in the user's config
+    directories ``dirs``, then the shipped ones), or of the file ``NAME`` itself when it
+    ends in ``.yaml`` (such as the ``tuned.yaml`` that ``python -m jaxnav.tune`` writes)."""
+    is_file = name.endswith((".yaml", ".yml"))
+    found = [d / f"{name}.yaml" for d in sweeps_dirs(dirs) if (d / f"{name}.yaml").is_file()]
+    path = Path(name) if is_file else (found or [SWEEPS_DIR / f"{name}.yaml"])[0]
+    if not path.is_file():
+        what = "no such file" if is_file else "no such sweep"
+        raise ConfigError(f"sweep={name}: {what}; known: {', '.join(sweep_names(dirs))} (or "
+                          f"a file PATH.yaml)")
+    try:
+        overrides = (yaml.safe_load(path.read_text()) or {}).get("overrides")
+    except (yaml.YAMLError, AttributeError) as err:
+        raise ConfigError(f"sweep={name}: not a sweep file ({type(err).__name__}); it must "
+                          f"hold a list under the key overrides") from err
+    if not isinstance(overrides, list):
+        raise ConfigError(f"sweep={name}: no list under the key overrides; a sweep file holds "
+                          f"overrides: [key=value, ...]")
+    return [str(o) for o in overrides]
+
+
+def parse(argv: list[str]) -> Plan:
+    """Parse Hydra overrides into a :class:`Plan`; ``sweep=NAME`` expands in place."""
+    expanded: list[str] = []
+    dirs = config.search_dirs(argv)
+    for a in argv:
+        if a.startswith("sweep="):
+            expanded += named_sweep(a.split("=", 1)[1], dirs)
+        expanded.append(a)
+    plan = Plan([], [])
+    latest: dict[str, list[str] | tuple] = {}  # later overrides of a key win
+    design_args = dict(design.DEFAULTS)
+    parser, overrides = design.override_parser(), []
+    for text in expanded:
+        try:
+            overrides += parser.parse_overrides([text])
+        except Exception as err:
+            raise ConfigError(f"{text}: cannot parse it; {config.OVERRIDE_FORMS}") from err
+    for ov in overrides:
+        key = ov.key_or_group
+        if not key:
+            raise ConfigError(f"{ov.input_line}: no key; {config.OVERRIDE_FORMS}")
+        if key in design.KEYS:
+            if ov.is_sweep_override():
+                raise ConfigError(f"{ov.input_line}: {key} takes one value, not a list")
+            design_args[key] = ov.get_value_element_as_str()
+            continue
+        if (interval := design.interval_of(ov)) is not None:
+            latest.pop(key, None)
+            latest[key] = interval  # a design's range
+            continue
+        try:
+            values = (list(ov.sweep_string_iterator()) if ov.is_sweep_override()
+                      else [ov.get_value_element_as_str()])
+        except Exception as err:  # range(0,1,0), glob(): no list of values
+            why = f" ({err})" if isinstance(err, ValueError) else ""
+            raise ConfigError(f"{ov.input_line}: not a list of values{why}; a sweep axis is a "
+                              f"comma list (a,b), range(start,stop,step) with step != 0, or "
+                              f"choice(a,b); a design's factor is interval(lo,hi)") from err
+        if not values:
+            raise ConfigError(f"{ov.input_line}: the list of values is empty")
+        if key in ("hydra.run.dir", "hydra.sweep.dir", "resume"):
+            path = str(ov.value()) if not ov.is_sweep_override() else values[0]  # unquoted
+            plan.run_dir, plan.resume = ((path, plan.resume) if key != "resume"
+                                         else (plan.run_dir, path))
+            continue
+        if key.startswith(("hydra.", "hydra/")) and key != "hydra.searchpath":
+            plan.hydra.append(ov.input_line)  # how to launch; the search path makes the rows
+            continue
+        if len(values) > 1 and key in NOT_SWEPT:
+            raise ConfigError(f"{key}={','.join(values)}: {key} takes one value, not a list")
+        latest.pop(key, None)
+        latest[key] = values
+    if design_args["design"] != "grid":
+        return _design_plan(plan, latest, design_args)
+    for key, values in latest.items():
+        if isinstance(values, tuple):
+            raise ConfigError(f"{key}=interval({values[0]:g},{values[1]:g}): a range needs a "
+                              f"design; add design=lhs, sobol, saltelli or morris and points=N")
+        if len(values) > 1:
+            plan.axes.append((key, values))
+        else:
+            plan.fixed.append(f"{key}={values[0]}")
+    if given := [k for k in design.KEYS if design_args[k] != design.DEFAULTS[k]]:
+        raise ConfigError(f"{given[0]}={design_args[given[0]]}: only for a design; add "
+                          f"design=lhs, sobol, saltelli or morris")
+    return plan
+
+
+def _design_plan(plan: Plan, latest: dict, args: dict) -> Plan:
+    """The plan of a design: ranges and lists become its factors, its points the grid
+    points; everything else is fixed. A design records no trajectories unless ``record=``
+    says so (the first trials of every point would be thousands)."""
+    factors = []
+    for key, values in latest.items():
+        if isinstance(values, tuple):
+            factors.append(design.factor(key, values[:2], log=values[2]))
+        elif len(values) > 1:
+            factors.append(design.factor(key, values))
+        else:
+            plan.fixed.append(f"{key}={values[0]}")
+    seed = int(latest["seed"][0]) if "seed" in latest else config.Config.seed
+    plan.design = design.make(args["design"], args["points"], factors, seed,
+                              args["second_order"], args["morris_levels"])
+    plan.design_points = plan.design.points()
+    plan.axes = [(f.key, [f.describe()]) for f in plan.design.factors]
+    if "record" not in latest:
+        plan.fixed.append("record=0")
+    return plan
+
+
+def column_value(v: str):
+    """A point's value string as a results column holds it: a float where it is a number."""
+    try:
+        return float(v)
+    except ValueError:
+        return v
+
+
+def override_key(override: str) -> str:
+    """The key of ``key=value``."""
+    return override.split("=", 1)[0]
+
+
+def build_grid(plan: Plan):
+    """Compose, validate and build every grid point: (points, configs, Params stacked along a
+    grid axis, Static). A design keeps the config of its first point only."""
+    points = plan.points()
+    if plan.design is not None:
+        cfgs, built = _design_configs(plan.fixed, points)
+    else:
+        cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()])
+                for pt in points]
+        built = [config.build(c) for c in cfgs]
+    params, static = batch.stack_grid(built)
+    return points, cfgs, params, static
+
+
+def _design_configs(fixed: list[str], points: list[dict[str, str]]):
+    """([config of the first point], (Params, Static) of every point) of a design.
+
+    Composing thousands of points with Hydra takes a tenth of a second each, so only the
+    first is composed; every other point sets its factors' values on a copy of it (numeric
+    leaves of the schema, which converts them as Hydra does) and is validated as a composed
+    config is. Only the first config is kept: the others differ from it only in the factors.
+    """
+    from omegaconf import OmegaConf
+
+    def named(g: int, err: ConfigError) -> ConfigError:
+        where = ", ".join(f"{k}={v}" for k, v in points[g].items())
+        return ConfigError(f"design point {g} ({where}): {err}")
+
+    try:
+        first = config.compose(fixed + [f"{k}={v}" for k, v in points[0].items()])
+    except ConfigError as err:
+        raise named(0, err) from None
+    work = first.copy()
+
+    def each_point(fn):
+        for g, pt in enumerate(points):
+            for k, v in pt.items():
+                OmegaConf.update(work, k, v, merge=False)
+            try:
+                yield fn(work)
+            except ConfigError as err:
+                raise named(g, err) from None
+
+    # Every point checked before any is built; the factors' ranges were checked at their
+    # ends (jaxnav.design.factor), the rules between keys are checked here.
+    for _ in each_point(lambda cfg: config.validate(cfg, ranges=False)):
+        pass
+    return [first], list(each_point(config.build))

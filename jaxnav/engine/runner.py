@@ -1,0 +1,294 @@
+"""Running a sweep: the compiled program on this host's devices, and the entry points.
+
+:func:`run_sweep` runs a sweep as ``python -m jaxnav.sweep`` does, without its figures: it
+parses the overrides (:mod:`jaxnav.engine.plan`), validates and builds every grid point,
+prepares the run directory (:mod:`jaxnav.engine.rundir`), runs the rows that are missing
+(or launches them as shards, :mod:`jaxnav.engine.launch`) and merges them. Each launched
+shard's job is :func:`shard_job`.
+
+The whole grid times ``trials`` runs as one compiled program (:class:`Runner`): grid points
+and trials flattened into one batch axis, in fixed-size chunks (the last one padded), each
+chunk split evenly across all local JAX devices. Trial k's key is ``fold_in(key(seed), k)``
+at every grid point (common random numbers), so its result does not depend on the chunk,
+the devices or the rest of the grid. :func:`use_all_cpu_cores` and
+:func:`use_compilation_cache` set JAX up for that, before it starts.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import pandas as pd
+from jax.sharding import SingleDeviceSharding
+from omegaconf import DictConfig
+
+from jaxnav.engine import batch, launch, records, rundir, shards
+from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import ROW_NEUTRAL, build_grid, column_value, override_key, parse
+from jaxnav.model import rollout
+
+# Trials per device in a chunk come in whole multiples of LANES: XLA's CPU code for other
+# batch widths may round differently, and a trial must not depend on the chunk it ran in.
+LANES = 32
+log = rundir.log
+
+
+def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
+              ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
+    """Run a sweep as the command line does, less its figures; returns (results, summary)
+    DataFrames and writes them, with the resolved config, recorded trajectories and a log, to
+    the output directory (``out_dir``, else ``resume=``, else ``hydra.run.dir=``, else
+    ``outputs/DATE/TIME``).
+
+    Every value is checked before anything compiles (a bad one raises
+    :class:`~jaxnav.engine.config.ConfigError`). Each chunk's rows are written to ``chunks/`` as it
+    finishes; a directory that holds chunks of the same sweep is resumed (only the missing
+    rows run), one that holds another sweep's refuses.
+
+    ``shards=N`` (N > 1) or a ``hydra/launcher=`` runs the rows as N jobs through that Hydra
+    launcher (:mod:`jaxnav.engine.launch`), only the shards with rows missing, then merges
+    them (:func:`jaxnav.engine.rundir.finish`); a shard that fails raises
+    :class:`~jaxnav.engine.rundir.IncompleteSweep` naming it.
+    ``shard=I`` runs only shard I's rows in this process and returns None (merge them with
+    ``python -m jaxnav.merge DIR``).
+    """
+    plan = parse(overrides)
+    if plan.resume and not (Path(plan.resume) / "sweep.yaml").exists():
+        raise ConfigError(f"resume={plan.resume}: no sweep to resume there (no sweep.yaml)")
+    if plan.resume and not plan.axes and plan.design is None and all(
+            override_key(f) in ROW_NEUTRAL for f in plan.fixed):
+        held = rundir.load_plan(plan.resume)  # resume=DIR alone (or with how to run it)
+        given = {override_key(f) for f in plan.fixed}
+        plan = dataclasses.replace(
+            held, fixed=[f for f in held.fixed if override_key(f) not in given] + plan.fixed,
+            resume=plan.resume, hydra=plan.hydra or held.hydra)
+    grid = build_grid(plan)  # validates every grid point
+    cfg0 = grid[1][0]
+    shard = None if cfg0.shard is None else int(cfg0.shard)
+    out = rundir.run_dir_of(plan, out_dir)
+    launching = shard is None and (int(cfg0.shards) > 1 or plan.launcher)
+    if launching:  # a bad launcher is bad input too
+        launcher = launch.configure(plan.hydra, out, shard_job)
+    with rundir.logging_to(out, shard):
+        try:
+            rundir.prepare(plan, grid, out)
+            n_total = len(grid[0]) * int(cfg0.trials)
+            if shard is not None:
+                with shards.running(rundir.log_dir(out, shard)):
+                    _work(grid, out, rundir.shard_rows(n_total, int(cfg0.shards), shard),
+                          shard == 0, progress)
+                return None
+            failures = {}
+            if launching:
+                failures = launcher.run(out, sorted(rundir.pending(out)), int(cfg0.shards))
+            else:
+                _work(grid, out, (0, n_total), True, progress)
+            return rundir.finish(out, failures)
+        except Exception:
+            if shard is not None:  # into the shard's own log, where the error message points
+                log.exception("sweep: shard %d of %s failed", shard, cfg0.shards)
+            raise
+
+
+def shard_job(cfg: DictConfig) -> int:
+    """The task each launched job runs: shard ``cfg.shard`` of ``cfg.shards`` of the sweep in
+    ``cfg.resume``. Returns the shard index."""
+    use_all_cpu_cores()  # a fresh process: JAX has not started yet
+    use_compilation_cache()
+    jax_log = logging.getLogger("jax")
+    level = jax_log.level
+    jax_log.setLevel(logging.WARNING)  # Hydra's job logging shows INFO
+    try:  # an error is logged to shards/I/shard.log and reaches the launcher
+        run_sweep([f"resume='{cfg.resume}'", f"shard={cfg.shard}", f"shards={cfg.shards}"])
+    finally:
+        jax_log.setLevel(level)
+    return int(cfg.shard)
+
+
+def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) -> None:
+    """Run the rows of ``rows`` = [a, b) that ``chunks/`` lacks, chunk by chunk, each chunk's
+    rows written as it finishes; with ``record``, also the recorded trials, unless
+    ``trajectories.parquet`` is there."""
+    points, cfgs, params_grid, static = grid
+    cfg0 = cfgs[0]
+    trials, seed = int(cfg0.trials), int(cfg0.seed)
+    n_total = len(points) * trials
+    lo, hi = rows
+    chunks_dir = out / "chunks"
+    chunks_dir.mkdir(exist_ok=True)
+    gaps = rundir.missing(rundir.chunks_done(out, n_total), n_total, rows)
+    if gaps:
+        runner = Runner(static, seed, record=False, params_grid=params_grid)
+        chunk = runner.chunk_size(int(cfg0.chunk_size), hi - lo)
+        todo = [(a, min(a + chunk, b)) for a, b in gaps for a in range(a, b, chunk)]
+        log.info("sweep: rows %d..%d of %d (%d grid point(s) x %d trials, %d steps each): "
+                 "%d chunk(s) of %d to run on %d device(s)%s", lo, hi - 1, n_total,
+                 len(points), trials, static.n_steps, len(todo), chunk, runner.n_devices,
+                 f", {hi - lo - sum(b - a for a, b in gaps)} rows already in {chunks_dir}"
+                 if len(gaps) > 1 or gaps[0] != (lo, hi) else "")
+        flat_grid, flat_trial = rundir.flat_rows(len(points), trials)
+        t0 = time.perf_counter()
+        with progress_bar(len(todo), disable=not progress) as bar:
+            for a, b in todo:
+                res, _ = runner(flat_grid[a:b], flat_trial[a:b], chunk)
+                table = pd.DataFrame({"row": np.arange(a, b), **res})
+                rundir.write_chunk(out, a, b, table)
+                bar.update()
+        elapsed = time.perf_counter() - t0
+        n_run = sum(b - a for a, b in todo)
+        log.info("sweep: rows done, %d program(s) compiled (once per device); %.1f s, %.3g "
+                 "cluster-steps/s (compilation included)", runner.traces, elapsed,
+                 n_run * static.n_steps / max(elapsed, 1e-9))
+    n_rec = min(int(cfg0.record), trials)
+    if record and n_rec > 0 and not (out / "trajectories.parquet").exists():
+        _record(grid, n_rec, int(cfg0.record_every), out)
+
+
+def _record(grid, n_rec: int, every: int, out: Path) -> None:
+    """Re-run the first ``n_rec`` trials of every grid point with per-step records and write
+    them to ``trajectories.parquet``."""
+    points, cfgs, params_grid, static = grid
+    swept = list(points[0])
+    # A few trials: one device, so one compilation instead of one per device.
+    runner = Runner(static, int(cfgs[0].seed), record=True, params_grid=params_grid,
+                    devices=jax.local_devices()[:1])
+    gi, ti = rundir.flat_rows(len(points), n_rec)
+    _, rec = runner(gi, ti, runner.chunk_size(len(gi), len(gi)))
+    frame = records.trajectories_frame(rec, every, static.cluster)
+    keys = pd.DataFrame([{**{k: column_value(points[g][k]) for k in swept},
+                          "grid_point": g, "trial": t} for g, t in zip(gi, ti, strict=True)])
+    frame = keys.iloc[frame.pop("row")].reset_index(drop=True).join(frame)
+    rundir.write_atomic(out / "trajectories.parquet", frame)
+    log.info("sweep: recorded %d trial(s) per grid point in trajectories.parquet (%d "
+             "program(s) compiled)", n_rec, runner.traces)
+
+
+class Runner:
+    """One compiled program per (static, record, chunk size) for chunks of (grid index, trial
+    index) pairs, split evenly across the local devices. Counts its compilations.
+
+    Every device runs the same single-device program on its share, compiled for each device,
+    rather than one SPMD program partitioned across devices: XLA's
+    CPU code for a partitioned program rounds some operations differently, and a trial's
+    result must not depend on the device count.
+    """
+
+    def __init__(self, static: rollout.Static, seed: int, record: bool, params_grid,
+                 devices: list | None = None):
+        self.traces = 0
+        self.devices = devices or jax.local_devices()
+        self.n_devices = len(self.devices)
+        self.set_grid(params_grid)
+        self._compiled: dict[int, list] = {}
+
+        def run(params_grid, grid_idx, trial_idx):
+            self.traces += 1  # Python runs this line only while tracing
+            params = jax.tree.map(lambda x: x[grid_idx], params_grid)
+            res, _, rec = batch.simulate(params, batch.trial_keys(seed, trial_idx), static,
+                                         record)
+            return res, rec
+
+        self._run = jax.jit(run)
+
+    def set_grid(self, params_grid) -> None:
+        """Run later chunks on another grid of the same shapes (no recompilation), as
+        :mod:`jaxnav.calibrate` does for each generation of candidates."""
+        self._grids = [jax.device_put(params_grid, d) for d in self.devices]
+
+    def compile(self, size: int) -> float:
+        """Compile the program for chunks of ``size``; returns the seconds it took."""
+        t0 = time.perf_counter()
+
+        def compile_on(i):
+            spec = jax.ShapeDtypeStruct((size // self.n_devices,), np.int32,
+                                        sharding=SingleDeviceSharding(self.devices[i]))
+            return self._run.lower(self._grids[i], spec, spec).compile()
+
+        # XLA fixes an executable's device when it compiles it, so each device compiles the
+        # same program; in parallel threads (XLA releases the GIL while it compiles).
+        with concurrent.futures.ThreadPoolExecutor(self.n_devices) as pool:
+            copies = list(pool.map(compile_on, range(self.n_devices)))
+        self._compiled[size] = copies
+        return time.perf_counter() - t0
+
+    def chunk_size(self, requested: int, n_total: int) -> int:
+        per = LANES * self.n_devices
+        return per * max(1, -(-min(requested, n_total) // per))
+
+    def __call__(self, grid_idx: np.ndarray, trial_idx: np.ndarray, size: int):
+        """Results (dict of (n,) arrays) and records (or None) of the ``n = len(grid_idx)``
+        trials, run as one chunk of ``size`` (padded)."""
+        if size not in self._compiled:
+            self.compile(size)
+        pad = size - len(grid_idx)
+        gi, ti = (np.pad(a, (0, pad), mode="edge").astype(np.int32)
+                  for a in (grid_idx, trial_idx))
+        per = size // self.n_devices
+        outs = []  # dispatch to every device first (asynchronous), then collect
+        for i, d in enumerate(self.devices):
+            sl = slice(i * per, (i + 1) * per)
+            outs.append(self._compiled[size][i](self._grids[i], jax.device_put(gi[sl], d),
+                                                jax.device_put(ti[sl], d)))
+        n = len(grid_idx)
+        res, rec = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:n],
+                                *outs)
+        return res, rec
+
+
+def use_all_cpu_cores() -> None:
+    """On a CPU, give JAX one host device per core (so chunks shard across cores), unless
+    XLA_FLAGS already says otherwise. Takes effect only before JAX starts its backend."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        os.environ["XLA_FLAGS"] = (
+            f"{flags} --xla_force_host_platform_device_count={os.cpu_count() or 1}").strip()
+
+
+def use_compilation_cache() -> None:
+    """Keep compiled programs in JAX's persistent cache (``JAXNAV_CACHE_DIR``, default
+    ``~/.cache/jaxnav/xla``; ``JAXNAV_CACHE_DIR=`` turns it off), so that running a sweep's
+    program again, with any grid values, loads it instead of compiling it."""
+    path = os.environ.get("JAXNAV_CACHE_DIR", str(Path.home() / ".cache" / "jaxnav" / "xla"))
+    if path:
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+class _Lines:
+    """A stream for tqdm that gets each refresh as a line of its own: a log file holds no
+    carriage returns."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text: str) -> None:
+        text = text.replace("\r", "").strip("\n")
+        if text.strip():
+            self.stream.write(text + "\n")
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+
+def progress_bar(total: int, file=None, **kwargs):
+    """A tqdm bar over ``total`` chunks: a widget in a notebook, a bar redrawn in place in a
+    terminal, one line per refresh (at most every 10 s) in a file or pipe; ``file`` default
+    stderr."""
+    from tqdm import autonotebook, notebook, std
+
+    file = sys.stderr if file is None else file
+    common = {"total": total, "unit": "chunk", "desc": "sweep", **kwargs}
+    if issubclass(autonotebook.tqdm, notebook.tqdm):  # running in a notebook: a widget
+        return autonotebook.tqdm(**common)
+    if getattr(file, "isatty", lambda: False)():
+        return std.tqdm(file=file, **common)
+    return std.tqdm(**{"file": _Lines(file), "mininterval": 10.0, "ascii": True, "ncols": 80,
+                       **common})
