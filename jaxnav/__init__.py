@@ -15,6 +15,7 @@ Each module of the first two parts is also importable by its short name
 import importlib
 import sys
 
+from jaxnav._version import __version__ as __version__
 from jaxnav.engine.batch import simulate, trial_keys
 from jaxnav.engine.config import paper_params
 from jaxnav.model.rollout import Params, State, Static, init, step
@@ -29,11 +30,11 @@ for _name in _MODEL + _ENGINE:
     sys.modules[f"{__name__}.{_name}"] = globals()[_name] = importlib.import_module(
         f"{__name__}.{_part}.{_name}")
 
-__version__ = "0.1.0"
 
 
 def run_sweep(overrides: list[str], **kwargs):
-    """Run a sweep as ``python -m jaxnav.sweep`` does; see :func:`jaxnav.sweep.run_sweep`."""
+    """Run a sweep as ``python -m jaxnav.sweep`` does, figures included; see
+    :func:`jaxnav.sweep.run_sweep`."""
     from jaxnav import sweep  # imported on use, so ``python -m jaxnav.sweep`` runs it fresh
 
     return sweep.run_sweep(overrides, **kwargs)

@@ -80,9 +80,9 @@ def test_the_configuration_reference_lists_every_key_group_choice_and_sweep():
     for group in config.GROUPS:
         for choice in config.group_choices(group):
             assert f"| `{choice}`" in text, (group, choice)
-    from jaxnav import sweep
+    from jaxnav.engine.plan import sweep_names
 
-    for name in sweep.sweep_names():
+    for name in sweep_names():
         assert f"| `{name}` |" in text, name
     assert "| `tune.method` |" in text and "| `calibrate.generations` |" in text
 
@@ -99,3 +99,25 @@ def test_the_results_contract_lists_every_column_of_a_trial():
     contract = page.split("## `results.parquet`", 1)[1].split("\n## ", 1)[0]
     for column in results:
         assert f"`{column}`" in contract, column
+
+
+def test_the_import_contracts_hold_and_cover_every_module():
+    """`lint-imports` (the contracts in pyproject.toml: commands over analysis over the engine
+    over the model, and the model's layers in Fig. 1's order) passes, and every module of the
+    commands' level and of ``analysis`` is named in a layer, so a new one cannot slip past."""
+    import tomllib
+
+    from importlinter.cli import lint_imports
+
+    assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    named = {m.strip() for c in contracts["contracts"] if not c.get("containers")
+             for layer in c["layers"] for m in layer.replace(":", "|").split("|")}
+    modules = {f"{pkg}.{p.stem}" for pkg in ("jaxnav", "analysis")
+               for p in (ROOT / pkg).glob("*.py") if not p.stem.startswith("_")}
+    assert modules <= named | {"jaxnav.engine", "jaxnav.model"}, sorted(modules - named)
+    model = {p.stem for p in (ROOT / "jaxnav" / "model").iterdir()
+             if not p.stem.startswith("_") and (p.suffix == ".py" or p.is_dir())}
+    (fig1,) = [c for c in contracts["contracts"] if c.get("containers") == ["jaxnav.model"]]
+    in_fig1 = {m.strip() for layer in fig1["layers"] for m in layer.split("|")}
+    assert model == in_fig1, sorted(model ^ in_fig1)
