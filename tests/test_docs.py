@@ -114,8 +114,9 @@ def test_the_import_contracts_hold_and_cover_every_module():
     named = {m.strip() for c in contracts["contracts"] if not c.get("containers")
              for layer in c["layers"] for m in layer.replace(":", "|").split("|")}
     modules = {f"{pkg}.{p.stem}" for pkg in ("jaxnav", "analysis")
-               for p in (ROOT / pkg).glob("*.py") if not p.stem.startswith("_")}
-    assert modules <= named | {"jaxnav.engine", "jaxnav.model"}, sorted(modules - named)
+               for p in (ROOT / pkg).iterdir() if not p.stem.startswith("_")
+               and (p.suffix == ".py" or (p / "__init__.py").is_file())}
+    assert modules <= named, sorted(modules - named)
     model = {p.stem for p in (ROOT / "jaxnav" / "model").iterdir()
              if not p.stem.startswith("_") and (p.suffix == ".py" or p.is_dir())}
     (fig1,) = [c for c in contracts["contracts"] if c.get("containers") == ["jaxnav.model"]]

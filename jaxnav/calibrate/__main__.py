@@ -1,0 +1,5 @@
+"""``python -m jaxnav.calibrate``."""
+
+from jaxnav.calibrate.job import main
+
+main()

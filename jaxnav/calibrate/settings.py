@@ -1,0 +1,80 @@
+"""The calibration's settings: its keys (``calibrate.*``) and the metrics a target may name."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from omegaconf import OmegaConf
+
+from analysis import paper
+from jaxnav import cli
+from jaxnav.engine import config
+from jaxnav.engine.config import Allowed, ConfigError, param
+
+CALIBRATE_YAML = config.CONF_DIR / "calibrate.yaml"
+FORMATION = paper.FORMATION
+# The per-trial metrics a target may name (results.parquet columns).
+# t_reach_s: when the held visit of a point goal began (t_goal_s less the scenario's hold_s).
+METRICS = ("tracking_rms_m", *(f"rms_{k}" for k in FORMATION), "t_reach_s", "t_acquire_s")
+# Validation trials start here, past any fit's trial indices (fold_in keys: independent).
+HELD_OUT_TRIAL0 = 1 << 20
+
+
+@dataclasses.dataclass
+class CalibrateConfig:
+    """The calibration's keys (``calibrate.*`` on the command line; defaults in
+    ``conf/calibrate.yaml``)."""
+
+    params: list[str] = dataclasses.field(default_factory=list)
+    targets: str = "paper"
+    holdout: str | None = None
+    base: list[str] = dataclasses.field(default_factory=lambda: ["noise=paper"])
+    trials: int = param(32, config.AT_LEAST_1)
+    generations: int = param(16, config.AT_LEAST_1)
+    popsize: int | None = param(None, Allowed(4.0))
+    sigma0: float = param(0.25, Allowed(0.0, 1.0, lo_open=True))
+    seed: int = param(0, Allowed(0, 2**32 - 1))
+    validation_trials: int = param(200, config.AT_LEAST_1)
+    w_fail: float = param(1.0, config.NON_NEGATIVE)
+    chunk_size: int = param(2048, config.AT_LEAST_1)
+    figures: bool = True
+    # {group: {key: [lo, hi]}}: calibrate.ranges.noise.slip_sigma=[0,0.3] on the command line
+    ranges: dict[str, dict[str, list[float]]] = dataclasses.field(default_factory=dict)
+
+    def range_of(self) -> dict[str, list[float]]:
+        """The ranges by dotted key (``noise.slip_sigma``)."""
+        return {f"{g}.{k}": r for g, keys in self.ranges.items() for k, r in keys.items()}
+
+
+def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
+    """(overrides of the simulated model, ``calibrate.*`` dotlist, output directory) of a
+    command line; ``params=``, ``targets=`` and ``holdout=`` need no prefix."""
+    return cli.split_tool_args(argv, "calibrate", ("params", "targets", "holdout"))
+
+
+def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
+    """``conf/calibrate.yaml`` over :class:`CalibrateConfig`, then ``dotlist``; every value
+    checked (:class:`ConfigError` names a bad one)."""
+    try:
+        cfg = OmegaConf.merge(OmegaConf.structured(CalibrateConfig),
+                              OmegaConf.load(CALIBRATE_YAML), OmegaConf.from_dotlist(dotlist))
+    except Exception as err:
+        e = str(config.explain(err))
+        raise ConfigError(e if e.startswith("calibrate.") else f"calibrate.{e}") from err
+    config.check_allowed(cfg, CalibrateConfig, "calibrate.")
+    cc: CalibrateConfig = OmegaConf.to_object(cfg)
+    ranges = cc.range_of()
+    if not cc.params:
+        raise ConfigError("params=[]: nothing to fit; name keys among " + ", ".join(ranges))
+    if len(set(cc.params)) < len(cc.params):
+        raise ConfigError(f"params={','.join(cc.params)}: a key named twice")
+    for k in cc.params:
+        if k not in ranges:
+            raise ConfigError(f"params={k}: no plausible range for it in calibrate.ranges; "
+                              f"fit keys among {', '.join(ranges)}, or give its range "
+                              f"(calibrate.ranges.{k}=[lo,hi])")
+    for k, r in ranges.items():
+        if len(r) != 2 or not r[0] < r[1]:
+            raise ConfigError(f"calibrate.ranges.{k}={r}: not a range; write [lo, hi] with "
+                              f"lo < hi")
+    return cc

@@ -1,0 +1,5 @@
+"""``python -m jaxnav.tune``."""
+
+from jaxnav.tune.job import main
+
+main()

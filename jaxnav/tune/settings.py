@@ -1,0 +1,167 @@
+"""The tuner's settings: its keys (``tune.*``), the tunable parameters and their intervals."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+
+import jax
+import numpy as np
+from omegaconf import OmegaConf
+
+from jaxnav import cli
+from jaxnav.engine import config
+from jaxnav.engine.config import Allowed, ConfigError, param
+
+log = logging.getLogger("jaxnav.tune")
+log.setLevel(logging.INFO)
+TUNE_YAML = config.CONF_DIR / "tune.yaml"
+METHODS = ("gradient", "cmaes")
+
+# Tunable parameters: name -> (where it lives in Params, its config key). Continuous ones
+# only: s_off and direction are choices, dwell_s feeds an integer counter (no gradient), the
+# size law's keys act only with size_rate_m_s > 0.
+_NAV = ("v_x", "v_y", "omega_z", "margin", "band", "filter_tau_s", "hysteresis")
+_GAINS = ("k_d", "k_beta", "k_phi")
+UNITS = {"cluster_size": "m", "v_x": "m/s", "v_y": "m/s", "omega_z": "rad/s",
+         "margin": "scalar", "band": "scalar", "hysteresis": "scalar", "filter_tau_s": "s"}
+TUNABLE = {"cluster_size": ("cluster_size", "cluster_size"),
+           **{n: ("nav", f"controller.{n}") for n in _NAV},
+           **{n: ("gains", f"controller.{n}") for n in _GAINS}}
+
+
+@dataclasses.dataclass
+class TuneConfig:
+    """The tuner's keys (``tune.*`` on the command line; defaults in ``conf/tune.yaml``)."""
+
+    params: list[str] = dataclasses.field(
+        default_factory=lambda: ["cluster_size", "v_x", "v_y", "omega_z", "margin"])
+    iterations: int = param(60, config.AT_LEAST_1)
+    batch: int = param(32, config.AT_LEAST_1)
+    duration_s: float | None = param(60.0, config.POSITIVE)
+    lr: float = param(0.1, config.POSITIVE)
+    warmup: int = param(4, config.NON_NEGATIVE)
+    lr_end_frac: float = param(0.1, config.PROBABILITY)
+    clip_norm: float = param(1.0, config.POSITIVE)
+    tau0: float = param(0.2, config.POSITIVE)
+    tau_end: float = param(0.02, config.POSITIVE)
+    w_time: float = param(0.1, config.NON_NEGATIVE)
+    w_fail: float = param(0.3, config.NON_NEGATIVE)
+    soft_goal_m: float = param(0.05, config.POSITIVE)
+    soft_fail_m: float = param(0.02, config.POSITIVE)
+    seed: int = param(0, Allowed(0, 2**32 - 1))
+    validation_trials: int = param(200, config.AT_LEAST_1)
+    validation_seed: int = param(1000, Allowed(0, 2**32 - 1))
+    train_overrides: list[str] = dataclasses.field(
+        default_factory=lambda: ["noise.quantize=false", "robot.counts_per_rev=0"])
+    upper: dict[str, float] = dataclasses.field(default_factory=dict)
+    remat: bool = True
+    truncate_steps: int = param(50, config.NON_NEGATIVE)
+    figures: bool = True
+    method: str = param("gradient", Allowed(choices=METHODS))
+    clip_percentile: float = param(0.0, Allowed(0.0, 100.0))
+    crn: bool = False
+    popsize: int = param(8, Allowed(4, 10**6))
+    sigma0: float = param(0.2, Allowed(0.0, 1.0, lo_open=True))
+    candidates: int = param(5, config.AT_LEAST_1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line and config
+
+
+def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
+    """(overrides of the simulated config, ``tune.*`` dotlist, output directory) of a
+    command line; ``params=[...]`` is ``tune.params=[...]``."""
+    return cli.split_tool_args(argv, "tune", ("params",))
+
+
+def compose_tune(dotlist: list[str]) -> TuneConfig:
+    """The tuner's config: ``conf/tune.yaml`` over :class:`TuneConfig`, then ``dotlist``;
+    every value checked (:class:`ConfigError` names a bad one)."""
+    try:
+        cfg = OmegaConf.merge(OmegaConf.structured(TuneConfig), OmegaConf.load(TUNE_YAML),
+                              OmegaConf.from_dotlist(dotlist))
+    except Exception as err:
+        e = config.explain(err)
+        raise ConfigError(f"tune.{e}" if not str(e).startswith("tune.") else str(e)) from err
+    config.check_allowed(cfg, TuneConfig, "tune.")
+    tc: TuneConfig = OmegaConf.to_object(cfg)
+    if tc.tau_end > tc.tau0:
+        raise ConfigError(f"tune.tau_end={tc.tau_end:g}: above tune.tau0={tc.tau0:g}; tau is "
+                          f"annealed down, tau_end must be <= tau0")
+    if tc.validation_seed == tc.seed:
+        raise ConfigError(f"tune.validation_seed={tc.validation_seed}: the training seed; the "
+                          f"held-out trials need another seed")
+    names = list(tc.params)
+    if not names:
+        raise ConfigError("params=[]: nothing to tune; name at least one of "
+                          + ", ".join(TUNABLE))
+    for n in names:
+        if n not in TUNABLE:
+            why = ("not continuous" if n in ("s_off", "dwell_s", "direction")
+                   else "not a tunable parameter")
+            raise ConfigError(f"params={n}: {why}; params takes continuous parameters among "
+                              f"{', '.join(TUNABLE)}")
+    if len(set(names)) < len(names):
+        raise ConfigError(f"params={','.join(names)}: a parameter named twice")
+    for n in tc.upper:
+        if n not in TUNABLE:
+            raise ConfigError(f"tune.upper.{n}: not a tunable parameter; the keys of "
+                              f"tune.upper are among {', '.join(TUNABLE)}")
+    return tc
+
+
+@dataclasses.dataclass(frozen=True)
+class Interval:
+    """Where a parameter may go and the bijection from the real line onto it.
+
+    ``lo < x < hi`` (``hi`` may be inf): ``x = lo + (hi - lo) sigmoid(u)``, else
+    ``x = lo + softplus(u)``.
+    """
+
+    name: str
+    lo: float
+    hi: float
+
+    def forward(self, u: jax.Array) -> jax.Array:
+        if math.isinf(self.hi):
+            return self.lo + jax.nn.softplus(u)
+        return self.lo + (self.hi - self.lo) * jax.nn.sigmoid(u)
+
+    def inverse(self, x: float) -> float:
+        """u of ``x``; an ``x`` on an edge (the paper's margin = 0, say) starts just inside."""
+        width = 1.0 if math.isinf(self.hi) else self.hi - self.lo
+        inside = min(max(x, self.lo + 1e-3 * width), self.hi - 1e-3 * width)
+        if math.isinf(self.hi):
+            return float(np.log(np.expm1(inside - self.lo)))
+        f = (inside - self.lo) / (self.hi - self.lo)
+        return float(np.log(f) - np.log1p(-f))
+
+
+def start_value(cfg, name: str) -> float:
+    """A parameter's value in a composed config, in its units."""
+    if name == "cluster_size":
+        return float(config.effective(cfg, "cluster_size"))
+    return float(cfg.controller[name])
+
+
+def interval(cfg, tc: TuneConfig, name: str) -> Interval:
+    """The interval of ``name`` (see :class:`Interval`); a start value outside it is a
+    :class:`ConfigError`."""
+    if name == "cluster_size":
+        lo = 2.0 * float(cfg.robot.body_radius_m)  # closer, the robots overlap
+    else:
+        allowed = next(f.metadata["allowed"] for f in dataclasses.fields(config.ControllerConfig)
+                       if f.name == name)
+        lo = float(allowed.lo)
+    hi = float(tc.upper.get(name, math.inf))
+    key = TUNABLE[name][1]
+    if not hi > lo:
+        raise ConfigError(f"tune.upper.{name}={hi:g}: not above {name}'s lower end {lo:g}")
+    x0 = start_value(cfg, name)
+    if not lo <= x0 <= hi:
+        raise ConfigError(f"{key}={x0:g}: outside the interval the tuner keeps {name} in; "
+                          f"{key} must be in [{lo:g}, {hi:g}] (tune.upper.{name})")
+    return Interval(name, lo, hi)
