@@ -251,8 +251,8 @@ def test_paper_noise_runs_and_is_reproducible(engine_runs):
 
 
 def test_module_imports_no_jax():
-    """numpy_loop.py loaded on its own, with JAX made unimportable."""
-    path = Path(nl.__file__)
+    """The numpy_loop package loaded on its own, with JAX and jaxnav made unimportable."""
+    path = Path(nl.__file__)  # its __init__.py
     code = (
         "import sys, importlib.util\n"
         "class Block:\n"
@@ -260,8 +260,11 @@ def test_module_imports_no_jax():
         "        if name.split('.')[0] in ('jax', 'jaxlib', 'jaxnav'):\n"
         "            raise ImportError(name)\n"
         "sys.meta_path.insert(0, Block())\n"
-        f"spec = importlib.util.spec_from_file_location('numpy_loop', {str(path)!r})\n"
-        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m)\n"
+        f"spec = importlib.util.spec_from_file_location('numpy_loop', {str(path)!r},\n"
+        f"    submodule_search_locations=[{str(path.parent)!r}])\n"
+        "m = importlib.util.module_from_spec(spec); sys.modules['numpy_loop'] = m\n"
+        "spec.loader.exec_module(m)\n"
+        "assert callable(m.run_trials) and m.step.__module__ == 'numpy_loop.step'\n"
         "assert not any(k.split('.')[0] in ('jax', 'jaxlib') for k in sys.modules)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -1,0 +1,181 @@
+"""The oracle's servo step, and its loops over the steps and the trials."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .layers import read, resolved_rate, value_and_distance
+from .params import N_ROBOTS, NEVER, NPParams, NPState, wrap
+
+# ---------------------------------------------------------------------------------------------
+# One servo step.
+
+
+def _link(p: NPParams, state: NPState, cmd: np.ndarray, u_drop: np.ndarray,
+          u_jit: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Send ``cmd`` (5, 3) at step t; each robot takes the most recently sent command that has
+    arrived, if it is newer than the one it has. Returns the new ring and applied command."""
+    t = state.t
+    lost = u_drop < p.dropout_prob
+    delay = np.clip(np.round((p.latency_s + p.latency_jitter_s * u_jit) / p.dt), 0,
+                    p.link_slots - 1).astype(np.int64)
+    ring = np.concatenate([cmd[None], state.link_cmd[:-1]])
+    arrive = np.concatenate([np.where(lost, NEVER, t + delay)[None], state.link_arrive[:-1]])
+    applied, applied_sent = state.applied.copy(), state.applied_sent.copy()
+    for i in range(N_ROBOTS):
+        slots = np.flatnonzero(arrive[:, i] <= t)
+        if slots.size and t - slots[0] > applied_sent[i]:  # slot k was sent at step t - k
+            applied[i], applied_sent[i] = ring[slots[0], i], t - slots[0]
+    return ring, arrive, applied, applied_sent
+
+
+def tracked(p: NPParams, history: np.ndarray) -> np.ndarray:
+    """The poses (5, 3) the tracking system reports: the true poses ``tracking_delay_s``
+    ago, from ``history`` (newest first), linear between servo steps, headings unwrapped."""
+    lag = p.tracking_delay_s / p.dt
+    if lag == 0:
+        return history[0]
+    k = min(int(np.floor(lag)), len(history) - 2)
+    frac = min(lag - k, 1.0)
+    out = (1.0 - frac) * history[k] + frac * history[k + 1]
+    out[:, 2] = history[k][:, 2] + frac * wrap(history[k + 1][:, 2] - history[k][:, 2])
+    return out
+
+
+def _drive(p: NPParams, state: NPState, v_body: np.ndarray, slip: np.ndarray):
+    """Hold body-frame commands (5, 3) for one servo period in ``substeps`` robot steps:
+    per wheel PID (anti-windup) on the encoder estimate, first-order motor (exact
+    discretisation, the wheel's own gain), encoder counts, forward kinematics with each
+    wheel's own radius, the period's slip factors (5, 3) on the body velocity,
+    midpoint-heading pose update."""
+    dt = p.dt / p.substeps
+    decay = 1.0 - np.exp(-dt / p.motor_tau_s)
+    w_ref = v_body @ p.wheel_matrix.T
+    per_count = 2.0 * np.pi / p.counts_per_rev if p.counts_per_rev > 0 else 0.0
+    pose, speed, angle = state.pose.copy(), state.speed, state.angle
+    integral, prev_err, w_est = state.integral, state.prev_err, state.w_est
+    for _ in range(p.substeps):
+        err = w_ref - w_est
+        trial = integral + err * dt
+        u_raw = p.kp * err + p.ki * trial + p.kd * (err - prev_err) / dt
+        u = np.clip(u_raw, -1.0, 1.0)
+        hold = (u != u_raw) & (np.sign(err) == np.sign(u_raw))
+        integral = np.where(hold, integral, trial)
+        new_speed = speed + decay * (p.wheel_speed_max * state.motor_scale * u - speed)
+        mean = 0.5 * (speed + new_speed)
+        new_angle = angle + mean * dt
+        if per_count:
+            w_est = (np.floor(new_angle / per_count) - np.floor(angle / per_count)) \
+                * per_count / dt
+        else:
+            w_est = (new_angle - angle) / dt
+        speed, angle, prev_err = new_speed, new_angle, err
+        v = slip * ((mean * state.wheel_scale) @ p.wheel_matrix_inv.T)  # (5, 3) body velocity
+        mid = pose[:, 2] + 0.5 * v[:, 2] * dt
+        c, s = np.cos(mid), np.sin(mid)
+        pose[:, 0] += (c * v[:, 0] - s * v[:, 1]) * dt
+        pose[:, 1] += (s * v[:, 0] + c * v[:, 1]) * dt
+        pose[:, 2] += v[:, 2] * dt
+    pose[:, 2] = wrap(pose[:, 2])
+    return pose, speed, angle, integral, prev_err, w_est
+
+
+def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
+    """One 10 Hz servo step of one trial, robots at their own rate (``p.substeps`` per step).
+
+    Arguments:
+        p: parameters (:func:`params_from`); state: the state at step ``state.t``;
+        rng: source of this step's noise (tracking, sensor, dropout, jitter).
+
+    Returns:
+        the state one servo period later; a trial that is done (goal held, off the mat,
+        diverged, past its duration) keeps its pose and only counts ``t`` on.
+    """
+    eps_track = rng.standard_normal((N_ROBOTS, 3))
+    eps_sense = rng.standard_normal(N_ROBOTS)
+    u_drop, u_jit = rng.random(N_ROBOTS), rng.random(N_ROBOTS)
+    # Drawn only when on, so that the streams of a model without slip stay as they were.
+    slip = 1.0 + p.slip_sigma * rng.standard_normal((N_ROBOTS, 3)) if p.slip_sigma else 1.0
+    active = not (state.goal_reached or state.out_of_bounds or state.diverged) and (
+        state.t * p.dt < p.duration_s)
+
+    # Sense, state machine (eqs. 6-7), AN law (eqs. 3-5).
+    xy = state.pose[:, :2]
+    z_true, dist_m, v_near = value_and_distance(p, xy)
+    z = read(p, state, z_true, xy, eps_sense)
+    history = np.concatenate([state.pose[None], state.history[:-1]])
+    R_meas = tracked(p, history) + p.tracking_sigma * eps_track
+    d = p.direction
+    on_feature = d * (z[0] - z[1]) > p.margin and d * (z[0] - z[2]) > p.margin
+    s = 1.0 if on_feature else p.s_off
+    z1, z2, z3, z4, z5 = z
+    v_cluster = np.array([s * d * p.v_x * np.sign((z2 - z4) + (z3 - z5)),
+                          d * p.v_y * np.sign((z2 - z3) + (z4 - z5)),
+                          d * p.omega_z * np.sign((z4 - z5) - (z2 - z3))])
+    # Cluster control, body frame, speed limits.
+    R_dot = resolved_rate(p, R_meas, v_cluster)
+    c, sn = np.cos(R_meas[:, 2]), np.sin(R_meas[:, 2])
+    cmd = np.stack([c * R_dot[:, 0] + sn * R_dot[:, 1], -sn * R_dot[:, 0] + c * R_dot[:, 1],
+                    R_dot[:, 2]], axis=1)
+    speed = np.hypot(cmd[:, 0], cmd[:, 1])
+    scale = np.minimum(1.0, np.minimum(p.v_max / np.maximum(speed, 1e-12),
+                                       p.omega_max / np.maximum(np.abs(cmd[:, 2]), 1e-12)))
+    cmd = cmd * scale[:, None]
+
+    # Termination flags from the true state at this step (the engine's metrics, in part).
+    in_goal_steps, goal_reached, out_of_bounds = (state.in_goal_steps, state.goal_reached,
+                                                  state.out_of_bounds)
+    if active:
+        on_mat = bool(np.all(np.abs(xy) <= p.half_size_m))
+        if p.goal_is_point > 0.5:
+            centre = state.pose[1:, :2].mean(axis=0)
+            in_goal = np.hypot(*(centre - p.goal_xy)) < p.goal_radius_m
+        else:
+            in_goal = (p.travel_sign * (v_near[0] - p.goal_v) >= 0.0) and (
+                dist_m[0] < p.cluster_size)
+        in_goal_steps = in_goal_steps + 1 if (in_goal and on_mat) else 0
+        goal_reached = goal_reached or (in_goal_steps >= max(p.hold_steps, 1) and on_mat)
+        out_of_bounds = out_of_bounds or not on_mat
+
+    # Servo link and robots.
+    ring, arrive, applied, applied_sent = _link(p, state, cmd, u_drop, u_jit)
+    pose, speed_w, angle, integral, prev_err, w_est = _drive(p, state, applied, slip)
+    ok = all(np.isfinite(a).all() for a in (pose, speed_w, angle, integral, prev_err, w_est,
+                                            applied))
+    diverged = state.diverged or (active and not ok)
+    outputs = dict(t=state.t + 1, in_goal_steps=in_goal_steps, goal_reached=goal_reached,
+                   out_of_bounds=out_of_bounds, diverged=diverged, s=s, z=z,
+                   v_cluster=v_cluster, cmd=cmd, tracking_err_m=float(dist_m[0]))
+    if not (active and ok and not (goal_reached or out_of_bounds)):
+        return state._replace(**outputs)
+    return state._replace(pose=pose, speed=speed_w, angle=angle, integral=integral,
+                          prev_err=prev_err, w_est=w_est, link_cmd=ring, link_arrive=arrive,
+                          applied=applied, applied_sent=applied_sent, history=history,
+                          **outputs)
+
+
+def run(p: NPParams, init_state: NPState, n_steps: int, rng: np.random.Generator
+        ) -> tuple[NPState, np.ndarray]:
+    """``n_steps`` servo steps from ``init_state``.
+
+    Returns:
+        the final state and ``poses`` (n_steps, 5, 3): the true poses at the start of each
+        step (as the engine's ``Record.pose``); the final state holds the pose after the last.
+    """
+    poses = np.empty((n_steps, N_ROBOTS, 3))
+    state = init_state
+    for k in range(n_steps):
+        poses[k] = state.pose
+        state = step(p, state, rng)
+    return state, poses
+
+
+def run_trials(trials: list[tuple[NPParams, NPState]], n_steps: int, seed: int = 0
+               ) -> list[tuple[NPState, np.ndarray]]:
+    """Run each ``(params, initial state)`` for ``n_steps`` steps, one trial after another;
+    trial ``i`` draws its noise from ``numpy.random.default_rng([seed, i])``.
+
+    Returns: one ``(final state, poses (n_steps, 5, 3))`` per trial, as :func:`run`.
+    """
+    return [run(p, st, n_steps, np.random.default_rng([seed, i]))
+            for i, (p, st) in enumerate(trials)]
