@@ -30,7 +30,7 @@ from analysis import style
 from jaxnav import cli
 from jaxnav.engine import columns, config, rundir
 from jaxnav.engine.plan import Plan, column_value, override_key
-from jaxnav.model import cluster, field, navigation
+from jaxnav.model import cluster, field, navigation, scenario
 
 MAX_POINTS = 12  # grid points that get per-trial figures
 MA_SAMPLES = 50  # Fig. 16's moving average
@@ -129,7 +129,7 @@ def _field_background(ax, p) -> None:
     inside = np.all(np.abs(line) <= h, axis=1)
     ax.plot(line[inside, 0], line[inside, 1], ls="--", color=style.PALETTE[6], lw=0.8,
             label="centerline")
-    legs = p.scenario.legs
+    legs = scenario.all_legs(p.nav, p.scenario)
     for k in range(len(legs.primitive)):  # every leg's goal (a plain scenario has one leg)
         primitive = int(legs.primitive[k])
         if primitive == navigation.CONTOUR:

@@ -105,11 +105,18 @@ def test_the_import_contracts_hold_and_cover_every_module():
     """`lint-imports` (the contracts in pyproject.toml: commands over analysis over the engine
     over the model, and the model's layers in Fig. 1's order) passes, and every module of the
     commands' level and of ``analysis`` is named in a layer, so a new one cannot slip past."""
+    import subprocess
+    import sys
     import tomllib
 
-    from importlinter.cli import lint_imports
-
-    assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0
+    # In a process of its own: import-linter reconfigures logging, which would silence
+    # jaxnav's loggers for the tests that follow.
+    check = ("import sys; from importlinter.cli import lint_imports; "
+             f"sys.exit(lint_imports(config_filename={str(ROOT / 'pyproject.toml')!r}, "
+             "no_cache=True))")
+    run = subprocess.run([sys.executable, "-c", check], cwd=ROOT, capture_output=True,
+                         text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
     contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
     named = {m.strip() for c in contracts["contracts"] if not c.get("containers")
              for layer in c["layers"] for m in layer.replace(":", "|").split("|")}

@@ -12,7 +12,7 @@ import pytest
 
 from jaxnav.engine import batch, config
 from jaxnav.engine.config import ConfigError
-from jaxnav.model import field, navigation, rollout
+from jaxnav.model import field, navigation, rollout, scenario
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +26,7 @@ def mission():
 
 def test_legs_chain_their_goals_from_the_critical_points():
     params, _ = config.build(config.compose(["field=two_bumps_mission"]))
-    legs = params.scenario.legs
+    legs = scenario.all_legs(params.nav, params.scenario)
     cp = field.critical_points(params.field)
     top = cp.xy_m[cp.kind == "max"]
     top = top[np.argmin(top[:, 0])]  # the left hill's
@@ -34,15 +34,19 @@ def test_legs_chain_their_goals_from_the_critical_points():
     np.testing.assert_array_equal(legs.primitive, [navigation.EXTREMUM, navigation.FEATURE])
     np.testing.assert_allclose(legs.goal_xy_m, np.stack([top, saddle]), atol=1e-6)
     np.testing.assert_allclose(saddle, [0.0, 0.0], atol=1e-4)
-    # The scalar goal fields are the first leg's; at_leg(1) reads the second's.
+    # The scalar goal fields are the first leg's, the later legs hold only the second;
+    # at_leg(1) reads the second's.
     np.testing.assert_array_equal(params.scenario.goal_xy_m, legs.goal_xy_m[0])
+    np.testing.assert_array_equal(params.scenario.later_legs.goal_xy_m, legs.goal_xy_m[1:])
     second = rollout.at_leg(jax.tree.map(jnp.asarray, params), jnp.int32(1))
     assert float(second.nav.primitive) == navigation.FEATURE
     np.testing.assert_array_equal(np.asarray(second.scenario.goal_xy_m), legs.goal_xy_m[1])
     # A plain scenario is a mission of one leg.
     plain, _ = config.build(config.compose(["scenario=exp4"]))
-    assert plain.scenario.legs.primitive.shape == (1,)
-    np.testing.assert_array_equal(plain.scenario.legs.goal_xy_m[0], plain.scenario.goal_xy_m)
+    assert plain.scenario.later_legs.primitive.shape == (0,)
+    assert scenario.all_legs(plain.nav, plain.scenario).primitive.shape == (1,)
+    np.testing.assert_array_equal(scenario.all_legs(plain.nav, plain.scenario).goal_xy_m[0],
+                                  plain.scenario.goal_xy_m)
 
 
 def test_mission_hands_over_at_the_first_goal_and_succeeds_at_the_last(mission):

@@ -24,7 +24,7 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     (fields padded to common shapes) and the Static that serves them all (the longest trial,
     the plane laws and the testbed effects if any point needs them). Raises
     :class:`jaxnav.config.ConfigError` when the points differ in a shape-setting key."""
-    if len({p.scenario.legs.primitive.shape for p, _ in built}) > 1:
+    if len({p.scenario.later_legs.primitive.shape for p, _ in built}) > 1:
         raise ConfigError("sweep: the grid changes the number of a mission's legs "
                           "(scenario.then); run those values as separate sweeps")
     common = dict(n_steps=max(s.n_steps for _, s in built),

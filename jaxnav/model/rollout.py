@@ -186,21 +186,21 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
 
 def n_legs(params: Params) -> int:
     """Legs of the trial's mission (a shape: 1 for a plain scenario)."""
-    return params.scenario.legs.primitive.shape[0]
+    return 1 + params.scenario.later_legs.primitive.shape[0]
 
 
 def at_leg(params: Params, leg: jax.Array) -> Params:
     """``params`` with the navigation law and the goal of the mission's leg ``leg``: the
     first leg's are the scalar fields of ``params.nav`` and ``params.scenario`` themselves
     (so code that sets those sets the first leg), a later leg's come from
-    ``params.scenario.legs``."""
+    ``params.scenario.later_legs``."""
     if n_legs(params) == 1:  # a plain scenario (a shape: decided when tracing)
         return params
     nav, sp = params.nav._asdict(), params.scenario._asdict()
     later = {}
-    for k, col in params.scenario.legs._asdict().items():
+    for k, col in params.scenario.later_legs._asdict().items():
         own = nav[k] if k in scenario.NAV_LEG_FIELDS else sp[k]
-        later[k] = jnp.where(leg == 0, own, lanes.select(col, leg))
+        later[k] = jnp.where(leg == 0, own, lanes.select(col, leg - 1))
     return params._replace(
         nav=params.nav._replace(**{k: later.pop(k) for k in scenario.NAV_LEG_FIELDS}),
         scenario=params.scenario._replace(**later))

@@ -23,7 +23,9 @@ primitive, a direction, a level and a goal: the scenario's own, then ``then``. E
 starts where the one before ends (its goal) and keeps the direction of travel along the
 centerline unless it names one (``travel``: +1 towards increasing centerline parameter, -1
 the other way; from a hilltop both ways descend, so the mission says which way its goal
-lies); :class:`Legs` holds them all, and a plain scenario is a mission of one leg.
+lies). The first leg is the scenario's own fields (and the navigation law's); :class:`Legs`
+holds the later ones, none for a plain scenario, a mission of one leg; :func:`all_legs` lists
+every leg.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from jaxnav.model import cluster, field
 
 
 class Legs(NamedTuple):
-    """A mission's legs: each leaf has a leading (L,) axis, the first leg first.
+    """Legs of a mission: each leaf has a leading (L,) axis, in the mission's order.
 
     Attributes:
         primitive, direction, level: the navigation law's (:class:`jaxnav.navigation.NavParams`).
@@ -58,12 +60,13 @@ class Legs(NamedTuple):
 
 
 NAV_LEG_FIELDS = ("primitive", "direction", "level")  # the rest are ScenarioParams fields
+GOAL_FIELDS = tuple(k for k in Legs._fields if k not in NAV_LEG_FIELDS)
 
 
 class ScenarioParams(NamedTuple):
     """Start distribution and goal (array leaves). The goal fields are the first leg's;
-    ``legs`` holds every leg (its first mirrors those fields), and a trial's step reads a
-    later leg's from it (:func:`jaxnav.rollout.at_leg`).
+    ``later_legs`` holds the mission's later legs, whose goals a trial's step reads from it
+    (:func:`jaxnav.rollout.at_leg`).
 
     Attributes:
         start_v: centerline parameter of the start point (the paper's cubic: its y
@@ -80,7 +83,8 @@ class ScenarioParams(NamedTuple):
         level_tol: contour following: the level error that counts as on the contour
             (acquisition, and the RMS a success stays under) [scalar units].
         duration_s: the trial stops changing after this time [s].
-        legs: every leg of the mission (:class:`Legs`).
+        later_legs: the mission's legs after the first (:class:`Legs`, (L - 1,) each; empty
+            for a plain scenario).
     """
 
     start_v: jax.Array
@@ -98,7 +102,16 @@ class ScenarioParams(NamedTuple):
     hold_s: jax.Array
     level_tol: jax.Array
     duration_s: jax.Array
-    legs: Legs
+    later_legs: Legs
+
+
+def all_legs(nav, sp: ScenarioParams) -> Legs:
+    """Every leg of the mission, (L,) each, the first from ``nav``'s
+    (:class:`jaxnav.navigation.NavParams`) and ``sp``'s own fields (host arrays)."""
+    first = {k: getattr(nav if k in NAV_LEG_FIELDS else sp, k) for k in Legs._fields}
+    return Legs(*(np.concatenate([np.asarray(first[k], np.float32)[None],
+                                  np.asarray(getattr(sp.later_legs, k), np.float32)])
+                  for k in Legs._fields))
 
 
 def _centerline_z(fp: field.FieldParams, v: np.ndarray) -> np.ndarray:
@@ -249,13 +262,13 @@ def build(
         v = goal_v
     f32 = np.float32
     legs = Legs(*(np.asarray(col, f32) for col in zip(*legs, strict=True)))
-    first = {k: col[0] for k, col in legs._asdict().items() if k not in NAV_LEG_FIELDS}
+    first = {k: getattr(legs, k)[0] for k in GOAL_FIELDS}
     return ScenarioParams(
         start_v=f32(start_v), start_along_m=f32(start_along_m),
         start_lateral_m=f32(start_lateral_m), start_heading_rad=f32(start_heading_rad),
         formation_jitter_m=f32(formation_jitter_m), heading_jitter_rad=f32(heading_jitter_rad),
         goal_radius_m=f32(goal_radius_m), level_tol=f32(level_tol),
-        duration_s=f32(duration_s), legs=legs, **first,
+        duration_s=f32(duration_s), later_legs=Legs(*(col[1:] for col in legs)), **first,
     )
 
 
