@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from analysis import style
+from analysis import sensitivity, style
 from jaxnav import cli
 from jaxnav.engine import columns, config, rundir
 from jaxnav.engine.plan import Plan, column_value, override_key
@@ -255,25 +255,6 @@ TRIAL_FIGURES = {"robot_paths": robot_paths, "cluster_paths": cluster_paths,
 # Sweep figures.
 
 
-UNITS = config.UNIT_SUFFIXES
-KNOWN = {"cluster_size": "cluster size $d_i$ (m)",
-         "noise.dropout_prob": "packet dropout probability",
-         "noise.latency_s": "servo latency (s)",
-         "noise.sensor_sigma": "sensor noise (scalar units)",
-         "noise.banding_sigma": "print banding (scalar units)"}
-
-
-def axis_label(key: str) -> str:
-    """A swept key as an axis label with its unit, read from the key's unit suffix."""
-    if key in KNOWN:
-        return KNOWN[key]
-    name = key.rsplit(".", 1)[-1]
-    for suffix in sorted(UNITS, key=len, reverse=True):
-        if name.endswith(suffix):
-            return f"{name[: -len(suffix)].replace('_', ' ')} ({UNITS[suffix]})"
-    return name.replace("_", " ")
-
-
 def _numeric(run: Run, key: str) -> bool:
     return pd.api.types.is_numeric_dtype(run.summary[key])
 
@@ -292,7 +273,7 @@ def success_vs(run: Run, key: str, by: list[str]):
         label = ", ".join(f"{b}={v}" for b, v in zip(by, vals, strict=True))
         ax.errorbar(grp[key], 100 * grp.success_rate, yerr=100 * yerr, marker="o", capsize=2,
                     color=style.PALETTE[k % len(style.PALETTE)], label=label or None)
-    ax.set(xlabel=axis_label(key), ylabel="success rate (%)", ylim=(0, 105))
+    ax.set(xlabel=style.axis_label(key), ylabel="success rate (%)", ylim=(0, 105))
     if by:
         ax.legend()
     return fig
@@ -336,7 +317,7 @@ def success_heatmap(run: Run, key_x: str, key_y: str):
     for (i, j), v in np.ndenumerate(100 * table.to_numpy(float)):
         ax.text(j, i, f"{v:.0f}", ha="center", va="center", fontsize=6,
                 color="white" if v < 60 else "black")
-    ax.set(xlabel=axis_label(key_x), ylabel=axis_label(key_y))
+    ax.set(xlabel=style.axis_label(key_x), ylabel=style.axis_label(key_y))
     fig.colorbar(im, ax=ax, label="success rate (%)")
     return fig
 
@@ -377,8 +358,6 @@ def make_all(run_dir: str | Path) -> list[Path]:
                 if (fig := fn(run, int(g))) is not None:
                     written += style.save(fig, out / f"{name}_{run.slug(int(g))}")
     if run.plan.design is not None:  # a design's points: its sensitivity figures instead
-        from analysis import sensitivity  # it draws with this module's axis labels
-
         sensitivity.analyze_run(run.dir, figures=False)
         written += sensitivity.make_all(run.dir)
         return written

@@ -24,7 +24,6 @@ import yaml
 from matplotlib import ticker
 
 from analysis import style, tables
-from analysis.figures import axis_label
 from jaxnav import cli
 from jaxnav.engine import indices, rundir
 from jaxnav.engine.config import ConfigError
@@ -59,7 +58,7 @@ def sobol_bars(table: pd.DataFrame):
             ax.barh(y + dy, t[col], height=0.38, xerr=err, color=style.PALETTE[k],
                     error_kw={"lw": 0.7, "capsize": 1.5}, label="first order" if k == 0
                     else "total")
-        ax.set_yticks(y, [axis_label(p) for p in t.parameter], fontsize=6)
+        ax.set_yticks(y, [style.axis_label(p) for p in t.parameter], fontsize=6)
         ax.axvline(0, color=style.REFERENCE, lw=0.5)
         ax.set(title=_label(out), xlabel="Sobol' index")
     axes[0].legend(loc="lower right")
@@ -76,7 +75,7 @@ def morris_scatter(table: pd.DataFrame):
         ax.errorbar(t.mu_star, t.sigma, xerr=err, fmt="o", ms=3, capsize=1.5, lw=0.7)
         top = t.nlargest(3, "mu_star")
         for _, r in top.iterrows():
-            ax.annotate(axis_label(r.parameter), (r.mu_star, r.sigma), fontsize=5,
+            ax.annotate(style.axis_label(r.parameter), (r.mu_star, r.sigma), fontsize=5,
                         xytext=(2, 2), textcoords="offset points")
         ax.set(title=_label(out), xlabel=r"$\mu^*$ (per unit range)", ylabel=r"$\sigma$")
     return fig
@@ -101,7 +100,7 @@ def response_curves(curves: pd.DataFrame, output: str, log_keys=(), level_keys=(
             ax.set_xticks(t.x)
         else:
             ax.xaxis.set_major_locator(ticker.MaxNLocator(4))
-        ax.set_xlabel(axis_label(key), fontsize=6)
+        ax.set_xlabel(style.axis_label(key), fontsize=6)
     axes[0].set_ylabel(_label(output))
     return fig
 

@@ -1,8 +1,9 @@
 """The one look of every jaxnav figure: sized for a two-column journal page.
 
 Fonts readable at column width (8 pt body, 7 pt ticks), a colour-blind-safe cycle (Okabe and
-Ito, 2008), constrained layout, embeddable fonts in vector output. Figures never restyle
-themselves: they call :func:`figure` and :func:`save`.
+Ito, 2008), constrained layout, embeddable fonts in vector output, and axis labels with units
+for the configuration's keys. Figures never restyle themselves: they call :func:`figure`,
+:func:`save` and :func:`axis_label`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from cycler import cycler  # noqa: E402
+
+from jaxnav.engine import config  # noqa: E402
 
 # Okabe-Ito without black (black is kept for references such as setpoints and centerlines).
 PALETTE = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442"]
@@ -65,3 +68,22 @@ def save(fig, stem: Path) -> list[Path]:
         fig.savefig(p)
     plt.close(fig)
     return paths
+
+
+UNITS = config.UNIT_SUFFIXES  # unit of a key, read from its suffix
+KNOWN = {"cluster_size": "cluster size $d_i$ (m)",
+         "noise.dropout_prob": "packet dropout probability",
+         "noise.latency_s": "servo latency (s)",
+         "noise.sensor_sigma": "sensor noise (scalar units)",
+         "noise.banding_sigma": "print banding (scalar units)"}
+
+
+def axis_label(key: str) -> str:
+    """A swept key as an axis label with its unit, read from the key's unit suffix."""
+    if key in KNOWN:
+        return KNOWN[key]
+    name = key.rsplit(".", 1)[-1]
+    for suffix in sorted(UNITS, key=len, reverse=True):
+        if name.endswith(suffix):
+            return f"{name[: -len(suffix)].replace('_', ' ')} ({UNITS[suffix]})"
+    return name.replace("_", " ")

@@ -103,8 +103,9 @@ def test_the_results_contract_lists_every_column_of_a_trial():
 
 def test_the_import_contracts_hold_and_cover_every_module():
     """`lint-imports` (the contracts in pyproject.toml: commands over analysis over the engine
-    over the model, and the model's layers in Fig. 1's order) passes, and every module of the
-    commands' level and of ``analysis`` is named in a layer, so a new one cannot slip past."""
+    over the model; the engine's parts; the model's layers in Fig. 1's order) passes, and
+    every module of the top level, of ``analysis``, of the engine and of the model is named in
+    a layer, so a new one cannot slip past."""
     import subprocess
     import sys
     import tomllib
@@ -124,8 +125,10 @@ def test_the_import_contracts_hold_and_cover_every_module():
                for p in (ROOT / pkg).iterdir() if not p.stem.startswith("_")
                and (p.suffix == ".py" or (p / "__init__.py").is_file())}
     assert modules <= named, sorted(modules - named)
-    model = {p.stem for p in (ROOT / "jaxnav" / "model").iterdir()
-             if not p.stem.startswith("_") and (p.suffix == ".py" or p.is_dir())}
-    (fig1,) = [c for c in contracts["contracts"] if c.get("containers") == ["jaxnav.model"]]
-    in_fig1 = {m.strip() for layer in fig1["layers"] for m in layer.split("|")}
-    assert model == in_fig1, sorted(model ^ in_fig1)
+    for contract in contracts["contracts"]:
+        for container in contract.get("containers", []):
+            folder = ROOT.joinpath(*container.split("."))
+            children = {p.stem for p in folder.iterdir() if not p.stem.startswith("_")
+                        and (p.suffix == ".py" or (p / "__init__.py").is_file())}
+            layered = {m.strip() for layer in contract["layers"] for m in layer.split("|")}
+            assert children == layered, (container, sorted(children ^ layered))

@@ -92,7 +92,7 @@ def test_wilson_interval_matches_its_closed_form():
 
 
 def test_axis_labels_carry_units():
-    assert figures.axis_label("cluster_size") == "cluster size $d_i$ (m)"
-    assert figures.axis_label("controller.v_x") == "v x"
-    assert figures.axis_label("robot.v_max_m_s") == "v max (m/s)"
-    assert figures.axis_label("noise.latency_jitter_s") == "latency jitter (s)"
+    assert style.axis_label("cluster_size") == "cluster size $d_i$ (m)"
+    assert style.axis_label("controller.v_x") == "v x"
+    assert style.axis_label("robot.v_max_m_s") == "v max (m/s)"
+    assert style.axis_label("noise.latency_jitter_s") == "latency jitter (s)"
