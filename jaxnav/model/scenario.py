@@ -30,6 +30,7 @@ every leg.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -114,9 +115,16 @@ def all_legs(nav, sp: ScenarioParams) -> Legs:
                   for k in Legs._fields))
 
 
+# The goals are computed on the host from a few calls of the field's functions: each call a
+# compiled program, not a compilation of every operation it holds (as eager JAX would do).
+_point = jax.jit(field.centerline_point)
+_value = jax.jit(field.value)
+_param = jax.jit(field.centerline_param)
+
+
 def _centerline_z(fp: field.FieldParams, v: np.ndarray) -> np.ndarray:
-    pts = field.centerline_point(fp, jnp.asarray(v, jnp.float32))
-    return np.asarray(field.value(fp, pts), np.float64)
+    pts = _point(fp, jnp.asarray(v, jnp.float32))
+    return np.asarray(_value(fp, pts), np.float64)
 
 
 def _on_line(fp: field.FieldParams, v: np.ndarray) -> np.ndarray:
@@ -135,7 +143,7 @@ def end_goal(fp: field.FieldParams, start_v: float, sign: float, inset_m: float)
     """Centerline parameter where the feature leaves the mat inset by ``inset_m``."""
     inner = float(fp.half_size_m) - inset_m
     v = start_v + sign * np.arange(0.0, 20.0, 1e-3)
-    pts = np.asarray(field.centerline_point(fp, jnp.asarray(v, jnp.float32)))
+    pts = np.asarray(_point(fp, jnp.asarray(v, jnp.float32)))
     # A centerline that ends on the mat (a polyline) ends the feature there too.
     inside = np.all(np.abs(pts) <= inner, axis=1) & _on_line(fp, v)
     if not inside[0]:
@@ -169,7 +177,7 @@ def saddle_goal(fp: field.FieldParams, start_v: float, sign: float,
     is where the primitive stops; a later one is reached only by crossing the rise between),
     snapped to the nearest saddle the critical-point finder returns."""
     v = start_v + sign * np.arange(0.0, 10.0, 1e-3)
-    pts = np.asarray(field.centerline_point(fp, jnp.asarray(v, jnp.float32)))
+    pts = np.asarray(_point(fp, jnp.asarray(v, jnp.float32)))
     on = np.all(np.abs(pts) <= float(fp.half_size_m), axis=1) & _on_line(fp, v)
     v, pts = v[on.cumprod().astype(bool)], pts[on.cumprod().astype(bool)]
     z = direction * _centerline_z(fp, v)  # descending a ridge or ascending a trench lowers it
@@ -184,21 +192,28 @@ def saddle_goal(fp: field.FieldParams, start_v: float, sign: float,
     return saddles[np.argmin(np.linalg.norm(saddles - target, axis=1))]
 
 
+@functools.partial(jax.jit, static_argnames="n_steps")
+def _climb(fp: field.FieldParams, xy: jax.Array, direction: jax.Array, step_m: jax.Array,
+           n_steps: int) -> jax.Array:
+    """``n_steps`` steps of ``step_m`` [m] from ``xy`` (2,) along the unit gradient of
+    ``direction`` x z: the gradient flow's end."""
+    grad = jax.grad(lambda xy: direction * field.value(fp, xy))
+
+    def climb(xy, _):
+        g = grad(xy)
+        return xy + step_m * g / jnp.maximum(jnp.linalg.norm(g), 1e-12), None
+
+    return jax.lax.scan(climb, xy, None, length=n_steps)[0]
+
+
 def extremum_goal(fp: field.FieldParams, start_xy_m: np.ndarray, direction: float,
                   step_m: float = 0.01, n_steps: int = 1000) -> np.ndarray:
     """The maximum (``direction`` +1) or minimum (-1) that the gradient flow from
     ``start_xy_m`` (2,) [m] leads to (steps of ``step_m`` along the unit gradient), snapped
     to the nearest one the critical-point finder returns."""
     kind = "max" if direction > 0 else "min"
-    pj = jax.tree.map(jnp.asarray, fp)
-    grad = jax.grad(lambda xy: direction * field.value(pj, xy))
-
-    def climb(xy, _):
-        g = grad(xy)
-        return xy + step_m * g / jnp.maximum(jnp.linalg.norm(g), 1e-12), None
-
-    start = jnp.asarray(start_xy_m, jnp.float32)
-    end = np.asarray(jax.jit(lambda x: jax.lax.scan(climb, x, None, length=n_steps)[0])(start))
+    end = np.asarray(_climb(jax.tree.map(jnp.asarray, fp), jnp.asarray(start_xy_m, jnp.float32),
+                            jnp.float32(direction), jnp.float32(step_m), n_steps))
     cp = field.critical_points(fp)
     found = cp.xy_m[cp.kind == kind]
     if len(found) == 0:
@@ -213,7 +228,7 @@ def extremum_goal(fp: field.FieldParams, start_xy_m: np.ndarray, direction: floa
 
 def _param_of(fp: field.FieldParams, xy: np.ndarray) -> float:
     """Centerline parameter of the point nearest ``xy`` [m]."""
-    return float(field.centerline_param(fp, jnp.asarray(xy, jnp.float32)))
+    return float(_param(fp, jnp.asarray(xy, jnp.float32)))
 
 
 def goal_of(fp: field.FieldParams, goal: str, start_v: float, sign: float, direction: float,
@@ -224,9 +239,9 @@ def goal_of(fp: field.FieldParams, goal: str, start_v: float, sign: float, direc
     ``nth_saddle``-th along the travel)."""
     if goal == "end":
         goal_v = end_goal(fp, start_v, sign, inset_m)
-        return np.asarray(field.centerline_point(fp, jnp.float32(goal_v))), goal_v, 0.0, 0.0
+        return np.asarray(_point(fp, jnp.float32(goal_v))), goal_v, 0.0, 0.0
     if goal in ("saddle", "extremum"):
-        start = np.asarray(field.centerline_point(fp, jnp.float32(start_v)))
+        start = np.asarray(_point(fp, jnp.float32(start_v)))
         xy = (saddle_goal(fp, start_v, sign, direction, nth_saddle) if goal == "saddle"
               else extremum_goal(fp, start, direction))
         return xy, _param_of(fp, xy), 1.0, hold_s
