@@ -225,7 +225,8 @@ def tool_main(prog: str, argv: list[str], help_text, cfg_text, run):
 @contextlib.contextmanager
 def cli_errors(prog: str):
     """A command line's errors as one line on stderr: bad input exits with status 2, a sweep
-    with rows missing with status 1 (``HYDRA_FULL_ERROR=1`` shows the traceback)."""
+    with rows missing with status 1 (``HYDRA_FULL_ERROR=1`` shows the traceback); output into
+    a pipe whose reader has gone (``--help | head``) ends the command quietly, status 1."""
     try:
         yield
     except (ConfigError, IncompleteSweep) as err:
@@ -233,6 +234,9 @@ def cli_errors(prog: str):
             raise
         print(f"{prog}: error: {err}", file=sys.stderr)
         sys.exit(2 if isinstance(err, ConfigError) else 1)
+    except BrokenPipeError:  # the reader went away (``--help | head``): stop, no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the exit's flush
+        sys.exit(1)
 
 
 def interrupt(signum, frame):

@@ -170,3 +170,17 @@ def test_the_short_module_names_are_the_moved_modules_themselves():
 
     model_field = importlib.import_module("jaxnav.model.field")
     assert value_and_projection is model_field.value_and_projection
+
+
+@pytest.mark.parametrize("module", ["jaxnav.sweep", "jaxnav.tune"])
+def test_help_into_a_closed_pipe_ends_without_a_traceback(module):
+    """``python -m jaxnav.sweep --help | head``: the reader may be gone before the help is
+    written; the command then stops quietly rather than with a BrokenPipeError traceback."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", module, "--help"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # before the help is composed (about a second): every write fails
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 1 and "Traceback" not in err and "BrokenPipe" not in err, err
