@@ -88,7 +88,9 @@ def title(cfg, choices: dict[str, str], plan: Plan, point: dict[str, str]) -> st
     config group the command line chose, the cluster size, then its other swept values, with
     their units (``exp4, noise=paper, cluster_size=0.5 m, noise.latency_s=0.2 s``)."""
     named = {override_key(f) for f in plan.fixed} | set(point)
-    groups = [f"{g}={choices[g]}" for g in config.GROUPS[1:] if g == "noise" or g in named]
+    # A field named after the scenario it sets (field=two_bumps_mission) is said once.
+    groups = [f"{g}={choices[g]}" for g in config.GROUPS[1:] if g == "noise" or g in named
+              and not (g == "field" and choices[g] == str(cfg.scenario.name))]
     size = config.value_label("cluster_size", f"{config.effective(cfg, 'cluster_size'):g}")
     rest = [config.value_label(k, v) for k, v in point.items()
             if k not in (*config.GROUPS, "cluster_size", "scenario.cluster_size")]

@@ -96,3 +96,18 @@ def test_axis_labels_carry_units():
     assert style.axis_label("controller.v_x") == "v x"
     assert style.axis_label("robot.v_max_m_s") == "v max (m/s)"
     assert style.axis_label("noise.latency_jitter_s") == "latency jitter (s)"
+
+
+def test_a_field_named_after_its_scenario_is_named_once_in_titles():
+    """``field=two_bumps_mission`` sets the scenario two_bumps_mission: its grid point's title
+    says the name once (a one-column figure's title has room for little more)."""
+    from jaxnav.engine import config
+    from jaxnav.engine.plan import parse
+
+    overrides = ["field=two_bumps_mission", "noise=paper"]
+    cfg, choices = config.compose_with_choices(overrides)
+    got = figures.title(cfg, choices, parse(overrides), {})
+    assert got == f"two_bumps_mission, noise=paper, cluster_size={cfg.scenario.cluster_size:g} m"
+    other = ["scenario=exp4", "field=paper"]  # a field of another name is still said
+    cfg, choices = config.compose_with_choices(other)
+    assert figures.title(cfg, choices, parse(other), {}).startswith("exp4, field=paper, ")
