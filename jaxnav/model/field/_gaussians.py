@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav.model.field._params import KIND_GAUSSIANS, FieldParams
+from jaxnav.model.field._params import KIND_GAUSSIANS, FieldParams, with_value_range
 from jaxnav.model.field._polyline import not_paper
 
 
@@ -53,13 +53,9 @@ def make_gaussian_field(
         g_sigma_across=col["sigma_across"], g_angle=col["angle"], g_offset=f32(offset),
         g_slope=np.asarray(slope, f32))
     base = base._replace(grey_min=f32(grey_min), grey_max=f32(grey_max), grey_res=f32(grey_res))
-    xs = np.linspace(-half_size_m, half_size_m, 501)
-    grid = np.stack(np.meshgrid(xs, xs, indexing="xy"), axis=-1).reshape(-1, 2)
     # A component's extremum lies near its centre, between grid points: add the centres.
     centres = np.clip(np.stack([col["x"], col["y"]], -1), -half_size_m, half_size_m)
-    grid = np.concatenate([grid, centres])
-    z = np.asarray(jax.jit(_at_points)(jax.tree.map(jnp.asarray, base), jnp.asarray(grid, f32)))
-    return base._replace(z_lo=f32(z.min()), z_hi=f32(z.max()))
+    return with_value_range(base, value, centres)
 
 
 def value(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
@@ -77,8 +73,3 @@ def value(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
         z = z + p.g_amp[k] * jnp.exp(-0.5 * ((along / p.g_sigma_along[k]) ** 2
                                              + (across / p.g_sigma_across[k]) ** 2))
     return z
-
-
-def _at_points(p: FieldParams, xy: jax.Array) -> jax.Array:
-    """:func:`value` at positions ``xy`` (..., 2) [m] (the grey map's range, on the host)."""
-    return value(p, xy[..., 0], xy[..., 1])

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav.model.field._params import FieldParams
+from jaxnav.model.field._params import FieldParams, with_value_range
 
 # Resolution of the centerline search (see `project`): a static shape, not a parameter.
 N_T_GRID = 64
@@ -62,17 +62,14 @@ def make_field(
     )
     t_lo, t_hi = _search_interval(base)
     base = base._replace(t_lo=f32(t_lo), t_hi=f32(t_hi))
-    xs = np.linspace(-half_size_m, half_size_m, 501)
-    grid = np.stack(np.meshgrid(xs, xs, indexing="xy"), axis=-1).reshape(-1, 2)
     # The sup may sit on the nonlinearity's cliff (exp 4), which no grid row hits: add the
     # line just before it.
     x_cut = np.nextafter(np.float32(nl_cut * scale_m), np.float32(-np.inf))
+    cliff = np.zeros((0, 2))
     if nl_amp != 0 and abs(x_cut) <= half_size_m:
         ys = np.linspace(-half_size_m, half_size_m, 5001)
-        grid = np.concatenate([grid, np.stack([np.full_like(ys, x_cut), ys], -1)])
-    z = np.asarray(jax.jit(_at_points)(jax.tree.map(jnp.asarray, base),
-                                       jnp.asarray(grid, jnp.float32)))
-    return base._replace(z_lo=f32(z.min()), z_hi=f32(z.max()))
+        cliff = np.stack([np.full_like(ys, x_cut), ys], -1)
+    return with_value_range(base, value, cliff)
 
 
 def paper_field(n: int) -> FieldParams:
@@ -208,8 +205,3 @@ def tangent(p: FieldParams, v: jax.Array) -> jax.Array:
     _, du, _ = _poly(p.coeffs, v)
     t = jnp.stack([du, jnp.ones_like(du)], axis=-1)
     return t / jnp.linalg.norm(t, axis=-1, keepdims=True)
-
-
-def _at_points(p: FieldParams, xy: jax.Array) -> jax.Array:
-    """:func:`value` at positions ``xy`` (..., 2) [m] (the grey map's range, on the host)."""
-    return value(p, xy[..., 0], xy[..., 1])

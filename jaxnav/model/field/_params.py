@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -81,11 +82,28 @@ class FieldParams(NamedTuple):
     line_s: jax.Array = np.zeros(0, np.float32)
 
 
-# From here to the public functions, positions come as two arrays x, y of any one shape, and
-# a field's leaves may carry batch axes last (the lanes layout of :mod:`jaxnav.lanes`): a
-# field's scalars broadcast against positions (n, ...), its vectors (K, ...) are spread.
+# In the kinds' functions, positions come as two arrays x, y of any one shape, and a field's
+# leaves may carry batch axes last (the lanes layout of :mod:`jaxnav.lanes`): a field's
+# scalars broadcast against positions (n, ...), its vectors (K, ...) are spread.
 
 
 def n_inner(p: FieldParams, x: jax.Array) -> int:
     """Axes of the positions ``x`` before the field's batch axes (robots, grid points)."""
     return x.ndim - jnp.ndim(p.h)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _values(value, p: FieldParams, xy: jax.Array) -> jax.Array:
+    return value(p, xy[:, 0], xy[:, 1])
+
+
+def with_value_range(p: FieldParams, value, extra_m: np.ndarray) -> FieldParams:
+    """``p`` with ``z_lo, z_hi``, the range of its kind's ``value(p, x, y)`` over the mat (on
+    the host, once per field): a 501 x 501 grid of the mat and the points ``extra_m`` (k, 2)
+    [m] where an extremum may lie between grid points."""
+    h = float(p.half_size_m)
+    xs = np.linspace(-h, h, 501)
+    grid = np.stack(np.meshgrid(xs, xs, indexing="xy"), axis=-1).reshape(-1, 2)
+    grid = np.concatenate([grid, np.asarray(extra_m, np.float64).reshape(-1, 2)])
+    z = np.asarray(_values(value, jax.tree.map(jnp.asarray, p), jnp.asarray(grid, jnp.float32)))
+    return p._replace(z_lo=np.float32(z.min()), z_hi=np.float32(z.max()))
