@@ -29,6 +29,7 @@ from jaxnav.engine import config, runner
 FIT = ["noise.sensor_sigma", "noise.banding_sigma", "noise.footprint_m", "noise.latency_s",
        "noise.latency_jitter_s", "noise.dropout_prob", "noise.tracking_delay_s",
        "noise.wheel_radius_sigma", "noise.motor_gain_sigma", "noise.slip_sigma",
+       "noise.sensor_gain_sigma", "noise.sensor_offset_sigma",
        "robot.v_max_m_s", "controller.k_d", "controller.k_beta", "controller.k_phi",
        "scenario.start_lateral_m", "scenario.start_heading_rad", "scenario.formation_jitter_m",
        "scenario.heading_jitter_rad"]

@@ -39,6 +39,8 @@ ranges:
     wheel_radius_sigma: [0.0, 0.05]     # hand-built robots, worn omni-wheel rollers
     motor_gain_sigma: [0.0, 0.2]        # gear motors of one batch
     slip_sigma: [0.0, 0.3]              # omni-wheels on paper sheets and their seams
+    sensor_gain_sigma: [0.0, 0.15]      # IR reflectance sensors after a lab's calibration:
+    sensor_offset_sigma: [0.0, 0.05]    # LED brightness with battery, mounting height, ambient light
   robot:
     v_max_m_s: [0.2, 0.6]               # a later robot of the lab: about 0.3 m/s
     motor_tau_s: [0.02, 0.2]

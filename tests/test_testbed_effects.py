@@ -1,5 +1,5 @@
 """The testbed's effects beyond the paper's list (issue 15): sensor footprint, tracking delay,
-robot-to-robot wheel differences and wheel slip.
+robot-to-robot differences of wheels, motors and sensors, and wheel slip.
 
 Each is checked against an independent computation (the NumPy loop, brute-force averaging,
 the kinematics of uniform motion) and in the direction physics says on one trajectory; at
@@ -18,10 +18,11 @@ from _engine import states_and_records
 from jaxnav import numpy_loop as nl
 from jaxnav.engine import batch, config
 from jaxnav.engine.config import ConfigError
-from jaxnav.model import lanes, omnidrive, rollout, sensing
+from jaxnav.model import field, lanes, omnidrive, rollout, sensing
 
 EFFECTS = ["noise.footprint_m=0.004", "noise.tracking_delay_s=0.15",
-           "noise.wheel_radius_sigma=0.03", "noise.motor_gain_sigma=0.1"]
+           "noise.wheel_radius_sigma=0.03", "noise.motor_gain_sigma=0.1",
+           "noise.sensor_gain_sigma=0.05", "noise.sensor_offset_sigma=0.02"]
 
 
 def test_the_effects_are_traced_only_when_some_trial_has_one(tmp_path):
@@ -36,7 +37,7 @@ def test_the_effects_are_traced_only_when_some_trial_has_one(tmp_path):
     assert static.testbed
     params, static = config.paper_params(1, "none")
     st = jax.eval_shape(lambda k: rollout.init(params, k, static), jax.random.key(0))
-    assert st.hw is None and st.pose_hist is None and st.band.seen is None
+    assert st.hw is None and st.cal is None and st.pose_hist is None and st.band.seen is None
 
 
 @pytest.mark.parametrize("overrides, says", [
@@ -63,10 +64,12 @@ def effects_run():
 
 def test_one_step_matches_the_numpy_loop_with_the_effects_on(effects_run):
     """From the engine's state at every step, the NumPy loop (its own footprint attenuation,
-    delay interpolation and per-wheel radius and gain) gives the same readings, commands and
-    next pose to float32 rounding, except where a reading sits at a bang-bang sign change."""
+    delay interpolation, per-wheel radius and gain, per-robot sensor gain and offset) gives the
+    same readings, commands and next pose to float32 rounding, except where a reading sits at
+    a bang-bang sign change."""
     p, (states, recs) = effects_run
     assert np.ptp(states.hw.wheel_scale[0]) > 0.01 and np.ptp(states.hw.motor_scale[0]) > 0.05
+    assert np.ptp(states.cal.gain[0]) > 0.02 and np.ptp(states.cal.offset[0]) > 0.01
     rng = np.random.default_rng(0)
     errs, z_err, cmd_err = [], [], []
     for t in range(len(recs.t_s) - 1):
@@ -181,3 +184,51 @@ def test_slip_spreads_the_robots_without_biasing_them():
     assert abs(x.mean() - nominal.mean()) < 4 * expect / np.sqrt(x.size)
     eps = jax.random.normal(jax.random.key(1), (5, 3))
     np.testing.assert_array_equal(np.asarray(omnidrive.slip_factors(jnp.float32(0), eps)), 1.0)
+
+
+def _lateral_offsets(sensors):
+    """Exp 3's wide ridge, noise-free, one start, 40 s, once per sensor calibration of
+    ``sensors`` (a list of (gains (5,), offsets (5,) [grey])): robot 1's mean signed distance
+    from the centerline [m], positive toward robot 2's side, over the steps after the
+    first 13 s with s = 1."""
+    params, static = config.paper_params(3, "none")
+    static = dataclasses.replace(static, testbed=True, n_steps=400)
+    key = batch.trial_keys(0, np.arange(1))[0]
+    st = rollout.init(params, key, static)
+    gains, offsets = (jnp.asarray(np.stack(a), jnp.float32) for a in zip(*sensors, strict=True))
+    cals = sensing.SensorCal(gains, offsets)
+    run = jax.vmap(lambda cal: rollout.rollout_from(
+        params, st._replace(cal=cal), rollout.split_key(key)[1], static, record=True)[1])
+    rec = jax.jit(run)(cals)
+    pose = np.asarray(rec.pose, np.float64)  # (variants, steps, 5, 3)
+    _, _, v = field.value_and_projection_at(params.field, rec.pose[:, :, 0, 0],
+                                            rec.pose[:, :, 0, 1])
+    point = np.asarray(field.centerline_point(params.field, v))  # (variants, steps, 2)
+    tangent = np.asarray(field.centerline_tangent(params.field, v))
+    cross = lambda d: tangent[..., 0] * d[..., 1] - tangent[..., 1] * d[..., 0]  # noqa: E731
+    off = cross(pose[:, :, 0, :2] - point)
+    side = np.sign(cross(pose[:, :, 1, :2] - pose[:, :, 0, :2]))
+    late = np.asarray(rec.active) & (np.asarray(rec.s) > 0.5) & (np.arange(400) >= 130)
+    assert (late.sum(axis=1) > 100).all()
+    return np.array([np.mean((off * side)[i][late[i]]) for i in range(len(sensors))])
+
+
+def test_a_sensor_bias_moves_the_cluster_off_the_ridge_toward_the_side_reading_high():
+    """Eq. 4 settles where the lateral differentials cancel: on a ridge, sensors on robot 2's
+    side (robots 2, 4) reading 0.05 grey high hold the cluster where those robots are truly
+    lower, toward their side; the same bias on robots 3, 5 moves it as far the other way;
+    twice the bias, twice as far; a 10 % gain on robots 2, 4 (reading higher where the print
+    is bright) moves it toward their side too."""
+    ones, zero = np.ones(5), np.zeros(5)
+    high24, high35 = np.array([0, 1, 0, 1, 0.0]), np.array([0, 0, 1, 0, 1.0])
+    ideal, r24, r35, r24x2, g24 = _lateral_offsets(
+        [(ones, zero), (ones, 0.05 * high24), (ones, 0.05 * high35), (ones, 0.1 * high24),
+         (ones + 0.1 * high24, zero)])
+    toward, away = r24 - ideal, ideal - r35
+    assert toward > 0.05 and away > 0.05, (ideal, r24, r35)
+    assert abs(toward - away) < 0.3 * toward, (toward, away)
+    assert 1.6 * toward < r24x2 - ideal < 2.4 * toward, (toward, r24x2 - ideal)
+    assert g24 - ideal > 0.03, (ideal, g24)
+    np.testing.assert_array_equal(  # zero spreads: ideal sensors, exactly
+        np.asarray(sensing.draw_calibration(sensing.NoiseParams(*[0.0] * 9), jax.random.key(0),
+                                            5)), np.stack([ones, zero]))

@@ -15,3 +15,5 @@ tracking_delay_s: 0.0
 wheel_radius_sigma: 0.0
 motor_gain_sigma: 0.0
 slip_sigma: 0.0
+sensor_gain_sigma: 0.0
+sensor_offset_sigma: 0.0

@@ -16,3 +16,5 @@ tracking_delay_s: 0.0            # age of the tracked poses [s]
 wheel_radius_sigma: 0.0          # robot-to-robot wheel radius differences (relative std)
 motor_gain_sigma: 0.0            # ... and motor gain differences (relative std)
 slip_sigma: 0.0                  # wheel slip on the body velocity, per servo period (relative std)
+sensor_gain_sigma: 0.0           # robot-to-robot sensor gain differences (relative std)
+sensor_offset_sigma: 0.0         # ... and sensor offsets [grey, of the 0-1 range]

@@ -70,7 +70,8 @@ class Static:
         plane_laws: whether some leg may run extremum finding or contour following (else
             the five robots' step computes the paper's laws alone, as fast as before);
         testbed: whether some trial has one of the effects beyond the paper's list (sensor
-            footprint, tracking delay, robot-to-robot differences, wheel slip). Else their
+            footprint, tracking delay, robot-to-robot differences of wheels, motors and
+            sensors, wheel slip). Else their
             code is not traced and the step is the one without them, bit for bit: XLA
             contracts products into fused multiply-adds, so even a factor of exactly 1 in a
             product would move last bits.
@@ -107,6 +108,7 @@ class State(NamedTuple):
     # With Static.testbed (else None): the trial's robots as built (fixed for the trial), and
     # (track_slots, n, 3) true poses of the last steps, newest first (the tracking delay).
     hw: omnidrive.Hardware | None
+    cal: sensing.SensorCal | None
     pose_hist: jax.Array | None
     metrics: metrics.Metrics
     z_filt: jax.Array  # (n,) filtered readings the laws used at the last step
@@ -136,10 +138,11 @@ class Record(NamedTuple):
     leg: jax.Array  # int32, the mission's leg of the step
 
 
-def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+def split_key(key: jax.Array
+              ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
     """A trial key -> (initial-condition key, per-step noise key, print-banding key, robot
-    hardware key)."""
-    return tuple(jax.random.fold_in(key, i) for i in range(4))
+    hardware key, sensor calibration key)."""
+    return tuple(jax.random.fold_in(key, i) for i in range(5))
 
 
 class StepDraws(NamedTuple):
@@ -167,7 +170,7 @@ class StepDraws(NamedTuple):
 
 def init(params: Params, key: jax.Array, static: Static) -> State:
     """Initial state of one trial from its key (initial pose, banding, robot hardware)."""
-    init_key, _, band_key, hw_key = split_key(key)
+    init_key, _, band_key, hw_key, cal_key = split_key(key)
     f, nz = static.cluster, params.noise
     pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, init_key, f)
     band = sensing.draw_banding(nz, band_key, static.n_band_modes, footprint=static.testbed)
@@ -177,6 +180,7 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
         link=network.init_link(static.link_slots, n), band=band,
         hw=omnidrive.draw_hardware(nz.wheel_radius_sigma, nz.motor_gain_sigma, hw_key, n)
         if on else None,
+        cal=sensing.draw_calibration(nz, cal_key, n) if on else None,
         pose_hist=sensing.init_history(pose, static.track_slots) if on else None,
         metrics=metrics.init_metrics(f, n_legs(params)), z_filt=jnp.zeros(n),
         s=jnp.float32(1.0), s_pending=jnp.int32(0),
@@ -285,7 +289,8 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     # Sense: the field under each robot's true position; tracked poses.
     x, y = state.pose[:, 0], state.pose[:, 1]
     z_true, dist_m, v_near = field.value_and_projection_at(p.field, x, y)
-    z = sensing.read(p.field, p.noise, state.band, z_true, state.pose[:, :2], draws.sense)
+    z = sensing.read(p.field, p.noise, state.band, z_true, state.pose[:, :2], draws.sense,
+                     state.cal)
     pose_seen, pose_hist = (sensing.delayed(p.noise, state.pose_hist, state.pose, dt)
                             if static.testbed else (state.pose, None))
     R_meas = sensing.track(p.noise, pose_seen, draws.track)
@@ -327,8 +332,9 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     pose, wheels, w_est = omnidrive.drive(p.robot, state.pose, state.wheels, state.w_est,
                                           link.applied, jnp.float32(dt), static.substeps,
                                           state.hw, slip)
-    moved = State(state.t + 1, pose, wheels, w_est, link, state.band, state.hw, pose_hist, m,
-                  z_nav, s, s_pending, navigation.next_size(p.nav, size, z_nav, s, dt), leg)
+    moved = State(state.t + 1, pose, wheels, w_est, link, state.band, state.hw, state.cal,
+                  pose_hist, m, z_nav, s, s_pending,
+                  navigation.next_size(p.nav, size, z_nav, s, dt), leg)
     ok = _finite((pose, wheels, w_est, link.applied), key.ndim)  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))
     move = active & ~_stops(p, m) & ok

@@ -11,6 +11,12 @@ Each effect is one parameter of :class:`NoiseParams` and switches off at zero:
 - grey quantization and saturation: the printed grey is the field's colormap rounded to its
   resolution (Table 10) and clipped to [0, 1];
 - sensor noise: white noise on each reflectivity reading [scalar units];
+- sensor calibration: robot-to-robot differences of the reflectivity sensors (LED
+  brightness, phototransistor gain, mounting height), drawn once per trial: robot i reads
+  ``(1 + g_i) grey + o_i`` of the printed grey, with relative gain errors g_i of std
+  ``sensor_gain_sigma`` and offsets o_i of std ``sensor_offset_sigma`` [grey, the sensor's
+  0-1 range]. A difference of two robots' readings then carries a bias that the field's own
+  differential must exceed, which matters most where the field is flat across the cluster;
 - tracking noise: white noise on each robot's tracked pose, per axis [m, m, rad];
 - tracking delay: the tracked pose is the true pose ``tracking_delay_s`` old (camera
   exposure, processing and the hop to the workstation), interpolated between servo steps;
@@ -48,6 +54,9 @@ class NoiseParams(NamedTuple):
         tracking_delay_s: age of the tracked poses the controller receives [s].
         wheel_radius_sigma, motor_gain_sigma, slip_sigma: robot-to-robot differences and
             wheel slip (relative stds; see :mod:`jaxnav.omnidrive`).
+        sensor_gain_sigma: std of each robot's sensor gain error (relative), per trial.
+        sensor_offset_sigma: std of each robot's sensor offset [grey, of the 0-1 range],
+            per trial.
 
     The fields after ``latency_jitter_s`` default to 0 (the model without them).
     """
@@ -66,6 +75,25 @@ class NoiseParams(NamedTuple):
     wheel_radius_sigma: jax.Array | float = 0.0
     motor_gain_sigma: jax.Array | float = 0.0
     slip_sigma: jax.Array | float = 0.0
+    sensor_gain_sigma: jax.Array | float = 0.0
+    sensor_offset_sigma: jax.Array | float = 0.0
+
+
+class SensorCal(NamedTuple):
+    """Each robot's reflectivity sensor as built, fixed for a trial: robot i reads
+    ``gain[i] * grey + offset[i]`` of the printed grey under it, each (n, ...)."""
+
+    gain: jax.Array
+    offset: jax.Array
+
+
+def draw_calibration(noise: NoiseParams, key: jax.Array, n_robots: int) -> SensorCal:
+    """Per-robot sensor gains ``1 + sensor_gain_sigma eps`` and offsets
+    ``sensor_offset_sigma eps'`` [grey] from standard normal draws (exactly 1 and 0 at
+    zero)."""
+    k_g, k_o = jax.random.split(key)
+    return SensorCal(1.0 + noise.sensor_gain_sigma * jax.random.normal(k_g, (n_robots,)),
+                     noise.sensor_offset_sigma * jax.random.normal(k_o, (n_robots,)))
 
 
 class Banding(NamedTuple):
@@ -111,19 +139,21 @@ def banding_at(noise: NoiseParams, band: Banding, y: jax.Array) -> jax.Array:
 
 def read(
     fp: field.FieldParams, noise: NoiseParams, band: Banding, z_true: jax.Array,
-    xy: jax.Array, eps: jax.Array
+    xy: jax.Array, eps: jax.Array, cal: SensorCal | None = None
 ) -> jax.Array:
     """Readings [scalar units] (n, ...) of sensors at ``xy`` (n, 2, ...) where the field is
-    ``z_true`` (n, ...); ``eps`` (n, ...): standard normal draws for the sensor noise.
+    ``z_true`` (n, ...); ``eps`` (n, ...): standard normal draws for the sensor noise;
+    ``cal``: the sensors' gains and offsets (None: ideal sensors, the step without them).
 
-    Print: z + banding, mapped to grey, quantized, saturated. Sensor: grey + noise, saturated,
-    mapped back to scalar units.
+    Print: z + banding, mapped to grey, quantized, saturated. Sensor: gain x grey + offset +
+    noise, saturated, mapped back to scalar units.
     """
     res = fp.grey_res * noise.quantize
     printed = jnp.clip(field.quantize(
         field.to_grey(fp, z_true + banding_at(noise, band, xy[:, 1])), res), 0.0, 1.0)
     grey_per_unit = (fp.grey_max - fp.grey_min) / (fp.z_hi - fp.z_lo)
-    measured = jnp.clip(printed + noise.sensor_sigma * grey_per_unit * eps, 0.0, 1.0)
+    seen = printed if cal is None else cal.gain * printed + cal.offset
+    measured = jnp.clip(seen + noise.sensor_sigma * grey_per_unit * eps, 0.0, 1.0)
     return field.from_grey(fp, measured)
 
 

@@ -59,7 +59,8 @@ def value_and_distance(p: NPParams, xy: np.ndarray) -> tuple[np.ndarray, np.ndar
 def read(p: NPParams, state: NPState, z_true: np.ndarray, xy: np.ndarray,
          eps: np.ndarray) -> np.ndarray:
     """Readings (5,) [scalar units]: print (z + banding, grey map, quantization, saturation),
-    then sensor noise ``sensor_sigma * eps`` in grey, saturation, back to scalar units."""
+    then each robot's sensor gain and offset, sensor noise ``sensor_sigma * eps`` in grey,
+    saturation, back to scalar units."""
     band = 0.0
     if len(state.band_k):
         # A Gaussian spot of std footprint_m averages cos(k y) to exp(-(k footprint_m)^2/2) of it.
@@ -71,7 +72,8 @@ def read(p: NPParams, state: NPState, z_true: np.ndarray, xy: np.ndarray,
     res = p.grey_res * p.quantize
     if res > 0:
         grey = np.round(grey / res) * res
-    grey = np.clip(np.clip(grey, 0.0, 1.0) + p.sensor_sigma * grey_per_unit * eps, 0.0, 1.0)
+    seen = state.sensor_gain * np.clip(grey, 0.0, 1.0) + state.sensor_offset
+    grey = np.clip(seen + p.sensor_sigma * grey_per_unit * eps, 0.0, 1.0)
     return p.z_lo + (grey - p.grey_min) / grey_per_unit
 
 

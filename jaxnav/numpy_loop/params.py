@@ -175,6 +175,8 @@ class NPState(NamedTuple):
         band_k, band_phase: (K,) print banding wavenumbers [rad/m] and phases [rad].
         wheel_scale, motor_scale: (5, 3) each wheel's radius and motor gain over nominal
             (drawn by the engine at the trial's start; ones without its testbed effects).
+        sensor_gain, sensor_offset: (5,) each robot's sensor: it reads ``gain * grey +
+            offset`` (drawn by the engine; ones and zeros without its testbed effects).
         history: (H, 5, 3) true poses of the last steps, newest first (the tracking delay).
         in_goal_steps (int), goal_reached, out_of_bounds, diverged (bool): termination.
         s, z (5,), v_cluster (3,), cmd (5, 3), tracking_err_m: the last step's controller
@@ -197,6 +199,8 @@ class NPState(NamedTuple):
     band_phase: np.ndarray
     wheel_scale: np.ndarray
     motor_scale: np.ndarray
+    sensor_gain: np.ndarray
+    sensor_offset: np.ndarray
     history: np.ndarray
     in_goal_steps: int
     goal_reached: bool
@@ -221,6 +225,8 @@ def state_from(engine_state: Any) -> NPState:
         band_k=_a(st.band.wavenumber), band_phase=_a(st.band.phase),
         wheel_scale=np.ones((N_ROBOTS, 3)) if st.hw is None else _a(st.hw.wheel_scale),
         motor_scale=np.ones((N_ROBOTS, 3)) if st.hw is None else _a(st.hw.motor_scale),
+        sensor_gain=np.ones(N_ROBOTS) if st.cal is None else _a(st.cal.gain),
+        sensor_offset=np.zeros(N_ROBOTS) if st.cal is None else _a(st.cal.offset),
         history=_a(st.pose)[None] if st.pose_hist is None else _a(st.pose_hist),
         in_goal_steps=int(np.asarray(m.in_goal_steps)),
         goal_reached=bool(np.asarray(m.goal_reached)),

@@ -43,7 +43,7 @@ def _scenario(spec: str, direction: float, start_v: float, goal: str, items: tup
 # The noise keys beyond the paper's list; any of them above zero traces their code
 # (rollout.Static.testbed).
 TESTBED_EFFECTS = ("footprint_m", "tracking_delay_s", "wheel_radius_sigma", "motor_gain_sigma",
-                   "slip_sigma")
+                   "slip_sigma", "sensor_gain_sigma", "sensor_offset_sigma")
 
 
 def build(cfg: DictConfig) -> tuple[Params, Static]:

@@ -139,6 +139,8 @@ class NoiseConfig:
     wheel_radius_sigma: float = param(0.0, Allowed(0.0, 0.2))
     motor_gain_sigma: float = param(0.0, Allowed(0.0, 0.5))
     slip_sigma: float = param(0.0, Allowed(0.0, 0.5))
+    sensor_gain_sigma: float = param(0.0, Allowed(0.0, 0.5))  # relative, per robot and trial
+    sensor_offset_sigma: float = param(0.0, Allowed(0.0, 0.5))  # [grey], per robot and trial
 
 
 @dataclasses.dataclass
