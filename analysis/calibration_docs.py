@@ -9,6 +9,10 @@
    scored against the issue's targets: the paper's tracking and formation values inside the
    simulated 5-95% ranges, the simulated tracking medians against the paper's, exp 4's median
    time to reach its saddle;
+5. the calibrated model with larger robot-to-robot sensor differences (:data:`SENSORS`,
+   ``DIR/sensors_*``), scored the same way, with each experiment's success rate;
+6. exp 4 from the ridge's upper end (``DIR/exp4_*``): how often the cluster holds the deep
+   saddle, or stops at the shallow one, against the start below the maximum;
 
 and writes ``DIR/calibration_results.md``, the tables the docs page shows. A step whose
 output is already in ``DIR`` is not run again.
@@ -35,6 +39,11 @@ FIT = ["noise.sensor_sigma", "noise.banding_sigma", "noise.footprint_m", "noise.
        "scenario.heading_jitter_rad"]
 
 
+# Sensor differences beyond the fit's: what larger ones do to the calibrated model.
+SENSORS = {"gain": "noise.sensor_gain_sigma=0.05,0.1",
+           "offset": "noise.sensor_offset_sigma=0.02,0.05"}
+
+
 def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
     return [f"params=[{','.join(FIT)}]", f"calibrate.generations={generations}",
             *([f"holdout={holdout}"] if holdout else [])]
@@ -46,12 +55,13 @@ def run_fit(out: Path, argv: list[str]) -> Path:
     return out
 
 
-def target_scores(results: pd.DataFrame) -> pd.DataFrame:
-    """Per noise preset: the issue's target quantities from a ``sweep=paper`` run."""
+def target_scores(results: pd.DataFrame, by: str = "noise") -> pd.DataFrame:
+    """Per value of column ``by``: the issue's target quantities from a ``sweep=paper`` run,
+    and each experiment's success rate."""
     targets = calibrate.paper_targets()
     rows = []
     hold_s = float(config.compose(["scenario=exp4"]).scenario.hold_s)
-    for noise, sim in results.groupby("noise", sort=False):
+    for noise, sim in results.groupby(by, sort=False):
         sim = sim.assign(t_reach_s=sim["t_goal_s"] - hold_s)
         rank = calibrate.percentile_ranks(sim, targets)
         inside = (rank >= 5) & (rank <= 95)
@@ -63,14 +73,68 @@ def target_scores(results: pd.DataFrame) -> pd.DataFrame:
             measured = targets[track & (targets.scenario == exp)]["value"]
             medians.append(np.median(measured) / np.nanmedian(g["tracking_rms_m"]))
         exp4 = sim[sim.scenario == "exp4"]
-        rows.append({"noise": noise,
+        success = sim.groupby("scenario")["success"].mean()
+        rows.append({by: str(noise),
                      "tracking inside (of 20)": int(inside[track].sum()),
                      "formation inside (of 28)": int(inside[form].sum()),
                      "paper / simulated tracking median, exp 1-4":
                          ", ".join(f"{m:.2f}" for m in medians),
                      "exp 4 median time to saddle (s)": float(np.nanmedian(exp4["t_reach_s"])),
-                     "exp 4 saddle reached": f"{exp4['goal_reached'].mean():.1%}"})
+                     "exp 4 saddle reached": f"{exp4['goal_reached'].mean():.1%}",
+                     "success, exp 1-4": ", ".join(f"{success[e]:.0%}"
+                                                   for e in paper.EXPERIMENTS)})
     return pd.DataFrame(rows)
+
+
+EXP4 = ["scenario=exp4", "noise=paper", "duration_s=150", "trials=96", "record=0",
+        "figures=false"]
+EXP4_RUNS = {"deep": ["scenario.start_v=0.85,0.7", "scenario.goal_saddle=2"],
+             "shallow": ["scenario.start_v=0.85,0.7", "scenario.goal_saddle=1"],
+             "below": []}  # scenario=exp4's own start: its first saddle is the deep one
+
+
+def exp4_start_rows(out: Path) -> pd.DataFrame:
+    """Exp 4 from the ridge's upper end (start_v 0.85, 0.7) and from its own start: the
+    deep saddle reached and held, the shallow one held, ends near the shallow one."""
+    runs = {}
+    for name, extra in EXP4_RUNS.items():
+        run = out / f"exp4_{name}"
+        if not (run / "results.parquet").exists():
+            runner.run_sweep([*EXP4, *extra], out_dir=run)
+        runs[name] = pd.read_parquet(run / "results.parquet")
+    own = float(config.compose(["scenario=exp4"]).scenario.start_v)
+    runs["below"]["scenario.start_v"] = own
+
+    def share(r: pd.Series) -> str:
+        return f"{r.mean():.0%}"
+
+    rows = []
+    for v, deep in runs["deep"].groupby("scenario.start_v", sort=False):
+        sh = runs["shallow"][runs["shallow"]["scenario.start_v"] == v]
+        rows.append({"start (centerline y, field units)": v, **_reached(deep, "deep"),
+                     **_reached(sh, "shallow"),
+                     "end within 0.4 m of the shallow saddle": share(
+                         sh["centre_goal_dist_m"] < 0.4),
+                     "tracking RMS median (mm)": _tracking_mm(deep)})
+    below = runs["below"]
+    rows.append({"start (centerline y, field units)": f"{own} (`scenario=exp4`)",
+                 **_reached(below, "deep"), "tracking RMS median (mm)": _tracking_mm(below)})
+    return pd.DataFrame(rows).fillna("")
+
+
+def _reached(rows: pd.DataFrame, which: str) -> dict:
+    """Share of trials that reached and held their saddle, and their median time [s]."""
+    hit = rows["goal_reached"].astype(bool)
+    return {f"hold the {which} saddle": f"{hit.mean():.0%}",
+            f"median time to hold the {which} (s, incl. the 5 s hold)":
+                f"{rows.loc[hit, 't_goal_s'].median():.0f}" if hit.any() else ""}
+
+
+def _tracking_mm(rows: pd.DataFrame) -> str:
+    return f"{1000 * rows.loc[~calibrate.excluded(rows), 'tracking_rms_m'].median():.0f}"
+
+
+SCORE_FMT = ("g", "g", "g", "g", ".1f", "g", "g")  # target_scores' columns: its times .1f
 
 
 def holdout_rows(out: Path) -> pd.DataFrame:
@@ -111,8 +175,20 @@ def main(argv: list[str] | None = None) -> None:
         runner.run_sweep(["sweep=paper", "noise=paper,calibrated", f"trials={args.trials}",
                           "record=0", "figures=false"], out_dir=check)
     results = pd.read_parquet(check / "results.parquet")
+    sensors = []
+    for name, axis in SENSORS.items():
+        run = out / f"sensors_{name}"
+        if not (run / "results.parquet").exists():
+            runner.run_sweep(["sweep=paper", "noise=calibrated", axis, f"trials={args.trials}",
+                              "record=0", "figures=false"], out_dir=run)
+        sensors.append(target_scores(pd.read_parquet(run / "results.parquet"),
+                                     by=axis.split("=")[0]))
+    starts = exp4_start_rows(out)
     text = ["## Targets, 200 trials per experiment", "",
-            target_scores(results).to_markdown(index=False, floatfmt=".1f"), "",
+            target_scores(results).to_markdown(index=False, floatfmt=SCORE_FMT), "",
+            "## Larger sensor differences", "",
+            *(t.to_markdown(index=False, floatfmt=SCORE_FMT) + "\n" for t in sensors),
+            "## Exp 4 from the ridge's upper end", "", starts.to_markdown(index=False), "",
             "## Leave one experiment out", "",
             holdout_rows(out).to_markdown(index=False), "",
             "## The fit (conf/noise/calibrated.yaml)", "", "```yaml",

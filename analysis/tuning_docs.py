@@ -160,8 +160,9 @@ def tables() -> None:
 
     page = ROOT / "docs" / "tuning.md"
     replace_block(page, "methods", methods_table())
-    if (RUNS_DIR / "confirm_start" / "summary.csv").exists():
-        replace_block(page, "confirm", confirm_table())
+    confirmed = any((RUNS_DIR / n / "confirm" / "results.parquet").exists() for n in RUNS)
+    replace_block(page, "confirm", confirm_table() if confirmed else
+                  "*No run returned another candidate than the start: nothing to check.*")
     for name in RUNS:
         if (RUNS_DIR / name / "validation.csv").exists():
             replace_block(page, f"validation_{name}", validation_table(name))
