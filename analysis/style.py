@@ -61,7 +61,10 @@ def figure(nrows: int = 1, ncols: int = 1, width_in: float = COLUMN_IN,
 
 
 def save(fig, stem: Path) -> list[Path]:
-    """Write ``stem.pdf`` (vector) and ``stem.png``; close the figure."""
+    """Write ``stem.pdf`` (vector) and ``stem.png``; close the figure. Axes titles wider
+    than the figure (a grid point named by many parameters) wrap onto a second line."""
+    for ax in fig.axes:
+        ax.title.set_wrap(True)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".pdf"), stem.with_suffix(".png")]
     for p in paths:
