@@ -8,7 +8,8 @@
 4. ``python -m jaxnav.sweep sweep=paper noise=paper,calibrated trials=200`` (``DIR/check``),
    scored against the issue's targets: the paper's tracking and formation values inside the
    simulated 5-95% ranges, the simulated tracking medians against the paper's, exp 4's median
-   time to reach its saddle;
+   time to reach its saddle, each experiment's failures and where they end; and every
+   target value's percentile rank under ``noise=calibrated``;
 5. the calibrated model with larger robot-to-robot sensor differences (:data:`SENSORS`,
    ``DIR/sensors_*``), scored the same way, with each experiment's success rate;
 6. exp 4 from the ridge's upper end (``DIR/exp4_*``): how often the cluster holds the deep
@@ -20,11 +21,13 @@ output is already in ``DIR`` is not run again.
 
 from __future__ import annotations
 
+import functools
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import yaml
 
 from analysis import paper
 from jaxnav import calibrate
@@ -61,7 +64,7 @@ def target_scores(results: pd.DataFrame, by: str = "noise") -> pd.DataFrame:
     targets = calibrate.paper_targets()
     rows = []
     hold_s = float(config.compose(["scenario=exp4"]).scenario.hold_s)
-    for noise, sim in results.groupby(by, sort=False):
+    for value, sim in results.groupby(by, sort=False):
         sim = sim.assign(t_reach_s=sim["t_goal_s"] - hold_s)
         rank = calibrate.percentile_ranks(sim, targets)
         inside = (rank >= 5) & (rank <= 95)
@@ -74,7 +77,7 @@ def target_scores(results: pd.DataFrame, by: str = "noise") -> pd.DataFrame:
             medians.append(np.median(measured) / np.nanmedian(g["tracking_rms_m"]))
         exp4 = sim[sim.scenario == "exp4"]
         success = sim.groupby("scenario")["success"].mean()
-        rows.append({by: str(noise),
+        rows.append({by: str(value),
                      "tracking inside (of 20)": int(inside[track].sum()),
                      "formation inside (of 28)": int(inside[form].sum()),
                      "paper / simulated tracking median, exp 1-4":
@@ -82,8 +85,46 @@ def target_scores(results: pd.DataFrame, by: str = "noise") -> pd.DataFrame:
                      "exp 4 median time to saddle (s)": float(np.nanmedian(exp4["t_reach_s"])),
                      "exp 4 saddle reached": f"{exp4['goal_reached'].mean():.1%}",
                      "success, exp 1-4": ", ".join(f"{success[e]:.0%}"
-                                                   for e in paper.EXPERIMENTS)})
+                                                   for e in paper.EXPERIMENTS),
+                     "failed / of them ending behind their start, exp 1-4": ", ".join(
+                         "{} / {}".format(*behind_start(sim[sim.scenario == e], e))
+                         for e in paper.EXPERIMENTS)})
     return pd.DataFrame(rows)
+
+
+SCORE_FMT = ("g", "g", "g", "g", ".1f", "g", "g", "g")  # target_scores' columns: times .1f
+
+
+def behind_start(rows: pd.DataFrame, scenario: str) -> tuple[int, int]:
+    """(failed trials, those of them whose final position projects onto the centerline
+    behind the start, against the direction of travel) of one scenario's rows."""
+    from jaxnav import field
+
+    params = _params(scenario)
+    failed = rows[~rows["success"].astype(bool)]
+    v = np.asarray(field.value_and_projection_at(
+        params.field, np.asarray(failed["final_x_m"], np.float32),
+        np.asarray(failed["final_y_m"], np.float32))[2])
+    back = np.sign(v - float(params.scenario.start_v)) != float(params.scenario.travel_sign)
+    return len(failed), int(back.sum())
+
+
+@functools.cache
+def _params(scenario: str):
+    return config.build(config.compose([f"scenario={scenario}", "noise=none"]))[0]
+
+
+def rank_table(results: pd.DataFrame, noise: str) -> pd.DataFrame:
+    """Every target value's percentile rank among ``noise``'s simulated trials: one row per
+    metric, one column per experiment (the tracking row lists the five trials)."""
+    hold_s = float(config.compose(["scenario=exp4"]).scenario.hold_s)
+    sim = results[results["noise"] == noise]
+    sim = sim.assign(t_reach_s=sim["t_goal_s"] - hold_s)
+    targets = calibrate.paper_targets()
+    targets["rank"] = calibrate.percentile_ranks(sim, targets)
+    table = targets.groupby(["metric", "scenario"], sort=False)["rank"].apply(
+        lambda r: ", ".join(f"{x:.0f}" if x >= 1 or x == 0 else f"{x:.1f}" for x in r))
+    return table.unstack("scenario").fillna("")
 
 
 EXP4 = ["scenario=exp4", "noise=paper", "duration_s=150", "trials=96", "record=0",
@@ -103,18 +144,13 @@ def exp4_start_rows(out: Path) -> pd.DataFrame:
             runner.run_sweep([*EXP4, *extra], out_dir=run)
         runs[name] = pd.read_parquet(run / "results.parquet")
     own = float(config.compose(["scenario=exp4"]).scenario.start_v)
-    runs["below"]["scenario.start_v"] = own
-
-    def share(r: pd.Series) -> str:
-        return f"{r.mean():.0%}"
-
     rows = []
     for v, deep in runs["deep"].groupby("scenario.start_v", sort=False):
         sh = runs["shallow"][runs["shallow"]["scenario.start_v"] == v]
         rows.append({"start (centerline y, field units)": v, **_reached(deep, "deep"),
                      **_reached(sh, "shallow"),
-                     "end within 0.4 m of the shallow saddle": share(
-                         sh["centre_goal_dist_m"] < 0.4),
+                     "end within 0.4 m of the shallow saddle":
+                         f"{(sh['centre_goal_dist_m'] < 0.4).mean():.0%}",
                      "tracking RMS median (mm)": _tracking_mm(deep)})
     below = runs["below"]
     rows.append({"start (centerline y, field units)": f"{own} (`scenario=exp4`)",
@@ -134,18 +170,18 @@ def _tracking_mm(rows: pd.DataFrame) -> str:
     return f"{1000 * rows.loc[~calibrate.excluded(rows), 'tracking_rms_m'].median():.0f}"
 
 
-SCORE_FMT = ("g", "g", "g", "g", ".1f", "g", "g")  # target_scores' columns: its times .1f
-
-
 def holdout_rows(out: Path) -> pd.DataFrame:
     rows = []
     for exp in paper.EXPERIMENTS:
         val = pd.read_csv(out / f"holdout_{exp}" / "validation.csv")
         held = val[(val.scenario == exp) & (val.metric == "tracking_rms_m")]
+        fitted = yaml.safe_load((out / f"holdout_{exp}" / "calibrated.yaml").read_text())
         rows.append({"held out": exp, "tracking inside before (of 5)":
                      int(held.inside_start.sum()), "after (of 5)":
                      int(held.inside_calibrated.sum()),
-                     "ranks after": ", ".join(f"{r:.0f}" for r in held.rank_calibrated)})
+                     "ranks after": ", ".join(f"{r:.0f}" for r in held.rank_calibrated),
+                     "sensor gain, offset fitted": "{sensor_gain_sigma:.3f}, "
+                     "{sensor_offset_sigma:.4f}".format(**fitted["noise"])})
     return pd.DataFrame(rows)
 
 
@@ -186,6 +222,8 @@ def main(argv: list[str] | None = None) -> None:
     starts = exp4_start_rows(out)
     text = ["## Targets, 200 trials per experiment", "",
             target_scores(results).to_markdown(index=False, floatfmt=SCORE_FMT), "",
+            "Percentile ranks of the paper's values under noise=calibrated:", "",
+            rank_table(results, "calibrated").to_markdown(), "",
             "## Larger sensor differences", "",
             *(t.to_markdown(index=False, floatfmt=SCORE_FMT) + "\n" for t in sensors),
             "## Exp 4 from the ridge's upper end", "", starts.to_markdown(index=False), "",

@@ -71,10 +71,9 @@ class Static:
             the five robots' step computes the paper's laws alone, as fast as before);
         testbed: whether some trial has one of the effects beyond the paper's list (sensor
             footprint, tracking delay, robot-to-robot differences of wheels, motors and
-            sensors, wheel slip). Else their
-            code is not traced and the step is the one without them, bit for bit: XLA
-            contracts products into fused multiply-adds, so even a factor of exactly 1 in a
-            product would move last bits.
+            sensors, wheel slip). Else their code is not traced and the step is the one
+            without them, bit for bit: XLA contracts products into fused multiply-adds, so
+            even a factor of exactly 1 in a product would move last bits.
     """
 
     n_steps: int = 1200
