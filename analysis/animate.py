@@ -37,11 +37,14 @@ def trials_of(run: figures.Run, g: int, k: int) -> list[pd.DataFrame]:
     :class:`ConfigError` when the run has none."""
     t = run.trajectories
     if t is None or not len(t):
-        raise ConfigError(f"{run.dir}: no recorded trials (trajectories.parquet); run the "
-                          f"sweep with record=K (K > 0)")
+        raise ConfigError(
+            f"{run.dir}: no recorded trials (trajectories.parquet); run the "
+            f"sweep with record=K (K > 0)"
+        )
     if not 0 <= g < len(run.points):
-        raise ConfigError(f"--point {g}: no such grid point; the run has 0 to "
-                          f"{len(run.points) - 1}")
+        raise ConfigError(
+            f"--point {g}: no such grid point; the run has 0 to {len(run.points) - 1}"
+        )
     t = t[t.grid_point == g]
     kept = sorted(t.trial.unique())[:k]
     if not kept:
@@ -55,13 +58,24 @@ def _writers(fps: float):
     from matplotlib import animation
 
     matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-    return {"mp4": (animation.FFMpegWriter(fps=fps, codec="libx264",
-                                           extra_args=["-pix_fmt", "yuv420p"]), MP4_DPI),
-            "gif": (animation.PillowWriter(fps=fps), GIF_DPI)}
+    return {
+        "mp4": (
+            animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]),
+            MP4_DPI,
+        ),
+        "gif": (animation.PillowWriter(fps=fps), GIF_DPI),
+    }
 
 
-def animate(run: figures.Run, g: int = 0, trials: int = 1, stride: int = 1, fps: float = 10.0,
-            formats: tuple[str, ...] = FORMATS, out_dir: Path | None = None) -> list[Path]:
+def animate(
+    run: figures.Run,
+    g: int = 0,
+    trials: int = 1,
+    stride: int = 1,
+    fps: float = 10.0,
+    formats: tuple[str, ...] = FORMATS,
+    out_dir: Path | None = None,
+) -> list[Path]:
     """Write the animation of grid point ``g``'s first ``trials`` recorded trials, one frame
     every ``stride`` recorded steps at ``fps`` frames per second, in each of ``formats``
     (mp4, gif), to ``out_dir`` (default ``RUN_DIR/animations``); returns the files."""
@@ -77,15 +91,31 @@ def animate(run: figures.Run, g: int = 0, trials: int = 1, stride: int = 1, fps:
     artists = []
     for k, tr in enumerate(trs):
         colour = style.PALETTE[k % len(style.PALETTE)]
-        path, = ax.plot([], [], lw=0.8, color=colour)
-        robots, = ax.plot([], [], "o", ms=4, mec="black", mew=0.4, color=colour,
-                          label=f"trial {int(tr.trial.iloc[0])}")
-        x_axis, = ax.plot([], [], lw=1.4, color=colour)
-        y_axis, = ax.plot([], [], lw=1.4, ls=":", color=colour)
+        (path,) = ax.plot([], [], lw=0.8, color=colour)
+        (robots,) = ax.plot(
+            [],
+            [],
+            "o",
+            ms=4,
+            mec="black",
+            mew=0.4,
+            color=colour,
+            label=f"trial {int(tr.trial.iloc[0])}",
+        )
+        (x_axis,) = ax.plot([], [], lw=1.4, color=colour)
+        (y_axis,) = ax.plot([], [], lw=1.4, ls=":", color=colour)
         artists.append((tr, path, robots, x_axis, y_axis))
-    text = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", ha="left",
-                   fontsize=7, family="monospace",
-                   bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+    text = ax.text(
+        0.02,
+        0.98,
+        "",
+        transform=ax.transAxes,
+        va="top",
+        ha="left",
+        fontsize=7,
+        family="monospace",
+        bbox={"facecolor": "white", "alpha": 0.8, "lw": 0},
+    )
     ax.legend(loc="lower right", fontsize=6)
 
     def draw(step: int) -> None:
@@ -93,8 +123,10 @@ def animate(run: figures.Run, g: int = 0, trials: int = 1, stride: int = 1, fps:
         for tr, path, robots, x_axis, y_axis in artists:
             row = tr.iloc[step]
             path.set_data(tr.x_c_m.iloc[: step + 1], tr.y_c_m.iloc[: step + 1])
-            robots.set_data([row[f"x{i + 1}_m"] for i in range(n_robots)],
-                            [row[f"y{i + 1}_m"] for i in range(n_robots)])
+            robots.set_data(
+                [row[f"x{i + 1}_m"] for i in range(n_robots)],
+                [row[f"y{i + 1}_m"] for i in range(n_robots)],
+            )
             c, th = np.array([row.x_c_m, row.y_c_m]), float(row.theta_c_rad)
             for line, angle in ((x_axis, th), (y_axis, th + np.pi / 2)):
                 tip = c + size_m * np.array([np.cos(angle), np.sin(angle)])
@@ -132,26 +164,27 @@ def _positive(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = cli.ArgumentParser(prog="python -m analysis.animate",
-                                description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(
+        prog="python -m analysis.animate", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("run_dir", type=Path, help="a sweep's output directory (record > 0)")
     parser.add_argument("--point", type=int, default=0, help="grid point (default 0)")
-    parser.add_argument("--trials", type=_positive, default=1,
-                        help="recorded trials to show together (default 1)")
-    parser.add_argument("--stride", type=_positive, default=1,
-                        help="one frame every S recorded steps (default 1)")
+    parser.add_argument(
+        "--trials", type=_positive, default=1, help="recorded trials to show together (default 1)"
+    )
+    parser.add_argument(
+        "--stride", type=_positive, default=1, help="one frame every S recorded steps (default 1)"
+    )
     parser.add_argument("--fps", type=_positive, default=10, help="frames per second (10)")
     parser.add_argument("--formats", default="mp4,gif", help="mp4, gif or both (mp4,gif)")
     parser.add_argument("--out", type=Path, help="directory (default RUN_DIR/animations)")
     args = parser.parse_args(argv)
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     if not formats or set(formats) - set(FORMATS):
-        parser.error(f"--formats {args.formats}: not allowed; --formats takes mp4, gif or "
-                     f"mp4,gif")
+        parser.error(f"--formats {args.formats}: not allowed; --formats takes mp4, gif or mp4,gif")
     with cli.cli_errors("analysis.animate"):
         run = figures.load(cli.run_dir(args.run_dir))
-        written = animate(run, args.point, args.trials, args.stride, args.fps, formats,
-                          args.out)
+        written = animate(run, args.point, args.trials, args.stride, args.fps, formats, args.out)
     for p in written:
         print(p)
 

@@ -33,23 +33,43 @@ from analysis import paper
 from jaxnav import calibrate
 from jaxnav.engine import config, runner
 
-FIT = ["noise.sensor_sigma", "noise.banding_sigma", "noise.footprint_m", "noise.latency_s",
-       "noise.latency_jitter_s", "noise.dropout_prob", "noise.tracking_delay_s",
-       "noise.wheel_radius_sigma", "noise.motor_gain_sigma", "noise.slip_sigma",
-       "noise.sensor_gain_sigma", "noise.sensor_offset_sigma",
-       "robot.v_max_m_s", "controller.k_d", "controller.k_beta", "controller.k_phi",
-       "scenario.start_lateral_m", "scenario.start_heading_rad", "scenario.formation_jitter_m",
-       "scenario.heading_jitter_rad"]
+FIT = [
+    "noise.sensor_sigma",
+    "noise.banding_sigma",
+    "noise.footprint_m",
+    "noise.latency_s",
+    "noise.latency_jitter_s",
+    "noise.dropout_prob",
+    "noise.tracking_delay_s",
+    "noise.wheel_radius_sigma",
+    "noise.motor_gain_sigma",
+    "noise.slip_sigma",
+    "noise.sensor_gain_sigma",
+    "noise.sensor_offset_sigma",
+    "robot.v_max_m_s",
+    "controller.k_d",
+    "controller.k_beta",
+    "controller.k_phi",
+    "scenario.start_lateral_m",
+    "scenario.start_heading_rad",
+    "scenario.formation_jitter_m",
+    "scenario.heading_jitter_rad",
+]
 
 
 # Sensor differences beyond the fit's: what larger ones do to the calibrated model.
-SENSORS = {"gain": "noise.sensor_gain_sigma=0.05,0.1",
-           "offset": "noise.sensor_offset_sigma=0.02,0.05"}
+SENSORS = {
+    "gain": "noise.sensor_gain_sigma=0.05,0.1",
+    "offset": "noise.sensor_offset_sigma=0.02,0.05",
+}
 
 
 def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
-    return [f"params=[{','.join(FIT)}]", f"calibrate.generations={generations}",
-            *([f"holdout={holdout}"] if holdout else [])]
+    return [
+        f"params=[{','.join(FIT)}]",
+        f"calibrate.generations={generations}",
+        *([f"holdout={holdout}"] if holdout else []),
+    ]
 
 
 def run_fit(out: Path, argv: list[str]) -> Path:
@@ -77,18 +97,23 @@ def target_scores(results: pd.DataFrame, by: str = "noise") -> pd.DataFrame:
             medians.append(np.median(measured) / np.nanmedian(g["tracking_rms_m"]))
         exp4 = sim[sim.scenario == "exp4"]
         success = sim.groupby("scenario")["success"].mean()
-        rows.append({by: str(value),
-                     "tracking inside (of 20)": int(inside[track].sum()),
-                     "formation inside (of 28)": int(inside[form].sum()),
-                     "paper / simulated tracking median, exp 1-4":
-                         ", ".join(f"{m:.2f}" for m in medians),
-                     "exp 4 median time to saddle (s)": float(np.nanmedian(exp4["t_reach_s"])),
-                     "exp 4 saddle reached": f"{exp4['goal_reached'].mean():.1%}",
-                     "success, exp 1-4": ", ".join(f"{success[e]:.0%}"
-                                                   for e in paper.EXPERIMENTS),
-                     "failed / of them ending behind their start, exp 1-4": ", ".join(
-                         "{} / {}".format(*behind_start(sim[sim.scenario == e], e))
-                         for e in paper.EXPERIMENTS)})
+        rows.append(
+            {
+                by: str(value),
+                "tracking inside (of 20)": int(inside[track].sum()),
+                "formation inside (of 28)": int(inside[form].sum()),
+                "paper / simulated tracking median, exp 1-4": ", ".join(
+                    f"{m:.2f}" for m in medians
+                ),
+                "exp 4 median time to saddle (s)": float(np.nanmedian(exp4["t_reach_s"])),
+                "exp 4 saddle reached": f"{exp4['goal_reached'].mean():.1%}",
+                "success, exp 1-4": ", ".join(f"{success[e]:.0%}" for e in paper.EXPERIMENTS),
+                "failed / of them ending behind their start, exp 1-4": ", ".join(
+                    "{} / {}".format(*behind_start(sim[sim.scenario == e], e))
+                    for e in paper.EXPERIMENTS
+                ),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -102,9 +127,13 @@ def behind_start(rows: pd.DataFrame, scenario: str) -> tuple[int, int]:
 
     params = _params(scenario)
     failed = rows[~rows["success"].astype(bool)]
-    v = np.asarray(field.value_and_projection_at(
-        params.field, np.asarray(failed["final_x_m"], np.float32),
-        np.asarray(failed["final_y_m"], np.float32))[2])
+    v = np.asarray(
+        field.value_and_projection_at(
+            params.field,
+            np.asarray(failed["final_x_m"], np.float32),
+            np.asarray(failed["final_y_m"], np.float32),
+        )[2]
+    )
     back = np.sign(v - float(params.scenario.start_v)) != float(params.scenario.travel_sign)
     return len(failed), int(back.sum())
 
@@ -123,15 +152,17 @@ def rank_table(results: pd.DataFrame, noise: str) -> pd.DataFrame:
     targets = calibrate.paper_targets()
     targets["rank"] = calibrate.percentile_ranks(sim, targets)
     table = targets.groupby(["metric", "scenario"], sort=False)["rank"].apply(
-        lambda r: ", ".join(f"{x:.0f}" if x >= 1 or x == 0 else f"{x:.1f}" for x in r))
+        lambda r: ", ".join(f"{x:.0f}" if x >= 1 or x == 0 else f"{x:.1f}" for x in r)
+    )
     return table.unstack("scenario").fillna("")
 
 
-EXP4 = ["scenario=exp4", "noise=paper", "duration_s=150", "trials=96", "record=0",
-        "figures=false"]
-EXP4_RUNS = {"deep": ["scenario.start_v=0.85,0.7", "scenario.goal_saddle=2"],
-             "shallow": ["scenario.start_v=0.85,0.7", "scenario.goal_saddle=1"],
-             "below": []}  # scenario=exp4's own start: its first saddle is the deep one
+EXP4 = ["scenario=exp4", "noise=paper", "duration_s=150", "trials=96", "record=0", "figures=false"]
+EXP4_RUNS = {
+    "deep": ["scenario.start_v=0.85,0.7", "scenario.goal_saddle=2"],
+    "shallow": ["scenario.start_v=0.85,0.7", "scenario.goal_saddle=1"],
+    "below": [],
+}  # scenario=exp4's own start: its first saddle is the deep one
 
 
 def exp4_start_rows(out: Path) -> pd.DataFrame:
@@ -147,23 +178,37 @@ def exp4_start_rows(out: Path) -> pd.DataFrame:
     rows = []
     for v, deep in runs["deep"].groupby("scenario.start_v", sort=False):
         sh = runs["shallow"][runs["shallow"]["scenario.start_v"] == v]
-        rows.append({"start (centerline y, field units)": v, **_reached(deep, "deep"),
-                     **_reached(sh, "shallow"),
-                     "end within 0.4 m of the shallow saddle":
-                         f"{(sh['centre_goal_dist_m'] < 0.4).mean():.0%}",
-                     "tracking RMS median (mm)": _tracking_mm(deep)})
+        rows.append(
+            {
+                "start (centerline y, field units)": v,
+                **_reached(deep, "deep"),
+                **_reached(sh, "shallow"),
+                "end within 0.4 m of the shallow saddle": (
+                    f"{(sh['centre_goal_dist_m'] < 0.4).mean():.0%}"
+                ),
+                "tracking RMS median (mm)": _tracking_mm(deep),
+            }
+        )
     below = runs["below"]
-    rows.append({"start (centerline y, field units)": f"{own} (`scenario=exp4`)",
-                 **_reached(below, "deep"), "tracking RMS median (mm)": _tracking_mm(below)})
+    rows.append(
+        {
+            "start (centerline y, field units)": f"{own} (`scenario=exp4`)",
+            **_reached(below, "deep"),
+            "tracking RMS median (mm)": _tracking_mm(below),
+        }
+    )
     return pd.DataFrame(rows).fillna("")
 
 
 def _reached(rows: pd.DataFrame, which: str) -> dict:
     """Share of trials that reached and held their saddle, and their median time [s]."""
     hit = rows["goal_reached"].astype(bool)
-    return {f"hold the {which} saddle": f"{hit.mean():.0%}",
-            f"median time to hold the {which} (s, incl. the 5 s hold)":
-                f"{rows.loc[hit, 't_goal_s'].median():.0f}" if hit.any() else ""}
+    return {
+        f"hold the {which} saddle": f"{hit.mean():.0%}",
+        f"median time to hold the {which} (s, incl. the 5 s hold)": (
+            f"{rows.loc[hit, 't_goal_s'].median():.0f}" if hit.any() else ""
+        ),
+    }
 
 
 def _tracking_mm(rows: pd.DataFrame) -> str:
@@ -176,27 +221,35 @@ def holdout_rows(out: Path) -> pd.DataFrame:
         val = pd.read_csv(out / f"holdout_{exp}" / "validation.csv")
         held = val[(val.scenario == exp) & (val.metric == "tracking_rms_m")]
         fitted = yaml.safe_load((out / f"holdout_{exp}" / "calibrated.yaml").read_text())
-        rows.append({"held out": exp, "tracking inside before (of 5)":
-                     int(held.inside_start.sum()), "after (of 5)":
-                     int(held.inside_calibrated.sum()),
-                     "ranks after": ", ".join(f"{r:.0f}" for r in held.rank_calibrated),
-                     "sensor gain, offset fitted": "{sensor_gain_sigma:.3f}, "
-                     "{sensor_offset_sigma:.4f}".format(**fitted["noise"])})
+        rows.append(
+            {
+                "held out": exp,
+                "tracking inside before (of 5)": int(held.inside_start.sum()),
+                "after (of 5)": int(held.inside_calibrated.sum()),
+                "ranks after": ", ".join(f"{r:.0f}" for r in held.rank_calibrated),
+                "sensor gain, offset fitted": "{sensor_gain_sigma:.3f}, "
+                "{sensor_offset_sigma:.4f}".format(**fitted["noise"]),
+            }
+        )
     return pd.DataFrame(rows)
 
 
 def main(argv: list[str] | None = None) -> None:
     from jaxnav import cli
 
-    ap = cli.ArgumentParser(prog="analysis.calibration_docs", description=__doc__.split(
-        "\n\n")[0])
+    ap = cli.ArgumentParser(prog="analysis.calibration_docs", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="runs/calibration_docs", help="output directory")
     ap.add_argument("--generations", type=int, default=48, help="CMA-ES generations of the fit")
-    ap.add_argument("--holdout-generations", type=int, default=16,
-                    help="CMA-ES generations of each leave-one-out fit")
+    ap.add_argument(
+        "--holdout-generations",
+        type=int,
+        default=16,
+        help="CMA-ES generations of each leave-one-out fit",
+    )
     ap.add_argument("--trials", type=int, default=200, help="trials per check sweep point")
-    ap.add_argument("--ship", action="store_true",
-                    help="write the fit's preset to conf/noise/calibrated.yaml")
+    ap.add_argument(
+        "--ship", action="store_true", help="write the fit's preset to conf/noise/calibrated.yaml"
+    )
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()
     runner.use_compilation_cache()
@@ -208,29 +261,62 @@ def main(argv: list[str] | None = None) -> None:
         shutil.copy(fit / "calibrated.yaml", config.CONF_DIR / "noise" / "calibrated.yaml")
     check = out / "check"
     if not (check / "results.parquet").exists():
-        runner.run_sweep(["sweep=paper", "noise=paper,calibrated", f"trials={args.trials}",
-                          "record=0", "figures=false"], out_dir=check)
+        runner.run_sweep(
+            [
+                "sweep=paper",
+                "noise=paper,calibrated",
+                f"trials={args.trials}",
+                "record=0",
+                "figures=false",
+            ],
+            out_dir=check,
+        )
     results = pd.read_parquet(check / "results.parquet")
     sensors = []
     for name, axis in SENSORS.items():
         run = out / f"sensors_{name}"
         if not (run / "results.parquet").exists():
-            runner.run_sweep(["sweep=paper", "noise=calibrated", axis, f"trials={args.trials}",
-                              "record=0", "figures=false"], out_dir=run)
-        sensors.append(target_scores(pd.read_parquet(run / "results.parquet"),
-                                     by=axis.split("=")[0]))
+            runner.run_sweep(
+                [
+                    "sweep=paper",
+                    "noise=calibrated",
+                    axis,
+                    f"trials={args.trials}",
+                    "record=0",
+                    "figures=false",
+                ],
+                out_dir=run,
+            )
+        sensors.append(
+            target_scores(pd.read_parquet(run / "results.parquet"), by=axis.split("=")[0])
+        )
     starts = exp4_start_rows(out)
-    text = ["## Targets, 200 trials per experiment", "",
-            target_scores(results).to_markdown(index=False, floatfmt=SCORE_FMT), "",
-            "Percentile ranks of the paper's values under noise=calibrated:", "",
-            rank_table(results, "calibrated").to_markdown(), "",
-            "## Larger sensor differences", "",
-            *(t.to_markdown(index=False, floatfmt=SCORE_FMT) + "\n" for t in sensors),
-            "## Exp 4 from the ridge's upper end", "", starts.to_markdown(index=False), "",
-            "## Leave one experiment out", "",
-            holdout_rows(out).to_markdown(index=False), "",
-            "## The fit (conf/noise/calibrated.yaml)", "", "```yaml",
-            (fit / "calibrated.yaml").read_text().rstrip(), "```"]
+    text = [
+        "## Targets, 200 trials per experiment",
+        "",
+        target_scores(results).to_markdown(index=False, floatfmt=SCORE_FMT),
+        "",
+        "Percentile ranks of the paper's values under noise=calibrated:",
+        "",
+        rank_table(results, "calibrated").to_markdown(),
+        "",
+        "## Larger sensor differences",
+        "",
+        *(t.to_markdown(index=False, floatfmt=SCORE_FMT) + "\n" for t in sensors),
+        "## Exp 4 from the ridge's upper end",
+        "",
+        starts.to_markdown(index=False),
+        "",
+        "## Leave one experiment out",
+        "",
+        holdout_rows(out).to_markdown(index=False),
+        "",
+        "## The fit (conf/noise/calibrated.yaml)",
+        "",
+        "```yaml",
+        (fit / "calibrated.yaml").read_text().rstrip(),
+        "```",
+    ]
     (out / "calibration_results.md").write_text("\n".join(text) + "\n")
     print(out / "calibration_results.md")
 

@@ -27,37 +27,51 @@ BETA_COLS = ["rms_beta3_mean_rad", "rms_beta4_mean_rad", "rms_beta5_mean_rad"]
 def comparison(summary: pd.DataFrame) -> pd.DataFrame:
     """One row for the paper and one per simulated grid point, per experiment."""
     if "scenario" not in summary:
-        raise ConfigError("the run did not sweep scenario; compare the output of e.g. "
-                          "`python -m jaxnav.sweep sweep=paper`")
+        raise ConfigError(
+            "the run did not sweep scenario; compare the output of e.g. "
+            "`python -m jaxnav.sweep sweep=paper`"
+        )
     rows = []
     for exp, ref in paper_values().items():
         track, form = np.asarray(ref["tracking_rms_mm"]), ref["formation"]
-        rows.append({
-            "exp": exp, "source": f"paper (Tables {ref['tracking_table']}, "
-                                  f"{ref['formation_table']})",
-            "success [Wilson 95%]": f"{len(track)} real trials",
-            "tracking RMS (mm)": f"{track.mean():.0f} ({track.min():.0f}-{track.max():.0f})",
-            "mean d_i RMS (mm)": f"{1e3 * np.mean([form[f'd{i}_m'] for i in (2, 3, 4, 5)]):.0f}",
-            "mean beta_i RMS (rad)": f"{np.mean([form[f'beta{i}_rad'] for i in (3, 4, 5)]):.3f}",
-        })
+        rows.append(
+            {
+                "exp": exp,
+                "source": f"paper (Tables {ref['tracking_table']}, {ref['formation_table']})",
+                "success [Wilson 95%]": f"{len(track)} real trials",
+                "tracking RMS (mm)": f"{track.mean():.0f} ({track.min():.0f}-{track.max():.0f})",
+                "mean d_i RMS (mm)": (
+                    f"{1e3 * np.mean([form[f'd{i}_m'] for i in (2, 3, 4, 5)]):.0f}"
+                ),
+                "mean beta_i RMS (rad)": (
+                    f"{np.mean([form[f'beta{i}_rad'] for i in (3, 4, 5)]):.3f}"
+                ),
+            }
+        )
         for _, r in summary[summary.scenario == exp].iterrows():
             label = f"jaxnav, noise={r['noise']}" if "noise" in summary else "jaxnav"
-            rows.append({
-                "exp": exp, "source": label,
-                "success [Wilson 95%]": f"{100 * r.success_rate:.1f}% [{100 * r.success_lo:.1f}, "
-                                        f"{100 * r.success_hi:.1f}]",
-                "tracking RMS (mm)": f"{1e3 * r.tracking_rms_mean_m:.0f} (median "
-                                     f"{1e3 * r.tracking_rms_median_m:.0f}, p95 "
-                                     f"{1e3 * r.tracking_rms_p95_m:.0f})",
-                "mean d_i RMS (mm)": f"{1e3 * np.mean([r[c] for c in D_COLS]):.0f}",
-                "mean beta_i RMS (rad)": f"{np.mean([r[c] for c in BETA_COLS]):.3f}",
-            })
+            rows.append(
+                {
+                    "exp": exp,
+                    "source": label,
+                    "success [Wilson 95%]": (
+                        f"{100 * r.success_rate:.1f}% [{100 * r.success_lo:.1f}, "
+                        f"{100 * r.success_hi:.1f}]"
+                    ),
+                    "tracking RMS (mm)": f"{1e3 * r.tracking_rms_mean_m:.0f} (median "
+                    f"{1e3 * r.tracking_rms_median_m:.0f}, p95 "
+                    f"{1e3 * r.tracking_rms_p95_m:.0f})",
+                    "mean d_i RMS (mm)": f"{1e3 * np.mean([r[c] for c in D_COLS]):.0f}",
+                    "mean beta_i RMS (rad)": f"{np.mean([r[c] for c in BETA_COLS]):.3f}",
+                }
+            )
     return pd.DataFrame(rows)
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = cli.ArgumentParser(prog="python -m analysis.compare",
-                                description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(
+        prog="python -m analysis.compare", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("run_dir", type=Path, help="the output directory of sweep=paper")
     args = parser.parse_args(argv)
     with cli.cli_errors("analysis.compare"):

@@ -70,16 +70,18 @@ def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     xy = pixel_centres()
     grey4 = np.asarray(field.grey_value(field.paper_field(4), jnp.asarray(xy, jnp.float32)))
-    Image.fromarray(np.round(grey4 * 65535).astype(np.uint16)).save(OUT / "exp4.png",
-                                                                     optimize=True)
+    Image.fromarray(np.round(grey4 * 65535).astype(np.uint16)).save(OUT / "exp4.png", optimize=True)
     trench = np.clip(trench_grey(xy), 0.0, 1.0)
-    Image.fromarray(np.round(trench * 255).astype(np.uint8)).save(OUT / "trench.png",
-                                                                  optimize=True)
-    for name, line, start in (("exp4", exp4_polyline(), (-0.08, -0.5)),
-                              ("trench", trench_polyline(), (0.7 * np.sin(-np.pi / 2), -1.25))):
+    Image.fromarray(np.round(trench * 255).astype(np.uint8)).save(OUT / "trench.png", optimize=True)
+    for name, line, start in (
+        ("exp4", exp4_polyline(), (-0.08, -0.5)),
+        ("trench", trench_polyline(), (0.7 * np.sin(-np.pi / 2), -1.25)),
+    ):
         pts = ", ".join(f"[{x:.4f}, {y:.4f}]" for x, y in line)
-        print(f"{name}: centerline: [{pts}]\n  start_v (arc length at {start}): "
-              f"{arc_length_at(line, start):.4f}")
+        print(
+            f"{name}: centerline: [{pts}]\n  start_v (arc length at {start}): "
+            f"{arc_length_at(line, start):.4f}"
+        )
 
 
 if __name__ == "__main__":

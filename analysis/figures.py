@@ -89,19 +89,32 @@ def title(cfg, choices: dict[str, str], plan: Plan, point: dict[str, str]) -> st
     their units (``exp4, noise=paper, cluster_size=0.5 m, noise.latency_s=0.2 s``)."""
     named = {override_key(f) for f in plan.fixed} | set(point)
     # A field named after the scenario it sets (field=two_bumps_mission) is said once.
-    groups = [f"{g}={choices[g]}" for g in config.GROUPS[1:] if g == "noise" or g in named
-              and not (g == "field" and choices[g] == str(cfg.scenario.name))]
+    groups = [
+        f"{g}={choices[g]}"
+        for g in config.GROUPS[1:]
+        if g == "noise"
+        or g in named
+        and not (g == "field" and choices[g] == str(cfg.scenario.name))
+    ]
     size = config.value_label("cluster_size", f"{config.effective(cfg, 'cluster_size'):g}")
-    rest = [config.value_label(k, v) for k, v in point.items()
-            if k not in (*config.GROUPS, "cluster_size", "scenario.cluster_size")]
+    rest = [
+        config.value_label(k, v)
+        for k, v in point.items()
+        if k not in (*config.GROUPS, "cluster_size", "scenario.cluster_size")
+    ]
     return ", ".join([str(cfg.scenario.name), *groups, size, *rest])
 
 
 def load(run_dir: str | Path) -> Run:
     d = Path(run_dir)
     traj = d / "trajectories.parquet"
-    run = Run(d, pd.read_parquet(d / "results.parquet"), pd.read_csv(d / "summary.csv"),
-              pd.read_parquet(traj) if traj.exists() else None, rundir.load_plan(d))
+    run = Run(
+        d,
+        pd.read_parquet(d / "results.parquet"),
+        pd.read_csv(d / "summary.csv"),
+        pd.read_parquet(traj) if traj.exists() else None,
+        rundir.load_plan(d),
+    )
     first = run.results.groupby("grid_point").first()
     for g, point in enumerate(run.points):  # the grid points are the rows that ran them
         for k, v in point.items():
@@ -129,21 +142,40 @@ def _field_background(ax, p) -> None:
     v = np.linspace(float(fp.t_lo), float(fp.t_hi), 2000, dtype=np.float32)
     line = np.asarray(field.centerline_point(fp, jnp.asarray(v)))
     inside = np.all(np.abs(line) <= h, axis=1)
-    ax.plot(line[inside, 0], line[inside, 1], ls="--", color=style.PALETTE[6], lw=0.8,
-            label="centerline")
+    ax.plot(
+        line[inside, 0],
+        line[inside, 1],
+        ls="--",
+        color=style.PALETTE[6],
+        lw=0.8,
+        label="centerline",
+    )
     legs = scenario.all_legs(p.nav, p.scenario)
     for k in range(len(legs.primitive)):  # every leg's goal (a plain scenario has one leg)
         primitive = int(legs.primitive[k])
         if primitive == navigation.CONTOUR:
-            ax.contour(xs, xs, np.asarray(field.value(fp, jnp.asarray(grid))),
-                       [float(legs.level[k])], colors=[style.PALETTE[3]], linewidths=0.8)
+            ax.contour(
+                xs,
+                xs,
+                np.asarray(field.value(fp, jnp.asarray(grid))),
+                [float(legs.level[k])],
+                colors=[style.PALETTE[3]],
+                linewidths=0.8,
+            )
         if float(legs.has_goal[k]) < 0.5:
             continue
         point = float(legs.goal_is_point[k]) > 0.5
         label = ("extremum" if primitive == navigation.EXTREMUM else "saddle") if point else "goal"
-        ax.plot(*np.asarray(legs.goal_xy_m[k]), "X" if point else "*", ms=8, mec="white",
-                mew=0.6, zorder=5, color=style.PALETTE[3 + k % 3],
-                label=f"leg {k + 1}: {label}" if len(legs.primitive) > 1 else label)
+        ax.plot(
+            *np.asarray(legs.goal_xy_m[k]),
+            "X" if point else "*",
+            ms=8,
+            mec="white",
+            mew=0.6,
+            zorder=5,
+            color=style.PALETTE[3 + k % 3],
+            label=f"leg {k + 1}: {label}" if len(legs.primitive) > 1 else label,
+        )
     ax.set(xlim=(-h, h), ylim=(-h, h), xlabel="x (m)", ylabel="y (m)", aspect="equal")
 
 
@@ -169,8 +201,16 @@ def robot_paths(run: Run, g: int):
     _field_background(ax, run.params(g))
     for i in range(run.formation(g).n_robots):
         ax.plot(tr[f"x{i + 1}_m"], tr[f"y{i + 1}_m"], lw=0.8, label=f"robot {i + 1}")
-    ax.plot(tr.x1_m.iloc[0], tr.y1_m.iloc[0], "o", color="white", mec="black", ms=4, zorder=5,
-            label="start")
+    ax.plot(
+        tr.x1_m.iloc[0],
+        tr.y1_m.iloc[0],
+        "o",
+        color="white",
+        mec="black",
+        ms=4,
+        zorder=5,
+        label="start",
+    )
     _legend_below(ax, ncols=4)
     ax.set_title(run.title(g))
     return fig
@@ -186,8 +226,7 @@ def cluster_paths(run: Run, g: int):
     for k, (trial, tr) in enumerate(t.groupby("trial")):
         tr = tr.sort_values("t_s")
         ax.plot(tr.x_c_m, tr.y_c_m, lw=0.9, color=style.PALETTE[k % 5], label=f"trial {trial}")
-        ax.plot(tr.x_c_m.iloc[0], tr.y_c_m.iloc[0], "o", color=style.PALETTE[k % 5], ms=3,
-                zorder=5)
+        ax.plot(tr.x_c_m.iloc[0], tr.y_c_m.iloc[0], "o", color=style.PALETTE[k % 5], ms=3, zorder=5)
     _legend_below(ax, ncols=4)
     ax.set_title(run.title(g))
     return fig
@@ -219,10 +258,14 @@ def formation_distances(run: Run, g: int):
     tr = _active(_trial(run, g))
     fig, ax = style.figure()
     for name in run.formation(g).size_names:
-        ax.plot(tr.t_s, tr[f"{name}_m"], label=f"${name[0]}_{{{name[1:]}}}$" if name[1:]
-                else f"${name}$")
-    ax.axhline(float(run.params(g).cluster_size), color=style.REFERENCE, ls="--", lw=0.8,
-               label="setpoint")
+        ax.plot(
+            tr.t_s,
+            tr[f"{name}_m"],
+            label=f"${name[0]}_{{{name[1:]}}}$" if name[1:] else f"${name}$",
+        )
+    ax.axhline(
+        float(run.params(g).cluster_size), color=style.REFERENCE, ls="--", lw=0.8, label="setpoint"
+    )
     ax.set(xlabel="time (s)", ylabel="distance (m)", title=run.title(g))
     ax.legend(ncols=5, loc="lower center", bbox_to_anchor=(0.5, 1.08), borderaxespad=0)
     return fig
@@ -235,11 +278,14 @@ def differentials(run: Run, g: int):
     if "dz24" not in tr:
         return None
     fig, axes = style.figure(2, 1, height_in=3.2, sharex=True)
-    for ax, col, name in zip(axes, ("dz24", "dz35"), ("$z_2 - z_4$", "$z_3 - z_5$"),
-                             strict=True):
+    for ax, col, name in zip(axes, ("dz24", "dz35"), ("$z_2 - z_4$", "$z_3 - z_5$"), strict=True):
         ax.plot(tr.t_s, tr[col], lw=0.5, color=style.PALETTE[5], label="unfiltered")
-        ax.plot(tr.t_s, moving_average(tr[col].to_numpy()), color=style.PALETTE[0],
-                label=f"{MA_SAMPLES}-sample moving average")
+        ax.plot(
+            tr.t_s,
+            moving_average(tr[col].to_numpy()),
+            color=style.PALETTE[0],
+            label=f"{MA_SAMPLES}-sample moving average",
+        )
         ax.axhline(0.0, color=style.REFERENCE, lw=0.5)
         ax.set(ylabel=f"{name} (scalar units)")
     axes[0].legend(loc="upper right")
@@ -248,9 +294,14 @@ def differentials(run: Run, g: int):
     return fig
 
 
-TRIAL_FIGURES = {"robot_paths": robot_paths, "cluster_paths": cluster_paths,
-                 "tracking_error": tracking_error, "controller_state": controller_state,
-                 "formation_distances": formation_distances, "differentials": differentials}
+TRIAL_FIGURES = {
+    "robot_paths": robot_paths,
+    "cluster_paths": cluster_paths,
+    "tracking_error": tracking_error,
+    "controller_state": controller_state,
+    "formation_distances": formation_distances,
+    "differentials": differentials,
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -270,11 +321,21 @@ def success_vs(run: Run, key: str, by: list[str]):
     for k, (vals, grp) in enumerate(groups):
         grp = grp.sort_values(key)
         # (an interval's end can sit a rounding error inside its rate)
-        yerr = np.clip(np.vstack([grp.success_rate - grp.success_lo,
-                                  grp.success_hi - grp.success_rate]), 0.0, None)
+        yerr = np.clip(
+            np.vstack([grp.success_rate - grp.success_lo, grp.success_hi - grp.success_rate]),
+            0.0,
+            None,
+        )
         label = ", ".join(f"{b}={v}" for b, v in zip(by, vals, strict=True))
-        ax.errorbar(grp[key], 100 * grp.success_rate, yerr=100 * yerr, marker="o", capsize=2,
-                    color=style.PALETTE[k % len(style.PALETTE)], label=label or None)
+        ax.errorbar(
+            grp[key],
+            100 * grp.success_rate,
+            yerr=100 * yerr,
+            marker="o",
+            capsize=2,
+            color=style.PALETTE[k % len(style.PALETTE)],
+            label=label or None,
+        )
     ax.set(xlabel=style.axis_label(key), ylabel="success rate (%)", ylim=(0, 105))
     if by:
         ax.legend()
@@ -289,17 +350,24 @@ def tracking_distribution(run: Run):
     panels: dict[str, list[tuple[int, np.ndarray]]] = {}
     for g in range(len(run.points)):
         rg = r[r.grid_point == g]
-        e = next((e for e in columns.PRIMITIVE_ERRORS
-                  if e.column in rg and rg[e.column].notna().any()), columns.PRIMITIVE_ERRORS[0])
+        e = next(
+            (e for e in columns.PRIMITIVE_ERRORS if e.column in rg and rg[e.column].notna().any()),
+            columns.PRIMITIVE_ERRORS[0],
+        )
         panels.setdefault(e.label, []).append((g, e.scale * rg[e.column].dropna().to_numpy()))
     many = len(run.points) > 8
-    fig, axes = style.figure(len(panels), 1, width_in=style.PAGE_IN if many else style.COLUMN_IN,
-                             squeeze=False)
+    fig, axes = style.figure(
+        len(panels), 1, width_in=style.PAGE_IN if many else style.COLUMN_IN, squeeze=False
+    )
     for ax, (label, points) in zip(axes[:, 0], panels.items(), strict=True):
         ax.boxplot([x for _, x in points], showfliers=False, widths=0.6)
         # Many points: values only, one per line (the keys go in the axis label).
-        ticks = ["\n".join(str(v) for v in run.points[g].values()) if many
-                 else run.label(g).replace(", ", "\n") for g, _ in points]
+        ticks = [
+            "\n".join(str(v) for v in run.points[g].values())
+            if many
+            else run.label(g).replace(", ", "\n")
+            for g, _ in points
+        ]
         ax.set_xticks(range(1, len(points) + 1), ticks, fontsize=6)
         ax.set(ylabel=label)
         if many:
@@ -309,16 +377,25 @@ def tracking_distribution(run: Run):
 
 def success_heatmap(run: Run, key_x: str, key_y: str):
     """Success rate over a two-parameter grid."""
-    table = run.summary.pivot_table(index=key_y, columns=key_x, values="success_rate",
-                                    aggfunc="first", sort=False)
+    table = run.summary.pivot_table(
+        index=key_y, columns=key_x, values="success_rate", aggfunc="first", sort=False
+    )
     fig, ax = style.figure()
-    im = ax.imshow(100 * table.to_numpy(float), origin="lower", cmap="cividis", vmin=0,
-                   vmax=100, aspect="auto")
+    im = ax.imshow(
+        100 * table.to_numpy(float), origin="lower", cmap="cividis", vmin=0, vmax=100, aspect="auto"
+    )
     ax.set_xticks(range(table.shape[1]), [str(c) for c in table.columns])
     ax.set_yticks(range(table.shape[0]), [str(i) for i in table.index])
     for (i, j), v in np.ndenumerate(100 * table.to_numpy(float)):
-        ax.text(j, i, f"{v:.0f}", ha="center", va="center", fontsize=6,
-                color="white" if v < 60 else "black")
+        ax.text(
+            j,
+            i,
+            f"{v:.0f}",
+            ha="center",
+            va="center",
+            fontsize=6,
+            color="white" if v < 60 else "black",
+        )
     ax.set(xlabel=style.axis_label(key_x), ylabel=style.axis_label(key_y))
     fig.colorbar(im, ax=ax, label="success rate (%)")
     return fig
@@ -331,8 +408,9 @@ def fields_overview(run: Run):
     cols = min(n, 5)
     rows = -(-n // cols)
     panel = style.PAGE_IN / cols
-    fig, axes = style.figure(rows, cols, width_in=style.PAGE_IN, height_in=panel * rows + 0.4,
-                             squeeze=False)
+    fig, axes = style.figure(
+        rows, cols, width_in=style.PAGE_IN, height_in=panel * rows + 0.4, squeeze=False
+    )
     t = run.trajectories
     for g, ax in enumerate(axes.flat):
         if g >= n:
@@ -367,18 +445,23 @@ def make_all(run_dir: str | Path) -> list[Path]:
     for key in swept:
         if _numeric(run, key):
             others = [k for k in swept if k != key]
-            written += style.save(success_vs(run, key, others),
-                                  out / f"success_vs_{key.replace('.', '_')}")
+            written += style.save(
+                success_vs(run, key, others), out / f"success_vs_{key.replace('.', '_')}"
+            )
     if len(run.points) > 1:
         written += style.save(tracking_distribution(run), out / "tracking_rms_distribution")
     if len(swept) == 2:
         written += style.save(success_heatmap(run, *swept), out / "success_heatmap")
     if "field" in swept:
         written += style.save(fields_overview(run), out / "fields")
-    (out / "index.md").write_text("\n".join(
-        [f"- `{p.name}`" for p in written if p.suffix == ".pdf"]
-        + ["", "Grid points:"] + [f"- `p{g:02d}`: {run.title(g)}"
-                                  for g in range(len(run.points))]) + "\n")
+    (out / "index.md").write_text(
+        "\n".join(
+            [f"- `{p.name}`" for p in written if p.suffix == ".pdf"]
+            + ["", "Grid points:"]
+            + [f"- `p{g:02d}`: {run.title(g)}" for g in range(len(run.points))]
+        )
+        + "\n"
+    )
     return written
 
 
@@ -394,8 +477,9 @@ def after_run(run_dir: str | Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = cli.ArgumentParser(prog="python -m analysis.figures",
-                                description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(
+        prog="python -m analysis.figures", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("run_dir", type=Path, help="a sweep's output directory")
     args = parser.parse_args(argv)
     with cli.cli_errors("analysis.figures"):

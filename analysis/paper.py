@@ -59,10 +59,20 @@ class Quantity:
 
 TRACKING = Quantity("tracking RMS", "tracking_rms_m", "mm", 1e3, ".1f", "Tracking RMS (mm)")
 TEX_SYMBOL = {"beta": r"\beta", "d": "d"}
-QUANTITIES = (TRACKING, *(
-    Quantity(name, f"rms_{name}_{unit}", unit, 1.0, ".4f",
-             f"${TEX_SYMBOL[name[:-1]]}_{name[-1]}$ ({unit})")
-    for name, unit in (k.split("_") for k in FORMATION)))
+QUANTITIES = (
+    TRACKING,
+    *(
+        Quantity(
+            name,
+            f"rms_{name}_{unit}",
+            unit,
+            1.0,
+            ".4f",
+            f"${TEX_SYMBOL[name[:-1]]}_{name[-1]}$ ({unit})",
+        )
+        for name, unit in (k.split("_") for k in FORMATION)
+    ),
+)
 
 
 def paper_values() -> dict:
@@ -72,8 +82,10 @@ def paper_values() -> dict:
     for exp in EXPERIMENTS:
         ref = values[exp]
         if len(ref["tracking_rms_mm"]) != 5 or set(ref["formation"]) != set(FORMATION):
-            raise ValueError(f"{PAPER_VALUES}: {exp} needs five tracking values and the "
-                             f"formation errors {', '.join(FORMATION)}")
+            raise ValueError(
+                f"{PAPER_VALUES}: {exp} needs five tracking values and the "
+                f"formation errors {', '.join(FORMATION)}"
+            )
     return values
 
 
@@ -84,22 +96,38 @@ def paper_table() -> pd.DataFrame:
     rows = []
     for exp, ref in paper_values().items():
         track = np.asarray(ref["tracking_rms_mm"], float)
-        rows.append({"experiment": exp, "quantity": TRACKING.name, "unit": TRACKING.unit,
-                     "table": int(ref["tracking_table"]), "paper_trials": len(track),
-                     "paper": float(track.mean()), "paper_min": float(track.min()),
-                     "paper_max": float(track.max())})
+        rows.append(
+            {
+                "experiment": exp,
+                "quantity": TRACKING.name,
+                "unit": TRACKING.unit,
+                "table": int(ref["tracking_table"]),
+                "paper_trials": len(track),
+                "paper": float(track.mean()),
+                "paper_min": float(track.min()),
+                "paper_max": float(track.max()),
+            }
+        )
         for q, k in zip(QUANTITIES[1:], FORMATION, strict=True):
-            rows.append({"experiment": exp, "quantity": q.name, "unit": q.unit,
-                         "table": int(ref["formation_table"]), "paper_trials": 1,
-                         "paper": float(ref["formation"][k]), "paper_min": np.nan,
-                         "paper_max": np.nan})
+            rows.append(
+                {
+                    "experiment": exp,
+                    "quantity": q.name,
+                    "unit": q.unit,
+                    "table": int(ref["formation_table"]),
+                    "paper_trials": 1,
+                    "paper": float(ref["formation"][k]),
+                    "paper_min": np.nan,
+                    "paper_max": np.nan,
+                }
+            )
     return pd.DataFrame(rows)
 
 
 def condition_columns(results: pd.DataFrame) -> list[str]:
     """The swept parameters other than ``scenario``: the columns before ``trial``."""
     cols = list(results.columns)
-    swept = cols[:cols.index("trial")] if "trial" in cols else [c for c in cols if c == "noise"]
+    swept = cols[: cols.index("trial")] if "trial" in cols else [c for c in cols if c == "noise"]
     return [c for c in swept if c not in NOT_CONDITIONS]
 
 
@@ -133,8 +161,10 @@ def distributions(results: pd.DataFrame) -> pd.DataFrame:
     """Long table: one row per experiment, quantity and condition, with the trial counts, the
     simulated median and quartiles (in the paper's unit) and the paper value's rank."""
     if "scenario" not in results:
-        raise ConfigError("the run has no scenario column; compare the output of e.g. "
-                          "`python -m jaxnav.sweep sweep=paper`")
+        raise ConfigError(
+            "the run has no scenario column; compare the output of e.g. "
+            "`python -m jaxnav.sweep sweep=paper`"
+        )
     paper = paper_table()
     bad_all = results["diverged"].astype(bool) | results["out_of_bounds"].astype(bool)
     rows = []
@@ -142,20 +172,34 @@ def distributions(results: pd.DataFrame) -> pd.DataFrame:
         for exp in EXPERIMENTS:
             g = results[mask & (results["scenario"] == exp)]
             bad = bad_all[g.index]
-            counts = {"n_trials": len(g), "n_diverged": int(g["diverged"].astype(bool).sum()),
-                      "n_out_of_bounds": int(g["out_of_bounds"].astype(bool).sum()),
-                      "n_excluded": int(bad.sum())}
+            counts = {
+                "n_trials": len(g),
+                "n_diverged": int(g["diverged"].astype(bool).sum()),
+                "n_out_of_bounds": int(g["out_of_bounds"].astype(bool).sum()),
+                "n_excluded": int(bad.sum()),
+            }
             for q in QUANTITIES:
                 ref = paper[(paper.experiment == exp) & (paper.quantity == q.name)].iloc[0]
                 v = g.loc[~bad, q.metric].to_numpy(float) * q.scale
                 finite = np.isfinite(v)
                 v = v[finite]
-                q25, med, q75 = (np.percentile(v, [25, 50, 75]) if len(v)
-                                 else (np.nan, np.nan, np.nan))
-                rows.append({"experiment": exp, "quantity": q.name, "condition": label,
-                             **counts, "n_missing": int((~finite).sum()), "n": len(v),
-                             "median": float(med), "q25": float(q25), "q75": float(q75),
-                             "percentile": percentile_rank(v, ref["paper"])})
+                q25, med, q75 = (
+                    np.percentile(v, [25, 50, 75]) if len(v) else (np.nan, np.nan, np.nan)
+                )
+                rows.append(
+                    {
+                        "experiment": exp,
+                        "quantity": q.name,
+                        "condition": label,
+                        **counts,
+                        "n_missing": int((~finite).sum()),
+                        "n": len(v),
+                        "median": float(med),
+                        "q25": float(q25),
+                        "q75": float(q75),
+                        "percentile": percentile_rank(v, ref["paper"]),
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -180,12 +224,25 @@ def exclusions(results: pd.DataFrame) -> pd.DataFrame:
     every distribution) and how many never acquired the feature (no tracking RMS)."""
     long = distributions(results)
     track = long[long.quantity == TRACKING.name]
-    return track[["experiment", "condition", "n_trials", "n_diverged", "n_out_of_bounds",
-                  "n_excluded", "n_missing"]].rename(columns={"n_missing": "n_no_tracking"}
-                                                     ).reset_index(drop=True)
+    return (
+        track[
+            [
+                "experiment",
+                "condition",
+                "n_trials",
+                "n_diverged",
+                "n_out_of_bounds",
+                "n_excluded",
+                "n_missing",
+            ]
+        ]
+        .rename(columns={"n_missing": "n_no_tracking"})
+        .reset_index(drop=True)
+    )
 
 
 # --- writing --------------------------------------------------------------------------------
+
 
 def _num(v: float, fmt: str) -> str:
     return "--" if pd.isna(v) else format(v, fmt)
@@ -205,7 +262,7 @@ def _pct(p: float) -> str:
 def _paper_cell(r, fmt: str, dash: str) -> str:
     if pd.isna(r["paper_min"]):
         return format(r["paper"], fmt)
-    return (f"{r['paper']:{fmt}} ({r['paper_min']:{fmt}}{dash}{r['paper_max']:{fmt}})")
+    return f"{r['paper']:{fmt}} ({r['paper_min']:{fmt}}{dash}{r['paper_max']:{fmt}})"
 
 
 def _sim_cell(r, label: str, fmt: str) -> str:
@@ -225,9 +282,11 @@ def _labels(table: pd.DataFrame) -> list[str]:
 
 def _excluded_sentence(excl: pd.DataFrame) -> str:
     k, n = int(excl.n_excluded.sum()), int(excl.n_trials.sum())
-    return (f"{k} of {n} simulated trials excluded as diverged or out of bounds "
-            f"(diverged: {int(excl.n_diverged.sum())}, out of bounds: "
-            f"{int(excl.n_out_of_bounds.sum())})")
+    return (
+        f"{k} of {n} simulated trials excluded as diverged or out of bounds "
+        f"(diverged: {int(excl.n_diverged.sum())}, out of bounds: "
+        f"{int(excl.n_out_of_bounds.sum())})"
+    )
 
 
 def markdown(results: pd.DataFrame, source: str = "") -> str:
@@ -237,48 +296,63 @@ def markdown(results: pd.DataFrame, source: str = "") -> str:
     rows = []
     for _, r in table.iterrows():
         fmt = _fmt(r["quantity"])
-        row = {"experiment": r["experiment"], "quantity": f"{r['quantity']} ({r['unit']})",
-               "table": r["table"], "paper": _paper_cell(r, fmt, "-")}
+        row = {
+            "experiment": r["experiment"],
+            "quantity": f"{r['quantity']} ({r['unit']})",
+            "table": r["table"],
+            "paper": _paper_cell(r, fmt, "-"),
+        }
         for label in labels:
             row[f"{label}: n"] = int(r[f"{label} n"])
             row[f"{label}: median [q25, q75]"] = _sim_cell(r, label, fmt)
             row[f"{label}: paper's pct"] = _pct(r[f"{label} percentile"])
         rows.append(row)
-    excl_md = excl.rename(columns={"n_trials": "trials", "n_diverged": "diverged",
-                                   "n_out_of_bounds": "out of bounds",
-                                   "n_excluded": "excluded",
-                                   "n_no_tracking": "never acquired (no tracking RMS)"})
+    excl_md = excl.rename(
+        columns={
+            "n_trials": "trials",
+            "n_diverged": "diverged",
+            "n_out_of_bounds": "out of bounds",
+            "n_excluded": "excluded",
+            "n_no_tracking": "never acquired (no tracking RMS)",
+        }
+    )
     refs = paper_values()
-    return "\n".join([
-        "# jaxnav beside the paper's Tables 1-8",
-        "",
-        "McDonald, Kitts & Neumann, IEEE Access 2019, Section IV"
-        + (f"; simulated run: `{source}`" if source else "") + ".",
-        "",
-        "- **paper**: tracking RMS (Tables 2, 4, 6, 8) is the mean of five real trials "
-        "(range in parentheses), in mm; each formation error (Tables 1, 3, 5, 7: beta_i in "
-        "rad, d_i in m) is from one trial.",
-        "- **median [q25, q75]**: the simulated distribution over trials, by condition.",
-        "- **paper's pct**: the percentile rank of the paper's value (for tracking, its mean) "
-        "among the simulated trials, `scipy.stats.percentileofscore(kind=\"mean\")`: the "
-        "percentage of simulated trials below it (ties count half). 0 or 100: outside every "
-        "simulated trial.",
-        "- **n**: trials in the distribution.",
-        "",
-        "Experiments: " + "; ".join(f"{e} = {refs[e]['feature']} (Section {refs[e]['section']})"
-                                    for e in EXPERIMENTS) + ".",
-        "",
-        pd.DataFrame(rows).to_markdown(index=False, disable_numparse=True),
-        "",
-        "## Excluded trials",
-        "",
-        _excluded_sentence(excl) + ". Excluded trials are left out of every distribution "
-        "above; trials that never acquired the feature have no tracking RMS and are left out "
-        "of the tracking rows only.",
-        "",
-        excl_md.to_markdown(index=False),
-        "",
-    ])
+    return "\n".join(
+        [
+            "# jaxnav beside the paper's Tables 1-8",
+            "",
+            "McDonald, Kitts & Neumann, IEEE Access 2019, Section IV"
+            + (f"; simulated run: `{source}`" if source else "")
+            + ".",
+            "",
+            "- **paper**: tracking RMS (Tables 2, 4, 6, 8) is the mean of five real trials "
+            "(range in parentheses), in mm; each formation error (Tables 1, 3, 5, 7: beta_i in "
+            "rad, d_i in m) is from one trial.",
+            "- **median [q25, q75]**: the simulated distribution over trials, by condition.",
+            "- **paper's pct**: the percentile rank of the paper's value (for tracking, its mean) "
+            'among the simulated trials, `scipy.stats.percentileofscore(kind="mean")`: the '
+            "percentage of simulated trials below it (ties count half). 0 or 100: outside every "
+            "simulated trial.",
+            "- **n**: trials in the distribution.",
+            "",
+            "Experiments: "
+            + "; ".join(
+                f"{e} = {refs[e]['feature']} (Section {refs[e]['section']})" for e in EXPERIMENTS
+            )
+            + ".",
+            "",
+            pd.DataFrame(rows).to_markdown(index=False, disable_numparse=True),
+            "",
+            "## Excluded trials",
+            "",
+            _excluded_sentence(excl) + ". Excluded trials are left out of every distribution "
+            "above; trials that never acquired the feature have no tracking RMS and are left out "
+            "of the tracking rows only.",
+            "",
+            excl_md.to_markdown(index=False),
+            "",
+        ]
+    )
 
 
 def latex(results: pd.DataFrame, source: str = "") -> str:
@@ -289,7 +363,8 @@ def latex(results: pd.DataFrame, source: str = "") -> str:
     refs = paper_values()
     ncol = 4 + 2 * len(labels)
     lines = [
-        "% Generated by python -m analysis.paper" + (f" from {source}" if source else "")
+        "% Generated by python -m analysis.paper"
+        + (f" from {source}" if source else "")
         + "; needs \\usepackage{booktabs}.",
         r"\begin{table*}[tbp]",
         r"\centering",
@@ -300,18 +375,23 @@ def latex(results: pd.DataFrame, source: str = "") -> str:
         r"(Tables 2, 4, 6, 8); each formation error is from one trial (Tables 1, 3, 5, 7). "
         r"Simulated: median [interquartile range] over trials; pct.: percentile rank of the "
         r"paper's value (for tracking, its mean) among the simulated trials. "
-        + escape(_excluded_sentence(excl)) + r"; tracking rows also leave out the "
-        + str(int(excl.n_no_tracking.sum())) + r" trial(s) that never acquired the feature. "
-        r"Experiments: " + "; ".join(f"{e[-1]}, {escape(refs[e]['feature'])}"
-                                     for e in EXPERIMENTS) + ".}",
+        + escape(_excluded_sentence(excl))
+        + r"; tracking rows also leave out the "
+        + str(int(excl.n_no_tracking.sum()))
+        + r" trial(s) that never acquired the feature. "
+        r"Experiments: "
+        + "; ".join(f"{e[-1]}, {escape(refs[e]['feature'])}" for e in EXPERIMENTS)
+        + ".}",
         r"\label{tab:paper-comparison}",
         r"\begin{tabular}{llcr" + "rr" * len(labels) + "}",
         r"\toprule",
-        " & & & & " + " & ".join(rf"\multicolumn{{2}}{{c}}{{{escape(lab)}}}" for lab in labels)
+        " & & & & "
+        + " & ".join(rf"\multicolumn{{2}}{{c}}{{{escape(lab)}}}" for lab in labels)
         + r" \\",
         " ".join(rf"\cmidrule(lr){{{5 + 2 * i}-{6 + 2 * i}}}" for i in range(len(labels))),
         "Exp. & Quantity & Table & Paper & "
-        + " & ".join(["Median [IQR] & Pct."] * len(labels)) + r" \\",
+        + " & ".join(["Median [IQR] & Pct."] * len(labels))
+        + r" \\",
         r"\midrule",
     ]
     tex_label = {q.name: q.tex for q in QUANTITIES}
@@ -320,8 +400,12 @@ def latex(results: pd.DataFrame, source: str = "") -> str:
             lines.append(r"\midrule")
         for j, (_, r) in enumerate(table[table.experiment == exp].iterrows()):
             fmt = _fmt(r["quantity"])
-            cells = [exp[-1] if j == 0 else "", tex_label[r["quantity"]], str(r["table"]),
-                     _paper_cell(r, fmt, "--")]
+            cells = [
+                exp[-1] if j == 0 else "",
+                tex_label[r["quantity"]],
+                str(r["table"]),
+                _paper_cell(r, fmt, "--"),
+            ]
             for label in labels:
                 pct = _pct(r[f"{label} percentile"]).replace("<", "$<$").replace(">", "$>$")
                 cells += [_sim_cell(r, label, fmt), pct]
@@ -346,8 +430,7 @@ def load(run_dir: str | Path) -> pd.DataFrame:
     run_dir = Path(run_dir)
     path = run_dir / "results.parquet"
     if not path.exists():
-        raise ConfigError(f"{run_dir}: no results.parquet there; give a sweep's output "
-                          f"directory")
+        raise ConfigError(f"{run_dir}: no results.parquet there; give a sweep's output directory")
     results = pd.read_parquet(path)
     cfg = run_dir / "config.yaml"
     if "scenario" not in results and cfg.exists():
@@ -359,10 +442,10 @@ def run_paper_sweep(trials: int, out_dir: str | Path | None = None) -> tuple[pd.
     """Run ``sweep=paper trials=N`` into ``out_dir`` (default ``outputs/paper/DATE/TIME``) as
     ``python -m jaxnav.sweep`` does, figures included."""
     runner.use_all_cpu_cores()
-    out = Path(out_dir or Path("outputs") / "paper" / datetime.datetime.now().strftime(
-        "%Y-%m-%d/%H-%M-%S"))
-    results, _ = runner.run_sweep(["sweep=paper", f"trials={trials}"], out_dir=out,
-                                  progress=True)
+    out = Path(
+        out_dir or Path("outputs") / "paper" / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
+    )
+    results, _ = runner.run_sweep(["sweep=paper", f"trials={trials}"], out_dir=out, progress=True)
     with rundir.logging_to(out):
         figures.after_run(out)
     return results, out
@@ -372,12 +455,19 @@ def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(
         prog="python -m analysis.paper",
         description="The paper's Tables 1-8 beside a sweep's simulated distributions; writes "
-                    "paper_comparison.md and paper_comparison.tex into the run directory.")
-    parser.add_argument("run_dir", nargs="?", type=Path,
-                        help="a sweep's output directory (default: run sweep=paper first)")
-    parser.add_argument("--trials", type=int,
-                        help=f"trials per grid point of the sweep run without RUN_DIR "
-                             f"(default {DEFAULT_TRIALS})")
+        "paper_comparison.md and paper_comparison.tex into the run directory.",
+    )
+    parser.add_argument(
+        "run_dir",
+        nargs="?",
+        type=Path,
+        help="a sweep's output directory (default: run sweep=paper first)",
+    )
+    parser.add_argument(
+        "--trials",
+        type=int,
+        help=f"trials per grid point of the sweep run without RUN_DIR (default {DEFAULT_TRIALS})",
+    )
     args = parser.parse_args(argv)
     if args.run_dir is not None and args.trials is not None:
         parser.error("--trials applies only without RUN_DIR (when the sweep runs here)")

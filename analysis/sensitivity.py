@@ -37,8 +37,13 @@ def _label(output: str) -> str:
 def _grid(n: int, cols: int, panel_h: float):
     cols = min(n, cols)
     rows = -(-n // cols)
-    fig, axes = style.figure(rows, cols, width_in=style.PAGE_IN if cols > 1 else style.COLUMN_IN,
-                             height_in=panel_h * rows + 0.3, squeeze=False)
+    fig, axes = style.figure(
+        rows,
+        cols,
+        width_in=style.PAGE_IN if cols > 1 else style.COLUMN_IN,
+        height_in=panel_h * rows + 0.3,
+        squeeze=False,
+    )
     for ax in axes.flat[n:]:
         ax.set_axis_off()
     return fig, axes.flat
@@ -53,11 +58,16 @@ def sobol_bars(table: pd.DataFrame):
         t = table[table.output == out].sort_values("ST")
         y = np.arange(len(t))
         for k, (col, dy) in enumerate((("S1", -0.2), ("ST", 0.2))):
-            err = np.clip(np.vstack([t[col] - t[f"{col}_lo"], t[f"{col}_hi"] - t[col]]), 0,
-                          None)
-            ax.barh(y + dy, t[col], height=0.38, xerr=err, color=style.PALETTE[k],
-                    error_kw={"lw": 0.7, "capsize": 1.5}, label="first order" if k == 0
-                    else "total")
+            err = np.clip(np.vstack([t[col] - t[f"{col}_lo"], t[f"{col}_hi"] - t[col]]), 0, None)
+            ax.barh(
+                y + dy,
+                t[col],
+                height=0.38,
+                xerr=err,
+                color=style.PALETTE[k],
+                error_kw={"lw": 0.7, "capsize": 1.5},
+                label="first order" if k == 0 else "total",
+            )
         ax.set_yticks(y, [style.axis_label(p) for p in t.parameter], fontsize=6)
         ax.axvline(0, color=style.REFERENCE, lw=0.5)
         ax.set(title=_label(out), xlabel="Sobol' index")
@@ -75,8 +85,13 @@ def morris_scatter(table: pd.DataFrame):
         ax.errorbar(t.mu_star, t.sigma, xerr=err, fmt="o", ms=3, capsize=1.5, lw=0.7)
         top = t.nlargest(3, "mu_star")
         for _, r in top.iterrows():
-            ax.annotate(style.axis_label(r.parameter), (r.mu_star, r.sigma), fontsize=5,
-                        xytext=(2, 2), textcoords="offset points")
+            ax.annotate(
+                style.axis_label(r.parameter),
+                (r.mu_star, r.sigma),
+                fontsize=5,
+                xytext=(2, 2),
+                textcoords="offset points",
+            )
         ax.set(title=_label(out), xlabel=r"$\mu^*$ (per unit range)", ylabel=r"$\sigma$")
     return fig
 
@@ -105,8 +120,12 @@ def response_curves(curves: pd.DataFrame, output: str, log_keys=(), level_keys=(
     return fig
 
 
-def make_all(run_dir: str | Path, table: pd.DataFrame | None = None,
-             curves: pd.DataFrame | None = None, design=None) -> list[Path]:
+def make_all(
+    run_dir: str | Path,
+    table: pd.DataFrame | None = None,
+    curves: pd.DataFrame | None = None,
+    design=None,
+) -> list[Path]:
     """Every sensitivity figure of a run directory; returns the files written."""
     d = Path(run_dir)
     if table is None and (d / "indices.csv").exists():
@@ -122,20 +141,25 @@ def make_all(run_dir: str | Path, table: pd.DataFrame | None = None,
     logs = {f.key for f in design.factors if f.log}
     levels = {f.key for f in design.factors if f.levels}
     for output in dict.fromkeys(curves.output):
-        written += style.save(response_curves(curves, output, logs, levels),
-                              out / f"response_{output}")
+        written += style.save(
+            response_curves(curves, output, logs, levels), out / f"response_{output}"
+        )
     return written
 
 
 def _duration_s(run_dir: Path) -> float:
     cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
-    return float(cfg["duration_s"] if cfg.get("duration_s") is not None
-                 else cfg["scenario"]["duration_s"])
+    return float(
+        cfg["duration_s"] if cfg.get("duration_s") is not None else cfg["scenario"]["duration_s"]
+    )
 
 
-def analyze_run(run_dir: str | Path, outputs: list[str] | None = None,
-                replicates: int = indices.DEFAULT_REPLICATES, figures: bool = True
-                ) -> pd.DataFrame:
+def analyze_run(
+    run_dir: str | Path,
+    outputs: list[str] | None = None,
+    replicates: int = indices.DEFAULT_REPLICATES,
+    figures: bool = True,
+) -> pd.DataFrame:
     """Indices, response curves and figures of a finished design run in ``run_dir``; writes
     them there and returns the indices."""
     out = Path(run_dir)
@@ -147,22 +171,33 @@ def analyze_run(run_dir: str | Path, outputs: list[str] | None = None,
     points = plan.points()
     # The design sampled again must give the points that ran (else another SALib version).
     if dsg.points() != points:
-        raise ConfigError(f"analyze={out}: the design sampled again differs from the points "
-                          f"that ran (another SALib or SciPy version?)")
+        raise ConfigError(
+            f"analyze={out}: the design sampled again differs from the points "
+            f"that ran (another SALib or SciPy version?)"
+        )
     results = pd.read_parquet(out / "results.parquet")
     duration = _duration_s(out)
-    values = {o: indices.trial_matrix(results, indices.OUTPUTS[o].per_trial, len(points),
-                                      duration) for o in outputs}
-    table, second = indices.indices(dsg, values, replicates) if dsg.kind in (
-        "saltelli", "morris") else (None, None)
+    values = {
+        o: indices.trial_matrix(results, indices.OUTPUTS[o].per_trial, len(points), duration)
+        for o in outputs
+    }
+    table, second = (
+        indices.indices(dsg, values, replicates)
+        if dsg.kind in ("saltelli", "morris")
+        else (None, None)
+    )
     curves = indices.response(dsg, points, values)
     rundir.write_atomic(out / "response.csv", curves)
     if table is not None:
         rundir.write_atomic(out / "indices.csv", table)
-        rundir.write_atomic(out / "indices.md",
-                            table.to_markdown(index=False, floatfmt=".3g") + "\n")
-        shown = ["output", "parameter", *(["S1", "ST"] if dsg.kind == "saltelli"
-                                          else ["mu_star", "sigma"])]
+        rundir.write_atomic(
+            out / "indices.md", table.to_markdown(index=False, floatfmt=".3g") + "\n"
+        )
+        shown = [
+            "output",
+            "parameter",
+            *(["S1", "ST"] if dsg.kind == "saltelli" else ["mu_star", "sigma"]),
+        ]
         rundir.write_atomic(out / "indices.tex", tables.to_latex(table, shown, floatfmt=".3f"))
     if second is not None:
         rundir.write_atomic(out / "indices_s2.csv", second)
@@ -172,8 +207,9 @@ def analyze_run(run_dir: str | Path, outputs: list[str] | None = None,
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = cli.ArgumentParser(prog="python -m analysis.sensitivity",
-                                description=__doc__.split("\n\n")[0])
+    parser = cli.ArgumentParser(
+        prog="python -m analysis.sensitivity", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("run_dir", help="a finished run of python -m jaxnav.sensitivity")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     with cli.cli_errors("analysis.sensitivity"):

@@ -52,8 +52,13 @@ def apply() -> None:
     plt.rcParams.update(RC)
 
 
-def figure(nrows: int = 1, ncols: int = 1, width_in: float = COLUMN_IN,
-           height_in: float | None = None, **kwargs):
+def figure(
+    nrows: int = 1,
+    ncols: int = 1,
+    width_in: float = COLUMN_IN,
+    height_in: float | None = None,
+    **kwargs,
+):
     """A styled figure and its axes; ``height_in`` defaults to 4:3 panels."""
     apply()
     height = height_in if height_in is not None else width_in * 0.75 * nrows / ncols
@@ -74,11 +79,13 @@ def save(fig, stem: Path) -> list[Path]:
 
 
 UNITS = config.UNIT_SUFFIXES  # unit of a key, read from its suffix
-KNOWN = {"cluster_size": "cluster size $d_i$ (m)",
-         "noise.dropout_prob": "packet dropout probability",
-         "noise.latency_s": "servo latency (s)",
-         "noise.sensor_sigma": "sensor noise (scalar units)",
-         "noise.banding_sigma": "print banding (scalar units)"}
+KNOWN = {
+    "cluster_size": "cluster size $d_i$ (m)",
+    "noise.dropout_prob": "packet dropout probability",
+    "noise.latency_s": "servo latency (s)",
+    "noise.sensor_sigma": "sensor noise (scalar units)",
+    "noise.banding_sigma": "print banding (scalar units)",
+}
 
 
 def axis_label(key: str) -> str:

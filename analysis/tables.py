@@ -22,9 +22,20 @@ import pandas as pd
 
 MISSING = "--"  # a NaN cell (an en dash in LaTeX)
 # The characters tabulate's latex_booktabs escapes, for text that bypasses it.
-_ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#",
-            "_": r"\_", "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\^{}",
-            "<": r"\ensuremath{<}", ">": r"\ensuremath{>}"}
+_ESCAPES = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\^{}",
+    "<": r"\ensuremath{<}",
+    ">": r"\ensuremath{>}",
+}
 
 
 def escape(text: str) -> str:
@@ -60,8 +71,9 @@ def default_columns(summary: pd.DataFrame) -> list[str]:
 
 def format_value(v, floatfmt: str = ".4g") -> str:
     """One cell: integers as integers, floats with ``floatfmt``, NaN as ``--``."""
-    if v is None or (isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
-                     and np.isnan(v)):
+    if v is None or (
+        isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_) and np.isnan(v)
+    ):
         return MISSING
     if isinstance(v, bool | np.bool_):
         return str(bool(v))
@@ -80,29 +92,40 @@ def format_interval(v, lo, hi, floatfmt: str = ".4g") -> str:
     return f"{cell} [{format_value(lo, floatfmt)}, {format_value(hi, floatfmt)}]"
 
 
-def cells(summary: pd.DataFrame, columns: list[str] | None = None, floatfmt: str = ".4g"
-          ) -> pd.DataFrame:
+def cells(
+    summary: pd.DataFrame, columns: list[str] | None = None, floatfmt: str = ".4g"
+) -> pd.DataFrame:
     """The table's cells as strings, one column per chosen column (intervals folded in)."""
     columns = default_columns(summary) if columns is None else list(columns)
     unknown = [c for c in columns if c not in summary.columns]
     if unknown:
-        raise KeyError(f"no column(s) {', '.join(unknown)} in the summary; it has: "
-                       f"{', '.join(map(str, summary.columns))}")
+        raise KeyError(
+            f"no column(s) {', '.join(unknown)} in the summary; it has: "
+            f"{', '.join(map(str, summary.columns))}"
+        )
     out = {}
     for c in columns:
         partners = interval_partners(c, summary.columns)
         if partners:
             lo, hi = partners
-            out[c] = [format_interval(v, a, b, floatfmt) for v, a, b in
-                      zip(summary[c], summary[lo], summary[hi], strict=True)]
+            out[c] = [
+                format_interval(v, a, b, floatfmt)
+                for v, a, b in zip(summary[c], summary[lo], summary[hi], strict=True)
+            ]
         else:
             out[c] = [format_value(v, floatfmt) for v in summary[c]]
     return pd.DataFrame(out, index=summary.index, columns=columns)
 
 
-def to_latex(summary: pd.DataFrame, columns: list[str] | None = None, *,
-             floatfmt: str = ".4g", headers: dict[str, str] | None = None,
-             caption: str | None = None, label: str | None = None) -> str:
+def to_latex(
+    summary: pd.DataFrame,
+    columns: list[str] | None = None,
+    *,
+    floatfmt: str = ".4g",
+    headers: dict[str, str] | None = None,
+    caption: str | None = None,
+    label: str | None = None,
+) -> str:
     """``summary`` (e.g. a sweep's summary.csv) as a LaTeX booktabs ``tabular``.
 
     ``columns``: which, in order (default: all, interval bounds folded into their values).
@@ -110,11 +133,17 @@ def to_latex(summary: pd.DataFrame, columns: list[str] | None = None, *,
     wrap the tabular in a ``table`` environment with them (the caption is escaped; the label
     is used as given)."""
     frame = cells(summary, columns, floatfmt)
-    numeric = [pd.api.types.is_numeric_dtype(summary[c]) and
-               not pd.api.types.is_bool_dtype(summary[c]) for c in frame.columns]
+    numeric = [
+        pd.api.types.is_numeric_dtype(summary[c]) and not pd.api.types.is_bool_dtype(summary[c])
+        for c in frame.columns
+    ]
     frame = frame.rename(columns=headers or {})
-    tabular = frame.to_markdown(index=False, tablefmt="latex_booktabs", disable_numparse=True,
-                                colalign=["right" if n else "left" for n in numeric])
+    tabular = frame.to_markdown(
+        index=False,
+        tablefmt="latex_booktabs",
+        disable_numparse=True,
+        colalign=["right" if n else "left" for n in numeric],
+    )
     if caption is None and label is None:
         return tabular + "\n"
     lines = [r"\begin{table}[tbp]", r"\centering"]
@@ -132,7 +161,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(
         prog="python -m analysis.tables",
         description="Write a sweep's summary.csv as a LaTeX booktabs table; columns with "
-                    "lo/hi partners become 'value [lo, hi]' cells.")
+        "lo/hi partners become 'value [lo, hi]' cells.",
+    )
     parser.add_argument("summary_csv", type=Path, help="a summary.csv (or any CSV)")
     parser.add_argument("--columns", help="comma-separated columns, in order (default: all)")
     parser.add_argument("--out", type=Path, help="write the table here (default: stdout)")
@@ -147,11 +177,11 @@ def main(argv: list[str] | None = None) -> None:
             summary = pd.read_csv(args.summary_csv)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
             raise ConfigError(f"{args.summary_csv}: not a CSV table ({err})") from None
-    columns = ([c.strip() for c in args.columns.split(",") if c.strip()]
-               if args.columns else None)
+    columns = [c.strip() for c in args.columns.split(",") if c.strip()] if args.columns else None
     try:
-        tex = to_latex(summary, columns, floatfmt=args.floatfmt, caption=args.caption,
-                       label=args.label)
+        tex = to_latex(
+            summary, columns, floatfmt=args.floatfmt, caption=args.caption, label=args.label
+        )
     except KeyError as e:
         parser.error(e.args[0])
     except ValueError as e:  # a --floatfmt that is no format

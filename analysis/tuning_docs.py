@@ -26,16 +26,29 @@ EXAMPLE = ["scenario=exp4", "params=[cluster_size,v_x,v_y,omega_z,margin]"]
 # simulated trial-steps: 60 x 32 x 600 = 30 x 64 x 600 = 30 generations x 8 x 8 x 600.
 RUNS = {
     "gradient": ("gradient, defaults (the README's example)", EXAMPLE),
-    "gradient_clip": ("gradient, per-trial clipping at the 90th percentile",
-                      [*EXAMPLE, "tune.clip_percentile=90"]),
-    "gradient_crn": ("gradient, common random numbers, batch 64 x 30 iterations",
-                     [*EXAMPLE, "tune.crn=true", "tune.batch=64", "tune.iterations=30"]),
-    "cmaes": ("CMA-ES, 30 generations of 8 candidates x 8 trials",
-              [*EXAMPLE, "tune.method=cmaes", "tune.iterations=30", "tune.batch=8",
-               "tune.popsize=8"]),
-    "cmaes_seed1": ("CMA-ES, as above, training seed 1",
-                    [*EXAMPLE, "tune.method=cmaes", "tune.iterations=30", "tune.batch=8",
-                     "tune.popsize=8", "tune.seed=1"]),
+    "gradient_clip": (
+        "gradient, per-trial clipping at the 90th percentile",
+        [*EXAMPLE, "tune.clip_percentile=90"],
+    ),
+    "gradient_crn": (
+        "gradient, common random numbers, batch 64 x 30 iterations",
+        [*EXAMPLE, "tune.crn=true", "tune.batch=64", "tune.iterations=30"],
+    ),
+    "cmaes": (
+        "CMA-ES, 30 generations of 8 candidates x 8 trials",
+        [*EXAMPLE, "tune.method=cmaes", "tune.iterations=30", "tune.batch=8", "tune.popsize=8"],
+    ),
+    "cmaes_seed1": (
+        "CMA-ES, as above, training seed 1",
+        [
+            *EXAMPLE,
+            "tune.method=cmaes",
+            "tune.iterations=30",
+            "tune.batch=8",
+            "tune.popsize=8",
+            "tune.seed=1",
+        ],
+    ),
 }
 
 
@@ -49,8 +62,9 @@ def run(name: str) -> None:
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()
     done = tune.tune(RUNS[name][1], out_dir=out)
-    (out / "timing.json").write_text(json.dumps(
-        {"wall_s": time.perf_counter() - t0, "train_s": done["train_s"]}))
+    (out / "timing.json").write_text(
+        json.dumps({"wall_s": time.perf_counter() - t0, "train_s": done["train_s"]})
+    )
 
 
 CONFIRM = ["trials=500", "seed=2000", "record=0", "figures=false"]  # fresh held-out trials
@@ -76,11 +90,16 @@ def confirm_table() -> str:
     from jaxnav import tune
 
     start = pd.read_parquet(RUNS_DIR / "confirm_start" / "results.parquet").sort_values("trial")
-    lines = ["| run | success [Wilson 95%] | tracking RMS mean [95%] (m) | median time to goal "
-             "(s) | paired verdict vs start |", "|:--|:--|:--|--:|:--|"]
+    lines = [
+        "| run | success [Wilson 95%] | tracking RMS mean [95%] (m) | median time to goal "
+        "(s) | paired verdict vs start |",
+        "|:--|:--|:--|--:|:--|",
+    ]
     s = pd.read_csv(RUNS_DIR / "confirm_start" / "summary.csv").iloc[0]
-    lines.append(f"| start | {_pct(s['success_rate'], s['success_lo'], s['success_hi'])} | "
-                 f"{_rms(s)} | {start['t_goal_s'].median():.1f} | |")
+    lines.append(
+        f"| start | {_pct(s['success_rate'], s['success_lo'], s['success_hi'])} | "
+        f"{_rms(s)} | {start['t_goal_s'].median():.1f} | |"
+    )
     for name, (what, _) in RUNS.items():
         res = RUNS_DIR / name / "confirm" / "results.parquet"
         if not res.exists():
@@ -88,12 +107,14 @@ def confirm_table() -> str:
         r = pd.read_parquet(res).sort_values("trial")
         s = pd.read_csv(RUNS_DIR / name / "confirm" / "summary.csv").iloc[0]
         v = tune.paired_verdict(start.reset_index(drop=True), r.reset_index(drop=True))
-        lines.append(f"| {what} | {_pct(s['success_rate'], s['success_lo'], s['success_hi'])}"
-                     f" | {_rms(s)} | {r['t_goal_s'].median():.1f} | {v['verdict']} "
-                     f"(McNemar p = {v['mcnemar_p']:.2g}, tracking difference "
-                     f"{1000 * v['tracking_diff_mean_m']:+.1f} mm "
-                     f"[{1000 * v['tracking_diff_lo_m']:+.1f}, "
-                     f"{1000 * v['tracking_diff_hi_m']:+.1f}]) |")
+        lines.append(
+            f"| {what} | {_pct(s['success_rate'], s['success_lo'], s['success_hi'])}"
+            f" | {_rms(s)} | {r['t_goal_s'].median():.1f} | {v['verdict']} "
+            f"(McNemar p = {v['mcnemar_p']:.2g}, tracking difference "
+            f"{1000 * v['tracking_diff_mean_m']:+.1f} mm "
+            f"[{1000 * v['tracking_diff_lo_m']:+.1f}, "
+            f"{1000 * v['tracking_diff_hi_m']:+.1f}]) |"
+        )
     return "\n".join(lines)
 
 
@@ -102,30 +123,38 @@ def _pct(rate: float, lo: float, hi: float) -> str:
 
 
 def _rms(row) -> str:
-    return (f"{row['tracking_rms_mean_m']:.4f} [{row['tracking_rms_mean_lo_m']:.4f}, "
-            f"{row['tracking_rms_mean_hi_m']:.4f}]")
+    return (
+        f"{row['tracking_rms_mean_m']:.4f} [{row['tracking_rms_mean_lo_m']:.4f}, "
+        f"{row['tracking_rms_mean_hi_m']:.4f}]"
+    )
 
 
 def validation_table(name: str) -> str:
     """Every candidate of one run beside the start (``validation.csv``)."""
     v = pd.read_csv(RUNS_DIR / name / "validation.csv")
-    lines = ["| candidate | success [Wilson 95%] | tracking RMS mean [95%] (m) | "
-             "median time to goal (s) | paired verdict vs start | returned |",
-             "|:--|:--|:--|--:|:--|:--|"]
+    lines = [
+        "| candidate | success [Wilson 95%] | tracking RMS mean [95%] (m) | "
+        "median time to goal (s) | paired verdict vs start | returned |",
+        "|:--|:--|:--|--:|:--|:--|",
+    ]
     for _, r in v.iterrows():
         rate = _pct(r["success_rate"], r["success_lo"], r["success_hi"])
-        lines.append(f"| {r['candidate']} | {rate} | {_rms(r)} | "
-                     f"{r['t_goal_median_s']:.1f} | {r['verdict']} | "
-                     f"{'**yes**' if r['chosen'] else ''} |")
+        lines.append(
+            f"| {r['candidate']} | {rate} | {_rms(r)} | "
+            f"{r['t_goal_median_s']:.1f} | {r['verdict']} | "
+            f"{'**yes**' if r['chosen'] else ''} |"
+        )
     return "\n".join(lines)
 
 
 def methods_table() -> str:
     """One row per run: its command, budget, time, what it returned and how that validated."""
-    lines = ["| run | command (after `python -m jaxnav.tune " + " ".join(EXAMPLE) + "`) | "
-             "trial-steps | wall time (s) | returned | success | tracking RMS mean (m) | "
-             "median time to goal (s) | parameters returned |",
-             "|:--|:--|--:|--:|:--|:--|:--|--:|:--|"]
+    lines = [
+        "| run | command (after `python -m jaxnav.tune " + " ".join(EXAMPLE) + "`) | "
+        "trial-steps | wall time (s) | returned | success | tracking RMS mean (m) | "
+        "median time to goal (s) | parameters returned |",
+        "|:--|:--|--:|--:|:--|:--|:--|--:|:--|",
+    ]
     for name, (what, argv) in RUNS.items():
         out = RUNS_DIR / name
         if not (out / "validation.csv").exists():
@@ -136,10 +165,18 @@ def methods_table() -> str:
         r = v[v["chosen"]].iloc[0]
         params = [c for c in ("cluster_size", "v_x", "v_y", "omega_z", "margin") if c in v]
         values = ", ".join(f"{p} {r[p]:.3g}" for p in params)
-        extra = " ".join(f"`{a}`" for a in argv[len(EXAMPLE):]) or "(defaults)"
-        cells = [what, extra, f"{int(h['sim_steps'].iloc[-1]):,}", f"{t['wall_s']:.0f}",
-                 r["candidate"], _pct(r["success_rate"], r["success_lo"], r["success_hi"]),
-                 _rms(r), f"{r['t_goal_median_s']:.1f}", values]
+        extra = " ".join(f"`{a}`" for a in argv[len(EXAMPLE) :]) or "(defaults)"
+        cells = [
+            what,
+            extra,
+            f"{int(h['sim_steps'].iloc[-1]):,}",
+            f"{t['wall_s']:.0f}",
+            r["candidate"],
+            _pct(r["success_rate"], r["success_lo"], r["success_hi"]),
+            _rms(r),
+            f"{r['t_goal_median_s']:.1f}",
+            values,
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -147,8 +184,7 @@ def methods_table() -> str:
 def replace_block(path: Path, key: str, text: str) -> None:
     """Rewrite the block between the markers of ``key`` in ``path`` (both must exist)."""
     src = path.read_text()
-    pattern = re.compile(rf"(<!-- tuning_docs:{key} -->\n).*?(<!-- /tuning_docs:{key} -->)",
-                         re.S)
+    pattern = re.compile(rf"(<!-- tuning_docs:{key} -->\n).*?(<!-- /tuning_docs:{key} -->)", re.S)
     if not pattern.search(src):
         raise SystemExit(f"{path}: no block <!-- tuning_docs:{key} --> to rewrite")
     path.write_text(pattern.sub(lambda m: m.group(1) + text + "\n" + m.group(2), src))
@@ -161,8 +197,13 @@ def tables() -> None:
     page = ROOT / "docs" / "tuning.md"
     replace_block(page, "methods", methods_table())
     confirmed = any((RUNS_DIR / n / "confirm" / "results.parquet").exists() for n in RUNS)
-    replace_block(page, "confirm", confirm_table() if confirmed else
-                  "*No run returned another candidate than the start: nothing to check.*")
+    replace_block(
+        page,
+        "confirm",
+        confirm_table()
+        if confirmed
+        else "*No run returned another candidate than the start: nothing to check.*",
+    )
     for name in RUNS:
         if (RUNS_DIR / name / "validation.csv").exists():
             replace_block(page, f"validation_{name}", validation_table(name))
@@ -170,19 +211,24 @@ def tables() -> None:
             stem = RUNS_DIR / name / "figures" / "tune_history"
             history = pd.read_csv(RUNS_DIR / name / "history.csv")
             tune.plot_history(history, [n for n in tune.TUNABLE if n in history], stem)
-            shutil.copy(stem.with_suffix(".png"),
-                        ROOT / "docs" / "figures" / f"tune_history_{name}.png")
+            shutil.copy(
+                stem.with_suffix(".png"), ROOT / "docs" / "figures" / f"tune_history_{name}.png"
+            )
 
 
 def main(argv: list[str] | None = None) -> None:
     from jaxnav import cli
 
-    ap = cli.ArgumentParser(prog="python -m analysis.tuning_docs",
-                            description=__doc__.splitlines()[0])
+    ap = cli.ArgumentParser(
+        prog="python -m analysis.tuning_docs", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--only", help="comma-separated runs to redo, among " + ", ".join(RUNS))
     ap.add_argument("--tables", action="store_true", help="rerun nothing, rewrite the tables")
-    ap.add_argument("--confirm", action="store_true",
-                    help="rerun no tuning; check every run's result on fresh trials again")
+    ap.add_argument(
+        "--confirm",
+        action="store_true",
+        help="rerun no tuning; check every run's result on fresh trials again",
+    )
     args = ap.parse_args(argv)
     names = args.only.split(",") if args.only else list(RUNS)
     names = [] if args.tables or args.confirm else names
@@ -193,7 +239,7 @@ def main(argv: list[str] | None = None) -> None:
         run(n)
     if names and not args.only:  # everything again: the start's fresh trials too
         shutil.rmtree(RUNS_DIR / "confirm_start", ignore_errors=True)
-    for n in (list(RUNS) if args.confirm else names):
+    for n in list(RUNS) if args.confirm else names:
         confirm(n)
     tables()
 

@@ -20,16 +20,30 @@ from jaxnav.engine.batch import simulate, trial_keys
 from jaxnav.engine.config import paper_params
 from jaxnav.model.rollout import Params, State, Static, init, step
 
-_MODEL = ("angles", "cluster", "field", "lanes", "metrics", "navigation", "network",
-          "omnidrive", "randoms", "rollout", "scenario", "sensing", "smooth", "supervisor")
+_MODEL = (
+    "angles",
+    "cluster",
+    "field",
+    "lanes",
+    "metrics",
+    "navigation",
+    "network",
+    "omnidrive",
+    "randoms",
+    "rollout",
+    "scenario",
+    "sensing",
+    "smooth",
+    "supervisor",
+)
 _ENGINE = ("batch", "config", "design", "launch", "population", "stats")
 # Short names for the modules of the two parts: ``import jaxnav.field`` and ``from jaxnav
 # import field`` give the module itself, not a copy.
 for _name in _MODEL + _ENGINE:
     _part = "model" if _name in _MODEL else "engine"
     sys.modules[f"{__name__}.{_name}"] = globals()[_name] = importlib.import_module(
-        f"{__name__}.{_part}.{_name}")
-
+        f"{__name__}.{_part}.{_name}"
+    )
 
 
 def run_sweep(overrides: list[str], **kwargs):
@@ -39,8 +53,27 @@ def run_sweep(overrides: list[str], **kwargs):
 
     return sweep.run_sweep(overrides, **kwargs)
 
+
 __all__ = [
-    "Params", "State", "Static", "batch", "cluster", "config", "field", "init", "metrics",
-    "navigation", "network", "omnidrive", "paper_params", "rollout", "scenario", "sensing",
-    "run_sweep", "simulate", "step", "supervisor", "trial_keys",
+    "Params",
+    "State",
+    "Static",
+    "batch",
+    "cluster",
+    "config",
+    "field",
+    "init",
+    "metrics",
+    "navigation",
+    "network",
+    "omnidrive",
+    "paper_params",
+    "rollout",
+    "scenario",
+    "sensing",
+    "run_sweep",
+    "simulate",
+    "step",
+    "supervisor",
+    "trial_keys",
 ]

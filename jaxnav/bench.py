@@ -56,12 +56,19 @@ def engine(batches: list[int], n_steps: int | None, overrides: list[str]) -> dic
         t0 = time.perf_counter()
         runner(gi, ti, size)
         run_s = time.perf_counter() - t0
-        rows[size] = dict(cluster_steps_per_s=size * static.n_steps / run_s, run_s=run_s,
-                          compile_s=compile_s, peak_rss_mb=_peak_rss_mb(),
-                          device_peak_mb=_device_peak_mb(jax))
-        print(f"  batch {size:6d}: {rows[size]['cluster_steps_per_s']:10.4g} cluster-steps/s  "
-              f"({run_s:.2f} s run, {compile_s:.2f} s compile, peak RSS "
-              f"{rows[size]['peak_rss_mb']:.0f} MB)", flush=True)
+        rows[size] = dict(
+            cluster_steps_per_s=size * static.n_steps / run_s,
+            run_s=run_s,
+            compile_s=compile_s,
+            peak_rss_mb=_peak_rss_mb(),
+            device_peak_mb=_device_peak_mb(jax),
+        )
+        print(
+            f"  batch {size:6d}: {rows[size]['cluster_steps_per_s']:10.4g} cluster-steps/s  "
+            f"({run_s:.2f} s run, {compile_s:.2f} s compile, peak RSS "
+            f"{rows[size]['peak_rss_mb']:.0f} MB)",
+            flush=True,
+        )
     return dict(rows=rows, n_steps=static.n_steps, params=params, static=static)
 
 
@@ -104,8 +111,7 @@ def ops(n: int = 1 << 16, reps: int = 200) -> dict[str, float]:
     }
     out = {}
     for name, f in cases.items():
-        loop = jax.jit(lambda v, f=f: jax.lax.fori_loop(0, reps, lambda i, y: f(y) * 0.5 + 0.25,
-                                                         v))
+        loop = jax.jit(lambda v, f=f: jax.lax.fori_loop(0, reps, lambda i, y: f(y) * 0.5 + 0.25, v))
         jax.block_until_ready(loop(x))
         t0 = time.perf_counter()
         jax.block_until_ready(loop(x))
@@ -137,21 +143,32 @@ def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, 
     cases = {
         "whole step": lambda p, st, d, k: rollout.step(p, st, k, static)[0],
         "field: value and centerline search": lambda p, st, d, k: field.value_and_projection_at(
-            p.field, st.pose[:, 0], st.pose[:, 1]),
+            p.field, st.pose[:, 0], st.pose[:, 1]
+        ),
         "sensing: reading (banding, grey, noise)": lambda p, st, d, k: sensing.read(
-            p.field, p.noise, st.band, st.pose[:, 0], st.pose[:, :2], d.sense),
+            p.field, p.noise, st.band, st.pose[:, 0], st.pose[:, :2], d.sense
+        ),
         "random numbers: step key": lambda p, st, d, k: lanes.keyed(
-            jax.random.fold_in, noise, st.t),
+            jax.random.fold_in, noise, st.t
+        ),
         "random numbers: the step's draws": lambda p, st, d, k: rollout.StepDraws.of(
-            k, static.cluster.n_robots, static.testbed),
+            k, static.cluster.n_robots, static.testbed
+        ),
         "cluster: forward kinematics and resolved rate": lambda p, st, d, k: cluster.resolved_rate(
-            static.cluster.forward(st.pose), v + st.t, p.cluster_size, p.gains,
-            static.cluster),
+            static.cluster.forward(st.pose), v + st.t, p.cluster_size, p.gains, static.cluster
+        ),
         "link: send and deliver": lambda p, st, d, k: network.send(
-            p.noise, st.link, st.pose, st.t, static.dt_s, d.drop, d.jitter),
+            p.noise, st.link, st.pose, st.t, static.dt_s, d.drop, d.jitter
+        ),
         "robots: the substeps of a servo step": lambda p, st, d, k: omnidrive.drive(
-            p.robot, st.pose, st.wheels, st.w_est, 0.1 * st.pose, jnp.float32(static.dt_s),
-            static.substeps),
+            p.robot,
+            st.pose,
+            st.wheels,
+            st.w_est,
+            0.1 * st.pose,
+            jnp.float32(static.dt_s),
+            static.substeps,
+        ),
     }
     args = (p, st, draws, step_key)
     out = {}
@@ -180,18 +197,25 @@ def _positive(text: str) -> int:
 def main(argv: list[str] | None = None) -> dict:
     from jaxnav import cli
 
-    parser = cli.ArgumentParser(prog="python -m jaxnav.bench", description=__doc__.split(
-        "\n\n")[0])
+    parser = cli.ArgumentParser(prog="python -m jaxnav.bench", description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", metavar="FILE", help="write the figures to FILE as JSON")
-    parser.add_argument("--batches", type=_positive, nargs="+",
-                        default=[256, 1024, 4096, 16384])
-    parser.add_argument("--steps", type=_positive, default=None,
-                        help="servo steps per trial (default: the scenario's 120 s)")
+    parser.add_argument("--batches", type=_positive, nargs="+", default=[256, 1024, 4096, 16384])
+    parser.add_argument(
+        "--steps",
+        type=_positive,
+        default=None,
+        help="servo steps per trial (default: the scenario's 120 s)",
+    )
     parser.add_argument("--numpy-trials", type=_positive, default=2)
     parser.add_argument("--numpy-steps", type=_positive, default=100)
     parser.add_argument("--ops", action="store_true", help="also time single XLA operations")
-    parser.add_argument("--layers", type=_positive, metavar="BATCH", default=None,
-                        help="also time each layer's function alone at this batch, one device")
+    parser.add_argument(
+        "--layers",
+        type=_positive,
+        metavar="BATCH",
+        default=None,
+        help="also time each layer's function alone at this batch, one device",
+    )
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of the scenario")
     args = parser.parse_args(argv)
 
@@ -208,8 +232,7 @@ def main(argv: list[str] | None = None) -> dict:
     best = max(r["cluster_steps_per_s"] for r in eng["rows"].values())
     if int(eng["params"].field.kind) == 0:
         print(f"NumPy loop ({args.numpy_trials} trials x {args.numpy_steps} steps):")
-        np_rate = numpy_baseline(eng["params"], eng["static"], args.numpy_trials,
-                                 args.numpy_steps)
+        np_rate = numpy_baseline(eng["params"], eng["static"], args.numpy_trials, args.numpy_steps)
         print(f"  {np_rate:10.4g} cluster-steps/s")
         print(f"engine / NumPy loop: {best / np_rate:.0f}x (best batch)")
     else:  # the NumPy loop has the paper's fields only

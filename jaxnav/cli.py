@@ -62,8 +62,10 @@ def hydra_flags(argv: list[str]) -> tuple[Flags, list[str]]:
         elif name in ("--cfg", "-c"):
             value = value if eq else (args.pop(0) if args else "")
             if value not in CFG_CHOICES:
-                raise ConfigError(f"--cfg {value}: not allowed; --cfg must be job (the "
-                                  f"composed config of each grid point; all is the same here)")
+                raise ConfigError(
+                    f"--cfg {value}: not allowed; --cfg must be job (the "
+                    f"composed config of each grid point; all is the same here)"
+                )
             flags.cfg = value
         elif name == "--info":
             if not eq and args and args[0] in INFO_TOPICS:
@@ -73,9 +75,11 @@ def hydra_flags(argv: list[str]) -> tuple[Flags, list[str]]:
             value = value if eq else (args.pop(0) if args else "")
             where = Path(value).expanduser()
             if not value or not where.is_dir():
-                raise ConfigError(f"--config-dir {value}: no such directory; give a directory "
-                                  f"that holds field/, scenario/, noise/, robot/, controller/ "
-                                  f"or sweeps/ files")
+                raise ConfigError(
+                    f"--config-dir {value}: no such directory; give a directory "
+                    f"that holds field/, scenario/, noise/, robot/, controller/ "
+                    f"or sweeps/ files"
+                )
             flags.config_dirs.append(where.resolve())
         elif a.startswith("-"):
             raise ConfigError(f"{a}: unknown flag; allowed: {FLAGS}, then key=value overrides")
@@ -92,15 +96,21 @@ def hydra_flags(argv: list[str]) -> tuple[Flags, list[str]]:
 
 
 def _type_name(annotation) -> str:
-    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__",
-                                                                  str(annotation))
+    text = (
+        annotation
+        if isinstance(annotation, str)
+        else getattr(annotation, "__name__", str(annotation))
+    )
     text = text.replace("list[Any]", "list").replace("typing.", "")
     return text.replace(" | None", " or null")
 
 
 def _value_text(value, width: int = 28) -> str:
-    text = "null" if value is None else (
-        json.dumps(value) if isinstance(value, list | dict) else str(value))
+    text = (
+        "null"
+        if value is None
+        else (json.dumps(value) if isinstance(value, list | dict) else str(value))
+    )
     text = text.lower() if isinstance(value, bool) else text
     return text if len(text) <= width else text[: width - 3] + "..."
 
@@ -117,8 +127,16 @@ def keys_table(values, schema: type = config.Config, prefix: str = "") -> list[l
         allowed = f.metadata.get("allowed")
         value = OmegaConf.select(values, key)
         value = OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
-        rows.append([prefix + key, _type_name(f.type), config.unit_of(key, note),
-                     str(allowed) if allowed else "", _value_text(value), note])
+        rows.append(
+            [
+                prefix + key,
+                _type_name(f.type),
+                config.unit_of(key, note),
+                str(allowed) if allowed else "",
+                _value_text(value),
+                note,
+            ]
+        )
     return rows
 
 
@@ -130,8 +148,7 @@ def format_table(rows: list[list[str]], header: list[str], width: int = 96) -> s
     for row in [header[:-1], *rows]:
         out.append("  ".join(f"{c:<{w}}" for c, w in zip(row, widths, strict=False)).rstrip())
         if len(row) == len(header) and row[-1]:
-            out += textwrap.wrap(row[-1], width, initial_indent="    ",
-                                 subsequent_indent="    ")
+            out += textwrap.wrap(row[-1], width, initial_indent="    ", subsequent_indent="    ")
     return "\n".join(out)
 
 
@@ -141,41 +158,60 @@ def sweep_help(prog: str, doc: str, overrides: list[str]) -> str:
     allowed values and the value it takes with ``overrides``."""
     parsed = plan.parse(overrides)
     point = parsed.points()[0]
-    cfg, choices = config.compose_with_choices(parsed.fixed + [f"{k}={v}"
-                                                               for k, v in point.items()])
+    cfg, choices = config.compose_with_choices(
+        parsed.fixed + [f"{k}={v}" for k, v in point.items()]
+    )
     dirs = config.search_dirs(overrides)
-    groups = [f"  {g + ':':<12}" + ", ".join(
-        f"[{c}]" if c == choices.get(g) else c for c in config.group_choices(g, dirs))
-        for g in config.GROUPS]
+    groups = [
+        f"  {g + ':':<12}"
+        + ", ".join(f"[{c}]" if c == choices.get(g) else c for c in config.group_choices(g, dirs))
+        for g in config.GROUPS
+    ]
     sweeps = ", ".join(plan.sweep_names(dirs))
     keys = format_table(keys_table(cfg), ["key", "type", "unit", "allowed", "value", ""])
-    return "\n".join([
-        f"usage: {prog} [--help] [--cfg job] [-m] [--config-dir DIR] [--info] "
-        f"[key=value ...]", "", doc.strip(), "",
-        "flags:",
-        "  --help             this help (with overrides: the values they compose to)",
-        "  --cfg job          print the composed config of each grid point, run nothing",
-        "  -m, --multirun     accepted: a comma list or range always makes a grid here",
-        "  --config-dir DIR   add DIR's field/, scenario/, noise/, robot/, controller/ and",
-        "                     sweeps/ files to the shipped ones (hydra.searchpath=[DIR])",
-        "  --info             where configs and sweeps are looked for", "",
-        "config groups (GROUP=NAME; [the one chosen]):", *groups, "",
-        f"named sweeps (sweep=NAME): {sweeps}", "",
-        "keys (key=value; a comma list a,b or range(start,stop,step) makes a sweep axis):",
-        keys, ""])
+    return "\n".join(
+        [
+            f"usage: {prog} [--help] [--cfg job] [-m] [--config-dir DIR] [--info] [key=value ...]",
+            "",
+            doc.strip(),
+            "",
+            "flags:",
+            "  --help             this help (with overrides: the values they compose to)",
+            "  --cfg job          print the composed config of each grid point, run nothing",
+            "  -m, --multirun     accepted: a comma list or range always makes a grid here",
+            "  --config-dir DIR   add DIR's field/, scenario/, noise/, robot/, controller/ and",
+            "                     sweeps/ files to the shipped ones (hydra.searchpath=[DIR])",
+            "  --info             where configs and sweeps are looked for",
+            "",
+            "config groups (GROUP=NAME; [the one chosen]):",
+            *groups,
+            "",
+            f"named sweeps (sweep=NAME): {sweeps}",
+            "",
+            "keys (key=value; a comma list a,b or range(start,stop,step) makes a sweep axis):",
+            keys,
+            "",
+        ]
+    )
 
 
 def info_text(overrides: list[str]) -> str:
     """``--info``: where config groups and named sweeps are looked for, in order."""
     dirs = config.search_dirs(overrides)
-    return "\n".join(["config search path (first wins):",
-                      *[f"  {d}" for d in [*dirs, config.CONF_DIR]],
-                      "named sweeps (first wins):",
-                      *[f"  {d}" for d in plan.sweeps_dirs(dirs)], ""])
+    return "\n".join(
+        [
+            "config search path (first wins):",
+            *[f"  {d}" for d in [*dirs, config.CONF_DIR]],
+            "named sweeps (first wins):",
+            *[f"  {d}" for d in plan.sweeps_dirs(dirs)],
+            "",
+        ]
+    )
 
 
-def split_tool_args(argv: list[str], prefix: str, bare: tuple[str, ...] = ()
-                    ) -> tuple[list[str], list[str], str | None]:
+def split_tool_args(
+    argv: list[str], prefix: str, bare: tuple[str, ...] = ()
+) -> tuple[list[str], list[str], str | None]:
     """A tool's command line on top of the model (``jaxnav.tune``, ``jaxnav.calibrate``):
     (overrides of the simulated model, the tool's own dotlist, ``hydra.run.dir``). The tool's
     keys are ``PREFIX.KEY=value``, or ``KEY=value`` for the keys in ``bare``."""
@@ -187,7 +223,7 @@ def split_tool_args(argv: list[str], prefix: str, bare: tuple[str, ...] = ()
         if key in bare:
             own.append(a)
         elif key.startswith(f"{prefix}."):
-            own.append(a[len(prefix) + 1:])
+            own.append(a[len(prefix) + 1 :])
         elif key == "hydra.run.dir":
             out = value
         else:
@@ -195,16 +231,26 @@ def split_tool_args(argv: list[str], prefix: str, bare: tuple[str, ...] = ()
     return model, own, out
 
 
-def tool_help(usage: str, doc: str, values, schema: type, prefix: str,
-              extra: tuple[str, ...] = ()) -> str:
+def tool_help(
+    usage: str, doc: str, values, schema: type, prefix: str, extra: tuple[str, ...] = ()
+) -> str:
     """``--help`` of a tool: usage, its docstring's summary, ``extra`` lines, and its own keys
     (``PREFIX.KEY``, from the schema dataclass) with the values ``values`` gives them."""
     rows = keys_table(values, schema, f"{prefix}.")
-    return "\n".join([
-        f"usage: {usage}", "", doc.strip(), "", *extra,
-        f"the tool's keys ({prefix}.KEY=value):",
-        format_table(rows, ["key", "type", "unit", "allowed", "value", ""]), "",
-        "the simulated configuration's groups and keys: python -m jaxnav.sweep --help", ""])
+    return "\n".join(
+        [
+            f"usage: {usage}",
+            "",
+            doc.strip(),
+            "",
+            *extra,
+            f"the tool's keys ({prefix}.KEY=value):",
+            format_table(rows, ["key", "type", "unit", "allowed", "value", ""]),
+            "",
+            "the simulated configuration's groups and keys: python -m jaxnav.sweep --help",
+            "",
+        ]
+    )
 
 
 def tool_main(prog: str, argv: list[str], help_text, cfg_text, run):
@@ -216,8 +262,9 @@ def tool_main(prog: str, argv: list[str], help_text, cfg_text, run):
     with cli_errors(prog):
         flags, argv = hydra_flags(argv)
         if flags.help or flags.info or flags.cfg:
-            print(help_text(argv) if flags.help else info_text(argv) if flags.info
-                  else cfg_text(argv))
+            print(
+                help_text(argv) if flags.help else info_text(argv) if flags.info else cfg_text(argv)
+            )
             return None
         return run(argv)
 
@@ -258,6 +305,7 @@ def run_dir(path: Path | str) -> Path:
     path = Path(path)
     if not (path / "results.parquet").is_file() or not (path / "summary.csv").is_file():
         what = "no such directory" if not path.is_dir() else "no finished sweep there"
-        raise ConfigError(f"{path}: {what} (no results.parquet and summary.csv); give a "
-                          f"sweep's output directory")
+        raise ConfigError(
+            f"{path}: {what} (no results.parquet and summary.csv); give a sweep's output directory"
+        )
     return path

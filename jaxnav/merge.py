@@ -18,8 +18,7 @@ from jaxnav.engine import rundir
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = cli.ArgumentParser(prog="python -m jaxnav.merge", description=__doc__.split(
-        "\n\n")[0])
+    parser = cli.ArgumentParser(prog="python -m jaxnav.merge", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", type=Path, help="the sweep's output directory")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")

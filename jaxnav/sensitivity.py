@@ -64,8 +64,9 @@ def split_args(argv: list[str]) -> tuple[list[str], dict]:
         except ValueError:
             own["replicates"] = -1
         if own["replicates"] < 0:
-            raise ConfigError(f"replicates={given}: not allowed; replicates must be a whole "
-                              f"number >= 0")
+            raise ConfigError(
+                f"replicates={given}: not allowed; replicates must be a whole number >= 0"
+            )
     return rest, own
 
 
@@ -78,16 +79,20 @@ def run(argv: list[str], progress: bool = False) -> tuple[Path, pd.DataFrame]:
     else:
         plan = parse(overrides)  # refuses bad input before anything compiles
         if plan.design is None and plan.resume is None:
-            raise ConfigError("jaxnav.sensitivity: needs a design: design=saltelli (Sobol' "
-                              "indices) or design=morris, points=N and parameters as "
-                              "interval(lo,hi)")
+            raise ConfigError(
+                "jaxnav.sensitivity: needs a design: design=saltelli (Sobol' "
+                "indices) or design=morris, points=N and parameters as "
+                "interval(lo,hi)"
+            )
         if plan.design is not None and plan.design.kind not in ("saltelli", "morris"):
-            raise ConfigError(f"design={plan.design.kind}: indices need design=saltelli "
-                              f"(Sobol') or design=morris")
+            raise ConfigError(
+                f"design={plan.design.kind}: indices need design=saltelli (Sobol') or design=morris"
+            )
         out = rundir.run_dir_of(plan)
         figures = [o for o in overrides if o.startswith("figures=")]
-        sweep.run_sweep(overrides + ([] if figures else ["figures=false"]), out_dir=out,
-                        progress=progress)
+        sweep.run_sweep(
+            overrides + ([] if figures else ["figures=false"]), out_dir=out, progress=progress
+        )
     table = analyze_run(out, own.get("outputs"), own.get("replicates", indices.DEFAULT_REPLICATES))
     return out, table
 
@@ -95,16 +100,26 @@ def run(argv: list[str], progress: bool = False) -> tuple[Path, pd.DataFrame]:
 def help_text(argv: list[str]) -> str:
     """``--help``: usage, what the command does, its own keys and the outputs."""
     outputs = "\n".join(f"  {name:18s} {o.label}" for name, o in indices.OUTPUTS.items())
-    return "\n".join([
-        "usage: python -m jaxnav.sensitivity [overrides] [outputs=a,b] [replicates=R] "
-        "[analyze=DIR]", "", __doc__.split("\n\n")[1].strip(), "",
-        "the command's own keys:",
-        "  outputs=a,b       the outputs to analyse (default: all of them)",
-        f"  replicates=R      trial-resampling replicates for the intervals (default "
-        f"{indices.DEFAULT_REPLICATES}; 0: none)",
-        "  analyze=DIR       compute the indices again from a finished run, run nothing", "",
-        "outputs:", outputs, "",
-        "the sweep's keys, designs and ranges: python -m jaxnav.sweep --help", ""])
+    return "\n".join(
+        [
+            "usage: python -m jaxnav.sensitivity [overrides] [outputs=a,b] [replicates=R] "
+            "[analyze=DIR]",
+            "",
+            __doc__.split("\n\n")[1].strip(),
+            "",
+            "the command's own keys:",
+            "  outputs=a,b       the outputs to analyse (default: all of them)",
+            f"  replicates=R      trial-resampling replicates for the intervals (default "
+            f"{indices.DEFAULT_REPLICATES}; 0: none)",
+            "  analyze=DIR       compute the indices again from a finished run, run nothing",
+            "",
+            "outputs:",
+            outputs,
+            "",
+            "the sweep's keys, designs and ranges: python -m jaxnav.sweep --help",
+            "",
+        ]
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -112,20 +127,43 @@ def main(argv: list[str] | None = None) -> None:
     signal.signal(signal.SIGTERM, cli.interrupt)
     argv = sys.argv[1:] if argv is None else argv
     try:
-        res = cli.tool_main("jaxnav.sensitivity", argv, help_text,
-                            lambda a: sweep.composed_configs(split_args(a)[0]),
-                            lambda a: run(a, progress=True))
+        res = cli.tool_main(
+            "jaxnav.sensitivity",
+            argv,
+            help_text,
+            lambda a: sweep.composed_configs(split_args(a)[0]),
+            lambda a: run(a, progress=True),
+        )
     except KeyboardInterrupt:
-        print("\njaxnav.sensitivity: interrupted; finished chunks are kept: run the same "
-              "command again (or with resume=DIR) to finish", file=sys.stderr)
+        print(
+            "\njaxnav.sensitivity: interrupted; finished chunks are kept: run the same "
+            "command again (or with resume=DIR) to finish",
+            file=sys.stderr,
+        )
         sys.exit(130)
     if res is None:  # a flag (--help, --cfg job, --info) answered
         return
     out, table = res
     if table is not None:
-        main_cols = [c for c in ("output", "parameter", "S1", "S1_lo", "S1_hi", "ST", "ST_lo",
-                                 "ST_hi", "mu_star", "mu_star_lo", "mu_star_hi", "sigma",
-                                 "noise_share") if c in table]
+        main_cols = [
+            c
+            for c in (
+                "output",
+                "parameter",
+                "S1",
+                "S1_lo",
+                "S1_hi",
+                "ST",
+                "ST_lo",
+                "ST_hi",
+                "mu_star",
+                "mu_star_lo",
+                "mu_star_hi",
+                "sigma",
+                "noise_share",
+            )
+            if c in table
+        ]
         with pd.option_context("display.width", 200, "display.max_columns", 20):
             print(table[main_cols].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(out / "indices.csv")

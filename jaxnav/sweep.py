@@ -27,8 +27,9 @@ from jaxnav import cli
 from jaxnav.engine import columns, config, plan, rundir, runner
 
 
-def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
-              ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
+def run_sweep(
+    overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
+) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """Run a sweep as the command line does: :func:`jaxnav.engine.runner.run_sweep` (what it
     writes, checks and raises is said there), then, once the sweep is finished, its figures
     (:func:`analysis.figures.after_run`; none with ``figures=false``). Returns (results,
@@ -54,19 +55,30 @@ def main(argv: list[str] | None = None) -> None:
         with cli.cli_errors("jaxnav.sweep"):
             flags, argv = cli.hydra_flags(argv)
             if flags.help or flags.info or flags.cfg:
-                print(cli.sweep_help("python -m jaxnav.sweep", __doc__, argv) if flags.help
-                      else cli.info_text(argv) if flags.info else composed_configs(argv))
+                print(
+                    cli.sweep_help("python -m jaxnav.sweep", __doc__, argv)
+                    if flags.help
+                    else cli.info_text(argv)
+                    if flags.info
+                    else composed_configs(argv)
+                )
                 return
             out = rundir.run_dir_of(plan.parse(argv))
             done = run_sweep(argv, out_dir=out, progress=True)
     except KeyboardInterrupt:
         where = f"; finished chunks are in {out / 'chunks'}" if out else ""
-        print(f"\njaxnav.sweep: interrupted{where}; to finish the sweep run: "
-              f"python -m jaxnav.sweep resume={out}", file=sys.stderr)
+        print(
+            f"\njaxnav.sweep: interrupted{where}; to finish the sweep run: "
+            f"python -m jaxnav.sweep resume={out}",
+            file=sys.stderr,
+        )
         sys.exit(130)
     if done is None:
-        print(f"jaxnav.sweep: this shard's rows are in {out / 'chunks'}; when every shard has "
-              f"finished: python -m jaxnav.merge {out}", file=sys.stderr)
+        print(
+            f"jaxnav.sweep: this shard's rows are in {out / 'chunks'}; when every shard has "
+            f"finished: python -m jaxnav.merge {out}",
+            file=sys.stderr,
+        )
         return
     print_summary(done[1], out)
 
@@ -85,16 +97,26 @@ def composed_configs(overrides: list[str]) -> str:
 
 def print_summary(summary: pd.DataFrame, out: Path) -> None:
     """The command line's report: the summary's main columns, then the path of summary.csv."""
-    swept = list(summary.columns[1:summary.columns.get_loc("n")])  # after grid_point
+    swept = list(summary.columns[1 : summary.columns.get_loc("n")])  # after grid_point
 
     def shown(e: columns.ErrorColumn) -> list[str]:
         return [e.summary_column(q) for q in ("mean", "median", "p95")]
 
-    errors = [shown(e) for e in columns.PRIMITIVE_ERRORS if e.summary_column("mean") in summary
-              and summary[e.summary_column("mean")].notna().any()]
-    show = [*swept, "n", "success_rate", "success_lo", "success_hi",
-            *(sum(errors, []) or shown(columns.PRIMITIVE_ERRORS[0])),
-            "t_acquire_median_s", "n_excluded"]
+    errors = [
+        shown(e)
+        for e in columns.PRIMITIVE_ERRORS
+        if e.summary_column("mean") in summary and summary[e.summary_column("mean")].notna().any()
+    ]
+    show = [
+        *swept,
+        "n",
+        "success_rate",
+        "success_lo",
+        "success_hi",
+        *(sum(errors, []) or shown(columns.PRIMITIVE_ERRORS[0])),
+        "t_acquire_median_s",
+        "n_excluded",
+    ]
     with pd.option_context("display.width", 200, "display.max_columns", 40):
         print(summary[show].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     print(out / "summary.csv")

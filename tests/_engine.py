@@ -14,5 +14,4 @@ def states_and_records(params, key, static):
         new, rec = rollout.step(params, st, jax.random.fold_in(noise_key, st.t), static)
         return new, (st, rec)
 
-    return jax.lax.scan(body, rollout.init(params, key, static), None,
-                        length=static.n_steps)[1]
+    return jax.lax.scan(body, rollout.init(params, key, static), None, length=static.n_steps)[1]

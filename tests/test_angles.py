@@ -11,11 +11,28 @@ def _points():
     rng = np.random.default_rng(3)
     scale = rng.choice([1e-6, 1e-2, 1.0, 1e3, 1e6], size=(2, 100_000))
     y, x = rng.normal(size=(2, 100_000)) * scale
-    axes = np.array([[0.0, 1.0], [-0.0, 1.0], [0.0, -1.0], [-0.0, -1.0], [1.0, 0.0],
-                     [-1.0, 0.0], [1.0, -0.0], [-1.0, -0.0], [3.0, 3.0], [-3.0, 3.0],
-                     [3.0, -3.0], [-3.0, -3.0], [0.0, 0.0], [-0.0, -0.0]])
-    return (np.concatenate([y, axes[:, 0]]).astype(np.float32),
-            np.concatenate([x, axes[:, 1]]).astype(np.float32))
+    axes = np.array(
+        [
+            [0.0, 1.0],
+            [-0.0, 1.0],
+            [0.0, -1.0],
+            [-0.0, -1.0],
+            [1.0, 0.0],
+            [-1.0, 0.0],
+            [1.0, -0.0],
+            [-1.0, -0.0],
+            [3.0, 3.0],
+            [-3.0, 3.0],
+            [3.0, -3.0],
+            [-3.0, -3.0],
+            [0.0, 0.0],
+            [-0.0, -0.0],
+        ]
+    )
+    return (
+        np.concatenate([y, axes[:, 0]]).astype(np.float32),
+        np.concatenate([x, axes[:, 1]]).astype(np.float32),
+    )
 
 
 def test_atan2_matches_numpy_to_a_few_ulps_in_every_quadrant_and_on_the_axes():
@@ -36,8 +53,13 @@ def test_atan2_gradient_matches_the_analytic_one():
 
 
 def test_wrap_lands_in_the_half_open_interval_and_keeps_the_angle():
-    a = np.concatenate([np.random.default_rng(4).uniform(-40, 40, 100_000),
-                        np.pi * np.array([-5, -3, -1, 1, 3, 5, 0.5, -0.5]), [0.0]])
+    a = np.concatenate(
+        [
+            np.random.default_rng(4).uniform(-40, 40, 100_000),
+            np.pi * np.array([-5, -3, -1, 1, 3, 5, 0.5, -0.5]),
+            [0.0],
+        ]
+    )
     a = a.astype(np.float32)
     w = np.asarray(angles.wrap(jnp.asarray(a)), np.float64)
     pi32 = float(np.float32(np.pi))

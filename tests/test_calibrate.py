@@ -56,10 +56,20 @@ def recovered(tmp_path_factory):
     rows = lab.run(np.array([[TRUTH]]), 48, trial0=5000)
     csv = tmp / "lab.csv"
     rows[["scenario", "rms_d2_m", "rms_d3_m", "rms_d4_m", "rms_d5_m"]].to_csv(csv, index=False)
-    argv = [f"targets={csv}", "params=[controller.k_d]", "calibrate.base=[noise=none]",
-            "calibrate.generations=8", "calibrate.popsize=6", "calibrate.trials=32",
-            "calibrate.validation_trials=16", "calibrate.sigma0=0.2", "calibrate.w_fail=0",
-            "calibrate.figures=false", *MODEL, "controller.k_d=2.5"]
+    argv = [
+        f"targets={csv}",
+        "params=[controller.k_d]",
+        "calibrate.base=[noise=none]",
+        "calibrate.generations=8",
+        "calibrate.popsize=6",
+        "calibrate.trials=32",
+        "calibrate.validation_trials=16",
+        "calibrate.sigma0=0.2",
+        "calibrate.w_fail=0",
+        "calibrate.figures=false",
+        *MODEL,
+        "controller.k_d=2.5",
+    ]
     return calibrate.calibrate(argv, tmp / "run"), cfgs
 
 
@@ -77,8 +87,7 @@ def test_the_fit_recovers_the_testbeds_gain(recovered):
 def test_the_outputs_run_as_a_preset_and_as_a_sweep(recovered):
     res, _ = recovered
     out = res["out"]
-    for f in ("calibrated.yaml", "sweep.yaml", "history.csv", "validation.csv",
-              "validation.md"):
+    for f in ("calibrated.yaml", "sweep.yaml", "history.csv", "validation.csv", "validation.md"):
         assert (out / f).is_file(), f
     preset = yaml.safe_load((out / "calibrated.yaml").read_text())
     assert preset["controller"]["k_d"] == pytest.approx(res["fitted"][0], rel=1e-3)
@@ -91,14 +100,17 @@ def test_the_outputs_run_as_a_preset_and_as_a_sweep(recovered):
     assert len(pd.read_csv(out / "history.csv")) == 8
 
 
-@pytest.mark.parametrize("content, says", [
-    ("trial,tracking_rms_m\n1,0.1\n", "no 'scenario' column"),
-    ("scenario,tracking_rms_mm\nexp1,82\n", "unknown column(s) tracking_rms_mm"),
-    ("scenario,tracking_rms_m\nexp9,0.1\n", "scenario(s) exp9 not in conf/scenario"),
-    ("scenario,tracking_rms_m\nexp1,-0.1\n", "tracking_rms_m=-0.1"),
-    ("scenario,tracking_rms_m\nexp1,abc\n", "no numeric metric value"),
-    ("", "not a CSV file"),
-])
+@pytest.mark.parametrize(
+    "content, says",
+    [
+        ("trial,tracking_rms_m\n1,0.1\n", "no 'scenario' column"),
+        ("scenario,tracking_rms_mm\nexp1,82\n", "unknown column(s) tracking_rms_mm"),
+        ("scenario,tracking_rms_m\nexp9,0.1\n", "scenario(s) exp9 not in conf/scenario"),
+        ("scenario,tracking_rms_m\nexp1,-0.1\n", "tracking_rms_m=-0.1"),
+        ("scenario,tracking_rms_m\nexp1,abc\n", "no numeric metric value"),
+        ("", "not a CSV file"),
+    ],
+)
 def test_bad_target_files_are_refused_by_name(tmp_path, content, says):
     path = tmp_path / "t.csv"
     path.write_text(content)
@@ -109,13 +121,16 @@ def test_bad_target_files_are_refused_by_name(tmp_path, content, says):
         calibrate.csv_targets(tmp_path / "missing.csv")
 
 
-@pytest.mark.parametrize("argv, says", [
-    (["params=[noise.nonsense]"], "params=noise.nonsense: no plausible range"),
-    (["params=[]"], "nothing to fit"),
-    (["calibrate.ranges.noise.slip_sigma=[0.3,0.1]"], "not a range"),
-    (["calibrate.trials=0"], "calibrate.trials=0"),
-    (["holdout=exp7"], "holdout=exp7: not a scenario of the targets"),
-])
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["params=[noise.nonsense]"], "params=noise.nonsense: no plausible range"),
+        (["params=[]"], "nothing to fit"),
+        (["calibrate.ranges.noise.slip_sigma=[0.3,0.1]"], "not a range"),
+        (["calibrate.trials=0"], "calibrate.trials=0"),
+        (["holdout=exp7"], "holdout=exp7: not a scenario of the targets"),
+    ],
+)
 def test_bad_settings_are_refused_before_anything_runs(argv, says):
     with pytest.raises(ConfigError) as err:
         calibrate.calibrate(argv)

@@ -22,14 +22,18 @@ def np_forward(R):
     x1, x2, x3, x4, x5 = (x[..., i] for i in range(5))
     y1, y2, y3, y4, y5 = (y[..., i] for i in range(5))
     tc = np.arctan2(x1 - x2, y2 - y1)  # eq. 10
-    C = [x1, y1, tc,  # eqs. 8-10
-         np.sqrt((x2 - x1) ** 2 + (y2 - y1) ** 2),  # eq. 12
-         np.sqrt((x3 - x1) ** 2 + (y3 - y1) ** 2),  # eq. 14
-         np.sqrt((x4 - x2) ** 2 + (y4 - y2) ** 2),  # eq. 17
-         np.sqrt((x5 - x3) ** 2 + (y5 - y3) ** 2),  # eq. 20
-         np.arctan2(x3 - x1, y1 - y3) - tc,  # eq. 16
-         np.arctan2(y4 - y2, x4 - x2) - tc,  # eq. 19
-         np.arctan2(y5 - y3, x5 - x3) - tc]  # eq. 22
+    C = [
+        x1,
+        y1,
+        tc,  # eqs. 8-10
+        np.sqrt((x2 - x1) ** 2 + (y2 - y1) ** 2),  # eq. 12
+        np.sqrt((x3 - x1) ** 2 + (y3 - y1) ** 2),  # eq. 14
+        np.sqrt((x4 - x2) ** 2 + (y4 - y2) ** 2),  # eq. 17
+        np.sqrt((x5 - x3) ** 2 + (y5 - y3) ** 2),  # eq. 20
+        np.arctan2(x3 - x1, y1 - y3) - tc,  # eq. 16
+        np.arctan2(y4 - y2, x4 - x2) - tc,  # eq. 19
+        np.arctan2(y5 - y3, x5 - x3) - tc,
+    ]  # eq. 22
     C += [th[..., i] - tc for i in range(5)]  # eqs. 11, 13, 15, 18, 21
     return np.stack(C, -1)
 
@@ -50,10 +54,16 @@ def place(C):
 
 
 def random_C(rng, k):
-    return np.concatenate([
-        rng.uniform(-2.0, 2.0, (k, 2)), rng.uniform(-np.pi, np.pi, (k, 1)),
-        rng.uniform(0.3, 1.0, (k, 4)), rng.uniform(-0.5, 0.5, (k, 3)),
-        rng.uniform(-np.pi, np.pi, (k, 5))], -1)
+    return np.concatenate(
+        [
+            rng.uniform(-2.0, 2.0, (k, 2)),
+            rng.uniform(-np.pi, np.pi, (k, 1)),
+            rng.uniform(0.3, 1.0, (k, 4)),
+            rng.uniform(-0.5, 0.5, (k, 3)),
+            rng.uniform(-np.pi, np.pi, (k, 5)),
+        ],
+        -1,
+    )
 
 
 def random_R(rng, k, min_sep=0.1):
@@ -161,8 +171,9 @@ def test_jacobian_times_inverse_jacobian_is_identity():
     Rd = np.asarray(_apply(f32(C), f32(C_dot)), np.float64).reshape(-1, 15)
     np.testing.assert_allclose(Rd, np.einsum("kij,kj->ki", Jinv, C_dot), atol=1e-4)
     np.testing.assert_allclose(np.einsum("kij,kj->ki", J, Rd), C_dot, atol=5e-4)
-    np.testing.assert_allclose(Rd, np.linalg.solve(np_jacobian(R), C_dot[..., None])[..., 0],
-                               atol=5e-4)
+    np.testing.assert_allclose(
+        Rd, np.linalg.solve(np_jacobian(R), C_dot[..., None])[..., 0], atol=5e-4
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -201,27 +212,32 @@ def test_pure_an_commands_move_the_formation_rigidly():
     C = perfect(rng, k, 0.6)
     R = place(C)
     tc = C[:, 2]
-    rot = np.stack([np.stack([np.cos(tc), -np.sin(tc)], -1),
-                    np.stack([np.sin(tc), np.cos(tc)], -1)], -2)  # cluster frame -> world
+    rot = np.stack(
+        [np.stack([np.cos(tc), -np.sin(tc)], -1), np.stack([np.sin(tc), np.cos(tc)], -1)], -2
+    )  # cluster frame -> world
     for cmd in ([0.1, 0.0, 0.0], [0.0, -0.07, 0.0]):
         v = np.tile(cmd, (k, 1))
         R_dot = np.asarray(_rr(f32(R), f32(v), np.float32(0.6), GAINS)[0], np.float64)
         want = np.einsum("kij,kj->ki", rot, v[:, :2])
-        np.testing.assert_allclose(R_dot[..., :2], np.broadcast_to(want[:, None], (k, 5, 2)),
-                                   atol=2e-5)
+        np.testing.assert_allclose(
+            R_dot[..., :2], np.broadcast_to(want[:, None], (k, 5, 2)), atol=2e-5
+        )
         np.testing.assert_allclose(R_dot[..., 2], 0.0, atol=2e-5)
     # A pure turn rotates every robot about robot 1 (the cluster's position) at omega.
     w = 0.3
-    R_dot = np.asarray(_rr(f32(R), f32(np.tile([0.0, 0.0, w], (k, 1))), np.float32(0.6),
-                           GAINS)[0], np.float64)
+    R_dot = np.asarray(
+        _rr(f32(R), f32(np.tile([0.0, 0.0, w], (k, 1))), np.float32(0.6), GAINS)[0], np.float64
+    )
     rel = R[..., :2] - R[:, :1, :2]
     np.testing.assert_allclose(R_dot[..., 0], -w * rel[..., 1], atol=2e-5)
     np.testing.assert_allclose(R_dot[..., 1], w * rel[..., 0], atol=2e-5)
     np.testing.assert_allclose(R_dot[..., 2], w, atol=2e-5)
 
 
-@pytest.mark.parametrize("entry, err, gain", [(3, 0.1, 0.7), (6, -0.15, 0.7), (4, 0.05, 0.7),
-                                              (8, 0.2, 1.3), (12, -0.4, 0.9)])
+@pytest.mark.parametrize(
+    "entry, err, gain",
+    [(3, 0.1, 0.7), (6, -0.15, 0.7), (4, 0.05, 0.7), (8, 0.2, 1.3), (12, -0.4, 0.9)],
+)
 def test_a_single_shape_error_is_corrected_in_that_entry_only(entry, err, gain):
     rng = np.random.default_rng(6 + entry)
     k, size = 30, 0.6
@@ -247,8 +263,12 @@ def test_limit_speed():
     rng = np.random.default_rng(7)
     v_max, w_max = 0.3, 2.0
     cmd = rng.normal(size=(400, 5, 3)) * np.array([0.3, 0.3, 2.0])
-    out = np.asarray(jax.vmap(cluster.limit_speed, in_axes=(0, None, None))(
-        f32(cmd), np.float32(v_max), np.float32(w_max)), np.float64)
+    out = np.asarray(
+        jax.vmap(cluster.limit_speed, in_axes=(0, None, None))(
+            f32(cmd), np.float32(v_max), np.float32(w_max)
+        ),
+        np.float64,
+    )
     ratio = np.maximum(np.hypot(cmd[..., 0], cmd[..., 1]) / v_max, np.abs(cmd[..., 2]) / w_max)
     under, over = ratio <= 1.0, ratio > 1.0
     assert under.sum() > 100 and over.sum() > 100
@@ -258,19 +278,23 @@ def test_limit_speed():
     unit = cmd / np.linalg.norm(cmd, axis=-1, keepdims=True)
     unit_out = out / np.linalg.norm(out, axis=-1, keepdims=True)
     np.testing.assert_allclose(unit_out, unit, atol=1e-6)
-    np.testing.assert_allclose(
-        out[over], cmd[over] / ratio[over][:, None], rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(out[over], cmd[over] / ratio[over][:, None], rtol=1e-5, atol=1e-7)
     # Zero stays zero.
     np.testing.assert_array_equal(
         np.asarray(cluster.limit_speed(jnp.zeros((5, 3)), np.float32(v_max), np.float32(w_max))),
-        0.0)
+        0.0,
+    )
 
 
 def test_wrap():
     rng = np.random.default_rng(8)
-    a = np.concatenate([rng.uniform(-30.0, 30.0, 2000),
-                        np.pi * np.array([-3.0, -1.0, 0.0, 1.0, 3.0, 0.5, -0.5]),
-                        [0.0, 1e-7, -1e-7, 6.0, -6.0]]).astype(np.float32)
+    a = np.concatenate(
+        [
+            rng.uniform(-30.0, 30.0, 2000),
+            np.pi * np.array([-3.0, -1.0, 0.0, 1.0, 3.0, 0.5, -0.5]),
+            [0.0, 1e-7, -1e-7, 6.0, -6.0],
+        ]
+    ).astype(np.float32)
     w = np.asarray(cluster.wrap(jnp.asarray(a)), np.float64)
     # In (-pi, pi] up to float32 rounding (float32(3 pi) wraps to -pi + 2e-8, which rounds to
     # float32(-pi)).
@@ -281,8 +305,9 @@ def test_wrap():
     np.testing.assert_allclose(k, np.round(k), atol=1e-5)
     # (-pi, pi]: an angle of -pi is returned as +pi; small angles are unchanged.
     np.testing.assert_allclose(np.asarray(cluster.wrap(jnp.float32(-np.pi))), np.pi, atol=1e-6)
-    np.testing.assert_allclose(np.asarray(cluster.wrap(jnp.asarray([0.5, -2.0, 3.0]))),
-                               [0.5, -2.0, 3.0], atol=1e-6)
+    np.testing.assert_allclose(
+        np.asarray(cluster.wrap(jnp.asarray([0.5, -2.0, 3.0]))), [0.5, -2.0, 3.0], atol=1e-6
+    )
     # wrap_cluster wraps only the angle entries.
     d = np.full(15, 2.5 * np.pi, np.float32)
     out = np.asarray(cluster.wrap_cluster(jnp.asarray(d)))

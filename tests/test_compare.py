@@ -17,10 +17,23 @@ def test_paper_values_match_the_paper():
 
 def test_comparison_has_a_paper_row_and_a_row_per_grid_point():
     cols = {c: 0.05 for c in compare.D_COLS + compare.BETA_COLS}
-    summary = pd.DataFrame([{"scenario": e, "noise": n, "success_rate": 0.5, "success_lo": 0.4,
-                             "success_hi": 0.6, "tracking_rms_mean_m": 0.1,
-                             "tracking_rms_median_m": 0.1, "tracking_rms_p95_m": 0.2, **cols}
-                            for e in ("exp1", "exp4") for n in ("none", "paper")])
+    summary = pd.DataFrame(
+        [
+            {
+                "scenario": e,
+                "noise": n,
+                "success_rate": 0.5,
+                "success_lo": 0.4,
+                "success_hi": 0.6,
+                "tracking_rms_mean_m": 0.1,
+                "tracking_rms_median_m": 0.1,
+                "tracking_rms_p95_m": 0.2,
+                **cols,
+            }
+            for e in ("exp1", "exp4")
+            for n in ("none", "paper")
+        ]
+    )
     table = compare.comparison(summary)
     assert list(table.exp).count("exp1") == 3 and list(table.exp).count("exp2") == 1
     assert table.iloc[0]["tracking RMS (mm)"] == "90 (82-108)"

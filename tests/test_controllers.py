@@ -21,8 +21,8 @@ def test_saturated_laws_are_bang_bang_at_zero_band_and_clipped_proportional_abov
     z1, z2, z3, z4, z5 = z.T
     for band in (0.0, 0.1, 0.5):
         # The layers take a trial's axes first, any batch last (jaxnav.lanes): z.T is (5, 2000).
-        v = np.asarray(navigation.command(_nav(1.0, band=band), jnp.asarray(z.T),
-                                          jnp.asarray(s))).T
+        v = np.asarray(navigation.command(_nav(1.0, band=band), jnp.asarray(z.T), jnp.asarray(s))).T
+
         def shape(x, band=band):
             return np.sign(x) if band == 0 else np.clip(x / band, -1.0, 1.0)
 
@@ -32,8 +32,10 @@ def test_saturated_laws_are_bang_bang_at_zero_band_and_clipped_proportional_abov
         inside = np.abs((z2 - z4) + (z3 - z5)) < band
         assert band == 0 or 0 < inside.sum() < len(inside)  # both regimes exercised
     paper = navigation.command(_nav(1.0), jnp.asarray(z.T), jnp.asarray(s))
-    assert np.array_equal(np.asarray(paper), np.asarray(navigation.command(
-        _nav(1.0, band=0.0), jnp.asarray(z.T), jnp.asarray(s))))
+    assert np.array_equal(
+        np.asarray(paper),
+        np.asarray(navigation.command(_nav(1.0, band=0.0), jnp.asarray(z.T), jnp.asarray(s))),
+    )
 
 
 def _filter_numpy(z, tau):
@@ -77,8 +79,7 @@ def _machine_python(crit_on, crit_off, s_off, dwell_steps):
     return np.array(out)
 
 
-@pytest.mark.parametrize("hysteresis,dwell_s", [(0.0, 0.0), (0.2, 0.0), (0.0, 0.5),
-                                                 (0.2, 0.3)])
+@pytest.mark.parametrize("hysteresis,dwell_s", [(0.0, 0.0), (0.2, 0.0), (0.0, 0.5), (0.2, 0.3)])
 def test_slow_switching_against_the_rule_written_out(hysteresis, dwell_s):
     rng = np.random.default_rng(2)
     # A slowly varying straddle with noise, so the criterion chatters near its threshold.
@@ -110,8 +111,9 @@ def test_size_law_against_numpy():
     s = rng.choice([-1.0, 1.0], 3000).astype(np.float32)
     for d in (1.0, -1.0):
         p = _nav(d, size_rate_m_s=0.05, size_contrast=0.15, size_min_m=0.3, size_max_m=1.0)
-        got = np.asarray(navigation.next_size(p, jnp.asarray(size), jnp.asarray(z.T),
-                                              jnp.asarray(s), DT))
+        got = np.asarray(
+            navigation.next_size(p, jnp.asarray(size), jnp.asarray(z.T), jnp.asarray(s), DT)
+        )
         c = d * (z[:, 0] - 0.5 * (z[:, 1] + z[:, 2]))
         step = DT * 0.05
         want = size + step * np.clip((0.15 - c) / 0.15, -1, 1)
@@ -123,16 +125,17 @@ def test_size_law_against_numpy():
         assert np.all(np.abs(got - size) <= step * (1 + 1e-5))
         outside = (s == 1.0) & ((size < 0.3 - step) | (size > 1.0 + step))
         assert outside.any() and np.all(np.abs(got - size)[outside] >= step * (1 - 1e-5))
-    frozen = navigation.next_size(_nav(1.0), jnp.asarray(size), jnp.asarray(z.T),
-                                  jnp.ones(3000), DT)
+    frozen = navigation.next_size(
+        _nav(1.0), jnp.asarray(size), jnp.asarray(z.T), jnp.ones(3000), DT
+    )
     assert np.array_equal(np.asarray(frozen), size)  # rate 0: the paper's constant size
 
 
 def _trials(n_exp, controller, overrides=(), n=6):
-    params, static = config.paper_params(n_exp, "none", [f"controller={controller}",
-                                                         *overrides])
-    res, _, rec = batch.simulate(batch.broadcast(params, n), batch.trial_keys(0, range(n)),
-                                 static, record=True)
+    params, static = config.paper_params(n_exp, "none", [f"controller={controller}", *overrides])
+    res, _, rec = batch.simulate(
+        batch.broadcast(params, n), batch.trial_keys(0, range(n)), static, record=True
+    )
     return jax.tree.map(np.asarray, res), jax.tree.map(np.asarray, rec)
 
 

@@ -93,8 +93,11 @@ def test_the_results_contract_lists_every_column_of_a_trial():
     import jaxnav
 
     params, static = jaxnav.paper_params(4, noise="paper")
-    results = jax.eval_shape(lambda p, k: jaxnav.simulate(p, k, static)[0],
-                             jaxnav.batch.broadcast(params, 2), jaxnav.trial_keys(0, range(2)))
+    results = jax.eval_shape(
+        lambda p, k: jaxnav.simulate(p, k, static)[0],
+        jaxnav.batch.broadcast(params, 2),
+        jaxnav.trial_keys(0, range(2)),
+    )
     page = (DOCS / "sweeps.md").read_text()
     contract = page.split("## `results.parquet`", 1)[1].split("\n## ", 1)[0]
     for column in results:
@@ -112,23 +115,36 @@ def test_the_import_contracts_hold_and_cover_every_module():
 
     # In a process of its own: import-linter reconfigures logging, which would silence
     # jaxnav's loggers for the tests that follow.
-    check = ("import sys; from importlinter.cli import lint_imports; "
-             f"sys.exit(lint_imports(config_filename={str(ROOT / 'pyproject.toml')!r}, "
-             "no_cache=True))")
-    run = subprocess.run([sys.executable, "-c", check], cwd=ROOT, capture_output=True,
-                         text=True)
+    check = (
+        "import sys; from importlinter.cli import lint_imports; "
+        f"sys.exit(lint_imports(config_filename={str(ROOT / 'pyproject.toml')!r}, "
+        "no_cache=True))"
+    )
+    run = subprocess.run([sys.executable, "-c", check], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stdout + run.stderr
     contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
-    named = {m.strip() for c in contracts["contracts"] if not c.get("containers")
-             for layer in c["layers"] for m in layer.replace(":", "|").split("|")}
-    modules = {f"{pkg}.{p.stem}" for pkg in ("jaxnav", "analysis")
-               for p in (ROOT / pkg).iterdir() if not p.stem.startswith("_")
-               and (p.suffix == ".py" or (p / "__init__.py").is_file())}
+    named = {
+        m.strip()
+        for c in contracts["contracts"]
+        if not c.get("containers")
+        for layer in c["layers"]
+        for m in layer.replace(":", "|").split("|")
+    }
+    modules = {
+        f"{pkg}.{p.stem}"
+        for pkg in ("jaxnav", "analysis")
+        for p in (ROOT / pkg).iterdir()
+        if not p.stem.startswith("_") and (p.suffix == ".py" or (p / "__init__.py").is_file())
+    }
     assert modules <= named, sorted(modules - named)
     for contract in contracts["contracts"]:
         for container in contract.get("containers", []):
             folder = ROOT.joinpath(*container.split("."))
-            children = {p.stem for p in folder.iterdir() if not p.stem.startswith("_")
-                        and (p.suffix == ".py" or (p / "__init__.py").is_file())}
+            children = {
+                p.stem
+                for p in folder.iterdir()
+                if not p.stem.startswith("_")
+                and (p.suffix == ".py" or (p / "__init__.py").is_file())
+            }
             layered = {m.strip() for layer in contract["layers"] for m in layer.split("|")}
             assert children == layered, (container, sorted(children ^ layered))

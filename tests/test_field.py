@@ -27,8 +27,12 @@ TABLE9 = {
     4: dict(h=1.0, x_s=-0.075, y_s=-0.075, d_hv=0.5, line=(0.0, 0.0, 0.0, 1.0), nl=True),
 }
 # Table 10: grey min, grey max, grey resolution.
-TABLE10 = {1: (0.1, 1.0, 0.0001), 2: (0.2, 0.95, 0.001), 3: (0.05, 1.0, 0.0001),
-           4: (0.05, 1.0, 0.001)}
+TABLE10 = {
+    1: (0.1, 1.0, 0.0001),
+    2: (0.2, 0.95, 0.001),
+    3: (0.05, 1.0, 0.0001),
+    4: (0.05, 1.0, 0.001),
+}
 # Parameter ranges searched by the brute force (field units). That they hold every nearest
 # point is checked on every call (see the end of `ref_project`).
 V_RANGE = {1: (-5.5, 5.5), 2: (-6.0, 6.0), 3: (-2.0, 2.0), 4: (-2.0, 2.0)}
@@ -86,7 +90,7 @@ def ref_project(line, uv, v_range, chunk=400):
     vbest = np.zeros(n)
     d2_2nd = np.full(n, np.inf)
     for i0 in range(0, n, chunk):
-        X, Y = uv[i0:i0 + chunk, :1], uv[i0:i0 + chunk, 1:]
+        X, Y = uv[i0 : i0 + chunk, :1], uv[i0 : i0 + chunk, 1:]
         f = (cs - X) ** 2 + (vs - Y) ** 2
         m = (f[:, 1:-1] <= f[:, :-2]) & (f[:, 1:-1] <= f[:, 2:])
         rows, cols = np.nonzero(m)
@@ -216,9 +220,10 @@ def _adversarial_points(n):
     grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
     edge = np.linspace(-HALF_M, HALF_M, 101)
     corners = np.array([[s * HALF_M, t * HALF_M] for s in (-1, 1) for t in (-1, 1)])
-    edges = np.concatenate([np.stack([edge, np.full_like(edge, s * HALF_M)], -1) for s in (-1, 1)]
-                           + [np.stack([np.full_like(edge, s * HALF_M), edge], -1)
-                              for s in (-1, 1)])
+    edges = np.concatenate(
+        [np.stack([edge, np.full_like(edge, s * HALF_M)], -1) for s in (-1, 1)]
+        + [np.stack([np.full_like(edge, s * HALF_M), edge], -1) for s in (-1, 1)]
+    )
     pts = [corners, edges]
     if TABLE9[n]["line"][3] != 0.0 or TABLE9[n]["line"][2] != 0.0:
         # Near the medial axis: two local minima of the distance almost tie.
@@ -240,13 +245,16 @@ def _adversarial_points(n):
 @pytest.mark.parametrize("n", FIELDS)
 def test_centerline_distance_against_brute_force(n):
     rng = np.random.default_rng(20 + n)
-    xy = np.concatenate([mat_points(rng, 3000).astype(np.float32).astype(np.float64),
-                         _adversarial_points(n)])
+    xy = np.concatenate(
+        [mat_points(rng, 3000).astype(np.float32).astype(np.float64), _adversarial_points(n)]
+    )
     ref = ref_distance_m(n, xy)
     d = engine(_dist, paper(n), xy)
     err = np.abs(d - ref)
-    print(f"exp {n}: {len(xy)} points, max |centerline distance - brute force| = "
-          f"{err.max():.3g} m at {xy[np.argmax(err)]}")
+    print(
+        f"exp {n}: {len(xy)} points, max |centerline distance - brute force| = "
+        f"{err.max():.3g} m at {xy[np.argmax(err)]}"
+    )
     assert err.max() < 1e-4, (err.max(), xy[np.argmax(err)], d[np.argmax(err)], ref[np.argmax(err)])
 
 
@@ -272,8 +280,12 @@ def test_grey_mapping(n):
     zj = jnp.asarray(z, jnp.float32)
     g_lin = np.asarray(field.to_grey(p, zj), np.float64)
     # to_grey / from_grey are inverse maps.
-    np.testing.assert_allclose(np.asarray(field.from_grey(p, jnp.asarray(g_lin, jnp.float32))), z,
-                               rtol=1e-5, atol=1e-5 * abs(TABLE9[n]["h"]))
+    np.testing.assert_allclose(
+        np.asarray(field.from_grey(p, jnp.asarray(g_lin, jnp.float32))),
+        z,
+        rtol=1e-5,
+        atol=1e-5 * abs(TABLE9[n]["h"]),
+    )
     gs = np.linspace(0.0, 1.0, 101, dtype=np.float32)
     np.testing.assert_allclose(np.asarray(field.to_grey(p, field.from_grey(p, gs))), gs, atol=1e-6)
     # Linear and increasing: dark = low z.
@@ -288,7 +300,9 @@ def test_grey_mapping(n):
     printed = engine(_print_grey, p, zs)
     assert np.all((printed >= 0.0) & (printed <= 1.0))
     assert np.all(printed >= gmin - 1e-6) and np.all(printed <= gmax + 1e-6), (
-        printed.min(), printed.max())
+        printed.min(),
+        printed.max(),
+    )
     np.testing.assert_allclose(printed / res, np.round(printed / res), atol=1e-3)
     assert np.all(np.diff(printed) >= -1e-7)
     inside = (gl >= 0.0) & (gl <= 1.0)
@@ -353,8 +367,17 @@ def _fd_grad_hess(fun, xy, h):
     """Central finite differences of a scalar function of (N, 2) points -> (N, 2), (N, 2, 2)."""
     xy = np.asarray(xy, np.float64)
     e = np.eye(2) * h
-    offs = [np.zeros(2), e[0], -e[0], e[1], -e[1], e[0] + e[1], e[0] - e[1], -e[0] + e[1],
-            -e[0] - e[1]]
+    offs = [
+        np.zeros(2),
+        e[0],
+        -e[0],
+        e[1],
+        -e[1],
+        e[0] + e[1],
+        e[0] - e[1],
+        -e[0] + e[1],
+        -e[0] - e[1],
+    ]
     vals = fun(np.concatenate([xy + o for o in offs])).reshape(9, len(xy))
     f0, fxp, fxm, fyp, fym, fpp, fpm, fmp, fmm = vals
     g = np.stack([fxp - fxm, fyp - fym], -1) / (2 * h)
@@ -379,8 +402,14 @@ def ref_critical_points(n, n_grid=81):
     _, gr = ref_value(n, grid.reshape(-1, 2), with_grad=True)
     gn = np.linalg.norm(gr, axis=-1).reshape(n_grid, n_grid)
     pad = np.pad(gn, 1, constant_values=np.inf)
-    nb = np.stack([pad[1 + di:n_grid + 1 + di, 1 + dj:n_grid + 1 + dj]
-                   for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj])
+    nb = np.stack(
+        [
+            pad[1 + di : n_grid + 1 + di, 1 + dj : n_grid + 1 + dj]
+            for di in (-1, 0, 1)
+            for dj in (-1, 0, 1)
+            if di or dj
+        ]
+    )
     seeds = grid[np.all(gn[None] <= nb, axis=0)]
 
     def grad(x):
@@ -390,8 +419,13 @@ def ref_critical_points(n, n_grid=81):
     h = 1e-6
     for _ in range(40):
         g = grad(x)
-        J = np.stack([(grad(x + [h, 0]) - grad(x - [h, 0])) / (2 * h),
-                      (grad(x + [0, h]) - grad(x - [0, h])) / (2 * h)], -1)
+        J = np.stack(
+            [
+                (grad(x + [h, 0]) - grad(x - [h, 0])) / (2 * h),
+                (grad(x + [0, h]) - grad(x - [0, h])) / (2 * h),
+            ],
+            -1,
+        )
         ok = np.abs(np.linalg.det(J)) > 1e-12
         step = np.zeros_like(x)
         step[ok] = np.linalg.solve(J[ok], g[ok][..., None])[..., 0]
@@ -433,8 +467,10 @@ def test_exp4_critical_points_against_an_independent_search():
     np.testing.assert_allclose(cp.value, ref_value(4, cp.xy_m), rtol=1e-5)
     # The set is complete: an independent search of the reference finds the same points.
     ref_xy, ref_kind, _ = ref_critical_points(4)
-    print(f"exp 4 critical points (engine): {cp.xy_m.tolist()} {cp.kind.tolist()}; "
-          f"(reference): {ref_xy.tolist()} {ref_kind.tolist()}")
+    print(
+        f"exp 4 critical points (engine): {cp.xy_m.tolist()} {cp.kind.tolist()}; "
+        f"(reference): {ref_xy.tolist()} {ref_kind.tolist()}"
+    )
     assert len(ref_xy) == len(cp.xy_m), (ref_xy, cp.xy_m)
     for q, k in zip(ref_xy, ref_kind, strict=True):
         i = np.argmin(np.linalg.norm(cp.xy_m - q, axis=1))
@@ -469,8 +505,16 @@ def test_critical_points_of_an_analytic_field():
     vanishes only at v = 1: two saddles, with z_uu = z_vv = 0 and z_uv = -h g'(u).
     """
     h, d_hv = 1.5, 0.9
-    p = field.make_field(h=h, x_s=0.5, y_s=-1.0, d_hv=d_hv, coeffs=(0.0, 0.0, 0.0, 0.0),
-                         nl_amp=-1.0, nl_shift=0.0, nl_cut=10.0)
+    p = field.make_field(
+        h=h,
+        x_s=0.5,
+        y_s=-1.0,
+        d_hv=d_hv,
+        coeffs=(0.0, 0.0, 0.0, 0.0),
+        nl_amp=-1.0,
+        nl_shift=0.0,
+        nl_cut=10.0,
+    )
     u0 = np.array([(0.5 - np.sqrt(4.25)) / 2, (0.5 + np.sqrt(4.25)) / 2])
     want = np.stack([u0, np.ones(2)], -1) * SCALE
     gp = (0.5 - 2 * u0) / (u0**2 / d_hv**2 + 1)  # g'(u0), the numerator being zero there

@@ -52,8 +52,9 @@ def ref_bilinear(img, xy):
 def test_bilinear_matches_scipy_on_a_random_image_edges_included():
     img = rng.uniform(0.0, 1.0, (9, 9))
     p = field.make_image_field(img, [[0.0, 0.0], [1.0, 0.0]])
-    xy = np.concatenate([mat_points(2000), [[-HALF_M, -HALF_M], [HALF_M, HALF_M],
-                                            [HALF_M, -HALF_M], [0.0, HALF_M]]])
+    xy = np.concatenate(
+        [mat_points(2000), [[-HALF_M, -HALF_M], [HALF_M, HALF_M], [HALF_M, -HALF_M], [0.0, HALF_M]]]
+    )
     np.testing.assert_allclose(engine(field.value, p, xy), ref_bilinear(img, xy), atol=2e-6)
 
 
@@ -68,8 +69,9 @@ def test_bilinear_is_exact_at_pixel_centres_and_on_linear_images():
     X, Y = np.meshgrid(c, c[::-1], indexing="xy")
     plane = field.make_image_field(0.5 + 0.07 * X - 0.04 * Y, [[0.0, 0.0], [1.0, 0.0]])
     q = rng.uniform(c[0], c[-1], (2000, 2))
-    np.testing.assert_allclose(engine(field.value, plane, q), 0.5 + 0.07 * q[:, 0] - 0.04 * q[:, 1],
-                               atol=2e-6)
+    np.testing.assert_allclose(
+        engine(field.value, plane, q), 0.5 + 0.07 * q[:, 0] - 0.04 * q[:, 1], atol=2e-6
+    )
     # ... and the grey the sensors read is the image itself: the map is the identity.
     z = engine(field.value, plane, q)
     assert np.array_equal(engine(field.grey_value, plane, q), z)
@@ -103,8 +105,9 @@ def test_image_of_a_smooth_field_converges_at_second_order():
         errors.append(np.abs(engine(field.value, p, q) - ref_gaussians(comps, q)).max())
         h = 2 * HALF_M / n
         # Second derivatives of a Gaussian sum are bounded by sum |amp| / sigma_min^2.
-        bound = h**2 / 8 * 4 * sum(abs(g.amp) / min(g.sigma_along, g.sigma_across) ** 2
-                                   for g in comps)
+        bound = (
+            h**2 / 8 * 4 * sum(abs(g.amp) / min(g.sigma_along, g.sigma_across) ** 2 for g in comps)
+        )
         assert errors[-1] < bound
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     assert np.all((ratios > 3.0) & (ratios < 5.0)), (errors, ratios)
@@ -147,8 +150,10 @@ def test_polyline_distance_and_arc_length_against_brute_force():
     line = np.array([[-2.0, -1.5], [-0.5, -1.0], [0.3, 0.2], [-0.4, 1.1], [1.5, 1.8], [2.2, 0.4]])
     p = field.make_gaussian_field([G(1.0, 0.0, 0.0, 1.0, 1.0)], line)
     xy = mat_points(1000)
-    z, dist, v = (np.asarray(a, np.float64) for a in
-                  field.value_and_projection(p, jnp.asarray(xy, jnp.float32)))
+    z, dist, v = (
+        np.asarray(a, np.float64)
+        for a in field.value_and_projection(p, jnp.asarray(xy, jnp.float32))
+    )
     pts, s = _dense(line, 2000)
     d_all = np.linalg.norm(xy[:, None, :] - pts[None], axis=-1)
     step = np.max(np.linalg.norm(np.diff(line, axis=0), axis=1)) / 1999
@@ -171,13 +176,18 @@ def test_polyline_distance_and_arc_length_against_brute_force():
 def test_polyline_points_tangents_and_ends():
     line = np.array([[-1.0, 0.0], [0.0, 0.0], [0.0, 2.0]])
     p = field.make_image_field(np.zeros((2, 2)), line)
-    np.testing.assert_allclose(engine(field.centerline_point, p, [0.0, 0.5, 1.0, 2.0, 3.0]),
-                               [[-1, 0], [-0.5, 0], [0, 0], [0, 1], [0, 2]], atol=1e-6)
+    np.testing.assert_allclose(
+        engine(field.centerline_point, p, [0.0, 0.5, 1.0, 2.0, 3.0]),
+        [[-1, 0], [-0.5, 0], [0, 0], [0, 1], [0, 2]],
+        atol=1e-6,
+    )
     # Beyond the ends a point stays at the end (the feature ends there).
-    np.testing.assert_allclose(engine(field.centerline_point, p, [-1.0, 9.0]),
-                               [[-1, 0], [0, 2]], atol=1e-6)
-    np.testing.assert_allclose(engine(field.centerline_tangent, p, [0.5, 1.5, 3.0]),
-                               [[1, 0], [0, 1], [0, 1]], atol=1e-6)
+    np.testing.assert_allclose(
+        engine(field.centerline_point, p, [-1.0, 9.0]), [[-1, 0], [0, 2]], atol=1e-6
+    )
+    np.testing.assert_allclose(
+        engine(field.centerline_tangent, p, [0.5, 1.5, 3.0]), [[1, 0], [0, 1], [0, 1]], atol=1e-6
+    )
     assert float(p.t_lo) == 0.0 and float(p.t_hi) == pytest.approx(3.0)
 
 
@@ -185,12 +195,15 @@ def test_padding_for_a_sweep_changes_no_value():
     """Fields of every kind padded to common shapes and vmapped give, bit for bit, what each
     gives in a sweep of its own: padded Gaussians add exactly 0, padded polyline points are
     never nearest first, padded image pixels are never read."""
-    fields = [field.paper_field(4),
-              field.make_gaussian_field(_bumps(), [[-2.0, 0.0], [2.0, 0.5]]),
-              field.make_gaussian_field(  # 19 segments: padded to 32, the others to 16
-                  [G(1.0, 0.5, 0.5, 1.0, 0.4, 0.3)],
-                  np.stack([np.linspace(-2, 2, 20), np.sin(np.linspace(-2, 2, 20))], -1)),
-              field.make_image_field(rng.uniform(0, 1, (12, 12)), [[0.0, -2.0], [0.0, 2.0]])]
+    fields = [
+        field.paper_field(4),
+        field.make_gaussian_field(_bumps(), [[-2.0, 0.0], [2.0, 0.5]]),
+        field.make_gaussian_field(  # 19 segments: padded to 32, the others to 16
+            [G(1.0, 0.5, 0.5, 1.0, 0.4, 0.3)],
+            np.stack([np.linspace(-2, 2, 20), np.sin(np.linspace(-2, 2, 20))], -1),
+        ),
+        field.make_image_field(rng.uniform(0, 1, (12, 12)), [[0.0, -2.0], [0.0, 2.0]]),
+    ]
     padded = field.pad_to_common(fields)
     assert len({tuple(np.shape(x) for x in f) for f in padded}) == 1
     assert padded[0].line_xy.shape == (33, 2) and padded[0].g_amp.shape == (2,)
@@ -200,8 +213,11 @@ def test_padding_for_a_sweep_changes_no_value():
     v = jnp.asarray(rng.uniform(0.0, 2.0, 64), jnp.float32)
 
     def all_of(f):
-        return (*field.value_and_projection(f, xy), field.centerline_point(f, v),
-                field.centerline_tangent(f, v))
+        return (
+            *field.value_and_projection(f, xy),
+            field.centerline_point(f, v),
+            field.centerline_tangent(f, v),
+        )
 
     together = jax.vmap(all_of)(stacked)
     for i, f in enumerate(fields):
@@ -220,17 +236,28 @@ def test_padding_for_a_sweep_changes_no_value():
 
 def test_gaussian_sum_value_and_gradient():
     comps = _bumps()
-    p = field.make_gaussian_field(comps, [[-2.0, 0.0], [2.0, 0.0]], offset=0.2,
-                                  slope=(0.05, -0.1))
+    p = field.make_gaussian_field(comps, [[-2.0, 0.0], [2.0, 0.0]], offset=0.2, slope=(0.05, -0.1))
     xy = mat_points(2000)
     ref = ref_gaussians(comps, xy, 0.2, (0.05, -0.1))
     np.testing.assert_allclose(engine(field.value, p, xy), ref, atol=2e-6)
-    grad = np.asarray(jax.vmap(jax.grad(field.value, argnums=1), in_axes=(None, 0))(
-        jax.tree.map(jnp.asarray, p), jnp.asarray(xy, jnp.float32)), np.float64)
+    grad = np.asarray(
+        jax.vmap(jax.grad(field.value, argnums=1), in_axes=(None, 0))(
+            jax.tree.map(jnp.asarray, p), jnp.asarray(xy, jnp.float32)
+        ),
+        np.float64,
+    )
     eps = 1e-5
-    fd = np.stack([(ref_gaussians(comps, xy + eps * e, 0.2, (0.05, -0.1))
-                    - ref_gaussians(comps, xy - eps * e, 0.2, (0.05, -0.1))) / (2 * eps)
-                   for e in np.eye(2)], -1)
+    fd = np.stack(
+        [
+            (
+                ref_gaussians(comps, xy + eps * e, 0.2, (0.05, -0.1))
+                - ref_gaussians(comps, xy - eps * e, 0.2, (0.05, -0.1))
+            )
+            / (2 * eps)
+            for e in np.eye(2)
+        ],
+        -1,
+    )
     np.testing.assert_allclose(grad, fd, atol=1e-5)
     # The grey map takes the range over the mat onto [grey_min, grey_max].
     assert float(p.z_lo) == pytest.approx(ref.min(), abs=0.02)
@@ -238,15 +265,19 @@ def test_gaussian_sum_value_and_gradient():
 
 
 def test_critical_points_of_one_bump_and_of_two_bumps():
-    one = field.critical_points(field.make_gaussian_field([G(1.0, 0.3, -0.2, 0.5, 0.5)],
-                                                          [[-2, 0], [2, 0]]))
+    one = field.critical_points(
+        field.make_gaussian_field([G(1.0, 0.3, -0.2, 0.5, 0.5)], [[-2, 0], [2, 0]])
+    )
     assert list(one.kind) == ["max"]
     np.testing.assert_allclose(one.xy_m[0], [0.3, -0.2], atol=1e-4)
     np.testing.assert_allclose(one.hess_eig[0], [-4.0, -4.0], rtol=1e-3)  # -amp / sigma^2
     # Two equal bumps at x = +-a: tops where x = a tanh(a x / sigma^2), a saddle midway.
     a, sig = 1.0, 0.6
-    two = field.critical_points(field.make_gaussian_field(
-        [G(1.0, -a, 0.0, sig, sig), G(1.0, a, 0.0, sig, sig)], [[-2, 0], [2, 0]]))
+    two = field.critical_points(
+        field.make_gaussian_field(
+            [G(1.0, -a, 0.0, sig, sig), G(1.0, a, 0.0, sig, sig)], [[-2, 0], [2, 0]]
+        )
+    )
     assert list(two.kind) == ["max", "saddle", "max"]
     x = a
     for _ in range(200):
@@ -254,9 +285,10 @@ def test_critical_points_of_one_bump_and_of_two_bumps():
     np.testing.assert_allclose(two.xy_m[[0, 2], 0], [-x, x], atol=1e-4)
     np.testing.assert_allclose(two.xy_m[:, 1], 0.0, atol=1e-4)
     np.testing.assert_allclose(two.xy_m[1], [0.0, 0.0], atol=1e-4)
-    e = 2 * np.exp(-a**2 / (2 * sig**2))
-    np.testing.assert_allclose(two.hess_eig[1], [-e / sig**2, e * (a**2 / sig**4 - 1 / sig**2)],
-                               rtol=1e-3)
+    e = 2 * np.exp(-(a**2) / (2 * sig**2))
+    np.testing.assert_allclose(
+        two.hess_eig[1], [-e / sig**2, e * (a**2 / sig**4 - 1 / sig**2)], rtol=1e-3
+    )
 
 
 def test_image_critical_points_find_the_saddles_of_the_print():
@@ -270,8 +302,9 @@ def test_image_critical_points_find_the_saddles_of_the_print():
     h = 2 * HALF_M / 128
     assert sorted(cp.kind) == ["max", "max", "saddle"]
     np.testing.assert_allclose(cp.xy_m[cp.kind == "saddle"][0], [0.0, 0.0], atol=0.2 * h)
-    exp4 = field.critical_points(field.make_image_field(config.read_image("images/exp4.png"),
-                                                        [[-2, 0], [2, 0]]))
+    exp4 = field.critical_points(
+        field.make_image_field(config.read_image("images/exp4.png"), [[-2, 0], [2, 0]])
+    )
     truth = field.critical_points(field.paper_field(4))
     found = exp4.xy_m[exp4.kind == "saddle"]
     for s in truth.xy_m[truth.kind == "saddle"]:
@@ -292,9 +325,12 @@ def test_scenario_goals_on_polyline_fields():
     inner = HALF_M - 1.2
     np.testing.assert_allclose(p.scenario.goal_xy_m, [-inner, -inner], atol=2e-3)
     assert float(p.scenario.travel_sign) == -1.0 and float(p.scenario.goal_is_point) == 0.0
-    start = scenario.start_pose(p.field, p.scenario._replace(
-        start_along_m=np.float32(0), start_lateral_m=np.float32(0)), p.cluster_size,
-        jax.random.key(0))
+    start = scenario.start_pose(
+        p.field,
+        p.scenario._replace(start_along_m=np.float32(0), start_lateral_m=np.float32(0)),
+        p.cluster_size,
+        jax.random.key(0),
+    )
     np.testing.assert_allclose(start[0, :2], [0.783, 0.783], atol=2e-3)
     # A polyline that ends on the mat ends the feature there.
     fp = field.make_image_field(np.zeros((2, 2)), [[0.0, -1.0], [0.0, 0.5]])
@@ -307,23 +343,43 @@ def _png(path, array, mode=None):
 
 
 BAD_FIELDS = [
-    (["field=image_trench", "field.image=nope/missing.png"],
-     "field.image=nope/missing.png: no such file"),
+    (
+        ["field=image_trench", "field.image=nope/missing.png"],
+        "field.image=nope/missing.png: no such file",
+    ),
     (["field=two_bumps", "field.centerline=[[0,0]]"], "field.centerline: 1 points; .* 2 to 64"),
-    (["field=two_bumps", "field.centerline=[" + ",".join(f"[{i / 100},0]" for i in range(65))
-      + "]"], "field.centerline: 65 points; .* 2 to 64"),
+    (
+        [
+            "field=two_bumps",
+            "field.centerline=[" + ",".join(f"[{i / 100},0]" for i in range(65)) + "]",
+        ],
+        "field.centerline: 65 points; .* 2 to 64",
+    ),
     (["field=two_bumps", "field.centerline=[[0,0],[0,0]]"], r"field.centerline\[1\]=.*must differ"),
-    (["field=two_bumps", "field.components=[" + ",".join(["{amp:1,x:0,y:0,sigma:1}"] * 17)
-      + "]"], "field.components: 17 components; .* 1 to 16"),
-    (["field=two_bumps", "field.components=[{amp:1,x:0,y:0,sigma:-1}]"],
-     r"field.components\[0\].sigma=-1: not allowed; .* > 0"),
-    (["field=two_bumps", "field.components=[{amp:1,x:0,sigma:1}]"],
-     r"field.components\[0\]=.*not a component; write \{amp, sigma, x, y\}"),
-    (["field=ridge", "field.centerline_axis=3"],
-     "field.centerline_axis=3: no such component; allowed: 0 to 0"),
+    (
+        [
+            "field=two_bumps",
+            "field.components=[" + ",".join(["{amp:1,x:0,y:0,sigma:1}"] * 17) + "]",
+        ],
+        "field.components: 17 components; .* 1 to 16",
+    ),
+    (
+        ["field=two_bumps", "field.components=[{amp:1,x:0,y:0,sigma:-1}]"],
+        r"field.components\[0\].sigma=-1: not allowed; .* > 0",
+    ),
+    (
+        ["field=two_bumps", "field.components=[{amp:1,x:0,sigma:1}]"],
+        r"field.components\[0\]=.*not a component; write \{amp, sigma, x, y\}",
+    ),
+    (
+        ["field=ridge", "field.centerline_axis=3"],
+        "field.centerline_axis=3: no such component; allowed: 0 to 0",
+    ),
     (["field=two_bumps", "field.centerline=null"], "needs one of field.centerline"),
-    (["field=image_trench", "field.centerline=null"],
-     "field.centerline=null: an image field needs"),
+    (
+        ["field=image_trench", "field.centerline=null"],
+        "field.centerline=null: an image field needs",
+    ),
     (["field.kind=nope"], "field.kind=nope: not allowed; .* one of paper, gaussians, image"),
     (["field=nope"], "field=nope: no such field; known: .*image_exp4, .*paper, .*two_bumps"),
 ]
@@ -341,10 +397,12 @@ def test_bad_images_are_refused(tmp_path):
     big = _png(tmp_path / "big.png", np.zeros((600, 600), np.uint8))
     text = tmp_path / "text.png"
     text.write_text("not a png")
-    for path, message in ((rgb, "image mode RGB, not greyscale; allowed: 8- or 16-bit"),
-                          (wide, "12 x 8 pixels; allowed: square, 2 x 2 to 512 x 512"),
-                          (big, "600 x 600 pixels; allowed: square"),
-                          (str(text), "not an image")):
+    for path, message in (
+        (rgb, "image mode RGB, not greyscale; allowed: 8- or 16-bit"),
+        (wide, "12 x 8 pixels; allowed: square, 2 x 2 to 512 x 512"),
+        (big, "600 x 600 pixels; allowed: square"),
+        (str(text), "not an image"),
+    ):
         with pytest.raises(ConfigError, match=re.escape(f"field.image={path}: ") + message):
             config.compose(["field=image_trench", f"field.image={path}"])
     ok = _png(tmp_path / "ok.png", np.full((4, 4), 51, np.uint8))
@@ -356,10 +414,8 @@ def test_a_sweep_over_two_fields_of_one_kind_is_one_program(tmp_path):
     """field=two_bumps,ridge (Gaussian sums of 2 and 1 components) in one compiled program;
     each field's rows are its own: they differ, and the ridge's are, bit for bit, those of a
     sweep of the ridge alone (padded to two components there, one here)."""
-    tiny = ["noise=paper", "duration_s=3", "trials=4", "chunk_size=32", "record=0",
-            "figures=false"]
-    results, summary = sweep.run_sweep(["field=two_bumps,ridge", *tiny],
-                                       out_dir=tmp_path / "both")
+    tiny = ["noise=paper", "duration_s=3", "trials=4", "chunk_size=32", "record=0", "figures=false"]
+    results, summary = sweep.run_sweep(["field=two_bumps,ridge", *tiny], out_dir=tmp_path / "both")
     log = (tmp_path / "both" / "sweep.log").read_text()
     assert re.search(r"rows done, 1 program\(s\) compiled", log), log
     assert list(summary.field) == ["two_bumps", "ridge"] and len(results) == 8

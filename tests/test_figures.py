@@ -13,8 +13,18 @@ from jaxnav.engine.config import ConfigError
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    sweep.run_sweep(["scenario=exp4", "cluster_size=0.5,0.6", "noise.dropout_prob=0,0.2",
-                     "duration_s=3", "trials=4", "record=2", "figures=false"], out_dir=out)
+    sweep.run_sweep(
+        [
+            "scenario=exp4",
+            "cluster_size=0.5,0.6",
+            "noise.dropout_prob=0,0.2",
+            "duration_s=3",
+            "trials=4",
+            "record=2",
+            "figures=false",
+        ],
+        out_dir=out,
+    )
     return figures.load(out)
 
 
@@ -32,8 +42,12 @@ def test_each_trial_figure_writes_pdf_and_png(run, name, tmp_path):
 def test_sweep_figures_and_make_all(run):
     written = figures.make_all(run.dir)
     names = {p.stem for p in written}
-    assert {"success_vs_cluster_size", "success_vs_noise_dropout_prob", "success_heatmap",
-            "tracking_rms_distribution"} <= names
+    assert {
+        "success_vs_cluster_size",
+        "success_vs_noise_dropout_prob",
+        "success_heatmap",
+        "tracking_rms_distribution",
+    } <= names
     assert {f"robot_paths_p{g:02d}" for g in range(4)} <= names
     _nonempty(written)
 
@@ -41,8 +55,10 @@ def test_sweep_figures_and_make_all(run):
 def test_grid_points_are_labelled_with_the_values_they_ran(run):
     first = run.results.groupby("grid_point").first()
     for g in range(4):
-        assert run.label(g) == (f"cluster_size={first.loc[g, 'cluster_size']:g}, "
-                                f"noise.dropout_prob={first.loc[g, 'noise.dropout_prob']:g}")
+        assert run.label(g) == (
+            f"cluster_size={first.loc[g, 'cluster_size']:g}, "
+            f"noise.dropout_prob={first.loc[g, 'noise.dropout_prob']:g}"
+        )
         assert float(run.params(g).cluster_size) == pytest.approx(first.loc[g, "cluster_size"])
 
 
@@ -52,8 +68,10 @@ def test_titles_and_the_index_name_each_grid_point_by_its_parameters(run):
     if not index.exists():  # when this test runs alone
         figures.make_all(run.dir)
     for g in range(4):
-        title = (f"exp4, noise=paper, cluster_size={first.loc[g, 'cluster_size']:g} m, "
-                 f"noise.dropout_prob={first.loc[g, 'noise.dropout_prob']:g}")
+        title = (
+            f"exp4, noise=paper, cluster_size={first.loc[g, 'cluster_size']:g} m, "
+            f"noise.dropout_prob={first.loc[g, 'noise.dropout_prob']:g}"
+        )
         assert run.title(g) == title
         assert f"- `p{g:02d}`: {title}" in index.read_text()
     assert "default" not in index.read_text()

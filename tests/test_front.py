@@ -18,16 +18,31 @@ CONF = config.CONF_DIR
 
 
 def test_hydra_flags_are_split_off_and_config_dirs_become_the_search_path(tmp_path):
-    flags, rest = cli.hydra_flags(["-m", "cluster_size=0.5,0.6", "--config-dir", str(tmp_path),
-                                   "--cfg", "job", f"-cd={tmp_path}", "--multirun"])
+    flags, rest = cli.hydra_flags(
+        [
+            "-m",
+            "cluster_size=0.5,0.6",
+            "--config-dir",
+            str(tmp_path),
+            "--cfg",
+            "job",
+            f"-cd={tmp_path}",
+            "--multirun",
+        ]
+    )
     assert (flags.cfg, flags.help, flags.info) == ("job", False, False)
-    assert rest == [f"hydra.searchpath=['file://{tmp_path}','file://{tmp_path}']",
-                    "cluster_size=0.5,0.6"]
+    assert rest == [
+        f"hydra.searchpath=['file://{tmp_path}','file://{tmp_path}']",
+        "cluster_size=0.5,0.6",
+    ]
     assert config.search_dirs(rest) == [tmp_path, tmp_path]
     assert cli.hydra_flags(["--help"])[0].help and cli.hydra_flags(["--info"])[0].info
-    for bad, says in [(["--cfg", "hydra"], "--cfg hydra"), (["--nope"], "--nope"),
-                      (["--config-dir", str(tmp_path / "missing")], "no such directory"),
-                      (["--config-dir"], "--config-dir")]:
+    for bad, says in [
+        (["--cfg", "hydra"], "--cfg hydra"),
+        (["--nope"], "--nope"),
+        (["--config-dir", str(tmp_path / "missing")], "no such directory"),
+        (["--config-dir"], "--config-dir"),
+    ]:
         with pytest.raises(ConfigError, match=re.escape(says)):
             cli.hydra_flags(bad)
 
@@ -35,8 +50,10 @@ def test_hydra_flags_are_split_off_and_config_dirs_become_the_search_path(tmp_pa
 def test_units_come_from_suffixes_and_schema_comments():
     assert config.unit_of("noise.latency_s") == "s"
     assert config.unit_of("robot.omega_max_rad_s") == "rad/s"
-    assert config.unit_of("controller.v_x", config.schema_comments(config.ControllerConfig)
-                          ["v_x"]) == "m/s"
+    assert (
+        config.unit_of("controller.v_x", config.schema_comments(config.ControllerConfig)["v_x"])
+        == "m/s"
+    )
     assert config.unit_of("scenario.then", "[primitive, goal[, level]]") == ""  # no unit
     assert config.value_label("cluster_size", 0.5) == "cluster_size=0.5 m"
 
@@ -49,14 +66,16 @@ def test_help_lists_every_group_choice_and_every_key_with_its_composed_value():
     for group in config.GROUPS:
         line = next(ln for ln in text.splitlines() if ln.strip().startswith(f"{group}:"))
         assert {p.stem for p in (CONF / group).glob("*.yaml")} <= set(
-            re.findall(r"[\w]+", line.split(":", 1)[1]))
+            re.findall(r"[\w]+", line.split(":", 1)[1])
+        )
     assert "[exp1]" in text and "[none]" in text  # the chosen ones are marked
     exp1 = yaml.safe_load((CONF / "scenario" / "exp1.yaml").read_text())
     assert rows["scenario.cluster_size"].split()[-1] == str(float(exp1["cluster_size"]))
     assert rows["scenario.cluster_size"].split()[2:4] == ["m", ">"]
     assert "in [0, 1]" in rows["noise.dropout_prob"]
-    assert rows["noise.dropout_prob"].split()[-1] == str(float(yaml.safe_load(
-        (CONF / "noise" / "none.yaml").read_text())["dropout_prob"]))
+    assert rows["noise.dropout_prob"].split()[-1] == str(
+        float(yaml.safe_load((CONF / "noise" / "none.yaml").read_text())["dropout_prob"])
+    )
 
 
 def test_cfg_job_prints_the_composed_config_of_each_grid_point():
@@ -80,8 +99,9 @@ def user_dir(tmp_path_factory):
     (d / "field").mkdir()
     (d / "field" / "my_ridge.yaml").write_text("# @package _global_\n" + yaml.safe_dump(ridge))
     (d / "sweeps").mkdir()
-    (d / "sweeps" / "mine.yaml").write_text(yaml.safe_dump(
-        {"overrides": ["field=my_ridge", "cluster_size=0.4,0.6"]}))
+    (d / "sweeps" / "mine.yaml").write_text(
+        yaml.safe_dump({"overrides": ["field=my_ridge", "cluster_size=0.4,0.6"]})
+    )
     return d, ridge
 
 
@@ -94,8 +114,14 @@ def test_a_users_field_and_sweep_from_config_dir(user_dir):
     assert choices["field"] == "my_ridge" and cfg.scenario.name == "my_ridge"
     # The same field written inline on the command line over the shipped ridge.
     comp = ridge["field"]["components"][0]
-    inline = config.build(config.compose(["field=ridge", "field.components=[{" + ", ".join(
-        f"{k}: {v}" for k, v in comp.items()) + "}]"]))[0].field
+    inline = config.build(
+        config.compose(
+            [
+                "field=ridge",
+                "field.components=[{" + ", ".join(f"{k}: {v}" for k, v in comp.items()) + "}]",
+            ]
+        )
+    )[0].field
     for a, b in zip(config.build(cfg)[0].field, inline, strict=True):
         np.testing.assert_array_equal(a, b)
     assert "my_ridge" in config.group_choices("field", [d])
@@ -106,10 +132,22 @@ def test_a_users_field_and_sweep_from_config_dir(user_dir):
     assert "my_ridge" not in config.group_choices("field")  # the shipped ones are untouched
 
 
-MAINS = ["jaxnav.sweep", "jaxnav.tune", "jaxnav.merge", "jaxnav.bench", "analysis.figures",
-         "analysis.tables", "analysis.paper", "analysis.compare", "analysis.animate",
-         "jaxnav.calibrate", "analysis.calibration_docs", "jaxnav.sensitivity",
-         "analysis.sensitivity", "analysis.tuning_docs"]
+MAINS = [
+    "jaxnav.sweep",
+    "jaxnav.tune",
+    "jaxnav.merge",
+    "jaxnav.bench",
+    "analysis.figures",
+    "analysis.tables",
+    "analysis.paper",
+    "analysis.compare",
+    "analysis.animate",
+    "jaxnav.calibrate",
+    "analysis.calibration_docs",
+    "jaxnav.sensitivity",
+    "analysis.sensitivity",
+    "analysis.tuning_docs",
+]
 
 
 def _main(module):
@@ -119,8 +157,7 @@ def _main(module):
 
 
 @pytest.mark.parametrize("module", MAINS)
-def test_every_entry_point_has_help_and_refuses_bad_arguments_in_one_line(module, capsys,
-                                                                          tmp_path):
+def test_every_entry_point_has_help_and_refuses_bad_arguments_in_one_line(module, capsys, tmp_path):
     try:
         _main(module)(["--help"])
     except SystemExit as end:
@@ -133,8 +170,9 @@ def test_every_entry_point_has_help_and_refuses_bad_arguments_in_one_line(module
     assert len(err.splitlines()) == 1 and "--no-such-flag" in err, err
 
 
-@pytest.mark.parametrize("module", ["analysis.figures", "analysis.compare", "analysis.animate",
-                                    "jaxnav.merge"])
+@pytest.mark.parametrize(
+    "module", ["analysis.figures", "analysis.compare", "analysis.animate", "jaxnav.merge"]
+)
 def test_a_directory_without_a_sweep_is_refused_in_one_line(module, capsys, tmp_path):
     with pytest.raises(SystemExit) as end:
         _main(module)([str(tmp_path)])
@@ -179,8 +217,12 @@ def test_help_into_a_closed_pipe_ends_without_a_traceback(module):
     import subprocess
     import sys
 
-    proc = subprocess.Popen([sys.executable, "-m", module, "--help"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", module, "--help"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     proc.stdout.close()  # before the help is composed (about a second): every write fails
     err = proc.stderr.read()
     assert proc.wait(timeout=120) == 1 and "Traceback" not in err and "BrokenPipe" not in err, err

@@ -11,16 +11,32 @@ from jaxnav.model import field, navigation, network, sensing, supervisor
 def _nav(direction=1.0, s_off=-1.0, margin=0.0, **beyond):
     """The paper's laws, or with the ``beyond`` the paper fields (band, filter_tau_s, ...)."""
     zero = {k: jnp.float32(0.0) for k in navigation.NavParams._fields}
-    given = {**dict(v_x=0.1, v_y=0.1, omega_z=0.3, direction=direction, margin=margin,
-                    s_off=s_off, size_contrast=0.15, size_min_m=0.3, size_max_m=1.0), **beyond}
+    given = {
+        **dict(
+            v_x=0.1,
+            v_y=0.1,
+            omega_z=0.3,
+            direction=direction,
+            margin=margin,
+            s_off=s_off,
+            size_contrast=0.15,
+            size_min_m=0.3,
+            size_max_m=1.0,
+        ),
+        **beyond,
+    }
     return navigation.NavParams(**{**zero, **{k: jnp.float32(v) for k, v in given.items()}})
 
 
 def test_state_machine_eqs_6_7_with_margin_and_s_off():
     rng = np.random.default_rng(0)
     z = rng.normal(size=(2000, 5)).astype(np.float32)
-    for d, s_off, margin in [(1.0, -1.0, 0.0), (-1.0, -1.0, 0.0), (1.0, 0.0, 0.3),
-                             (-1.0, 0.0, 0.3)]:
+    for d, s_off, margin in [
+        (1.0, -1.0, 0.0),
+        (-1.0, -1.0, 0.0),
+        (1.0, 0.0, 0.3),
+        (-1.0, 0.0, 0.3),
+    ]:
         # The layers take a trial's axes first, any batch last (jaxnav.lanes).
         s = np.asarray(supervisor.next_state(jnp.asarray(z.T), d, margin, s_off))
         if d > 0:  # ridge: z1 > z2 and z1 > z3 (eq. 6), by the margin
@@ -46,6 +62,7 @@ def test_an_laws_eqs_3_5_written_out():
 def test_an_law_moves_a_straddling_cluster_down_a_ridge_and_onto_it():
     """Geometry check: on a ridge along x whose height falls with x, a cluster offset to -y
     moves +x (descends) and +y (towards the crest), and turns towards the crest's heading."""
+
     def ridge(xy):
         return (1.0 - 0.2 * xy[..., 0]) / (1.0 + (xy[..., 1] - 0.1 * xy[..., 0]) ** 2)
 
@@ -58,9 +75,17 @@ def test_an_law_moves_a_straddling_cluster_down_a_ridge_and_onto_it():
 
 def test_sensor_noise_and_banding_have_their_configured_std():
     fp = field.paper_field(4)
-    base = dict(sensor_sigma=0.0, banding_sigma=0.0, banding_wavelength_min_m=0.02,
-                banding_wavelength_max_m=0.2, quantize=0.0, tracking_sigma=np.zeros(3),
-                dropout_prob=0.0, latency_s=0.0, latency_jitter_s=0.0)
+    base = dict(
+        sensor_sigma=0.0,
+        banding_sigma=0.0,
+        banding_wavelength_min_m=0.02,
+        banding_wavelength_max_m=0.2,
+        quantize=0.0,
+        tracking_sigma=np.zeros(3),
+        dropout_prob=0.0,
+        latency_s=0.0,
+        latency_jitter_s=0.0,
+    )
     xy = jnp.asarray(np.random.default_rng(2).uniform(-1, 1, (20000, 2)), jnp.float32)
     z = field.value(fp, xy)
     key = jax.random.key(0)
@@ -68,18 +93,22 @@ def test_sensor_noise_and_banding_have_their_configured_std():
     band0 = sensing.draw_banding(sensing.NoiseParams(**base), key, 8)
     clean = sensing.read(fp, sensing.NoiseParams(**base), band0, z, xy, eps)
     np.testing.assert_allclose(np.asarray(clean), np.asarray(z), atol=1e-5)
-    noisy = sensing.read(fp, sensing.NoiseParams(**{**base, "sensor_sigma": 0.01}), band0, z,
-                         xy, eps)
+    noisy = sensing.read(
+        fp, sensing.NoiseParams(**{**base, "sensor_sigma": 0.01}), band0, z, xy, eps
+    )
     assert abs(float(jnp.std(noisy - z)) - 0.01) < 0.001
     nb = sensing.NoiseParams(**{**base, "banding_sigma": 0.05})
-    stds = [float(jnp.std(sensing.read(fp, nb, sensing.draw_banding(nb, k, 8), z, xy, eps) - z))
-            for k in jax.random.split(key, 20)]
+    stds = [
+        float(jnp.std(sensing.read(fp, nb, sensing.draw_banding(nb, k, 8), z, xy, eps) - z))
+        for k in jax.random.split(key, 20)
+    ]
     assert abs(np.mean(stds) - 0.05) < 0.01
 
 
 def test_tracking_noise_per_axis():
-    nz = sensing.NoiseParams(0.0, 0.0, 0.02, 0.2, 0.0, jnp.array([0.007, 0.003, 0.002]), 0.0,
-                             0.0, 0.0)
+    nz = sensing.NoiseParams(
+        0.0, 0.0, 0.02, 0.2, 0.0, jnp.array([0.007, 0.003, 0.002]), 0.0, 0.0, 0.0
+    )
     pose = jnp.zeros((20000, 5, 3))
     err = np.asarray(sensing.track(nz, pose, jax.random.normal(jax.random.key(0), pose.shape)))
     np.testing.assert_allclose(err.reshape(-1, 3).std(0), [0.007, 0.003, 0.002], rtol=0.03)
@@ -87,8 +116,10 @@ def test_tracking_noise_per_axis():
 
 def _run_link(dropout, latency, jitter, n_steps=200):
     nz = config.paper_params(1, "none")[0].noise._replace(
-        dropout_prob=np.float32(dropout), latency_s=np.float32(latency),
-        latency_jitter_s=np.float32(jitter))
+        dropout_prob=np.float32(dropout),
+        latency_s=np.float32(latency),
+        latency_jitter_s=np.float32(jitter),
+    )
     cmds = jnp.arange(1, n_steps + 1, dtype=jnp.float32)[:, None, None] * jnp.ones((1, 5, 3))
 
     def body(link, t):

@@ -19,8 +19,9 @@ from jaxnav.model import field, navigation, rollout, scenario
 def mission():
     params, static = config.build(config.compose(["field=two_bumps_mission", "noise=none"]))
     n = 16
-    res, final, rec = batch.simulate(batch.broadcast(params, n), batch.trial_keys(0, range(n)),
-                                     static, record=True)
+    res, final, rec = batch.simulate(
+        batch.broadcast(params, n), batch.trial_keys(0, range(n)), static, record=True
+    )
     return params, {k: np.asarray(v) for k, v in res.items()}, final, rec
 
 
@@ -45,8 +46,9 @@ def test_legs_chain_their_goals_from_the_critical_points():
     plain, _ = config.build(config.compose(["scenario=exp4"]))
     assert plain.scenario.later_legs.primitive.shape == (0,)
     assert scenario.all_legs(plain.nav, plain.scenario).primitive.shape == (1,)
-    np.testing.assert_array_equal(scenario.all_legs(plain.nav, plain.scenario).goal_xy_m[0],
-                                  plain.scenario.goal_xy_m)
+    np.testing.assert_array_equal(
+        scenario.all_legs(plain.nav, plain.scenario).goal_xy_m[0], plain.scenario.goal_xy_m
+    )
 
 
 def test_mission_hands_over_at_the_first_goal_and_succeeds_at_the_last(mission):
@@ -67,23 +69,36 @@ def test_mission_hands_over_at_the_first_goal_and_succeeds_at_the_last(mission):
 
 
 def test_a_mission_cut_short_fails_in_its_first_leg():
-    params, static = config.build(config.compose(["field=two_bumps_mission", "noise=none",
-                                                  "duration_s=8"]))
+    params, static = config.build(
+        config.compose(["field=two_bumps_mission", "noise=none", "duration_s=8"])
+    )
     res, _, _ = batch.simulate(batch.broadcast(params, 4), batch.trial_keys(0, range(4)), static)
     assert not np.asarray(res["success"]).any() and not np.asarray(res["legs_done"]).any()
     assert np.all(np.isnan(np.asarray(res["t_leg2_s"])))
 
 
-@pytest.mark.parametrize("override, message", [
-    ("scenario.then=[{primitive: feature}]", r"scenario.then\[0\]=.*not a leg"),
-    ("scenario.then=[{primitive: spiral, goal: saddle}]", r"scenario.then\[0\].primitive=spiral"),
-    ("scenario.then=[{primitive: feature, goal: extremum}]",
-     r"scenario.then\[0\].goal=extremum: not a goal of scenario.then\[0\].primitive=feature"),
-    ("scenario.then=[{primitive: feature, goal: saddle, travel: 2}]",
-     r"scenario.then\[0\].travel=2: not allowed"),
-    ("scenario.then=[{primitive: contour, goal: none},{primitive: feature, goal: saddle}]",
-     r"scenario.then\[0\].goal=none: a leg without a goal never ends"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("scenario.then=[{primitive: feature}]", r"scenario.then\[0\]=.*not a leg"),
+        (
+            "scenario.then=[{primitive: spiral, goal: saddle}]",
+            r"scenario.then\[0\].primitive=spiral",
+        ),
+        (
+            "scenario.then=[{primitive: feature, goal: extremum}]",
+            r"scenario.then\[0\].goal=extremum: not a goal of scenario.then\[0\].primitive=feature",
+        ),
+        (
+            "scenario.then=[{primitive: feature, goal: saddle, travel: 2}]",
+            r"scenario.then\[0\].travel=2: not allowed",
+        ),
+        (
+            "scenario.then=[{primitive: contour, goal: none},{primitive: feature, goal: saddle}]",
+            r"scenario.then\[0\].goal=none: a leg without a goal never ends",
+        ),
+    ],
+)
 def test_bad_legs_are_refused(override, message):
     with pytest.raises(ConfigError, match=message):
         config.compose(["field=two_bumps_mission", override])

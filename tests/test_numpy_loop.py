@@ -78,8 +78,9 @@ def _pose_err(a, b):
 def _bang_bang_args(z):
     """(..., 5) readings -> (..., 5) the quantities whose signs eqs. 3-7 take."""
     z1, z2, z3, z4, z5 = (z[..., i] for i in range(5))
-    return np.stack([z1 - z2, z1 - z3, (z2 - z4) + (z3 - z5), (z2 - z3) + (z4 - z5),
-                     (z4 - z5) - (z2 - z3)], -1)
+    return np.stack(
+        [z1 - z2, z1 - z3, (z2 - z4) + (z3 - z5), (z2 - z3) + (z4 - z5), (z4 - z5) - (z2 - z3)], -1
+    )
 
 
 def _one_step(engine_runs, b):
@@ -110,12 +111,13 @@ def test_one_step_matches_engine(engine_runs, n):
     assert err[ok].max() < POSE_TOL, (err.max(), int(np.argmax(err)))
     np.testing.assert_allclose(np.stack([o.z for o in out]), recs.z[b, :-1], atol=1e-5)
     np.testing.assert_array_equal(np.array([o.s for o in out])[ok], s_eng[ok])
-    np.testing.assert_allclose(np.stack([o.v_cluster for o in out])[ok],
-                               recs.v_cluster[b, :-1][ok], atol=1e-7)
-    np.testing.assert_allclose(np.stack([o.cmd for o in out])[ok], recs.cmd[b, :-1][ok],
-                               atol=1e-5)
-    np.testing.assert_allclose([o.tracking_err_m for o in out], recs.tracking_err_m[b, :-1],
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        np.stack([o.v_cluster for o in out])[ok], recs.v_cluster[b, :-1][ok], atol=1e-7
+    )
+    np.testing.assert_allclose(np.stack([o.cmd for o in out])[ok], recs.cmd[b, :-1][ok], atol=1e-5)
+    np.testing.assert_allclose(
+        [o.tracking_err_m for o in out], recs.tracking_err_m[b, :-1], atol=1e-5
+    )
     # Termination too: exp 4 reaches and holds its saddle within the window, and from then on
     # both leave the pose where it is.
     reached = states.metrics.goal_reached[b, 1:]
@@ -157,8 +159,9 @@ def test_short_trajectory_matches_engine(engine_runs, n):
     err = _pose_err(np.stack(poses)[: upto + 1], states.pose[b, : upto + 1])
     assert err[..., :2].max() < TRAJ_TOL and err[..., 2].max() < TRAJ_TOL, err.max(axis=(0, 1))
     # The run() helper returns the same trajectory (poses at the start of each step).
-    _, run_poses = nl.run(np_params[b], nl.state_from(_at(states, b, 0)), N_TRAJ,
-                          np.random.default_rng(2))
+    _, run_poses = nl.run(
+        np_params[b], nl.state_from(_at(states, b, 0)), N_TRAJ, np.random.default_rng(2)
+    )
     np.testing.assert_allclose(run_poses, np.stack(poses)[:N_TRAJ], atol=1e-12)
 
 
@@ -185,23 +188,43 @@ def test_jacobian_and_resolved_rate():
     engine's resolved-rate law (derivative of the closed-form inverse) at random formations."""
     rng = np.random.default_rng(0)
     k = 20
-    C = np.concatenate([rng.uniform(-2, 2, (k, 2)), rng.uniform(-np.pi, np.pi, (k, 1)),
-                        rng.uniform(0.3, 0.9, (k, 4)), rng.uniform(-0.5, 0.5, (k, 3)),
-                        rng.uniform(-1, 1, (k, 5))], axis=1)
+    C = np.concatenate(
+        [
+            rng.uniform(-2, 2, (k, 2)),
+            rng.uniform(-np.pi, np.pi, (k, 1)),
+            rng.uniform(0.3, 0.9, (k, 4)),
+            rng.uniform(-0.5, 0.5, (k, 3)),
+            rng.uniform(-1, 1, (k, 5)),
+        ],
+        axis=1,
+    )
     R = np.asarray(jax.jit(cluster.inverse)(jnp.asarray(C, jnp.float32)), np.float64)
     v = rng.uniform(-0.1, 0.1, (k, 3))
     gains = cluster.ClusterGains(jnp.float32(1.0), jnp.float32(2.0), jnp.float32(0.5))
-    R_dot_eng = np.asarray(jax.jit(jax.vmap(cluster.resolved_rate, in_axes=(0, 0, None, None)))(
-        cluster.forward(jnp.asarray(R, jnp.float32)), jnp.asarray(v, jnp.float32),
-        jnp.float32(0.6), gains))
+    R_dot_eng = np.asarray(
+        jax.jit(jax.vmap(cluster.resolved_rate, in_axes=(0, 0, None, None)))(
+            cluster.forward(jnp.asarray(R, jnp.float32)),
+            jnp.asarray(v, jnp.float32),
+            jnp.float32(0.6),
+            gains,
+        )
+    )
     p = nl.params_from(*config.paper_params(1, "none"))._replace(
-        cluster_size=0.6, gains=np.concatenate([np.zeros(3), np.full(4, 1.0), np.full(3, 2.0),
-                                                np.full(5, 0.5)]))
+        cluster_size=0.6,
+        gains=np.concatenate([np.zeros(3), np.full(4, 1.0), np.full(3, 2.0), np.full(5, 0.5)]),
+    )
     h = 1e-6
     for i in range(k):
-        fd = np.stack([nl.wrap(nl.forward(R[i] + h * e.reshape(5, 3))
-                               - nl.forward(R[i] - h * e.reshape(5, 3))) / (2 * h)
-                       for e in np.eye(15)], axis=1)
+        fd = np.stack(
+            [
+                nl.wrap(
+                    nl.forward(R[i] + h * e.reshape(5, 3)) - nl.forward(R[i] - h * e.reshape(5, 3))
+                )
+                / (2 * h)
+                for e in np.eye(15)
+            ],
+            axis=1,
+        )
         np.testing.assert_allclose(nl.jacobian(R[i]), fd, atol=1e-6)
         np.testing.assert_allclose(nl.resolved_rate(p, R[i], v[i]), R_dot_eng[i], atol=2e-5)
 

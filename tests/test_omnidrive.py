@@ -47,8 +47,7 @@ def test_kinematics_against_the_wheel_matrix(geom):
     np.testing.assert_allclose(back, v, rtol=1e-5, atol=1e-5)
     ws = rng.normal(size=(200, 5, 3)) * 10.0
     fk = np.asarray(omnidrive.forward_kinematics(p, jnp.asarray(ws, jnp.float32)), np.float64)
-    np.testing.assert_allclose(fk, np.linalg.solve(M, ws[..., None])[..., 0], rtol=1e-5,
-                               atol=1e-5)
+    np.testing.assert_allclose(fk, np.linalg.solve(M, ws[..., None])[..., 0], rtol=1e-5, atol=1e-5)
 
 
 def _run(p, cmd, n_servo, static, pose0=None):
@@ -71,10 +70,12 @@ def _run(p, cmd, n_servo, static, pose0=None):
 
 def test_drive_settles_to_the_commanded_velocity():
     p, static = default_robot()
-    cmd = np.array([[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.07, -0.05, 0.0], [0.1, 0.0, 0.5],
-                    [0.0, 0.0, 1.0]])
-    pose0 = np.array([[0.0, 0.0, 0.3], [1.0, 0.0, -2.0], [0.0, 1.0, 3.0], [-1.0, 0.0, 0.0],
-                      [0.0, -1.0, 1.0]])
+    cmd = np.array(
+        [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.07, -0.05, 0.0], [0.1, 0.0, 0.5], [0.0, 0.0, 1.0]]
+    )
+    pose0 = np.array(
+        [[0.0, 0.0, 0.3], [1.0, 0.0, -2.0], [0.0, 1.0, 3.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 1.0]]
+    )
     poses, _, dt = _run(p, cmd, 40, static, pose0)
     late = slice(30, 40)  # after 3 s
     # Body-frame velocity over each servo step in the last second (heading at mid-step).
@@ -82,8 +83,10 @@ def test_drive_settles_to_the_commanded_velocity():
     dth = np.angle(np.exp(1j * (poses[late][:, :, 2] - poses[29:39][:, :, 2])))
     th_mid = poses[29:39][:, :, 2] + 0.5 * dth
     c, s = np.cos(th_mid), np.sin(th_mid)
-    vb = np.stack([c * dpos[..., 0] + s * dpos[..., 1], -s * dpos[..., 0] + c * dpos[..., 1]],
-                  -1) / dt
+    vb = (
+        np.stack([c * dpos[..., 0] + s * dpos[..., 1], -s * dpos[..., 0] + c * dpos[..., 1]], -1)
+        / dt
+    )
     v_mean = vb.mean(0)
     speed = np.linalg.norm(cmd[:, :2], axis=1)
     err = np.linalg.norm(v_mean - cmd[:, :2], axis=1)
@@ -94,19 +97,25 @@ def test_drive_settles_to_the_commanded_velocity():
     np.testing.assert_allclose(poses[-1, straight, 2], pose0[straight, 2], atol=0.02)
     world = poses[39, straight, :2] - poses[29, straight, :2]
     th = pose0[straight, 2]
-    want = np.stack([np.cos(th) * cmd[straight, 0] - np.sin(th) * cmd[straight, 1],
-                     np.sin(th) * cmd[straight, 0] + np.cos(th) * cmd[straight, 1]], -1)
-    assert np.all(np.linalg.norm(world / (10 * dt) - want, axis=1)
-                  <= 0.03 * speed[straight] + 1e-3)
+    want = np.stack(
+        [
+            np.cos(th) * cmd[straight, 0] - np.sin(th) * cmd[straight, 1],
+            np.sin(th) * cmd[straight, 0] + np.cos(th) * cmd[straight, 1],
+        ],
+        -1,
+    )
+    assert np.all(np.linalg.norm(world / (10 * dt) - want, axis=1) <= 0.03 * speed[straight] + 1e-3)
 
 
 def test_wheel_speeds_saturate_at_the_motor_limit():
     p, static = default_robot()
     w_max = float(p.wheel_speed_max_rad_s)
-    cmd = np.array([[1.0, 0.0, 0.0], [0.0, -1.2, 0.0], [0.5, 0.5, 4.0], [0.0, 0.0, -8.0],
-                    [0.05, 0.0, 0.0]])
-    demand = cmd @ wheel_matrix(float(p.wheel_radius_m), float(p.base_radius_m),
-                                float(p.alpha0_rad)).T
+    cmd = np.array(
+        [[1.0, 0.0, 0.0], [0.0, -1.2, 0.0], [0.5, 0.5, 4.0], [0.0, 0.0, -8.0], [0.05, 0.0, 0.0]]
+    )
+    demand = (
+        cmd @ wheel_matrix(float(p.wheel_radius_m), float(p.base_radius_m), float(p.alpha0_rad)).T
+    )
     assert np.abs(demand[:4]).max(axis=1).min() > 1.5 * w_max  # beyond the motors
     _, speeds, _ = _run(p, cmd, 20, static)
     assert np.all(np.abs(speeds) <= w_max * (1 + 1e-6)), np.abs(speeds).max()

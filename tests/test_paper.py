@@ -15,8 +15,10 @@ from analysis import paper, tables
 PAPER_TEXT = Path(__file__).resolve().parents[2] / "shared/paper/mcdonald-kitts-neumann-2019.txt"
 EXPS = ["exp1", "exp2", "exp3", "exp4"]
 FORMATION = ["beta3", "beta4", "beta5", "d2", "d3", "d4", "d5"]
-METRIC = {"tracking RMS": ("tracking_rms_m", 1e3),
-          **{q: (f"rms_{q}_{'rad' if q[0] == 'b' else 'm'}", 1.0) for q in FORMATION}}
+METRIC = {
+    "tracking RMS": ("tracking_rms_m", 1e3),
+    **{q: (f"rms_{q}_{'rad' if q[0] == 'b' else 'm'}", 1.0) for q in FORMATION},
+}
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +27,9 @@ def run(tmp_path_factory):
     from jaxnav.sweep import run_sweep
 
     out = tmp_path_factory.mktemp("paper_run")
-    results, summary = run_sweep(["sweep=paper", "trials=4", "duration_s=3", "record=0"],
-                                 out_dir=out)
+    results, summary = run_sweep(
+        ["sweep=paper", "trials=4", "duration_s=3", "record=0"], out_dir=out
+    )
     return out, results, summary
 
 
@@ -60,7 +63,7 @@ def test_every_paper_value_is_in_the_paper_text():
     def block(n):
         start = text.index(f"TABLE {n}.")
         ends = [text.find("\n\n\n", start), text.find("TABLE", start + 1), len(text)]
-        return text[start:min(e for e in ends if e >= 0)]
+        return text[start : min(e for e in ends if e >= 0)]
 
     for exp, ref in paper.paper_values().items():
         trials = [float(v) for v in re.findall(r"Trial \d\t([\d.]+)", block(ref["tracking_table"]))]
@@ -75,7 +78,8 @@ def test_a_row_per_experiment_and_quantity(run):
     table = paper.comparison(results)
     assert len(table) == 4 * 8
     assert list(zip(table.experiment, table.quantity, strict=True)) == [
-        (e, q) for e in EXPS for q in ["tracking RMS", *FORMATION]]
+        (e, q) for e in EXPS for q in ["tracking RMS", *FORMATION]
+    ]
     for label in ("noise=none", "noise=paper"):
         for stat in ("n", "median", "q25", "q75", "percentile"):
             assert f"{label} {stat}" in table
@@ -88,8 +92,12 @@ def test_distributions_agree_with_numpy(run):
     for _, row in table.iterrows():
         column, scale = METRIC[row.quantity]
         for noise in ("none", "paper"):
-            sel = results[(results.scenario == row.experiment) & (results.noise == noise)
-                          & ~results.diverged & ~results.out_of_bounds]
+            sel = results[
+                (results.scenario == row.experiment)
+                & (results.noise == noise)
+                & ~results.diverged
+                & ~results.out_of_bounds
+            ]
             v = (sel[column] * scale).dropna().to_numpy()
             label = f"noise={noise}"
             assert row[f"{label} n"] == len(v)
@@ -114,8 +122,9 @@ def test_diverged_and_out_of_bounds_trials_are_excluded_and_counted(run):
     assert row["noise=none n"] == len(keep)
     assert row["noise=none median"] == pytest.approx(np.median(keep.rms_d2_m))
     excl = paper.exclusions(r).set_index(["experiment", "condition"])
-    assert excl.loc[("exp1", "noise=none"), ["n_trials", "n_diverged", "n_out_of_bounds",
-                                             "n_excluded"]].tolist() == [4, 2, 2, 3]
+    assert excl.loc[
+        ("exp1", "noise=none"), ["n_trials", "n_diverged", "n_out_of_bounds", "n_excluded"]
+    ].tolist() == [4, 2, 2, 3]
     assert excl.n_excluded.sum() == 3
     assert "3 of 32 simulated trials excluded as diverged or out of bounds" in paper.markdown(r)
     assert "3 of 32 simulated trials excluded" in paper.latex(r)
@@ -132,7 +141,7 @@ def test_writes_markdown_and_booktabs_latex(run):
         assert rule in tex
     assert tex.index(r"\toprule") < tex.index(r"\midrule") < tex.index(r"\bottomrule")
     assert r"\multicolumn{2}{c}{noise=none}" in tex and r"\multicolumn{2}{c}{noise=paper}" in tex
-    body = tex[tex.index(r"\midrule"):tex.index(r"\bottomrule")]
+    body = tex[tex.index(r"\midrule") : tex.index(r"\bottomrule")]
     rows = [ln for ln in body.splitlines() if ln.endswith(r"\\")]
     assert len(rows) == 32 and all(ln.count(" & ") == 7 for ln in rows)
     assert r"89.7 (82.1--108.5)" in tex and r"$\beta_3$ (rad)" in tex
@@ -158,7 +167,7 @@ def test_without_run_dir_runs_the_paper_sweep(run, monkeypatch, tmp_path):
     monkeypatch.setenv("XLA_FLAGS", os.environ.get("XLA_FLAGS", ""))  # restored afterwards
     monkeypatch.chdir(tmp_path)
     paper.main(["--trials", "7"])
-    (overrides, out_dir), = calls
+    ((overrides, out_dir),) = calls
     assert overrides == ["sweep=paper", "trials=7"]
     assert out_dir.parts[:2] == ("outputs", "paper")
     assert (tmp_path / out_dir / "paper_comparison.md").exists()
@@ -169,13 +178,22 @@ def test_without_run_dir_runs_the_paper_sweep(run, monkeypatch, tmp_path):
 
 def test_tables_renders_the_run_summary(run, tmp_path):
     out, _, _ = run
-    tables.main([str(out / "summary.csv"), "--columns", "scenario,noise,success_rate,"
-                 "tracking_rms_mean_m", "--out", str(tmp_path / "t.tex")])
+    tables.main(
+        [
+            str(out / "summary.csv"),
+            "--columns",
+            "scenario,noise,success_rate,tracking_rms_mean_m",
+            "--out",
+            str(tmp_path / "t.tex"),
+        ]
+    )
     tex = (tmp_path / "t.tex").read_text()
     summary = pd.read_csv(out / "summary.csv")
     assert r"tracking\_rms\_mean\_m" in tex
-    first = f"{summary.tracking_rms_mean_m[0]:.4g} [{summary.tracking_rms_mean_lo_m[0]:.4g}, " \
-            f"{summary.tracking_rms_mean_hi_m[0]:.4g}]"
+    first = (
+        f"{summary.tracking_rms_mean_m[0]:.4g} [{summary.tracking_rms_mean_lo_m[0]:.4g}, "
+        f"{summary.tracking_rms_mean_hi_m[0]:.4g}]"
+    )
     assert first in tex
 
 
@@ -184,7 +202,14 @@ def test_latex_compiles(run, tmp_path):
     _, results, _ = run
     (tmp_path / "doc.tex").write_text(
         "\\documentclass[twocolumn]{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
-        + paper.latex(results, "some_dir") + "\\end{document}\n")
-    done = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "doc.tex"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        + paper.latex(results, "some_dir")
+        + "\\end{document}\n"
+    )
+    done = subprocess.run(
+        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", "doc.tex"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stdout[-2000:]

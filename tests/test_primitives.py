@@ -41,8 +41,13 @@ def place(C):
     for c in np.asarray(C, np.float64):
         xc, yc, tc, p, q, beta = c[:6]
         a2, a3 = np.pi - beta / 2, np.pi + beta / 2  # robots 2 and 3 back-left, back-right
-        local = np.array([[0.0, 0.0], p * np.array([np.cos(a2), np.sin(a2)]),
-                          q * np.array([np.cos(a3), np.sin(a3)])])
+        local = np.array(
+            [
+                [0.0, 0.0],
+                p * np.array([np.cos(a2), np.sin(a2)]),
+                q * np.array([np.cos(a3), np.sin(a3)]),
+            ]
+        )
         local -= local.mean(0)
         turn = tc - np.arctan2(local[0, 1], local[0, 0])
         rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
@@ -52,9 +57,16 @@ def place(C):
 
 
 def random_C(rng, k):
-    return np.concatenate([rng.uniform(-2, 2, (k, 2)), rng.uniform(-np.pi, np.pi, (k, 1)),
-                           rng.uniform(0.3, 1.0, (k, 2)), rng.uniform(0.4, 2.4, (k, 1)),
-                           rng.uniform(-np.pi, np.pi, (k, 3))], -1)
+    return np.concatenate(
+        [
+            rng.uniform(-2, 2, (k, 2)),
+            rng.uniform(-np.pi, np.pi, (k, 1)),
+            rng.uniform(0.3, 1.0, (k, 2)),
+            rng.uniform(0.4, 2.4, (k, 1)),
+            rng.uniform(-np.pi, np.pi, (k, 3)),
+        ],
+        -1,
+    )
 
 
 def assert_C_close(C, C_ref, atol=2e-5):
@@ -94,8 +106,9 @@ def test_triad_jacobian_times_inverse_jacobian_is_identity():
     R = place(C)
     jac = jax.vmap(jax.jacfwd(lambda r: T.forward(r.reshape(3, 3))))
     J = np.asarray(jac(f32(R.reshape(-1, 9))), np.float64)
-    Jinv = np.asarray(jax.vmap(lambda c: jax.jacfwd(T.inverse)(c).reshape(9, 9))(f32(C)),
-                      np.float64)
+    Jinv = np.asarray(
+        jax.vmap(lambda c: jax.jacfwd(T.inverse)(c).reshape(9, 9))(f32(C)), np.float64
+    )
     eye = np.broadcast_to(np.eye(9), J.shape)
     np.testing.assert_allclose(J @ Jinv, eye, atol=2e-4)
     # J is the derivative of the reference (central differences).
@@ -103,14 +116,22 @@ def test_triad_jacobian_times_inverse_jacobian_is_identity():
     for j in range(9):
         e = np.zeros(9)
         e[j] = h
-        cols.append(ang_diff(np_forward((R.reshape(-1, 9) + e).reshape(-1, 3, 3)),
-                             np_forward((R.reshape(-1, 9) - e).reshape(-1, 3, 3))) / (2 * h))
+        cols.append(
+            ang_diff(
+                np_forward((R.reshape(-1, 9) + e).reshape(-1, 3, 3)),
+                np_forward((R.reshape(-1, 9) - e).reshape(-1, 3, 3)),
+            )
+            / (2 * h)
+        )
     np.testing.assert_allclose(J, np.stack(cols, -1), atol=2e-4)
 
 
 GAINS = cluster.ClusterGains(np.float32(0.7), np.float32(1.3), np.float32(0.9))
-_rr = jax.jit(jax.vmap(lambda R, v, s: cluster.resolved_rate(T.forward(R), v, s, GAINS, T),
-                      in_axes=(0, 0, None)))
+_rr = jax.jit(
+    jax.vmap(
+        lambda R, v, s: cluster.resolved_rate(T.forward(R), v, s, GAINS, T), in_axes=(0, 0, None)
+    )
+)
 
 
 def perfect(rng, k, size):
@@ -128,11 +149,11 @@ def test_triad_resolved_rate_rest_translation_and_turn():
     np.testing.assert_allclose(np.asarray(at_rest), 0.0, atol=2e-5)
     tc = C[:, 2]
     v = np.tile([0.1, -0.05, 0.0], (k, 1))
-    want = np.stack([np.cos(tc) * 0.1 + np.sin(tc) * 0.05,
-                     np.sin(tc) * 0.1 - np.cos(tc) * 0.05], -1)
+    want = np.stack(
+        [np.cos(tc) * 0.1 + np.sin(tc) * 0.05, np.sin(tc) * 0.1 - np.cos(tc) * 0.05], -1
+    )
     R_dot = np.asarray(_rr(f32(R), f32(v), np.float32(size)), np.float64)
-    np.testing.assert_allclose(R_dot[..., :2], np.broadcast_to(want[:, None], (k, 3, 2)),
-                               atol=2e-5)
+    np.testing.assert_allclose(R_dot[..., :2], np.broadcast_to(want[:, None], (k, 3, 2)), atol=2e-5)
     # A pure turn rotates every robot about the centroid (the triangle's position).
     w = 0.3
     R_dot = np.asarray(_rr(f32(R), f32(np.tile([0.0, 0.0, w], (k, 1))), np.float32(size)))
@@ -142,8 +163,9 @@ def test_triad_resolved_rate_rest_translation_and_turn():
     np.testing.assert_allclose(R_dot[..., 2], w, atol=2e-5)
 
 
-@pytest.mark.parametrize("entry, err, gain", [(3, 0.1, 0.7), (4, -0.12, 0.7), (5, 0.2, 1.3),
-                                              (7, -0.4, 0.9)])
+@pytest.mark.parametrize(
+    "entry, err, gain", [(3, 0.1, 0.7), (4, -0.12, 0.7), (5, 0.2, 1.3), (7, -0.4, 0.9)]
+)
 def test_triad_single_shape_error_is_corrected_in_that_entry_only(entry, err, gain):
     rng = np.random.default_rng(3 + entry)
     k, size = 30, 0.6
@@ -168,14 +190,15 @@ def test_plane_gradient_is_least_squares(n):
     xy = rng.uniform(-1, 1, (200, n, 2))
     a, b, c = rng.normal(size=(3, 200))
     z_lin = a[:, None] * xy[..., 0] + b[:, None] * xy[..., 1] + c[:, None]
-    g, z_mean = lanes.from_lanes(navigation.plane_gradient(*lanes.to_lanes((f32(xy),
-                                                                             f32(z_lin)))))
+    g, z_mean = lanes.from_lanes(navigation.plane_gradient(*lanes.to_lanes((f32(xy), f32(z_lin)))))
     np.testing.assert_allclose(np.asarray(g), np.stack([a, b], -1), rtol=1e-3, atol=1e-3)
     np.testing.assert_allclose(np.asarray(z_mean), z_lin.mean(-1), atol=1e-5)
     z = z_lin + rng.normal(size=z_lin.shape)
     g, _ = lanes.from_lanes(navigation.plane_gradient(*lanes.to_lanes((f32(xy), f32(z)))))
-    want = [np.linalg.lstsq(np.c_[x, np.ones(n)], zz, rcond=None)[0][:2]
-            for x, zz in zip(xy, z, strict=True)]
+    want = [
+        np.linalg.lstsq(np.c_[x, np.ones(n)], zz, rcond=None)[0][:2]
+        for x, zz in zip(xy, z, strict=True)
+    ]
     np.testing.assert_allclose(np.asarray(g), want, rtol=1e-3, atol=1e-3)
 
 
@@ -187,8 +210,11 @@ def _nav(**given):
 def _plane_command(nav, xy, z, theta, size):
     """:func:`navigation.plane_command` of a batch given batch first, (batch, 3)."""
     xy, z, theta = lanes.to_lanes((f32(xy), f32(z), f32(theta)))
-    return np.asarray(lanes.from_lanes(navigation.plane_command(
-        nav, *navigation.plane_gradient(xy, z), theta, f32(size))))
+    return np.asarray(
+        lanes.from_lanes(
+            navigation.plane_command(nav, *navigation.plane_gradient(xy, z), theta, f32(size))
+        )
+    )
 
 
 def _world(cmd, theta_c):
@@ -235,8 +261,9 @@ def test_contour_law_follows_the_level_and_corrects_across_it():
     # Below the level it also climbs towards it at v_y; direction -1 reverses the travel.
     low = nav._replace(level=jnp.float32(z_mean.max() + 1), direction=jnp.float32(-1.0))
     below = _plane_command(low, xy, z, theta, 0.5)
-    np.testing.assert_allclose(_world(below, theta), np.broadcast_to([0.1, 0.05], (50, 2)),
-                               atol=1e-4)
+    np.testing.assert_allclose(
+        _world(below, theta), np.broadcast_to([0.1, 0.05], (50, 2)), atol=1e-4
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -249,20 +276,25 @@ def trials():
     n = 32
     # (15 s of the contour: under half a loop, so its angle round the hill is unambiguous)
     extra = {"hill_top": [], "pit_bottom": [], "hill_contour": ["duration_s=15"]}
-    built = {name: config.build(config.compose([f"field={name}", "noise=none", *more]))
-             for name, more in extra.items()}
+    built = {
+        name: config.build(config.compose([f"field={name}", "noise=none", *more]))
+        for name, more in extra.items()
+    }
     static = built["hill_top"][1]  # the longest; the contour's trials stop at its duration
     assert static.formation == "triad" and all(s.formation == "triad" for _, s in built.values())
     params = batch.stack([p for p, _ in built.values() for _ in range(n)])
     keys = batch.trial_keys(0, np.tile(np.arange(n), len(built)))
     res, _, _ = batch.simulate(jax.tree.map(jnp.asarray, params), keys, static)
-    out = {name: {k: np.asarray(v)[i * n:(i + 1) * n] for k, v in res.items()}
-           for i, name in enumerate(built)}
+    out = {
+        name: {k: np.asarray(v)[i * n : (i + 1) * n] for k, v in res.items()}
+        for i, name in enumerate(built)
+    }
     return out, {name: p for name, (p, _) in built.items()}
 
 
-@pytest.mark.parametrize("case, kind, where", [("hill_top", "max", (-0.9, 0.45)),
-                                               ("pit_bottom", "min", (0.9, -0.45))])
+@pytest.mark.parametrize(
+    "case, kind, where", [("hill_top", "max", (-0.9, 0.45)), ("pit_bottom", "min", (0.9, -0.45))]
+)
 def test_extremum_finding_reaches_the_critical_point(trials, case, kind, where):
     res, params = trials
     r = res[case]
@@ -322,8 +354,11 @@ def test_exp4_extremum_goal_is_its_maximum():
 def test_triad_config_errors():
     with pytest.raises(ConfigError, match=r"scenario.formation=triad: .*five-robot"):
         config.compose(["scenario.formation=triad"])
-    with pytest.raises(ConfigError, match=r"scenario.goal=saddle: not a goal of "
-                                          r"scenario.primitive=extremum; .* extremum"):
+    with pytest.raises(
+        ConfigError,
+        match=r"scenario.goal=saddle: not a goal of "
+        r"scenario.primitive=extremum; .* extremum",
+    ):
         config.compose(["field=hill_top", "scenario.goal=saddle"])
     with pytest.raises(ConfigError, match=r"scenario.primitive=spiral"):
         config.compose(["scenario.primitive=spiral"])

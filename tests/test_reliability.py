@@ -37,11 +37,12 @@ BAD = [
     (["noise.tracking_sigma_x_m=-1"], ["noise.tracking_sigma_x_m=-1", ">= 0"]),
     (["noise.dropout_prob=1.5"], ["noise.dropout_prob=1.5", "in [0, 1]"]),
     (["noise.dropout_prob=-0.1"], ["noise.dropout_prob=-0.1", "in [0, 1]"]),
-    (["duration_s=0.5", "sim.max_latency_s=2", "noise.latency_s=0.8"],
-     ["noise.latency_s=0.8", "longer than the trial", "duration_s=0.5"]),
+    (
+        ["duration_s=0.5", "sim.max_latency_s=2", "noise.latency_s=0.8"],
+        ["noise.latency_s=0.8", "longer than the trial", "duration_s=0.5"],
+    ),
     (["noise.latency_s=1.5"], ["noise.latency_s=1.5", "sim.max_latency_s=1"]),
-    (["cluster_size=0.15"], ["cluster_size=0.15", "overlap", "robot.body_radius_m=0.1",
-                             ">= 0.2"]),
+    (["cluster_size=0.15"], ["cluster_size=0.15", "overlap", "robot.body_radius_m=0.1", ">= 0.2"]),
     (["scenario=exp9"], ["scenario=exp9", "no such scenario", "exp1, exp2, exp3, exp4"]),
     (["noise=loud"], ["noise=loud", "no such noise", "harsh, none, paper"]),
     (["sweep=nope"], ["sweep=nope", "no such sweep", "paper", "sensitivity", "network"]),
@@ -58,8 +59,10 @@ BAD = [
     (["shards=0"], ["shards=0", ">= 1"]),
     (["shards=2", "shard=2"], ["shard=2", "shards=2", "in [0, 1]"]),
     (["shards=2,4"], ["shards=2,4", "takes one value"]),
-    (["shards=2", "hydra/launcher=nope"], ["hydra/launcher", "no such launcher", "joblib",
-                                           "submitit_local", "submitit_slurm"]),
+    (
+        ["shards=2", "hydra/launcher=nope"],
+        ["hydra/launcher", "no such launcher", "joblib", "submitit_local", "submitit_slurm"],
+    ),
     (["cluster_size=range(0,1,0)"], ["cluster_size=range(0,1,0)", "step != 0"]),
     (["cluster_size=interval(0,1)"], ["cluster_size=interval(0,1)", "a range needs a design"]),
     (["=0.5"], ["=0.5", "no key"]),
@@ -67,12 +70,24 @@ BAD = [
     (["scenario.then=3"], ["scenario.then='3'", "takes a list"]),
     (["scenario.then.x=1"], ["scenario.then.x=1", "takes a whole list"]),
     (["figures=maybe"], ["figures='maybe'", "takes true or false"]),
-    (["field.components=[{amp: 1}]"], ["field.components", "field=paper (kind paper)",
-                                       "field kind gaussians", "ridge", "field=NAME"]),
-    (["field=ridge", "field.preset=2"], ["field.preset", "field=ridge (kind gaussians)",
-                                         "field kind paper (field=paper)"]),
-    (["hydra.searchpath=[/no/such/dir]"], ["hydra.searchpath", "/no/such/dir",
-                                           "no such directory"]),
+    (
+        ["field.components=[{amp: 1}]"],
+        [
+            "field.components",
+            "field=paper (kind paper)",
+            "field kind gaussians",
+            "ridge",
+            "field=NAME",
+        ],
+    ),
+    (
+        ["field=ridge", "field.preset=2"],
+        ["field.preset", "field=ridge (kind gaussians)", "field kind paper (field=paper)"],
+    ),
+    (
+        ["hydra.searchpath=[/no/such/dir]"],
+        ["hydra.searchpath", "/no/such/dir", "no such directory"],
+    ),
 ]
 
 
@@ -89,17 +104,25 @@ def test_bad_input_is_refused_before_anything_runs(tmp_path, overrides, says):
 
 
 def test_the_command_line_says_it_in_one_line_and_exits_nonzero(tmp_path):
-    cmd = [sys.executable, "-m", "jaxnav.sweep", *TINY, "noise.dropout_prob=2",
-           f"hydra.run.dir={tmp_path / 'r'}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "jaxnav.sweep",
+        *TINY,
+        "noise.dropout_prob=2",
+        f"hydra.run.dir={tmp_path / 'r'}",
+    ]
     env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "jaxnav.sweep: error: noise.dropout_prob=2.0: not allowed; noise.dropout_prob must be "
-        "in [0, 1]"]
+        "in [0, 1]"
+    ]
     assert "Traceback" not in proc.stderr and not (tmp_path / "r").exists()
-    full = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
-                          env={**env, "HYDRA_FULL_ERROR": "1"})
+    full = subprocess.run(
+        cmd, capture_output=True, text=True, timeout=300, env={**env, "HYDRA_FULL_ERROR": "1"}
+    )
     assert full.returncode != 0 and "Traceback" in full.stderr  # asked for: shown
 
 
@@ -123,8 +146,9 @@ def _batch_from(params, static, states, keys):
     """Run trials with ``params`` from given states, recording every step."""
     p = jax.tree.map(jnp.asarray, batch.broadcast(params, len(keys)))
     noise_keys = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
-    final, rec = jax.jit(jax.vmap(lambda pp, s, k: rollout.rollout_from(pp, s, k, static, True))
-                         )(p, states, noise_keys)
+    final, rec = jax.jit(jax.vmap(lambda pp, s, k: rollout.rollout_from(pp, s, k, static, True)))(
+        p, states, noise_keys
+    )
     res = jax.vmap(rollout.results)(p, final)
     return {k: np.asarray(v) for k, v in res.items()}, jax.tree.map(np.asarray, rec)
 
@@ -190,15 +214,25 @@ def test_a_collapsed_formation_is_flagged(exp1):
 
 # Chunks of about a second each, so that the kill lands mid-sweep even when the compiled
 # program comes from the cache.
-RESUMABLE = ["duration_s=120", "trials=1024", "chunk_size=256", "record=0", "figures=false",
-             "cluster_size=0.5,0.6"]
+RESUMABLE = [
+    "duration_s=120",
+    "trials=1024",
+    "chunk_size=256",
+    "record=0",
+    "figures=false",
+    "cluster_size=0.5,0.6",
+]
 
 
 def _start(args, run_dir):
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    return subprocess.Popen([sys.executable, "-m", "jaxnav.sweep", *args,
-                             f"hydra.run.dir={run_dir}"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(
+        [sys.executable, "-m", "jaxnav.sweep", *args, f"hydra.run.dir={run_dir}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 def _wait_for_chunks(run_dir, n, proc, timeout=300):
@@ -230,15 +264,24 @@ def test_a_killed_sweep_resumes_to_the_same_rows(tmp_path, uninterrupted, how):
         assert proc.returncode == -signal.SIGKILL
     kept = sorted(p.name for p in (run / "chunks").glob("rows_*.parquet"))
     assert len(kept) >= 2 and not (run / "results.parquet").exists()  # part done
-    done = subprocess.run([sys.executable, "-m", "jaxnav.sweep", f"resume={run}"],
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-m", "jaxnav.sweep", f"resume={run}"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr
     assert f"rows already in {run / 'chunks'}" in (run / "sweep.log").read_text()
-    pd.testing.assert_frame_equal(pd.read_parquet(run / "results.parquet"),
-                                  pd.read_parquet(uninterrupted / "results.parquet"),
-                                  check_exact=True)
-    pd.testing.assert_frame_equal(pd.read_csv(run / "summary.csv"),
-                                  pd.read_csv(uninterrupted / "summary.csv"), check_exact=True)
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(run / "results.parquet"),
+        pd.read_parquet(uninterrupted / "results.parquet"),
+        check_exact=True,
+    )
+    pd.testing.assert_frame_equal(
+        pd.read_csv(run / "summary.csv"),
+        pd.read_csv(uninterrupted / "summary.csv"),
+        check_exact=True,
+    )
 
 
 def test_another_sweep_into_a_used_directory_is_refused(uninterrupted):
@@ -256,8 +299,9 @@ def test_another_sweep_into_a_used_directory_is_refused(uninterrupted):
 
 def test_same_seed_same_rows_other_seed_other_rows(tmp_path, uninterrupted):
     again, _ = sweep.run_sweep(RESUMABLE, out_dir=tmp_path / "again")
-    pd.testing.assert_frame_equal(again, pd.read_parquet(uninterrupted / "results.parquet"),
-                                  check_exact=True)
+    pd.testing.assert_frame_equal(
+        again, pd.read_parquet(uninterrupted / "results.parquet"), check_exact=True
+    )
     other, _ = sweep.run_sweep([*RESUMABLE, "seed=1"], out_dir=tmp_path / "seed1")
     assert (other.seed == 1).all()
     assert (other.final_x_m != again.final_x_m).mean() > 0.9
@@ -268,8 +312,12 @@ def test_every_run_records_its_config_versions_and_commit(uninterrupted):
     import jaxnav
 
     assert prov["jaxnav"] == jaxnav.__version__
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                            cwd=os.path.dirname(jaxnav.__file__)).stdout.strip()
+    commit = subprocess.run(
+        ["git", "rev-parse", "HEAD"],
+        capture_output=True,
+        text=True,
+        cwd=os.path.dirname(jaxnav.__file__),
+    ).stdout.strip()
     assert prov["git_commit"] == (commit or None)
     for lib in ("jax", "jaxlib", "numpy", "hydra-core"):
         assert prov["versions"][lib], lib

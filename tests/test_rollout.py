@@ -49,7 +49,8 @@ def test_start_poses_cover_the_papers_kinds(noise_free):
     for p in ps:
         pj = jax.tree.map(jnp.asarray, p)
         st = jax.vmap(lambda k, pj=pj: rollout.init(pj, k, rollout.Static()))(
-            batch.trial_keys(0, np.arange(500)))
+            batch.trial_keys(0, np.arange(500))
+        )
         pose = np.asarray(st.pose)
         z = np.asarray(field.value(pj.field, jnp.asarray(pose[..., :2])))
         d = float(p.nav.direction)
@@ -57,8 +58,9 @@ def test_start_poses_cover_the_papers_kinds(noise_free):
         assert 0.1 < on.mean() < 0.95
         tangent = np.asarray(field.centerline_tangent(pj.field, pj.scenario.start_v))
         heading = np.arctan2(pose[:, 0, 0] - pose[:, 1, 0], pose[:, 1, 1] - pose[:, 0, 1])
-        off = np.abs(np.angle(np.exp(1j * (heading - np.arctan2(*(tangent[::-1]
-                                                                   * p.scenario.travel_sign))))))
+        off = np.abs(
+            np.angle(np.exp(1j * (heading - np.arctan2(*(tangent[::-1] * p.scenario.travel_sign)))))
+        )
         assert (off < np.deg2rad(5)).any() and (off > np.deg2rad(40)).any()
 
 
@@ -84,13 +86,16 @@ def test_online_metrics_match_the_recorded_history(noise_free):
         err = rec.tracking_err_m[i][take]
         np.testing.assert_allclose(res["tracking_rms_m"][i], np.sqrt(np.mean(err**2)), rtol=1e-4)
         d_err = rec.C[i][active][:, 3:7] - float(params.cluster_size[i])
-        np.testing.assert_allclose(res["rms_d2_m"][i], np.sqrt(np.mean(d_err[:, 0] ** 2)),
-                                   rtol=1e-4)
-        np.testing.assert_allclose(res["rms_d5_m"][i], np.sqrt(np.mean(d_err[:, 3] ** 2)),
-                                   rtol=1e-4)
+        np.testing.assert_allclose(
+            res["rms_d2_m"][i], np.sqrt(np.mean(d_err[:, 0] ** 2)), rtol=1e-4
+        )
+        np.testing.assert_allclose(
+            res["rms_d5_m"][i], np.sqrt(np.mean(d_err[:, 3] ** 2)), rtol=1e-4
+        )
         beta = rec.C[i][active][:, 7:10]
-        np.testing.assert_allclose(res["rms_beta4_rad"][i], np.sqrt(np.mean(beta[:, 1] ** 2)),
-                                   rtol=1e-4)
+        np.testing.assert_allclose(
+            res["rms_beta4_rad"][i], np.sqrt(np.mean(beta[:, 1] ** 2)), rtol=1e-4
+        )
         s = rec.s[i][active]
         assert res["n_switches"][i] == np.count_nonzero(s[1:] != s[:-1])
         first_on = np.argmax(rec.s[i] == 1)
@@ -145,16 +150,19 @@ EFFECTS = {
 def test_each_random_effect_changes_what_it_should_and_nothing_else(override, short_static):
     changes, keeps = EFFECTS[override]
     (_, ra), (_, rb) = _two_noise_draws(
-        config.paper_params(4, "none", ["duration_s=3", override])[0], short_static,
-        jax.random.key(5))
+        config.paper_params(4, "none", ["duration_s=3", override])[0],
+        short_static,
+        jax.random.key(5),
+    )
     (_, r0), _ = _first_step([], short_static)
     steps = slice(0, 10)
     for name in changes:  # differs between noise draws (it is random) ...
         a, b = np.asarray(getattr(ra, name))[steps], np.asarray(getattr(rb, name))[steps]
         assert not np.array_equal(a, b), name
     for name in keeps:  # ... while at step 0 the rest equals the effect-free trial
-        np.testing.assert_array_equal(np.asarray(getattr(ra, name))[0],
-                                      np.asarray(getattr(r0, name))[0], err_msg=name)
+        np.testing.assert_array_equal(
+            np.asarray(getattr(ra, name))[0], np.asarray(getattr(r0, name))[0], err_msg=name
+        )
 
 
 def test_banding_is_fixed_in_space_within_a_trial_and_differs_between_trials(short_static):
@@ -185,9 +193,11 @@ def test_quantization_puts_readings_on_the_grey_grid(short_static):
     res = float(p.field.grey_res)
     np.testing.assert_allclose(grey / res, np.round(grey / res), atol=2e-3)
     (_, r0), _ = _first_step([], short_static)
-    assert not np.allclose(np.asarray(field.to_grey(p.field, jnp.asarray(r0.z))) / res,
-                           np.round(np.asarray(field.to_grey(p.field, jnp.asarray(r0.z))) / res),
-                           atol=2e-3)
+    assert not np.allclose(
+        np.asarray(field.to_grey(p.field, jnp.asarray(r0.z))) / res,
+        np.round(np.asarray(field.to_grey(p.field, jnp.asarray(r0.z))) / res),
+        atol=2e-3,
+    )
 
 
 def test_every_start_pose_lies_on_the_mat():
@@ -195,5 +205,6 @@ def test_every_start_pose_lies_on_the_mat():
         params, static = config.paper_params(n, "none")
         pj = jax.tree.map(jnp.asarray, params)
         states = jax.vmap(lambda k, pj=pj, st=static: rollout.init(pj, k, st))(
-            batch.trial_keys(0, np.arange(2000)))
+            batch.trial_keys(0, np.arange(2000))
+        )
         assert np.all(np.abs(np.asarray(states.pose)[..., :2]) <= 2.5), n

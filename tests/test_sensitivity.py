@@ -36,8 +36,7 @@ def _rows(dsg, model, trials, noise=None):
 
 
 def _values(dsg, frame):
-    return {"y": indices.trial_matrix(frame, lambda r, d: r["y"].to_numpy(),
-                                      dsg.n_points())}
+    return {"y": indices.trial_matrix(frame, lambda r, d: r["y"].to_numpy(), dsg.n_points())}
 
 
 def ishigami(x, a=7.0, b=0.1):
@@ -46,10 +45,10 @@ def ishigami(x, a=7.0, b=0.1):
 
 def ishigami_indices(a=7.0, b=0.1, variance=False):
     """Analytic S1 and ST of the Ishigami function on [-pi, pi]^3 (or its variance)."""
-    pi4, pi8 = np.pi ** 4, np.pi ** 8
+    pi4, pi8 = np.pi**4, np.pi**8
     v1 = 0.5 * (1 + b * pi4 / 5) ** 2
-    v2 = a ** 2 / 8
-    v13 = b ** 2 * pi8 * (1 / 18 - 1 / 50)
+    v2 = a**2 / 8
+    v13 = b**2 * pi8 * (1 / 18 - 1 / 50)
     v = v1 + v2 + v13
     if variance:
         return v
@@ -66,8 +65,9 @@ def _within(table, col, expected):
 
 @pytest.fixture(scope="module")
 def ishigami_design():
-    return design.make("saltelli", 1024, [_factor(f"x{i}", (-np.pi, np.pi)) for i in (1, 2, 3)],
-                       seed=1)
+    return design.make(
+        "saltelli", 1024, [_factor(f"x{i}", (-np.pi, np.pi)) for i in (1, 2, 3)], seed=1
+    )
 
 
 def test_ishigami_sobol_indices_match_the_analytic_values(ishigami_design):
@@ -76,8 +76,7 @@ def test_ishigami_sobol_indices_match_the_analytic_values(ishigami_design):
     rng = np.random.default_rng(0)
     eps = rng.normal(size=4)
     frame = _rows(dsg, ishigami, 4, noise=lambda g, t: eps[t])
-    table, second = indices.indices(dsg, _values(dsg, frame), replicates=10,
-                                    conf_level=0.99)
+    table, second = indices.indices(dsg, _values(dsg, frame), replicates=10, conf_level=0.99)
     s1, st = ishigami_indices()
     _within(table, "S1", dict(zip(dsg.names, s1, strict=True)))
     _within(table, "ST", dict(zip(dsg.names, st, strict=True)))
@@ -95,7 +94,7 @@ def test_independent_trial_noise_is_measured_and_widens_the_intervals(ishigami_d
     frame = _rows(dsg, ishigami, trials, noise=lambda g, t: noise[g, t])
     table, _ = indices.indices(dsg, _values(dsg, frame), replicates=20)
     v_f = ishigami_indices(variance=True)
-    expected = (sigma ** 2 / trials) / (v_f + sigma ** 2 / trials)
+    expected = (sigma**2 / trials) / (v_f + sigma**2 / trials)
     assert table.noise_share.iloc[0] == pytest.approx(expected, rel=0.1)
     assert (table.S1_sd_trials > 0).all() and (table.ST_sd_trials > 0).all()
     # The indices shrink by the noise's share (here about a fifth).
@@ -106,8 +105,11 @@ def test_independent_trial_noise_is_measured_and_widens_the_intervals(ishigami_d
 @pytest.fixture(scope="module")
 def linear_factors():
     # y = 1 x1 + 2 x2 + 3 x3, x1 on [0, 2], x2 on [1, 3], x3 one of 0, 1 (a listed factor).
-    return [_factor("x1", (0.0, 2.0)), _factor("x2", (1.0, 3.0)),
-            design.factor("x3", ["0", "1"], key_info=lambda k: FLOAT)]
+    return [
+        _factor("x1", (0.0, 2.0)),
+        _factor("x2", (1.0, 3.0)),
+        design.factor("x3", ["0", "1"], key_info=lambda k: FLOAT),
+    ]
 
 
 def _linear(x):
@@ -138,10 +140,17 @@ def test_linear_function_morris_effects(linear_factors):
 
 
 def test_designs_sample_their_ranges_and_levels():
-    f = [_factor("a", (0.1, 10.0), log=True), _factor("b", (-1.0, 1.0)),
-         design.factor("c", ["2", "5", "7"], key_info=lambda k: FLOAT)]
-    for kind, n, size in (("lhs", 30, 30), ("sobol", 32, 32), ("saltelli", 8, 64),
-                          ("morris", 5, 20)):
+    f = [
+        _factor("a", (0.1, 10.0), log=True),
+        _factor("b", (-1.0, 1.0)),
+        design.factor("c", ["2", "5", "7"], key_info=lambda k: FLOAT),
+    ]
+    for kind, n, size in (
+        ("lhs", 30, 30),
+        ("sobol", 32, 32),
+        ("saltelli", 8, 64),
+        ("morris", 5, 20),
+    ):
         dsg = design.make(kind, n, f, seed=0)
         pts = dsg.points()
         assert len(pts) == size == dsg.n_points()
@@ -162,9 +171,19 @@ def test_designs_sample_their_ranges_and_levels():
 # ---------------------------------------------------------------------------------------------
 # Through the simulator: tiny trials.
 
-DESIGN = ["scenario=exp1", "noise=paper", "design=lhs", "points=4", "duration_s=4",
-          "noise.sensor_sigma=interval(0,0.01)", "cluster_size=log_interval(0.4,0.6)",
-          "noise.quantize=false,true", "trials=6", "chunk_size=8", "figures=false"]
+DESIGN = [
+    "scenario=exp1",
+    "noise=paper",
+    "design=lhs",
+    "points=4",
+    "duration_s=4",
+    "noise.sensor_sigma=interval(0,0.01)",
+    "cluster_size=log_interval(0.4,0.6)",
+    "noise.quantize=false,true",
+    "trials=6",
+    "chunk_size=8",
+    "figures=false",
+]
 
 
 @pytest.fixture(scope="module")
@@ -191,10 +210,14 @@ def test_a_designs_points_are_its_rows_parameters(reference):
         assert params.noise.quantize[g] == (pt["noise.quantize"] == "True")
     # Built without Hydra per point, yet the same Params as composing each point.
     for g in (1, 3):
-        by_hydra, _ = config.build(config.compose(plan.fixed + [f"{k}={v}"
-                                                                for k, v in points[g].items()]))
-        jax.tree.map(np.testing.assert_array_equal,
-                     jax.tree.map(lambda x, g=g: np.asarray(x)[g], params), by_hydra)
+        by_hydra, _ = config.build(
+            config.compose(plan.fixed + [f"{k}={v}" for k, v in points[g].items()])
+        )
+        jax.tree.map(
+            np.testing.assert_array_equal,
+            jax.tree.map(lambda x, g=g: np.asarray(x)[g], params),
+            by_hydra,
+        )
 
 
 def test_a_design_sweep_shards_and_resumes_like_a_grid(reference, tmp_path):
@@ -207,47 +230,74 @@ def test_a_design_sweep_shards_and_resumes_like_a_grid(reference, tmp_path):
     pd.testing.assert_frame_equal(again, results, check_exact=True)
 
 
-@pytest.mark.parametrize("args, message", [
-    (["noise.sensor_sigma=interval(0,0.01)"], "a range needs a design"),
-    (["points=8"], "points=8: only for a design"),
-    (["design=lhs", "noise.sensor_sigma=interval(0,0.01)"], "needs points=N"),
-    (["design=foo", "points=8", "noise.sensor_sigma=interval(0,1)"], "design=foo: not allowed"),
-    (["design=lhs", "points=8"], "no factors"),
-    (["design=sobol", "points=100", "noise.sensor_sigma=interval(0,1)"], "power of two"),
-    (["design=lhs", "points=8", "noise.sensr_sigma=interval(0,1)"],
-     "noise.sensr_sigma: no such key; did you mean noise.sensor_sigma"),
-    (["design=lhs", "points=8", "noise=none,paper"], "noise is not a numeric key"),
-    (["design=lhs", "points=8", "scenario.goal=saddle,end"], "scenario.goal is not a numeric"),
-    (["design=lhs", "points=8", "noise.sensor_sigma=interval(0.5,0.1)"], "not a range"),
-    (["design=lhs", "points=8", "noise.sensor_sigma=log_interval(0,0.1)"], "needs lo > 0"),
-    (["design=lhs", "points=8", "noise.dropout_prob=interval(0,1.5)"],
-     r"noise.dropout_prob=1.5 not allowed; noise.dropout_prob must be in \[0, 1\]"),
-    (["design=lhs", "points=8", "sim.n_band_modes=interval(1,9)"], "list its values"),
-    (["design=lhs", "points=8", "noise.quantize=false,maybe"], "noise.quantize=maybe"),
-    (["design=lhs", "points=8", "trials=interval(1,9)"], "a runner key"),
-    (["design=morris", "points=8", "morris_levels=3", "cluster_size=interval(0.4,0.6)"],
-     "morris_levels=3: not allowed"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["noise.sensor_sigma=interval(0,0.01)"], "a range needs a design"),
+        (["points=8"], "points=8: only for a design"),
+        (["design=lhs", "noise.sensor_sigma=interval(0,0.01)"], "needs points=N"),
+        (["design=foo", "points=8", "noise.sensor_sigma=interval(0,1)"], "design=foo: not allowed"),
+        (["design=lhs", "points=8"], "no factors"),
+        (["design=sobol", "points=100", "noise.sensor_sigma=interval(0,1)"], "power of two"),
+        (
+            ["design=lhs", "points=8", "noise.sensr_sigma=interval(0,1)"],
+            "noise.sensr_sigma: no such key; did you mean noise.sensor_sigma",
+        ),
+        (["design=lhs", "points=8", "noise=none,paper"], "noise is not a numeric key"),
+        (["design=lhs", "points=8", "scenario.goal=saddle,end"], "scenario.goal is not a numeric"),
+        (["design=lhs", "points=8", "noise.sensor_sigma=interval(0.5,0.1)"], "not a range"),
+        (["design=lhs", "points=8", "noise.sensor_sigma=log_interval(0,0.1)"], "needs lo > 0"),
+        (
+            ["design=lhs", "points=8", "noise.dropout_prob=interval(0,1.5)"],
+            r"noise.dropout_prob=1.5 not allowed; noise.dropout_prob must be in \[0, 1\]",
+        ),
+        (["design=lhs", "points=8", "sim.n_band_modes=interval(1,9)"], "list its values"),
+        (["design=lhs", "points=8", "noise.quantize=false,maybe"], "noise.quantize=maybe"),
+        (["design=lhs", "points=8", "trials=interval(1,9)"], "a runner key"),
+        (
+            ["design=morris", "points=8", "morris_levels=3", "cluster_size=interval(0.4,0.6)"],
+            "morris_levels=3: not allowed",
+        ),
+    ],
+)
 def test_bad_designs_are_refused_before_anything_is_built(args, message):
     with pytest.raises(ConfigError, match=message):
         parse(args)
 
 
 def test_a_point_that_breaks_a_rule_between_keys_is_named():
-    plan = parse(["design=lhs", "points=4", "noise.latency_s=interval(0.7,0.9)",
-                  "noise.latency_jitter_s=0.4"])
+    plan = parse(
+        [
+            "design=lhs",
+            "points=4",
+            "noise.latency_s=interval(0.7,0.9)",
+            "noise.latency_jitter_s=0.4",
+        ]
+    )
     with pytest.raises(ConfigError, match=r"design point 0 \(noise.latency_s=.*longer than"):
         build_grid(plan)
 
 
 def test_sensitivity_command_refuses_bad_input_with_status_2():
-    done = subprocess.run([sys.executable, "-m", "jaxnav.sensitivity", "design=saltelli",
-                           "points=8", "noise.sensor_sigma=interval(0,0.01)",
-                           "outputs=success,speed"], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jaxnav.sensitivity",
+            "design=saltelli",
+            "points=8",
+            "noise.sensor_sigma=interval(0,0.01)",
+            "outputs=success,speed",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
         "jaxnav.sensitivity: error: outputs=success,speed: no output speed; allowed: success, "
-        "tracking_rms_m, t_goal_s, formation_rms_m, out_of_bounds"]
+        "tracking_rms_m, t_goal_s, formation_rms_m, out_of_bounds"
+    ]
     with pytest.raises(ConfigError, match="replicates=many: not allowed"):
         sensitivity.split_args(["replicates=many", "design=saltelli"])
     with pytest.raises(ConfigError, match="design=lhs: indices need design=saltelli"):

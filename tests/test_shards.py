@@ -19,8 +19,15 @@ from jaxnav.engine.rundir import require_shared_dir
 
 # Three grid points of 20 trials: two shards of 30 rows, so shard 0 ends inside grid point 1.
 # The paper's effects, so any difference in a trial's arithmetic would change its row.
-SHARDED = ["scenario=exp1", "noise=paper", "cluster_size=0.5,0.6,0.7", "trials=20",
-           "duration_s=6", "record=2", "figures=false"]
+SHARDED = [
+    "scenario=exp1",
+    "noise=paper",
+    "cluster_size=0.5,0.6,0.7",
+    "trials=20",
+    "duration_s=6",
+    "record=2",
+    "figures=false",
+]
 MERGED = ("results.parquet", "summary.csv", "trajectories.parquet")
 
 
@@ -30,8 +37,7 @@ def _read(path):
 
 def _same_as(run, reference):
     for name in MERGED:
-        pd.testing.assert_frame_equal(_read(run / name), _read(reference / name),
-                                      check_exact=True)
+        pd.testing.assert_frame_equal(_read(run / name), _read(reference / name), check_exact=True)
 
 
 @pytest.fixture(scope="module")
@@ -48,8 +54,10 @@ def reference(tmp_path_factory):
 
 
 def _sweep(args, run, cache, module="jaxnav.sweep"):
-    env = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
-           "JAXNAV_CACHE_DIR": str(cache)}
+    env = {
+        **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+        "JAXNAV_CACHE_DIR": str(cache),
+    }
     cmd = [sys.executable, "-m", module, *args]
     if module == "jaxnav.sweep":
         cmd.append(f"hydra.run.dir={run}")
@@ -57,13 +65,15 @@ def _sweep(args, run, cache, module="jaxnav.sweep"):
 
 
 def _pids(run):
-    return {p.parent.name: yaml.safe_load(p.read_text())["pid"]
-            for p in run.glob("**/provenance.yaml")}
+    return {
+        p.parent.name: yaml.safe_load(p.read_text())["pid"] for p in run.glob("**/provenance.yaml")
+    }
 
 
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
-def test_shards_through_a_launcher_merge_to_the_one_process_rows(tmp_path, reference, cache,
-                                                                 launcher):
+def test_shards_through_a_launcher_merge_to_the_one_process_rows(
+    tmp_path, reference, cache, launcher
+):
     run = tmp_path / "run"
     done = _sweep([*SHARDED, "shards=2", f"hydra/launcher={launcher}"], run, cache)
     assert done.returncode == 0, done.stderr
@@ -74,7 +84,9 @@ def test_shards_through_a_launcher_merge_to_the_one_process_rows(tmp_path, refer
     pids = _pids(run)
     assert set(pids) == {"run", "0", "1"} and len(set(pids.values())) == 3
     assert sorted(p.name for p in (run / "chunks").iterdir()) == [
-        "rows_000000000_000000030.parquet", "rows_000000030_000000060.parquet"]
+        "rows_000000000_000000030.parquet",
+        "rows_000000030_000000060.parquet",
+    ]
     for i in ("0", "1"):
         assert "rows done" in (run / "shards" / i / "shard.log").read_text()
 
@@ -88,8 +100,9 @@ def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
     failed = _sweep(args, run, cache)
     assert failed.returncode == 1, failed.stderr
     last = failed.stderr.strip().splitlines()[-1]
-    assert "1 of 2 shard(s) not finished: shard 1 lacks rows 30..59 (failed: " \
-        "IsADirectoryError" in last, last
+    assert (
+        "1 of 2 shard(s) not finished: shard 1 lacks rows 30..59 (failed: IsADirectoryError" in last
+    ), last
     assert f"resume={run}" in last
     assert "IsADirectoryError" in (run / "shards" / "1" / "shard.log").read_text()
     assert not (run / "results.parquet").exists()
@@ -112,8 +125,15 @@ def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
 
 
 # Shards of several seconds each, so that one can be killed while the other still runs.
-KILLABLE = ["scenario=exp1", "noise=paper", "cluster_size=0.5,0.6,0.7", "trials=400",
-            "duration_s=120", "record=0", "figures=false"]
+KILLABLE = [
+    "scenario=exp1",
+    "noise=paper",
+    "cluster_size=0.5,0.6,0.7",
+    "trials=400",
+    "duration_s=120",
+    "record=0",
+    "figures=false",
+]
 
 
 def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
@@ -121,11 +141,17 @@ def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
     shard still running on this host, then names only the dead one."""
     run = tmp_path / "run"
     args = [*KILLABLE, "shards=2", "hydra/launcher=submitit_local"]
-    env = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
-           "JAXNAV_CACHE_DIR": str(cache)}
-    proc = subprocess.Popen([sys.executable, "-m", "jaxnav.sweep", *args,
-                             f"hydra.run.dir={run}"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    env = {
+        **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+        "JAXNAV_CACHE_DIR": str(cache),
+    }
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "jaxnav.sweep", *args, f"hydra.run.dir={run}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     markers = [run / "shards" / i / "running.yaml" for i in ("0", "1")]
     t0 = time.time()
     while not all(m.exists() for m in markers):  # both shards are running
@@ -136,8 +162,10 @@ def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 1, err
     last = err.strip().splitlines()[-1]
-    assert "1 of 2 shard(s) not finished: shard 0 lacks rows 0..599 (failed: " \
-        "hydra/launcher=submitit_local stopped" in last, last
+    assert (
+        "1 of 2 shard(s) not finished: shard 0 lacks rows 0..599 (failed: "
+        "hydra/launcher=submitit_local stopped" in last
+    ), last
     assert "shard 1" not in last  # it was waited for, and finished
     assert not markers[1].exists() and markers[0].exists()  # the dead one's marker stays
 
@@ -152,11 +180,28 @@ def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):
     """``shard=I`` runs one shard's rows, as a scheduler's array task would; started together,
     the shards agree on one sweep.yaml, and ``python -m jaxnav.merge`` merges them."""
     run = tmp_path / "run"
-    env = {**{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
-           "JAXNAV_CACHE_DIR": str(cache)}
-    procs = [subprocess.Popen([sys.executable, "-m", "jaxnav.sweep", *SHARDED, "shards=2",
-                               f"shard={i}", f"hydra.run.dir={run}"], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, env=env) for i in (0, 1)]
+    env = {
+        **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+        "JAXNAV_CACHE_DIR": str(cache),
+    }
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "jaxnav.sweep",
+                *SHARDED,
+                "shards=2",
+                f"shard={i}",
+                f"hydra.run.dir={run}",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        for i in (0, 1)
+    ]
     for proc in procs:
         _, err = proc.communicate(timeout=600)
         assert proc.returncode == 0, err

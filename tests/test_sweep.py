@@ -20,8 +20,15 @@ TINY = ["duration_s=4", "trials=6", "chunk_size=8", "record=0"]
 
 def test_grid_expansion_of_lists_ranges_and_groups():
     plan = parse(
-        ["cluster_size=0.5,0.7", "scenario=exp1,exp4", "noise.latency_s=range(0,0.3,0.1)",
-         "seed=3", "trials=10", "hydra.run.dir=/tmp/x"])
+        [
+            "cluster_size=0.5,0.7",
+            "scenario=exp1,exp4",
+            "noise.latency_s=range(0,0.3,0.1)",
+            "seed=3",
+            "trials=10",
+            "hydra.run.dir=/tmp/x",
+        ]
+    )
     assert plan.run_dir == "/tmp/x" and plan.fixed == ["seed=3", "trials=10"]
     assert plan.swept == ["cluster_size", "scenario", "noise.latency_s"]
     pts = plan.points()
@@ -35,7 +42,8 @@ def test_named_sweep_expands_to_its_overrides():
     assert dict(plan.axes)["scenario"] == ["exp1", "exp2", "exp3", "exp4"]
     # The command line's own overrides come after the named sweep's and win.
     assert dict(parse(["sweep=paper", "noise=paper"]).axes) == {
-        "scenario": ["exp1", "exp2", "exp3", "exp4"]}
+        "scenario": ["exp1", "exp2", "exp3", "exp4"]
+    }
     with pytest.raises(ConfigError, match="sweep=nope: no such sweep; known: .*paper"):
         parse(["sweep=nope"])
     with pytest.raises(ConfigError, match="takes one value"):
@@ -44,10 +52,14 @@ def test_named_sweep_expands_to_its_overrides():
 
 @pytest.fixture(scope="module")
 def two_grids(tmp_path_factory):
-    a, _ = sweep.run_sweep(["duration_s=4", "trials=40", "chunk_size=32", "record=0",
-                            "cluster_size=0.5,0.6"], out_dir=tmp_path_factory.mktemp("a"))
-    b, _ = sweep.run_sweep(["duration_s=4", "trials=40", "chunk_size=96", "record=0",
-                            "cluster_size=0.4,0.5,0.7"], out_dir=tmp_path_factory.mktemp("b"))
+    a, _ = sweep.run_sweep(
+        ["duration_s=4", "trials=40", "chunk_size=32", "record=0", "cluster_size=0.5,0.6"],
+        out_dir=tmp_path_factory.mktemp("a"),
+    )
+    b, _ = sweep.run_sweep(
+        ["duration_s=4", "trials=40", "chunk_size=96", "record=0", "cluster_size=0.4,0.5,0.7"],
+        out_dir=tmp_path_factory.mktemp("b"),
+    )
     return a, b
 
 
@@ -60,8 +72,10 @@ def test_same_trial_same_metrics_whatever_the_chunking_and_other_grid_points(two
 
 
 def test_swept_values_reach_the_rows_that_ran_with_them(tmp_path):
-    res, _ = sweep.run_sweep(["duration_s=6", "trials=8", "noise=none", "record=0",
-                              "noise.tracking_sigma_x_m=0.0,0.03"], out_dir=tmp_path)
+    res, _ = sweep.run_sweep(
+        ["duration_s=6", "trials=8", "noise=none", "record=0", "noise.tracking_sigma_x_m=0.0,0.03"],
+        out_dir=tmp_path,
+    )
     low = res[res["noise.tracking_sigma_x_m"] == 0.0]
     high = res[res["noise.tracking_sigma_x_m"] == 0.03]
     # Same starts (common random numbers): every noisy row differs, and formations suffer.
@@ -86,28 +100,52 @@ def test_summary_agrees_with_an_independent_computation(two_grids):
         assert row.tracking_rms_p95_m == pytest.approx(np.percentile(t, 95))
         assert row.rms_d3_mean_m == pytest.approx(ok.rms_d3_m.mean())
         if len(np.unique(t)) > 1:
-            ci = sps.bootstrap((t,), np.mean, method="percentile",
-                               rng=np.random.default_rng(0)).confidence_interval
+            ci = sps.bootstrap(
+                (t,), np.mean, method="percentile", rng=np.random.default_rng(0)
+            ).confidence_interval
             assert row.tracking_rms_mean_lo_m == pytest.approx(ci.low, rel=0.05)
             assert row.tracking_rms_mean_hi_m == pytest.approx(ci.high, rel=0.05)
 
 
 def test_command_line_end_to_end(tmp_path):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "jaxnav.sweep", "cluster_size=0.5,0.7", *TINY[:-1],
-           "record=2", f"hydra.run.dir={out}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "jaxnav.sweep",
+        "cluster_size=0.5,0.7",
+        *TINY[:-1],
+        "record=2",
+        f"hydra.run.dir={out}",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().splitlines()[-1] == str(out / "summary.csv")
     assert "rows done, 1 program(s) compiled" in proc.stderr  # two grid points, one program
     assert "trajectories.parquet (1 program(s) compiled)" in proc.stderr  # recorded trials
-    for f in ("config.yaml", "results.parquet", "summary.csv", "summary.md", "sweep.log",
-              "trajectories.parquet"):
+    for f in (
+        "config.yaml",
+        "results.parquet",
+        "summary.csv",
+        "summary.md",
+        "sweep.log",
+        "trajectories.parquet",
+    ):
         assert (out / f).stat().st_size > 0, f
     res = pd.read_parquet(out / "results.parquet")
     assert len(res) == 12
-    for col in ("cluster_size", "trial", "seed", "success", "tracking_rms_m", "t_acquire_s",
-                "rms_d2_m", "rms_beta5_rad", "out_of_bounds", "diverged"):
+    for col in (
+        "cluster_size",
+        "trial",
+        "seed",
+        "success",
+        "tracking_rms_m",
+        "t_acquire_s",
+        "rms_d2_m",
+        "rms_beta5_rad",
+        "out_of_bounds",
+        "diverged",
+    ):
         assert col in res.columns
     summ = pd.read_csv(out / "summary.csv")
     assert list(summ.cluster_size) == [0.5, 0.7]
@@ -117,21 +155,31 @@ def test_command_line_end_to_end(tmp_path):
     for (cs, trial), g in traj.groupby(["cluster_size", "trial"]):
         row = res[(res.cluster_size == cs) & (res.trial == trial)].iloc[0]
         on = g[g.active & (g.s.cummax() == 1)]
-        assert np.sqrt(np.mean(on.tracking_err_m**2)) == pytest.approx(row.tracking_rms_m,
-                                                                        rel=1e-3)
+        assert np.sqrt(np.mean(on.tracking_err_m**2)) == pytest.approx(row.tracking_rms_m, rel=1e-3)
 
 
 def test_two_devices_give_the_same_results_as_one(tmp_path):
     import jax
 
     assert len(jax.local_devices()) == 1  # this process: one CPU device
-    args = ["duration_s=12", "trials=80", "record=0", "figures=false", "noise=paper",
-            "cluster_size=0.5,0.6", "chunk_size=128"]
+    args = [
+        "duration_s=12",
+        "trials=80",
+        "record=0",
+        "figures=false",
+        "noise=paper",
+        "cluster_size=0.5,0.6",
+        "chunk_size=128",
+    ]
     one, _ = sweep.run_sweep(args, out_dir=tmp_path / "one")
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
-    proc = subprocess.run([sys.executable, "-m", "jaxnav.sweep", *args,
-                           f"hydra.run.dir={tmp_path / 'two'}"], capture_output=True,
-                          text=True, timeout=600, env=env)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jaxnav.sweep", *args, f"hydra.run.dir={tmp_path / 'two'}"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "on 2 device(s)" in proc.stderr
     two = pd.read_parquet(tmp_path / "two" / "results.parquet")

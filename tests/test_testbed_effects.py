@@ -20,9 +20,14 @@ from jaxnav.engine import batch, config
 from jaxnav.engine.config import ConfigError
 from jaxnav.model import field, lanes, omnidrive, rollout, sensing
 
-EFFECTS = ["noise.footprint_m=0.004", "noise.tracking_delay_s=0.15",
-           "noise.wheel_radius_sigma=0.03", "noise.motor_gain_sigma=0.1",
-           "noise.sensor_gain_sigma=0.05", "noise.sensor_offset_sigma=0.02"]
+EFFECTS = [
+    "noise.footprint_m=0.004",
+    "noise.tracking_delay_s=0.15",
+    "noise.wheel_radius_sigma=0.03",
+    "noise.motor_gain_sigma=0.1",
+    "noise.sensor_gain_sigma=0.05",
+    "noise.sensor_offset_sigma=0.02",
+]
 
 
 def test_the_effects_are_traced_only_when_some_trial_has_one(tmp_path):
@@ -32,19 +37,21 @@ def test_the_effects_are_traced_only_when_some_trial_has_one(tmp_path):
     # A grid where one point has an effect runs them for every point (one program).
     from jaxnav.engine.plan import build_grid, parse
 
-    _, _, _, static = build_grid(parse(["scenario=exp1", "noise=none",
-                                        "noise.slip_sigma=0,0.05"]))
+    _, _, _, static = build_grid(parse(["scenario=exp1", "noise=none", "noise.slip_sigma=0,0.05"]))
     assert static.testbed
     params, static = config.paper_params(1, "none")
     st = jax.eval_shape(lambda k: rollout.init(params, k, static), jax.random.key(0))
     assert st.hw is None and st.cal is None and st.pose_hist is None and st.band.seen is None
 
 
-@pytest.mark.parametrize("overrides, says", [
-    (["noise.tracking_delay_s=0.8"], "sim.max_tracking_delay_s"),
-    (["noise.wheel_radius_sigma=0.5"], "noise.wheel_radius_sigma=0.5"),
-    (["noise.slip_sigma=-0.1"], "noise.slip_sigma=-0.1"),
-])
+@pytest.mark.parametrize(
+    "overrides, says",
+    [
+        (["noise.tracking_delay_s=0.8"], "sim.max_tracking_delay_s"),
+        (["noise.wheel_radius_sigma=0.5"], "noise.wheel_radius_sigma=0.5"),
+        (["noise.slip_sigma=-0.1"], "noise.slip_sigma=-0.1"),
+    ],
+)
 def test_bad_values_are_refused_by_name(overrides, says):
     with pytest.raises(ConfigError, match=says.replace(".", r"\.")):
         config.compose(["scenario=exp1", *overrides])
@@ -54,8 +61,9 @@ def test_bad_values_are_refused_by_name(overrides, says):
 def effects_run():
     """A noise-free exp 1 trial with print banding and every effect but slip (whose stream
     the NumPy loop cannot share), exact encoders: engine states before every step."""
-    params, static = config.paper_params(1, "none", ["robot.counts_per_rev=0",
-                                                     "noise.banding_sigma=0.05", *EFFECTS])
+    params, static = config.paper_params(
+        1, "none", ["robot.counts_per_rev=0", "noise.banding_sigma=0.05", *EFFECTS]
+    )
     static = dataclasses.replace(static, n_steps=120)
     key = batch.trial_keys(0, np.arange(1))[0]
     states, recs = jax.jit(lambda p: states_and_records(p, key, static))(params)
@@ -115,8 +123,9 @@ def test_footprint_averages_the_banding_as_a_spot_would():
     """A Gaussian spot of std 4 mm: the reading's banding equals the banding of the print
     averaged over the spot by brute force (Gauss-Hermite quadrature across the bands), and
     its std over space falls below the point sensor's."""
-    base = config.paper_params(1, "none", ["noise.banding_sigma=0.05",
-                                           "noise.banding_wavelength_min_m=0.01"])[0].noise
+    base = config.paper_params(
+        1, "none", ["noise.banding_sigma=0.05", "noise.banding_wavelength_min_m=0.01"]
+    )[0].noise
     spot = base._replace(footprint_m=np.float32(0.004))
     key = jax.random.key(3)
     point_band = sensing.draw_banding(base, key, 8)
@@ -140,17 +149,22 @@ def _drive(hw=None, slip=None, n_servo=30, v=(0.1, 0.0, 0.0), n=1):
     params, static = config.paper_params(1, "none", ["robot.counts_per_rev=0"])
     # The n clusters as one batch in the engine's layout: robots' axes first, the batch last.
     cmd = lanes.to_lanes(jnp.broadcast_to(jnp.asarray(v, jnp.float32), (n, 5, 3)))
-    hw = None if hw is None else lanes.to_lanes(
-        omnidrive.Hardware(*(jnp.broadcast_to(h, (n, 5, 3)) for h in hw)))
+    hw = (
+        None
+        if hw is None
+        else lanes.to_lanes(omnidrive.Hardware(*(jnp.broadcast_to(h, (n, 5, 3)) for h in hw)))
+    )
 
     def period(carry, slip_t):
         pose, wheels, w_est = carry
-        pose, wheels, w_est = omnidrive.drive(params.robot, pose, wheels, w_est, cmd,
-                                              jnp.float32(0.1), static.substeps, hw, slip_t)
+        pose, wheels, w_est = omnidrive.drive(
+            params.robot, pose, wheels, w_est, cmd, jnp.float32(0.1), static.substeps, hw, slip_t
+        )
         return (pose, wheels, w_est), pose
 
-    init = lanes.to_lanes((jnp.zeros((n, 5, 3)), omnidrive.init_wheels((n, 5)),
-                           jnp.zeros((n, 5, 3))))
+    init = lanes.to_lanes(
+        (jnp.zeros((n, 5, 3)), omnidrive.init_wheels((n, 5)), jnp.zeros((n, 5, 3)))
+    )
     xs = None if slip is None else jnp.moveaxis(slip, 1, -1)
     _, poses = jax.lax.scan(period, init, xs, length=n_servo)
     return np.concatenate([np.zeros((1, n, 5, 3)), np.moveaxis(np.asarray(poses), -1, 1)])
@@ -175,8 +189,9 @@ def test_slip_spreads_the_robots_without_biasing_them():
     """Slip factors of std 0.1 per servo period on 64 robots: their end points spread by
     about 0.1 x speed x sqrt(periods) x period along the motion, their mean stays."""
     n, n_servo, sigma = 64, 30, 0.1
-    slip = omnidrive.slip_factors(jnp.float32(sigma),
-                                  jax.random.normal(jax.random.key(0), (n_servo, n, 5, 3)))
+    slip = omnidrive.slip_factors(
+        jnp.float32(sigma), jax.random.normal(jax.random.key(0), (n_servo, n, 5, 3))
+    )
     nominal = _drive(n_servo=n_servo, n=1)[-1, 0, :, 0]
     x = _drive(slip=slip, n_servo=n_servo, n=n)[-1, ..., 0]  # (n, 5)
     expect = sigma * 0.1 * 0.1 * np.sqrt(n_servo)  # sum of independent per-period errors
@@ -197,12 +212,16 @@ def _lateral_offsets(sensors):
     st = rollout.init(params, key, static)
     gains, offsets = (jnp.asarray(np.stack(a), jnp.float32) for a in zip(*sensors, strict=True))
     cals = sensing.SensorCal(gains, offsets)
-    run = jax.vmap(lambda cal: rollout.rollout_from(
-        params, st._replace(cal=cal), rollout.split_key(key)[1], static, record=True)[1])
+    run = jax.vmap(
+        lambda cal: rollout.rollout_from(
+            params, st._replace(cal=cal), rollout.split_key(key)[1], static, record=True
+        )[1]
+    )
     rec = jax.jit(run)(cals)
     pose = np.asarray(rec.pose, np.float64)  # (variants, steps, 5, 3)
-    _, _, v = field.value_and_projection_at(params.field, rec.pose[:, :, 0, 0],
-                                            rec.pose[:, :, 0, 1])
+    _, _, v = field.value_and_projection_at(
+        params.field, rec.pose[:, :, 0, 0], rec.pose[:, :, 0, 1]
+    )
     point = np.asarray(field.centerline_point(params.field, v))  # (variants, steps, 2)
     tangent = np.asarray(field.centerline_tangent(params.field, v))
     cross = lambda d: tangent[..., 0] * d[..., 1] - tangent[..., 1] * d[..., 0]  # noqa: E731
@@ -222,13 +241,20 @@ def test_a_sensor_bias_moves_the_cluster_off_the_ridge_toward_the_side_reading_h
     ones, zero = np.ones(5), np.zeros(5)
     high24, high35 = np.array([0, 1, 0, 1, 0.0]), np.array([0, 0, 1, 0, 1.0])
     ideal, r24, r35, r24x2, g24 = _lateral_offsets(
-        [(ones, zero), (ones, 0.05 * high24), (ones, 0.05 * high35), (ones, 0.1 * high24),
-         (ones + 0.1 * high24, zero)])
+        [
+            (ones, zero),
+            (ones, 0.05 * high24),
+            (ones, 0.05 * high35),
+            (ones, 0.1 * high24),
+            (ones + 0.1 * high24, zero),
+        ]
+    )
     toward, away = r24 - ideal, ideal - r35
     assert toward > 0.05 and away > 0.05, (ideal, r24, r35)
     assert abs(toward - away) < 0.3 * toward, (toward, away)
     assert 1.6 * toward < r24x2 - ideal < 2.4 * toward, (toward, r24x2 - ideal)
     assert g24 - ideal > 0.03, (ideal, g24)
     np.testing.assert_array_equal(  # zero spreads: ideal sensors, exactly
-        np.asarray(sensing.draw_calibration(sensing.NoiseParams(*[0.0] * 9), jax.random.key(0),
-                                            5)), np.stack([ones, zero]))
+        np.asarray(sensing.draw_calibration(sensing.NoiseParams(*[0.0] * 9), jax.random.key(0), 5)),
+        np.stack([ones, zero]),
+    )

@@ -26,8 +26,14 @@ NAMES = ("cluster_size", "v_x", "v_y", "omega_z", "margin")
 
 def _short(seconds: float, noise: str = "none"):
     """Exp 4, a short horizon, as the tuner trains it (tune.train_overrides)."""
-    cfg = config.compose(["scenario=exp4", f"noise={noise}", *tune.TuneConfig().train_overrides,
-                          f"duration_s={seconds}"])
+    cfg = config.compose(
+        [
+            "scenario=exp4",
+            f"noise={noise}",
+            *tune.TuneConfig().train_overrides,
+            f"duration_s={seconds}",
+        ]
+    )
     params, static = config.build(cfg)
     return jax.tree.map(jnp.asarray, params), static
 
@@ -39,14 +45,20 @@ def test_smoothed_gradients_agree_with_central_differences():
     tau = jnp.float32(0.05)
 
     def f(th):
-        return tune.batch_objective(th, tau, keys, params, NAMES, static, tune.Weights(),
-                                    remat=True, truncate=0)[0]
+        return tune.batch_objective(
+            th, tau, keys, params, NAMES, static, tune.Weights(), remat=True, truncate=0
+        )[0]
 
     grad = np.asarray(jax.jit(jax.grad(f))(theta))
     f_jit = jax.jit(f)
     h = 2e-3 * np.asarray(theta)
-    fd = np.array([(float(f_jit(theta.at[i].add(h[i]))) - float(f_jit(theta.at[i].add(-h[i]))))
-                   / (2 * h[i]) for i in range(len(NAMES))])
+    fd = np.array(
+        [
+            (float(f_jit(theta.at[i].add(h[i]))) - float(f_jit(theta.at[i].add(-h[i]))))
+            / (2 * h[i])
+            for i in range(len(NAMES))
+        ]
+    )
     assert np.all(np.isfinite(grad)) and np.abs(grad).max() > 1e-3  # not a vanishing gradient
     # Measured: agreement to 1e-3 relative (float32); quantized encoders gave 1.5-4x errors.
     np.testing.assert_allclose(grad, fd, rtol=0.02, atol=1e-3 * np.abs(fd).max())
@@ -55,13 +67,16 @@ def test_smoothed_gradients_agree_with_central_differences():
 def test_smoothed_rollout_converges_to_the_exact_one_and_is_it_at_tau_zero():
     params, static = _short(1.5)
     key = jax.random.key(3)
-    start = jnp.array([float(params.cluster_size), *(float(getattr(params.nav, n))
-                                                     for n in NAMES[1:])])
+    start = jnp.array(
+        [float(params.cluster_size), *(float(getattr(params.nav, n)) for n in NAMES[1:])]
+    )
     poses = jax.jit(lambda p: rollout.rollout(p, key, static, record=True)[1].pose)
     exact = np.asarray(poses(params))  # the config's own params: smooth_tau = 0
     taus = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5)
-    got = {tau: np.asarray(poses(tune.with_values(params, NAMES, start, jnp.float32(tau))))
-           for tau in (0.0, *taus)}
+    got = {
+        tau: np.asarray(poses(tune.with_values(params, NAMES, start, jnp.float32(tau))))
+        for tau in (0.0, *taus)
+    }
     assert np.array_equal(got[0.0], exact)  # tau = 0 is the exact simulator, bit for bit
     err = np.array([np.abs(got[tau] - exact).max() for tau in taus])  # [m]
     # Measured: 0.073, 0.016, 0.0017, 7e-9, 0 m. (Over longer horizons the bang-bang chatter
@@ -82,8 +97,13 @@ def test_optimiser_finds_a_known_optimum_inside_the_intervals():
 
     tc = tune.TuneConfig(iterations=150, lr=0.2, warmup=5, tau0=0.1, tau_end=0.001)
     u0 = np.array([ivs[0].inverse(0.3), ivs[1].inverse(1.0)], np.float32)
-    u, hist = tune.optimise(loss, u0, tc, lambda u: jnp.stack(
-        [iv.forward(u[k]) for k, iv in enumerate(ivs)]), seen.append)
+    u, hist = tune.optimise(
+        loss,
+        u0,
+        tc,
+        lambda u: jnp.stack([iv.forward(u[k]) for k, iv in enumerate(ivs)]),
+        seen.append,
+    )
     theta = np.array([iv.forward(jnp.asarray(u[k])) for k, iv in enumerate(ivs)])
     np.testing.assert_allclose(theta, target, atol=5e-3)
     assert len(seen) == 150 and hist["objective"].iloc[-1] < 1e-3 * hist["objective"].iloc[0]
@@ -110,26 +130,32 @@ def test_tuner_finds_the_brute_force_optimum_of_a_simulated_objective():
     assert 0.25 < best < 0.32  # an interior minimum (measured: 0.2775 m)
     iv = tune.Interval("cluster_size", 0.2, math.inf)
     tc = tune.TuneConfig(iterations=80, lr=0.05, warmup=3, tau0=0.05, tau_end=0.05)
-    u, hist = tune.optimise(loss, np.array([iv.inverse(0.45)], np.float32), tc,
-                            lambda u: jnp.stack([iv.forward(u[0])]))
+    u, hist = tune.optimise(
+        loss, np.array([iv.inverse(0.45)], np.float32), tc, lambda u: jnp.stack([iv.forward(u[0])])
+    )
     x = float(iv.forward(jnp.asarray(u[0])))
     assert abs(x - best) < 0.02  # from 0.17 m away; the bottom is flat
     assert float(f(jnp.float32(x))) - values.min() < 2e-4 * values.min()
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["params=[s_off]"], ["params=s_off", "not continuous", "cluster_size, v_x"]),
-    (["params=[speed]"], ["params=speed", "not a tunable parameter", "omega_z"]),
-    (["params=[v_x,v_x]"], ["v_x,v_x", "twice"]),
-    (["tune.lr=-1"], ["tune.lr=-1", "> 0"]),
-    (["tune.batchsize=4"], ["batchsize", "no such key"]),
-    (["tune.validation_seed=0"], ["tune.validation_seed=0", "another seed"]),
-    (["cluster_size=0.5,0.7"], ["cluster_size=0.5,0.7", "one configuration"]),
-    (["controller.v_x=0.4"], ["controller.v_x=0.4", "[0, 0.3]", "tune.upper.v_x"]),
-    (["clustr_size=0.5"], ["clustr_size", "did you mean cluster_size?"]),
-    (["field=hill_top"], ["scenario.primitive=extremum", "scenario.formation=triad",
-                          "primitive=feature"]),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["params=[s_off]"], ["params=s_off", "not continuous", "cluster_size, v_x"]),
+        (["params=[speed]"], ["params=speed", "not a tunable parameter", "omega_z"]),
+        (["params=[v_x,v_x]"], ["v_x,v_x", "twice"]),
+        (["tune.lr=-1"], ["tune.lr=-1", "> 0"]),
+        (["tune.batchsize=4"], ["batchsize", "no such key"]),
+        (["tune.validation_seed=0"], ["tune.validation_seed=0", "another seed"]),
+        (["cluster_size=0.5,0.7"], ["cluster_size=0.5,0.7", "one configuration"]),
+        (["controller.v_x=0.4"], ["controller.v_x=0.4", "[0, 0.3]", "tune.upper.v_x"]),
+        (["clustr_size=0.5"], ["clustr_size", "did you mean cluster_size?"]),
+        (
+            ["field=hill_top"],
+            ["scenario.primitive=extremum", "scenario.formation=triad", "primitive=feature"],
+        ),
+    ],
+)
 def test_bad_input_is_a_config_error_naming_parameter_value_and_allowed(argv, words, tmp_path):
     with pytest.raises(ConfigError) as err:
         tune.tune(argv, out_dir=tmp_path)
@@ -139,19 +165,30 @@ def test_bad_input_is_a_config_error_naming_parameter_value_and_allowed(argv, wo
 
 
 def test_command_line_bad_input_exits_2_with_one_line():
-    proc = subprocess.run([sys.executable, "-m", "jaxnav.tune", "params=[dwell_s]"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jaxnav.tune", "params=[dwell_s]"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "jaxnav.tune: error: params=dwell_s: not continuous; params takes continuous "
-        "parameters among " + ", ".join(tune.TUNABLE)]
+        "parameters among " + ", ".join(tune.TUNABLE)
+    ]
 
 
 # The documented example at a tiny budget; both methods keep three candidates beside the
 # start, so the exact validation compiles once for the two.
-SMALL = ["scenario=exp4", "params=[cluster_size,v_x,v_y,omega_z,margin]", "tune.batch=2",
-         "tune.duration_s=1.5", "tune.warmup=0", "tune.validation_trials=6",
-         "tune.figures=false"]
+SMALL = [
+    "scenario=exp4",
+    "params=[cluster_size,v_x,v_y,omega_z,margin]",
+    "tune.batch=2",
+    "tune.duration_s=1.5",
+    "tune.warmup=0",
+    "tune.validation_trials=6",
+    "tune.figures=false",
+]
 
 
 @pytest.fixture(scope="module")
@@ -161,9 +198,16 @@ def small_run(tmp_path_factory):
 
     def run(method):
         if method not in done:
-            extra = (["tune.iterations=2", "tune.candidates=2"] if method == "gradient" else
-                     ["tune.method=cmaes", "tune.iterations=2", "tune.popsize=4",
-                      "tune.candidates=1"])
+            extra = (
+                ["tune.iterations=2", "tune.candidates=2"]
+                if method == "gradient"
+                else [
+                    "tune.method=cmaes",
+                    "tune.iterations=2",
+                    "tune.popsize=4",
+                    "tune.candidates=1",
+                ]
+            )
             out = tmp_path_factory.mktemp(method)
             done[method] = (method, out, tune.tune([*SMALL, *extra], out_dir=out))
         return done[method]
@@ -201,8 +245,10 @@ def test_the_validation_is_what_the_sweep_gives_for_tuned_yaml(small_run, tmp_pa
     _, out, done = small_run("cmaes")
     overrides = yaml.safe_load(done["tuned_yaml"].read_text())["overrides"]
     assert overrides[0] == "scenario=exp4"
-    results, _ = sweep.run_sweep([f"sweep={done['tuned_yaml']}", "trials=6", "seed=1000",
-                                  "record=0", "figures=false"], out_dir=tmp_path)
+    results, _ = sweep.run_sweep(
+        [f"sweep={done['tuned_yaml']}", "trials=6", "seed=1000", "record=0", "figures=false"],
+        out_dir=tmp_path,
+    )
     trials = pd.read_parquet(out / "validation" / "trials.parquet")
     val = pd.read_csv(out / "validation.csv")
     mine = trials[trials["candidate"] == val[val["chosen"]]["candidate"].iloc[0]]
@@ -210,15 +256,21 @@ def test_the_validation_is_what_the_sweep_gives_for_tuned_yaml(small_run, tmp_pa
     np.testing.assert_allclose(results["tracking_rms_m"], mine["tracking_rms_m"], rtol=1e-3)
     for name, value in done["tuned"].items():
         key = tune.TUNABLE[name][1]
-        assert OmegaConf.select(OmegaConf.load(tmp_path / "config.yaml"), key) == \
-            pytest.approx(value, rel=1e-5)
+        assert OmegaConf.select(OmegaConf.load(tmp_path / "config.yaml"), key) == pytest.approx(
+            value, rel=1e-5
+        )
 
 
 def _trials(success, track, out=None):
     n = len(success)
-    return pd.DataFrame({"success": success, "tracking_rms_m": track,
-                         "diverged": np.zeros(n, bool),
-                         "out_of_bounds": np.zeros(n, bool) if out is None else out})
+    return pd.DataFrame(
+        {
+            "success": success,
+            "tracking_rms_m": track,
+            "diverged": np.zeros(n, bool),
+            "out_of_bounds": np.zeros(n, bool) if out is None else out,
+        }
+    )
 
 
 def test_paired_verdict_against_brute_force_cases():
@@ -261,17 +313,24 @@ def test_clip_by_percentile_against_numpy():
     got = np.asarray(tune.clip_by_percentile(jnp.asarray(g), 90.0))
     np.testing.assert_allclose(got, expected, rtol=1e-5)
     # At the 100th percentile nothing is scaled: the mean of the finite rows.
-    np.testing.assert_allclose(np.asarray(tune.clip_by_percentile(jnp.asarray(g), 100.0)),
-                               g[finite].mean(axis=0), rtol=1e-5)
+    np.testing.assert_allclose(
+        np.asarray(tune.clip_by_percentile(jnp.asarray(g), 100.0)),
+        g[finite].mean(axis=0),
+        rtol=1e-5,
+    )
 
 
 def test_exact_objective_by_hand():
-    res = {"tracking_rms_m": np.array([[0.05, np.nan]]), "cluster_size_final_m":
-           np.array([[0.5, 0.5]]), "t_goal_s": np.array([[30.0, np.nan]]),
-           "success": np.array([[True, False]])}
+    res = {
+        "tracking_rms_m": np.array([[0.05, np.nan]]),
+        "cluster_size_final_m": np.array([[0.5, 0.5]]),
+        "t_goal_s": np.array([[30.0, np.nan]]),
+        "success": np.array([[True, False]]),
+    }
     w = tune.Weights(w_time=0.1, w_fail=0.3)
-    np.testing.assert_allclose(tune.exact_objective(res, 60.0, w),
-                               [[0.05 + 0.1 * 0.5, 0.5 + 0.1 + 0.3]])
+    np.testing.assert_allclose(
+        tune.exact_objective(res, 60.0, w), [[0.05 + 0.1 * 0.5, 0.5 + 0.1 + 0.3]]
+    )
 
 
 def test_cmaes_needs_a_bounded_box(tmp_path):

@@ -15,9 +15,11 @@ PACKAGES = ("jaxnav", "analysis")
 
 nav = mkdocs_gen_files.Nav()
 with mkdocs_gen_files.open("reference/index.md", "w") as f:
-    f.write("# API reference\n\nGenerated from the docstrings of the `jaxnav` and `analysis` "
-            "packages, one page per module. The engine's layers, in the order of the paper's "
-            "Fig. 1, and the equations each implements: [The paper's layers](../paper.md).\n")
+    f.write(
+        "# API reference\n\nGenerated from the docstrings of the `jaxnav` and `analysis` "
+        "packages, one page per module. The engine's layers, in the order of the paper's "
+        "Fig. 1, and the equations each implements: [The paper's layers](../paper.md).\n"
+    )
 nav["Overview"] = "index.md"
 for package in PACKAGES:
     for path in sorted((ROOT / package).rglob("*.py")):

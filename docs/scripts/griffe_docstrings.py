@@ -18,8 +18,10 @@ import griffe
 
 ROLE = re.compile(r":(?:py:)?(?:func|class|meth|mod|data|attr|obj|exc|const):`~?([^`]+)`")
 CODE = re.compile(r"(``.+?``|`[^`\n]+`)", re.S)
-SECTION = re.compile(r"(Arguments|Args|Parameters|Returns|Yields|Raises|Attributes|Notes?|"
-                     r"Examples?):")
+SECTION = re.compile(
+    r"(Arguments|Args|Parameters|Returns|Yields|Raises|Attributes|Notes?|"
+    r"Examples?):"
+)
 
 ENTRY = re.compile(r"[A-Za-z_*][\w.*]*(, ?[A-Za-z_*][\w.*]*)*:\s")
 

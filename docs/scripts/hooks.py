@@ -32,8 +32,11 @@ def _code(text) -> str:
 def _short(value, width: int = 48) -> str:
     import json
 
-    text = "null" if value is None else (
-        json.dumps(value) if isinstance(value, list | dict) else str(value))
+    text = (
+        "null"
+        if value is None
+        else (json.dumps(value) if isinstance(value, list | dict) else str(value))
+    )
     text = text.lower() if isinstance(value, bool) else text
     return text if len(text) <= width else text[: width - 3] + "..."
 
@@ -49,8 +52,10 @@ def _comment(path: Path) -> str:
             lines.append(line.lstrip("#").strip())
     if lines and lines[0].startswith("python -m "):
         tool = lines[0].split()[2]
-        return (f"Written by python -m {tool}; the file's header holds the command, the fitted "
-                "values and their scores.")
+        return (
+            f"Written by python -m {tool}; the file's header holds the command, the fitted "
+            "values and their scores."
+        )
     return " ".join(lines)
 
 
@@ -66,8 +71,10 @@ def _flat(tree, prefix: str = "") -> dict:
 def _keys_rows(rows: list[list[str]]) -> list[str]:
     out = ["| key | type | unit | allowed | default | meaning |", "|:--|:--|:--|:--|:--|:--|"]
     for key, type_, unit, allowed, value, note in rows:
-        out.append(f"| `{key}` | {_cell(type_)} | {_cell(unit)} | {_cell(allowed)} | "
-                   f"{_code(value)} | {_cell(note)} |")
+        out.append(
+            f"| `{key}` | {_cell(type_)} | {_cell(unit)} | {_cell(allowed)} | "
+            f"{_code(value)} | {_cell(note)} |"
+        )
     return out
 
 
@@ -80,11 +87,15 @@ def config_reference() -> str:
 
     cfg, choices = config.compose_with_choices([])
     default = _flat(OmegaConf.to_container(cfg))
-    out = ["## Config groups", "",
-           "`GROUP=NAME` selects one file of `conf/GROUP/` (or of `DIR/GROUP/` with "
-           "`--config-dir DIR`); a comma list `GROUP=a,b` makes a sweep axis. The default "
-           "choice is marked *(default)*. \"Sets\" lists the keys whose value differs from "
-           "the default composition.", ""]
+    out = [
+        "## Config groups",
+        "",
+        "`GROUP=NAME` selects one file of `conf/GROUP/` (or of `DIR/GROUP/` with "
+        "`--config-dir DIR`); a comma list `GROUP=a,b` makes a sweep axis. The default "
+        'choice is marked *(default)*. "Sets" lists the keys whose value differs from '
+        "the default composition.",
+        "",
+    ]
     for group in config.GROUPS:
         out += [f"### `{group}`", "", "| choice | what it is | sets |", "|:--|:--|:--|"]
         for name in config.group_choices(group):
@@ -96,29 +107,38 @@ def config_reference() -> str:
             out.append(f"| `{name}`{mark} | {_cell(about)} | {', '.join(sets)} |")
         out.append("")
 
-    out += ["## Named sweeps", "",
-            "`sweep=NAME` runs `sweeps/NAME.yaml` (`sweep=PATH.yaml` runs any sweep file, "
-            "for example the `tuned.yaml` that `jaxnav.tune` writes); overrides on the "
-            "command line come after the file's.", "",
-            "| sweep | what it is | overrides |", "|:--|:--|:--|"]
+    out += [
+        "## Named sweeps",
+        "",
+        "`sweep=NAME` runs `sweeps/NAME.yaml` (`sweep=PATH.yaml` runs any sweep file, "
+        "for example the `tuned.yaml` that `jaxnav.tune` writes); overrides on the "
+        "command line come after the file's.",
+        "",
+        "| sweep | what it is | overrides |",
+        "|:--|:--|:--|",
+    ]
     import yaml
 
     for name in plan.sweep_names():
         path = config.SWEEPS_DIR / f"{name}.yaml"
         overrides = (yaml.safe_load(path.read_text()) or {}).get("overrides", [])
-        out.append(f"| `{name}` | {_cell(_comment(path))} | "
-                   f"{'<br>'.join(_code(o) for o in overrides)} |")
+        out.append(
+            f"| `{name}` | {_cell(_comment(path))} | {'<br>'.join(_code(o) for o in overrides)} |"
+        )
     out.append("")
 
     sections = {"": "Runner keys", "sim": "Simulation (`sim.*`)"}
     rows = cli.keys_table(cfg)
-    out += ["## Keys", "",
-            "Every key of the schema (`jaxnav/engine/config/schema.py`), with its type, unit, "
-            "allowed values and its value in the default composition (`scenario=exp4`, "
-            "`noise=paper`, the others `paper` / `omnidrive`); a group's choice changes "
-            "the defaults of its keys (see \"sets\" above). `python -m jaxnav.sweep --help "
-            "[overrides]` prints the same table with the values the overrides compose to.",
-            ""]
+    out += [
+        "## Keys",
+        "",
+        "Every key of the schema (`jaxnav/engine/config/schema.py`), with its type, unit, "
+        "allowed values and its value in the default composition (`scenario=exp4`, "
+        "`noise=paper`, the others `paper` / `omnidrive`); a group's choice changes "
+        'the defaults of its keys (see "sets" above). `python -m jaxnav.sweep --help '
+        "[overrides]` prints the same table with the values the overrides compose to.",
+        "",
+    ]
     order = ["", *config.GROUPS, "sim"]
     head = {r[0].split(".")[0] if "." in r[0] else "" for r in rows}
     order += sorted(head - set(order))
@@ -129,17 +149,30 @@ def config_reference() -> str:
         title = sections.get(section, f"`{section}.*`")
         out += [f"### {title}", "", *_keys_rows(part), ""]
 
-    out += ["## Tool keys", "",
-            "The tools take every override above for the configuration they simulate, and "
-            "their own keys as `PREFIX.KEY=value` (defaults from `conf/tune.yaml` and "
-            "`conf/calibrate.yaml`); `--help` of each tool prints the same tables.", ""]
-    tools = [("`python -m jaxnav.tune`: `tune.*`", tune.TuneConfig, "tune",
-              OmegaConf.structured(tune.compose_tune([]))),
-             ("`python -m jaxnav.calibrate`: `calibrate.*`", calibrate.CalibrateConfig,
-              "calibrate", OmegaConf.structured(calibrate.compose_calibrate([])))]
+    out += [
+        "## Tool keys",
+        "",
+        "The tools take every override above for the configuration they simulate, and "
+        "their own keys as `PREFIX.KEY=value` (defaults from `conf/tune.yaml` and "
+        "`conf/calibrate.yaml`); `--help` of each tool prints the same tables.",
+        "",
+    ]
+    tools = [
+        (
+            "`python -m jaxnav.tune`: `tune.*`",
+            tune.TuneConfig,
+            "tune",
+            OmegaConf.structured(tune.compose_tune([])),
+        ),
+        (
+            "`python -m jaxnav.calibrate`: `calibrate.*`",
+            calibrate.CalibrateConfig,
+            "calibrate",
+            OmegaConf.structured(calibrate.compose_calibrate([])),
+        ),
+    ]
     for title, schema, prefix, values in tools:
-        out += [f"### {title}", "", *_keys_rows(cli.keys_table(values, schema, f"{prefix}.")),
-                ""]
+        out += [f"### {title}", "", *_keys_rows(cli.keys_table(values, schema, f"{prefix}.")), ""]
     return "\n".join(out)
 
 

@@ -23,8 +23,14 @@ class Batch:
     compiled program.
     """
 
-    def __init__(self, cfgs: dict[str, DictConfig], names: list[str], n_candidates: int,
-                 seed: int, chunk_rows: int):
+    def __init__(
+        self,
+        cfgs: dict[str, DictConfig],
+        names: list[str],
+        n_candidates: int,
+        seed: int,
+        chunk_rows: int,
+    ):
         self.cfgs, self.names, self.seed = cfgs, names, seed
         self.scenarios = list(cfgs)
         self.n_candidates, self.chunk_rows = n_candidates, chunk_rows
@@ -51,8 +57,7 @@ class Batch:
         if pad < 0:
             raise ValueError(f"{len(X)} candidates; this batch holds {self.n_candidates}")
         X = np.concatenate([X, np.repeat(X[-1:], pad, 0)])
-        params, static = batch.stack_grid([config.build(c) for x in X
-                                           for c in self.configs(x)])
+        params, static = batch.stack_grid([config.build(c) for x in X for c in self.configs(x)])
         # One program for the whole fit: effects traced even for a candidate with none.
         static = dataclasses.replace(static, testbed=True)
         if self.runner is None:
@@ -73,8 +78,9 @@ class Batch:
         trial_idx = np.tile(np.arange(trial0, trial0 + trials), n_points)
         parts = []
         for a in range(0, len(grid_idx), self.chunk):
-            res, _ = self.runner(grid_idx[a:a + self.chunk], trial_idx[a:a + self.chunk],
-                                 self.chunk)
+            res, _ = self.runner(
+                grid_idx[a : a + self.chunk], trial_idx[a : a + self.chunk], self.chunk
+            )
             parts.append(pd.DataFrame(res))
         self.steps_run += len(grid_idx) * self.static.n_steps
         out = pd.concat(parts, ignore_index=True)

@@ -20,14 +20,22 @@ def crps(sample: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def excluded(rows: pd.DataFrame) -> pd.Series:
     """Trials that count in no error distribution: diverged, off the mat, never acquired."""
-    return (rows["diverged"].astype(bool) | rows["out_of_bounds"].astype(bool)
-            | ~rows["acquired"].astype(bool))
+    return (
+        rows["diverged"].astype(bool)
+        | rows["out_of_bounds"].astype(bool)
+        | ~rows["acquired"].astype(bool)
+    )
 
 
 def kind(metric: str) -> str:
     """The loss's groups: tracking, formation, and each other metric on its own."""
-    return ("tracking" if metric == "tracking_rms_m"
-            else "formation" if metric.startswith("rms_") else metric)
+    return (
+        "tracking"
+        if metric == "tracking_rms_m"
+        else "formation"
+        if metric.startswith("rms_")
+        else metric
+    )
 
 
 def loss(sim: pd.DataFrame, targets: pd.DataFrame, w_fail: float) -> float:
@@ -47,16 +55,18 @@ def loss(sim: pd.DataFrame, targets: pd.DataFrame, w_fail: float) -> float:
                 return np.inf
             scale = max(float(t["value"].mean()), 1e-12)
             terms.setdefault(kind(metric), []).append(crps(x, t["value"].to_numpy()) / scale)
-    return float(np.mean([np.concatenate(v).mean() for v in terms.values()])
-                 + w_fail * np.mean(fails))
+    return float(
+        np.mean([np.concatenate(v).mean() for v in terms.values()]) + w_fail * np.mean(fails)
+    )
 
 
 def percentile_ranks(sim: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
     """Each target value's percentile rank (0-100, ties half) among the usable simulated
     trials of its scenario and metric (NaN if there are none)."""
     out = np.full(len(targets), np.nan)
-    for i, (scn, metric, y) in enumerate(targets[["scenario", "metric", "value"]].itertuples(
-            index=False)):
+    for i, (scn, metric, y) in enumerate(
+        targets[["scenario", "metric", "value"]].itertuples(index=False)
+    ):
         rows = sim[sim["scenario"] == scn]
         x = rows.loc[~excluded(rows), metric].to_numpy(np.float64)
         x = x[np.isfinite(x)]

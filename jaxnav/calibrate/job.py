@@ -31,7 +31,6 @@ from jaxnav.engine.config import ConfigError
 log = logging.getLogger("jaxnav.calibrate")
 
 
-
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
@@ -40,8 +39,11 @@ def preset_text(names: list[str], values: np.ndarray, base: list[str], header: s
     """A ``conf/noise`` preset (``# @package _global_``) that sets the base noise preset's
     values and then every fitted key, robot and controller keys included."""
     noise = next((b.split("=", 1)[1] for b in base if b.startswith("noise=")), "paper")
-    tree: dict[str, Any] = {"noise": dict(OmegaConf.to_container(
-        OmegaConf.load(config.CONF_DIR / "noise" / f"{noise}.yaml")))}
+    tree: dict[str, Any] = {
+        "noise": dict(
+            OmegaConf.to_container(OmegaConf.load(config.CONF_DIR / "noise" / f"{noise}.yaml"))
+        )
+    }
     for k, v in zip(names, values, strict=True):
         group, key = k.split(".", 1)
         tree.setdefault(group, {})[key] = float(_fmt(v))
@@ -49,26 +51,33 @@ def preset_text(names: list[str], values: np.ndarray, base: list[str], header: s
     return f"# @package _global_\n{lines}" + yaml.safe_dump(tree, sort_keys=False)
 
 
-def sweep_text(model: list[str], names: list[str], values: np.ndarray, scenarios: list[str],
-               header: str) -> str:
+def sweep_text(
+    model: list[str], names: list[str], values: np.ndarray, scenarios: list[str], header: str
+) -> str:
     """A sweep file: the scenarios, the model's overrides and the fitted values."""
     fitted = [f"{k}={_fmt(v)}" for k, v in zip(names, values, strict=True)]
     body = {"overrides": [f"scenario={','.join(scenarios)}", *model, *fitted]}
     return "".join(f"# {line}\n" for line in header.splitlines()) + yaml.safe_dump(
-        body, sort_keys=False)
+        body, sort_keys=False
+    )
 
 
-def validation_table(targets: pd.DataFrame, before: pd.DataFrame, after: pd.DataFrame,
-                     holdout: str | None) -> pd.DataFrame:
+def validation_table(
+    targets: pd.DataFrame, before: pd.DataFrame, after: pd.DataFrame, holdout: str | None
+) -> pd.DataFrame:
     t = targets.copy()
     t["fitted"] = t["scenario"] != holdout
     for label, sim in (("start", before), ("calibrated", after)):
         t[f"rank_{label}"] = percentile_ranks(sim, targets)
         t[f"inside_{label}"] = (t[f"rank_{label}"] >= 5) & (t[f"rank_{label}"] <= 95)
-        med = {(s, m): np.nanmedian(g.loc[~excluded(g), m].to_numpy(np.float64))
-               for s, g in sim.groupby("scenario") for m in targets["metric"].unique()}
-        t[f"sim_median_{label}"] = [med.get((s, m), np.nan)
-                                    for s, m in zip(t.scenario, t.metric, strict=True)]
+        med = {
+            (s, m): np.nanmedian(g.loc[~excluded(g), m].to_numpy(np.float64))
+            for s, g in sim.groupby("scenario")
+            for m in targets["metric"].unique()
+        }
+        t[f"sim_median_{label}"] = [
+            med.get((s, m), np.nan) for s, m in zip(t.scenario, t.metric, strict=True)
+        ]
     return t
 
 
@@ -78,30 +87,36 @@ def summary_lines(val: pd.DataFrame, before: pd.DataFrame, after: pd.DataFrame) 
     track = val[val.metric == "tracking_rms_m"]
     form = val[val.metric.str.startswith("rms_")]
     for label in ("start", "calibrated"):
-        med_ratio = [float(np.median(g["value"]) / g[f"sim_median_{label}"].iloc[0])
-                     for _, g in track.groupby("scenario")]
+        med_ratio = [
+            float(np.median(g["value"]) / g[f"sim_median_{label}"].iloc[0])
+            for _, g in track.groupby("scenario")
+        ]
         out.append(
             f"{label}: tracking values inside the simulated 5-95% range "
             f"{int(track[f'inside_{label}'].sum())}/{len(track)}; formation values "
             f"{int(form[f'inside_{label}'].sum())}/{len(form)}; measured/simulated tracking "
-            f"median ratios {', '.join(f'{r:.2f}' for r in med_ratio)}")
+            f"median ratios {', '.join(f'{r:.2f}' for r in med_ratio)}"
+        )
     held = val[~val.fitted]
     if len(held):
         tr = held[held.metric == "tracking_rms_m"]
-        out.append(f"held out ({held.scenario.iloc[0]}): tracking values inside "
-                   f"{int(tr['inside_start'].sum())}/{len(tr)} before, "
-                   f"{int(tr['inside_calibrated'].sum())}/{len(tr)} after")
+        out.append(
+            f"held out ({held.scenario.iloc[0]}): tracking values inside "
+            f"{int(tr['inside_start'].sum())}/{len(tr)} before, "
+            f"{int(tr['inside_calibrated'].sum())}/{len(tr)} after"
+        )
     for label, sim in (("start", before), ("calibrated", after)):
         goal = sim[sim.scenario == "exp4"]
         if goal["goal_reached"].any():
-            out.append(f"{label}: exp4 median time to goal "
-                       f"{np.nanmedian(goal['t_goal_s']):.1f} s (paper: about 70 s), "
-                       f"goal reached in {goal['goal_reached'].mean():.0%} of trials")
+            out.append(
+                f"{label}: exp4 median time to goal "
+                f"{np.nanmedian(goal['t_goal_s']):.1f} s (paper: about 70 s), "
+                f"goal reached in {goal['goal_reached'].mean():.0%} of trials"
+            )
     return out
 
 
-def plot_history(history: pd.DataFrame, names: list[str], ranges: dict, stem: Path
-                 ) -> list[Path]:
+def plot_history(history: pd.DataFrame, names: list[str], ranges: dict, stem: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -110,8 +125,9 @@ def plot_history(history: pd.DataFrame, names: list[str], ranges: dict, stem: Pa
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
     ax0.plot(history.generation, history.best_loss, label="best of generation")
     ax0.plot(history.generation, history.mean_loss, label="generation mean", alpha=0.6)
-    ax0.set(xlabel="generation", ylabel="loss (mean relative CRPS + w_fail x failures)",
-            yscale="log")
+    ax0.set(
+        xlabel="generation", ylabel="loss (mean relative CRPS + w_fail x failures)", yscale="log"
+    )
     ax0.legend(frameon=False)
     for n in names:
         lo, hi = ranges[n]
@@ -126,8 +142,6 @@ def plot_history(history: pd.DataFrame, names: list[str], ranges: dict, stem: Pa
     return paths
 
 
-
-
 def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     """Run a calibration (see the module docstring) into ``out_dir``; returns the fitted
     values, the history and the validation table."""
@@ -136,8 +150,10 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     targets = load_targets(cc.targets)
     scenarios = list(dict.fromkeys(targets["scenario"]))
     if cc.holdout is not None and cc.holdout not in scenarios:
-        raise ConfigError(f"holdout={cc.holdout}: not a scenario of the targets; holdout must "
-                          f"be one of {', '.join(scenarios)}")
+        raise ConfigError(
+            f"holdout={cc.holdout}: not a scenario of the targets; holdout must "
+            f"be one of {', '.join(scenarios)}"
+        )
     fit_targets = targets[targets.scenario != cc.holdout]
     if fit_targets.empty:
         raise ConfigError(f"holdout={cc.holdout}: leaves no target to fit")
@@ -150,56 +166,89 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     # that is validated is the base model itself, each scenario with its own values.
     x0 = np.clip([float(OmegaConf.select(cfgs[scenarios[0]], k)) for k in names], lo, hi)
     popsize = cc.popsize or 4 + int(3 * np.log(len(names)))
-    out = Path(out_dir or run_dir or Path("outputs") / "calibrate"
-               / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S"))
+    out = Path(
+        out_dir
+        or run_dir
+        or Path("outputs") / "calibrate" / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
+    )
     out.mkdir(parents=True, exist_ok=True)
     # Chunks of one generation's rows (within chunk_size): one compiled program throughout.
-    fit = Batch(cfgs, names, popsize, cc.seed,
-                min(cc.chunk_size, popsize * len(scenarios) * cc.trials))
+    fit = Batch(
+        cfgs, names, popsize, cc.seed, min(cc.chunk_size, popsize * len(scenarios) * cc.trials)
+    )
     fit_scenarios = [s for s in scenarios if s != cc.holdout]
     t0 = time.perf_counter()
 
     def evaluate(X: np.ndarray) -> np.ndarray:
         sim = fit.run(X, cc.trials)
         sim = sim[sim.scenario.isin(fit_scenarios)]
-        return np.array([loss(sim[sim.candidate == i], fit_targets, cc.w_fail)
-                         for i in range(len(X))])
+        return np.array(
+            [loss(sim[sim.candidate == i], fit_targets, cc.w_fail) for i in range(len(X))]
+        )
 
     def report(g, X, losses):
-        log.info("generation %d/%d: best loss %.4f (%.0f s)", g + 1, cc.generations,
-                 np.nanmin(losses), time.perf_counter() - t0)
+        log.info(
+            "generation %d/%d: best loss %.4f (%.0f s)",
+            g + 1,
+            cc.generations,
+            np.nanmin(losses),
+            time.perf_counter() - t0,
+        )
 
-    history = population.cma_minimize(evaluate, x0, lo, hi, sigma0=cc.sigma0,
-                                      generations=cc.generations, popsize=popsize,
-                                      seed=cc.seed, callback=report, names=names)
+    history = population.cma_minimize(
+        evaluate,
+        x0,
+        lo,
+        hi,
+        sigma0=cc.sigma0,
+        generations=cc.generations,
+        popsize=popsize,
+        seed=cc.seed,
+        callback=report,
+        names=names,
+    )
     fit_s = time.perf_counter() - t0
     # The fit: the best candidate met, on the fit's trials (common keys: a deterministic loss).
     best_row = history.loc[history.best_loss.idxmin()]
     best = np.array([best_row[n] for n in names])
     # Validation: start and fit on held-out trials, as one batch of two candidates.
-    sims = fit.run(np.stack([np.full_like(best, np.nan), best]), cc.validation_trials,
-                   HELD_OUT_TRIAL0)
+    sims = fit.run(
+        np.stack([np.full_like(best, np.nan), best]), cc.validation_trials, HELD_OUT_TRIAL0
+    )
     before, after = (sims[sims.candidate == i] for i in (0, 1))
     val = validation_table(targets, before, after, cc.holdout)
     lines = summary_lines(val, before, after)
     steps = fit.steps_run
-    header = (f"python -m jaxnav.calibrate {' '.join(argv)}\n"
-              f"fitted: {', '.join(f'{k}={_fmt(v)}' for k, v in zip(names, best, strict=True))}"
-              f"\n{cc.generations} generations x {popsize} candidates x {len(fit_scenarios)} "
-              f"scenarios x {cc.trials} trials; fit {fit_s:.0f} s, {steps:.3g} cluster-steps "
-              f"in all\n" + "\n".join(lines))
+    header = (
+        f"python -m jaxnav.calibrate {' '.join(argv)}\n"
+        f"fitted: {', '.join(f'{k}={_fmt(v)}' for k, v in zip(names, best, strict=True))}"
+        f"\n{cc.generations} generations x {popsize} candidates x {len(fit_scenarios)} "
+        f"scenarios x {cc.trials} trials; fit {fit_s:.0f} s, {steps:.3g} cluster-steps "
+        f"in all\n" + "\n".join(lines)
+    )
     (out / "calibrated.yaml").write_text(preset_text(names, best, base, header))
     (out / "sweep.yaml").write_text(sweep_text(base, names, best, scenarios, header))
     history.to_csv(out / "history.csv", index=False)
     val.to_csv(out / "validation.csv", index=False)
     (out / "validation.md").write_text(
-        "\n".join(f"- {line}" for line in lines) + "\n\n"
-        + val.to_markdown(index=False, floatfmt=".4g") + "\n")
+        "\n".join(f"- {line}" for line in lines)
+        + "\n\n"
+        + val.to_markdown(index=False, floatfmt=".4g")
+        + "\n"
+    )
     if cc.figures:
         plot_history(history, names, ranges, out / "figures" / "calibrate_history")
-    return {"names": names, "start": x0, "fitted": best, "history": history,
-            "validation": val, "summary": lines, "out": out, "fit_s": fit_s,
-            "cluster_steps": steps}
+    return {
+        "names": names,
+        "start": x0,
+        "fitted": best,
+        "history": history,
+        "validation": val,
+        "summary": lines,
+        "out": out,
+        "fit_s": fit_s,
+        "cluster_steps": steps,
+    }
 
 
 def help_text(argv: list[str]) -> str:
@@ -209,16 +258,22 @@ def help_text(argv: list[str]) -> str:
         "python -m jaxnav.calibrate [--help] [--config-dir DIR] [model overrides] "
         "[params=[a,b,...]] [targets=paper|FILE.csv] [holdout=SCENARIO]",
         sys.modules[__package__].__doc__.split("\n\n")[1],  # jaxnav.calibrate's
-        OmegaConf.structured(cc), CalibrateConfig, "calibrate",
-        (f"keys with a range to fit (params=[...]): {', '.join(cc.range_of())}", ""))
+        OmegaConf.structured(cc),
+        CalibrateConfig,
+        "calibrate",
+        (f"keys with a range to fit (params=[...]): {', '.join(cc.range_of())}", ""),
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
     res = cli.tool_main(
-        "jaxnav.calibrate", sys.argv[1:] if argv is None else argv, help_text,
+        "jaxnav.calibrate",
+        sys.argv[1:] if argv is None else argv,
+        help_text,
         lambda a: OmegaConf.to_yaml(OmegaConf.structured(compose_calibrate(split_args(a)[1]))),
-        calibrate)
+        calibrate,
+    )
     if res is None:
         return
     for line in res["summary"]:

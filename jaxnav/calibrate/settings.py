@@ -56,8 +56,11 @@ def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
     """``conf/calibrate.yaml`` over :class:`CalibrateConfig`, then ``dotlist``; every value
     checked (:class:`ConfigError` names a bad one)."""
     try:
-        cfg = OmegaConf.merge(OmegaConf.structured(CalibrateConfig),
-                              OmegaConf.load(CALIBRATE_YAML), OmegaConf.from_dotlist(dotlist))
+        cfg = OmegaConf.merge(
+            OmegaConf.structured(CalibrateConfig),
+            OmegaConf.load(CALIBRATE_YAML),
+            OmegaConf.from_dotlist(dotlist),
+        )
     except Exception as err:
         e = str(config.explain(err))
         raise ConfigError(e if e.startswith("calibrate.") else f"calibrate.{e}") from err
@@ -70,11 +73,12 @@ def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
         raise ConfigError(f"params={','.join(cc.params)}: a key named twice")
     for k in cc.params:
         if k not in ranges:
-            raise ConfigError(f"params={k}: no plausible range for it in calibrate.ranges; "
-                              f"fit keys among {', '.join(ranges)}, or give its range "
-                              f"(calibrate.ranges.{k}=[lo,hi])")
+            raise ConfigError(
+                f"params={k}: no plausible range for it in calibrate.ranges; "
+                f"fit keys among {', '.join(ranges)}, or give its range "
+                f"(calibrate.ranges.{k}=[lo,hi])"
+            )
     for k, r in ranges.items():
         if len(r) != 2 or not r[0] < r[1]:
-            raise ConfigError(f"calibrate.ranges.{k}={r}: not a range; write [lo, hi] with "
-                              f"lo < hi")
+            raise ConfigError(f"calibrate.ranges.{k}={r}: not a range; write [lo, hi] with lo < hi")
     return cc

@@ -20,14 +20,33 @@ def paper_targets() -> pd.DataFrame:
     rows = []
     for scn in paper.EXPERIMENTS:
         ref = values[scn]
-        rows += [{"scenario": scn, "metric": "tracking_rms_m", "value": v / 1e3,
-                  "table": int(ref["tracking_table"])} for v in ref["tracking_rms_mm"]]
-        rows += [{"scenario": scn, "metric": f"rms_{k}", "value": float(ref["formation"][k]),
-                  "table": int(ref["formation_table"])} for k in FORMATION]
+        rows += [
+            {
+                "scenario": scn,
+                "metric": "tracking_rms_m",
+                "value": v / 1e3,
+                "table": int(ref["tracking_table"]),
+            }
+            for v in ref["tracking_rms_mm"]
+        ]
+        rows += [
+            {
+                "scenario": scn,
+                "metric": f"rms_{k}",
+                "value": float(ref["formation"][k]),
+                "table": int(ref["formation_table"]),
+            }
+            for k in FORMATION
+        ]
         if "saddle_reached_s" in ref:
-            rows.append({"scenario": scn, "metric": "t_reach_s",
-                         "value": float(ref["saddle_reached_s"]),
-                         "table": int(ref["formation_table"])})
+            rows.append(
+                {
+                    "scenario": scn,
+                    "metric": "t_reach_s",
+                    "value": float(ref["saddle_reached_s"]),
+                    "table": int(ref["formation_table"]),
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -44,17 +63,23 @@ def csv_targets(path: str | Path) -> pd.DataFrame:
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
         raise ConfigError(f"{name}: not a CSV file ({type(err).__name__})") from err
     if "scenario" not in table:
-        raise ConfigError(f"{name}: no 'scenario' column; the file needs one naming each "
-                          f"trial's conf/scenario choice")
+        raise ConfigError(
+            f"{name}: no 'scenario' column; the file needs one naming each "
+            f"trial's conf/scenario choice"
+        )
     unknown = [c for c in table.columns if c != "scenario" and c not in METRICS]
     if unknown:
-        raise ConfigError(f"{name}: unknown column(s) {', '.join(unknown)}; metric columns "
-                          f"are among {', '.join(METRICS)}")
+        raise ConfigError(
+            f"{name}: unknown column(s) {', '.join(unknown)}; metric columns "
+            f"are among {', '.join(METRICS)}"
+        )
     known = {p.stem for p in (config.CONF_DIR / "scenario").glob("*.yaml")}
     bad = sorted(set(table["scenario"].astype(str)) - known)
     if bad:
-        raise ConfigError(f"{name}: scenario(s) {', '.join(bad)} not in conf/scenario; known: "
-                          f"{', '.join(sorted(known))}")
+        raise ConfigError(
+            f"{name}: scenario(s) {', '.join(bad)} not in conf/scenario; known: "
+            f"{', '.join(sorted(known))}"
+        )
     long = table.melt(id_vars="scenario", var_name="metric", value_name="value")
     long["value"] = pd.to_numeric(long["value"], errors="coerce")
     if long["value"].isna().all() and len(long):
@@ -62,8 +87,10 @@ def csv_targets(path: str | Path) -> pd.DataFrame:
     long = long.dropna(subset=["value"])
     if (long["value"] < 0).any():
         row = long[long["value"] < 0].iloc[0]
-        raise ConfigError(f"{name}: {row.metric}={row.value:g} in a {row.scenario} trial; "
-                          f"errors and times are >= 0")
+        raise ConfigError(
+            f"{name}: {row.metric}={row.value:g} in a {row.scenario} trial; "
+            f"errors and times are >= 0"
+        )
     return long.assign(scenario=long["scenario"].astype(str), table=0).reset_index(drop=True)
 
 

@@ -25,18 +25,25 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     the plane laws and the testbed effects if any point needs them). Raises
     :class:`jaxnav.config.ConfigError` when the points differ in a shape-setting key."""
     if len({p.scenario.later_legs.primitive.shape for p, _ in built}) > 1:
-        raise ConfigError("sweep: the grid changes the number of a mission's legs "
-                          "(scenario.then); run those values as separate sweeps")
-    common = dict(n_steps=max(s.n_steps for _, s in built),
-                  plane_laws=any(s.plane_laws for _, s in built),
-                  testbed=any(s.testbed for _, s in built))
+        raise ConfigError(
+            "sweep: the grid changes the number of a mission's legs "
+            "(scenario.then); run those values as separate sweeps"
+        )
+    common = dict(
+        n_steps=max(s.n_steps for _, s in built),
+        plane_laws=any(s.plane_laws for _, s in built),
+        testbed=any(s.testbed for _, s in built),
+    )
     shapes = {dataclasses.replace(s, **common) for _, s in built}
     if len(shapes) > 1:
-        raise ConfigError("sweep: the grid changes shape-setting keys (sim.*, "
-                          "scenario.formation); run those values as separate sweeps")
+        raise ConfigError(
+            "sweep: the grid changes shape-setting keys (sim.*, "
+            "scenario.formation); run those values as separate sweeps"
+        )
     fields = field.pad_to_common([p.field for p, _ in built])
-    params = jax.tree.map(jnp.asarray, stack(
-        [p._replace(field=f) for (p, _), f in zip(built, fields, strict=True)]))
+    params = jax.tree.map(
+        jnp.asarray, stack([p._replace(field=f) for (p, _), f in zip(built, fields, strict=True)])
+    )
     return params, shapes.pop()
 
 

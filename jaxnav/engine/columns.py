@@ -46,11 +46,35 @@ class ErrorColumn:
 
 # Tracking RMS first: the error of the paper's experiments, and the summary's default.
 PRIMITIVE_ERRORS = (
-    ErrorColumn("tracking_rms_m", "tracking_rms", "_m", navigation.FEATURE, "tracking RMS",
-                "|tracking error|", "mm", 1e3),
-    ErrorColumn("level_rms", "level_rms", "", navigation.CONTOUR, "level RMS", "|level error|",
-                "scalar units", 1.0),
-    ErrorColumn("extremum_dist_m", "extremum_dist", "_m", navigation.EXTREMUM,
-                "distance to the extremum", "distance to the extremum", "mm", 1e3),
+    ErrorColumn(
+        "tracking_rms_m",
+        "tracking_rms",
+        "_m",
+        navigation.FEATURE,
+        "tracking RMS",
+        "|tracking error|",
+        "mm",
+        1e3,
+    ),
+    ErrorColumn(
+        "level_rms",
+        "level_rms",
+        "",
+        navigation.CONTOUR,
+        "level RMS",
+        "|level error|",
+        "scalar units",
+        1.0,
+    ),
+    ErrorColumn(
+        "extremum_dist_m",
+        "extremum_dist",
+        "_m",
+        navigation.EXTREMUM,
+        "distance to the extremum",
+        "distance to the extremum",
+        "mm",
+        1e3,
+    ),
 )
 BY_PRIMITIVE = {e.primitive: e for e in PRIMITIVE_ERRORS}

@@ -40,8 +40,18 @@ KINDS = ("grid", "lhs", "sobol", "saltelli", "morris")
 KEYS = ("design", "points", "second_order", "morris_levels")
 DEFAULTS = {"design": "grid", "points": None, "second_order": True, "morris_levels": 4}
 # Runner keys that no design may vary (they are not model parameters).
-RUNNER_KEYS = ("trials", "chunk_size", "record", "record_every", "seed", "sweep", "figures",
-               "resume", "shards", "shard")
+RUNNER_KEYS = (
+    "trials",
+    "chunk_size",
+    "record",
+    "record_every",
+    "seed",
+    "sweep",
+    "figures",
+    "resume",
+    "shards",
+    "shard",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,8 +114,11 @@ class Design:
     def problem(self) -> dict:
         """SALib's problem: every factor on the unit interval (values come from
         :meth:`Factor.values`)."""
-        return {"num_vars": len(self.factors), "names": self.names,
-                "bounds": [[0.0, 1.0]] * len(self.factors)}
+        return {
+            "num_vars": len(self.factors),
+            "names": self.names,
+            "bounds": [[0.0, 1.0]] * len(self.factors),
+        }
 
     def unit_samples(self) -> np.ndarray:
         """The design's points on the unit hypercube: (n_points, D), rows in run order."""
@@ -117,18 +130,23 @@ class Design:
         if self.kind == "sobol":
             from scipy.stats import qmc
 
-            return qmc.Sobol(d, scramble=True, seed=np.random.default_rng(self.seed)).random(
-                self.n)
+            return qmc.Sobol(d, scramble=True, seed=np.random.default_rng(self.seed)).random(self.n)
         if self.kind == "saltelli":
             from SALib.sample import sobol
 
-            return sobol.sample(self.problem(), self.n, calc_second_order=self.second_order,
-                                scramble=True, seed=self.seed)
+            return sobol.sample(
+                self.problem(),
+                self.n,
+                calc_second_order=self.second_order,
+                scramble=True,
+                seed=self.seed,
+            )
         if self.kind == "morris":
             from SALib.sample import morris
 
-            return morris.sample(self.problem(), self.n, num_levels=self.morris_levels,
-                                 seed=self.seed)
+            return morris.sample(
+                self.problem(), self.n, num_levels=self.morris_levels, seed=self.seed
+            )
         raise AssertionError(self.kind)
 
     def points(self) -> list[dict[str, str]]:
@@ -148,14 +166,23 @@ class Design:
 
     def n_points(self) -> int:
         d = len(self.factors)
-        return {"lhs": self.n, "sobol": self.n, "morris": self.n * (d + 1),
-                "saltelli": self.n * (2 * d + 2 if self.second_order else d + 2)}[self.kind]
+        return {
+            "lhs": self.n,
+            "sobol": self.n,
+            "morris": self.n * (d + 1),
+            "saltelli": self.n * (2 * d + 2 if self.second_order else d + 2),
+        }[self.kind]
 
     def to_dict(self) -> dict:
         """What ``sweep.yaml`` records of the design (:func:`from_dict` reads it back)."""
-        return {"kind": self.kind, "points": self.n, "seed": self.seed,
-                "second_order": self.second_order, "morris_levels": self.morris_levels,
-                "factors": [{f.key: f.describe()} for f in self.factors]}
+        return {
+            "kind": self.kind,
+            "points": self.n,
+            "seed": self.seed,
+            "second_order": self.second_order,
+            "morris_levels": self.morris_levels,
+            "factors": [{f.key: f.describe()} for f in self.factors],
+        }
 
 
 def from_dict(d: dict, key_info: Callable[[str], KeyInfo] | None = None) -> Design:
@@ -165,14 +192,20 @@ def from_dict(d: dict, key_info: Callable[[str], KeyInfo] | None = None) -> Desi
     for item in d["factors"]:
         ((key, text),) = item.items()
         factors.append(factor(key, *_spec(text), key_info=key_info or schema_key))
-    return Design(d["kind"], int(d["points"]), tuple(factors), int(d["seed"]),
-                  bool(d["second_order"]), int(d["morris_levels"]))
+    return Design(
+        d["kind"],
+        int(d["points"]),
+        tuple(factors),
+        int(d["seed"]),
+        bool(d["second_order"]),
+        int(d["morris_levels"]),
+    )
 
 
 def _spec(text: str):
     """A factor's recorded description back to (range or levels, log)."""
     if text.startswith(("interval(", "log_interval(")):
-        lo, hi = (float(x) for x in text[text.index("(") + 1:-1].split(","))
+        lo, hi = (float(x) for x in text[text.index("(") + 1 : -1].split(","))
         return (lo, hi), text.startswith("log_")
     return text.split(","), False
 
@@ -208,42 +241,47 @@ def schema_key(key: str) -> KeyInfo:
     return KeyInfo(kind if kind in ("float", "int", "bool") else None, f.metadata.get("allowed"))
 
 
-def factor(key: str, values, log: bool = False,
-           key_info: Callable[[str], KeyInfo] = schema_key) -> Factor:
+def factor(
+    key: str, values, log: bool = False, key_info: Callable[[str], KeyInfo] = schema_key
+) -> Factor:
     """A checked :class:`Factor`: ``values`` a (lo, hi) range or a list of value strings.
     Raises :class:`ConfigError` naming the key, the value and what is allowed."""
     info = key_info(key)
     if key in RUNNER_KEYS:
-        raise ConfigError(f"{key}: a runner key, not a model parameter; a design varies model "
-                          f"parameters (numeric keys of conf/)")
+        raise ConfigError(
+            f"{key}: a runner key, not a model parameter; a design varies model "
+            f"parameters (numeric keys of conf/)"
+        )
     if info.kind is None:
-        shown = (f"{key}={','.join(values)}" if isinstance(values, list)
-                 else f"{key}=interval(...)")
-        raise ConfigError(f"{shown}: {key} is not a numeric key; a design varies numbers "
-                          f"(interval(lo,hi), log_interval(lo,hi) or a list of numbers or "
-                          f"booleans); run the values of {key} as separate sweeps")
+        shown = f"{key}={','.join(values)}" if isinstance(values, list) else f"{key}=interval(...)"
+        raise ConfigError(
+            f"{shown}: {key} is not a numeric key; a design varies numbers "
+            f"(interval(lo,hi), log_interval(lo,hi) or a list of numbers or "
+            f"booleans); run the values of {key} as separate sweeps"
+        )
     if isinstance(values, list):
         levels = tuple(str(v) for v in values)
         for v in levels:
             try:
                 number = _as_number(v)
             except ValueError:
-                raise ConfigError(f"{key}={v}: not a number; {key} takes "
-                                  f"{_takes(info)}") from None
+                raise ConfigError(f"{key}={v}: not a number; {key} takes {_takes(info)}") from None
             if info.kind == "bool" and v.lower() not in ("true", "false", "0", "1"):
                 raise ConfigError(f"{key}={v}: not allowed; {key} takes true or false")
             if info.kind == "int" and not float(number).is_integer():
                 raise ConfigError(f"{key}={v}: not a whole number; {key} takes whole numbers")
             _check_allowed(key, v, number, info)
         if len(set(levels)) < 2:
-            raise ConfigError(f"{key}={','.join(levels)}: a listed factor needs at least two "
-                              f"distinct values")
+            raise ConfigError(
+                f"{key}={','.join(levels)}: a listed factor needs at least two distinct values"
+            )
         return Factor(key, levels=levels)
     lo, hi = values
     what = f"{key}={'log_' if log else ''}interval({lo:g},{hi:g})"
     if info.kind != "float":
-        raise ConfigError(f"{what}: {key} takes {_takes(info)}, not a range; list its values "
-                          f"({key}=a,b)")
+        raise ConfigError(
+            f"{what}: {key} takes {_takes(info)}, not a range; list its values ({key}=a,b)"
+        )
     if getattr(info.allowed, "choices", ()):
         raise ConfigError(f"{what}: {key} must be {info.allowed}; list them instead")
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -257,24 +295,28 @@ def factor(key: str, values, log: bool = False,
 
 def _takes(info: KeyInfo) -> str:
     return {"float": "a number", "int": "whole numbers", "bool": "true or false"}.get(
-        info.kind, "other values")
+        info.kind, "other values"
+    )
 
 
 def _check_allowed(key: str, text: str, number: float, info: KeyInfo, what: str = "") -> None:
     if info.allowed is not None and info.kind != "bool" and not info.allowed.admits(number):
-        raise ConfigError(f"{what or f'{key}={text}'}: {key}={text} not allowed; {key} must "
-                          f"be {info.allowed}")
+        raise ConfigError(
+            f"{what or f'{key}={text}'}: {key}={text} not allowed; {key} must be {info.allowed}"
+        )
 
 
-def make(kind: str, n, factors: list[Factor], seed: int = 0, second_order=True,
-         morris_levels=4) -> Design:
+def make(
+    kind: str, n, factors: list[Factor], seed: int = 0, second_order=True, morris_levels=4
+) -> Design:
     """A checked :class:`Design`; raises :class:`ConfigError` for a bad kind or size."""
     if kind not in KINDS or kind == "grid":
-        raise ConfigError(f"design={kind}: not allowed; design must be one of "
-                          f"{', '.join(KINDS)}")
+        raise ConfigError(f"design={kind}: not allowed; design must be one of {', '.join(KINDS)}")
     if not factors:
-        raise ConfigError(f"design={kind}: no factors; give at least one key as "
-                          f"interval(lo,hi), log_interval(lo,hi) or a list of values")
+        raise ConfigError(
+            f"design={kind}: no factors; give at least one key as "
+            f"interval(lo,hi), log_interval(lo,hi) or a list of values"
+        )
     if n is None:
         what = {"morris": "trajectories", "saltelli": "base samples"}.get(kind, "points")
         raise ConfigError(f"design={kind}: needs points=N (the number of {what})")
@@ -285,9 +327,11 @@ def make(kind: str, n, factors: list[Factor], seed: int = 0, second_order=True,
     if n < 2:
         raise ConfigError(f"points={n}: not allowed; points must be >= 2")
     if kind in ("sobol", "saltelli") and n & (n - 1):
-        raise ConfigError(f"points={n}: a Sobol' sequence keeps its balance only at powers of "
-                          f"two; points must be a power of two for design={kind} (e.g. "
-                          f"{1 << (n.bit_length() - 1)} or {1 << n.bit_length()})")
+        raise ConfigError(
+            f"points={n}: a Sobol' sequence keeps its balance only at powers of "
+            f"two; points must be a power of two for design={kind} (e.g. "
+            f"{1 << (n.bit_length() - 1)} or {1 << n.bit_length()})"
+        )
     if str(second_order).lower() not in ("true", "false"):
         raise ConfigError(f"second_order={second_order}: not allowed; true or false")
     try:
@@ -299,8 +343,7 @@ def make(kind: str, n, factors: list[Factor], seed: int = 0, second_order=True,
     keys = [f.key for f in factors]
     if len(set(keys)) != len(keys):
         raise ConfigError(f"design={kind}: a key given twice among {', '.join(keys)}")
-    return Design(kind, n, tuple(factors), int(seed), str(second_order).lower() == "true",
-                  levels)
+    return Design(kind, n, tuple(factors), int(seed), str(second_order).lower() == "true", levels)
 
 
 def override_parser():

@@ -48,6 +48,7 @@ def _excluded(r: pd.DataFrame) -> np.ndarray:
 def _error(column: str):
     def per_trial(r: pd.DataFrame, duration_s: float) -> np.ndarray:
         return np.where(_excluded(r), np.nan, r[column].to_numpy(float))
+
     return per_trial
 
 
@@ -64,19 +65,24 @@ def _time_to_goal(r: pd.DataFrame, duration_s: float) -> np.ndarray:
     return np.where(np.isfinite(t), t, duration_s)
 
 
-OUTPUTS = {o.name: o for o in [
-    Output("success", "success rate", lambda r, d: r["success"].to_numpy(float)),
-    Output("tracking_rms_m", "tracking RMS (m)", _error("tracking_rms_m")),
-    Output("t_goal_s", "time to goal (s)", _time_to_goal),
-    Output("formation_rms_m", "formation RMS (m)", _formation_rms),
-    Output("out_of_bounds", "out-of-bounds rate",
-           lambda r, d: r["out_of_bounds"].to_numpy(float)),
-]}
+OUTPUTS = {
+    o.name: o
+    for o in [
+        Output("success", "success rate", lambda r, d: r["success"].to_numpy(float)),
+        Output("tracking_rms_m", "tracking RMS (m)", _error("tracking_rms_m")),
+        Output("t_goal_s", "time to goal (s)", _time_to_goal),
+        Output("formation_rms_m", "formation RMS (m)", _formation_rms),
+        Output(
+            "out_of_bounds", "out-of-bounds rate", lambda r, d: r["out_of_bounds"].to_numpy(float)
+        ),
+    ]
+}
 DEFAULT_OUTPUTS = ["success", "tracking_rms_m", "t_goal_s", "formation_rms_m", "out_of_bounds"]
 
 
-def trial_matrix(results: pd.DataFrame, per_trial, n_points: int, duration_s: float = np.nan
-                 ) -> np.ndarray:
+def trial_matrix(
+    results: pd.DataFrame, per_trial, n_points: int, duration_s: float = np.nan
+) -> np.ndarray:
     """(n_points, trials) values of one output, rows in grid-point order, columns by trial
     (``results`` as ``results.parquet``: one row per grid point and trial)."""
     r = results.sort_values(["grid_point", "trial"], kind="stable")
@@ -123,7 +129,7 @@ def noise_share(values: np.ndarray) -> float:
     spread = np.var(y, ddof=1)
     if dof < 1 or not spread > 0:
         return np.nan
-    return float(np.sum(resid ** 2) / dof / np.mean(ok.sum(axis=1)) / spread)
+    return float(np.sum(resid**2) / dof / np.mean(ok.sum(axis=1)) / spread)
 
 
 def _robust_sd(x) -> float:
@@ -147,21 +153,34 @@ def _sobol_point(design: design_mod.Design, y: np.ndarray) -> tuple[np.ndarray, 
         return np.full(d, np.nan), np.full(d, np.nan)
     z = (y - y.mean()) / y.std()  # as SALib's analyze normalises
     a, b, ab, _ = sobol.separate_output_values(z, d, design.n, design.second_order)
-    return (np.array([sobol.first_order(a, ab[:, j], b) for j in range(d)]),
-            np.array([sobol.total_order(a, ab[:, j], b) for j in range(d)]))
+    return (
+        np.array([sobol.first_order(a, ab[:, j], b) for j in range(d)]),
+        np.array([sobol.total_order(a, ab[:, j], b) for j in range(d)]),
+    )
 
 
 def _morris_point(design, u, y, seed):
     from SALib.analyze import morris
 
-    si = morris.analyze(design.problem(), u, y, num_resamples=2, conf_level=CONF_LEVEL,
-                        num_levels=design.morris_levels, seed=seed)
+    si = morris.analyze(
+        design.problem(),
+        u,
+        y,
+        num_resamples=2,
+        conf_level=CONF_LEVEL,
+        num_levels=design.morris_levels,
+        seed=seed,
+    )
     return np.asarray(si["mu_star"]), np.asarray(si["sigma"])
 
 
-def indices(design: design_mod.Design, values: dict[str, np.ndarray],
-            replicates: int = DEFAULT_REPLICATES, conf_level: float = CONF_LEVEL,
-            seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+def indices(
+    design: design_mod.Design,
+    values: dict[str, np.ndarray],
+    replicates: int = DEFAULT_REPLICATES,
+    conf_level: float = CONF_LEVEL,
+    seed: int = 0,
+) -> tuple[pd.DataFrame, pd.DataFrame | None]:
     """Sensitivity indices of each output to each of the design's factors.
 
     **Arguments**
@@ -178,8 +197,9 @@ def indices(design: design_mod.Design, values: dict[str, np.ndarray],
     from SALib.analyze import morris, sobol
 
     if design.kind not in ("saltelli", "morris"):
-        raise ConfigError(f"design={design.kind}: indices need design=saltelli (Sobol') or "
-                          f"design=morris")
+        raise ConfigError(
+            f"design={design.kind}: indices need design=saltelli (Sobol') or design=morris"
+        )
     z = sps.norm.ppf(0.5 + conf_level / 2)
     rng = np.random.default_rng(seed)
     problem, names = design.problem(), design.names
@@ -187,35 +207,54 @@ def indices(design: design_mod.Design, values: dict[str, np.ndarray],
     rows, second = [], []
     for name, v in values.items():
         if v.shape[0] != design.n_points():
-            raise ValueError(f"{name}: {v.shape[0]} points, the design has "
-                             f"{design.n_points()}")
+            raise ValueError(f"{name}: {v.shape[0]} points, the design has {design.n_points()}")
         y, n_imputed = point_means(v)
         t = v.shape[1]
         draws = [rng.integers(0, t, t) for _ in range(replicates)] if t > 1 else []
         base = {"output": name, "noise_share": noise_share(v), "n_imputed": n_imputed}
         if design.kind == "saltelli":
             if np.ptp(y) > 0:
-                si = sobol.analyze(problem, y, calc_second_order=design.second_order,
-                                   num_resamples=POINT_RESAMPLES, conf_level=conf_level,
-                                   seed=seed)
+                si = sobol.analyze(
+                    problem,
+                    y,
+                    calc_second_order=design.second_order,
+                    num_resamples=POINT_RESAMPLES,
+                    conf_level=conf_level,
+                    seed=seed,
+                )
                 est = {"S1": si["S1"], "ST": si["ST"]}
                 conf = {"S1": si["S1_conf"], "ST": si["ST_conf"]}
                 if design.second_order:
                     for i in range(len(names)):
                         for j in range(i + 1, len(names)):
-                            second.append({"output": name, "parameter_1": names[i],
-                                           "parameter_2": names[j], "S2": si["S2"][i, j],
-                                           "S2_conf": si["S2_conf"][i, j]})
+                            second.append(
+                                {
+                                    "output": name,
+                                    "parameter_1": names[i],
+                                    "parameter_2": names[j],
+                                    "S2": si["S2"][i, j],
+                                    "S2_conf": si["S2_conf"][i, j],
+                                }
+                            )
             else:  # a constant output: no variance to share out
                 est = conf = {k: np.full(len(names), np.nan) for k in ("S1", "ST")}
             reps = [_sobol_point(design, point_means(v, d)[0]) for d in draws]
             rep = {"S1": [r[0] for r in reps], "ST": [r[1] for r in reps]}
         else:
-            si = morris.analyze(problem, u, y, num_resamples=POINT_RESAMPLES,
-                                conf_level=conf_level, num_levels=design.morris_levels,
-                                seed=seed)
-            est = {"mu_star": np.asarray(si["mu_star"]), "sigma": np.asarray(si["sigma"]),
-                   "mu": np.asarray(si["mu"])}
+            si = morris.analyze(
+                problem,
+                u,
+                y,
+                num_resamples=POINT_RESAMPLES,
+                conf_level=conf_level,
+                num_levels=design.morris_levels,
+                seed=seed,
+            )
+            est = {
+                "mu_star": np.asarray(si["mu_star"]),
+                "sigma": np.asarray(si["sigma"]),
+                "mu": np.asarray(si["mu"]),
+            }
             conf = {"mu_star": np.asarray(si["mu_star_conf"])}
             reps = [_morris_point(design, u, point_means(v, d)[0], seed) for d in draws]
             rep = {"mu_star": [r[0] for r in reps], "sigma": [r[1] for r in reps]}
@@ -235,9 +274,13 @@ def indices(design: design_mod.Design, values: dict[str, np.ndarray],
     return table, (pd.DataFrame(second) if second else None)
 
 
-def response(design: design_mod.Design, points: list[dict[str, str]],
-             values: dict[str, np.ndarray], bins: int = RESPONSE_BINS,
-             conf_level: float = CONF_LEVEL) -> pd.DataFrame:
+def response(
+    design: design_mod.Design,
+    points: list[dict[str, str]],
+    values: dict[str, np.ndarray],
+    bins: int = RESPONSE_BINS,
+    conf_level: float = CONF_LEVEL,
+) -> pd.DataFrame:
     """Each output against each factor, the other factors averaged over the design: the
     estimates of the design's independent points (:meth:`~jaxnav.design.Design.
     independent_rows`) in ``bins`` equal-count bins of the factor (by level for a listed
@@ -254,16 +297,27 @@ def response(design: design_mod.Design, points: list[dict[str, str]],
             else:
                 edges = np.quantile(x, np.linspace(0, 1, bins + 1))
                 idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
-                groups = [(float(np.mean(x[idx == b])), idx == b) for b in range(bins)
-                          if (idx == b).any()]
+                groups = [
+                    (float(np.mean(x[idx == b])), idx == b) for b in range(bins) if (idx == b).any()
+                ]
             for centre, sel in groups:
                 yb = y[sel]
-                half = (sps.t.ppf(0.5 + conf_level / 2, len(yb) - 1) * sps.sem(yb)
-                        if len(yb) > 1 else np.nan)
-                rows.append({"output": name, "parameter": f.key, "x": centre,
-                             "n_points": int(sel.sum()), "mean": float(np.mean(yb)),
-                             "mean_lo": float(np.mean(yb) - half),
-                             "mean_hi": float(np.mean(yb) + half)})
+                half = (
+                    sps.t.ppf(0.5 + conf_level / 2, len(yb) - 1) * sps.sem(yb)
+                    if len(yb) > 1
+                    else np.nan
+                )
+                rows.append(
+                    {
+                        "output": name,
+                        "parameter": f.key,
+                        "x": centre,
+                        "n_points": int(sel.sum()),
+                        "mean": float(np.mean(yb)),
+                        "mean_lo": float(np.mean(yb) - half),
+                        "mean_hi": float(np.mean(yb) + half),
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -271,6 +325,7 @@ def check_outputs(outputs: list[str]) -> list[str]:
     """``outputs``, each a name in :data:`OUTPUTS` (else :class:`ConfigError`)."""
     unknown = [o for o in outputs if o not in OUTPUTS]
     if unknown:
-        raise ConfigError(f"outputs={','.join(outputs)}: no output {unknown[0]}; allowed: "
-                          f"{', '.join(OUTPUTS)}")
+        raise ConfigError(
+            f"outputs={','.join(outputs)}: no output {unknown[0]}; allowed: {', '.join(OUTPUTS)}"
+        )
     return outputs

@@ -42,12 +42,14 @@ def _hydra_error(err: Exception) -> ConfigError:
     from hydra.errors import MissingConfigException
 
     if isinstance(err, MissingConfigException) and "hydra/launcher" in str(err):
-        known = sorted(n.removesuffix(".yaml") for n in ConfigStore.instance().list(
-            "hydra/launcher"))
+        known = sorted(
+            n.removesuffix(".yaml") for n in ConfigStore.instance().list("hydra/launcher")
+        )
         return ConfigError(
             f"hydra/launcher: no such launcher ({str(err).splitlines()[0]}); installed: "
             f"{', '.join(known)} (the joblib and submitit launchers come with "
-            f"pip install -e '.[cluster]')")
+            f"pip install -e '.[cluster]')"
+        )
     return ConfigError(" ".join(str(err).splitlines()[:2]))  # Hydra's own words
 
 
@@ -76,23 +78,33 @@ class Launch:
         if not shards_todo:
             return {}
         name = self.cfg.hydra.runtime.choices["hydra/launcher"]
-        log.info("sweep: launching shard(s) %s of %d through hydra/launcher=%s",
-                 ", ".join(map(str, shards_todo)), shards, name)
+        log.info(
+            "sweep: launching shard(s) %s of %d through hydra/launcher=%s",
+            ", ".join(map(str, shards_todo)),
+            shards,
+            name,
+        )
         GlobalHydra.instance().clear()
         GlobalHydra.instance().initialize(self.hydra)
         root = logging.getLogger()
         handlers, level = root.handlers[:], root.level  # launchers set up Hydra's logging
         flags = os.environ.get("XLA_FLAGS")
         if flags is not None:  # each job sets its own device count (its node's cores)
-            os.environ["XLA_FLAGS"] = re.sub(r"--xla_force_host_platform_device_count=\S+",
-                                             "", flags).strip()
+            os.environ["XLA_FLAGS"] = re.sub(
+                r"--xla_force_host_platform_device_count=\S+", "", flags
+            ).strip()
         try:
             launcher = Plugins.instance().instantiate_launcher(
-                hydra_context=HydraContext(config_loader=self.hydra.config_loader,
-                                           callbacks=Callbacks(self.cfg)),
-                task_function=self.task, config=self.cfg)
-            jobs = [[f"resume='{Path(out).resolve()}'", f"shard={i}", f"shards={shards}"]
-                    for i in shards_todo]
+                hydra_context=HydraContext(
+                    config_loader=self.hydra.config_loader, callbacks=Callbacks(self.cfg)
+                ),
+                task_function=self.task,
+                config=self.cfg,
+            )
+            jobs = [
+                [f"resume='{Path(out).resolve()}'", f"shard={i}", f"shards={shards}"]
+                for i in shards_todo
+            ]
             returns = launcher.launch(jobs, initial_job_idx=0)
         except Exception as err:  # a job that died (submitit), a refused submission
             log.exception("sweep: hydra/launcher=%s stopped", name)
@@ -103,7 +115,8 @@ class Launch:
                     f"{out}: hydra/launcher={name} stopped: {err!r}; shard(s) "
                     f"{', '.join(map(str, elsewhere))} may still be running on other hosts "
                     f"(their logs: {Path(out) / 'shards'}); when none is, `python -m "
-                    f"jaxnav.sweep resume={out}` runs the ones that lack rows") from err
+                    f"jaxnav.sweep resume={out}` runs the ones that lack rows"
+                ) from err
             said = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
             return {i: f"hydra/launcher={name} stopped ({said})" for i in shards_todo}
         finally:
@@ -114,9 +127,11 @@ class Launch:
             root.handlers[:], root.level = handlers, level
             if flags is not None:
                 os.environ["XLA_FLAGS"] = flags
-        failures = {i: repr(ret._return_value) for i, ret in zip(shards_todo, returns,
-                                                                   strict=True)
-                    if ret.status != JobStatus.COMPLETED}
+        failures = {
+            i: repr(ret._return_value)
+            for i, ret in zip(shards_todo, returns, strict=True)
+            if ret.status != JobStatus.COMPLETED
+        }
         for i, err in failures.items():
             log.error("sweep: shard %d of %d failed: %s", i, shards, err)
         return failures
@@ -135,17 +150,23 @@ def configure(overrides: list[str], out: Path, task: Callable[[DictConfig], int]
     hydra = Hydra.create_main_hydra2(TASK, create_config_search_path(str(config.CONF_DIR)))
     try:
         cfg = hydra.compose_config(
-            "config", [*overrides, f"hydra.sweep.dir='{Path(out).resolve() / 'shards'}'",
-                       "hydra.sweep.subdir=${shard}", "hydra.job.chdir=false",
-                       # Jobs log to the console, and each shard to shards/I/shard.log; the
-                       # console is stderr: a sweep's stdout is its summary.
-                       "hydra/job_logging=stdout",
-                       "hydra.hydra_logging.handlers.console.stream=ext://sys.stderr",
-                       "hydra.job_logging.handlers.console.stream=ext://sys.stderr"],
-            run_mode=RunMode.MULTIRUN, with_log_configuration=False)
+            "config",
+            [
+                *overrides,
+                f"hydra.sweep.dir='{Path(out).resolve() / 'shards'}'",
+                "hydra.sweep.subdir=${shard}",
+                "hydra.job.chdir=false",
+                # Jobs log to the console, and each shard to shards/I/shard.log; the
+                # console is stderr: a sweep's stdout is its summary.
+                "hydra/job_logging=stdout",
+                "hydra.hydra_logging.handlers.console.stream=ext://sys.stderr",
+                "hydra.job_logging.handlers.console.stream=ext://sys.stderr",
+            ],
+            run_mode=RunMode.MULTIRUN,
+            with_log_configuration=False,
+        )
     except Exception as err:
         raise _hydra_error(err) from err
     finally:
         GlobalHydra.instance().clear()
     return Launch(hydra, cfg, task)
-

@@ -25,8 +25,18 @@ from jaxnav.engine.config import ConfigError
 
 SWEEPS_DIR = config.SWEEPS_DIR
 # Keys that take one value: how the sweep runs and what it keeps, never an axis.
-NOT_SWEPT = ("trials", "chunk_size", "record", "record_every", "seed", "sweep", "figures",
-             "resume", "shards", "shard")
+NOT_SWEPT = (
+    "trials",
+    "chunk_size",
+    "record",
+    "record_every",
+    "seed",
+    "sweep",
+    "figures",
+    "resume",
+    "shards",
+    "shard",
+)
 # Keys that change how a sweep runs but none of its rows: a directory's rows may be finished
 # with other values of them.
 ROW_NEUTRAL = ("chunk_size", "figures", "shards", "shard")
@@ -61,8 +71,10 @@ class Plan:
         string per grid point."""
         if self.design_points is not None:
             return self.design_points
-        return [dict(zip(self.swept, combo, strict=True))
-                for combo in itertools.product(*(v for _, v in self.axes))]
+        return [
+            dict(zip(self.swept, combo, strict=True))
+            for combo in itertools.product(*(v for _, v in self.axes))
+        ]
 
 
 def sweeps_dirs(dirs: list[Path] | tuple[Path, ...] = ()) -> list[Path]:
@@ -85,16 +97,21 @@ def named_sweep(name: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str
     path = Path(name) if is_file else (found or [SWEEPS_DIR / f"{name}.yaml"])[0]
     if not path.is_file():
         what = "no such file" if is_file else "no such sweep"
-        raise ConfigError(f"sweep={name}: {what}; known: {', '.join(sweep_names(dirs))} (or "
-                          f"a file PATH.yaml)")
+        raise ConfigError(
+            f"sweep={name}: {what}; known: {', '.join(sweep_names(dirs))} (or a file PATH.yaml)"
+        )
     try:
         overrides = (yaml.safe_load(path.read_text()) or {}).get("overrides")
     except (yaml.YAMLError, AttributeError) as err:
-        raise ConfigError(f"sweep={name}: not a sweep file ({type(err).__name__}); it must "
-                          f"hold a list under the key overrides") from err
+        raise ConfigError(
+            f"sweep={name}: not a sweep file ({type(err).__name__}); it must "
+            f"hold a list under the key overrides"
+        ) from err
     if not isinstance(overrides, list):
-        raise ConfigError(f"sweep={name}: no list under the key overrides; a sweep file holds "
-                          f"overrides: [key=value, ...]")
+        raise ConfigError(
+            f"sweep={name}: no list under the key overrides; a sweep file holds "
+            f"overrides: [key=value, ...]"
+        )
     return [str(o) for o in overrides]
 
 
@@ -129,19 +146,25 @@ def parse(argv: list[str]) -> Plan:
             latest[key] = interval  # a design's range
             continue
         try:
-            values = (list(ov.sweep_string_iterator()) if ov.is_sweep_override()
-                      else [ov.get_value_element_as_str()])
+            values = (
+                list(ov.sweep_string_iterator())
+                if ov.is_sweep_override()
+                else [ov.get_value_element_as_str()]
+            )
         except Exception as err:  # range(0,1,0), glob(): no list of values
             why = f" ({err})" if isinstance(err, ValueError) else ""
-            raise ConfigError(f"{ov.input_line}: not a list of values{why}; a sweep axis is a "
-                              f"comma list (a,b), range(start,stop,step) with step != 0, or "
-                              f"choice(a,b); a design's factor is interval(lo,hi)") from err
+            raise ConfigError(
+                f"{ov.input_line}: not a list of values{why}; a sweep axis is a "
+                f"comma list (a,b), range(start,stop,step) with step != 0, or "
+                f"choice(a,b); a design's factor is interval(lo,hi)"
+            ) from err
         if not values:
             raise ConfigError(f"{ov.input_line}: the list of values is empty")
         if key in ("hydra.run.dir", "hydra.sweep.dir", "resume"):
             path = str(ov.value()) if not ov.is_sweep_override() else values[0]  # unquoted
-            plan.run_dir, plan.resume = ((path, plan.resume) if key != "resume"
-                                         else (plan.run_dir, path))
+            plan.run_dir, plan.resume = (
+                (path, plan.resume) if key != "resume" else (plan.run_dir, path)
+            )
             continue
         if key.startswith(("hydra.", "hydra/")) and key != "hydra.searchpath":
             plan.hydra.append(ov.input_line)  # how to launch; the search path makes the rows
@@ -154,15 +177,19 @@ def parse(argv: list[str]) -> Plan:
         return _design_plan(plan, latest, design_args)
     for key, values in latest.items():
         if isinstance(values, tuple):
-            raise ConfigError(f"{key}=interval({values[0]:g},{values[1]:g}): a range needs a "
-                              f"design; add design=lhs, sobol, saltelli or morris and points=N")
+            raise ConfigError(
+                f"{key}=interval({values[0]:g},{values[1]:g}): a range needs a "
+                f"design; add design=lhs, sobol, saltelli or morris and points=N"
+            )
         if len(values) > 1:
             plan.axes.append((key, values))
         else:
             plan.fixed.append(f"{key}={values[0]}")
     if given := [k for k in design.KEYS if design_args[k] != design.DEFAULTS[k]]:
-        raise ConfigError(f"{given[0]}={design_args[given[0]]}: only for a design; add "
-                          f"design=lhs, sobol, saltelli or morris")
+        raise ConfigError(
+            f"{given[0]}={design_args[given[0]]}: only for a design; add "
+            f"design=lhs, sobol, saltelli or morris"
+        )
     return plan
 
 
@@ -179,8 +206,9 @@ def _design_plan(plan: Plan, latest: dict, args: dict) -> Plan:
         else:
             plan.fixed.append(f"{key}={values[0]}")
     seed = int(latest["seed"][0]) if "seed" in latest else config.Config.seed
-    plan.design = design.make(args["design"], args["points"], factors, seed,
-                              args["second_order"], args["morris_levels"])
+    plan.design = design.make(
+        args["design"], args["points"], factors, seed, args["second_order"], args["morris_levels"]
+    )
     plan.design_points = plan.design.points()
     plan.axes = [(f.key, [f.describe()]) for f in plan.design.factors]
     if "record" not in latest:
@@ -208,8 +236,7 @@ def build_grid(plan: Plan):
     if plan.design is not None:
         cfgs, built = _design_configs(plan.fixed, points)
     else:
-        cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()])
-                for pt in points]
+        cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
         built = [config.build(c) for c in cfgs]
     params, static = batch.stack_grid(built)
     return points, cfgs, params, static

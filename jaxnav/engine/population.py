@@ -31,16 +31,27 @@ def fold(z: np.ndarray) -> np.ndarray:
     return 1.0 - np.abs(np.mod(z, 2.0) - 1.0)
 
 
-def _check(x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, sigma0: float,
-           generations: int, popsize: int | None, names: Sequence[str]) -> None:
+def _check(
+    x0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    sigma0: float,
+    generations: int,
+    popsize: int | None,
+    names: Sequence[str],
+) -> None:
     """:class:`ConfigError` naming the first bad argument."""
     if x0.ndim != 1 or x0.size == 0 or lower.shape != x0.shape or upper.shape != x0.shape:
-        raise ConfigError(f"x0, lower, upper: shapes {x0.shape}, {lower.shape}, {upper.shape};"
-                          f" all must be the same (D,) with D >= 1")
+        raise ConfigError(
+            f"x0, lower, upper: shapes {x0.shape}, {lower.shape}, {upper.shape};"
+            f" all must be the same (D,) with D >= 1"
+        )
     for i, n in enumerate(names):
         if not (np.isfinite(lower[i]) and np.isfinite(upper[i]) and lower[i] < upper[i]):
-            raise ConfigError(f"bounds of {n}: [{lower[i]:g}, {upper[i]:g}]; CMA-ES needs "
-                              f"finite bounds with lower < upper")
+            raise ConfigError(
+                f"bounds of {n}: [{lower[i]:g}, {upper[i]:g}]; CMA-ES needs "
+                f"finite bounds with lower < upper"
+            )
         if not lower[i] <= x0[i] <= upper[i]:
             raise ConfigError(f"x0 of {n}: {x0[i]:g}; must be in [{lower[i]:g}, {upper[i]:g}]")
     if not 0.0 < sigma0 <= 1.0:
@@ -53,11 +64,19 @@ def _check(x0: np.ndarray, lower: np.ndarray, upper: np.ndarray, sigma0: float,
         raise ConfigError(f"names={list(names)}: a name given twice")
 
 
-def cma_minimize(evaluate: Evaluate, x0: Sequence[float], lower: Sequence[float],
-                 upper: Sequence[float], *, sigma0: float, generations: int,
-                 popsize: int | None = None, seed: int = 0,
-                 callback: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
-                 names: Sequence[str] | None = None) -> pd.DataFrame:
+def cma_minimize(
+    evaluate: Evaluate,
+    x0: Sequence[float],
+    lower: Sequence[float],
+    upper: Sequence[float],
+    *,
+    sigma0: float,
+    generations: int,
+    popsize: int | None = None,
+    seed: int = 0,
+    callback: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
+    names: Sequence[str] | None = None,
+) -> pd.DataFrame:
     """Minimise ``evaluate`` by CMA-ES within the box ``[lower, upper]``.
 
     **Arguments:**
@@ -100,19 +119,25 @@ def cma_minimize(evaluate: Evaluate, x0: Sequence[float], lower: Sequence[float]
         x = natural(z)
         losses = np.asarray(evaluate(x), np.float64)
         if losses.shape != (opt.population_size,):
-            raise ValueError(f"evaluate returned shape {losses.shape}; expected "
-                             f"({opt.population_size},), one loss per candidate")
+            raise ValueError(
+                f"evaluate returned shape {losses.shape}; expected "
+                f"({opt.population_size},), one loss per candidate"
+            )
         finite = np.isfinite(losses)
         ranked = np.where(finite, losses, np.inf)
         opt.tell(list(zip(z, ranked, strict=True)))
         if callback is not None:
             callback(g, x, losses)
         best = int(np.argmin(ranked))
-        rows.append({"generation": g,
-                     "best_loss": float(ranked[best]),
-                     "mean_loss": float(losses[finite].mean()) if finite.any() else np.nan,
-                     **dict(zip(names, x[best].tolist(), strict=True)),
-                     **{f"mean_{n}": float(m) for n, m in zip(names, mean, strict=True)},
-                     "sigma": sigma,
-                     "n_evaluations": (g + 1) * opt.population_size})
+        rows.append(
+            {
+                "generation": g,
+                "best_loss": float(ranked[best]),
+                "mean_loss": float(losses[finite].mean()) if finite.any() else np.nan,
+                **dict(zip(names, x[best].tolist(), strict=True)),
+                **{f"mean_{n}": float(m) for n, m in zip(names, mean, strict=True)},
+                "sigma": sigma,
+                "n_evaluations": (g + 1) * opt.population_size,
+            }
+        )
     return pd.DataFrame(rows)

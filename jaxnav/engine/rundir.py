@@ -69,13 +69,14 @@ def read_meta(run_dir: str | Path) -> dict:
 def load_plan(run_dir: str | Path) -> Plan:
     """The :class:`Plan` a run directory's ``sweep.yaml`` records (axes in their order)."""
     meta = read_meta(run_dir)
-    plan = Plan(list(meta["fixed"]), [(k, [str(x) for x in v]) for ax in
-                                      meta["identity"]["axes"] for k, v in ax.items()],
-                hydra=list(meta.get("hydra", [])))
+    plan = Plan(
+        list(meta["fixed"]),
+        [(k, [str(x) for x in v]) for ax in meta["identity"]["axes"] for k, v in ax.items()],
+        hydra=list(meta.get("hydra", [])),
+    )
     if "design" in meta["identity"]:  # the points as they ran, not sampled again
         plan.design = design.from_dict(meta["identity"]["design"])
-        plan.design_points = [{k: str(v) for k, v in p.items()}
-                              for p in meta["identity"]["points"]]
+        plan.design_points = [{k: str(v) for k, v in p.items()} for p in meta["identity"]["points"]]
     return plan
 
 
@@ -88,8 +89,9 @@ def require_shared_dir(plan: Plan, out_dir) -> None:
     """``shard=I`` writes into the directory every shard shares: it must be named."""
     shard = [f for f in plan.fixed if override_key(f) == "shard"]
     if shard and not (out_dir or plan.resume or plan.run_dir):
-        raise ConfigError(f"{shard[-1]}: needs the directory every shard shares; name it with "
-                          f"hydra.run.dir=DIR")
+        raise ConfigError(
+            f"{shard[-1]}: needs the directory every shard shares; name it with hydra.run.dir=DIR"
+        )
 
 
 def run_dir_of(plan: Plan, out_dir: str | Path | None = None) -> Path:
@@ -97,8 +99,12 @@ def run_dir_of(plan: Plan, out_dir: str | Path | None = None) -> Path:
     ``hydra.run.dir=``, else ``outputs/DATE/TIME``; a shard's must be named
     (:func:`require_shared_dir`)."""
     require_shared_dir(plan, out_dir)
-    return Path(out_dir or plan.resume or plan.run_dir or Path("outputs") /
-                datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S"))
+    return Path(
+        out_dir
+        or plan.resume
+        or plan.run_dir
+        or Path("outputs") / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
+    )
 
 
 @contextlib.contextmanager
@@ -134,8 +140,7 @@ def write_atomic(path: Path, data, exclusive: bool = False) -> None:
     file or the new one, never half of one. ``exclusive``: a link instead of the rename,
     which raises FileExistsError if ``path`` is there (another process made it first)."""
     # Unique across processes and hosts: shards on other nodes may write the same file.
-    tmp = path.with_name(f".{path.name}.{platform.node()}.{os.getpid()}."
-                         f"{uuid.uuid4().hex[:8]}.tmp")
+    tmp = path.with_name(f".{path.name}.{platform.node()}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
         if isinstance(data, pd.DataFrame):
             if path.suffix == ".csv":
@@ -170,8 +175,9 @@ def chunks_done(out: Path, n_total: int) -> list[tuple[int, int]]:
     return ranges
 
 
-def missing(done: list[tuple[int, int]], n_total: int, rows: tuple[int, int] | None = None
-             ) -> list[tuple[int, int]]:
+def missing(
+    done: list[tuple[int, int]], n_total: int, rows: tuple[int, int] | None = None
+) -> list[tuple[int, int]]:
     """Row ranges of [0, n_total) not covered by ``done``, clipped to ``rows`` = [lo, hi)."""
     gaps, at = [], 0
     for a, b in done:
@@ -192,35 +198,68 @@ def provenance() -> dict:
     # Installed from a wheel, root is site-packages: a git repository around it is not ours.
     with contextlib.suppress(OSError, subprocess.SubprocessError):
         if config.IN_SOURCE_TREE:
-            commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], check=True,
-                                    capture_output=True, text=True, timeout=10).stdout.strip()
-            dirty = bool(subprocess.run(["git", "-C", str(root), "status", "--porcelain",
-                                         "--untracked-files=no"], capture_output=True,
-                                        text=True, timeout=10).stdout.strip())
+            commit = subprocess.run(
+                ["git", "-C", str(root), "rev-parse", "HEAD"],
+                check=True,
+                capture_output=True,
+                text=True,
+                timeout=10,
+            ).stdout.strip()
+            dirty = bool(
+                subprocess.run(
+                    ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                    capture_output=True,
+                    text=True,
+                    timeout=10,
+                ).stdout.strip()
+            )
     versions = {}
-    for dist in ("jax", "jaxlib", "numpy", "hydra-core", "omegaconf", "pandas", "pyarrow",
-                 "scipy", "statsmodels"):
+    for dist in (
+        "jax",
+        "jaxlib",
+        "numpy",
+        "hydra-core",
+        "omegaconf",
+        "pandas",
+        "pyarrow",
+        "scipy",
+        "statsmodels",
+    ):
         try:
             versions[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             versions[dist] = None
-    return {"jaxnav": __version__, "git_commit": commit, "git_dirty": dirty,
-            "python": platform.python_version(), "platform": platform.platform(),
-            "versions": versions, "backend": jax.default_backend(),
-            "devices": [str(d) for d in jax.local_devices()]}
+    return {
+        "jaxnav": __version__,
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "versions": versions,
+        "backend": jax.default_backend(),
+        "devices": [str(d) for d in jax.local_devices()],
+    }
 
 
-def sweep_identity(plan: Plan, points, static: rollout.Static, trials: int, seed: int,
-                   prov: dict) -> dict:
+def sweep_identity(
+    plan: Plan, points, static: rollout.Static, trials: int, seed: int, prov: dict
+) -> dict:
     """What makes a sweep's rows (``prov``: :func:`provenance`): equal identities give equal
     rows, whatever the chunking, the shards or the number of devices, so their chunks may be
     combined. Another backend (CPU, GPU) or XLA version rounds differently: another sweep."""
-    identity = {"fixed": [f for f in plan.fixed if override_key(f) not in ROW_NEUTRAL],
-                "axes": [{k: v} for k, v in plan.axes], "points": points,
-                "n_steps": static.n_steps, "trials": trials, "seed": seed,
-                "jaxnav": prov["jaxnav"], "git_commit": prov["git_commit"],
-                "jax": prov["versions"]["jax"], "jaxlib": prov["versions"]["jaxlib"],
-                "backend": prov["backend"]}
+    identity = {
+        "fixed": [f for f in plan.fixed if override_key(f) not in ROW_NEUTRAL],
+        "axes": [{k: v} for k, v in plan.axes],
+        "points": points,
+        "n_steps": static.n_steps,
+        "trials": trials,
+        "seed": seed,
+        "jaxnav": prov["jaxnav"],
+        "git_commit": prov["git_commit"],
+        "jax": prov["versions"]["jax"],
+        "jaxlib": prov["versions"]["jaxlib"],
+        "backend": prov["backend"],
+    }
     if plan.design is not None:
         identity["design"] = plan.design.to_dict()
     return identity
@@ -230,8 +269,10 @@ def _refuse_other(out: Path, identity: dict) -> None:
     held = read_meta(out).get("identity") or {}
     if held != identity:
         diff = sorted(k for k in set(identity) | set(held) if held.get(k) != identity.get(k))
-        raise ConfigError(f"{out}: holds another sweep's results (it differs in "
-                          f"{', '.join(diff)}); choose another hydra.run.dir")
+        raise ConfigError(
+            f"{out}: holds another sweep's results (it differs in "
+            f"{', '.join(diff)}); choose another hydra.run.dir"
+        )
 
 
 def prepare(plan: Plan, grid, out: Path) -> None:
@@ -250,11 +291,20 @@ def prepare(plan: Plan, grid, out: Path) -> None:
     if meta_path.exists():
         _refuse_other(out, identity)
     meta = yaml.dump(
-        {"identity": identity, "fixed": [f for f in plan.fixed if override_key(f) != "shard"],
-         "hydra": plan.hydra, "record": min(int(cfg0.record), int(cfg0.trials)),
-         "record_every": int(cfg0.record_every), "figures": bool(cfg0.figures),
-         "chunk_size": int(cfg0.chunk_size), "shards": int(cfg0.shards),
-         "devices": [str(d) for d in jax.local_devices()]}, sort_keys=False, Dumper=YAML_DUMPER)
+        {
+            "identity": identity,
+            "fixed": [f for f in plan.fixed if override_key(f) != "shard"],
+            "hydra": plan.hydra,
+            "record": min(int(cfg0.record), int(cfg0.trials)),
+            "record_every": int(cfg0.record_every),
+            "figures": bool(cfg0.figures),
+            "chunk_size": int(cfg0.chunk_size),
+            "shards": int(cfg0.shards),
+            "devices": [str(d) for d in jax.local_devices()],
+        },
+        sort_keys=False,
+        Dumper=YAML_DUMPER,
+    )
     shard = cfg0.shard
     if shard is None:
         write_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg0))
@@ -265,11 +315,23 @@ def prepare(plan: Plan, grid, out: Path) -> None:
         except FileExistsError:  # another shard made it first
             _refuse_other(out, identity)
         if (held := read_meta(out)["shards"]) != int(cfg0.shards):
-            raise ConfigError(f"shards={cfg0.shards}: {out} is cut into shards={held}; run "
-                              f"shard=I with shards={held}")
-    write_atomic(log_dir(out, shard) / "provenance.yaml", yaml.safe_dump(
-        {**prov, "host": platform.node(), "pid": os.getpid(), "argv": sys.argv,
-         "date": datetime.datetime.now().isoformat()}, sort_keys=False))
+            raise ConfigError(
+                f"shards={cfg0.shards}: {out} is cut into shards={held}; run "
+                f"shard=I with shards={held}"
+            )
+    write_atomic(
+        log_dir(out, shard) / "provenance.yaml",
+        yaml.safe_dump(
+            {
+                **prov,
+                "host": platform.node(),
+                "pid": os.getpid(),
+                "argv": sys.argv,
+                "date": datetime.datetime.now().isoformat(),
+            },
+            sort_keys=False,
+        ),
+    )
 
 
 def pending(out: Path) -> dict[int, str]:
@@ -289,8 +351,9 @@ def pending(out: Path) -> dict[int, str]:
     return todo
 
 
-def finish(out: str | Path, failures: dict[int, str] | None = None
-           ) -> tuple[pd.DataFrame, pd.DataFrame]:
+def finish(
+    out: str | Path, failures: dict[int, str] | None = None
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Merge the chunks of the sweep in ``out`` into ``results.parquet``, ``summary.csv`` and
     ``summary.md``; returns (results, summary). Rows are in the order of one uninterrupted
     run in one process, whatever the chunks, shards or devices that made them. Raises
@@ -310,17 +373,26 @@ def finish(out: str | Path, failures: dict[int, str] | None = None
         which = "; ".join(f"shard {i} lacks {what}{why(i)}" for i, what in todo.items())
         raise IncompleteSweep(
             f"{out}: {len(todo)} of {shards} shard(s) not finished: {which}; "
-            f"`python -m jaxnav.sweep resume={out}` runs only those, then merges")
+            f"`python -m jaxnav.sweep resume={out}` runs only those, then merges"
+        )
     points, trials, seed = (meta["identity"][k] for k in ("points", "trials", "seed"))
     n_total = len(points) * trials
-    metrics = pd.concat([pd.read_parquet(chunk_path(out, a, b))
-                         for a, b in chunks_done(out, n_total)], ignore_index=True)
+    metrics = pd.concat(
+        [pd.read_parquet(chunk_path(out, a, b)) for a, b in chunks_done(out, n_total)],
+        ignore_index=True,
+    )
     assert (metrics.pop("row").to_numpy() == np.arange(n_total)).all()
     swept = [k for ax in meta["identity"]["axes"] for k in ax]
     flat_grid, flat_trial = flat_rows(len(points), trials)
     columns = pd.DataFrame([{k: column_value(points[g][k]) for k in swept} for g in flat_grid])
-    results = pd.concat([columns, pd.DataFrame({"grid_point": flat_grid, "trial": flat_trial,
-                                                "seed": seed}), metrics], axis=1)
+    results = pd.concat(
+        [
+            columns,
+            pd.DataFrame({"grid_point": flat_grid, "trial": flat_trial, "seed": seed}),
+            metrics,
+        ],
+        axis=1,
+    )
     summary = stats.summarize(results, ["grid_point", *swept])
     write_atomic(out / "results.parquet", results)
     write_atomic(out / "summary.csv", summary)

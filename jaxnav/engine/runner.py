@@ -41,8 +41,9 @@ LANES = 32
 log = rundir.log
 
 
-def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
-              ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
+def run_sweep(
+    overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
+) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """Run a sweep as the command line does, less its figures; returns (results, summary)
     DataFrames and writes them, with the resolved config, recorded trajectories and a log, to
     the output directory (``out_dir``, else ``resume=``, else ``hydra.run.dir=``, else
@@ -63,13 +64,20 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
     plan = parse(overrides)
     if plan.resume and not (Path(plan.resume) / "sweep.yaml").exists():
         raise ConfigError(f"resume={plan.resume}: no sweep to resume there (no sweep.yaml)")
-    if plan.resume and not plan.axes and plan.design is None and all(
-            override_key(f) in ROW_NEUTRAL for f in plan.fixed):
+    if (
+        plan.resume
+        and not plan.axes
+        and plan.design is None
+        and all(override_key(f) in ROW_NEUTRAL for f in plan.fixed)
+    ):
         held = rundir.load_plan(plan.resume)  # resume=DIR alone (or with how to run it)
         given = {override_key(f) for f in plan.fixed}
         plan = dataclasses.replace(
-            held, fixed=[f for f in held.fixed if override_key(f) not in given] + plan.fixed,
-            resume=plan.resume, hydra=plan.hydra or held.hydra)
+            held,
+            fixed=[f for f in held.fixed if override_key(f) not in given] + plan.fixed,
+            resume=plan.resume,
+            hydra=plan.hydra or held.hydra,
+        )
     grid = build_grid(plan)  # validates every grid point
     cfg0 = grid[1][0]
     shard = None if cfg0.shard is None else int(cfg0.shard)
@@ -83,8 +91,13 @@ def run_sweep(overrides: list[str], out_dir: str | Path | None = None, progress:
             n_total = len(grid[0]) * int(cfg0.trials)
             if shard is not None:
                 with shards.running(rundir.log_dir(out, shard)):
-                    _work(grid, out, rundir.shard_rows(n_total, int(cfg0.shards), shard),
-                          shard == 0, progress)
+                    _work(
+                        grid,
+                        out,
+                        rundir.shard_rows(n_total, int(cfg0.shards), shard),
+                        shard == 0,
+                        progress,
+                    )
                 return None
             failures = {}
             if launching:
@@ -129,11 +142,22 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
         runner = Runner(static, seed, record=False, params_grid=params_grid)
         chunk = runner.chunk_size(int(cfg0.chunk_size), hi - lo)
         todo = [(a, min(a + chunk, b)) for a, b in gaps for a in range(a, b, chunk)]
-        log.info("sweep: rows %d..%d of %d (%d grid point(s) x %d trials, %d steps each): "
-                 "%d chunk(s) of %d to run on %d device(s)%s", lo, hi - 1, n_total,
-                 len(points), trials, static.n_steps, len(todo), chunk, runner.n_devices,
-                 f", {hi - lo - sum(b - a for a, b in gaps)} rows already in {chunks_dir}"
-                 if len(gaps) > 1 or gaps[0] != (lo, hi) else "")
+        log.info(
+            "sweep: rows %d..%d of %d (%d grid point(s) x %d trials, %d steps each): "
+            "%d chunk(s) of %d to run on %d device(s)%s",
+            lo,
+            hi - 1,
+            n_total,
+            len(points),
+            trials,
+            static.n_steps,
+            len(todo),
+            chunk,
+            runner.n_devices,
+            f", {hi - lo - sum(b - a for a, b in gaps)} rows already in {chunks_dir}"
+            if len(gaps) > 1 or gaps[0] != (lo, hi)
+            else "",
+        )
         flat_grid, flat_trial = rundir.flat_rows(len(points), trials)
         t0 = time.perf_counter()
         with progress_bar(len(todo), disable=not progress) as bar:
@@ -144,9 +168,13 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
                 bar.update()
         elapsed = time.perf_counter() - t0
         n_run = sum(b - a for a, b in todo)
-        log.info("sweep: rows done, %d program(s) compiled (once per device); %.1f s, %.3g "
-                 "cluster-steps/s (compilation included)", runner.traces, elapsed,
-                 n_run * static.n_steps / max(elapsed, 1e-9))
+        log.info(
+            "sweep: rows done, %d program(s) compiled (once per device); %.1f s, %.3g "
+            "cluster-steps/s (compilation included)",
+            runner.traces,
+            elapsed,
+            n_run * static.n_steps / max(elapsed, 1e-9),
+        )
     n_rec = min(int(cfg0.record), trials)
     if record and n_rec > 0 and not (out / "trajectories.parquet").exists():
         _record(grid, n_rec, int(cfg0.record_every), out)
@@ -158,17 +186,30 @@ def _record(grid, n_rec: int, every: int, out: Path) -> None:
     points, cfgs, params_grid, static = grid
     swept = list(points[0])
     # A few trials: one device, so one compilation instead of one per device.
-    runner = Runner(static, int(cfgs[0].seed), record=True, params_grid=params_grid,
-                    devices=jax.local_devices()[:1])
+    runner = Runner(
+        static,
+        int(cfgs[0].seed),
+        record=True,
+        params_grid=params_grid,
+        devices=jax.local_devices()[:1],
+    )
     gi, ti = rundir.flat_rows(len(points), n_rec)
     _, rec = runner(gi, ti, runner.chunk_size(len(gi), len(gi)))
     frame = records.trajectories_frame(rec, every, static.cluster)
-    keys = pd.DataFrame([{**{k: column_value(points[g][k]) for k in swept},
-                          "grid_point": g, "trial": t} for g, t in zip(gi, ti, strict=True)])
+    keys = pd.DataFrame(
+        [
+            {**{k: column_value(points[g][k]) for k in swept}, "grid_point": g, "trial": t}
+            for g, t in zip(gi, ti, strict=True)
+        ]
+    )
     frame = keys.iloc[frame.pop("row")].reset_index(drop=True).join(frame)
     rundir.write_atomic(out / "trajectories.parquet", frame)
-    log.info("sweep: recorded %d trial(s) per grid point in trajectories.parquet (%d "
-             "program(s) compiled)", n_rec, runner.traces)
+    log.info(
+        "sweep: recorded %d trial(s) per grid point in trajectories.parquet (%d "
+        "program(s) compiled)",
+        n_rec,
+        runner.traces,
+    )
 
 
 class Runner:
@@ -181,8 +222,14 @@ class Runner:
     result must not depend on the device count.
     """
 
-    def __init__(self, static: rollout.Static, seed: int, record: bool, params_grid,
-                 devices: list | None = None):
+    def __init__(
+        self,
+        static: rollout.Static,
+        seed: int,
+        record: bool,
+        params_grid,
+        devices: list | None = None,
+    ):
         self.traces = 0
         self.devices = devices or jax.local_devices()
         self.n_devices = len(self.devices)
@@ -192,8 +239,7 @@ class Runner:
         def run(params_grid, grid_idx, trial_idx):
             self.traces += 1  # Python runs this line only while tracing
             params = jax.tree.map(lambda x: x[grid_idx], params_grid)
-            res, _, rec = batch.simulate(params, batch.trial_keys(seed, trial_idx), static,
-                                         record)
+            res, _, rec = batch.simulate(params, batch.trial_keys(seed, trial_idx), static, record)
             return res, rec
 
         self._run = jax.jit(run)
@@ -208,8 +254,9 @@ class Runner:
         t0 = time.perf_counter()
 
         def compile_on(i):
-            spec = jax.ShapeDtypeStruct((size // self.n_devices,), np.int32,
-                                        sharding=SingleDeviceSharding(self.devices[i]))
+            spec = jax.ShapeDtypeStruct(
+                (size // self.n_devices,), np.int32, sharding=SingleDeviceSharding(self.devices[i])
+            )
             return self._run.lower(self._grids[i], spec, spec).compile()
 
         # XLA fixes an executable's device when it compiles it, so each device compiles the
@@ -229,17 +276,18 @@ class Runner:
         if size not in self._compiled:
             self.compile(size)
         pad = size - len(grid_idx)
-        gi, ti = (np.pad(a, (0, pad), mode="edge").astype(np.int32)
-                  for a in (grid_idx, trial_idx))
+        gi, ti = (np.pad(a, (0, pad), mode="edge").astype(np.int32) for a in (grid_idx, trial_idx))
         per = size // self.n_devices
         outs = []  # dispatch to every device first (asynchronous), then collect
         for i, d in enumerate(self.devices):
             sl = slice(i * per, (i + 1) * per)
-            outs.append(self._compiled[size][i](self._grids[i], jax.device_put(gi[sl], d),
-                                                jax.device_put(ti[sl], d)))
+            outs.append(
+                self._compiled[size][i](
+                    self._grids[i], jax.device_put(gi[sl], d), jax.device_put(ti[sl], d)
+                )
+            )
         n = len(grid_idx)
-        res, rec = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:n],
-                                *outs)
+        res, rec = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:n], *outs)
         return res, rec
 
 
@@ -249,7 +297,8 @@ def use_all_cpu_cores() -> None:
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" not in flags:
         os.environ["XLA_FLAGS"] = (
-            f"{flags} --xla_force_host_platform_device_count={os.cpu_count() or 1}").strip()
+            f"{flags} --xla_force_host_platform_device_count={os.cpu_count() or 1}"
+        ).strip()
 
 
 def use_compilation_cache() -> None:
@@ -290,5 +339,6 @@ def progress_bar(total: int, file=None, **kwargs):
         return autonotebook.tqdm(**common)
     if getattr(file, "isatty", lambda: False)():
         return std.tqdm(file=file, **common)
-    return std.tqdm(**{"file": _Lines(file), "mininterval": 10.0, "ascii": True, "ncols": 80,
-                       **common})
+    return std.tqdm(
+        **{"file": _Lines(file), "mininterval": 10.0, "ascii": True, "ncols": 80, **common}
+    )

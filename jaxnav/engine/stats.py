@@ -23,17 +23,22 @@ def wilson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
-def bootstrap_mean(x: np.ndarray, seed: int = 0, n_resamples: int = 2000
-                   ) -> tuple[float, float]:
+def bootstrap_mean(x: np.ndarray, seed: int = 0, n_resamples: int = 2000) -> tuple[float, float]:
     """Percentile bootstrap 95% interval of the mean of ``x``."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     if len(x) < 2 or np.all(x == x[0]):
         return (float(x[0]), float(x[0])) if len(x) else (np.nan, np.nan)
     # Resample in batches of about 10^7 values, so memory stays flat with the sample size.
-    r = sps.bootstrap((x,), np.mean, n_resamples=n_resamples, confidence_level=0.95,
-                      method="percentile", rng=np.random.default_rng(seed),
-                      batch=max(1, int(1e7 // len(x))))
+    r = sps.bootstrap(
+        (x,),
+        np.mean,
+        n_resamples=n_resamples,
+        confidence_level=0.95,
+        method="percentile",
+        rng=np.random.default_rng(seed),
+        batch=max(1, int(1e7 // len(x))),
+    )
     return float(r.confidence_interval.low), float(r.confidence_interval.high)
 
 
@@ -42,11 +47,14 @@ def describe(x: np.ndarray, stem: str, unit: str) -> dict:
     ``{stem}_mean{unit}``, ``{stem}_mean_lo{unit}``, ... (NaN when there are none)."""
     some = len(x) > 0
     lo, hi = bootstrap_mean(x)
-    return {f"{stem}_mean{unit}": float(np.mean(x)) if some else np.nan,
-            f"{stem}_mean_lo{unit}": lo, f"{stem}_mean_hi{unit}": hi,
-            f"{stem}_median{unit}": float(np.median(x)) if some else np.nan,
-            f"{stem}_std{unit}": float(np.std(x, ddof=1)) if len(x) > 1 else np.nan,
-            f"{stem}_p95{unit}": float(np.percentile(x, 95)) if some else np.nan}
+    return {
+        f"{stem}_mean{unit}": float(np.mean(x)) if some else np.nan,
+        f"{stem}_mean_lo{unit}": lo,
+        f"{stem}_mean_hi{unit}": hi,
+        f"{stem}_median{unit}": float(np.median(x)) if some else np.nan,
+        f"{stem}_std{unit}": float(np.std(x, ddof=1)) if len(x) > 1 else np.nan,
+        f"{stem}_p95{unit}": float(np.percentile(x, 95)) if some else np.nan,
+    }
 
 
 def summarize_group(df: pd.DataFrame) -> dict:

@@ -74,8 +74,13 @@ def sincos(a: jax.Array) -> tuple[jax.Array, jax.Array]:
     r = ((a - q * _PIO2[0]) - q * _PIO2[1]) - q * _PIO2[2]
     r2 = r * r
     s = r + r * r2 * (-1.6666654611e-1 + r2 * (8.3321608736e-3 + r2 * -1.9515295891e-4))
-    c = 1.0 - 0.5 * r2 + r2 * r2 * (4.166664568298827e-2 + r2 * (-1.388731625493765e-3
-                                                                + r2 * 2.443315711809948e-5))
+    c = (
+        1.0
+        - 0.5 * r2
+        + r2
+        * r2
+        * (4.166664568298827e-2 + r2 * (-1.388731625493765e-3 + r2 * 2.443315711809948e-5))
+    )
     quadrant = q.astype(jnp.int32) & 3
     sin = jnp.where(quadrant == 0, s, jnp.where(quadrant == 1, c, jnp.where(quadrant == 2, -s, -c)))
     cos = jnp.where(quadrant == 0, c, jnp.where(quadrant == 1, -s, jnp.where(quadrant == 2, -c, s)))

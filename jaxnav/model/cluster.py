@@ -217,10 +217,19 @@ class Formation:
         return np.concatenate([[2], np.arange(self.shape_angles.start, self.n_cluster)])
 
 
-FIVE = Formation("five", 5, _forward, _inverse, (0.0, 0.0, 0.0), ("d2", "d3", "d4", "d5"),
-                 ("beta3", "beta4", "beta5"), _differential_centre)
-TRIAD = Formation("triad", 3, _triad_forward, _triad_inverse, (np.pi / 3,), ("p", "q"),
-                  ("beta",), _centroid)
+FIVE = Formation(
+    "five",
+    5,
+    _forward,
+    _inverse,
+    (0.0, 0.0, 0.0),
+    ("d2", "d3", "d4", "d5"),
+    ("beta3", "beta4", "beta5"),
+    _differential_centre,
+)
+TRIAD = Formation(
+    "triad", 3, _triad_forward, _triad_inverse, (np.pi / 3,), ("p", "q"), ("beta",), _centroid
+)
 FORMATIONS = {f.name: f for f in (FIVE, TRIAD)}
 
 
@@ -253,17 +262,25 @@ def shape_setpoint(cluster_size: jax.Array, C: jax.Array, f: Formation = FIVE) -
     """Desired cluster vector (n_cluster, ...): sizes = cluster_size (...), shape angles at
     their setpoints, phi_i = 0, pose as measured."""
     batch = C.shape[1:]
-    return jnp.concatenate([C[POS], jnp.broadcast_to(cluster_size, (f.n_sizes,) + batch),
-                            _column(f.shape_angles_rad, batch, C.dtype),
-                            jnp.zeros((f.n_robots,) + batch, C.dtype)])
+    return jnp.concatenate(
+        [
+            C[POS],
+            jnp.broadcast_to(cluster_size, (f.n_sizes,) + batch),
+            _column(f.shape_angles_rad, batch, C.dtype),
+            jnp.zeros((f.n_robots,) + batch, C.dtype),
+        ]
+    )
 
 
-def shape_errors(C: jax.Array, cluster_size: jax.Array, f: Formation = FIVE
-                 ) -> tuple[jax.Array, jax.Array]:
+def shape_errors(
+    C: jax.Array, cluster_size: jax.Array, f: Formation = FIVE
+) -> tuple[jax.Array, jax.Array]:
     """(sizes - cluster_size [m] (n_sizes, ...), shape angles - setpoints [rad] (k, ...)), the
     formation errors of Tables 1, 3, 5 and 7, from C (n_cluster, ...)."""
-    return (C[f.sizes] - cluster_size,
-            C[f.shape_angles] - _column(f.shape_angles_rad, C.shape[1:], C.dtype))
+    return (
+        C[f.sizes] - cluster_size,
+        C[f.shape_angles] - _column(f.shape_angles_rad, C.shape[1:], C.dtype),
+    )
 
 
 class ClusterGains(NamedTuple):
@@ -277,13 +294,21 @@ class ClusterGains(NamedTuple):
 def gain_vector(g: ClusterGains, f: Formation = FIVE) -> jax.Array:
     """Gains as an (n_cluster, ...) vector in C order, zero on the cluster pose."""
     batch = jnp.shape(g.k_d)
-    return jnp.concatenate([jnp.zeros((3,) + batch), jnp.broadcast_to(g.k_d, (f.n_sizes,) + batch),
-                            jnp.broadcast_to(g.k_beta, (len(f.shape_angles_rad),) + batch),
-                            jnp.broadcast_to(g.k_phi, (f.n_robots,) + batch)])
+    return jnp.concatenate(
+        [
+            jnp.zeros((3,) + batch),
+            jnp.broadcast_to(g.k_d, (f.n_sizes,) + batch),
+            jnp.broadcast_to(g.k_beta, (len(f.shape_angles_rad),) + batch),
+            jnp.broadcast_to(g.k_phi, (f.n_robots,) + batch),
+        ]
+    )
 
 
 def resolved_rate(
-    C: jax.Array, v_cluster: jax.Array, cluster_size: jax.Array, gains: ClusterGains,
+    C: jax.Array,
+    v_cluster: jax.Array,
+    cluster_size: jax.Array,
+    gains: ClusterGains,
     f: Formation = FIVE,
 ) -> jax.Array:
     """Resolved-rate law: robot velocity commands from the AN command and the shape errors.
@@ -319,6 +344,10 @@ def world_to_body(R: jax.Array, R_dot: jax.Array) -> jax.Array:
 def limit_speed(cmd: jax.Array, v_max: jax.Array, omega_max: jax.Array) -> jax.Array:
     """Scale each robot's command (n, 3, ...) down to the speed limits, keeping its direction."""
     v = jnp.hypot(cmd[:, 0], cmd[:, 1])
-    scale = jnp.minimum(1.0, jnp.minimum(v_max / jnp.maximum(v, 1e-12),
-                                         omega_max / jnp.maximum(jnp.abs(cmd[:, 2]), 1e-12)))
+    scale = jnp.minimum(
+        1.0,
+        jnp.minimum(
+            v_max / jnp.maximum(v, 1e-12), omega_max / jnp.maximum(jnp.abs(cmd[:, 2]), 1e-12)
+        ),
+    )
     return cmd * scale[:, None]

@@ -24,15 +24,19 @@ import jax.numpy as jnp
 
 def to_lanes(tree, n_batch: int = 1):
     """Move ``n_batch`` leading (batch) axes of every leaf to the end."""
+
     def move(x):
         return jnp.moveaxis(x, tuple(range(n_batch)), tuple(range(-n_batch, 0)))
+
     return jax.tree.map(move, tree)
 
 
 def from_lanes(tree, n_batch: int = 1):
     """Inverse of :func:`to_lanes`: the last ``n_batch`` axes of every leaf to the front."""
+
     def move(x):
         return jnp.moveaxis(x, tuple(range(-n_batch, 0)), tuple(range(n_batch)))
+
     return jax.tree.map(move, tree)
 
 
@@ -43,13 +47,16 @@ def view(*struct_ndims: int, out_ndim: int = 0):
     ``out_ndim`` that of the output. An argument of exactly its own rank (one trial) is not
     moved at all.
     """
+
     def wrap(fn):
         @functools.wraps(fn)
         def viewed(*arrays):
             arrays = [jnp.asarray(a) for a in arrays]
             out = fn(*(to_lanes(a, a.ndim - k) for a, k in zip(arrays, struct_ndims, strict=True)))
             return from_lanes(out, out.ndim - out_ndim)
+
         return viewed
+
     return wrap
 
 

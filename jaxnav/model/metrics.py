@@ -48,10 +48,28 @@ class Metrics(NamedTuple):
 def init_metrics(formation: cluster.Formation = cluster.FIVE, n_legs: int = 1) -> Metrics:
     i0, f0, no = jnp.int32(0), jnp.float32(0.0), jnp.bool_(False)
     nan = jnp.float32(jnp.nan)
-    return Metrics(i0, i0, f0, jnp.zeros(formation.n_sizes),
-                   jnp.zeros(len(formation.shape_angles_rad)), no, nan, i0, i0, f0, i0, no, nan,
-                   no, nan, no, jnp.full(2, jnp.nan), jnp.float32(jnp.inf), nan,
-                   jnp.full(n_legs, jnp.nan))
+    return Metrics(
+        i0,
+        i0,
+        f0,
+        jnp.zeros(formation.n_sizes),
+        jnp.zeros(len(formation.shape_angles_rad)),
+        no,
+        nan,
+        i0,
+        i0,
+        f0,
+        i0,
+        no,
+        nan,
+        no,
+        nan,
+        no,
+        jnp.full(2, jnp.nan),
+        jnp.float32(jnp.inf),
+        nan,
+        jnp.full(n_legs, jnp.nan),
+    )
 
 
 def done(m: Metrics) -> jax.Array:
@@ -60,9 +78,18 @@ def done(m: Metrics) -> jax.Array:
 
 
 def update(
-    m: Metrics, t_s: jax.Array, s: jax.Array, track_err_m: jax.Array, d_err_m: jax.Array,
-    beta_err_rad: jax.Array, on_mat: jax.Array, in_goal: jax.Array, hold_steps: jax.Array,
-    goal_dist_m: jax.Array, separation_m: jax.Array, collapse_m: jax.Array,
+    m: Metrics,
+    t_s: jax.Array,
+    s: jax.Array,
+    track_err_m: jax.Array,
+    d_err_m: jax.Array,
+    beta_err_rad: jax.Array,
+    on_mat: jax.Array,
+    in_goal: jax.Array,
+    hold_steps: jax.Array,
+    goal_dist_m: jax.Array,
+    separation_m: jax.Array,
+    collapse_m: jax.Array,
     acquire: jax.Array | None = None,
 ) -> Metrics:
     """Add the sample at time ``t_s`` of a trial that was active before it.
@@ -99,10 +126,12 @@ def update(
         t_out_of_bounds=jnp.where(~on_mat & ~m.out_of_bounds, t_s, m.t_out_of_bounds),
         diverged=m.diverged,
         goal_dist=jnp.where(take, goal_dist_m, m.goal_dist),
-        min_separation=jnp.where(take, jnp.minimum(m.min_separation, separation_m),
-                                 m.min_separation),
-        t_collapse=jnp.where(take & (separation_m < collapse_m) & jnp.isnan(m.t_collapse), t_s,
-                             m.t_collapse),
+        min_separation=jnp.where(
+            take, jnp.minimum(m.min_separation, separation_m), m.min_separation
+        ),
+        t_collapse=jnp.where(
+            take & (separation_m < collapse_m) & jnp.isnan(m.t_collapse), t_s, m.t_collapse
+        ),
         t_legs=m.t_legs,
     )
 
@@ -117,9 +146,15 @@ def end_leg(m: Metrics, leg: jax.Array, reached: jax.Array, last: jax.Array) -> 
     if n_legs == 1:  # one leg: nothing follows it (a shape, decided when tracing)
         return m
     nan = jnp.float32(jnp.nan)
-    fresh = m._replace(goal_reached=jnp.bool_(False), t_goal=nan, in_goal_steps=jnp.int32(0),
-                       acquired=jnp.bool_(False), t_acquire=nan, n_track=jnp.int32(0),
-                       track_sq=jnp.float32(0.0))
+    fresh = m._replace(
+        goal_reached=jnp.bool_(False),
+        t_goal=nan,
+        in_goal_steps=jnp.int32(0),
+        acquired=jnp.bool_(False),
+        t_acquire=nan,
+        n_track=jnp.int32(0),
+        track_sq=jnp.float32(0.0),
+    )
     return jax.tree.map(lambda a, b: jnp.where(reached & ~last, a, b), fresh, m)
 
 
@@ -127,10 +162,15 @@ def _rms(sq: jax.Array, n: jax.Array) -> jax.Array:
     return jnp.where(n > 0, jnp.sqrt(sq / jnp.maximum(n, 1)), jnp.nan)
 
 
-def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
-              primitive: jax.Array = 0, level_tol: jax.Array = 0.0,
-              formation: cluster.Formation = cluster.FIVE, last_leg: jax.Array = True
-              ) -> dict[str, jax.Array]:
+def summarize(
+    m: Metrics,
+    final_pose: jax.Array,
+    cluster_size_m: jax.Array,
+    primitive: jax.Array = 0,
+    level_tol: jax.Array = 0.0,
+    formation: cluster.Formation = cluster.FIVE,
+    last_leg: jax.Array = True,
+) -> dict[str, jax.Array]:
     """Per-trial results (columns of ``results.parquet``), units in the names.
 
     Success needs that nothing left the mat, nothing diverged and the formation never
@@ -152,9 +192,13 @@ def summarize(m: Metrics, final_pose: jax.Array, cluster_size_m: jax.Array,
     nan = jnp.float32(jnp.nan)
     C = formation.forward(final_pose)
     out = {
-        "success": ok & last_leg & jnp.where(
-            feature, m.acquired & m.goal_reached & (track < cluster_size_m),
-            jnp.where(contour, m.acquired & (track < level_tol), m.goal_reached)),
+        "success": ok
+        & last_leg
+        & jnp.where(
+            feature,
+            m.acquired & m.goal_reached & (track < cluster_size_m),
+            jnp.where(contour, m.acquired & (track < level_tol), m.goal_reached),
+        ),
         "acquired": m.acquired,
         "goal_reached": m.goal_reached,
         "out_of_bounds": m.out_of_bounds,

@@ -106,8 +106,9 @@ def command(p: NavParams, z: jax.Array, s: jax.Array) -> jax.Array:
     return jnp.stack([vx, vy, wz])
 
 
-def filtered(p: NavParams, z_prev: jax.Array, z: jax.Array, dt_s: float,
-             first: jax.Array) -> jax.Array:
+def filtered(
+    p: NavParams, z_prev: jax.Array, z: jax.Array, dt_s: float, first: jax.Array
+) -> jax.Array:
     """Exponential filter of the readings (n, ...): ``z`` itself at the first step or with
     ``filter_tau_s = 0``. Linear, so the differentials of the filtered readings are the
     filtered differentials."""
@@ -121,8 +122,9 @@ def contrast(z: jax.Array, direction: jax.Array) -> jax.Array:
     return direction * (z[0] - 0.5 * (z[1] + z[2]))
 
 
-def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
-              dt_s: float) -> jax.Array:
+def next_size(
+    p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array, dt_s: float
+) -> jax.Array:
     """The cluster size one step later [m], from the size law.
 
     On the feature (s = 1) the size grows while the straddle contrast is below
@@ -140,8 +142,11 @@ def next_size(p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array,
     hi = jnp.maximum(p.size_max_m, size_m - step_m)
     on = smooth.step(s - 0.5, p.smooth_tau)
     law = jnp.clip(grown, lo, hi)
-    adapted = jnp.where(smooth.is_smooth(p.smooth_tau), size_m + on * (law - size_m),
-                        jnp.where(on > 0.5, law, size_m))
+    adapted = jnp.where(
+        smooth.is_smooth(p.smooth_tau),
+        size_m + on * (law - size_m),
+        jnp.where(on > 0.5, law, size_m),
+    )
     return jnp.where(p.size_rate_m_s > 0, adapted, size_m)
 
 
@@ -170,8 +175,9 @@ def saturate_vector(x: jax.Array, band: jax.Array) -> jax.Array:
     return jnp.where(limit > 0, x / jnp.where(limit > 0, limit, 1.0), 0.0)
 
 
-def plane_command(p: NavParams, g: jax.Array, z_mean: jax.Array, theta_c: jax.Array,
-                  size_m: jax.Array) -> jax.Array:
+def plane_command(
+    p: NavParams, g: jax.Array, z_mean: jax.Array, theta_c: jax.Array, size_m: jax.Array
+) -> jax.Array:
     """Extremum finding or contour following from the plane through the readings.
 
     Extremum: ``v = d v_x sat(g size, band)``, up the gradient g to a maximum (d = +1) or

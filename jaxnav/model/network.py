@@ -49,8 +49,15 @@ def init_link(n_slots: int, n_robots: int = 5) -> Link:
     )
 
 
-def send(noise: NoiseParams, link: Link, cmd: jax.Array, t: jax.Array, dt_s: float,
-         u_drop: jax.Array, u_jit: jax.Array) -> Link:
+def send(
+    noise: NoiseParams,
+    link: Link,
+    cmd: jax.Array,
+    t: jax.Array,
+    dt_s: float,
+    u_drop: jax.Array,
+    u_jit: jax.Array,
+) -> Link:
     """Send ``cmd`` (n, 3, ...) at step ``t`` and deliver what has arrived by then.
 
     ``u_drop``, ``u_jit`` (n, ...): uniform draws in [0, 1) for each packet's loss and

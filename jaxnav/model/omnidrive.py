@@ -74,14 +74,17 @@ def nominal_hardware(shape: tuple[int, ...]) -> Hardware:
     return Hardware(one, one)
 
 
-def draw_hardware(wheel_radius_sigma: jax.Array, motor_gain_sigma: jax.Array, key: jax.Array,
-                  n_robots: int) -> Hardware:
+def draw_hardware(
+    wheel_radius_sigma: jax.Array, motor_gain_sigma: jax.Array, key: jax.Array, n_robots: int
+) -> Hardware:
     """Each wheel's radius and motor gain off nominal by relative Gaussian errors of the
     given stds, independently per robot and wheel (exactly nominal at zero)."""
     k_r, k_m = jax.random.split(key)
     shape = (n_robots, 3)
-    return Hardware(1.0 + wheel_radius_sigma * jax.random.normal(k_r, shape),
-                    1.0 + motor_gain_sigma * jax.random.normal(k_m, shape))
+    return Hardware(
+        1.0 + wheel_radius_sigma * jax.random.normal(k_r, shape),
+        1.0 + motor_gain_sigma * jax.random.normal(k_m, shape),
+    )
 
 
 def slip_factors(slip_sigma: jax.Array, eps: jax.Array) -> jax.Array:
@@ -136,8 +139,15 @@ def constants(p: RobotParams, dt: jax.Array) -> Constants:
     a = wheel_angles(p)
     encoder = p.counts_per_rev > 0
     per_count = 2.0 * jnp.pi / jnp.where(encoder, p.counts_per_rev, 1.0)
-    return Constants(jnp.sin(a), jnp.cos(a), 1.0 - jnp.exp(-dt / p.motor_tau_s), 1.0 / dt,
-                     p.kd / dt, encoder, per_count)
+    return Constants(
+        jnp.sin(a),
+        jnp.cos(a),
+        1.0 - jnp.exp(-dt / p.motor_tau_s),
+        1.0 / dt,
+        p.kd / dt,
+        encoder,
+        per_count,
+    )
 
 
 # The robot-rate loop works on columns: an (n, 3, ...) array as a tuple of three (n, ...)
@@ -165,8 +175,10 @@ def _last_cols(a: jax.Array) -> Cols:
 
 
 def _inverse_cols(p: RobotParams, v: Cols, k: Constants) -> Cols:
-    return tuple((-k.sin_a[j] * v[0] + k.cos_a[j] * v[1] + p.base_radius_m * v[2])
-                 / p.wheel_radius_m for j in range(3))
+    return tuple(
+        (-k.sin_a[j] * v[0] + k.cos_a[j] * v[1] + p.base_radius_m * v[2]) / p.wheel_radius_m
+        for j in range(3)
+    )
 
 
 def _forward_cols(p: RobotParams, w: Cols, k: Constants, rim_scale: Cols | None = None) -> Cols:
@@ -179,8 +191,7 @@ def _forward_cols(p: RobotParams, w: Cols, k: Constants, rim_scale: Cols | None 
     return vx, vy, sum(rim) / (3.0 * p.base_radius_m)
 
 
-def inverse_kinematics(p: RobotParams, v_body: jax.Array,
-                       k: Constants | None = None) -> jax.Array:
+def inverse_kinematics(p: RobotParams, v_body: jax.Array, k: Constants | None = None) -> jax.Array:
     """Body velocity (..., 3) [v_x, v_y, omega] -> wheel speeds (..., 3) [rad/s]."""
     k = constants(p, 1.0) if k is None else k
     return jnp.stack(_inverse_cols(p, _last_cols(v_body), k), axis=-1)
@@ -206,8 +217,19 @@ def _ticks(k: Constants, angle: jax.Array) -> jax.Array:
     return jnp.floor(angle / k.per_count)
 
 
-def _wheel_step(k: Constants, p: RobotParams, dt: jax.Array, speed, angle, integral, prev_err,
-                ticks, w_ref, w_est, w_max):
+def _wheel_step(
+    k: Constants,
+    p: RobotParams,
+    dt: jax.Array,
+    speed,
+    angle,
+    integral,
+    prev_err,
+    ticks,
+    w_ref,
+    w_est,
+    w_max,
+):
     """PID, motor and encoder of one wheel column (each argument (n, ...); ``ticks``: the
     encoder's count at ``angle``; ``w_max`` the motors' free speed [rad/s])."""
     err = w_ref - w_est
@@ -216,8 +238,9 @@ def _wheel_step(k: Constants, p: RobotParams, dt: jax.Array, speed, angle, integ
     u = jnp.clip(u_raw, -1.0, 1.0)
     # Anti-windup: hold the integrator while the voltage is saturated in the error's direction
     # (saturated, u_raw is not zero).
-    new_integral = jnp.where((u != u_raw) & jnp.where(u_raw > 0, err > 0, err < 0), integral,
-                             new_integral)
+    new_integral = jnp.where(
+        (u != u_raw) & jnp.where(u_raw > 0, err > 0, err < 0), integral, new_integral
+    )
     # Exact discretisation of tau dw/dt = w_max u - w (stable for any dt).
     new_speed = speed + k.decay * (w_max * u - speed)
     mean_speed = 0.5 * (speed + new_speed)
@@ -228,39 +251,69 @@ def _wheel_step(k: Constants, p: RobotParams, dt: jax.Array, speed, angle, integ
     return (new_speed, new_angle, new_integral, err), mean_speed, w_est, new_ticks
 
 
-def _substep_cols(p: RobotParams, k: Constants, dt: jax.Array, pose: Cols, wheels: WheelState,
-                  ticks: Cols, w_ref: Cols, w_est: Cols, heading_cs: tuple[jax.Array, jax.Array],
-                  hw: Hardware | None = None, slip: Cols | None = None):
+def _substep_cols(
+    p: RobotParams,
+    k: Constants,
+    dt: jax.Array,
+    pose: Cols,
+    wheels: WheelState,
+    ticks: Cols,
+    w_ref: Cols,
+    w_est: Cols,
+    heading_cs: tuple[jax.Array, jax.Array],
+    hw: Hardware | None = None,
+    slip: Cols | None = None,
+):
     """:func:`robot_substep` on columns (``wheels`` holds a Cols per field; ``ticks`` each
     wheel's encoder count; ``hw`` a Cols per field, ``slip`` the body-velocity factors)."""
-    w_max = ([p.wheel_speed_max_rad_s] * 3 if hw is None
-             else [p.wheel_speed_max_rad_s * c for c in hw.motor_scale])
-    out = [_wheel_step(k, p, dt, *(f[j] for f in wheels), ticks[j], w_ref[j], w_est[j],
-                       w_max[j]) for j in range(3)]
+    w_max = (
+        [p.wheel_speed_max_rad_s] * 3
+        if hw is None
+        else [p.wheel_speed_max_rad_s * c for c in hw.motor_scale]
+    )
+    out = [
+        _wheel_step(k, p, dt, *(f[j] for f in wheels), ticks[j], w_ref[j], w_est[j], w_max[j])
+        for j in range(3)
+    ]
     new_wheels = WheelState(*zip(*(o[0] for o in out), strict=True))
-    vx, vy, om = _forward_cols(p, tuple(o[1] for o in out), k,
-                               None if hw is None else hw.wheel_scale)
+    vx, vy, om = _forward_cols(
+        p, tuple(o[1] for o in out), k, None if hw is None else hw.wheel_scale
+    )
     if slip is not None:
         vx, vy, om = vx * slip[0], vy * slip[1], om * slip[2]
     # Midpoint rule in the heading: turn half the substep's angle, move, turn the other half.
     # The turn is small, so its rotation comes from a series rather than sin and cos.
     half_c, half_s = small_rotation(0.5 * om * dt)
     c, s = _rotate(heading_cs, half_c, half_s)
-    new_pose = (pose[0] + (c * vx - s * vy) * dt, pose[1] + (s * vx + c * vy) * dt,
-                pose[2] + om * dt)
-    return (new_pose, new_wheels, tuple(o[3] for o in out), tuple(o[2] for o in out),
-            _rotate((c, s), half_c, half_s))
+    new_pose = (
+        pose[0] + (c * vx - s * vy) * dt,
+        pose[1] + (s * vx + c * vy) * dt,
+        pose[2] + om * dt,
+    )
+    return (
+        new_pose,
+        new_wheels,
+        tuple(o[3] for o in out),
+        tuple(o[2] for o in out),
+        _rotate((c, s), half_c, half_s),
+    )
 
 
-def _rotate(cs: tuple[jax.Array, jax.Array], c: jax.Array, s: jax.Array
-            ) -> tuple[jax.Array, jax.Array]:
+def _rotate(
+    cs: tuple[jax.Array, jax.Array], c: jax.Array, s: jax.Array
+) -> tuple[jax.Array, jax.Array]:
     """(cos, sin) of the sum of two angles from the (cos, sin) of each."""
     return cs[0] * c - cs[1] * s, cs[1] * c + cs[0] * s
 
 
 def robot_substep(
-    p: RobotParams, pose: jax.Array, wheels: WheelState, w_ref: jax.Array,
-    w_est: jax.Array, dt: jax.Array, k: Constants | None = None,
+    p: RobotParams,
+    pose: jax.Array,
+    wheels: WheelState,
+    w_ref: jax.Array,
+    w_est: jax.Array,
+    dt: jax.Array,
+    k: Constants | None = None,
     heading_cs: tuple[jax.Array, jax.Array] | None = None,
 ) -> tuple[jax.Array, WheelState, jax.Array, tuple[jax.Array, jax.Array]]:
     """One robot-rate step for all robots.
@@ -280,16 +333,30 @@ def robot_substep(
         heading_cs = (jnp.cos(pose[..., 2]), jnp.sin(pose[..., 2]))
     wheel_cols = WheelState(*map(_last_cols, wheels))
     pose, wheels, _, w_est, cs = _substep_cols(
-        p, k, dt, _last_cols(pose), wheel_cols, tuple(_ticks(k, a) for a in wheel_cols.angle),
-        _last_cols(w_ref), _last_cols(w_est), heading_cs)
+        p,
+        k,
+        dt,
+        _last_cols(pose),
+        wheel_cols,
+        tuple(_ticks(k, a) for a in wheel_cols.angle),
+        _last_cols(w_ref),
+        _last_cols(w_est),
+        heading_cs,
+    )
     out = [jnp.stack(c, axis=-1) for c in (pose, *wheels, w_est)]
     return out[0], WheelState(*out[1:5]), out[5], cs
 
 
 def drive(
-    p: RobotParams, pose: jax.Array, wheels: WheelState, w_est: jax.Array,
-    v_body_cmd: jax.Array, dt_servo: jax.Array, substeps: int,
-    hw: Hardware | None = None, slip: jax.Array | None = None,
+    p: RobotParams,
+    pose: jax.Array,
+    wheels: WheelState,
+    w_est: jax.Array,
+    v_body_cmd: jax.Array,
+    dt_servo: jax.Array,
+    substeps: int,
+    hw: Hardware | None = None,
+    slip: jax.Array | None = None,
 ) -> tuple[jax.Array, WheelState, jax.Array]:
     """Hold a body-frame command (n, 3, ...) for one servo period, ``substeps`` robot steps.
 
@@ -314,9 +381,18 @@ def drive(
     x, y, theta = _cols(pose)
     sin, cos = sincos(theta)
     wheel_cols = WheelState(*map(_cols, wheels))
-    carry = ((x, y, theta), wheel_cols, tuple(_ticks(k, a) for a in wheel_cols.angle),
-             _cols(w_est), (cos, sin))
-    (pose, wheels, _, w_est, _), _ = jax.lax.scan(body, carry, None, length=substeps,
-                                                  unroll=min(UNROLL_SUBSTEPS, substeps))
-    return (_stack((pose[0], pose[1], wrap(pose[2]))),
-            WheelState(*map(_stack, wheels)), _stack(w_est))
+    carry = (
+        (x, y, theta),
+        wheel_cols,
+        tuple(_ticks(k, a) for a in wheel_cols.angle),
+        _cols(w_est),
+        (cos, sin),
+    )
+    (pose, wheels, _, w_est, _), _ = jax.lax.scan(
+        body, carry, None, length=substeps, unroll=min(UNROLL_SUBSTEPS, substeps)
+    )
+    return (
+        _stack((pose[0], pose[1], wrap(pose[2]))),
+        WheelState(*map(_stack, wheels)),
+        _stack(w_est),
+    )

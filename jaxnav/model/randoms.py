@@ -28,8 +28,9 @@ def words(key: jax.Array, n: int) -> jax.Array:
     count = jnp.arange(2 * half, dtype=jnp.uint32).at[n:].set(0)  # odd n: a zero pads
     count = count.reshape((2 * half,) + (1,) * key.ndim)
     shape = (half,) + key.shape
-    hi, lo = threefry2x32_p.bind(*(jnp.broadcast_to(a, shape)
-                                   for a in (k1, k2, count[:half], count[half:])))
+    hi, lo = threefry2x32_p.bind(
+        *(jnp.broadcast_to(a, shape) for a in (k1, k2, count[:half], count[half:]))
+    )
     return jnp.concatenate([hi, lo])[:n]
 
 

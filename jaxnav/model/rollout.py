@@ -137,8 +137,7 @@ class Record(NamedTuple):
     leg: jax.Array  # int32, the mission's leg of the step
 
 
-def split_key(key: jax.Array
-              ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
+def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
     """A trial key -> (initial-condition key, per-step noise key, print-banding key, robot
     hardware key, sensor calibration key)."""
     return tuple(jax.random.fold_in(key, i) for i in range(5))
@@ -161,10 +160,12 @@ class StepDraws(NamedTuple):
         bits = randoms.words(key, 9 * n if testbed else 6 * n)
         batch = key.shape
         return StepDraws(
-            track=randoms.normal(bits[:3 * n]).reshape((n, 3) + batch),
-            sense=randoms.normal(bits[3 * n:4 * n]),
-            drop=randoms.uniform(bits[4 * n:5 * n]), jitter=randoms.uniform(bits[5 * n:6 * n]),
-            slip=randoms.normal(bits[6 * n:]).reshape((n, 3) + batch) if testbed else None)
+            track=randoms.normal(bits[: 3 * n]).reshape((n, 3) + batch),
+            sense=randoms.normal(bits[3 * n : 4 * n]),
+            drop=randoms.uniform(bits[4 * n : 5 * n]),
+            jitter=randoms.uniform(bits[5 * n : 6 * n]),
+            slip=randoms.normal(bits[6 * n :]).reshape((n, 3) + batch) if testbed else None,
+        )
 
 
 def init(params: Params, key: jax.Array, static: Static) -> State:
@@ -175,15 +176,23 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
     band = sensing.draw_banding(nz, band_key, static.n_band_modes, footprint=static.testbed)
     n, on = f.n_robots, static.testbed
     return State(
-        t=jnp.int32(0), pose=pose, wheels=omnidrive.init_wheels((n,)), w_est=jnp.zeros((n, 3)),
-        link=network.init_link(static.link_slots, n), band=band,
+        t=jnp.int32(0),
+        pose=pose,
+        wheels=omnidrive.init_wheels((n,)),
+        w_est=jnp.zeros((n, 3)),
+        link=network.init_link(static.link_slots, n),
+        band=band,
         hw=omnidrive.draw_hardware(nz.wheel_radius_sigma, nz.motor_gain_sigma, hw_key, n)
-        if on else None,
+        if on
+        else None,
         cal=sensing.draw_calibration(nz, cal_key, n) if on else None,
         pose_hist=sensing.init_history(pose, static.track_slots) if on else None,
-        metrics=metrics.init_metrics(f, n_legs(params)), z_filt=jnp.zeros(n),
-        s=jnp.float32(1.0), s_pending=jnp.int32(0),
-        size_m=jnp.asarray(params.cluster_size, jnp.float32), leg=jnp.int32(0),
+        metrics=metrics.init_metrics(f, n_legs(params)),
+        z_filt=jnp.zeros(n),
+        s=jnp.float32(1.0),
+        s_pending=jnp.int32(0),
+        size_m=jnp.asarray(params.cluster_size, jnp.float32),
+        leg=jnp.int32(0),
     )
 
 
@@ -206,13 +215,22 @@ def at_leg(params: Params, leg: jax.Array) -> Params:
         later[k] = jnp.where(leg == 0, own, lanes.select(col, leg - 1))
     return params._replace(
         nav=params.nav._replace(**{k: later.pop(k) for k in scenario.NAV_LEG_FIELDS}),
-        scenario=params.scenario._replace(**later))
+        scenario=params.scenario._replace(**later),
+    )
 
 
 def _min_separation(pose: jax.Array) -> jax.Array:
     n = pose.shape[0]
-    return jnp.min(jnp.stack([jnp.hypot(pose[i, 0] - pose[j, 0], pose[i, 1] - pose[j, 1])
-                              for i in range(n) for j in range(i + 1, n)]), axis=0)
+    return jnp.min(
+        jnp.stack(
+            [
+                jnp.hypot(pose[i, 0] - pose[j, 0], pose[i, 1] - pose[j, 1])
+                for i in range(n)
+                for j in range(i + 1, n)
+            ]
+        ),
+        axis=0,
+    )
 
 
 @lanes.view(2)
@@ -221,8 +239,9 @@ def min_separation(pose: jax.Array) -> jax.Array:
     return _min_separation(pose)
 
 
-def _goal(p: Params, f: cluster.Formation, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array
-          ) -> tuple[jax.Array, jax.Array]:
+def _goal(
+    p: Params, f: cluster.Formation, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array
+) -> tuple[jax.Array, jax.Array]:
     """Is the trial in its goal region; (2, ...) distances of robot 1 and of the cluster's
     centre (:attr:`jaxnav.cluster.Formation.centre`) to the goal point [m]."""
     sp = p.scenario
@@ -234,9 +253,17 @@ def _goal(p: Params, f: cluster.Formation, pose: jax.Array, dist1_m: jax.Array, 
     return reached & (sp.has_goal > 0.5), dist
 
 
-def _law(p: Params, f: cluster.Formation, state: State, xy_meas: jax.Array,
-         theta_c: jax.Array, z: jax.Array, dt: float, first: jax.Array, plane_laws: bool
-         ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
+def _law(
+    p: Params,
+    f: cluster.Formation,
+    state: State,
+    xy_meas: jax.Array,
+    theta_c: jax.Array,
+    z: jax.Array,
+    dt: float,
+    first: jax.Array,
+    plane_laws: bool,
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
     """The primitive's law on this step's readings ``z`` (n, ...) at the measured positions
     ``xy_meas`` (n, 2, ...), with the measured cluster heading ``theta_c``: (s, pending
     steps, AN command (3,), plane gradient (2,), for the record). Extremum finding and contour
@@ -256,8 +283,11 @@ def _law(p: Params, f: cluster.Formation, state: State, xy_meas: jax.Array,
 
 def _finite(tree, n_batch: int) -> jax.Array:
     """Whether every float of each lane's ``tree`` is finite (shape: the batch's)."""
-    leaves = [lanes.reduce_trial(jnp.all, jnp.isfinite(x), n_batch)
-              for x in jax.tree.leaves(tree) if jnp.issubdtype(x.dtype, jnp.floating)]
+    leaves = [
+        lanes.reduce_trial(jnp.all, jnp.isfinite(x), n_batch)
+        for x in jax.tree.leaves(tree)
+        if jnp.issubdtype(x.dtype, jnp.floating)
+    ]
     return jnp.all(jnp.stack(leaves), axis=0)
 
 
@@ -288,21 +318,27 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     # Sense: the field under each robot's true position; tracked poses.
     x, y = state.pose[:, 0], state.pose[:, 1]
     z_true, dist_m, v_near = field.value_and_projection_at(p.field, x, y)
-    z = sensing.read(p.field, p.noise, state.band, z_true, state.pose[:, :2], draws.sense,
-                     state.cal)
-    pose_seen, pose_hist = (sensing.delayed(p.noise, state.pose_hist, state.pose, dt)
-                            if static.testbed else (state.pose, None))
+    z = sensing.read(
+        p.field, p.noise, state.band, z_true, state.pose[:, :2], draws.sense, state.cal
+    )
+    pose_seen, pose_hist = (
+        sensing.delayed(p.noise, state.pose_hist, state.pose, dt)
+        if static.testbed
+        else (state.pose, None)
+    )
     R_meas = sensing.track(p.noise, pose_seen, draws.track)
     # State machine, AN law, cluster-space control (the first step has no history).
     first = state.t == 0
     z_nav = navigation.filtered(p.nav, state.z_filt, z, dt, first)
     C_meas = f.forward(R_meas)  # once: the law's heading and the resolved rate's C
-    s, s_pending, v_cluster, grad = _law(p, f, state, R_meas[:, :2], C_meas[2], z_nav, dt,
-                                         first, static.plane_laws)
+    s, s_pending, v_cluster, grad = _law(
+        p, f, state, R_meas[:, :2], C_meas[2], z_nav, dt, first, static.plane_laws
+    )
     size = state.size_m
     R_dot = cluster.resolved_rate(C_meas, v_cluster, size, p.gains, f)
-    cmd = cluster.limit_speed(cluster.world_to_body(R_meas, R_dot), p.robot.v_max_m_s,
-                              p.robot.omega_max_rad_s)
+    cmd = cluster.limit_speed(
+        cluster.world_to_body(R_meas, R_dot), p.robot.v_max_m_s, p.robot.omega_max_rad_s
+    )
     # Metrics from the true state at this step. The tracking sample is the primitive's:
     # robot 1's centerline distance, the centre's distance to the extremum, or the level error.
     C_true = f.forward(state.pose)
@@ -310,14 +346,27 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     in_goal, goal_dist = _goal(p, f, state.pose, dist_m[0], v_near[0])
     level_err = jnp.mean(z_true, axis=0) - p.nav.level
     prim = p.nav.primitive
-    track = jnp.where(prim == navigation.FEATURE, dist_m[0],
-                      jnp.where(prim == navigation.CONTOUR, level_err, goal_dist[1]))
-    acquire = jnp.where(prim == navigation.CONTOUR, jnp.abs(level_err) < p.scenario.level_tol,
-                        s > 0.5)
+    track = jnp.where(
+        prim == navigation.FEATURE,
+        dist_m[0],
+        jnp.where(prim == navigation.CONTOUR, level_err, goal_dist[1]),
+    )
+    acquire = jnp.where(
+        prim == navigation.CONTOUR, jnp.abs(level_err) < p.scenario.level_tol, s > 0.5
+    )
     m_new = metrics.update(
-        state.metrics, t_s, s, track, *cluster.shape_errors(C_true, size, f), on, in_goal,
-        jnp.round(p.scenario.hold_s / dt).astype(jnp.int32), goal_dist,
-        _min_separation(state.pose), 2.0 * p.robot.body_radius_m, acquire,
+        state.metrics,
+        t_s,
+        s,
+        track,
+        *cluster.shape_errors(C_true, size, f),
+        on,
+        in_goal,
+        jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
+        goal_dist,
+        _min_separation(state.pose),
+        2.0 * p.robot.body_radius_m,
+        acquire,
     )
     m = jax.tree.map(lambda a, b: jnp.where(active, a, b), m_new, state.metrics)
     # A mission's leg that reaches its goal hands over to the next.
@@ -328,25 +377,68 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     # Servo link and robots.
     link = network.send(p.noise, state.link, cmd, state.t, dt, draws.drop, draws.jitter)
     slip = omnidrive.slip_factors(p.noise.slip_sigma, draws.slip) if static.testbed else None
-    pose, wheels, w_est = omnidrive.drive(p.robot, state.pose, state.wheels, state.w_est,
-                                          link.applied, jnp.float32(dt), static.substeps,
-                                          state.hw, slip)
-    moved = State(state.t + 1, pose, wheels, w_est, link, state.band, state.hw, state.cal,
-                  pose_hist, m, z_nav, s, s_pending,
-                  navigation.next_size(p.nav, size, z_nav, s, dt), leg)
+    pose, wheels, w_est = omnidrive.drive(
+        p.robot,
+        state.pose,
+        state.wheels,
+        state.w_est,
+        link.applied,
+        jnp.float32(dt),
+        static.substeps,
+        state.hw,
+        slip,
+    )
+    moved = State(
+        state.t + 1,
+        pose,
+        wheels,
+        w_est,
+        link,
+        state.band,
+        state.hw,
+        state.cal,
+        pose_hist,
+        m,
+        z_nav,
+        s,
+        s_pending,
+        navigation.next_size(p.nav, size, z_nav, s, dt),
+        leg,
+    )
     ok = _finite((pose, wheels, w_est, link.applied), key.ndim)  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))
     move = active & ~_stops(p, m) & ok
     frozen = state._replace(t=state.t + 1, metrics=m, leg=leg)
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
     diff = navigation.differentials(z) if f is cluster.FIVE else jnp.zeros((0,) + key.shape)
-    rec = Record(t_s, state.pose, s, z, diff, grad, C_true, R_meas, v_cluster, cmd,
-                 link.applied, track, active, size, state.leg)
+    rec = Record(
+        t_s,
+        state.pose,
+        s,
+        z,
+        diff,
+        grad,
+        C_true,
+        R_meas,
+        v_cluster,
+        cmd,
+        link.applied,
+        track,
+        active,
+        size,
+        state.leg,
+    )
     return new, rec
 
 
-def rollout(params: Params, key: jax.Array, static: Static, record: bool = False,
-            remat: bool = False, truncate: int = 0) -> tuple[State, Record | None]:
+def rollout(
+    params: Params,
+    key: jax.Array,
+    static: Static,
+    record: bool = False,
+    remat: bool = False,
+    truncate: int = 0,
+) -> tuple[State, Record | None]:
     """Run one trial for ``static.n_steps`` servo steps.
 
     Returns the final state and, if ``record``, the per-step :class:`Record` (leading axis
@@ -358,13 +450,20 @@ def rollout(params: Params, key: jax.Array, static: Static, record: bool = False
     switches grow exponentially with the horizon, and a window bounds that growth.
     """
     noise_key = split_key(key)[1]
-    return rollout_from(params, init(params, key, static), noise_key, static, record, remat,
-                        truncate)
+    return rollout_from(
+        params, init(params, key, static), noise_key, static, record, remat, truncate
+    )
 
 
-def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Static,
-                 record: bool = False, remat: bool = False, truncate: int = 0
-                 ) -> tuple[State, Record | None]:
+def rollout_from(
+    params: Params,
+    state: State,
+    noise_key: jax.Array,
+    static: Static,
+    record: bool = False,
+    remat: bool = False,
+    truncate: int = 0,
+) -> tuple[State, Record | None]:
     """Scan :func:`step` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``
     (one trial, or a batch in the lanes layout with ``noise_key`` of the batch's shape;
     records then get a leading (n_steps,) axis and the batch's axes last)."""
@@ -374,20 +473,28 @@ def rollout_from(params: Params, state: State, noise_key: jax.Array, static: Sta
             cut = st.t % truncate == 0
             # The size setpoint is a parameter carried in the state (the size law may move
             # it), not a chaotic state: its gradient is kept.
-            st = jax.tree.map(lambda a: jnp.where(cut, jax.lax.stop_gradient(a), a),
-                              st)._replace(size_m=st.size_m)
+            st = jax.tree.map(lambda a: jnp.where(cut, jax.lax.stop_gradient(a), a), st)._replace(
+                size_m=st.size_m
+            )
         st, rec = step(params, st, lanes.keyed(jax.random.fold_in, noise_key, st.t), static)
         return st, (rec if record else None)
 
-    return jax.lax.scan(jax.checkpoint(body) if remat else body, state, None,
-                        length=static.n_steps)
+    return jax.lax.scan(jax.checkpoint(body) if remat else body, state, None, length=static.n_steps)
 
 
 def results(params: Params, state: State, static: Static = Static()) -> dict[str, jax.Array]:
     """Per-trial metrics (see :func:`jaxnav.metrics.summarize`) of a final state, by the
     primitive of the leg it ended in."""
     p = at_leg(params, state.leg)
-    return {**metrics.summarize(state.metrics, state.pose, p.cluster_size, p.nav.primitive,
-                                p.scenario.level_tol, static.cluster,
-                                state.leg == n_legs(params) - 1),
-            "cluster_size_final_m": state.size_m}
+    return {
+        **metrics.summarize(
+            state.metrics,
+            state.pose,
+            p.cluster_size,
+            p.nav.primitive,
+            p.scenario.level_tol,
+            static.cluster,
+            state.leg == n_legs(params) - 1,
+        ),
+        "cluster_size_final_m": state.size_m,
+    }

@@ -110,9 +110,17 @@ def all_legs(nav, sp: ScenarioParams) -> Legs:
     """Every leg of the mission, (L,) each, the first from ``nav``'s
     (:class:`jaxnav.navigation.NavParams`) and ``sp``'s own fields (host arrays)."""
     first = {k: getattr(nav if k in NAV_LEG_FIELDS else sp, k) for k in Legs._fields}
-    return Legs(*(np.concatenate([np.asarray(first[k], np.float32)[None],
-                                  np.asarray(getattr(sp.later_legs, k), np.float32)])
-                  for k in Legs._fields))
+    return Legs(
+        *(
+            np.concatenate(
+                [
+                    np.asarray(first[k], np.float32)[None],
+                    np.asarray(getattr(sp.later_legs, k), np.float32),
+                ]
+            )
+            for k in Legs._fields
+        )
+    )
 
 
 # The goals are computed on the host from a few calls of the field's functions: each call a
@@ -170,8 +178,9 @@ def _minima(z: np.ndarray, tol: float) -> list[int]:
     return out
 
 
-def saddle_goal(fp: field.FieldParams, start_v: float, sign: float,
-                direction: float, nth: int = 1) -> np.ndarray:
+def saddle_goal(
+    fp: field.FieldParams, start_v: float, sign: float, direction: float, nth: int = 1
+) -> np.ndarray:
     """The saddle the travel from ``start_v`` leads to: the ``nth`` minimum of z along the
     centerline in the direction of travel (descending a ridge, ascending a trench: the first
     is where the primitive stops; a later one is reached only by crossing the rise between),
@@ -185,16 +194,19 @@ def saddle_goal(fp: field.FieldParams, start_v: float, sign: float,
     cp = field.critical_points(fp)
     saddles = cp.xy_m[cp.kind == "saddle"]
     if len(minima) < nth or len(saddles) == 0:
-        raise ValueError(f"scenario: goal='saddle' but the travel from start_v meets "
-                         f"{'no' if not minima else f'only {len(minima)}'} saddle(s), not "
-                         f"saddle number {nth} (scenario.goal_saddle)")
+        raise ValueError(
+            f"scenario: goal='saddle' but the travel from start_v meets "
+            f"{'no' if not minima else f'only {len(minima)}'} saddle(s), not "
+            f"saddle number {nth} (scenario.goal_saddle)"
+        )
     target = pts[minima[nth - 1]]
     return saddles[np.argmin(np.linalg.norm(saddles - target, axis=1))]
 
 
 @functools.partial(jax.jit, static_argnames="n_steps")
-def _climb(fp: field.FieldParams, xy: jax.Array, direction: jax.Array, step_m: jax.Array,
-           n_steps: int) -> jax.Array:
+def _climb(
+    fp: field.FieldParams, xy: jax.Array, direction: jax.Array, step_m: jax.Array, n_steps: int
+) -> jax.Array:
     """``n_steps`` steps of ``step_m`` [m] from ``xy`` (2,) along the unit gradient of
     ``direction`` x z: the gradient flow's end."""
     grad = jax.grad(lambda xy: direction * field.value(fp, xy))
@@ -206,23 +218,37 @@ def _climb(fp: field.FieldParams, xy: jax.Array, direction: jax.Array, step_m: j
     return jax.lax.scan(climb, xy, None, length=n_steps)[0]
 
 
-def extremum_goal(fp: field.FieldParams, start_xy_m: np.ndarray, direction: float,
-                  step_m: float = 0.01, n_steps: int = 1000) -> np.ndarray:
+def extremum_goal(
+    fp: field.FieldParams,
+    start_xy_m: np.ndarray,
+    direction: float,
+    step_m: float = 0.01,
+    n_steps: int = 1000,
+) -> np.ndarray:
     """The maximum (``direction`` +1) or minimum (-1) that the gradient flow from
     ``start_xy_m`` (2,) [m] leads to (steps of ``step_m`` along the unit gradient), snapped
     to the nearest one the critical-point finder returns."""
     kind = "max" if direction > 0 else "min"
-    end = np.asarray(_climb(jax.tree.map(jnp.asarray, fp), jnp.asarray(start_xy_m, jnp.float32),
-                            jnp.float32(direction), jnp.float32(step_m), n_steps))
+    end = np.asarray(
+        _climb(
+            jax.tree.map(jnp.asarray, fp),
+            jnp.asarray(start_xy_m, jnp.float32),
+            jnp.float32(direction),
+            jnp.float32(step_m),
+            n_steps,
+        )
+    )
     cp = field.critical_points(fp)
     found = cp.xy_m[cp.kind == kind]
     if len(found) == 0:
         raise ValueError(f"scenario: goal='extremum' but the field has no {kind} on the mat")
     best = found[np.argmin(np.linalg.norm(found - end, axis=1))]
     if np.linalg.norm(best - end) > 5 * step_m:
-        raise ValueError(f"scenario: goal='extremum' but the gradient flow from "
-                         f"{np.round(np.asarray(start_xy_m), 3).tolist()} m ends at "
-                         f"{np.round(end, 3).tolist()} m, at no {kind}")
+        raise ValueError(
+            f"scenario: goal='extremum' but the gradient flow from "
+            f"{np.round(np.asarray(start_xy_m), 3).tolist()} m ends at "
+            f"{np.round(end, 3).tolist()} m, at no {kind}"
+        )
     return best
 
 
@@ -231,9 +257,16 @@ def _param_of(fp: field.FieldParams, xy: np.ndarray) -> float:
     return float(_param(fp, jnp.asarray(xy, jnp.float32)))
 
 
-def goal_of(fp: field.FieldParams, goal: str, start_v: float, sign: float, direction: float,
-            inset_m: float, hold_s: float, nth_saddle: int = 1
-            ) -> tuple[np.ndarray, float, float, float]:
+def goal_of(
+    fp: field.FieldParams,
+    goal: str,
+    start_v: float,
+    sign: float,
+    direction: float,
+    inset_m: float,
+    hold_s: float,
+    nth_saddle: int = 1,
+) -> tuple[np.ndarray, float, float, float]:
     """(goal point (2,) [m], its centerline parameter, 1 for a point goal, hold [s]) of a leg
     of kind ``goal`` that starts at the centerline parameter ``start_v`` (a saddle goal: the
     ``nth_saddle``-th along the travel)."""
@@ -242,21 +275,39 @@ def goal_of(fp: field.FieldParams, goal: str, start_v: float, sign: float, direc
         return np.asarray(_point(fp, jnp.float32(goal_v))), goal_v, 0.0, 0.0
     if goal in ("saddle", "extremum"):
         start = np.asarray(_point(fp, jnp.float32(start_v)))
-        xy = (saddle_goal(fp, start_v, sign, direction, nth_saddle) if goal == "saddle"
-              else extremum_goal(fp, start, direction))
+        xy = (
+            saddle_goal(fp, start_v, sign, direction, nth_saddle)
+            if goal == "saddle"
+            else extremum_goal(fp, start, direction)
+        )
         return xy, _param_of(fp, xy), 1.0, hold_s
     if goal == "none":
         return np.zeros(2), 0.0, 0.0, 0.0
-    raise ValueError(f"scenario.goal: {goal!r} is not a goal kind; allowed: 'end', "
-                     f"'saddle', 'extremum', 'none'")
+    raise ValueError(
+        f"scenario.goal: {goal!r} is not a goal kind; allowed: 'end', 'saddle', 'extremum', 'none'"
+    )
 
 
 def build(
-    fp: field.FieldParams, direction: float, start_v: float, goal: str, *,
-    start_along_m: float, start_lateral_m: float, start_heading_rad: float,
-    formation_jitter_m: float, heading_jitter_rad: float, goal_inset_m: float,
-    goal_radius_m: float, hold_s: float, duration_s: float, level_tol: float = 0.05,
-    primitive: int = 0, level: float = 0.0, then: tuple = (), goal_saddle: int = 1,
+    fp: field.FieldParams,
+    direction: float,
+    start_v: float,
+    goal: str,
+    *,
+    start_along_m: float,
+    start_lateral_m: float,
+    start_heading_rad: float,
+    formation_jitter_m: float,
+    heading_jitter_rad: float,
+    goal_inset_m: float,
+    goal_radius_m: float,
+    hold_s: float,
+    duration_s: float,
+    level_tol: float = 0.05,
+    primitive: int = 0,
+    level: float = 0.0,
+    then: tuple = (),
+    goal_saddle: int = 1,
 ) -> ScenarioParams:
     """Scenario parameters with the goals of its legs computed from the field (host side).
 
@@ -268,27 +319,40 @@ def build(
     """
     sign = travel_sign(fp, start_v, direction)
     legs, v = [], start_v
-    for k, (prim, d, lvl, kind, travel) in enumerate(((primitive, direction, level, goal, 0.0),
-                                                      *then)):
+    for k, (prim, d, lvl, kind, travel) in enumerate(
+        ((primitive, direction, level, goal, 0.0), *then)
+    ):
         sign = travel or sign
-        xy, goal_v, is_point, hold = goal_of(fp, kind, v, sign, d, goal_inset_m, hold_s,
-                                             goal_saddle if k == 0 else 1)
+        xy, goal_v, is_point, hold = goal_of(
+            fp, kind, v, sign, d, goal_inset_m, hold_s, goal_saddle if k == 0 else 1
+        )
         legs.append((prim, d, lvl, sign, xy, goal_v, is_point, float(kind != "none"), hold))
         v = goal_v
     f32 = np.float32
     legs = Legs(*(np.asarray(col, f32) for col in zip(*legs, strict=True)))
     first = {k: getattr(legs, k)[0] for k in GOAL_FIELDS}
     return ScenarioParams(
-        start_v=f32(start_v), start_along_m=f32(start_along_m),
-        start_lateral_m=f32(start_lateral_m), start_heading_rad=f32(start_heading_rad),
-        formation_jitter_m=f32(formation_jitter_m), heading_jitter_rad=f32(heading_jitter_rad),
-        goal_radius_m=f32(goal_radius_m), level_tol=f32(level_tol),
-        duration_s=f32(duration_s), later_legs=Legs(*(col[1:] for col in legs)), **first,
+        start_v=f32(start_v),
+        start_along_m=f32(start_along_m),
+        start_lateral_m=f32(start_lateral_m),
+        start_heading_rad=f32(start_heading_rad),
+        formation_jitter_m=f32(formation_jitter_m),
+        heading_jitter_rad=f32(heading_jitter_rad),
+        goal_radius_m=f32(goal_radius_m),
+        level_tol=f32(level_tol),
+        duration_s=f32(duration_s),
+        later_legs=Legs(*(col[1:] for col in legs)),
+        **first,
     )
 
 
-def start_pose(fp: field.FieldParams, sp: ScenarioParams, cluster_size: jax.Array,
-               key: jax.Array, formation: cluster.Formation = cluster.FIVE) -> jax.Array:
+def start_pose(
+    fp: field.FieldParams,
+    sp: ScenarioParams,
+    cluster_size: jax.Array,
+    key: jax.Array,
+    formation: cluster.Formation = cluster.FIVE,
+) -> jax.Array:
     """Draw initial robot poses (n, 3) of one trial: the cluster's position (robot 1 of the
     five, the triangle's centroid) and heading drawn, each robot but robot 1 jittered."""
     k = jax.random.split(key, 5)
@@ -298,7 +362,8 @@ def start_pose(fp: field.FieldParams, sp: ScenarioParams, cluster_size: jax.Arra
     along = sp.start_along_m * jax.random.uniform(k[0], (), minval=-1.0, maxval=1.0)
     lateral = sp.start_lateral_m * jax.random.uniform(k[1], (), minval=-1.0, maxval=1.0)
     heading = jnp.arctan2(tangent[1], tangent[0]) + sp.start_heading_rad * jax.random.uniform(
-        k[2], (), minval=-1.0, maxval=1.0)
+        k[2], (), minval=-1.0, maxval=1.0
+    )
     xy1 = p0 + along * tangent + lateral * normal
     C = cluster.shape_setpoint(cluster_size, jnp.concatenate([xy1, heading[None]]), formation)
     R = formation.inverse(C)

@@ -92,8 +92,10 @@ def draw_calibration(noise: NoiseParams, key: jax.Array, n_robots: int) -> Senso
     ``sensor_offset_sigma eps'`` [grey] from standard normal draws (exactly 1 and 0 at
     zero)."""
     k_g, k_o = jax.random.split(key)
-    return SensorCal(1.0 + noise.sensor_gain_sigma * jax.random.normal(k_g, (n_robots,)),
-                     noise.sensor_offset_sigma * jax.random.normal(k_o, (n_robots,)))
+    return SensorCal(
+        1.0 + noise.sensor_gain_sigma * jax.random.normal(k_g, (n_robots,)),
+        noise.sensor_offset_sigma * jax.random.normal(k_o, (n_robots,)),
+    )
 
 
 class Banding(NamedTuple):
@@ -105,8 +107,9 @@ class Banding(NamedTuple):
     seen: jax.Array | None = None  # the footprint's attenuation of each mode; None: a point
 
 
-def draw_banding(noise: NoiseParams, key: jax.Array, n_modes: int, footprint: bool = False
-                 ) -> Banding:
+def draw_banding(
+    noise: NoiseParams, key: jax.Array, n_modes: int, footprint: bool = False
+) -> Banding:
     """Banding modes for one trial, wavelengths log-uniform in the configured range; with
     ``footprint``, as a sensor of ``noise.footprint_m`` sees them (else as a point does)."""
     k1, k2 = jax.random.split(key)
@@ -114,8 +117,9 @@ def draw_banding(noise: NoiseParams, key: jax.Array, n_modes: int, footprint: bo
     wavelength = jnp.exp(lo + (hi - lo) * jax.random.uniform(k1, (n_modes,)))
     phase = 2.0 * jnp.pi * jax.random.uniform(k2, (n_modes,))
     wavenumber = 2.0 * jnp.pi / wavelength
-    return Banding(wavenumber, phase,
-                   footprint_gain(noise.footprint_m, wavenumber) if footprint else None)
+    return Banding(
+        wavenumber, phase, footprint_gain(noise.footprint_m, wavenumber) if footprint else None
+    )
 
 
 def footprint_gain(footprint_m: jax.Array, wavenumber: jax.Array) -> jax.Array:
@@ -133,13 +137,19 @@ def banding_at(noise: NoiseParams, band: Banding, y: jax.Array) -> jax.Array:
     amp = noise.banding_sigma * jnp.sqrt(2.0 / n_modes)
     k, phase = lanes.spread(band.wavenumber, n_inner), lanes.spread(band.phase, n_inner)
     modes = sincos(k * y + phase)[1]
-    return amp * jnp.sum(modes if band.seen is None else lanes.spread(band.seen, n_inner) * modes,
-                         axis=0)
+    return amp * jnp.sum(
+        modes if band.seen is None else lanes.spread(band.seen, n_inner) * modes, axis=0
+    )
 
 
 def read(
-    fp: field.FieldParams, noise: NoiseParams, band: Banding, z_true: jax.Array,
-    xy: jax.Array, eps: jax.Array, cal: SensorCal | None = None
+    fp: field.FieldParams,
+    noise: NoiseParams,
+    band: Banding,
+    z_true: jax.Array,
+    xy: jax.Array,
+    eps: jax.Array,
+    cal: SensorCal | None = None,
 ) -> jax.Array:
     """Readings [scalar units] (n, ...) of sensors at ``xy`` (n, 2, ...) where the field is
     ``z_true`` (n, ...); ``eps`` (n, ...): standard normal draws for the sensor noise;
@@ -149,8 +159,9 @@ def read(
     noise, saturated, mapped back to scalar units.
     """
     res = fp.grey_res * noise.quantize
-    printed = jnp.clip(field.quantize(
-        field.to_grey(fp, z_true + banding_at(noise, band, xy[:, 1])), res), 0.0, 1.0)
+    printed = jnp.clip(
+        field.quantize(field.to_grey(fp, z_true + banding_at(noise, band, xy[:, 1])), res), 0.0, 1.0
+    )
     grey_per_unit = (fp.grey_max - fp.grey_min) / (fp.z_hi - fp.z_lo)
     seen = printed if cal is None else cal.gain * printed + cal.offset
     measured = jnp.clip(seen + noise.sensor_sigma * grey_per_unit * eps, 0.0, 1.0)
@@ -169,8 +180,9 @@ def init_history(pose: jax.Array, n_slots: int) -> jax.Array:
     return jnp.broadcast_to(pose, (n_slots, *pose.shape))
 
 
-def delayed(noise: NoiseParams, history: jax.Array, pose: jax.Array, dt_s: float
-            ) -> tuple[jax.Array, jax.Array]:
+def delayed(
+    noise: NoiseParams, history: jax.Array, pose: jax.Array, dt_s: float
+) -> tuple[jax.Array, jax.Array]:
     """The poses the tracking system reports now, ``tracking_delay_s`` old.
 
     Arguments:

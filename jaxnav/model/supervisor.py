@@ -33,19 +33,24 @@ def criterion(z: jax.Array, direction: jax.Array, margin: jax.Array) -> jax.Arra
     return (a > margin) & (b > margin)
 
 
-def next_state(z: jax.Array, direction: jax.Array, margin: jax.Array,
-               s_off: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
+def next_state(
+    z: jax.Array, direction: jax.Array, margin: jax.Array, s_off: jax.Array, tau: jax.Array = 0.0
+) -> jax.Array:
     """Controller state s (...,): 1 on the feature, ``s_off`` otherwise (the paper); smoothed
     (``tau`` > 0), the blend of the two by the smoothed criterion."""
     a = direction * (z[0] - z[1])
     b = direction * (z[0] - z[2])
     on = smooth.step(a - margin, tau) * smooth.step(b - margin, tau)
-    return jnp.where(smooth.is_smooth(tau), s_off + on * (1.0 - s_off),
-                     jnp.where(criterion(z, direction, margin), 1.0, s_off))
+    return jnp.where(
+        smooth.is_smooth(tau),
+        s_off + on * (1.0 - s_off),
+        jnp.where(criterion(z, direction, margin), 1.0, s_off),
+    )
 
 
-def switch(nav, s_prev: jax.Array, pending: jax.Array, z: jax.Array, dt_s: float,
-           first: jax.Array) -> tuple[jax.Array, jax.Array]:
+def switch(
+    nav, s_prev: jax.Array, pending: jax.Array, z: jax.Array, dt_s: float, first: jax.Array
+) -> tuple[jax.Array, jax.Array]:
     """(s, pending steps) after this step's readings, with hysteresis and dwell time.
 
     Arguments:

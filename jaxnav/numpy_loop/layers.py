@@ -25,7 +25,7 @@ def project(p: NPParams, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     X, Y = uv[:, 0], uv[:, 1]
     c = p.stat_base + X[:, None] * p.stat_x + Y[:, None] * p.stat_y  # (n, 6), ascending
     n = p.stat_deg
-    monic = c[:, :n] / c[:, n:n + 1]
+    monic = c[:, :n] / c[:, n : n + 1]
     if n == 1:
         roots = -monic
     else:
@@ -56,16 +56,20 @@ def value_and_distance(p: NPParams, xy: np.ndarray) -> tuple[np.ndarray, np.ndar
     return z, np.sqrt(d2) * p.scale_m, v
 
 
-def read(p: NPParams, state: NPState, z_true: np.ndarray, xy: np.ndarray,
-         eps: np.ndarray) -> np.ndarray:
+def read(
+    p: NPParams, state: NPState, z_true: np.ndarray, xy: np.ndarray, eps: np.ndarray
+) -> np.ndarray:
     """Readings (5,) [scalar units]: print (z + banding, grey map, quantization, saturation),
     then each robot's sensor gain and offset, sensor noise ``sensor_sigma * eps`` in grey,
     saturation, back to scalar units."""
     band = 0.0
     if len(state.band_k):
         # A Gaussian spot of std footprint_m averages cos(k y) to exp(-(k footprint_m)^2/2) of it.
-        amp = p.banding_sigma * np.sqrt(2.0 / len(state.band_k)) * np.exp(
-            -0.5 * (state.band_k * p.footprint_m) ** 2)
+        amp = (
+            p.banding_sigma
+            * np.sqrt(2.0 / len(state.band_k))
+            * np.exp(-0.5 * (state.band_k * p.footprint_m) ** 2)
+        )
         band = (amp * np.cos(np.outer(xy[:, 1], state.band_k) + state.band_phase)).sum(axis=1)
     grey_per_unit = (p.grey_max - p.grey_min) / (p.z_hi - p.z_lo)
     grey = p.grey_min + (z_true + band - p.z_lo) * grey_per_unit
@@ -85,15 +89,29 @@ def forward(R: np.ndarray) -> np.ndarray:
     """Eqs. 8-22: poses (5, 3) -> cluster vector (15,), angles wrapped."""
     x, y, th = R[:, 0], R[:, 1], R[:, 2]
     tc = np.arctan2(x[0] - x[1], y[1] - y[0])
-    return np.concatenate([
-        [x[0], y[0], tc,
-         np.hypot(x[1] - x[0], y[1] - y[0]), np.hypot(x[2] - x[0], y[2] - y[0]),
-         np.hypot(x[3] - x[1], y[3] - y[1]), np.hypot(x[4] - x[2], y[4] - y[2])],
-        wrap(np.array([np.arctan2(x[2] - x[0], y[0] - y[2]) - tc,
-                       np.arctan2(y[3] - y[1], x[3] - x[1]) - tc,
-                       np.arctan2(y[4] - y[2], x[4] - x[2]) - tc])),
-        wrap(th - tc),
-    ])
+    return np.concatenate(
+        [
+            [
+                x[0],
+                y[0],
+                tc,
+                np.hypot(x[1] - x[0], y[1] - y[0]),
+                np.hypot(x[2] - x[0], y[2] - y[0]),
+                np.hypot(x[3] - x[1], y[3] - y[1]),
+                np.hypot(x[4] - x[2], y[4] - y[2]),
+            ],
+            wrap(
+                np.array(
+                    [
+                        np.arctan2(x[2] - x[0], y[0] - y[2]) - tc,
+                        np.arctan2(y[3] - y[1], x[3] - x[1]) - tc,
+                        np.arctan2(y[4] - y[2], x[4] - x[2]) - tc,
+                    ]
+                )
+            ),
+            wrap(th - tc),
+        ]
+    )
 
 
 def _ix(robot: int, k: int) -> int:
@@ -121,19 +139,28 @@ def jacobian(R: np.ndarray) -> np.ndarray:
         return g
 
     # theta_c = atan2(x1 - x2, y2 - y1), eq. 10
-    J[2] = atan2_row(x[0] - x[1], y[1] - y[0], grad((0, 0, 1), (1, 0, -1)),
-                     grad((1, 1, 1), (0, 1, -1)))
+    J[2] = atan2_row(
+        x[0] - x[1], y[1] - y[0], grad((0, 0, 1), (1, 0, -1)), grad((1, 1, 1), (0, 1, -1))
+    )
     for row, (i, j) in zip(range(3, 7), [(0, 1), (0, 2), (1, 3), (2, 4)], strict=True):
         dx, dy = x[j] - x[i], y[j] - y[i]
         r = np.hypot(dx, dy)
         J[row] = grad((j, 0, dx / r), (j, 1, dy / r), (i, 0, -dx / r), (i, 1, -dy / r))
     # beta3 = atan2(x3 - x1, y1 - y3) - theta_c, eq. 16
-    J[7] = atan2_row(x[2] - x[0], y[0] - y[2], grad((2, 0, 1), (0, 0, -1)),
-                     grad((0, 1, 1), (2, 1, -1))) - J[2]
+    J[7] = (
+        atan2_row(
+            x[2] - x[0], y[0] - y[2], grad((2, 0, 1), (0, 0, -1)), grad((0, 1, 1), (2, 1, -1))
+        )
+        - J[2]
+    )
     # beta4 = atan2(y4 - y2, x4 - x2) - theta_c, beta5 = atan2(y5 - y3, x5 - x3) - theta_c
     for row, (i, j) in ((8, (1, 3)), (9, (2, 4))):
-        J[row] = atan2_row(y[j] - y[i], x[j] - x[i], grad((j, 1, 1), (i, 1, -1)),
-                           grad((j, 0, 1), (i, 0, -1))) - J[2]
+        J[row] = (
+            atan2_row(
+                y[j] - y[i], x[j] - x[i], grad((j, 1, 1), (i, 1, -1)), grad((j, 0, 1), (i, 0, -1))
+            )
+            - J[2]
+        )
     for i in range(N_ROBOTS):  # phi_i = theta_i - theta_c
         J[10 + i] = -J[2]
         J[10 + i, _ix(i, 2)] += 1.0

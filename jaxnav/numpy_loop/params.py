@@ -113,11 +113,19 @@ class NPParams(NamedTuple):
 def params_from(params: Any, static: Any) -> NPParams:
     """Convert the engine's ``rollout.Params`` and ``rollout.Static`` of ONE trial (unbatched;
     leaves may be NumPy or JAX arrays) into :class:`NPParams`."""
-    fp, nz, rb, nv, g, sp = (params.field, params.noise, params.robot, params.nav,
-                             params.gains, params.scenario)
+    fp, nz, rb, nv, g, sp = (
+        params.field,
+        params.noise,
+        params.robot,
+        params.nav,
+        params.gains,
+        params.scenario,
+    )
     if int(np.asarray(fp.kind)) != 0:
-        raise NotImplementedError("numpy_loop: the reference loop has the paper's fields only "
-                                  f"(kind 0), not kind {int(np.asarray(fp.kind))}")
+        raise NotImplementedError(
+            "numpy_loop: the reference loop has the paper's fields only "
+            f"(kind 0), not kind {int(np.asarray(fp.kind))}"
+        )
     a = _a(fp.coeffs)
     # Stationarity of f(v) = (u(v) - X)^2 + (v - Y)^2: f'/2 = u u' - X u' + v - Y.
     du = np.array([a[1], 2 * a[2], 3 * a[3]])
@@ -132,30 +140,69 @@ def params_from(params: Any, static: Any) -> NPParams:
     r, L = _f(rb.wheel_radius_m), _f(rb.base_radius_m)
     alpha = _f(rb.alpha0_rad) + 2.0 * np.pi * np.arange(3) / 3.0
     M = np.stack([-np.sin(alpha), np.cos(alpha), np.full(3, L)], axis=1) / r
-    gains = np.concatenate([np.zeros(3), np.full(4, _f(g.k_d)), np.full(3, _f(g.k_beta)),
-                            np.full(5, _f(g.k_phi))])
+    gains = np.concatenate(
+        [np.zeros(3), np.full(4, _f(g.k_d)), np.full(3, _f(g.k_beta)), np.full(5, _f(g.k_phi))]
+    )
     dt = 1.0 / float(static.servo_hz)
     return NPParams(
-        h=_f(fp.h), x_s=_f(fp.x_s), y_s=_f(fp.y_s), d_hv=_f(fp.d_hv), coeffs=a,
-        nl_amp=_f(fp.nl_amp), nl_shift=_f(fp.nl_shift), nl_cut=_f(fp.nl_cut),
-        scale_m=_f(fp.scale_m), half_size_m=_f(fp.half_size_m), grey_min=_f(fp.grey_min),
-        grey_max=_f(fp.grey_max), grey_res=_f(fp.grey_res), z_lo=_f(fp.z_lo), z_hi=_f(fp.z_hi),
-        stat_base=base, stat_x=sx, stat_y=sy, stat_deg=deg,
-        sensor_sigma=_f(nz.sensor_sigma), banding_sigma=_f(nz.banding_sigma),
-        quantize=_f(nz.quantize), tracking_sigma=_a(nz.tracking_sigma),
-        dropout_prob=_f(nz.dropout_prob), latency_s=_f(nz.latency_s),
-        latency_jitter_s=_f(nz.latency_jitter_s), footprint_m=_f(nz.footprint_m),
-        tracking_delay_s=_f(nz.tracking_delay_s), slip_sigma=_f(nz.slip_sigma),
-        wheel_radius_m=r, base_radius_m=L, motor_tau_s=_f(rb.motor_tau_s),
-        wheel_speed_max=_f(rb.wheel_speed_max_rad_s), kp=_f(rb.kp), ki=_f(rb.ki), kd=_f(rb.kd),
-        counts_per_rev=_f(rb.counts_per_rev), v_max=_f(rb.v_max_m_s),
-        omega_max=_f(rb.omega_max_rad_s), wheel_matrix=M, wheel_matrix_inv=np.linalg.inv(M),
-        v_x=_f(nv.v_x), v_y=_f(nv.v_y), omega_z=_f(nv.omega_z), direction=_f(nv.direction),
-        margin=_f(nv.margin), s_off=_f(nv.s_off), gains=gains,
-        cluster_size=_f(params.cluster_size), goal_xy=_a(sp.goal_xy_m), goal_v=_f(sp.goal_v),
-        goal_is_point=_f(sp.goal_is_point), goal_radius_m=_f(sp.goal_radius_m),
-        travel_sign=_f(sp.travel_sign), hold_steps=int(np.round(_f(sp.hold_s) / dt)),
-        duration_s=_f(sp.duration_s), dt=dt, substeps=int(static.substeps),
+        h=_f(fp.h),
+        x_s=_f(fp.x_s),
+        y_s=_f(fp.y_s),
+        d_hv=_f(fp.d_hv),
+        coeffs=a,
+        nl_amp=_f(fp.nl_amp),
+        nl_shift=_f(fp.nl_shift),
+        nl_cut=_f(fp.nl_cut),
+        scale_m=_f(fp.scale_m),
+        half_size_m=_f(fp.half_size_m),
+        grey_min=_f(fp.grey_min),
+        grey_max=_f(fp.grey_max),
+        grey_res=_f(fp.grey_res),
+        z_lo=_f(fp.z_lo),
+        z_hi=_f(fp.z_hi),
+        stat_base=base,
+        stat_x=sx,
+        stat_y=sy,
+        stat_deg=deg,
+        sensor_sigma=_f(nz.sensor_sigma),
+        banding_sigma=_f(nz.banding_sigma),
+        quantize=_f(nz.quantize),
+        tracking_sigma=_a(nz.tracking_sigma),
+        dropout_prob=_f(nz.dropout_prob),
+        latency_s=_f(nz.latency_s),
+        latency_jitter_s=_f(nz.latency_jitter_s),
+        footprint_m=_f(nz.footprint_m),
+        tracking_delay_s=_f(nz.tracking_delay_s),
+        slip_sigma=_f(nz.slip_sigma),
+        wheel_radius_m=r,
+        base_radius_m=L,
+        motor_tau_s=_f(rb.motor_tau_s),
+        wheel_speed_max=_f(rb.wheel_speed_max_rad_s),
+        kp=_f(rb.kp),
+        ki=_f(rb.ki),
+        kd=_f(rb.kd),
+        counts_per_rev=_f(rb.counts_per_rev),
+        v_max=_f(rb.v_max_m_s),
+        omega_max=_f(rb.omega_max_rad_s),
+        wheel_matrix=M,
+        wheel_matrix_inv=np.linalg.inv(M),
+        v_x=_f(nv.v_x),
+        v_y=_f(nv.v_y),
+        omega_z=_f(nv.omega_z),
+        direction=_f(nv.direction),
+        margin=_f(nv.margin),
+        s_off=_f(nv.s_off),
+        gains=gains,
+        cluster_size=_f(params.cluster_size),
+        goal_xy=_a(sp.goal_xy_m),
+        goal_v=_f(sp.goal_v),
+        goal_is_point=_f(sp.goal_is_point),
+        goal_radius_m=_f(sp.goal_radius_m),
+        travel_sign=_f(sp.travel_sign),
+        hold_steps=int(np.round(_f(sp.hold_s) / dt)),
+        duration_s=_f(sp.duration_s),
+        dt=dt,
+        substeps=int(static.substeps),
         link_slots=int(static.link_slots),
     )
 
@@ -218,11 +265,19 @@ def state_from(engine_state: Any) -> NPState:
     st, w, lk, m = engine_state, engine_state.wheels, engine_state.link, engine_state.metrics
     nan = np.full(N_ROBOTS, np.nan)
     return NPState(
-        t=int(np.asarray(st.t)), pose=_a(st.pose), speed=_a(w.speed), angle=_a(w.angle),
-        integral=_a(w.integral), prev_err=_a(w.prev_err), w_est=_a(st.w_est),
-        link_cmd=_a(lk.cmd), link_arrive=np.array(np.asarray(lk.arrive), np.int64),
-        applied=_a(lk.applied), applied_sent=np.array(np.asarray(lk.applied_sent), np.int64),
-        band_k=_a(st.band.wavenumber), band_phase=_a(st.band.phase),
+        t=int(np.asarray(st.t)),
+        pose=_a(st.pose),
+        speed=_a(w.speed),
+        angle=_a(w.angle),
+        integral=_a(w.integral),
+        prev_err=_a(w.prev_err),
+        w_est=_a(st.w_est),
+        link_cmd=_a(lk.cmd),
+        link_arrive=np.array(np.asarray(lk.arrive), np.int64),
+        applied=_a(lk.applied),
+        applied_sent=np.array(np.asarray(lk.applied_sent), np.int64),
+        band_k=_a(st.band.wavenumber),
+        band_phase=_a(st.band.phase),
         wheel_scale=np.ones((N_ROBOTS, 3)) if st.hw is None else _a(st.hw.wheel_scale),
         motor_scale=np.ones((N_ROBOTS, 3)) if st.hw is None else _a(st.hw.motor_scale),
         sensor_gain=np.ones(N_ROBOTS) if st.cal is None else _a(st.cal.gain),
@@ -230,7 +285,11 @@ def state_from(engine_state: Any) -> NPState:
         history=_a(st.pose)[None] if st.pose_hist is None else _a(st.pose_hist),
         in_goal_steps=int(np.asarray(m.in_goal_steps)),
         goal_reached=bool(np.asarray(m.goal_reached)),
-        out_of_bounds=bool(np.asarray(m.out_of_bounds)), diverged=bool(np.asarray(m.diverged)),
-        s=float("nan"), z=nan, v_cluster=np.full(3, np.nan), cmd=np.full((N_ROBOTS, 3), np.nan),
+        out_of_bounds=bool(np.asarray(m.out_of_bounds)),
+        diverged=bool(np.asarray(m.diverged)),
+        s=float("nan"),
+        z=nan,
+        v_cluster=np.full(3, np.nan),
+        cmd=np.full((N_ROBOTS, 3), np.nan),
         tracking_err_m=float("nan"),
     )

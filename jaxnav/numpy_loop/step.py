@@ -11,14 +11,16 @@ from .params import N_ROBOTS, NEVER, NPParams, NPState, wrap
 # One servo step.
 
 
-def _link(p: NPParams, state: NPState, cmd: np.ndarray, u_drop: np.ndarray,
-          u_jit: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _link(
+    p: NPParams, state: NPState, cmd: np.ndarray, u_drop: np.ndarray, u_jit: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Send ``cmd`` (5, 3) at step t; each robot takes the most recently sent command that has
     arrived, if it is newer than the one it has. Returns the new ring and applied command."""
     t = state.t
     lost = u_drop < p.dropout_prob
-    delay = np.clip(np.round((p.latency_s + p.latency_jitter_s * u_jit) / p.dt), 0,
-                    p.link_slots - 1).astype(np.int64)
+    delay = np.clip(
+        np.round((p.latency_s + p.latency_jitter_s * u_jit) / p.dt), 0, p.link_slots - 1
+    ).astype(np.int64)
     ring = np.concatenate([cmd[None], state.link_cmd[:-1]])
     arrive = np.concatenate([np.where(lost, NEVER, t + delay)[None], state.link_arrive[:-1]])
     applied, applied_sent = state.applied.copy(), state.applied_sent.copy()
@@ -65,8 +67,7 @@ def _drive(p: NPParams, state: NPState, v_body: np.ndarray, slip: np.ndarray):
         mean = 0.5 * (speed + new_speed)
         new_angle = angle + mean * dt
         if per_count:
-            w_est = (np.floor(new_angle / per_count) - np.floor(angle / per_count)) \
-                * per_count / dt
+            w_est = (np.floor(new_angle / per_count) - np.floor(angle / per_count)) * per_count / dt
         else:
             w_est = (new_angle - angle) / dt
         speed, angle, prev_err = new_speed, new_angle, err
@@ -97,7 +98,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     # Drawn only when on, so that the streams of a model without slip stay as they were.
     slip = 1.0 + p.slip_sigma * rng.standard_normal((N_ROBOTS, 3)) if p.slip_sigma else 1.0
     active = not (state.goal_reached or state.out_of_bounds or state.diverged) and (
-        state.t * p.dt < p.duration_s)
+        state.t * p.dt < p.duration_s
+    )
 
     # Sense, state machine (eqs. 6-7), AN law (eqs. 3-5).
     xy = state.pose[:, :2]
@@ -109,22 +111,35 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     on_feature = d * (z[0] - z[1]) > p.margin and d * (z[0] - z[2]) > p.margin
     s = 1.0 if on_feature else p.s_off
     z1, z2, z3, z4, z5 = z
-    v_cluster = np.array([s * d * p.v_x * np.sign((z2 - z4) + (z3 - z5)),
-                          d * p.v_y * np.sign((z2 - z3) + (z4 - z5)),
-                          d * p.omega_z * np.sign((z4 - z5) - (z2 - z3))])
+    v_cluster = np.array(
+        [
+            s * d * p.v_x * np.sign((z2 - z4) + (z3 - z5)),
+            d * p.v_y * np.sign((z2 - z3) + (z4 - z5)),
+            d * p.omega_z * np.sign((z4 - z5) - (z2 - z3)),
+        ]
+    )
     # Cluster control, body frame, speed limits.
     R_dot = resolved_rate(p, R_meas, v_cluster)
     c, sn = np.cos(R_meas[:, 2]), np.sin(R_meas[:, 2])
-    cmd = np.stack([c * R_dot[:, 0] + sn * R_dot[:, 1], -sn * R_dot[:, 0] + c * R_dot[:, 1],
-                    R_dot[:, 2]], axis=1)
+    cmd = np.stack(
+        [c * R_dot[:, 0] + sn * R_dot[:, 1], -sn * R_dot[:, 0] + c * R_dot[:, 1], R_dot[:, 2]],
+        axis=1,
+    )
     speed = np.hypot(cmd[:, 0], cmd[:, 1])
-    scale = np.minimum(1.0, np.minimum(p.v_max / np.maximum(speed, 1e-12),
-                                       p.omega_max / np.maximum(np.abs(cmd[:, 2]), 1e-12)))
+    scale = np.minimum(
+        1.0,
+        np.minimum(
+            p.v_max / np.maximum(speed, 1e-12), p.omega_max / np.maximum(np.abs(cmd[:, 2]), 1e-12)
+        ),
+    )
     cmd = cmd * scale[:, None]
 
     # Termination flags from the true state at this step (the engine's metrics, in part).
-    in_goal_steps, goal_reached, out_of_bounds = (state.in_goal_steps, state.goal_reached,
-                                                  state.out_of_bounds)
+    in_goal_steps, goal_reached, out_of_bounds = (
+        state.in_goal_steps,
+        state.goal_reached,
+        state.out_of_bounds,
+    )
     if active:
         on_mat = bool(np.all(np.abs(xy) <= p.half_size_m))
         if p.goal_is_point > 0.5:
@@ -132,7 +147,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
             in_goal = np.hypot(*(centre - p.goal_xy)) < p.goal_radius_m
         else:
             in_goal = (p.travel_sign * (v_near[0] - p.goal_v) >= 0.0) and (
-                dist_m[0] < p.cluster_size)
+                dist_m[0] < p.cluster_size
+            )
         in_goal_steps = in_goal_steps + 1 if (in_goal and on_mat) else 0
         goal_reached = goal_reached or (in_goal_steps >= max(p.hold_steps, 1) and on_mat)
         out_of_bounds = out_of_bounds or not on_mat
@@ -140,22 +156,43 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     # Servo link and robots.
     ring, arrive, applied, applied_sent = _link(p, state, cmd, u_drop, u_jit)
     pose, speed_w, angle, integral, prev_err, w_est = _drive(p, state, applied, slip)
-    ok = all(np.isfinite(a).all() for a in (pose, speed_w, angle, integral, prev_err, w_est,
-                                            applied))
+    ok = all(
+        np.isfinite(a).all() for a in (pose, speed_w, angle, integral, prev_err, w_est, applied)
+    )
     diverged = state.diverged or (active and not ok)
-    outputs = dict(t=state.t + 1, in_goal_steps=in_goal_steps, goal_reached=goal_reached,
-                   out_of_bounds=out_of_bounds, diverged=diverged, s=s, z=z,
-                   v_cluster=v_cluster, cmd=cmd, tracking_err_m=float(dist_m[0]))
+    outputs = dict(
+        t=state.t + 1,
+        in_goal_steps=in_goal_steps,
+        goal_reached=goal_reached,
+        out_of_bounds=out_of_bounds,
+        diverged=diverged,
+        s=s,
+        z=z,
+        v_cluster=v_cluster,
+        cmd=cmd,
+        tracking_err_m=float(dist_m[0]),
+    )
     if not (active and ok and not (goal_reached or out_of_bounds)):
         return state._replace(**outputs)
-    return state._replace(pose=pose, speed=speed_w, angle=angle, integral=integral,
-                          prev_err=prev_err, w_est=w_est, link_cmd=ring, link_arrive=arrive,
-                          applied=applied, applied_sent=applied_sent, history=history,
-                          **outputs)
+    return state._replace(
+        pose=pose,
+        speed=speed_w,
+        angle=angle,
+        integral=integral,
+        prev_err=prev_err,
+        w_est=w_est,
+        link_cmd=ring,
+        link_arrive=arrive,
+        applied=applied,
+        applied_sent=applied_sent,
+        history=history,
+        **outputs,
+    )
 
 
-def run(p: NPParams, init_state: NPState, n_steps: int, rng: np.random.Generator
-        ) -> tuple[NPState, np.ndarray]:
+def run(
+    p: NPParams, init_state: NPState, n_steps: int, rng: np.random.Generator
+) -> tuple[NPState, np.ndarray]:
     """``n_steps`` servo steps from ``init_state``.
 
     Returns:
@@ -170,12 +207,14 @@ def run(p: NPParams, init_state: NPState, n_steps: int, rng: np.random.Generator
     return state, poses
 
 
-def run_trials(trials: list[tuple[NPParams, NPState]], n_steps: int, seed: int = 0
-               ) -> list[tuple[NPState, np.ndarray]]:
+def run_trials(
+    trials: list[tuple[NPParams, NPState]], n_steps: int, seed: int = 0
+) -> list[tuple[NPState, np.ndarray]]:
     """Run each ``(params, initial state)`` for ``n_steps`` steps, one trial after another;
     trial ``i`` draws its noise from ``numpy.random.default_rng([seed, i])``.
 
     Returns: one ``(final state, poses (n_steps, 5, 3))`` per trial, as :func:`run`.
     """
-    return [run(p, st, n_steps, np.random.default_rng([seed, i]))
-            for i, (p, st) in enumerate(trials)]
+    return [
+        run(p, st, n_steps, np.random.default_rng([seed, i])) for i, (p, st) in enumerate(trials)
+    ]

@@ -66,7 +66,6 @@ are the sweep's ``fold_in(key(tune.validation_seed), trial)``, another seed (che
 held-out starts and noise are never trained on.
 """
 
-
 from jaxnav.tune.job import (
     configs_text,
     help_text,
@@ -111,10 +110,38 @@ from jaxnav.tune.validation import (
 )
 
 __all__ = [
-    "METHODS", "TUNABLE", "TUNE_YAML", "UNITS", "VALIDATION_COLUMNS", "Interval", "TuneConfig",
-    "Weights", "batch_objective", "clip_by_percentile", "compose_tune", "configs_text",
-    "exact_objective", "exact_results", "help_text", "interval", "iteration_keys",
-    "kept_iterations", "main", "optimise", "optimizer", "paired_verdict", "plot_history",
-    "run_cmaes", "run_gradient", "split_args", "start_value", "tau_at", "trial_terms", "tune",
-    "tuned_overrides", "validate_candidates", "with_values", "write_tuned",
+    "METHODS",
+    "TUNABLE",
+    "TUNE_YAML",
+    "UNITS",
+    "VALIDATION_COLUMNS",
+    "Interval",
+    "TuneConfig",
+    "Weights",
+    "batch_objective",
+    "clip_by_percentile",
+    "compose_tune",
+    "configs_text",
+    "exact_objective",
+    "exact_results",
+    "help_text",
+    "interval",
+    "iteration_keys",
+    "kept_iterations",
+    "main",
+    "optimise",
+    "optimizer",
+    "paired_verdict",
+    "plot_history",
+    "run_cmaes",
+    "run_gradient",
+    "split_args",
+    "start_value",
+    "tau_at",
+    "trial_terms",
+    "tune",
+    "tuned_overrides",
+    "validate_candidates",
+    "with_values",
+    "write_tuned",
 ]

@@ -18,11 +18,13 @@ from jaxnav.tune.settings import TUNABLE, TuneConfig
 # Parameters and objective (pure, traced)
 
 
-def with_values(p: Params, names: tuple[str, ...], theta: jax.Array, tau: jax.Array
-                ) -> Params:
+def with_values(p: Params, names: tuple[str, ...], theta: jax.Array, tau: jax.Array) -> Params:
     """``p`` with parameter ``names[i] = theta[i]`` (natural units) and ``smooth_tau = tau``."""
-    nav, gains, size = p.nav._replace(smooth_tau=jnp.asarray(tau, jnp.float32)), p.gains, \
-        p.cluster_size
+    nav, gains, size = (
+        p.nav._replace(smooth_tau=jnp.asarray(tau, jnp.float32)),
+        p.gains,
+        p.cluster_size,
+    )
     for i, n in enumerate(names):
         where = TUNABLE[n][0]
         if where == "cluster_size":
@@ -65,14 +67,26 @@ def trial_terms(p: Params, rec: rollout.Record, w: Weights) -> dict[str, jax.Arr
     p_collapse = jax.nn.sigmoid((2.0 * p.robot.body_radius_m - sep) / s)
     p_fail = 1.0 - (1.0 - p_off) * (1.0 - p_lost) * (1.0 - outside[-1]) * (1.0 - p_collapse)
     time_frac = jnp.mean(outside)
-    return {"objective": track + w.w_time * time_frac + w.w_fail * p_fail,
-            "tracking_rms_m": track, "time_frac": time_frac, "p_fail": p_fail}
+    return {
+        "objective": track + w.w_time * time_frac + w.w_fail * p_fail,
+        "tracking_rms_m": track,
+        "time_frac": time_frac,
+        "p_fail": p_fail,
+    }
 
 
-def batch_objective(theta: jax.Array, tau: jax.Array, keys: jax.Array, base: Params,
-                    names: tuple[str, ...], static: rollout.Static, w: Weights,
-                    remat: bool = True, truncate: int = 0, clip_percentile: float = 0.0
-                    ) -> tuple[jax.Array, dict[str, jax.Array]]:
+def batch_objective(
+    theta: jax.Array,
+    tau: jax.Array,
+    keys: jax.Array,
+    base: Params,
+    names: tuple[str, ...],
+    static: rollout.Static,
+    w: Weights,
+    remat: bool = True,
+    truncate: int = 0,
+    clip_percentile: float = 0.0,
+) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Mean objective over trials ``keys`` (B,) at parameters ``theta`` (k,) [natural units]
     and temperature ``tau``; also the batch means of its terms. ``remat``, ``truncate``: see
     :func:`jaxnav.rollout.rollout`.
@@ -85,20 +99,21 @@ def batch_objective(theta: jax.Array, tau: jax.Array, keys: jax.Array, base: Par
 
     def one(th, key):
         p = with_values(base, names, th, tau)
-        _, rec = rollout.rollout(p, key, static, record=True, remat=remat,
-                                 truncate=truncate)
+        _, rec = rollout.rollout(p, key, static, record=True, remat=remat, truncate=truncate)
         return trial_terms(p, rec, w)
 
     if clip_percentile <= 0:
         terms = jax.tree.map(jnp.mean, jax.vmap(one, in_axes=(None, 0))(theta, keys))
         return terms["objective"], terms
+
     def scored(th, key):
         t = one(th, key)
         return t["objective"], t
 
     fixed = jax.lax.stop_gradient(theta)  # the per-trial gradients are taken here, once
-    (_, terms), g = jax.vmap(jax.value_and_grad(scored, has_aux=True),
-                             in_axes=(None, 0))(fixed, keys)
+    (_, terms), g = jax.vmap(jax.value_and_grad(scored, has_aux=True), in_axes=(None, 0))(
+        fixed, keys
+    )
     g_clip = clip_by_percentile(g, clip_percentile)
     terms = jax.tree.map(jnp.mean, terms)
     # Value J, gradient the clipped mean: d/dtheta of J + (theta - fixed) . g_clip.
@@ -133,17 +148,23 @@ def optimizer(tc: TuneConfig) -> optax.GradientTransformation:
     learning rate warmed up then cosine-decayed to ``lr_end_frac`` of its peak; a step with a
     non-finite gradient is skipped."""
     schedule = optax.warmup_cosine_decay_schedule(
-        init_value=0.0, peak_value=tc.lr, warmup_steps=tc.warmup,
-        decay_steps=max(tc.iterations, tc.warmup + 1), end_value=tc.lr * tc.lr_end_frac)
+        init_value=0.0,
+        peak_value=tc.lr,
+        warmup_steps=tc.warmup,
+        decay_steps=max(tc.iterations, tc.warmup + 1),
+        end_value=tc.lr * tc.lr_end_frac,
+    )
     # A non-finite gradient (a trial whose smoothed loop blew up) skips its step instead of
     # turning every parameter into nan.
     return optax.apply_if_finite(
         optax.chain(optax.clip_by_global_norm(tc.clip_norm), optax.adam(schedule)),
-        max_consecutive_errors=max(tc.iterations, 1))
+        max_consecutive_errors=max(tc.iterations, 1),
+    )
 
 
-def optimise(loss, u0: np.ndarray, tc: TuneConfig, to_natural, progress=None
-             ) -> tuple[np.ndarray, pd.DataFrame]:
+def optimise(
+    loss, u0: np.ndarray, tc: TuneConfig, to_natural, progress=None
+) -> tuple[np.ndarray, pd.DataFrame]:
     """Minimise ``loss(theta, tau, iteration) -> (objective, terms)`` over the unconstrained
     ``u`` (theta = ``to_natural(u)``), ``tc.iterations`` Adam steps; returns the final u and
     the history (one row per iteration, at the parameters the step started from).
@@ -155,8 +176,7 @@ def optimise(loss, u0: np.ndarray, tc: TuneConfig, to_natural, progress=None
     @jax.jit
     def update(u, state, i):
         tau = tau_at(tc, i)
-        (j, terms), g = jax.value_and_grad(lambda v: loss(to_natural(v), tau, i),
-                                           has_aux=True)(u)
+        (j, terms), g = jax.value_and_grad(lambda v: loss(to_natural(v), tau, i), has_aux=True)(u)
         upd, state = opt.update(g, state, u)
         return optax.apply_updates(u, upd), state, terms, tau, jnp.linalg.norm(g)
 
@@ -165,8 +185,13 @@ def optimise(loss, u0: np.ndarray, tc: TuneConfig, to_natural, progress=None
     for i in range(tc.iterations):
         theta = np.asarray(to_natural(u))
         u, state, terms, tau, gnorm = update(u, state, jnp.int32(i))
-        row = {"iteration": i, **{k: float(v) for k, v in terms.items()}, "tau": float(tau),
-               "grad_norm": float(gnorm), **dict(enumerate(theta.tolist()))}
+        row = {
+            "iteration": i,
+            **{k: float(v) for k, v in terms.items()},
+            "tau": float(tau),
+            "grad_norm": float(gnorm),
+            **dict(enumerate(theta.tolist())),
+        }
         rows.append(row)
         if progress:
             progress(row)

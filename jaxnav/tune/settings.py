@@ -24,11 +24,21 @@ METHODS = ("gradient", "cmaes")
 # size law's keys act only with size_rate_m_s > 0.
 _NAV = ("v_x", "v_y", "omega_z", "margin", "band", "filter_tau_s", "hysteresis")
 _GAINS = ("k_d", "k_beta", "k_phi")
-UNITS = {"cluster_size": "m", "v_x": "m/s", "v_y": "m/s", "omega_z": "rad/s",
-         "margin": "scalar", "band": "scalar", "hysteresis": "scalar", "filter_tau_s": "s"}
-TUNABLE = {"cluster_size": ("cluster_size", "cluster_size"),
-           **{n: ("nav", f"controller.{n}") for n in _NAV},
-           **{n: ("gains", f"controller.{n}") for n in _GAINS}}
+UNITS = {
+    "cluster_size": "m",
+    "v_x": "m/s",
+    "v_y": "m/s",
+    "omega_z": "rad/s",
+    "margin": "scalar",
+    "band": "scalar",
+    "hysteresis": "scalar",
+    "filter_tau_s": "s",
+}
+TUNABLE = {
+    "cluster_size": ("cluster_size", "cluster_size"),
+    **{n: ("nav", f"controller.{n}") for n in _NAV},
+    **{n: ("gains", f"controller.{n}") for n in _GAINS},
+}
 
 
 @dataclasses.dataclass
@@ -36,7 +46,8 @@ class TuneConfig:
     """The tuner's keys (``tune.*`` on the command line; defaults in ``conf/tune.yaml``)."""
 
     params: list[str] = dataclasses.field(
-        default_factory=lambda: ["cluster_size", "v_x", "v_y", "omega_z", "margin"])
+        default_factory=lambda: ["cluster_size", "v_x", "v_y", "omega_z", "margin"]
+    )
     iterations: int = param(60, config.AT_LEAST_1)
     batch: int = param(32, config.AT_LEAST_1)
     duration_s: float | None = param(60.0, config.POSITIVE)
@@ -54,7 +65,8 @@ class TuneConfig:
     validation_trials: int = param(200, config.AT_LEAST_1)
     validation_seed: int = param(1000, Allowed(0, 2**32 - 1))
     train_overrides: list[str] = dataclasses.field(
-        default_factory=lambda: ["noise.quantize=false", "robot.counts_per_rev=0"])
+        default_factory=lambda: ["noise.quantize=false", "robot.counts_per_rev=0"]
+    )
     upper: dict[str, float] = dataclasses.field(default_factory=dict)
     remat: bool = True
     truncate_steps: int = param(50, config.NON_NEGATIVE)
@@ -81,35 +93,47 @@ def compose_tune(dotlist: list[str]) -> TuneConfig:
     """The tuner's config: ``conf/tune.yaml`` over :class:`TuneConfig`, then ``dotlist``;
     every value checked (:class:`ConfigError` names a bad one)."""
     try:
-        cfg = OmegaConf.merge(OmegaConf.structured(TuneConfig), OmegaConf.load(TUNE_YAML),
-                              OmegaConf.from_dotlist(dotlist))
+        cfg = OmegaConf.merge(
+            OmegaConf.structured(TuneConfig),
+            OmegaConf.load(TUNE_YAML),
+            OmegaConf.from_dotlist(dotlist),
+        )
     except Exception as err:
         e = config.explain(err)
         raise ConfigError(f"tune.{e}" if not str(e).startswith("tune.") else str(e)) from err
     config.check_allowed(cfg, TuneConfig, "tune.")
     tc: TuneConfig = OmegaConf.to_object(cfg)
     if tc.tau_end > tc.tau0:
-        raise ConfigError(f"tune.tau_end={tc.tau_end:g}: above tune.tau0={tc.tau0:g}; tau is "
-                          f"annealed down, tau_end must be <= tau0")
+        raise ConfigError(
+            f"tune.tau_end={tc.tau_end:g}: above tune.tau0={tc.tau0:g}; tau is "
+            f"annealed down, tau_end must be <= tau0"
+        )
     if tc.validation_seed == tc.seed:
-        raise ConfigError(f"tune.validation_seed={tc.validation_seed}: the training seed; the "
-                          f"held-out trials need another seed")
+        raise ConfigError(
+            f"tune.validation_seed={tc.validation_seed}: the training seed; the "
+            f"held-out trials need another seed"
+        )
     names = list(tc.params)
     if not names:
-        raise ConfigError("params=[]: nothing to tune; name at least one of "
-                          + ", ".join(TUNABLE))
+        raise ConfigError("params=[]: nothing to tune; name at least one of " + ", ".join(TUNABLE))
     for n in names:
         if n not in TUNABLE:
-            why = ("not continuous" if n in ("s_off", "dwell_s", "direction")
-                   else "not a tunable parameter")
-            raise ConfigError(f"params={n}: {why}; params takes continuous parameters among "
-                              f"{', '.join(TUNABLE)}")
+            why = (
+                "not continuous"
+                if n in ("s_off", "dwell_s", "direction")
+                else "not a tunable parameter"
+            )
+            raise ConfigError(
+                f"params={n}: {why}; params takes continuous parameters among {', '.join(TUNABLE)}"
+            )
     if len(set(names)) < len(names):
         raise ConfigError(f"params={','.join(names)}: a parameter named twice")
     for n in tc.upper:
         if n not in TUNABLE:
-            raise ConfigError(f"tune.upper.{n}: not a tunable parameter; the keys of "
-                              f"tune.upper are among {', '.join(TUNABLE)}")
+            raise ConfigError(
+                f"tune.upper.{n}: not a tunable parameter; the keys of "
+                f"tune.upper are among {', '.join(TUNABLE)}"
+            )
     return tc
 
 
@@ -153,8 +177,11 @@ def interval(cfg, tc: TuneConfig, name: str) -> Interval:
     if name == "cluster_size":
         lo = 2.0 * float(cfg.robot.body_radius_m)  # closer, the robots overlap
     else:
-        allowed = next(f.metadata["allowed"] for f in dataclasses.fields(config.ControllerConfig)
-                       if f.name == name)
+        allowed = next(
+            f.metadata["allowed"]
+            for f in dataclasses.fields(config.ControllerConfig)
+            if f.name == name
+        )
         lo = float(allowed.lo)
     hi = float(tc.upper.get(name, math.inf))
     key = TUNABLE[name][1]
@@ -162,6 +189,8 @@ def interval(cfg, tc: TuneConfig, name: str) -> Interval:
         raise ConfigError(f"tune.upper.{name}={hi:g}: not above {name}'s lower end {lo:g}")
     x0 = start_value(cfg, name)
     if not lo <= x0 <= hi:
-        raise ConfigError(f"{key}={x0:g}: outside the interval the tuner keeps {name} in; "
-                          f"{key} must be in [{lo:g}, {hi:g}] (tune.upper.{name})")
+        raise ConfigError(
+            f"{key}={x0:g}: outside the interval the tuner keeps {name} in; "
+            f"{key} must be in [{lo:g}, {hi:g}] (tune.upper.{name})"
+        )
     return Interval(name, lo, hi)

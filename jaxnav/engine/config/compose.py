@@ -33,20 +33,24 @@ def _raw_compose(overrides) -> DictConfig:
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return hydra_compose(config_name="config", overrides=list(overrides),
-                             return_hydra_config=True)
+        return hydra_compose(
+            config_name="config", overrides=list(overrides), return_hydra_config=True
+        )
 
 
-def compose_with_choices(overrides: list[str] | tuple[str, ...] = ()
-                         ) -> tuple[DictConfig, dict[str, str]]:
+def compose_with_choices(
+    overrides: list[str] | tuple[str, ...] = (),
+) -> tuple[DictConfig, dict[str, str]]:
     """:func:`compose`, and the choice of each config group (``{"scenario": "exp4", ...}``)."""
     try:
         raw = _raw_compose(overrides)
         choices = {g: raw.hydra.runtime.choices.get(g) for g in GROUPS}
         for g, c in choices.items():
             if c is None:  # Hydra's list of choices ([a, b]): several files at once
-                raise ConfigError(f"{g}={_given(g, overrides)}: a group takes one choice; "
-                                  f"a comma list ({g}=a,b) makes a sweep axis")
+                raise ConfigError(
+                    f"{g}={_given(g, overrides)}: a group takes one choice; "
+                    f"a comma list ({g}=a,b) makes a sweep axis"
+                )
         cfg = typed(raw)  # drops the hydra key
     except Exception as err:
         if os.environ.get("HYDRA_FULL_ERROR") == "1" or isinstance(err, ConfigError):
@@ -70,17 +74,22 @@ def search_dirs(overrides: list[str] | tuple[str, ...]) -> list[Path]:
     try:
         value = OverridesParser.create().parse_override(given[-1]).value()
     except Exception as err:
-        raise ConfigError(f"{given[-1]}: cannot parse it; write hydra.searchpath=[DIR, ...] "
-                          f"(or --config-dir DIR)") from err
+        raise ConfigError(
+            f"{given[-1]}: cannot parse it; write hydra.searchpath=[DIR, ...] (or --config-dir DIR)"
+        ) from err
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-        raise ConfigError(f"{given[-1]}: not a list of directories; write "
-                          f"hydra.searchpath=[DIR, ...] (or --config-dir DIR)")
+        raise ConfigError(
+            f"{given[-1]}: not a list of directories; write "
+            f"hydra.searchpath=[DIR, ...] (or --config-dir DIR)"
+        )
     dirs = [Path(v.removeprefix("file://")) for v in value if not v.startswith("pkg://")]
     for d in dirs:
         if not d.is_dir():
-            raise ConfigError(f"hydra.searchpath: {d}: no such directory; give directories "
-                              f"that hold field/, scenario/, noise/, robot/, controller/ or "
-                              f"sweeps/ files")
+            raise ConfigError(
+                f"hydra.searchpath: {d}: no such directory; give directories "
+                f"that hold field/, scenario/, noise/, robot/, controller/ or "
+                f"sweeps/ files"
+            )
     return dirs
 
 
@@ -90,9 +99,9 @@ def group_choices(group: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[
     return sorted({p.stem for d in [*dirs, CONF_DIR] for p in (d / group).glob("*.yaml")})
 
 
-
-OVERRIDE_FORMS = ("write key=value, a comma list (key=a,b) or a range "
-                  "(key='range(0,1,0.1)'), with no empty items")
+OVERRIDE_FORMS = (
+    "write key=value, a comma list (key=a,b) or a range (key='range(0,1,0.1)'), with no empty items"
+)
 
 
 def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> ConfigError:
@@ -108,12 +117,14 @@ def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> Conf
     msg = str(err)
     dirs = search_dirs(overrides)
     if isinstance(err, MissingConfigException) and (
-            m := re.search(r"Could not find '(\w+)/([^']*)'", msg)):
+        m := re.search(r"Could not find '(\w+)/([^']*)'", msg)
+    ):
         group, choice = m.groups()
         known = group_choices(group, dirs)
         return ConfigError(f"{group}={choice}: no such {group}; known: {', '.join(known)}")
     if isinstance(err, ConfigCompositionException | ConfigKeyError) and (
-            m := re.search(r"(?:override|Key) '([^']+)'", msg)):
+        m := re.search(r"(?:override|Key) '([^']+)'", msg)
+    ):
         key = m.group(1)
         if key in known_keys() and key.split(".")[0] in GROUPS:
             return _key_of_other_choices(key, overrides, dirs)
@@ -125,21 +136,32 @@ def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> Conf
         value = re.search(r"Value '(.*)' (?:of type|is not)", msg)
         value = value.group(1) if value else _given(key, overrides)
         kind = re.search(r"converted to (\w+)|not a valid (\w+)|not a (ListConfig)", msg)
-        kind = {"Float": "a number", "float": "a number", "Integer": "a whole number",
-                "int": "a whole number", "Boolean": "true or false", "bool": "true or false",
-                "ListConfig": "a list [a, b, ...]"}.get(
-            next((k for k in kind.groups() if k), "") if kind else "", "another type")
+        kind = {
+            "Float": "a number",
+            "float": "a number",
+            "Integer": "a whole number",
+            "int": "a whole number",
+            "Boolean": "true or false",
+            "bool": "true or false",
+            "ListConfig": "a list [a, b, ...]",
+        }.get(next((k for k in kind.groups() if k), "") if kind else "", "another type")
         return ConfigError(f"{key}={value!r}: not a valid value; {key} takes {kind}")
     if isinstance(err, OverrideParseException):
         return ConfigError(f"{msg.splitlines()[0]}: {OVERRIDE_FORMS}")
     line = msg.splitlines()[0] if msg else type(err).__name__
     # Hydra names no key when an override indexes into a list (scenario.then.x=1): name the
     # first override whose key is neither a schema key nor a group nor Hydra's.
-    odd = [o for o in overrides if (k := o.split("=", 1)[0].lstrip("+~")) not in known_keys()
-           and k not in GROUPS and not k.startswith("hydra")]
+    odd = [
+        o
+        for o in overrides
+        if (k := o.split("=", 1)[0].lstrip("+~")) not in known_keys()
+        and k not in GROUPS
+        and not k.startswith("hydra")
+    ]
     if odd:
-        return ConfigError(f"{odd[0]}: cannot apply it ({line}); a list key takes a whole "
-                           f"list, key=[a, b]")
+        return ConfigError(
+            f"{odd[0]}: cannot apply it ({line}); a list key takes a whole list, key=[a, b]"
+        )
     return ConfigError(line)
 
 
@@ -170,8 +192,10 @@ def _key_of_other_choices(key: str, overrides, dirs) -> ConfigError:
         which = "a key of other choices"
     if not having:
         return ConfigError(f"{key}: not a key of {chosen}, nor of any other {group}= choice")
-    return ConfigError(f"{key}: not a key of {chosen}; {key} is {which} "
-                       f"({group}={', '.join(having)}): choose one of those with {group}=NAME")
+    return ConfigError(
+        f"{key}: not a key of {chosen}; {key} is {which} "
+        f"({group}={', '.join(having)}): choose one of those with {group}=NAME"
+    )
 
 
 def _searchpath(overrides) -> list[str]:

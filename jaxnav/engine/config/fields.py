@@ -14,8 +14,10 @@ from omegaconf import DictConfig, OmegaConf
 from jaxnav.engine.config.schema import CONF_DIR, ConfigError
 from jaxnav.model import field
 
-_BUMP_KEYS, _RIDGE_KEYS = {"amp", "x", "y", "sigma"}, {"amp", "x", "y", "sigma_along",
-                                                      "sigma_across", "angle_deg"}
+_BUMP_KEYS, _RIDGE_KEYS = (
+    {"amp", "x", "y", "sigma"},
+    {"amp", "x", "y", "sigma_along", "sigma_across", "angle_deg"},
+)
 
 
 def _number(key: str, value) -> float:
@@ -33,15 +35,18 @@ def _positive(key: str, value) -> float:
 def _components(fc) -> list[field.Gaussian]:
     comps = OmegaConf.to_container(fc.components)
     if not 1 <= len(comps) <= field.MAX_COMPONENTS:
-        raise ConfigError(f"field.components: {len(comps)} components; a gaussians field has "
-                          f"1 to {field.MAX_COMPONENTS}")
+        raise ConfigError(
+            f"field.components: {len(comps)} components; a gaussians field has "
+            f"1 to {field.MAX_COMPONENTS}"
+        )
     out = []
     for i, c in enumerate(comps):
         key = f"field.components[{i}]"
         if not isinstance(c, dict) or set(c) not in (_BUMP_KEYS, _RIDGE_KEYS):
             raise ConfigError(
                 f"{key}={c!r}: not a component; write {{{', '.join(sorted(_BUMP_KEYS))}}} (a "
-                f"bump) or {{{', '.join(sorted(_RIDGE_KEYS))}}} (a ridge)")
+                f"bump) or {{{', '.join(sorted(_RIDGE_KEYS))}}} (a ridge)"
+            )
         amp, x, y = (_number(f"{key}.{k}", c[k]) for k in ("amp", "x", "y"))
         if "sigma" in c:
             sa = sc = _positive(f"{key}.sigma", c["sigma"])
@@ -56,16 +61,19 @@ def _components(fc) -> list[field.Gaussian]:
 def _polyline(key: str, points) -> list[list[float]]:
     pts = OmegaConf.to_container(points) if not isinstance(points, list) else points
     if not isinstance(pts, list) or not all(
-            isinstance(q, list | tuple) and len(q) == 2 for q in pts):
+        isinstance(q, list | tuple) and len(q) == 2 for q in pts
+    ):
         raise ConfigError(f"{key}={pts!r}: not a polyline; write [[x0, y0], [x1, y1], ...] [m]")
     if not 2 <= len(pts) <= field.MAX_POLYLINE:
-        raise ConfigError(f"{key}: {len(pts)} points; a polyline centerline has 2 to "
-                          f"{field.MAX_POLYLINE} points")
+        raise ConfigError(
+            f"{key}: {len(pts)} points; a polyline centerline has 2 to {field.MAX_POLYLINE} points"
+        )
     pts = [[_number(f"{key}[{i}]", a), _number(f"{key}[{i}]", b)] for i, (a, b) in enumerate(pts)]
     for i in range(1, len(pts)):
         if pts[i] == pts[i - 1]:
-            raise ConfigError(f"{key}[{i}]={pts[i]}: repeats the point before it; consecutive "
-                              f"points must differ")
+            raise ConfigError(
+                f"{key}[{i}]={pts[i]}: repeats the point before it; consecutive points must differ"
+            )
     return pts
 
 
@@ -73,12 +81,15 @@ def _axis_in_mat(g: field.Gaussian, half_m: float) -> list[list[float]]:
     """The component's axis line clipped to the mat square: the centerline of a ridge."""
     c, d = np.array([g.x, g.y]), np.array([math.cos(g.angle), math.sin(g.angle)])
     with np.errstate(divide="ignore"):
-        ends = np.sort(np.concatenate([(-half_m - c) / d, (half_m - c) / d]).reshape(2, 2),
-                       axis=0)  # per axis the entry and exit parameter
+        ends = np.sort(
+            np.concatenate([(-half_m - c) / d, (half_m - c) / d]).reshape(2, 2), axis=0
+        )  # per axis the entry and exit parameter
     lo, hi = float(np.max(ends[0])), float(np.min(ends[1]))
     if not lo < hi:
-        raise ConfigError(f"field.centerline_axis: component ({g.x:g}, {g.y:g}) has an axis "
-                          f"that misses the mat; give field.centerline instead")
+        raise ConfigError(
+            f"field.centerline_axis: component ({g.x:g}, {g.y:g}) has an axis "
+            f"that misses the mat; give field.centerline instead"
+        )
     return [list(map(float, c + lo * d)), list(map(float, c + hi * d))]
 
 
@@ -100,19 +111,25 @@ def read_image(path: str) -> np.ndarray:
             mode, size = im.mode, im.size
             data = np.asarray(im)
     except FileNotFoundError:
-        raise ConfigError(f"field.image={path}: no such file (looked for {where}); give a "
-                          f"greyscale PNG, absolute or relative to the cwd or conf/field/"
-                          ) from None
+        raise ConfigError(
+            f"field.image={path}: no such file (looked for {where}); give a "
+            f"greyscale PNG, absolute or relative to the cwd or conf/field/"
+        ) from None
     except (UnidentifiedImageError, OSError) as err:
-        raise ConfigError(f"field.image={path}: not an image ({err}); give a greyscale "
-                          f"PNG") from None
+        raise ConfigError(
+            f"field.image={path}: not an image ({err}); give a greyscale PNG"
+        ) from None
     full = {"L": 255.0, "I;16": 65535.0, "I;16B": 65535.0, "I": 65535.0}
     if mode not in full:
-        raise ConfigError(f"field.image={path}: image mode {mode}, not greyscale; allowed: "
-                          f"8- or 16-bit greyscale (modes L, I;16)")
+        raise ConfigError(
+            f"field.image={path}: image mode {mode}, not greyscale; allowed: "
+            f"8- or 16-bit greyscale (modes L, I;16)"
+        )
     if size[0] != size[1] or not 2 <= size[0] <= field.MAX_IMAGE_PX:
-        raise ConfigError(f"field.image={path}: {size[0]} x {size[1]} pixels; allowed: square, "
-                          f"2 x 2 to {field.MAX_IMAGE_PX} x {field.MAX_IMAGE_PX}")
+        raise ConfigError(
+            f"field.image={path}: {size[0]} x {size[1]} pixels; allowed: square, "
+            f"2 x 2 to {field.MAX_IMAGE_PX} x {field.MAX_IMAGE_PX}"
+        )
     return data.astype(np.float64) / full[mode]
 
 
@@ -131,17 +148,27 @@ def field_spec(cfg: DictConfig) -> str:
         if len(slope) != 2:
             raise ConfigError(f"field.slope={slope}: {len(slope)} numbers; write [dz/dx, dz/dy]")
         if fc.grey_min >= fc.grey_max:
-            raise ConfigError(f"field.grey_min={fc.grey_min:g}: not below grey_max="
-                              f"{fc.grey_max:g}; grey_min must be < grey_max")
-        spec.update(components=[c._asdict() for c in comps], offset=float(fc.offset),
-                    slope=slope, grey=[fc.grey_min, fc.grey_max, fc.grey_res])
+            raise ConfigError(
+                f"field.grey_min={fc.grey_min:g}: not below grey_max="
+                f"{fc.grey_max:g}; grey_min must be < grey_max"
+            )
+        spec.update(
+            components=[c._asdict() for c in comps],
+            offset=float(fc.offset),
+            slope=slope,
+            grey=[fc.grey_min, fc.grey_max, fc.grey_res],
+        )
         if (fc.centerline is None) == (fc.centerline_axis is None):
-            raise ConfigError("field.centerline: a gaussians field needs one of "
-                              "field.centerline (a polyline) or field.centerline_axis")
+            raise ConfigError(
+                "field.centerline: a gaussians field needs one of "
+                "field.centerline (a polyline) or field.centerline_axis"
+            )
         if fc.centerline_axis is not None:
             if not 0 <= fc.centerline_axis < len(comps):
-                raise ConfigError(f"field.centerline_axis={fc.centerline_axis}: no such "
-                                  f"component; allowed: 0 to {len(comps) - 1}")
+                raise ConfigError(
+                    f"field.centerline_axis={fc.centerline_axis}: no such "
+                    f"component; allowed: 0 to {len(comps) - 1}"
+                )
             spec["centerline"] = _axis_in_mat(comps[fc.centerline_axis], half)
     else:  # image
         if fc.image is None:
@@ -150,8 +177,10 @@ def field_spec(cfg: DictConfig) -> str:
         where = resolve_image(fc.image).resolve()
         spec.update(image=str(where), mtime=where.stat().st_mtime_ns)
         if fc.centerline is None:
-            raise ConfigError("field.centerline=null: an image field needs field.centerline "
-                              "(a polyline [[x0, y0], [x1, y1], ...] [m])")
+            raise ConfigError(
+                "field.centerline=null: an image field needs field.centerline "
+                "(a polyline [[x0, y0], [x1, y1], ...] [m])"
+            )
     if "centerline" not in spec:
         spec["centerline"] = _polyline("field.centerline", fc.centerline)
     return json.dumps(spec, sort_keys=True)
@@ -165,6 +194,13 @@ def from_spec(spec: str) -> field.FieldParams:
     if s["kind"] == "gaussians":
         lo, hi, res = s["grey"]
         return field.make_gaussian_field(
-            [field.Gaussian(**c) for c in s["components"]], s["centerline"], s["offset"],
-            tuple(s["slope"]), s["half_size_m"], lo, hi, res)
+            [field.Gaussian(**c) for c in s["components"]],
+            s["centerline"],
+            s["offset"],
+            tuple(s["slope"]),
+            s["half_size_m"],
+            lo,
+            hi,
+            res,
+        )
     return field.make_image_field(read_image(s["image"]), s["centerline"], s["half_size_m"])

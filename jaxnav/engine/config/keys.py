@@ -31,9 +31,11 @@ def schema_comments(schema: type) -> dict[str, str]:
     and the one at its end, joined."""
     src = textwrap.dedent(inspect.getsource(schema))
     lines = src.splitlines()
-    notes = {tok.start[0]: tok.string.lstrip("#").strip()
-             for tok in tokenize.generate_tokens(io.StringIO(src).readline)
-             if tok.type == tokenize.COMMENT}
+    notes = {
+        tok.start[0]: tok.string.lstrip("#").strip()
+        for tok in tokenize.generate_tokens(io.StringIO(src).readline)
+        if tok.type == tokenize.COMMENT
+    }
     own_line = {n for n in notes if lines[n - 1].lstrip().startswith("#")}
     out = {}
     for node in ast.parse(src).body[0].body:
@@ -42,15 +44,25 @@ def schema_comments(schema: type) -> dict[str, str]:
             while n in own_line:
                 above.insert(0, notes[n])
                 n -= 1
-            ends = [notes[k] for k in range(node.lineno, node.end_lineno + 1)
-                    if k in notes and k not in own_line]
+            ends = [
+                notes[k]
+                for k in range(node.lineno, node.end_lineno + 1)
+                if k in notes and k not in own_line
+            ]
             out[node.target.id] = " ".join(above + ends)
     return out
 
 
 # Units read from a key's suffix, longest first (``omega_max_rad_s`` is rad/s, not s).
-UNIT_SUFFIXES = {"_rad_s": "rad/s", "_m_s": "m/s", "_hz": "Hz", "_rad": "rad", "_deg": "deg",
-                 "_m": "m", "_s": "s"}
+UNIT_SUFFIXES = {
+    "_rad_s": "rad/s",
+    "_m_s": "m/s",
+    "_hz": "Hz",
+    "_rad": "rad",
+    "_deg": "deg",
+    "_m": "m",
+    "_s": "s",
+}
 
 
 def unit_of(key: str, note: str = "") -> str:

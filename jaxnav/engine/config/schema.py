@@ -43,19 +43,23 @@ class Allowed:
     def admits(self, v) -> bool:
         if self.choices:
             return v in self.choices
-        return ((v > self.lo if self.lo_open else v >= self.lo)
-                and (v < self.hi if self.hi_open else v <= self.hi))
+        return (v > self.lo if self.lo_open else v >= self.lo) and (
+            v < self.hi if self.hi_open else v <= self.hi
+        )
 
     def __str__(self) -> str:
         if self.choices:
             return "one of " + ", ".join(str(c) for c in self.choices)
+
         def num(x):
             return str(int(x)) if float(x).is_integer() else f"{x:g}"
 
         if self.hi == math.inf:
             return f"{'>' if self.lo_open else '>='} {num(self.lo)}"
-        return (f"in {'(' if self.lo_open else '['}{num(self.lo)}, {num(self.hi)}"
-                f"{')' if self.hi_open else ']'}")
+        return (
+            f"in {'(' if self.lo_open else '['}{num(self.lo)}, {num(self.hi)}"
+            f"{')' if self.hi_open else ']'}"
+        )
 
 
 def param(default, allowed: Allowed | None = None):

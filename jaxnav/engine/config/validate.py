@@ -36,10 +36,14 @@ def check_allowed(cfg: DictConfig, schema=None, prefix: str = "") -> None:
         value = OmegaConf.select(cfg, key)
         allowed = f.metadata.get("allowed")
         number = isinstance(value, int | float) and not isinstance(value, bool)
-        if allowed is not None and value is not None and not (
-                (not number or math.isfinite(value)) and allowed.admits(value)):
-            raise ConfigError(f"{prefix}{key}={value}: not allowed; {prefix}{key} must be "
-                              f"{allowed}")
+        if (
+            allowed is not None
+            and value is not None
+            and not ((not number or math.isfinite(value)) and allowed.admits(value))
+        ):
+            raise ConfigError(
+                f"{prefix}{key}={value}: not allowed; {prefix}{key} must be {allowed}"
+            )
 
 
 def validate(cfg: DictConfig, ranges: bool = True) -> None:
@@ -57,46 +61,57 @@ def validate(cfg: DictConfig, ranges: bool = True) -> None:
     if size < 2 * rb.body_radius_m:
         raise ConfigError(
             f"{key}={size:g}: robots {2 * rb.body_radius_m:g} m across (robot.body_radius_m="
-            f"{rb.body_radius_m:g}) would overlap; {key} must be >= {2 * rb.body_radius_m:g}")
+            f"{rb.body_radius_m:g}) would overlap; {key} must be >= {2 * rb.body_radius_m:g}"
+        )
     delay = nz.latency_s + nz.latency_jitter_s
     if delay > duration:
         raise ConfigError(
             f"noise.latency_s={nz.latency_s:g} (+ latency_jitter_s={nz.latency_jitter_s:g}): "
-            f"longer than the trial (duration_s={duration:g}); the delay must be <= duration_s")
+            f"longer than the trial (duration_s={duration:g}); the delay must be <= duration_s"
+        )
     if delay > sim.max_latency_s + 1e-9:
         raise ConfigError(
             f"noise.latency_s={nz.latency_s:g} (+ latency_jitter_s={nz.latency_jitter_s:g}): "
             f"longer than the link holds (sim.max_latency_s={sim.max_latency_s:g}); the delay "
-            f"must be <= sim.max_latency_s (raise it to simulate longer delays)")
+            f"must be <= sim.max_latency_s (raise it to simulate longer delays)"
+        )
     if nz.tracking_delay_s > sim.max_tracking_delay_s + 1e-9:
         raise ConfigError(
             f"noise.tracking_delay_s={nz.tracking_delay_s:g}: longer than the pose history "
             f"holds (sim.max_tracking_delay_s={sim.max_tracking_delay_s:g}); it must be <= "
-            f"sim.max_tracking_delay_s (raise it to simulate longer delays)")
+            f"sim.max_tracking_delay_s (raise it to simulate longer delays)"
+        )
     if nz.banding_wavelength_min_m > nz.banding_wavelength_max_m:
         raise ConfigError(
             f"noise.banding_wavelength_min_m={nz.banding_wavelength_min_m:g}: above "
-            f"banding_wavelength_max_m={nz.banding_wavelength_max_m:g}; min must be <= max")
+            f"banding_wavelength_max_m={nz.banding_wavelength_max_m:g}; min must be <= max"
+        )
     if cfg.shard is not None and cfg.shard >= cfg.shards:
-        raise ConfigError(f"shard={cfg.shard}: no such shard of shards={cfg.shards}; shard must "
-                          f"be in [0, {cfg.shards - 1}]")
+        raise ConfigError(
+            f"shard={cfg.shard}: no such shard of shards={cfg.shards}; shard must "
+            f"be in [0, {cfg.shards - 1}]"
+        )
     legs(cfg.scenario)
     ct = cfg.controller
     if ct.size_rate_m_s > 0 and not 2 * rb.body_radius_m <= ct.size_min_m <= ct.size_max_m:
         raise ConfigError(
             f"controller.size_min_m={ct.size_min_m:g}, size_max_m={ct.size_max_m:g}: the size "
             f"law needs {2 * rb.body_radius_m:g} (2 x robot.body_radius_m) <= size_min_m <= "
-            f"size_max_m")
+            f"size_max_m"
+        )
     if sim.robot_hz < sim.servo_hz:
-        raise ConfigError(f"sim.robot_hz={sim.robot_hz:g}: below sim.servo_hz="
-                          f"{sim.servo_hz:g}; the robots must run at least at the servo rate")
+        raise ConfigError(
+            f"sim.robot_hz={sim.robot_hz:g}: below sim.servo_hz="
+            f"{sim.servo_hz:g}; the robots must run at least at the servo rate"
+        )
     rate_hz = sim.servo_hz * substeps(sim)  # the rate the robots really run at
     turn = rb.wheel_speed_max_rad_s * rb.wheel_radius_m / rb.base_radius_m / rate_hz
     if turn > _MAX_SUBSTEP_TURN_RAD:
         raise ConfigError(
             f"sim.robot_hz={sim.robot_hz:g}: a robot substep could turn {turn:.3g} rad; "
             f"the robots (at {rate_hz:g} Hz, a whole multiple of sim.servo_hz) must run at "
-            f">= {rate_hz * turn / _MAX_SUBSTEP_TURN_RAD:.3g} Hz for these wheels")
+            f">= {rate_hz * turn / _MAX_SUBSTEP_TURN_RAD:.3g} Hz for these wheels"
+        )
 
 
 # The goal each primitive's trials run to.
@@ -113,35 +128,50 @@ def legs(sc) -> list[tuple[int, float, float, str, float]]:
     own = {k: sc[k] for k in _LEG_KEYS if k != "travel"}
     for k, leg in enumerate([own, *sc.then]):
         name = "scenario" if k == 0 else f"scenario.then[{k - 1}]"
-        if not isinstance(leg, Mapping) or not {"primitive", "goal"} <= set(leg) or (
-                set(leg) - set(_LEG_KEYS)):
-            raise ConfigError(f"{name}={leg}: not a leg; write {{primitive, goal}} with "
-                              f"optional direction (default scenario.direction), level and "
-                              f"travel")
+        if (
+            not isinstance(leg, Mapping)
+            or not {"primitive", "goal"} <= set(leg)
+            or (set(leg) - set(_LEG_KEYS))
+        ):
+            raise ConfigError(
+                f"{name}={leg}: not a leg; write {{primitive, goal}} with "
+                f"optional direction (default scenario.direction), level and "
+                f"travel"
+            )
         prim, goal = leg["primitive"], leg["goal"]
         direction, level = leg.get("direction", sc.direction), leg.get("level", 0.0)
         if prim not in navigation.PRIMITIVES:
-            raise ConfigError(f"{name}.primitive={prim}: not allowed; {name}.primitive must be "
-                              f"one of {', '.join(navigation.PRIMITIVES)}")
+            raise ConfigError(
+                f"{name}.primitive={prim}: not allowed; {name}.primitive must be "
+                f"one of {', '.join(navigation.PRIMITIVES)}"
+            )
         if direction not in (-1, 1):
             raise ConfigError(f"{name}.direction={direction}: not allowed; must be one of -1, 1")
         travel = leg.get("travel", 0)
         if travel not in (-1, 0, 1):
-            raise ConfigError(f"{name}.travel={travel}: not allowed; must be one of -1, 1 (the "
-                              f"way along the centerline), or 0 (the leg before's)")
+            raise ConfigError(
+                f"{name}.travel={travel}: not allowed; must be one of -1, 1 (the "
+                f"way along the centerline), or 0 (the leg before's)"
+            )
         if prim == "feature" and sc.formation != "five":
             raise ConfigError(
                 f"scenario.formation={sc.formation}: the ridge, trench and saddle laws "
                 f"({name}.primitive=feature, eqs. 3-7) need the five-robot cluster; "
-                f"scenario.formation must be five, or primitive extremum or contour")
+                f"scenario.formation must be five, or primitive extremum or contour"
+            )
         if goal not in _GOALS[prim]:
-            raise ConfigError(f"{name}.goal={goal}: not a goal of {name}.primitive={prim}; "
-                              f"{name}.goal must be one of {', '.join(_GOALS[prim])}")
+            raise ConfigError(
+                f"{name}.goal={goal}: not a goal of {name}.primitive={prim}; "
+                f"{name}.goal must be one of {', '.join(_GOALS[prim])}"
+            )
         if goal == "none" and k < len(sc.then):
-            raise ConfigError(f"{name}.goal=none: a leg without a goal never ends, so it must "
-                              f"be the mission's last")
-        out.append((navigation.PRIMITIVES[prim], float(direction), float(level), str(goal),
-                    float(travel)))
+            raise ConfigError(
+                f"{name}.goal=none: a leg without a goal never ends, so it must "
+                f"be the mission's last"
+            )
+        out.append(
+            (navigation.PRIMITIVES[prim], float(direction), float(level), str(goal), float(travel))
+        )
     return out
 
 

@@ -39,7 +39,6 @@ polyline centerline of kinds 1 and 2); ``_dispatch`` selects by kind, ``_critica
 critical points.
 """
 
-
 from jaxnav.model.field._critical import (
     IMAGE_SMOOTH_PX,
     CriticalPoints,
@@ -81,11 +80,42 @@ from jaxnav.model.field._params import (
 )
 
 __all__ = [
-    "IMAGE_SMOOTH_PX", "KINDS", "KIND_GAUSSIANS", "KIND_IMAGE", "KIND_PAPER", "MAX_COMPONENTS",
-    "MAX_IMAGE_PX", "MAX_POLYLINE", "N_NEWTON", "N_T_GRID", "PAPER_TABLE", "SEGMENT_LANES",
-    "CriticalPoints", "FieldParams", "Gaussian", "centerline_distance", "centerline_param",
-    "centerline_point", "centerline_tangent", "critical_points", "from_grey", "grey_value",
-    "image_critical_points", "inside", "kinds_present", "make_field", "make_gaussian_field",
-    "make_image_field", "on_mat", "pad_to_common", "paper_field", "print_grey", "quantize",
-    "to_grey", "value", "value_and_projection", "value_and_projection_at", "value_at",
+    "IMAGE_SMOOTH_PX",
+    "KINDS",
+    "KIND_GAUSSIANS",
+    "KIND_IMAGE",
+    "KIND_PAPER",
+    "MAX_COMPONENTS",
+    "MAX_IMAGE_PX",
+    "MAX_POLYLINE",
+    "N_NEWTON",
+    "N_T_GRID",
+    "PAPER_TABLE",
+    "SEGMENT_LANES",
+    "CriticalPoints",
+    "FieldParams",
+    "Gaussian",
+    "centerline_distance",
+    "centerline_param",
+    "centerline_point",
+    "centerline_tangent",
+    "critical_points",
+    "from_grey",
+    "grey_value",
+    "image_critical_points",
+    "inside",
+    "kinds_present",
+    "make_field",
+    "make_gaussian_field",
+    "make_image_field",
+    "on_mat",
+    "pad_to_common",
+    "paper_field",
+    "print_grey",
+    "quantize",
+    "to_grey",
+    "value",
+    "value_and_projection",
+    "value_and_projection_at",
+    "value_at",
 ]

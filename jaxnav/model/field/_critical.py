@@ -27,7 +27,10 @@ class CriticalPoints(NamedTuple):
 
 
 def critical_points(
-    p: FieldParams, n_seeds: int = 41, n_iter: int = 60, grad_tol: float = 1e-5,
+    p: FieldParams,
+    n_seeds: int = 41,
+    n_iter: int = 60,
+    grad_tol: float = 1e-5,
     merge_m: float = 1e-3,
 ) -> CriticalPoints:
     """Find and classify every critical point of field ``p`` on the mat.
@@ -69,10 +72,16 @@ def critical_points(
     xy, g, hs, z = (np.asarray(a, np.float64) for a in solve(jnp.asarray(seeds)))
     scale = max(1.0, float(np.abs(p.h) if int(p.kind) == KIND_PAPER else p.z_hi - p.z_lo))
     finite = np.all(np.isfinite(hs.reshape(len(hs), -1)), axis=1)
-    curved = np.abs(np.where(finite[:, None, None], hs, 0.0)).reshape(len(hs), -1).max(
-        axis=1) > 1e-6 * scale
-    keep = (np.linalg.norm(g, axis=1) < grad_tol * scale) & np.all(
-        np.abs(xy) <= H, axis=1) & finite & curved
+    curved = (
+        np.abs(np.where(finite[:, None, None], hs, 0.0)).reshape(len(hs), -1).max(axis=1)
+        > 1e-6 * scale
+    )
+    keep = (
+        (np.linalg.norm(g, axis=1) < grad_tol * scale)
+        & np.all(np.abs(xy) <= H, axis=1)
+        & finite
+        & curved
+    )
     xy, hs, z = xy[keep], hs[keep], z[keep]
     order = np.argsort(np.linalg.norm(g[keep], axis=1))
     chosen: list[int] = []
@@ -92,8 +101,9 @@ def _classify(eig: np.ndarray) -> np.ndarray:
 IMAGE_SMOOTH_PX = 2.0
 
 
-def image_critical_points(p: FieldParams, smooth_px: float = IMAGE_SMOOTH_PX,
-                          curv_tol: float = 1e-3) -> CriticalPoints:
+def image_critical_points(
+    p: FieldParams, smooth_px: float = IMAGE_SMOOTH_PX, curv_tol: float = 1e-3
+) -> CriticalPoints:
     """Critical points of an image field (kind 2), the ground truth its saddle goals use.
 
     The image is smoothed by a Gaussian of ``smooth_px`` pixels (``scipy.ndimage``; edges
@@ -108,8 +118,9 @@ def image_critical_points(p: FieldParams, smooth_px: float = IMAGE_SMOOTH_PX,
 
     n, H = int(p.image_px), float(p.half_size_m)
     pitch = 2.0 * H / n
-    img = ndimage.gaussian_filter(np.asarray(p.image, np.float64)[:n, :n], smooth_px,
-                                  mode="nearest")
+    img = ndimage.gaussian_filter(
+        np.asarray(p.image, np.float64)[:n, :n], smooth_px, mode="nearest"
+    )
     # Rows run down (-y), columns right (+x).
     zx = (img[1:-1, 2:] - img[1:-1, :-2]) / (2 * pitch)
     zy = (img[:-2, 1:-1] - img[2:, 1:-1]) / (2 * pitch)  # the row above is +y
@@ -135,6 +146,5 @@ def image_critical_points(p: FieldParams, smooth_px: float = IMAGE_SMOOTH_PX,
     xy = np.stack([-H + (c + 1.5) * pitch + dx[r, c], H - (r + 1.5) * pitch + dy[r, c]], -1)
     order = np.lexsort((xy[:, 1], xy[:, 0])) if len(xy) else np.zeros(0, int)
     xy, e = xy[order].reshape(-1, 2), eig[r, c][order].reshape(-1, 2)
-    z = np.asarray(value(jax.tree.map(jnp.asarray, p), jnp.asarray(xy, jnp.float32)),
-                   np.float64)
+    z = np.asarray(value(jax.tree.map(jnp.asarray, p), jnp.asarray(xy, jnp.float32)), np.float64)
     return CriticalPoints(xy, z, _classify(e), e)

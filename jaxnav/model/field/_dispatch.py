@@ -28,10 +28,13 @@ def pad_to_common(fields: list[FieldParams]) -> list[FieldParams]:
     out = []
     for f in fields:
         k, n, m = np.shape(f.g_amp)[-1], np.shape(f.image)[-1], np.shape(f.line_xy)[-2]
-        pad_k = dict(g_amp=0.0, g_x=0.0, g_y=0.0, g_sigma_along=1.0, g_sigma_across=1.0,
-                     g_angle=0.0)
-        rep = {name: np.pad(np.asarray(getattr(f, name), f32), (0, K - k),
-                            constant_values=fill) for name, fill in pad_k.items()}
+        pad_k = dict(
+            g_amp=0.0, g_x=0.0, g_y=0.0, g_sigma_along=1.0, g_sigma_across=1.0, g_angle=0.0
+        )
+        rep = {
+            name: np.pad(np.asarray(getattr(f, name), f32), (0, K - k), constant_values=fill)
+            for name, fill in pad_k.items()
+        }
         line_xy, line_s = np.asarray(f.line_xy, f32), np.asarray(f.line_s, f32)
         if M and not m:  # a paper field among polyline fields: any finite line will do
             line_xy, line_s = _polyline.polyline([[0.0, 0.0], [1.0, 0.0]])
@@ -47,8 +50,11 @@ def pad_to_common(fields: list[FieldParams]) -> list[FieldParams]:
 def kinds_present(p: FieldParams) -> tuple[int, ...]:
     """Kinds whose arrays are non-empty in ``p``: the kinds a traced function must compute.
     A static property of the shapes (one field, or a sweep padded to common shapes)."""
-    return tuple(k for k, leaf in ((KIND_PAPER, p.coeffs), (KIND_GAUSSIANS, p.g_amp),
-                                   (KIND_IMAGE, p.image)) if np.size(leaf) > 0)
+    return tuple(
+        k
+        for k, leaf in ((KIND_PAPER, p.coeffs), (KIND_GAUSSIANS, p.g_amp), (KIND_IMAGE, p.image))
+        if np.size(leaf) > 0
+    )
 
 
 def _by_kind(p: FieldParams, branches: dict):
@@ -69,18 +75,29 @@ def _line_kinds(p: FieldParams, fn) -> dict:
 def value_at(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
     """:func:`value` at positions given as x and y [m] of one shape; ``p``'s leaves may
     carry batch axes last (the engine's layout, :mod:`jaxnav.lanes`)."""
-    return _by_kind(p, {KIND_PAPER: lambda: _paper.value(p, x, y),
-                        KIND_GAUSSIANS: lambda: _gaussians.value(p, x, y),
-                        KIND_IMAGE: lambda: _image.value(p, x, y)})
+    return _by_kind(
+        p,
+        {
+            KIND_PAPER: lambda: _paper.value(p, x, y),
+            KIND_GAUSSIANS: lambda: _gaussians.value(p, x, y),
+            KIND_IMAGE: lambda: _image.value(p, x, y),
+        },
+    )
 
 
-def value_and_projection_at(p: FieldParams, x: jax.Array, y: jax.Array
-                            ) -> tuple[jax.Array, jax.Array, jax.Array]:
+def value_and_projection_at(
+    p: FieldParams, x: jax.Array, y: jax.Array
+) -> tuple[jax.Array, jax.Array, jax.Array]:
     """:func:`value_and_projection` at positions given as x and y [m] of one shape (the
     engine's layout, as :func:`value_at`)."""
-    return _by_kind(p, {KIND_PAPER: lambda: _paper.projection(p, x, y),
-                        KIND_GAUSSIANS: lambda: _polyline.projection(p, _gaussians.value, x, y),
-                        KIND_IMAGE: lambda: _polyline.projection(p, _image.value, x, y)})
+    return _by_kind(
+        p,
+        {
+            KIND_PAPER: lambda: _paper.projection(p, x, y),
+            KIND_GAUSSIANS: lambda: _polyline.projection(p, _gaussians.value, x, y),
+            KIND_IMAGE: lambda: _polyline.projection(p, _image.value, x, y),
+        },
+    )
 
 
 def value(p: FieldParams, xy: jax.Array) -> jax.Array:
@@ -91,8 +108,13 @@ def value(p: FieldParams, xy: jax.Array) -> jax.Array:
 def centerline_distance(p: FieldParams, xy: jax.Array) -> jax.Array:
     """Shortest distance [m] from ``xy`` (..., 2) [m] to the feature's centerline."""
     x, y = xy[..., 0], xy[..., 1]
-    return _by_kind(p, {KIND_PAPER: lambda: _paper.distance(p, x, y),
-                        **_line_kinds(p, lambda: _polyline.project(p, x, y)[0])})
+    return _by_kind(
+        p,
+        {
+            KIND_PAPER: lambda: _paper.distance(p, x, y),
+            **_line_kinds(p, lambda: _polyline.project(p, x, y)[0]),
+        },
+    )
 
 
 def value_and_projection(p: FieldParams, xy: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -113,14 +135,20 @@ def centerline_param(p: FieldParams, xy: jax.Array) -> jax.Array:
 
 def centerline_point(p: FieldParams, v: jax.Array) -> jax.Array:
     """Point [m] (..., 2) of the centerline at parameter ``v`` (a polyline: clipped to it)."""
-    return _by_kind(p, {KIND_PAPER: lambda: _paper.point(p, v),
-                        **_line_kinds(p, lambda: _polyline.point(p, v))})
+    return _by_kind(
+        p, {KIND_PAPER: lambda: _paper.point(p, v), **_line_kinds(p, lambda: _polyline.point(p, v))}
+    )
 
 
 def centerline_tangent(p: FieldParams, v: jax.Array) -> jax.Array:
     """Unit tangent (..., 2) of the centerline at ``v``, pointing towards increasing v."""
-    return _by_kind(p, {KIND_PAPER: lambda: _paper.tangent(p, v),
-                        **_line_kinds(p, lambda: _polyline.tangent(p, v))})
+    return _by_kind(
+        p,
+        {
+            KIND_PAPER: lambda: _paper.tangent(p, v),
+            **_line_kinds(p, lambda: _polyline.tangent(p, v)),
+        },
+    )
 
 
 def inside(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:

@@ -37,9 +37,14 @@ class Gaussian(NamedTuple):
 
 
 def make_gaussian_field(
-    components: list[Gaussian], centerline_m, offset: float = 0.0,
-    slope: tuple[float, float] = (0.0, 0.0), half_size_m: float = 2.5,
-    grey_min: float = 0.0, grey_max: float = 1.0, grey_res: float = 0.0,
+    components: list[Gaussian],
+    centerline_m,
+    offset: float = 0.0,
+    slope: tuple[float, float] = (0.0, 0.0),
+    half_size_m: float = 2.5,
+    grey_min: float = 0.0,
+    grey_max: float = 1.0,
+    grey_res: float = 0.0,
 ) -> FieldParams:
     """A plane ``offset + slope . xy`` plus Gaussian ``components`` (kind 1), with a polyline
     centerline ``centerline_m`` (M, 2) [m]; the grey map takes the range of z over the mat
@@ -48,10 +53,18 @@ def make_gaussian_field(
     comps = list(components) or [Gaussian(0.0, 0.0, 0.0, 1.0, 1.0)]  # K >= 1: kind shows
     col = {name: np.array([getattr(c, name) for c in comps], f32) for name in Gaussian._fields}
     base = not_paper(
-        half_size_m, centerline_m, kind=np.int32(KIND_GAUSSIANS), g_amp=col["amp"],
-        g_x=col["x"], g_y=col["y"], g_sigma_along=col["sigma_along"],
-        g_sigma_across=col["sigma_across"], g_angle=col["angle"], g_offset=f32(offset),
-        g_slope=np.asarray(slope, f32))
+        half_size_m,
+        centerline_m,
+        kind=np.int32(KIND_GAUSSIANS),
+        g_amp=col["amp"],
+        g_x=col["x"],
+        g_y=col["y"],
+        g_sigma_along=col["sigma_along"],
+        g_sigma_across=col["sigma_across"],
+        g_angle=col["angle"],
+        g_offset=f32(offset),
+        g_slope=np.asarray(slope, f32),
+    )
     base = base._replace(grey_min=f32(grey_min), grey_max=f32(grey_max), grey_res=f32(grey_res))
     # A component's extremum lies near its centre, between grid points: add the centres.
     centres = np.clip(np.stack([col["x"], col["y"]], -1), -half_size_m, half_size_m)
@@ -70,6 +83,7 @@ def value(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
         dx, dy = x - p.g_x[k], y - p.g_y[k]
         cos, sin = jnp.cos(p.g_angle[k]), jnp.sin(p.g_angle[k])
         along, across = cos * dx + sin * dy, cos * dy - sin * dx
-        z = z + p.g_amp[k] * jnp.exp(-0.5 * ((along / p.g_sigma_along[k]) ** 2
-                                             + (across / p.g_sigma_across[k]) ** 2))
+        z = z + p.g_amp[k] * jnp.exp(
+            -0.5 * ((along / p.g_sigma_along[k]) ** 2 + (across / p.g_sigma_across[k]) ** 2)
+        )
     return z

@@ -16,10 +16,16 @@ def make_image_field(image: np.ndarray, centerline_m, half_size_m: float = 2.5) 
     along the top edge (+y), column 0 along the left edge (-x); z = grey."""
     img = np.asarray(image, np.float32)
     if img.ndim != 2 or img.shape[0] != img.shape[1] or img.shape[0] < 2:
-        raise ValueError(f"make_image_field: image of shape {img.shape}; it must be square, "
-                         f"at least 2 x 2")
-    return not_paper(half_size_m, centerline_m, kind=np.int32(KIND_IMAGE), image=img,
-                      image_px=np.float32(img.shape[0]))
+        raise ValueError(
+            f"make_image_field: image of shape {img.shape}; it must be square, at least 2 x 2"
+        )
+    return not_paper(
+        half_size_m,
+        centerline_m,
+        kind=np.int32(KIND_IMAGE),
+        image=img,
+        image_px=np.float32(img.shape[0]),
+    )
 
 
 def value(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:

@@ -21,14 +21,50 @@ N_NEWTON = 4
 
 # Table 9 and Table 10, one row per experiment. Centerlines as (a0, a1, a2, a3).
 PAPER_TABLE = {
-    1: dict(h=-8.0, x_s=0.0, y_s=-0.125, d_hv=0.7, coeffs=(0.0, -1.0, 0.0, 0.0),
-            nl_amp=0.0, grey_min=0.1, grey_max=1.0, grey_res=0.0001),
-    2: dict(h=-5.0, x_s=0.0, y_s=0.2, d_hv=0.7, coeffs=(0.5, -1.0, -0.5, 0.0),
-            nl_amp=0.0, grey_min=0.2, grey_max=0.95, grey_res=0.001),
-    3: dict(h=1.0, x_s=-0.075, y_s=-0.075, d_hv=1.5, coeffs=(0.0, 0.0, 0.0, 1.0),
-            nl_amp=0.0, grey_min=0.05, grey_max=1.0, grey_res=0.0001),
-    4: dict(h=1.0, x_s=-0.075, y_s=-0.075, d_hv=0.5, coeffs=(0.0, 0.0, 0.0, 1.0),
-            nl_amp=0.25, grey_min=0.05, grey_max=1.0, grey_res=0.001),
+    1: dict(
+        h=-8.0,
+        x_s=0.0,
+        y_s=-0.125,
+        d_hv=0.7,
+        coeffs=(0.0, -1.0, 0.0, 0.0),
+        nl_amp=0.0,
+        grey_min=0.1,
+        grey_max=1.0,
+        grey_res=0.0001,
+    ),
+    2: dict(
+        h=-5.0,
+        x_s=0.0,
+        y_s=0.2,
+        d_hv=0.7,
+        coeffs=(0.5, -1.0, -0.5, 0.0),
+        nl_amp=0.0,
+        grey_min=0.2,
+        grey_max=0.95,
+        grey_res=0.001,
+    ),
+    3: dict(
+        h=1.0,
+        x_s=-0.075,
+        y_s=-0.075,
+        d_hv=1.5,
+        coeffs=(0.0, 0.0, 0.0, 1.0),
+        nl_amp=0.0,
+        grey_min=0.05,
+        grey_max=1.0,
+        grey_res=0.0001,
+    ),
+    4: dict(
+        h=1.0,
+        x_s=-0.075,
+        y_s=-0.075,
+        d_hv=0.5,
+        coeffs=(0.0, 0.0, 0.0, 1.0),
+        nl_amp=0.25,
+        grey_min=0.05,
+        grey_max=1.0,
+        grey_res=0.001,
+    ),
 }
 
 
@@ -54,11 +90,23 @@ def make_field(
     """
     f32 = np.float32
     base = FieldParams(
-        h=f32(h), x_s=f32(x_s), y_s=f32(y_s), d_hv=f32(d_hv),
-        coeffs=np.asarray(coeffs, f32), nl_amp=f32(nl_amp), nl_shift=f32(nl_shift),
-        nl_cut=f32(nl_cut), scale_m=f32(scale_m), half_size_m=f32(half_size_m),
-        grey_min=f32(grey_min), grey_max=f32(grey_max), grey_res=f32(grey_res),
-        z_lo=f32(0.0), z_hi=f32(1.0), t_lo=f32(0.0), t_hi=f32(0.0),
+        h=f32(h),
+        x_s=f32(x_s),
+        y_s=f32(y_s),
+        d_hv=f32(d_hv),
+        coeffs=np.asarray(coeffs, f32),
+        nl_amp=f32(nl_amp),
+        nl_shift=f32(nl_shift),
+        nl_cut=f32(nl_cut),
+        scale_m=f32(scale_m),
+        half_size_m=f32(half_size_m),
+        grey_min=f32(grey_min),
+        grey_max=f32(grey_max),
+        grey_res=f32(grey_res),
+        z_lo=f32(0.0),
+        z_hi=f32(1.0),
+        t_lo=f32(0.0),
+        t_hi=f32(0.0),
     )
     t_lo, t_hi = _search_interval(base)
     base = base._replace(t_lo=f32(t_lo), t_hi=f32(t_hi))
@@ -95,8 +143,10 @@ def _search_interval(p: FieldParams) -> tuple[float, float]:
     pts = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
     near = (np.abs(u) <= 10 * H) & (np.abs(v) <= 10 * H)
     un, vn = u[near][None], v[near][None]
-    R = max(float(np.sqrt(((c[:, :1] - un) ** 2 + (c[:, 1:] - vn) ** 2).min(axis=1)).max())
-            for c in np.array_split(pts, 16)) + step / np.sqrt(2.0)  # chunks: bounded memory
+    R = max(
+        float(np.sqrt(((c[:, :1] - un) ** 2 + (c[:, 1:] - vn) ** 2).min(axis=1)).max())
+        for c in np.array_split(pts, 16)
+    ) + step / np.sqrt(2.0)  # chunks: bounded memory
     ok = (np.abs(v) <= H + R) & (np.abs(u) <= H + R)
     return float(v[ok].min()), float(v[ok].max())
 
@@ -130,8 +180,9 @@ def project(p: FieldParams, X: jax.Array, Y: jax.Array) -> tuple[jax.Array, jax.
     # f is materialised before it is shifted: recomputed inside each comparison, it could
     # round differently there and lose a minimum on a tie.
     f = jax.lax.optimization_barrier((u_grid - X) ** 2 + (v_grid - Y) ** 2)  # (N, *X.shape)
-    is_min = jnp.concatenate([f[:1] < f[1:2], (f[1:-1] <= f[:-2]) & (f[1:-1] < f[2:]),
-                              f[-1:] <= f[-2:-1]])
+    is_min = jnp.concatenate(
+        [f[:1] < f[1:2], (f[1:-1] <= f[:-2]) & (f[1:-1] < f[2:]), f[-1:] <= f[-2:-1]]
+    )
     # Newton from each candidate: the best refined point wins; ties go to the first along
     # the curve.
     best_d2 = best_v = None
@@ -184,8 +235,9 @@ def value(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
     return _value_units(p, u, v, d2)
 
 
-def projection(p: FieldParams, x: jax.Array, y: jax.Array
-                      ) -> tuple[jax.Array, jax.Array, jax.Array]:
+def projection(
+    p: FieldParams, x: jax.Array, y: jax.Array
+) -> tuple[jax.Array, jax.Array, jax.Array]:
     u, v = x / p.scale_m, y / p.scale_m
     d2, t = project(p, u, v)
     return _value_units(p, u, v, d2), jnp.sqrt(d2) * p.scale_m, t

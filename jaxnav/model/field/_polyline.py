@@ -17,8 +17,10 @@ def polyline(points_m) -> tuple[np.ndarray, np.ndarray]:
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     n_seg = SEGMENT_LANES * -(-(len(pts) - 1) // SEGMENT_LANES)
     pad = n_seg + 1 - len(pts)
-    return (np.pad(pts, ((0, pad), (0, 0)), mode="edge").astype(np.float32),
-            np.pad(s, (0, pad), mode="edge").astype(np.float32))
+    return (
+        np.pad(pts, ((0, pad), (0, 0)), mode="edge").astype(np.float32),
+        np.pad(s, (0, pad), mode="edge").astype(np.float32),
+    )
 
 
 def not_paper(half_size_m: float, centerline_m, **leaves) -> FieldParams:
@@ -27,11 +29,27 @@ def not_paper(half_size_m: float, centerline_m, **leaves) -> FieldParams:
     f32 = np.float32
     line_xy, line_s = polyline(centerline_m)
     return FieldParams(
-        h=f32(0.0), x_s=f32(0.0), y_s=f32(0.0), d_hv=f32(1.0), coeffs=np.zeros(0, f32),
-        nl_amp=f32(0.0), nl_shift=f32(1.0), nl_cut=f32(1.0), scale_m=f32(1.0),
-        half_size_m=f32(half_size_m), grey_min=f32(0.0), grey_max=f32(1.0), grey_res=f32(0.0),
-        z_lo=f32(0.0), z_hi=f32(1.0), t_lo=f32(0.0), t_hi=line_s[-1], line_xy=line_xy,
-        line_s=line_s, **leaves)
+        h=f32(0.0),
+        x_s=f32(0.0),
+        y_s=f32(0.0),
+        d_hv=f32(1.0),
+        coeffs=np.zeros(0, f32),
+        nl_amp=f32(0.0),
+        nl_shift=f32(1.0),
+        nl_cut=f32(1.0),
+        scale_m=f32(1.0),
+        half_size_m=f32(half_size_m),
+        grey_min=f32(0.0),
+        grey_max=f32(1.0),
+        grey_res=f32(0.0),
+        z_lo=f32(0.0),
+        z_hi=f32(1.0),
+        t_lo=f32(0.0),
+        t_hi=line_s[-1],
+        line_xy=line_xy,
+        line_s=line_s,
+        **leaves,
+    )
 
 
 def project(p: FieldParams, x: jax.Array, y: jax.Array) -> tuple[jax.Array, jax.Array]:
