@@ -1,6 +1,6 @@
 # python -m jaxnav.tune: the tuner's defaults (override with tune.KEY=VALUE; params=[...]).
 # Sized for a meaningful run in a few minutes on a 2-core CPU; scale iterations, batch and
-# duration_s up on a bigger machine (see README, "Tune a controller by gradient").
+# duration_s up on a bigger machine (docs/tuning.md, "tune.method=gradient").
 params: [cluster_size, v_x, v_y, omega_z, margin]  # the issue's example set
 iterations: 60         # Adam steps
 batch: 32              # trials per step, redrawn every step (starts and noise)
@@ -14,7 +14,7 @@ tau0: 0.2              # smoothing temperature at the start [scalar units], abou
 tau_end: 0.02          # ... annealed geometrically to this (near the differentials' 10th
                        # percentile, 0.012). Measured on exp 4: from 0.05 to 0.005 (and 2 s
                        # windows) the tuner did not improve the exact simulator's results;
-                       # from 0.2 to 0.02 with 5 s windows it did (README)
+                       # from 0.2 to 0.02 with 5 s windows it did (docs/tuning.md)
 w_time: 0.1            # weight of the soft time to goal (fraction of the horizon) [m]
 w_fail: 0.3            # weight of the soft failure probability [m]: about five tracking RMSs
 soft_goal_m: 0.05      # width of the soft "outside the goal region" [m], a third of exp 4's

@@ -203,7 +203,7 @@ def test_a_designs_points_are_its_rows_parameters(reference):
         assert len(rows) == 6
         for k, v in pt.items():
             assert (rows[k] == column_value(v)).all()
-    _, _, params, _ = build_grid(plan)
+    params = build_grid(plan).params
     for g, pt in enumerate(points):  # the values the model ran with: float32 of the points
         assert params.noise.sensor_sigma[g] == np.float32(pt["noise.sensor_sigma"])
         assert params.cluster_size[g] == np.float32(pt["cluster_size"])

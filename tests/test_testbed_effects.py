@@ -12,13 +12,14 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pandas as pd
 import pytest
 from _engine import states_and_records
 
 from jaxnav import numpy_loop as nl
-from jaxnav.engine import batch, config
+from jaxnav.engine import batch, config, runner
 from jaxnav.engine.config import ConfigError
-from jaxnav.model import field, lanes, omnidrive, rollout, sensing
+from jaxnav.model import field, lanes, omnidrive, randoms, rollout, sensing
 
 EFFECTS = [
     "noise.footprint_m=0.004",
@@ -37,11 +38,37 @@ def test_the_effects_are_traced_only_when_some_trial_has_one(tmp_path):
     # A grid where one point has an effect runs them for every point (one program).
     from jaxnav.engine.plan import build_grid, parse
 
-    _, _, _, static = build_grid(parse(["scenario=exp1", "noise=none", "noise.slip_sigma=0,0.05"]))
+    static = build_grid(parse(["scenario=exp1", "noise=none", "noise.slip_sigma=0,0.05"])).static
     assert static.testbed
     params, static = config.paper_params(1, "none")
     st = jax.eval_shape(lambda k: rollout.init(params, k, static), jax.random.key(0))
     assert st.hw is None and st.cal is None and st.pose_hist is None and st.band.seen is None
+
+
+def test_a_points_rows_do_not_depend_on_the_effects_of_other_grid_points(tmp_path):
+    # The noise=paper rows of noise=paper,calibrated once differed from those of noise=paper
+    # alone (trial 0's tracking RMS 0.0512 against 0.0772): every point drew 9n words a step
+    # instead of 6n, and ran in a program that traced the effects (XLA fused it differently).
+    small = ["scenario=exp4", "duration_s=8", "trials=8", "record=0", "figures=false"]
+    alone, _ = runner.run_sweep([*small, "noise=paper"], out_dir=tmp_path / "alone")
+    mixed, _ = runner.run_sweep([*small, "noise=paper,calibrated"], out_dir=tmp_path / "mixed")
+    paper = mixed[mixed["noise"] == "paper"].reset_index(drop=True)
+    metrics = [c for c in alone.columns if c not in ("grid_point", "noise")]
+    pd.testing.assert_frame_equal(paper[metrics], alone[metrics])
+    calibrated = mixed[mixed["noise"] == "calibrated"]
+    assert not np.array_equal(calibrated["tracking_rms_m"], paper["tracking_rms_m"])
+
+
+def test_step_draws_are_prefix_stable_and_the_slips_words_are_their_own():
+    key = jax.random.key(11)
+    off = rollout.StepDraws.of(key, 5, testbed=False)
+    on = rollout.StepDraws.of(key, 5, testbed=True)
+    for name in ("track", "sense", "drop", "jitter"):
+        np.testing.assert_array_equal(getattr(off, name), getattr(on, name), err_msg=name)
+    # The slip's words come from counters the other 6n words do not use.
+    slip_words = randoms.words(key, 15, first=30)
+    assert not np.isin(np.asarray(slip_words), np.asarray(randoms.words(key, 30))).any()
+    np.testing.assert_array_equal(on.slip, randoms.normal(slip_words).reshape(5, 3))
 
 
 @pytest.mark.parametrize(

@@ -8,12 +8,11 @@ import logging
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
 import yaml
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from jaxnav import cli
 from jaxnav.calibrate.candidates import Batch
@@ -27,35 +26,41 @@ from jaxnav.calibrate.settings import (
 from jaxnav.calibrate.targets import load_targets
 from jaxnav.engine import config, population
 from jaxnav.engine.config import ConfigError
+from jaxnav.engine.plan import NOT_SWEPT, override_key
 
 log = logging.getLogger("jaxnav.calibrate")
 
 
-def _fmt(v: float) -> str:
-    return f"{v:.4g}"
-
-
-def preset_text(names: list[str], values: np.ndarray, base: list[str], header: str) -> str:
-    """A ``conf/noise`` preset (``# @package _global_``) that sets the base noise preset's
-    values and then every fitted key, robot and controller keys included."""
-    noise = next((b.split("=", 1)[1] for b in base if b.startswith("noise=")), "paper")
-    tree: dict[str, Any] = {
-        "noise": dict(
-            OmegaConf.to_container(OmegaConf.load(config.CONF_DIR / "noise" / f"{noise}.yaml"))
-        )
-    }
+def preset_text(
+    names: list[str], values: np.ndarray, cfg: DictConfig, base: list[str], header: str
+) -> str:
+    """A ``conf/noise`` preset (``# @package _global_``) that composes to the fitted model:
+    every noise value of the base model as composed (``cfg``: one scenario's config of it),
+    every other key the base's overrides set, then each fitted key, exactly. A group choice
+    of the base other than ``noise=`` (``controller=proportional``) is no value a preset can
+    hold: the header names it, to be given beside the preset."""
+    tree = OmegaConf.create({"noise": OmegaConf.to_container(cfg.noise, resolve=True)})
+    others = []
+    for o in base:
+        key = override_key(o).lstrip("+~")
+        if key in config.GROUPS:
+            others += [] if key == "noise" else [o]
+        elif not key.startswith("hydra") and key not in NOT_SWEPT:
+            OmegaConf.update(tree, key, OmegaConf.select(cfg, key), merge=False)
     for k, v in zip(names, values, strict=True):
-        group, key = k.split(".", 1)
-        tree.setdefault(group, {})[key] = float(_fmt(v))
+        OmegaConf.update(tree, k, float(v), merge=False)
+    if others:
+        header += f"\nfitted with {' '.join(others)}: run this preset with them"
     lines = "".join(f"# {line}\n" for line in header.splitlines())
-    return f"# @package _global_\n{lines}" + yaml.safe_dump(tree, sort_keys=False)
+    body = yaml.safe_dump(OmegaConf.to_container(tree), sort_keys=False)
+    return f"# @package _global_\n{lines}{body}"
 
 
 def sweep_text(
     model: list[str], names: list[str], values: np.ndarray, scenarios: list[str], header: str
 ) -> str:
-    """A sweep file: the scenarios, the model's overrides and the fitted values."""
-    fitted = [f"{k}={_fmt(v)}" for k, v in zip(names, values, strict=True)]
+    """A sweep file: the scenarios, the model's overrides and the fitted values (exact)."""
+    fitted = [f"{k}={config.exact(v)}" for k, v in zip(names, values, strict=True)]
     body = {"overrides": [f"scenario={','.join(scenarios)}", *model, *fitted]}
     return "".join(f"# {line}\n" for line in header.splitlines()) + yaml.safe_dump(
         body, sort_keys=False
@@ -221,12 +226,12 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     steps = fit.steps_run
     header = (
         f"python -m jaxnav.calibrate {' '.join(argv)}\n"
-        f"fitted: {', '.join(f'{k}={_fmt(v)}' for k, v in zip(names, best, strict=True))}"
+        f"fitted: {', '.join(f'{k}={v:.4g}' for k, v in zip(names, best, strict=True))}"
         f"\n{cc.generations} generations x {popsize} candidates x {len(fit_scenarios)} "
         f"scenarios x {cc.trials} trials; fit {fit_s:.0f} s, {steps:.3g} cluster-steps "
         f"in all\n" + "\n".join(lines)
     )
-    (out / "calibrated.yaml").write_text(preset_text(names, best, base, header))
+    (out / "calibrated.yaml").write_text(preset_text(names, best, cfgs[scenarios[0]], base, header))
     (out / "sweep.yaml").write_text(sweep_text(base, names, best, scenarios, header))
     history.to_csv(out / "history.csv", index=False)
     val.to_csv(out / "validation.csv", index=False)

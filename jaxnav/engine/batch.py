@@ -47,6 +47,19 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     return params, shapes.pop()
 
 
+def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[Static], np.ndarray]:
+    """The programs that run a grid's points, and the program of each point: points that
+    trace the same code (the plane laws, the testbed's effects) share one, with ``static``'s
+    (the grid's common) number of steps. A point's rows then never depend on the rest of the
+    grid: a point without the testbed's effects runs the program a sweep of it alone runs
+    (XLA fuses a program that also traces the effects differently, and its last bits differ).
+    """
+    kinds = [(s.plane_laws, s.testbed) for _, s in built]
+    distinct = sorted(set(kinds))
+    statics = [dataclasses.replace(static, plane_laws=pl, testbed=tb) for pl, tb in distinct]
+    return statics, np.array([distinct.index(k) for k in kinds], np.int32)
+
+
 def broadcast(params: Params, n: int) -> Params:
     """Repeat one parameter set ``n`` times along a new leading axis."""
     return jax.tree.map(lambda x: np.broadcast_to(np.asarray(x), (n,) + np.shape(x)), params)

@@ -142,15 +142,14 @@ def configure(overrides: list[str], out: Path, task: Callable[[DictConfig], int]
     overrides, each shard's job running ``task`` and writing to ``DIR/shards/I/``; a launcher
     that is not installed, or a bad launcher setting, raises :class:`ConfigError`."""
     from hydra._internal.hydra import Hydra
-    from hydra._internal.utils import create_config_search_path
     from hydra.core.global_hydra import GlobalHydra
     from hydra.types import RunMode
 
     GlobalHydra.instance().clear()
-    hydra = Hydra.create_main_hydra2(TASK, create_config_search_path(str(config.CONF_DIR)))
+    hydra = Hydra.create_main_hydra2(TASK, config.search_path())
     try:
         cfg = hydra.compose_config(
-            "config",
+            config.PRIMARY,
             [
                 *overrides,
                 f"hydra.sweep.dir='{Path(out).resolve() / 'shards'}'",

@@ -17,7 +17,9 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from pathlib import Path
+from typing import NamedTuple
 
+import numpy as np
 import yaml
 
 from jaxnav.engine import batch, config, design
@@ -37,6 +39,8 @@ NOT_SWEPT = (
     "shards",
     "shard",
 )
+# Where a sweep writes, or which directory it finishes: not what it is.
+RUN_PLACE = ("hydra.run.dir", "hydra.sweep.dir", "resume")
 # Keys that change how a sweep runs but none of its rows: a directory's rows may be finished
 # with other values of them.
 ROW_NEUTRAL = ("chunk_size", "figures", "shards", "shard")
@@ -56,6 +60,9 @@ class Plan:
     # factors the swept keys (``axes`` then holds each factor's description).
     design: design.Design | None = None
     design_points: list[dict[str, str]] | None = None
+    # The overrides that make this sweep again, named sweeps expanded (the run directory's
+    # sweep.yaml keeps them, so that ``sweep=DIR/sweep.yaml`` runs it once more).
+    overrides: list[str] = dataclasses.field(default_factory=list)
 
     @property
     def launcher(self) -> bool:
@@ -101,8 +108,17 @@ def named_sweep(name: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str
             f"sweep={name}: {what}; known: {', '.join(sweep_names(dirs))} (or a file PATH.yaml)"
         )
     try:
-        overrides = (yaml.safe_load(path.read_text()) or {}).get("overrides")
-    except (yaml.YAMLError, AttributeError) as err:
+        held = yaml.load(path.read_text(), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+        overrides = (held or {}).get("overrides")
+        if overrides is None and "identity" in held and "design" not in held["identity"]:
+            # A run directory's sweep.yaml written before it kept its overrides: its grid.
+            axes = [
+                f"{k}={','.join(map(str, v))}"
+                for ax in held["identity"]["axes"]
+                for k, v in ax.items()
+            ]
+            overrides = [f for f in held["fixed"] if _remade(override_key(f))] + axes
+    except (yaml.YAMLError, AttributeError, KeyError, TypeError) as err:
         raise ConfigError(
             f"sweep={name}: not a sweep file ({type(err).__name__}); it must "
             f"hold a list under the key overrides"
@@ -116,14 +132,14 @@ def named_sweep(name: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str
 
 
 def parse(argv: list[str]) -> Plan:
-    """Parse Hydra overrides into a :class:`Plan`; ``sweep=NAME`` expands in place."""
-    expanded: list[str] = []
+    """Parse Hydra overrides into a :class:`Plan`. ``sweep=NAME`` adds the named sweep's
+    overrides before all of the command line's, wherever it stands, so that the command
+    line's own win (``trials=100 sweep=missions`` runs 100 trials)."""
     dirs = config.search_dirs(argv)
-    for a in argv:
-        if a.startswith("sweep="):
-            expanded += named_sweep(a.split("=", 1)[1], dirs)
-        expanded.append(a)
+    named = [o for a in argv if a.startswith("sweep=") for o in named_sweep(a[6:], dirs)]
+    expanded = [*named, *argv]
     plan = Plan([], [])
+    plan.overrides = [o for o in expanded if _remade(override_key(o).lstrip("+~"))]
     latest: dict[str, list[str] | tuple] = {}  # later overrides of a key win
     design_args = dict(design.DEFAULTS)
     parser, overrides = design.override_parser(), []
@@ -160,7 +176,7 @@ def parse(argv: list[str]) -> Plan:
             ) from err
         if not values:
             raise ConfigError(f"{ov.input_line}: the list of values is empty")
-        if key in ("hydra.run.dir", "hydra.sweep.dir", "resume"):
+        if key in RUN_PLACE:
             path = str(ov.value()) if not ov.is_sweep_override() else values[0]  # unquoted
             plan.run_dir, plan.resume = (
                 (path, plan.resume) if key != "resume" else (plan.run_dir, path)
@@ -191,6 +207,14 @@ def parse(argv: list[str]) -> Plan:
             f"design=lhs, sobol, saltelli or morris"
         )
     return plan
+
+
+def _remade(key: str) -> bool:
+    """Whether an override of ``key`` belongs to the overrides that make a sweep again: not
+    where it writes, not how it is launched, not a named sweep (it is expanded)."""
+    if key.startswith(("hydra.", "hydra/")):
+        return key == "hydra.searchpath"
+    return key not in (*RUN_PLACE, "sweep", "shard")
 
 
 def _design_plan(plan: Plan, latest: dict, args: dict) -> Plan:
@@ -229,9 +253,22 @@ def override_key(override: str) -> str:
     return override.split("=", 1)[0]
 
 
-def build_grid(plan: Plan):
-    """Compose, validate and build every grid point: (points, configs, Params stacked along a
-    grid axis, Static). A design keeps the config of its first point only."""
+class Grid(NamedTuple):
+    """A sweep's grid points, built: ``points`` (one dict of key -> value string each),
+    ``cfgs`` (their composed configs; a design keeps its first point's only), ``params``
+    (Params stacked along a grid axis), ``static`` (the Static that serves them all) and
+    ``programs`` (:func:`jaxnav.engine.batch.programs`: the programs that run them, and the
+    program of each point)."""
+
+    points: list[dict[str, str]]
+    cfgs: list
+    params: object
+    static: object
+    programs: tuple[list, np.ndarray]
+
+
+def build_grid(plan: Plan) -> Grid:
+    """Compose, validate and build every grid point (:class:`Grid`)."""
     points = plan.points()
     if plan.design is not None:
         cfgs, built = _design_configs(plan.fixed, points)
@@ -239,7 +276,7 @@ def build_grid(plan: Plan):
         cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
         built = [config.build(c) for c in cfgs]
     params, static = batch.stack_grid(built)
-    return points, cfgs, params, static
+    return Grid(points, cfgs, params, static, batch.programs(built, static))
 
 
 def _design_configs(fixed: list[str], points: list[dict[str, str]]):

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import hashlib
+import json
 import logging
 import os
 import platform
@@ -41,7 +43,6 @@ from jaxnav._version import __version__
 from jaxnav.engine import config, design, stats
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import ROW_NEUTRAL, Plan, column_value, override_key
-from jaxnav.model import rollout
 
 # libyaml's safe loader and dumper where PyYAML has them: a design's sweep.yaml lists
 # thousands of points, which the pure-Python ones take tens of seconds to read.
@@ -71,12 +72,13 @@ def load_plan(run_dir: str | Path) -> Plan:
     meta = read_meta(run_dir)
     plan = Plan(
         list(meta["fixed"]),
-        [(k, [str(x) for x in v]) for ax in meta["identity"]["axes"] for k, v in ax.items()],
+        [(k, [str(x) for x in v]) for ax in meta["grid"]["axes"] for k, v in ax.items()],
         hydra=list(meta.get("hydra", [])),
+        overrides=list(meta.get("overrides", [])),
     )
-    if "design" in meta["identity"]:  # the points as they ran, not sampled again
-        plan.design = design.from_dict(meta["identity"]["design"])
-        plan.design_points = [{k: str(v) for k, v in p.items()} for p in meta["identity"]["points"]]
+    if "design" in meta["grid"]:  # the points as they ran, not sampled again
+        plan.design = design.from_dict(meta["grid"]["design"])
+        plan.design_points = [{k: str(v) for k, v in p.items()} for p in meta["grid"]["points"]]
     return plan
 
 
@@ -194,7 +196,7 @@ def provenance() -> dict:
     from importlib import metadata
 
     root = Path(__file__).resolve().parents[2]
-    commit = dirty = None
+    commit = dirty = changes = None
     # Installed from a wheel, root is site-packages: a git repository around it is not ours.
     with contextlib.suppress(OSError, subprocess.SubprocessError):
         if config.IN_SOURCE_TREE:
@@ -205,14 +207,14 @@ def provenance() -> dict:
                 text=True,
                 timeout=10,
             ).stdout.strip()
-            dirty = bool(
-                subprocess.run(
-                    ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                    capture_output=True,
-                    text=True,
-                    timeout=10,
-                ).stdout.strip()
-            )
+            diff = subprocess.run(
+                ["git", "-C", str(root), "diff", "HEAD", "--binary"],
+                check=True,
+                capture_output=True,
+                timeout=10,
+            ).stdout
+            dirty = bool(diff)
+            changes = hashlib.sha256(diff).hexdigest() if diff else None
     versions = {}
     for dist in (
         "jax",
@@ -233,6 +235,7 @@ def provenance() -> dict:
         "jaxnav": __version__,
         "git_commit": commit,
         "git_dirty": dirty,
+        "git_changes": changes,  # sha256 of `git diff HEAD`: which uncommitted changes
         "python": platform.python_version(),
         "platform": platform.platform(),
         "versions": versions,
@@ -241,38 +244,97 @@ def provenance() -> dict:
     }
 
 
-def sweep_identity(
-    plan: Plan, points, static: rollout.Static, trials: int, seed: int, prov: dict
-) -> dict:
-    """What makes a sweep's rows (``prov``: :func:`provenance`): equal identities give equal
-    rows, whatever the chunking, the shards or the number of devices, so their chunks may be
-    combined. Another backend (CPU, GPU) or XLA version rounds differently: another sweep."""
-    identity = {
-        "fixed": [f for f in plan.fixed if override_key(f) not in ROW_NEUTRAL],
-        "axes": [{k: v} for k, v in plan.axes],
-        "points": points,
+# Config keys that say how a sweep runs or what it keeps besides its rows: not what it is.
+NOT_IDENTITY = (*ROW_NEUTRAL, "record", "record_every", "sweep", "resume")
+
+
+def content_hash(cfgs: list, points: list[dict[str, str]], is_design: bool) -> str:
+    """sha256 of what a sweep computes: every grid point's resolved config (a design's first,
+    and its points' values), keys of :data:`NOT_IDENTITY` left out, and the bytes of every
+    image a field reads. However the command line spelled it (``duration_s=2`` or ``2.0``,
+    overrides in any order, a named sweep or its overrides), equal values hash equal; an
+    edited config file or image of the user's does not."""
+    h = hashlib.sha256()
+    for cfg in cfgs:
+        values = OmegaConf.to_container(cfg, resolve=True)
+        for k in NOT_IDENTITY:
+            values.pop(k, None)
+        h.update(json.dumps(values, sort_keys=True).encode())
+        for leg in [
+            values["field"],
+            *(leg.get("field") or {} for leg in values["scenario"]["then"]),
+        ]:
+            if leg.get("image"):
+                h.update(config.resolve_image(leg["image"]).read_bytes())
+    if is_design:
+        numbers = [{k: column_value(v) for k, v in pt.items()} for pt in points]
+        h.update(json.dumps(numbers, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def sweep_identity(plan: Plan, grid, prov: dict) -> dict:
+    """What makes a sweep's rows (``grid``: :func:`jaxnav.engine.plan.build_grid`; ``prov``:
+    :func:`provenance`): equal identities give equal rows, whatever the chunking, the shards
+    or the number of devices, so their chunks may be combined. The resolved content of every
+    grid point (:func:`content_hash`), the trials and seed, and the code: its version, commit
+    and uncommitted changes, and JAX's (another backend or XLA version rounds differently)."""
+    points, cfgs, static = grid.points, grid.cfgs, grid.static
+    return {
+        "content": content_hash(cfgs, points, plan.design is not None),
+        "n_points": len(points),
         "n_steps": static.n_steps,
-        "trials": trials,
-        "seed": seed,
+        "trials": int(cfgs[0].trials),
+        "seed": int(cfgs[0].seed),
         "jaxnav": prov["jaxnav"],
         "git_commit": prov["git_commit"],
+        "git_changes": prov["git_changes"],
         "jax": prov["versions"]["jax"],
         "jaxlib": prov["versions"]["jaxlib"],
         "backend": prov["backend"],
     }
+
+
+def grid_layout(plan: Plan, points) -> dict:
+    """How a sweep's rows are laid out: its axes (or design) and points, as spelled."""
+    layout = {"axes": [{k: v} for k, v in plan.axes], "points": points}
     if plan.design is not None:
-        identity["design"] = plan.design.to_dict()
-    return identity
+        layout["design"] = plan.design.to_dict()
+    return layout
 
 
-def _refuse_other(out: Path, identity: dict) -> None:
+def _refuse_other(out: Path, identity: dict, cfg0) -> None:
     held = read_meta(out).get("identity") or {}
     if held != identity:
         diff = sorted(k for k in set(identity) | set(held) if held.get(k) != identity.get(k))
+        keys = _differing_keys(out / "config.yaml", cfg0) if "content" in diff else []
+        said = f"; first grid point: {', '.join(keys[:4])}" if keys else ""
         raise ConfigError(
             f"{out}: holds another sweep's results (it differs in "
-            f"{', '.join(diff)}); choose another hydra.run.dir"
+            f"{', '.join(diff)}{said}); choose another hydra.run.dir"
         )
+
+
+def _differing_keys(held_yaml: Path, cfg0) -> list[str]:
+    """The keys whose values differ between a run directory's ``config.yaml`` and ``cfg0``,
+    as ``key: held -> now``."""
+    if not held_yaml.is_file():
+        return []
+    held = OmegaConf.to_container(OmegaConf.load(held_yaml), resolve=True)
+    now = OmegaConf.to_container(cfg0, resolve=True)
+
+    def flat(d, prefix=""):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from flat(v, f"{prefix}{k}.")
+            else:
+                yield f"{prefix}{k}", v
+
+    a, b = dict(flat(held)), dict(flat(now))
+    return [
+        f"{k}: {a.get(k)!r} -> {b.get(k)!r}"
+        for k in sorted(set(a) | set(b))
+        if a.get(k) != b.get(k) and k not in NOT_IDENTITY
+    ]
 
 
 def prepare(plan: Plan, grid, out: Path) -> None:
@@ -283,16 +345,18 @@ def prepare(plan: Plan, grid, out: Path) -> None:
     none is there, created exclusively: of shards that start together one writes it and
     every other checks its identity against it.
     """
-    points, cfgs, _, static = grid
-    cfg0 = cfgs[0]
+    points, cfg0 = grid.points, grid.cfgs[0]
     prov = provenance()
-    identity = sweep_identity(plan, points, static, int(cfg0.trials), int(cfg0.seed), prov)
+    identity = sweep_identity(plan, grid, prov)
     meta_path = out / "sweep.yaml"
     if meta_path.exists():
-        _refuse_other(out, identity)
+        _refuse_other(out, identity, cfg0)
+        _drop_other_recording(out, cfg0)
     meta = yaml.dump(
         {
             "identity": identity,
+            "grid": grid_layout(plan, points),
+            "overrides": plan.overrides,
             "fixed": [f for f in plan.fixed if override_key(f) != "shard"],
             "hydra": plan.hydra,
             "record": min(int(cfg0.record), int(cfg0.trials)),
@@ -313,7 +377,7 @@ def prepare(plan: Plan, grid, out: Path) -> None:
         try:
             write_atomic(meta_path, meta, exclusive=True)
         except FileExistsError:  # another shard made it first
-            _refuse_other(out, identity)
+            _refuse_other(out, identity, cfg0)
         if (held := read_meta(out)["shards"]) != int(cfg0.shards):
             raise ConfigError(
                 f"shards={cfg0.shards}: {out} is cut into shards={held}; run "
@@ -334,11 +398,21 @@ def prepare(plan: Plan, grid, out: Path) -> None:
     )
 
 
+def _drop_other_recording(out: Path, cfg0) -> None:
+    """A resume that keeps other trials' trajectories (``record=``, ``record_every=``) than
+    the held ``trajectories.parquet``: remove it, so that it is recorded again."""
+    held, traj = read_meta(out), out / "trajectories.parquet"
+    now = (min(int(cfg0.record), int(cfg0.trials)), int(cfg0.record_every))
+    if traj.exists() and (held.get("record"), held.get("record_every")) != now:
+        log.info("sweep: record=%d record_every=%d: trajectories recorded again", *now)
+        traj.unlink()
+
+
 def pending(out: Path) -> dict[int, str]:
     """What each unfinished shard of the sweep in ``out`` lacks: shard -> its missing rows
     (and, for shard 0, the recorded trials). Empty when the sweep can be merged."""
     meta = read_meta(out)
-    n_total = len(meta["identity"]["points"]) * meta["identity"]["trials"]
+    n_total = meta["identity"]["n_points"] * meta["identity"]["trials"]
     done = chunks_done(out, n_total)
     todo = {}
     for i in range(meta["shards"]):
@@ -375,14 +449,15 @@ def finish(
             f"{out}: {len(todo)} of {shards} shard(s) not finished: {which}; "
             f"`python -m jaxnav.sweep resume={out}` runs only those, then merges"
         )
-    points, trials, seed = (meta["identity"][k] for k in ("points", "trials", "seed"))
+    points = meta["grid"]["points"]
+    trials, seed = meta["identity"]["trials"], meta["identity"]["seed"]
     n_total = len(points) * trials
     metrics = pd.concat(
         [pd.read_parquet(chunk_path(out, a, b)) for a, b in chunks_done(out, n_total)],
         ignore_index=True,
     )
     assert (metrics.pop("row").to_numpy() == np.arange(n_total)).all()
-    swept = [k for ax in meta["identity"]["axes"] for k in ax]
+    swept = [k for ax in meta["grid"]["axes"] for k in ax]
     flat_grid, flat_trial = flat_rows(len(points), trials)
     columns = pd.DataFrame([{k: column_value(points[g][k]) for k in swept} for g in flat_grid])
     results = pd.concat(

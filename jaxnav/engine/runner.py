@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import functools
 import logging
 import os
 import sys
@@ -130,7 +131,7 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
     """Run the rows of ``rows`` = [a, b) that ``chunks/`` lacks, chunk by chunk, each chunk's
     rows written as it finishes; with ``record``, also the recorded trials, unless
     ``trajectories.parquet`` is there."""
-    points, cfgs, params_grid, static = grid
+    points, cfgs, params_grid, static, programs = grid
     cfg0 = cfgs[0]
     trials, seed = int(cfg0.trials), int(cfg0.seed)
     n_total = len(points) * trials
@@ -139,7 +140,7 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
     chunks_dir.mkdir(exist_ok=True)
     gaps = rundir.missing(rundir.chunks_done(out, n_total), n_total, rows)
     if gaps:
-        runner = Runner(static, seed, record=False, params_grid=params_grid)
+        runner = Runner(static, seed, record=False, params_grid=params_grid, programs=programs)
         chunk = runner.chunk_size(int(cfg0.chunk_size), hi - lo)
         todo = [(a, min(a + chunk, b)) for a, b in gaps for a in range(a, b, chunk)]
         log.info(
@@ -183,7 +184,7 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
 def _record(grid, n_rec: int, every: int, out: Path) -> None:
     """Re-run the first ``n_rec`` trials of every grid point with per-step records and write
     them to ``trajectories.parquet``."""
-    points, cfgs, params_grid, static = grid
+    points, cfgs, params_grid, static, programs = grid
     swept = list(points[0])
     # A few trials: one device, so one compilation instead of one per device.
     runner = Runner(
@@ -192,6 +193,7 @@ def _record(grid, n_rec: int, every: int, out: Path) -> None:
         record=True,
         params_grid=params_grid,
         devices=jax.local_devices()[:1],
+        programs=programs,
     )
     gi, ti = rundir.flat_rows(len(points), n_rec)
     _, rec = runner(gi, ti, runner.chunk_size(len(gi), len(gi)))
@@ -213,8 +215,13 @@ def _record(grid, n_rec: int, every: int, out: Path) -> None:
 
 
 class Runner:
-    """One compiled program per (static, record, chunk size) for chunks of (grid index, trial
-    index) pairs, split evenly across the local devices. Counts its compilations.
+    """Compiled programs for chunks of (grid index, trial index) pairs, split evenly across
+    the local devices; one per (program, chunk size), compiled when first needed. Counts its
+    compilations.
+
+    ``programs`` (:func:`jaxnav.engine.batch.programs`): the Statics of the programs and the
+    program of each grid point; default, ``static`` for every point. A chunk whose rows
+    belong to several programs runs each program on its own rows (padded to the chunk).
 
     Every device runs the same single-device program on its share, compiled for each device,
     rather than one SPMD program partitioned across devices: XLA's
@@ -229,41 +236,43 @@ class Runner:
         record: bool,
         params_grid,
         devices: list | None = None,
+        programs: tuple[list[rollout.Static], np.ndarray] | None = None,
     ):
         self.traces = 0
         self.devices = devices or jax.local_devices()
         self.n_devices = len(self.devices)
         self.set_grid(params_grid)
-        self._compiled: dict[int, list] = {}
+        self._compiled: dict[tuple[int, int], list] = {}
+        statics, self._program_of = programs or ([static], None)
 
-        def run(params_grid, grid_idx, trial_idx):
+        def run(params_grid, grid_idx, trial_idx, static):
             self.traces += 1  # Python runs this line only while tracing
             params = jax.tree.map(lambda x: x[grid_idx], params_grid)
             res, _, rec = batch.simulate(params, batch.trial_keys(seed, trial_idx), static, record)
             return res, rec
 
-        self._run = jax.jit(run)
+        self._runs = [jax.jit(functools.partial(run, static=s)) for s in statics]
 
     def set_grid(self, params_grid) -> None:
         """Run later chunks on another grid of the same shapes (no recompilation), as
         :mod:`jaxnav.calibrate` does for each generation of candidates."""
         self._grids = [jax.device_put(params_grid, d) for d in self.devices]
 
-    def compile(self, size: int) -> float:
-        """Compile the program for chunks of ``size``; returns the seconds it took."""
+    def compile(self, size: int, program: int = 0) -> float:
+        """Compile ``program`` for chunks of ``size``; returns the seconds it took."""
         t0 = time.perf_counter()
 
         def compile_on(i):
             spec = jax.ShapeDtypeStruct(
                 (size // self.n_devices,), np.int32, sharding=SingleDeviceSharding(self.devices[i])
             )
-            return self._run.lower(self._grids[i], spec, spec).compile()
+            return self._runs[program].lower(self._grids[i], spec, spec).compile()
 
         # XLA fixes an executable's device when it compiles it, so each device compiles the
         # same program; in parallel threads (XLA releases the GIL while it compiles).
         with concurrent.futures.ThreadPoolExecutor(self.n_devices) as pool:
             copies = list(pool.map(compile_on, range(self.n_devices)))
-        self._compiled[size] = copies
+        self._compiled[program, size] = copies
         return time.perf_counter() - t0
 
     def chunk_size(self, requested: int, n_total: int) -> int:
@@ -272,9 +281,27 @@ class Runner:
 
     def __call__(self, grid_idx: np.ndarray, trial_idx: np.ndarray, size: int):
         """Results (dict of (n,) arrays) and records (or None) of the ``n = len(grid_idx)``
-        trials, run as one chunk of ``size`` (padded)."""
-        if size not in self._compiled:
-            self.compile(size)
+        trials, run as one chunk of ``size`` (padded) of each program they need."""
+        grid_idx, trial_idx = np.asarray(grid_idx), np.asarray(trial_idx)
+        of = np.zeros(len(grid_idx), np.int32)
+        if self._program_of is not None:
+            of = self._program_of[grid_idx]
+        parts = [(g, np.flatnonzero(of == g)) for g in np.unique(of)]
+        if len(parts) == 1:
+            return self._chunk(parts[0][0], grid_idx, trial_idx, size)
+        outs = [self._chunk(g, grid_idx[rows], trial_idx[rows], size) for g, rows in parts]
+
+        def scatter(*xs):
+            full = np.empty((len(grid_idx), *xs[0].shape[1:]), xs[0].dtype)
+            for (_, rows), x in zip(parts, xs, strict=True):
+                full[rows] = x
+            return full
+
+        return jax.tree.map(scatter, *outs)
+
+    def _chunk(self, program: int, grid_idx: np.ndarray, trial_idx: np.ndarray, size: int):
+        if (program, size) not in self._compiled:
+            self.compile(size, program)
         pad = size - len(grid_idx)
         gi, ti = (np.pad(a, (0, pad), mode="edge").astype(np.int32) for a in (grid_idx, trial_idx))
         per = size // self.n_devices
@@ -282,7 +309,7 @@ class Runner:
         for i, d in enumerate(self.devices):
             sl = slice(i * per, (i + 1) * per)
             outs.append(
-                self._compiled[size][i](
+                self._compiled[program, size][i](
                     self._grids[i], jax.device_put(gi[sl], d), jax.device_put(ti[sl], d)
                 )
             )

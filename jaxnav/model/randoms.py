@@ -18,14 +18,19 @@ import numpy as np
 from jax.extend.random import threefry2x32_p
 
 
-def words(key: jax.Array, n: int) -> jax.Array:
-    """(n, *key.shape) uint32 words under each key: Threefry-2x32 of the counters 0..n-1,
-    two words a block, which is ``jax.random.bits(key, (n,))`` of each key with
-    ``jax_threefry_partitionable`` off (that setting's default hashes a block per word)."""
+def words(key: jax.Array, n: int, first: int = 0) -> jax.Array:
+    """(n, *key.shape) uint32 words under each key: Threefry-2x32 of the counters
+    first..first+n-1, two words a block; with ``first=0`` this is
+    ``jax.random.bits(key, (n,))`` of each key with ``jax_threefry_partitionable`` off (that
+    setting's default hashes a block per word).
+
+    The blocks pair counter i with i + n/2, so every word depends on n: words a caller may
+    or may not need are drawn by a call of their own, at counters no other call uses
+    (``first``), and leave the others as they are."""
     data = jax.random.key_data(key)
     k1, k2 = data[..., 0], data[..., 1]
     half = -(-n // 2)
-    count = jnp.arange(2 * half, dtype=jnp.uint32).at[n:].set(0)  # odd n: a zero pads
+    count = (first + jnp.arange(2 * half, dtype=jnp.uint32)).at[n:].set(0)  # odd n: 0 pads
     count = count.reshape((2 * half,) + (1,) * key.ndim)
     shape = (half,) + key.shape
     hi, lo = threefry2x32_p.bind(

@@ -157,14 +157,20 @@ class StepDraws(NamedTuple):
 
     @staticmethod
     def of(key: jax.Array, n: int, testbed: bool) -> StepDraws:
-        bits = randoms.words(key, 9 * n if testbed else 6 * n)
+        # The slip's words by a hash of their own: a trial draws the same tracking, sensor
+        # and link numbers whether or not any trial of its batch has the testbed's effects.
+        bits = randoms.words(key, 6 * n)
         batch = key.shape
         return StepDraws(
             track=randoms.normal(bits[: 3 * n]).reshape((n, 3) + batch),
             sense=randoms.normal(bits[3 * n : 4 * n]),
             drop=randoms.uniform(bits[4 * n : 5 * n]),
             jitter=randoms.uniform(bits[5 * n : 6 * n]),
-            slip=randoms.normal(bits[6 * n :]).reshape((n, 3) + batch) if testbed else None,
+            slip=(
+                randoms.normal(randoms.words(key, 3 * n, first=6 * n)).reshape((n, 3) + batch)
+                if testbed
+                else None
+            ),
         )
 
 

@@ -50,15 +50,11 @@ from jaxnav.tune.validation import (
 log = logging.getLogger("jaxnav.tune")  # its level: jaxnav.tune.settings
 
 
-def _fmt(x: float) -> str:
-    return f"{x:.6g}"
-
-
 def tuned_overrides(base: list[str], names: list[str], values: np.ndarray) -> list[str]:
     """The base overrides, then ``key=value`` of each tuned parameter (these win)."""
     keys = {TUNABLE[n][1] for n in names}
     kept = [o for o in base if o.split("=", 1)[0] not in keys]
-    return kept + [f"{TUNABLE[n][1]}={_fmt(float(v))}" for n, v in zip(names, values, strict=True)]
+    return kept + [f"{TUNABLE[n][1]}={config.exact(v)}" for n, v in zip(names, values, strict=True)]
 
 
 def write_tuned(path: Path, overrides: list[str], header: str, about: dict | None = None) -> None:

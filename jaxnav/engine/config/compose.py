@@ -17,25 +17,50 @@ from jaxnav.engine.config.validate import validate
 
 
 def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
-    """The composed, type-checked and validated config of ``conf/config.yaml`` with Hydra
+    """The composed, type-checked and validated config of ``conf/jaxnav.yaml`` with Hydra
     overrides (``hydra.searchpath=[DIR, ...]`` adds the config groups of the user's
-    directories); a bad override raises :class:`ConfigError`."""
+    directories, whose files win over shipped ones of the same name); a bad override raises
+    :class:`ConfigError`."""
     return compose_with_choices(overrides)[0]
 
 
+# Hydra's primary config: conf/jaxnav.yaml. Not "config": the user's directories come first
+# in the search path, and a run directory given as --config-dir holds a config.yaml.
+PRIMARY = "jaxnav"
+
+
+def search_path(dirs: list[Path] | tuple[Path, ...] = ()):
+    """Hydra's config search path: its own configs, then the user's directories ``dirs`` in
+    order, then the shipped ``conf/``. The first match wins, so a user's ``noise/paper.yaml``
+    is the ``noise=paper`` that composes (Hydra puts ``hydra.searchpath`` after the primary
+    config's directory)."""
+    from hydra._internal.utils import create_config_search_path
+
+    csp = create_config_search_path(None)  # Hydra's own, plugins', then "schema", last
+    for d in [*dirs, CONF_DIR]:
+        csp.prepend("main" if d == CONF_DIR else "jaxnav-user", f"file://{d}", anchor="schema")
+    return csp
+
+
 def _raw_compose(overrides) -> DictConfig:
-    """Hydra's composition of ``conf/config.yaml`` with ``overrides``, its ``hydra`` key
+    """Hydra's composition of ``conf/jaxnav.yaml`` with ``overrides``, its ``hydra`` key
     kept; not typed, not checked."""
     from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
+    from hydra import version
+    from hydra._internal.hydra import Hydra
     from hydra.core.global_hydra import GlobalHydra
 
-    if GlobalHydra.instance().is_initialized():
-        GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    version.setbase("1.3")
+    GlobalHydra.instance().clear()
+    Hydra.create_main_hydra2(
+        task_name="jaxnav", config_search_path=search_path(search_dirs(overrides))
+    )
+    try:
         return hydra_compose(
-            config_name="config", overrides=list(overrides), return_hydra_config=True
+            config_name=PRIMARY, overrides=list(overrides), return_hydra_config=True
         )
+    finally:
+        GlobalHydra.instance().clear()
 
 
 def compose_with_choices(
@@ -51,6 +76,7 @@ def compose_with_choices(
                     f"{g}={_given(g, overrides)}: a group takes one choice; "
                     f"a comma list ({g}=a,b) makes a sweep axis"
                 )
+        _refuse_unknown_top_keys(raw, choices, search_dirs(overrides))
         cfg = typed(raw)  # drops the hydra key
     except Exception as err:
         if os.environ.get("HYDRA_FULL_ERROR") == "1" or isinstance(err, ConfigError):
@@ -84,6 +110,12 @@ def search_dirs(overrides: list[str] | tuple[str, ...]) -> list[Path]:
         )
     dirs = [Path(v.removeprefix("file://")) for v in value if not v.startswith("pkg://")]
     for d in dirs:
+        if (d / f"{PRIMARY}.yaml").is_file():
+            raise ConfigError(
+                f"hydra.searchpath: {d / PRIMARY}.yaml: the name of jaxnav's own primary "
+                f"config; rename that file (a directory of yours holds group files: field/, "
+                f"scenario/, noise/, robot/, controller/, sweeps/)"
+            )
         if not d.is_dir():
             raise ConfigError(
                 f"hydra.searchpath: {d}: no such directory; give directories "
@@ -203,11 +235,35 @@ def _searchpath(overrides) -> list[str]:
 
 
 def _default_choice(group: str) -> str:
-    """The group's choice in ``conf/config.yaml``'s defaults list."""
-    for entry in OmegaConf.load(CONF_DIR / "config.yaml").defaults:
+    """The group's choice in ``conf/jaxnav.yaml``'s defaults list."""
+    for entry in OmegaConf.load(CONF_DIR / f"{PRIMARY}.yaml").defaults:
         if isinstance(entry, Mapping) and group in entry:
             return str(entry[group])
     return "?"
+
+
+def group_file(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ()) -> Path:
+    """The file ``group=choice`` composes: the first ``GROUP/CHOICE.yaml`` of the user's
+    directories ``dirs``, else the shipped one."""
+    found = [Path(d) / group / f"{choice}.yaml" for d in [*dirs, CONF_DIR]]
+    return next((p for p in found if p.is_file()), found[-1])
+
+
+def _refuse_unknown_top_keys(raw: DictConfig, choices: dict[str, str], dirs) -> None:
+    """A top-level key no schema has (``scenaro:`` in a ``@package _global_`` file) is a
+    mistake that would vanish in :func:`typed`: name it, the file that sets it and the key
+    it may mean."""
+    schema = OmegaConf.structured(Config)
+    odd = [k for k in raw if k not in schema and k != "hydra"]
+    if not odd:
+        return
+    key = str(odd[0])
+    files = [group_file(g, c, dirs) for g, c in choices.items() if c]
+    setting = [f for f in files if f.is_file() and key in (OmegaConf.load(f) or {})]
+    where = f" (set in {setting[0]})" if setting else ""
+    near = difflib.get_close_matches(key, list(schema.keys()), n=1, cutoff=0.6)
+    hint = f"did you mean {near[0]}?" if near else f"the top-level keys are {', '.join(schema)}"
+    raise ConfigError(f"{key}: no such key{where}; {hint}")
 
 
 def typed(cfg: DictConfig) -> DictConfig:

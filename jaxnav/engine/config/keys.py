@@ -87,3 +87,10 @@ def value_label(key: str, value) -> str:
 def known_keys() -> list[str]:
     """Every dotted key of the schema."""
     return [key for key, _ in schema_fields()]
+
+
+def exact(value: float) -> str:
+    """A number as an override's text that composes to exactly ``value``: Python's shortest
+    repr of the float64, which reads back bit for bit (a value rounded to a few digits would
+    run another model than the one a tuner or calibration validated)."""
+    return repr(float(value))

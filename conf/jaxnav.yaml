@@ -1,10 +1,15 @@
-# jaxnav: one trial's configuration. Groups select presets; every value can be overridden.
+# jaxnav: one trial's configuration (Hydra's primary config). Groups select presets; every
+# value can be overridden. The files compose in this order, and where two set the same key the
+# later wins (docs/configuration.md, "Which value wins"): the robot and the control law; the
+# scenario; the noise preset, a model of the testbed that may also set robot, controller and
+# scenario keys (noise=calibrated does); the field, which may set the scenario keys its field
+# needs; this file; then the command line.
 defaults:
-  - scenario: exp4
-  - field: paper         # after scenario: a field file may set the scenario keys it needs
-  - noise: paper
   - robot: omnidrive
   - controller: paper
+  - scenario: exp4
+  - noise: paper
+  - field: paper
   - _self_
 
 seed: 0             # trial k's key is fold_in(key(seed), k) at every grid point
