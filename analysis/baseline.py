@@ -38,8 +38,9 @@ def runs() -> dict[str, list[str]]:
     for name in plan.sweep_names():
         design = "sensitivity_exp" in name
         out[f"sweep_{name}"] = [f"sweep={name}", *(SHORT_DESIGN if design else [])]
-    return {k: [*v, *SMALL] if "points=8" not in v else [*v, "figures=false"]
-            for k, v in out.items()}
+    return {
+        k: [*v, *SMALL] if "points=8" not in v else [*v, "figures=false"] for k, v in out.items()
+    }
 
 
 def _run(overrides: list[str], out: Path) -> None:

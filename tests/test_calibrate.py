@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from omegaconf import OmegaConf
 from scipy import stats as sps
 
 from jaxnav import calibrate
@@ -90,14 +91,53 @@ def test_the_outputs_run_as_a_preset_and_as_a_sweep(recovered):
     for f in ("calibrated.yaml", "sweep.yaml", "history.csv", "validation.csv", "validation.md"):
         assert (out / f).is_file(), f
     preset = yaml.safe_load((out / "calibrated.yaml").read_text())
-    assert preset["controller"]["k_d"] == pytest.approx(res["fitted"][0], rel=1e-3)
+    assert preset["controller"]["k_d"] == res["fitted"][0]  # exactly: the validated value
     assert (out / "calibrated.yaml").read_text().startswith("# @package _global_")
+    # What the validation ran: the base model with the fitted value set.
+    validated = config.compose(["scenario=exp1", "noise=none", *MODEL])
+    OmegaConf.update(validated, "controller.k_d", float(res["fitted"][0]))
+    # The preset, as a user's noise=fit, and the sweep file compose to it, every value.
+    mine = out / "mine" / "noise"
+    mine.mkdir(parents=True)
+    (mine / "fit.yaml").write_text((out / "calibrated.yaml").read_text())
+    as_preset = config.compose(
+        ["scenario=exp1", f"hydra.searchpath=[file://{mine.parent}]", "noise=fit"]
+    )
+    assert OmegaConf.to_container(as_preset) == OmegaConf.to_container(validated)
     plan = parse([f"sweep={out / 'sweep.yaml'}"])
-    fixed = dict(o.split("=", 1) for o in plan.fixed)
-    assert float(fixed["controller.k_d"]) == pytest.approx(res["fitted"][0], rel=1e-3)
-    cfg = config.compose(plan.fixed)
-    assert cfg.controller.k_d == pytest.approx(res["fitted"][0], rel=1e-3)
+    as_sweep = config.compose([o for o in plan.fixed if not o.startswith("sweep=")])
+    assert OmegaConf.to_container(as_sweep) == OmegaConf.to_container(validated)
     assert len(pd.read_csv(out / "history.csv")) == 8
+
+
+def test_the_preset_composes_to_the_model_it_was_fitted_on(tmp_path):
+    # It once took the first noise= of its base where Hydra takes the last, dropped the
+    # base's other overrides, nested a calibrated base as noise: noise:, read the base's
+    # preset from the shipped conf/ alone, and rounded the fitted values to 4 digits.
+    base = [
+        "noise=harsh",
+        "noise=calibrated",
+        "robot.v_max_m_s=0.25",
+        "scenario.start_v=-0.3",
+        "controller=proportional",
+    ]
+    cfg = config.compose(["scenario=exp4", *base])
+    names, values = ["noise.sensor_sigma", "controller.k_d"], np.array([0.00512345678, 1.2345678])
+    text = calibrate.preset_text(names, values, cfg, base, "fitted by a test")
+    assert "fitted with controller=proportional" in text
+    (tmp_path / "noise").mkdir()
+    (tmp_path / "noise" / "fit.yaml").write_text(text)
+    got = config.compose(
+        [
+            "scenario=exp4",
+            f"hydra.searchpath=[file://{tmp_path}]",
+            "noise=fit",
+            "controller=proportional",
+        ]
+    )
+    for k, v in zip(names, values, strict=True):
+        OmegaConf.update(cfg, k, float(v))
+    assert OmegaConf.to_container(got) == OmegaConf.to_container(cfg)
 
 
 @pytest.mark.parametrize(

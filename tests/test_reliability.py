@@ -287,11 +287,75 @@ def test_a_killed_sweep_resumes_to_the_same_rows(tmp_path, uninterrupted, how):
 def test_another_sweep_into_a_used_directory_is_refused(uninterrupted):
     before = pd.read_parquet(uninterrupted / "results.parquet")
     other = [a.replace("0.5,0.6", "0.5,0.7") for a in RESUMABLE]
-    with pytest.raises(ConfigError, match="holds another sweep's results .*axes"):
+    with pytest.raises(ConfigError, match="holds another sweep's results .*content.*axes"):
         sweep.run_sweep(other, out_dir=uninterrupted)
     pd.testing.assert_frame_equal(pd.read_parquet(uninterrupted / "results.parquet"), before)
     with pytest.raises(ConfigError, match="no sweep to resume"):
         sweep.run_sweep([f"resume={uninterrupted / 'nothing'}"])
+
+
+# --- the run identity: resolved content, not spelling ------------------------------------
+
+
+def test_the_same_sweep_spelled_differently_is_the_same_sweep(tmp_path):
+    run = tmp_path / "run"
+    first, _ = sweep.run_sweep([*TINY, "record=1"], out_dir=run)
+    assert len(pd.read_parquet(run / "trajectories.parquet").trial.unique()) == 1
+    # Another spelling of a value, other orders, another recording: the same rows, accepted;
+    # the trajectories are recorded again for record=2.
+    again = ["figures=false", "record=2", "chunk_size=32", "trials=4", "duration_s=3.0"]
+    second, _ = sweep.run_sweep(again, out_dir=run)
+    pd.testing.assert_frame_equal(second, first, check_exact=True)
+    assert len(pd.read_parquet(run / "trajectories.parquet").trial.unique()) == 2
+    with pytest.raises(ConfigError, match=r"differs in content.*duration_s: 3.0 -> 4.0"):
+        sweep.run_sweep([*TINY, "duration_s=4"], out_dir=run)
+
+
+def test_an_edited_config_file_or_image_of_the_users_is_another_sweep(tmp_path):
+    mine = tmp_path / "mine"
+    (mine / "field").mkdir(parents=True)
+    shipped = (config.CONF_DIR / "field" / "image_exp4.yaml").read_text()
+    image = tmp_path / "exp4.png"
+    image.write_bytes((config.CONF_DIR / "field" / "images" / "exp4.png").read_bytes())
+    user = mine / "field" / "mine.yaml"
+    user.write_text(shipped.replace("images/exp4.png", str(image)))
+    args = [f"hydra.searchpath=[file://{mine}]", "field=mine", *TINY]
+    run = tmp_path / "run"
+    sweep.run_sweep(args, out_dir=run)
+    before = pd.read_parquet(run / "results.parquet")
+    user.write_text(user.read_text().replace("name: image_exp4", "name: image_exp4\n  hold_s: 2.0"))
+    with pytest.raises(ConfigError, match="differs in content.*hold_s"):
+        sweep.run_sweep([f"resume={run}"])
+    user.write_text(shipped.replace("images/exp4.png", str(image)))
+    from PIL import Image
+
+    with Image.open(image) as im:  # the same config, one pixel of the image changed
+        pixels = np.array(im)
+    pixels[3, 3] = pixels[3, 3] // 2
+    Image.fromarray(pixels).save(image)
+    with pytest.raises(ConfigError, match="differs in content"):
+        sweep.run_sweep([f"resume={run}"])
+    pd.testing.assert_frame_equal(pd.read_parquet(run / "results.parquet"), before)
+
+
+def test_the_identity_holds_the_codes_uncommitted_changes(uninterrupted):
+    from jaxnav.engine import plan as plans
+    from jaxnav.engine import rundir
+
+    grid = plans.build_grid(plans.parse(TINY))
+    prov = rundir.provenance()
+    clean = rundir.sweep_identity(plans.parse(TINY), grid, {**prov, "git_changes": None})
+    edited = rundir.sweep_identity(plans.parse(TINY), grid, {**prov, "git_changes": "ab12"})
+    assert clean != edited and clean["content"] == edited["content"]
+
+
+def test_a_run_directorys_sweep_yaml_runs_the_sweep_again(tmp_path, uninterrupted):
+    # docs/reproducibility.md: sweep=DIR/sweep.yaml once ended in "no list under the key
+    # overrides".
+    again, _ = sweep.run_sweep([f"sweep={uninterrupted / 'sweep.yaml'}"], out_dir=tmp_path)
+    pd.testing.assert_frame_equal(
+        again, pd.read_parquet(uninterrupted / "results.parquet"), check_exact=True
+    )
 
 
 # --- reproducibility ------------------------------------------------------------------------

@@ -240,7 +240,7 @@ def test_the_returned_candidate_validates_no_worse_than_the_start(small_run, met
 
 def test_the_validation_is_what_the_sweep_gives_for_tuned_yaml(small_run, tmp_path):
     # tuned.yaml runs as is; on the held-out seed it reproduces the returned candidate's
-    # validation trials (values rounded to 6 digits in the YAML). One method suffices: the
+    # validation trials (its values exact). One method suffices: the
     # path from the candidate to the YAML is shared.
     _, out, done = small_run("cmaes")
     overrides = yaml.safe_load(done["tuned_yaml"].read_text())["overrides"]
@@ -256,9 +256,8 @@ def test_the_validation_is_what_the_sweep_gives_for_tuned_yaml(small_run, tmp_pa
     np.testing.assert_allclose(results["tracking_rms_m"], mine["tracking_rms_m"], rtol=1e-3)
     for name, value in done["tuned"].items():
         key = tune.TUNABLE[name][1]
-        assert OmegaConf.select(OmegaConf.load(tmp_path / "config.yaml"), key) == pytest.approx(
-            value, rel=1e-5
-        )
+        # Exactly the candidate's value (tuned.yaml once kept 6 significant digits).
+        assert OmegaConf.select(OmegaConf.load(tmp_path / "config.yaml"), key) == value
 
 
 def _trials(success, track, out=None):

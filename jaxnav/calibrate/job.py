@@ -40,13 +40,19 @@ def preset_text(
     of the base other than ``noise=`` (``controller=proportional``) is no value a preset can
     hold: the header names it, to be given beside the preset."""
     tree = OmegaConf.create({"noise": OmegaConf.to_container(cfg.noise, resolve=True)})
-    others = []
+    keys, others, noise = [], [], "paper"
     for o in base:
         key = override_key(o).lstrip("+~")
-        if key in config.GROUPS:
-            others += [] if key == "noise" else [o]
+        if key == "noise":
+            noise = o.split("=", 1)[1]  # the last wins, as in Hydra
+        elif key in config.GROUPS:
+            others.append(o)
         elif not key.startswith("hydra") and key not in NOT_SWEPT:
-            OmegaConf.update(tree, key, OmegaConf.select(cfg, key), merge=False)
+            keys.append(key)
+    # The base preset's own keys beyond noise.* (noise=calibrated's robot, controller and
+    # scenario values), then the base's own overrides.
+    for key in [*config.file_keys("noise", noise, config.search_dirs(base)), *keys]:
+        OmegaConf.update(tree, key, OmegaConf.select(cfg, key), merge=False)
     for k, v in zip(names, values, strict=True):
         OmegaConf.update(tree, k, float(v), merge=False)
     if others:

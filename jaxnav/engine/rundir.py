@@ -302,12 +302,16 @@ def grid_layout(plan: Plan, points) -> dict:
     return layout
 
 
-def _refuse_other(out: Path, identity: dict, cfg0) -> None:
-    held = read_meta(out).get("identity") or {}
+def _refuse_other(out: Path, identity: dict, cfg0, layout: dict) -> None:
+    meta = read_meta(out)
+    held = meta.get("identity") or {}
     if held != identity:
         diff = sorted(k for k in set(identity) | set(held) if held.get(k) != identity.get(k))
         keys = _differing_keys(out / "config.yaml", cfg0) if "content" in diff else []
         said = f"; first grid point: {', '.join(keys[:4])}" if keys else ""
+        axes = (meta.get("grid") or {}).get("axes")
+        if "content" in diff and not keys and axes != layout["axes"]:
+            said = f"; grid axes {axes} -> {layout['axes']}"
         raise ConfigError(
             f"{out}: holds another sweep's results (it differs in "
             f"{', '.join(diff)}{said}); choose another hydra.run.dir"
@@ -349,13 +353,14 @@ def prepare(plan: Plan, grid, out: Path) -> None:
     prov = provenance()
     identity = sweep_identity(plan, grid, prov)
     meta_path = out / "sweep.yaml"
+    layout = grid_layout(plan, points)
     if meta_path.exists():
-        _refuse_other(out, identity, cfg0)
+        _refuse_other(out, identity, cfg0, layout)
         _drop_other_recording(out, cfg0)
     meta = yaml.dump(
         {
             "identity": identity,
-            "grid": grid_layout(plan, points),
+            "grid": layout,
             "overrides": plan.overrides,
             "fixed": [f for f in plan.fixed if override_key(f) != "shard"],
             "hydra": plan.hydra,
@@ -377,7 +382,7 @@ def prepare(plan: Plan, grid, out: Path) -> None:
         try:
             write_atomic(meta_path, meta, exclusive=True)
         except FileExistsError:  # another shard made it first
-            _refuse_other(out, identity, cfg0)
+            _refuse_other(out, identity, cfg0, layout)
         if (held := read_meta(out)["shards"]) != int(cfg0.shards):
             raise ConfigError(
                 f"shards={cfg0.shards}: {out} is cut into shards={held}; run "

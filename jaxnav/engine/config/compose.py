@@ -249,6 +249,28 @@ def group_file(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ()
     return next((p for p in found if p.is_file()), found[-1])
 
 
+def file_keys(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The dotted keys, from the config's root, that ``group=choice`` sets: its own and those
+    of the files of its group its defaults list names (``controller=proportional`` sets every
+    key of ``controller=paper``), under its package (``# @package _global_``, or the group)."""
+    path = group_file(group, choice, dirs)
+    body = OmegaConf.load(path)
+    keys = []
+    for entry in body.pop("defaults", []):
+        if entry != "_self_":
+            keys += file_keys(group, str(entry), dirs)
+    root = "" if path.read_text().startswith("# @package _global_") else f"{group}."
+
+    def leaves(node, prefix):
+        for k, v in node.items():
+            if OmegaConf.is_dict(v):
+                yield from leaves(v, f"{prefix}{k}.")
+            else:
+                yield f"{prefix}{k}"
+
+    return list(dict.fromkeys([*keys, *leaves(body, root)]))
+
+
 def _refuse_unknown_top_keys(raw: DictConfig, choices: dict[str, str], dirs) -> None:
     """A top-level key no schema has (``scenaro:`` in a ``@package _global_`` file) is a
     mistake that would vanish in :func:`typed`: name it, the file that sets it and the key
