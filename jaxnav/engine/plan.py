@@ -4,8 +4,8 @@
 (``fixed``), the sweep axes (a comma list, a ``range()``, a list of group choices; all axes
 together form a Cartesian grid) or a design's factors (``design=lhs|sobol|saltelli|morris``,
 :mod:`jaxnav.engine.design`), and the Hydra overrides that say where the sweep writes and
-how its shards are launched. ``sweep=NAME`` expands in place into the overrides of
-``sweeps/NAME.yaml`` (:func:`named_sweep`; the command line's own come after them and win).
+how its shards are launched. ``sweep=NAME`` adds the overrides of ``sweeps/NAME.yaml``
+(:func:`named_sweep`) before the command line's, wherever it stands: the command line's win.
 :func:`build_grid` composes, validates and builds every point, before anything compiles.
 
 Nothing here runs or writes anything; :mod:`jaxnav.engine.rundir` reads a plan back from a

@@ -191,6 +191,10 @@ def missing(
     return [(max(a, lo), min(b, hi)) for a, b in gaps if min(b, hi) > max(a, lo)]
 
 
+# The paths of a clone whose uncommitted changes can change a sweep's rows.
+ROW_MAKING = ("jaxnav", "conf", "sweeps")
+
+
 def provenance() -> dict:
     """Versions of jaxnav (and its git commit) and of the libraries its numbers depend on."""
     from importlib import metadata
@@ -207,14 +211,19 @@ def provenance() -> dict:
                 text=True,
                 timeout=10,
             ).stdout.strip()
-            diff = subprocess.run(
-                ["git", "-C", str(root), "diff", "HEAD", "--binary"],
-                check=True,
-                capture_output=True,
-                timeout=10,
-            ).stdout
-            dirty = bool(diff)
-            changes = hashlib.sha256(diff).hexdigest() if diff else None
+
+            def diff(*paths):
+                return subprocess.run(
+                    ["git", "-C", str(root), "diff", "HEAD", "--binary", "--", *paths],
+                    check=True,
+                    capture_output=True,
+                    timeout=10,
+                ).stdout
+
+            dirty = bool(diff())
+            # What makes rows: the package and its configs (not the docs, not the tests).
+            made = diff(*ROW_MAKING)
+            changes = hashlib.sha256(made).hexdigest() if made else None
     versions = {}
     for dist in (
         "jax",
@@ -235,7 +244,7 @@ def provenance() -> dict:
         "jaxnav": __version__,
         "git_commit": commit,
         "git_dirty": dirty,
-        "git_changes": changes,  # sha256 of `git diff HEAD`: which uncommitted changes
+        "git_changes": changes,  # sha256 of `git diff HEAD -- jaxnav conf sweeps`
         "python": platform.python_version(),
         "platform": platform.platform(),
         "versions": versions,
