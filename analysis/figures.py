@@ -454,13 +454,15 @@ def make_all(run_dir: str | Path) -> list[Path]:
         written += style.save(success_heatmap(run, *swept), out / "success_heatmap")
     if "field" in swept:
         written += style.save(fields_overview(run), out / "fields")
-    (out / "index.md").write_text(
+    # index.md last, all at once: a figures/ without it was not finished.
+    rundir.write_atomic(
+        out / "index.md",
         "\n".join(
             [f"- `{p.name}`" for p in written if p.suffix == ".pdf"]
             + ["", "Grid points:"]
             + [f"- `p{g:02d}`: {run.title(g)}" for g in range(len(run.points))]
         )
-        + "\n"
+        + "\n",
     )
     return written
 

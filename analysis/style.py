@@ -8,6 +8,7 @@ for the configuration's keys. Figures never restyle themselves: they call :func:
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -16,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from cycler import cycler  # noqa: E402
 
-from jaxnav.engine import config  # noqa: E402
+from jaxnav.engine import config, rundir  # noqa: E402
 
 # Okabe-Ito without black (black is kept for references such as setpoints and centerlines).
 PALETTE = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442"]
@@ -72,8 +73,10 @@ def save(fig, stem: Path) -> list[Path]:
         ax.title.set_wrap(True)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".pdf"), stem.with_suffix(".png")]
-    for p in paths:
-        fig.savefig(p)
+    for p in paths:  # all at once (a temporary, then a rename): a kill leaves no half file
+        buf = io.BytesIO()
+        fig.savefig(buf, format=p.suffix[1:])
+        rundir.write_atomic(p, buf.getvalue())
     plt.close(fig)
     return paths
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import errno
 import json
 import os
 import sys
@@ -272,8 +273,9 @@ def tool_main(prog: str, argv: list[str], help_text, cfg_text, run):
 @contextlib.contextmanager
 def cli_errors(prog: str):
     """A command line's errors as one line on stderr: bad input exits with status 2, a sweep
-    with rows missing with status 1 (``HYDRA_FULL_ERROR=1`` shows the traceback); output into
-    a pipe whose reader has gone (``--help | head``) ends the command quietly, status 1."""
+    with rows missing with status 1, a file system that refuses a write (full, read-only)
+    with status 3 (``HYDRA_FULL_ERROR=1`` shows the traceback); output into a pipe whose
+    reader has gone (``--help | head``) ends the command quietly, status 1."""
     try:
         yield
     except (ConfigError, IncompleteSweep) as err:
@@ -284,6 +286,38 @@ def cli_errors(prog: str):
     except BrokenPipeError:  # the reader went away (``--help | head``): stop, no traceback
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the exit's flush
         sys.exit(1)
+    except OSError as err:
+        advice = storage_advice(err)
+        if advice is None or os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        where = f": {err.filename}" if err.filename else ""
+        print(f"{prog}: error: {err.strerror or err}{where}; {advice}", file=sys.stderr)
+        sys.exit(EXIT_STORAGE)
+
+
+# Exit statuses: 0 done, 1 rows missing (resume or merge later), 2 bad input, EXIT_STORAGE a
+# file system that refused a write or read, 130 interrupted (docs/usage.md).
+EXIT_STORAGE = 3
+_STORAGE = {
+    errno.ENOSPC: "free some space",
+    errno.EDQUOT: "free some of your quota",
+    errno.EROFS: "choose a writable hydra.run.dir",
+    errno.EACCES: "choose a directory you may write to (hydra.run.dir=DIR)",
+    errno.EPERM: "choose a directory you may write to (hydra.run.dir=DIR)",
+    errno.EIO: "check the disk",
+}
+
+
+def storage_advice(err: OSError) -> str | None:
+    """What to do about an operating system's refusal to store or read a file (a full disk,
+    a read-only mount), or None when ``err`` is not one (then it is a bug to show)."""
+    what = _STORAGE.get(err.errno)
+    if what is None:  # pyarrow's errors carry no errno, only the system's words
+        text = str(err)
+        what = next((a for e, a in _STORAGE.items() if os.strerror(e) in text), None)
+    if what is None:
+        return None
+    return f"{what}, then run the same command again: finished chunks are kept"
 
 
 def interrupt(signum, frame):

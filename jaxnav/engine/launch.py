@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import platform
 import re
 from collections.abc import Callable
 from pathlib import Path
@@ -30,7 +31,7 @@ from omegaconf import DictConfig
 from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.rundir import IncompleteSweep
-from jaxnav.engine.shards import running_elsewhere
+from jaxnav.engine.shards import LAUNCHER_ENV, running_elsewhere
 
 TASK = "jaxnav_shard"  # Hydra's job name
 log = logging.getLogger("jaxnav.sweep")
@@ -88,6 +89,8 @@ class Launch:
         GlobalHydra.instance().initialize(self.hydra)
         root = logging.getLogger()
         handlers, level = root.handlers[:], root.level  # launchers set up Hydra's logging
+        # Jobs on this host stop when the launcher is gone (jaxnav.engine.shards).
+        os.environ[LAUNCHER_ENV] = f"{platform.node()} {os.getpid()}"
         flags = os.environ.get("XLA_FLAGS")
         if flags is not None:  # each job sets its own device count (its node's cores)
             os.environ["XLA_FLAGS"] = re.sub(

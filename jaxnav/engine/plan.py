@@ -177,7 +177,12 @@ def parse(argv: list[str]) -> Plan:
         if not values:
             raise ConfigError(f"{ov.input_line}: the list of values is empty")
         if key in RUN_PLACE:
-            path = str(ov.value()) if not ov.is_sweep_override() else values[0]  # unquoted
+            if ov.is_sweep_override():  # Hydra splits a path at its commas
+                raise ConfigError(
+                    f"{ov.input_line}: a comma makes it a list of paths; quote a path that "
+                    f"holds one ({key}='{','.join(values)}'), or choose one without"
+                )
+            path = str(ov.value())
             plan.run_dir, plan.resume = (
                 (path, plan.resume) if key != "resume" else (plan.run_dir, path)
             )

@@ -36,6 +36,8 @@ from pathlib import Path
 import jax
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import yaml
 from omegaconf import OmegaConf
 
@@ -137,18 +139,23 @@ def flat_rows(n_points: int, trials: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def write_atomic(path: Path, data, exclusive: bool = False) -> None:
-    """Write text or a DataFrame (parquet, or CSV for .csv) to ``path`` all at once: a
-    temporary file in the same directory, then a rename, so a killed process leaves the old
-    file or the new one, never half of one. ``exclusive``: a link instead of the rename,
-    which raises FileExistsError if ``path`` is there (another process made it first)."""
+    """Write text, bytes, a DataFrame (parquet, or CSV for .csv) or an Arrow table (parquet)
+    to ``path`` all at once: a temporary file in the same directory, then a rename, so a
+    killed process leaves the old file or the new one, never half of one (its temporary is
+    removed by the next run: :func:`remove_stale_temporaries`). ``exclusive``: a link instead
+    of the rename, which raises FileExistsError if ``path`` is there (another process made
+    it first)."""
     # Unique across processes and hosts: shards on other nodes may write the same file.
     tmp = path.with_name(f".{path.name}.{platform.node()}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
-        if isinstance(data, pd.DataFrame):
-            if path.suffix == ".csv":
-                data.to_csv(tmp, index=False)
-            else:
-                data.to_parquet(tmp, index=False)
+        if isinstance(data, pd.DataFrame) and path.suffix == ".csv":
+            data.to_csv(tmp, index=False)
+        elif isinstance(data, pd.DataFrame):
+            data.to_parquet(tmp, index=False)
+        elif isinstance(data, pa.Table):
+            pq.write_table(data, tmp)
+        elif isinstance(data, bytes):
+            tmp.write_bytes(data)
         else:
             tmp.write_text(data)
         (os.link if exclusive else os.replace)(tmp, path)
@@ -156,25 +163,132 @@ def write_atomic(path: Path, data, exclusive: bool = False) -> None:
         tmp.unlink(missing_ok=True)
 
 
+def remove_stale_temporaries(out: Path) -> list[Path]:
+    """Remove the temporaries of :func:`write_atomic` under ``out`` whose process, on this
+    host, is gone (a kill during a write); those of other hosts' or live processes stay.
+    Returns the removed files."""
+    removed = []
+    for tmp in out.rglob(".*.tmp") if out.is_dir() else []:
+        parts = tmp.name.rsplit(".", 4)  # .NAME, host, pid, uuid, tmp
+        if len(parts) == 5 and parts[1] == platform.node() and parts[2].isdigit():
+            if not process_alive(int(parts[2])):
+                tmp.unlink(missing_ok=True)
+                removed.append(tmp)
+    return removed
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs on this host (a zombie, exited but not yet reaped, does
+    not)."""
+    try:
+        os.kill(pid, 0)  # no signal: only asks whether the process exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass  # it exists, as another user's
+    with contextlib.suppress(OSError, IndexError):
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    return True
+
+
+def stamp_of(identity: dict) -> str:
+    """A sweep identity's short hash, stamped into every chunk and trajectories file."""
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def _checksum(rows: pd.DataFrame) -> str:
+    return hashlib.sha256(pd.util.hash_pandas_object(rows, index=False).to_numpy()).hexdigest()
+
+
+def write_stamped(path: Path, frame: pd.DataFrame, stamp: str, **about) -> None:
+    """Write ``frame`` as parquet with, in its metadata, the sweep's ``stamp``, a checksum of
+    its rows and ``about`` (a chunk's row range, ``span``), all at once."""
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    info = json.dumps({"stamp": stamp, "checksum": _checksum(frame), **about}).encode()
+    write_atomic(path, table.replace_schema_metadata({**table.schema.metadata, STAMP: info}))
+
+
+def read_stamped(path: Path, stamp: str, **about) -> tuple[pd.DataFrame | None, str]:
+    """(rows, "") of a file :func:`write_stamped` wrote with this ``stamp`` and ``about``,
+    whose rows match their checksum; else (None, why not)."""
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as err:
+        return None, f"unreadable ({str(err).splitlines()[0]})"
+    raw = (table.schema.metadata or {}).get(STAMP)
+    info = json.loads(raw) if raw else {}
+    if not info:
+        return None, "no stamp (not written by this sweep)"
+    if info.get("stamp") != stamp:
+        return None, "another sweep's (its stamp differs)"
+    if any(info.get(k) != v for k, v in about.items()):
+        return None, f"its stamp says {', '.join(f'{k}={info.get(k)}' for k in about)}"
+    rows = table.to_pandas()
+    if _checksum(rows) != info.get("checksum"):
+        return None, "its rows do not match their checksum"
+    return rows, ""
+
+
+STAMP = b"jaxnav"
+SET_ASIDE = "set_aside"
+
+
+def set_aside(out: Path, path: Path, why: str) -> Path:
+    """Move ``path`` into ``out/set_aside/`` (never deleted), saying why in one log line."""
+    to = out / SET_ASIDE / path.relative_to(out)
+    to.parent.mkdir(parents=True, exist_ok=True)
+    while to.exists():
+        to = to.with_name(f"{to.stem}.{uuid.uuid4().hex[:6]}{to.suffix}")
+    os.replace(path, to)
+    log.warning("sweep: set aside %s (%s): its rows run again", path.relative_to(out), why)
+    return to
+
+
 def chunk_path(out: Path, a: int, b: int) -> Path:
     """The chunk file of rows [a, b) of the sweep in ``out``."""
     return out / "chunks" / f"rows_{a:09d}_{b:09d}.parquet"
 
 
-def write_chunk(out: Path, a: int, b: int, rows: pd.DataFrame) -> None:
-    """Write rows [a, b) (a ``row`` column, then the metrics) as one chunk file."""
-    write_atomic(chunk_path(out, a, b), rows)
+def write_chunk(out: Path, a: int, b: int, rows: pd.DataFrame, stamp: str) -> None:
+    """Write rows [a, b) (a ``row`` column, then the metrics) as one chunk file, stamped with
+    the sweep's ``stamp`` and its rows."""
+    write_stamped(chunk_path(out, a, b), rows, stamp, span=[a, b])
 
 
-def chunks_done(out: Path, n_total: int) -> list[tuple[int, int]]:
-    """Row ranges [a, b) of the chunk files present in ``out/chunks/``, in order
-    (non-overlapping)."""
+def chunks_done(out: Path, n_total: int, stamp: str) -> list[tuple[int, int]]:
+    """Row ranges [a, b) of the valid chunk files in ``out/chunks/``, in order and not
+    overlapping (the longest first where two start at one row). A chunk whose stamp, rows
+    or checksum is not this sweep's (``stamp``), or that cannot be read, is set aside
+    (:func:`set_aside`): its rows run again."""
+    found = []
+    for f in (out / "chunks").glob("rows_*_*.parquet"):
+        try:
+            a, b = (int(x) for x in f.stem.split("_")[1:])
+        except ValueError:
+            continue
+        found.append((a, b, f))
     ranges = []
-    for f in sorted(p for p in (out / "chunks").glob("rows_*_*.parquet") if p.is_file()):
-        a, b = (int(x) for x in f.stem.split("_")[1:])
-        if b <= n_total and (not ranges or a >= ranges[-1][1]):
+    for a, b, f in sorted(found, key=lambda c: (c[0], -c[1])):
+        if b > n_total or a >= b or (ranges and a < ranges[-1][1]):
+            continue
+        rows, why = read_stamped(f, stamp, span=[a, b])
+        if rows is None:
+            set_aside(out, f, why)
+        else:
             ranges.append((a, b))
     return ranges
+
+
+def trajectories_done(out: Path, stamp: str) -> bool:
+    """Whether ``out/trajectories.parquet`` is this sweep's and intact; one that is not is
+    set aside, to be recorded again."""
+    path = out / "trajectories.parquet"
+    if not path.exists():
+        return False
+    rows, why = read_stamped(path, stamp)
+    if rows is None:
+        set_aside(out, path, why)
+    return rows is not None
 
 
 def missing(
@@ -354,9 +468,12 @@ def prepare(plan: Plan, grid, out: Path) -> None:
     identity = sweep_identity(plan, grid, prov)
     meta_path = out / "sweep.yaml"
     layout = grid_layout(plan, points)
-    if meta_path.exists():
-        _refuse_other(out, identity, cfg0, layout)
-        _drop_other_recording(out, cfg0)
+    remove_stale_temporaries(out)
+    if not meta_path.exists() and any((out / "chunks").glob("rows_*.parquet")):
+        raise ConfigError(
+            f"{out}: holds chunks/ but no sweep.yaml, so nothing says which sweep made them; "
+            f"choose another hydra.run.dir (or move {out / 'chunks'} away)"
+        )
     meta = yaml.dump(
         {
             "identity": identity,
@@ -375,14 +492,19 @@ def prepare(plan: Plan, grid, out: Path) -> None:
         Dumper=YAML_DUMPER,
     )
     shard = cfg0.shard
+    # sweep.yaml is created exclusively: of two sweeps started in one directory at once,
+    # one makes it and the other checks its identity against it.
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        write_atomic(meta_path, meta, exclusive=True)
+    except FileExistsError:  # this sweep's earlier run, or another process made it first
+        _refuse_other(out, identity, cfg0, layout)
+        if shard is None:
+            _drop_other_recording(out, cfg0)
+            write_atomic(meta_path, meta)  # how it runs now (record=, chunk_size=, ...)
     if shard is None:
         write_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg0))
-        write_atomic(meta_path, meta)
     else:
-        try:
-            write_atomic(meta_path, meta, exclusive=True)
-        except FileExistsError:  # another shard made it first
-            _refuse_other(out, identity, cfg0, layout)
         if (held := read_meta(out)["shards"]) != int(cfg0.shards):
             raise ConfigError(
                 f"shards={cfg0.shards}: {out} is cut into shards={held}; run "
@@ -403,27 +525,44 @@ def prepare(plan: Plan, grid, out: Path) -> None:
     )
 
 
+def running_shard(out: Path, shard: int) -> str | None:
+    """Where shard ``shard`` of the sweep in ``out`` runs now (``host pid N``), from its
+    ``shards/I/running.yaml``; None if it does not (no marker, or its process on this host
+    is gone)."""
+    try:
+        who = yaml.safe_load((log_dir(out, shard) / "running.yaml").read_text())
+    except (FileNotFoundError, yaml.YAMLError):
+        return None
+    if not isinstance(who, dict) or "host" not in who or "pid" not in who:
+        return None
+    if who.get("stamp") != stamp_of(read_meta(out)["identity"]):
+        return None  # a marker of another sweep's shard
+    if who["host"] == platform.node() and not process_alive(int(who["pid"])):
+        return None
+    return f"{who['host']} pid {who['pid']}"
+
+
 def _drop_other_recording(out: Path, cfg0) -> None:
     """A resume that keeps other trials' trajectories (``record=``, ``record_every=``) than
-    the held ``trajectories.parquet``: remove it, so that it is recorded again."""
+    the held ``trajectories.parquet``: set it aside, so that it is recorded again."""
     held, traj = read_meta(out), out / "trajectories.parquet"
     now = (min(int(cfg0.record), int(cfg0.trials)), int(cfg0.record_every))
     if traj.exists() and (held.get("record"), held.get("record_every")) != now:
-        log.info("sweep: record=%d record_every=%d: trajectories recorded again", *now)
-        traj.unlink()
+        set_aside(out, traj, f"it holds record={held.get('record')}")
 
 
 def pending(out: Path) -> dict[int, str]:
     """What each unfinished shard of the sweep in ``out`` lacks: shard -> its missing rows
     (and, for shard 0, the recorded trials). Empty when the sweep can be merged."""
     meta = read_meta(out)
+    stamp = stamp_of(meta["identity"])
     n_total = meta["identity"]["n_points"] * meta["identity"]["trials"]
-    done = chunks_done(out, n_total)
+    done = chunks_done(out, n_total, stamp)
     todo = {}
     for i in range(meta["shards"]):
         rows = shard_rows(n_total, meta["shards"], i)
         parts = [f"rows {a}..{b - 1}" for a, b in missing(done, n_total, rows)]
-        if i == 0 and meta["record"] > 0 and not (out / "trajectories.parquet").exists():
+        if i == 0 and meta["record"] > 0 and not trajectories_done(out, stamp):
             parts.append("the recorded trials")
         if parts:
             todo[i] = ", ".join(parts)
@@ -441,27 +580,43 @@ def finish(
     line's step after this one (:func:`analysis.figures.after_run`)."""
     out = Path(out)
     meta = read_meta(out)
+    remove_stale_temporaries(out)
     todo = pending(out)
     if todo:
         shards, failures = meta["shards"], failures or {}
+        runs = {i: who for i in todo if (who := running_shard(out, i))}
 
         def why(i):
-            said = f"failed: {failures[i]}; " if i in failures else ""
-            return f" ({said}log: {log_dir(out, i) / 'shard.log'})" if shards > 1 else ""
+            said = [f"failed: {failures[i]}"] if i in failures else []
+            said += [f"still running on {runs[i]}"] if i in runs else []
+            said += [f"log: {log_dir(out, i) / 'shard.log'}"] if shards > 1 else []
+            return f" ({'; '.join(said)})" if said else ""
 
         which = "; ".join(f"shard {i} lacks {what}{why(i)}" for i, what in todo.items())
+        rest = sorted(set(todo) - set(runs))
+        advice = (
+            f"wait for shard(s) {', '.join(map(str, sorted(runs)))}, then run "
+            f"`python -m jaxnav.merge {out}`"
+            if not rest
+            else f"`python -m jaxnav.sweep resume={out}` runs only those, then merges"
+            + (f" (shard(s) {', '.join(map(str, sorted(runs)))} still running)" if runs else "")
+        )
         raise IncompleteSweep(
-            f"{out}: {len(todo)} of {shards} shard(s) not finished: {which}; "
-            f"`python -m jaxnav.sweep resume={out}` runs only those, then merges"
+            f"{out}: {len(todo)} of {shards} shard(s) not finished: {which}; {advice}"
         )
     points = meta["grid"]["points"]
     trials, seed = meta["identity"]["trials"], meta["identity"]["seed"]
     n_total = len(points) * trials
+    stamp = stamp_of(meta["identity"])
     metrics = pd.concat(
-        [pd.read_parquet(chunk_path(out, a, b)) for a, b in chunks_done(out, n_total)],
+        [
+            read_stamped(chunk_path(out, a, b), stamp)[0]
+            for a, b in chunks_done(out, n_total, stamp)
+        ],
         ignore_index=True,
     )
-    assert (metrics.pop("row").to_numpy() == np.arange(n_total)).all()
+    if not (metrics.pop("row").to_numpy() == np.arange(n_total)).all():
+        raise IncompleteSweep(f"{out}: the chunks' rows are not rows 0..{n_total - 1}; resume it")
     swept = [k for ax in meta["grid"]["axes"] for k in ax]
     flat_grid, flat_trial = flat_rows(len(points), trials)
     columns = pd.DataFrame([{k: column_value(points[g][k]) for k in swept} for g in flat_grid])
@@ -474,8 +629,9 @@ def finish(
         axis=1,
     )
     summary = stats.summarize(results, ["grid_point", *swept])
-    write_atomic(out / "results.parquet", results)
+    # results.parquet last: a kill during the merge never leaves it without its summaries.
     write_atomic(out / "summary.csv", summary)
     write_atomic(out / "summary.md", summary.to_markdown(index=False, floatfmt=".4g") + "\n")
+    write_atomic(out / "results.parquet", results)
     log.info("sweep: merged %d rows into %s", n_total, out / "results.parquet")
     return results, summary

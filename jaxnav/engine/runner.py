@@ -91,7 +91,8 @@ def run_sweep(
             rundir.prepare(plan, grid, out)
             n_total = len(grid[0]) * int(cfg0.trials)
             if shard is not None:
-                with shards.running(rundir.log_dir(out, shard)):
+                stamp = rundir.stamp_of(rundir.read_meta(out)["identity"])
+                with shards.running(rundir.log_dir(out, shard), stamp):
                     _work(
                         grid,
                         out,
@@ -117,6 +118,8 @@ def shard_job(cfg: DictConfig) -> int:
     ``cfg.resume``. Returns the shard index."""
     use_all_cpu_cores()  # a fresh process: JAX has not started yet
     use_compilation_cache()
+    if (pid := shards.launcher_here()) is not None and pid != os.getpid():
+        shards.stop_with_launcher(pid)
     jax_log = logging.getLogger("jax")
     level = jax_log.level
     jax_log.setLevel(logging.WARNING)  # Hydra's job logging shows INFO
@@ -138,7 +141,8 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
     lo, hi = rows
     chunks_dir = out / "chunks"
     chunks_dir.mkdir(exist_ok=True)
-    gaps = rundir.missing(rundir.chunks_done(out, n_total), n_total, rows)
+    stamp = rundir.stamp_of(rundir.read_meta(out)["identity"])
+    gaps = rundir.missing(rundir.chunks_done(out, n_total, stamp), n_total, rows)
     if gaps:
         runner = Runner(static, seed, record=False, params_grid=params_grid, programs=programs)
         chunk = runner.chunk_size(int(cfg0.chunk_size), hi - lo)
@@ -165,7 +169,7 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
             for a, b in todo:
                 res, _ = runner(flat_grid[a:b], flat_trial[a:b], chunk)
                 table = pd.DataFrame({"row": np.arange(a, b), **res})
-                rundir.write_chunk(out, a, b, table)
+                rundir.write_chunk(out, a, b, table, stamp)
                 bar.update()
         elapsed = time.perf_counter() - t0
         n_run = sum(b - a for a, b in todo)
@@ -177,11 +181,11 @@ def _work(grid, out: Path, rows: tuple[int, int], record: bool, progress: bool) 
             n_run * static.n_steps / max(elapsed, 1e-9),
         )
     n_rec = min(int(cfg0.record), trials)
-    if record and n_rec > 0 and not (out / "trajectories.parquet").exists():
-        _record(grid, n_rec, int(cfg0.record_every), out)
+    if record and n_rec > 0 and not rundir.trajectories_done(out, stamp):
+        _record(grid, n_rec, int(cfg0.record_every), out, stamp)
 
 
-def _record(grid, n_rec: int, every: int, out: Path) -> None:
+def _record(grid, n_rec: int, every: int, out: Path, stamp: str) -> None:
     """Re-run the first ``n_rec`` trials of every grid point with per-step records and write
     them to ``trajectories.parquet``."""
     points, cfgs, params_grid, static, programs = grid
@@ -205,7 +209,7 @@ def _record(grid, n_rec: int, every: int, out: Path) -> None:
         ]
     )
     frame = keys.iloc[frame.pop("row")].reset_index(drop=True).join(frame)
-    rundir.write_atomic(out / "trajectories.parquet", frame)
+    rundir.write_stamped(out / "trajectories.parquet", frame, stamp)
     log.info(
         "sweep: recorded %d trial(s) per grid point in trajectories.parquet (%d "
         "program(s) compiled)",

@@ -13,20 +13,23 @@ from __future__ import annotations
 import contextlib
 import os
 import platform
+import threading
 import time
 from pathlib import Path
 
 import yaml
 
-from jaxnav.engine.rundir import log_dir, write_atomic
+from jaxnav.engine.rundir import log, process_alive, running_shard, write_atomic
 
 
 @contextlib.contextmanager
-def running(shard_dir: Path):
-    """While a shard runs, ``shards/I/running.yaml`` names its host and process, so that a
-    launcher that stopped early can wait for the shards still running on this host."""
+def running(shard_dir: Path, stamp: str):
+    """While a shard runs, ``shards/I/running.yaml`` names its host and process and the
+    sweep's stamp (:func:`jaxnav.engine.rundir.stamp_of`), so that a launcher that stopped
+    early can wait for the shards still running on this host, and a merge can name them."""
     marker = shard_dir / "running.yaml"
-    write_atomic(marker, yaml.safe_dump({"host": platform.node(), "pid": os.getpid()}))
+    who = {"host": platform.node(), "pid": os.getpid(), "stamp": stamp}
+    write_atomic(marker, yaml.safe_dump(who))
     try:
         yield
     finally:
@@ -38,27 +41,35 @@ def running_elsewhere(out: Path, shards: list[int], poll_s: float = 0.5) -> list
     on other hosts (their marker names another host, whose processes we cannot see). A
     marker left by a killed process (its pid is gone) counts as not running."""
     while True:
-        here, elsewhere = [], []
-        for i in shards:
-            marker = log_dir(out, i) / "running.yaml"
-            try:
-                who = yaml.safe_load(marker.read_text())
-            except (FileNotFoundError, yaml.YAMLError):
-                continue
-            if who["host"] != platform.node():
-                elsewhere.append(i)
-            elif _alive(int(who["pid"])):
-                here.append(i)
+        who = {i: w for i in shards if (w := running_shard(out, i))}
+        here = [i for i, w in who.items() if w.startswith(f"{platform.node()} pid ")]
         if not here:
-            return elsewhere
+            return sorted(set(who) - set(here))
         time.sleep(poll_s)
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)  # no signal: only asks whether the process exists
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass  # it exists, as another user's
-    return True
+# "HOST PID" of the process that launched this shard (set by jaxnav.engine.launch).
+LAUNCHER_ENV = "JAXNAV_LAUNCHER"
+
+
+def launcher_here() -> int | None:
+    """The pid of the launcher of this process, if it runs on this host (else None)."""
+    host, _, pid = os.environ.get(LAUNCHER_ENV, "").rpartition(" ")
+    return int(pid) if host == platform.node() and pid.isdigit() else None
+
+
+def stop_with_launcher(launcher_pid: int | None, poll_s: float = 1.0) -> None:
+    """In a shard's process: end it (status 143, as a SIGTERM would) once the launcher
+    process ``launcher_pid`` on this host is gone, so that a killed launcher leaves no
+    shards running on with nobody to merge them (their finished chunks stay). None: the
+    shard was not launched from this host (a scheduler's node), and runs on."""
+    if launcher_pid is None:
+        return
+
+    def watch():
+        while process_alive(launcher_pid):
+            time.sleep(poll_s)
+        log.warning("sweep: the launcher (pid %d) is gone: this shard stops", launcher_pid)
+        os._exit(143)
+
+    threading.Thread(target=watch, daemon=True, name="jaxnav-launcher-watch").start()
