@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from jaxnav import sweep
+from jaxnav.engine import rundir
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import parse
 from jaxnav.engine.rundir import require_shared_dir
@@ -174,6 +175,48 @@ def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
     assert "launching shard(s) 0 of 2 through hydra/launcher=submitit_local" in again.stderr
     results = pd.read_parquet(run / "results.parquet")
     assert len(results) == 1200 and not results.diverged.any()
+
+
+def test_shards_stop_when_their_launcher_is_killed(tmp_path, cache):
+    """The joblib launcher's workers once ran on with parent 1 after it was killed; now each
+    shard watches its launcher and stops (its finished chunks kept), and a resume finishes."""
+    run = tmp_path / "run"
+    env = {
+        **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+        "JAXNAV_CACHE_DIR": str(cache),
+    }
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "jaxnav.sweep",
+            *KILLABLE,
+            "shards=2",
+            "hydra/launcher=joblib",
+            f"hydra.run.dir={run}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    markers = [run / "shards" / i / "running.yaml" for i in ("0", "1")]
+    t0 = time.time()
+    while not all(m.exists() for m in markers):
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t0 < 300
+        time.sleep(0.05)
+    pids = [yaml.safe_load(m.read_text())["pid"] for m in markers]
+    proc.kill()
+    proc.communicate(timeout=60)
+    killed = time.time()
+    while any(rundir.process_alive(p) for p in pids):
+        # Each shard's 600 trials of 120 s take minutes: stopped, not finished.
+        assert time.time() - killed < 30, "a shard runs on without its launcher"
+        time.sleep(0.1)
+    assert rundir.pending(run)
+    with pytest.raises(rundir.IncompleteSweep, match="resume="):
+        rundir.finish(run)  # nothing claims to be running any more: a resume is advised
 
 
 def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):

@@ -262,6 +262,8 @@ def chunks_done(out: Path, n_total: int, stamp: str) -> list[tuple[int, int]]:
     (:func:`set_aside`): its rows run again."""
     found = []
     for f in (out / "chunks").glob("rows_*_*.parquet"):
+        if not f.is_file():
+            continue
         try:
             a, b = (int(x) for x in f.stem.split("_")[1:])
         except ValueError:
@@ -478,7 +480,7 @@ def prepare(plan: Plan, grid, out: Path) -> None:
     meta_path = out / "sweep.yaml"
     layout = grid_layout(plan, points)
     remove_stale_temporaries(out)
-    if not meta_path.exists() and any((out / "chunks").glob("rows_*.parquet")):
+    if not meta_path.exists() and any(p.is_file() for p in (out / "chunks").glob("rows_*")):
         raise ConfigError(
             f"{out}: holds chunks/ but no sweep.yaml, so nothing says which sweep made them; "
             f"choose another hydra.run.dir (or move {out / 'chunks'} away)"
