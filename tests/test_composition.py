@@ -167,3 +167,21 @@ def test_no_config_file_cites_a_readme_section():
     root = Path(__file__).parents[1] / "conf"
     for f in root.rglob("*.yaml"):
         assert "README" not in f.read_text(), f
+
+
+@pytest.mark.parametrize(
+    "schema, group, choice",
+    [
+        (config.RobotConfig, "robot", "omnidrive"),
+        (config.ControllerConfig, "controller", "paper"),
+        (config.ScenarioConfig, "scenario", "exp4"),
+    ],
+)
+def test_the_schemas_defaults_are_the_default_files_values(schema, group, choice):
+    # The defaults are written twice (the schema and the group's default file): held equal.
+    import dataclasses
+
+    values = file_values(group, choice)[group]
+    defaults = {f.name: getattr(schema(), f.name) for f in dataclasses.fields(schema)}
+    assert set(values) == set(defaults)
+    assert {k: v for k, v in values.items() if defaults[k] != v} == {}
