@@ -137,17 +137,23 @@ KILLABLE = [
 ]
 
 
-def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
-    """submitit's launcher stops at the first job that dies; the command waits for the
-    shard still running on this host, then names only the dead one."""
-    run = tmp_path / "run"
-    args = [*KILLABLE, "shards=2", "hydra/launcher=submitit_local"]
+def _launch_two_shards(launcher: str, run, cache):
+    """KILLABLE as two shards through ``hydra/launcher=LAUNCHER``, started in the background;
+    returns once both shards run: (the command's process, the shards' running.yaml paths)."""
     env = {
         **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
         "JAXNAV_CACHE_DIR": str(cache),
     }
     proc = subprocess.Popen(
-        [sys.executable, "-m", "jaxnav.sweep", *args, f"hydra.run.dir={run}"],
+        [
+            sys.executable,
+            "-m",
+            "jaxnav.sweep",
+            *KILLABLE,
+            "shards=2",
+            f"hydra/launcher={launcher}",
+            f"hydra.run.dir={run}",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -159,6 +165,14 @@ def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
         assert proc.poll() is None, proc.communicate()
         assert time.time() - t0 < 300
         time.sleep(0.05)
+    return proc, markers
+
+
+def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
+    """submitit's launcher stops at the first job that dies; the command waits for the
+    shard still running on this host, then names only the dead one."""
+    run = tmp_path / "run"
+    proc, markers = _launch_two_shards("submitit_local", run, cache)
     os.kill(yaml.safe_load(markers[0].read_text())["pid"], signal.SIGKILL)
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 1, err
@@ -179,33 +193,9 @@ def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
 
 def test_shards_stop_when_their_launcher_is_killed(tmp_path, cache):
     """The joblib launcher's workers once ran on with parent 1 after it was killed; now each
-    shard watches its launcher and stops (its finished chunks kept), and a resume finishes."""
+    shard watches its launcher and stops (its finished chunks kept), and merge advises a resume."""
     run = tmp_path / "run"
-    env = {
-        **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
-        "JAXNAV_CACHE_DIR": str(cache),
-    }
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "jaxnav.sweep",
-            *KILLABLE,
-            "shards=2",
-            "hydra/launcher=joblib",
-            f"hydra.run.dir={run}",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    markers = [run / "shards" / i / "running.yaml" for i in ("0", "1")]
-    t0 = time.time()
-    while not all(m.exists() for m in markers):
-        assert proc.poll() is None, proc.communicate()
-        assert time.time() - t0 < 300
-        time.sleep(0.05)
+    proc, markers = _launch_two_shards("joblib", run, cache)
     pids = [yaml.safe_load(m.read_text())["pid"] for m in markers]
     proc.kill()
     proc.communicate(timeout=60)
