@@ -54,11 +54,17 @@ def reference(tmp_path_factory):
     return out
 
 
-def _sweep(args, run, cache, module="jaxnav.sweep"):
-    env = {
+def _env(cache):
+    """The subprocesses' environment: the module's compilation cache, each process's own
+    device count."""
+    return {
         **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
         "JAXNAV_CACHE_DIR": str(cache),
     }
+
+
+def _sweep(args, run, cache, module="jaxnav.sweep"):
+    env = _env(cache)
     cmd = [sys.executable, "-m", module, *args]
     if module == "jaxnav.sweep":
         cmd.append(f"hydra.run.dir={run}")
@@ -140,10 +146,7 @@ KILLABLE = [
 def _launch_two_shards(launcher: str, run, cache):
     """KILLABLE as two shards through ``hydra/launcher=LAUNCHER``, started in the background;
     returns once both shards run: (the command's process, the shards' running.yaml paths)."""
-    env = {
-        **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
-        "JAXNAV_CACHE_DIR": str(cache),
-    }
+    env = _env(cache)
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -213,10 +216,7 @@ def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):
     """``shard=I`` runs one shard's rows, as a scheduler's array task would; started together,
     the shards agree on one sweep.yaml, and ``python -m jaxnav.merge`` merges them."""
     run = tmp_path / "run"
-    env = {
-        **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
-        "JAXNAV_CACHE_DIR": str(cache),
-    }
+    env = _env(cache)
     procs = [
         subprocess.Popen(
             [

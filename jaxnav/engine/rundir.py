@@ -256,7 +256,12 @@ def write_chunk(out: Path, a: int, b: int, rows: pd.DataFrame, stamp: str) -> No
 
 
 def chunks_done(out: Path, n_total: int, stamp: str) -> list[tuple[int, int]]:
-    """Row ranges [a, b) of the valid chunk files in ``out/chunks/``, in order and not
+    """Row ranges [a, b) of the valid chunk files in ``out/chunks/`` (:func:`valid_chunks`)."""
+    return [(a, b) for a, b, _ in valid_chunks(out, n_total, stamp)]
+
+
+def valid_chunks(out: Path, n_total: int, stamp: str) -> list[tuple[int, int, pd.DataFrame]]:
+    """(a, b, rows) of the valid chunk files in ``out/chunks/``, rows [a, b) in order and not
     overlapping (the longest first where two start at one row). A chunk whose stamp, rows
     or checksum is not this sweep's (``stamp``), or that cannot be read, is set aside
     (:func:`set_aside`): its rows run again."""
@@ -269,16 +274,16 @@ def chunks_done(out: Path, n_total: int, stamp: str) -> list[tuple[int, int]]:
         except ValueError:
             continue
         found.append((a, b, f))
-    ranges = []
+    chunks = []
     for a, b, f in sorted(found, key=lambda c: (c[0], -c[1])):
-        if b > n_total or a >= b or (ranges and a < ranges[-1][1]):
+        if b > n_total or a >= b or (chunks and a < chunks[-1][1]):
             continue
         rows, why = read_stamped(f, stamp, span=[a, b])
         if rows is None:
             set_aside(out, f, why)
         else:
-            ranges.append((a, b))
-    return ranges
+            chunks.append((a, b, rows))
+    return chunks
 
 
 def trajectories_done(out: Path, stamp: str) -> bool:
@@ -620,11 +625,7 @@ def finish(
     n_total = len(points) * trials
     stamp = stamp_of(meta["identity"])
     metrics = pd.concat(
-        [
-            read_stamped(chunk_path(out, a, b), stamp)[0]
-            for a, b in chunks_done(out, n_total, stamp)
-        ],
-        ignore_index=True,
+        [rows for _, _, rows in valid_chunks(out, n_total, stamp)], ignore_index=True
     )
     if not (metrics.pop("row").to_numpy() == np.arange(n_total)).all():
         raise IncompleteSweep(f"{out}: the chunks' rows are not rows 0..{n_total - 1}; resume it")

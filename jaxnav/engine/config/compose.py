@@ -3,6 +3,7 @@ in one line that names the key, the value and what is allowed."""
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import os
 import re
@@ -275,7 +276,7 @@ def _refuse_unknown_top_keys(raw: DictConfig, choices: dict[str, str], dirs) -> 
     """A top-level key no schema has (``scenaro:`` in a ``@package _global_`` file) is a
     mistake that would vanish in :func:`typed`: name it, the file that sets it and the key
     it may mean."""
-    schema = OmegaConf.structured(Config)
+    schema = [f.name for f in dataclasses.fields(Config)]  # no structured config to build
     odd = [k for k in raw if k not in schema and k != "hydra"]
     if not odd:
         return
@@ -283,7 +284,7 @@ def _refuse_unknown_top_keys(raw: DictConfig, choices: dict[str, str], dirs) -> 
     files = [group_file(g, c, dirs) for g, c in choices.items() if c]
     setting = [f for f in files if f.is_file() and key in (OmegaConf.load(f) or {})]
     where = f" (set in {setting[0]})" if setting else ""
-    near = difflib.get_close_matches(key, list(schema.keys()), n=1, cutoff=0.6)
+    near = difflib.get_close_matches(key, schema, n=1, cutoff=0.6)
     hint = f"did you mean {near[0]}?" if near else f"the top-level keys are {', '.join(schema)}"
     raise ConfigError(f"{key}: no such key{where}; {hint}")
 
