@@ -49,25 +49,41 @@ def _grid(n: int, cols: int, panel_h: float):
     return fig, axes.flat
 
 
+def _errors(value, lo, hi, limits) -> np.ndarray:
+    """(2, n) error-bar lengths of intervals [lo, hi] around ``value``, an unbounded end
+    drawn to the panel's edge ``limits`` and an undefined interval as none."""
+    lo = np.clip(np.nan_to_num(lo, nan=value), *limits)
+    hi = np.clip(np.nan_to_num(hi, nan=value), *limits)
+    return np.clip(np.vstack([value - lo, hi - value]), 0, None)
+
+
 def sobol_bars(table: pd.DataFrame):
-    """S1 and ST with intervals as horizontal bars, one panel per output."""
+    """S1 and ST with intervals as horizontal bars, one panel per output; an unbounded
+    interval runs to the panel's edge (-0.5 or 1.5, or the widest bounded end)."""
     outputs = list(dict.fromkeys(table.output))
     n_par = table.parameter.nunique()
     fig, axes = _grid(len(outputs), 2, 0.25 * n_par + 0.7)
     for ax, out in zip(axes, outputs, strict=False):
         t = table[table.output == out].sort_values("ST")
         y = np.arange(len(t))
+        ends = t[["S1_lo", "S1_hi", "ST_lo", "ST_hi", "S1", "ST"]].to_numpy(float)
+        ends = ends[np.isfinite(ends)]
+        limits = (
+            min(-0.05, max(ends.min(initial=0), -0.5)),
+            max(1.05, min(ends.max(initial=1), 1.5)),
+        )
         for k, (col, dy) in enumerate((("S1", -0.2), ("ST", 0.2))):
-            err = np.clip(np.vstack([t[col] - t[f"{col}_lo"], t[f"{col}_hi"] - t[col]]), 0, None)
+            value = t[col].to_numpy(float)
             ax.barh(
                 y + dy,
-                t[col],
+                np.nan_to_num(value),
                 height=0.38,
-                xerr=err,
+                xerr=_errors(np.nan_to_num(value), t[f"{col}_lo"], t[f"{col}_hi"], limits),
                 color=style.PALETTE[k],
                 error_kw={"lw": 0.7, "capsize": 1.5},
                 label="first order" if k == 0 else "total",
             )
+        ax.set_xlim(*limits)
         ax.set_yticks(y, [style.axis_label(p) for p in t.parameter], fontsize=6)
         ax.axvline(0, color=style.REFERENCE, lw=0.5)
         ax.set(title=_label(out), xlabel="Sobol' index")
@@ -81,7 +97,9 @@ def morris_scatter(table: pd.DataFrame):
     fig, axes = _grid(len(outputs), 3, 2.0)
     for ax, out in zip(axes, outputs, strict=False):
         t = table[table.output == out]
-        err = np.clip(np.vstack([t.mu_star - t.mu_star_lo, t.mu_star_hi - t.mu_star]), 0, None)
+        top_end = np.nanmax(np.where(np.isfinite(t.mu_star_hi), t.mu_star_hi, t.mu_star)) * 1.1
+        limits = (0.0, top_end if top_end > 0 else 1.0)
+        err = _errors(t.mu_star.to_numpy(float), t.mu_star_lo, t.mu_star_hi, limits)
         ax.errorbar(t.mu_star, t.sigma, xerr=err, fmt="o", ms=3, capsize=1.5, lw=0.7)
         top = t.nlargest(3, "mu_star")
         for _, r in top.iterrows():
@@ -92,7 +110,7 @@ def morris_scatter(table: pd.DataFrame):
                 xytext=(2, 2),
                 textcoords="offset points",
             )
-        ax.set(title=_label(out), xlabel=r"$\mu^*$ (per unit range)", ylabel=r"$\sigma$")
+        ax.set(title=_label(out), xlabel=r"$\mu^*$ (over the whole range)", ylabel=r"$\sigma$")
     return fig
 
 
@@ -157,7 +175,6 @@ def _duration_s(run_dir: Path) -> float:
 def analyze_run(
     run_dir: str | Path,
     outputs: list[str] | None = None,
-    replicates: int = indices.DEFAULT_REPLICATES,
     figures: bool = True,
 ) -> pd.DataFrame:
     """Indices, response curves and figures of a finished design run in ``run_dir``; writes
@@ -182,9 +199,7 @@ def analyze_run(
         for o in outputs
     }
     table, second = (
-        indices.indices(dsg, values, replicates)
-        if dsg.kind in ("saltelli", "morris")
-        else (None, None)
+        indices.indices(dsg, values) if dsg.kind in ("saltelli", "morris") else (None, None)
     )
     curves = indices.response(dsg, points, values)
     rundir.write_atomic(out / "response.csv", curves)

@@ -1,26 +1,25 @@
 """Global sensitivity analysis of a sweep's outputs to its parameters:
-``python -m jaxnav.sensitivity [overrides] [outputs=a,b] [replicates=R] [analyze=DIR]``.
+``python -m jaxnav.sensitivity [overrides] [outputs=a,b] [analyze=DIR]``.
 
 The overrides are a sweep's (:mod:`jaxnav.sweep`) with a design (:mod:`jaxnav.design`):
 ``design=saltelli`` for Sobol' first-order and total indices (second-order too, unless
 ``second_order=false``), ``design=morris`` for Morris' mu*, mu and sigma, the cheap screening
-step. The sweep runs as any sweep does (chunked, sharded, resumable) into its directory; the
-indices of each output are then computed with SALib (``SALib.analyze.sobol``,
-``SALib.analyze.morris``) from each point's estimate, the mean over its trials.
-``analyze=DIR`` computes them again from a finished run without running anything.
+step; ``trials=`` at least 3. The sweep runs as any sweep does (chunked, sharded, resumable)
+into its directory; then the indices of each output (:mod:`jaxnav.engine.indices`).
+``analyze=DIR`` computes them again from a finished run without running anything; the same
+run gives the same table every time.
 
-**Monte Carlo noise.** A point's estimate from T trials carries noise: the trials' dice.
-Every point runs the same trial keys (common random numbers), so noise that does not depend on
-the parameters cancels from the differences the estimators take. What remains is accounted
-for by resampling trials: R replicates (``replicates=``, default 50) each draw T trial indices
-with replacement, the same ones at every point (which keeps the common random numbers), and
-recompute every index with SALib's own estimators. An index's interval combines SALib's
-bootstrap over the design's points (``*_conf_points``, half-width) and the spread over trial
-replicates (``*_sd_trials``) as independent errors: half-width z sqrt((conf/z)^2 + sd^2).
-``noise_share`` is the share of the variance of the points' estimates that the trial noise
-explains, as far as the common random numbers leave it (the points x trials interaction of
-a two-way analysis of variance, over T, over the variance across points): trial noise acts
-as an extra input that no parameter owns, so indices shrink by about that share.
+**Trial noise.** A point's mean over T trials carries the trials' noise, which acts as an
+input no parameter owns: left in, it deflates every first-order index and inflates every
+total one. The Sobol' indices are those of the conditional mean, the output averaged over
+the trials' dice: each estimator's products of two points' means are replaced by their
+unbiased estimates from the paired trials, which takes the noise out. Each interval carries
+the error over the design's rows and over the trials (the trials every point shares, under
+common random numbers, by a jackknife over trials), Fieller's interval of the ratio with
+Student's quantile. ``noise_share`` is the share of the variance of the points' means that
+is trial noise (at most 1). Morris' elementary effects are changes over a factor's whole
+range, listed factors included, from the points' means; their intervals carry the same two
+errors.
 
 Writes into the run directory ``indices.csv`` and ``indices.md`` (one row per output and
 parameter), ``indices.tex`` (:mod:`analysis.tables`), ``indices_s2.csv`` (second-order
@@ -39,15 +38,15 @@ import pandas as pd
 
 from analysis.sensitivity import analyze_run
 from jaxnav import cli, sweep
-from jaxnav.engine import indices, rundir
+from jaxnav.engine import config, indices, rundir
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import parse
 
-KEYS = ("outputs", "replicates", "analyze")  # this command's own keys
+KEYS = ("outputs", "analyze")  # this command's own keys
 
 
 def split_args(argv: list[str]) -> tuple[list[str], dict]:
-    """(the sweep's overrides, this command's own keys: outputs, replicates, analyze)."""
+    """(the sweep's overrides, this command's own keys: outputs, analyze)."""
     own, rest = {}, []
     for a in argv:
         key, sep, value = a.partition("=")
@@ -57,16 +56,6 @@ def split_args(argv: list[str]) -> tuple[list[str], dict]:
             rest.append(a)
     if "outputs" in own:
         own["outputs"] = indices.check_outputs([o for o in own["outputs"].split(",") if o])
-    if "replicates" in own:
-        given = own["replicates"]
-        try:
-            own["replicates"] = int(given)
-        except ValueError:
-            own["replicates"] = -1
-        if own["replicates"] < 0:
-            raise ConfigError(
-                f"replicates={given}: not allowed; replicates must be a whole number >= 0"
-            )
     return rest, own
 
 
@@ -88,12 +77,18 @@ def run(argv: list[str], progress: bool = False) -> tuple[Path, pd.DataFrame]:
             raise ConfigError(
                 f"design={plan.design.kind}: indices need design=saltelli (Sobol') or design=morris"
             )
+        trials = config.compose(plan.fixed).trials if plan.resume is None else None
+        if trials is not None and trials < indices.MIN_TRIALS:
+            raise ConfigError(
+                f"trials={trials}: not allowed; sensitivity indices take the trials' noise "
+                f"out and need trials >= {indices.MIN_TRIALS}"
+            )
         out = rundir.run_dir_of(plan)
         figures = [o for o in overrides if o.startswith("figures=")]
         sweep.run_sweep(
             overrides + ([] if figures else ["figures=false"]), out_dir=out, progress=progress
         )
-    table = analyze_run(out, own.get("outputs"), own.get("replicates", indices.DEFAULT_REPLICATES))
+    table = analyze_run(out, own.get("outputs"))
     return out, table
 
 
@@ -102,15 +97,12 @@ def help_text(argv: list[str]) -> str:
     outputs = "\n".join(f"  {name:18s} {o.label}" for name, o in indices.OUTPUTS.items())
     return "\n".join(
         [
-            "usage: python -m jaxnav.sensitivity [overrides] [outputs=a,b] [replicates=R] "
-            "[analyze=DIR]",
+            "usage: python -m jaxnav.sensitivity [overrides] [outputs=a,b] [analyze=DIR]",
             "",
             __doc__.split("\n\n")[1].strip(),
             "",
             "the command's own keys:",
             "  outputs=a,b       the outputs to analyse (default: all of them)",
-            f"  replicates=R      trial-resampling replicates for the intervals (default "
-            f"{indices.DEFAULT_REPLICATES}; 0: none)",
             "  analyze=DIR       compute the indices again from a finished run, run nothing",
             "",
             "outputs:",

@@ -76,51 +76,137 @@ def test_ishigami_sobol_indices_match_the_analytic_values(ishigami_design):
     rng = np.random.default_rng(0)
     eps = rng.normal(size=4)
     frame = _rows(dsg, ishigami, 4, noise=lambda g, t: eps[t])
-    table, second = indices.indices(dsg, _values(dsg, frame), replicates=10, conf_level=0.99)
+    table, second = indices.indices(dsg, _values(dsg, frame), conf_level=0.99)
     s1, st = ishigami_indices()
     _within(table, "S1", dict(zip(dsg.names, s1, strict=True)))
     _within(table, "ST", dict(zip(dsg.names, st, strict=True)))
     assert table.noise_share.max() < 1e-9  # common noise cancels from every comparison
     assert (table.ST_sd_trials < 1e-9).all()
     s13 = second.set_index(["parameter_1", "parameter_2"]).loc[("x1", "x3")]
-    assert abs(s13.S2 - (st[0] - s1[0])) < 3 * s13.S2_conf
+    assert s13.S2_lo <= st[0] - s1[0] <= s13.S2_hi
+    s12 = second.set_index(["parameter_1", "parameter_2"]).loc[("x1", "x2")]
+    assert s12.S2_lo <= 0.0 <= s12.S2_hi
 
 
-def test_independent_trial_noise_is_measured_and_widens_the_intervals(ishigami_design):
+def test_independent_trial_noise_is_taken_out_of_the_indices(ishigami_design):
+    """Noise that differs between points, a fifth of the points' means' variance: the
+    noise share measures it, and the indices stay those of the noise-free function (SALib's
+    estimators on the points' means shrink S1 by that fifth and inflate ST)."""
     dsg = ishigami_design
     rng = np.random.default_rng(1)
     sigma, trials = 3.0, 4
     noise = rng.normal(scale=sigma, size=(dsg.n_points(), trials))
     frame = _rows(dsg, ishigami, trials, noise=lambda g, t: noise[g, t])
-    table, _ = indices.indices(dsg, _values(dsg, frame), replicates=20)
+    table, _ = indices.indices(dsg, _values(dsg, frame))
     v_f = ishigami_indices(variance=True)
     expected = (sigma**2 / trials) / (v_f + sigma**2 / trials)
     assert table.noise_share.iloc[0] == pytest.approx(expected, rel=0.1)
-    assert (table.S1_sd_trials > 0).all() and (table.ST_sd_trials > 0).all()
-    # The indices shrink by the noise's share (here about a fifth).
-    s1 = table.set_index("parameter").S1
-    assert s1["x2"] == pytest.approx(ishigami_indices()[0][1] * (1 - expected), abs=0.06)
+    s1, st = ishigami_indices()
+    t = table.set_index("parameter")
+    for col, true in (("S1", s1), ("ST", st)):
+        for key, e in zip(dsg.names, true, strict=True):
+            assert t.loc[key, f"{col}_lo"] <= e <= t.loc[key, f"{col}_hi"], (col, key)
+    assert t.loc["x2", "S1"] == pytest.approx(s1[1], abs=0.05)  # not 0.44 (1 - 1/5)
+
+
+ADDITIVE_S = np.array([0.64, 0.29, 0.07, 0.0])  # three factors and a dummy
+
+
+def _additive(n, trials, share, seed, shared=0.0):
+    """Indices of y = sum a_j x_j + noise, x_j on [0, 1] (S1 = ST = ADDITIVE_S, variance
+    1): the noise's share ``share`` of a point's mean over ``trials``; of its variance the
+    fraction ``shared`` is a trial's shock times x_0, the same at every point (as common
+    random numbers make it), the rest independent between points and trials."""
+    fs = [_factor(f"x{i}", (0.0, 1.0)) for i in range(4)]
+    dsg = design.make("saltelli", n, fs, seed=seed, second_order=False)
+    u = dsg.unit_samples()
+    sigma2 = share / (1 - share) * trials
+    rng = np.random.default_rng(seed)
+    own = rng.normal(scale=np.sqrt(sigma2 * (1 - shared)), size=(len(u), trials))
+    common = rng.normal(scale=np.sqrt(sigma2 * shared * 3), size=trials)[None, :] * u[:, :1]
+    y = (u @ np.sqrt(ADDITIVE_S * 12))[:, None] + own + common
+    return indices.indices(dsg, {"y": y})[0].set_index("parameter")
+
+
+def _covers(t, col):
+    return (t[f"{col}_lo"] <= ADDITIVE_S) & (ADDITIVE_S <= t[f"{col}_hi"])
+
+
+def test_the_issues_noisy_additive_check():
+    """N = 256, 4 trials, noise 94 % of the points' means' variance: the dummy's ST
+    interval holds 0 and every factor's S1 and ST intervals hold its index (SALib's
+    estimators: S1 0.11-0.19 and ST 0.81-0.94 for every factor)."""
+    t = _additive(256, 4, 0.94, seed=0)
+    assert t.noise_share.iloc[0] > 0.9
+    assert t.loc["x3", "ST_lo"] <= 0.0 <= t.loc["x3", "ST_hi"]
+    assert _covers(t, "S1").all() and _covers(t, "ST").all()
+
+
+@pytest.mark.parametrize("shared", [0.0, 0.5])
+def test_noisy_indices_are_unbiased_and_their_intervals_cover(shared):
+    """Half the points' means' variance noise (N = 1024, 4 trials), independent or half of
+    it shared by all points: over 20 studies the mean S1 and ST are the true ones within
+    three standard errors, and the 95 % intervals hold the true ones in at least 80 % of
+    the studies for each index (not 95 %: with four trials the shared noise's variance is
+    known only roughly, and some intervals are unbounded)."""
+    studies = [_additive(1024, 4, 0.5, seed=s, shared=shared) for s in range(20)]
+    for col in ("S1", "ST"):
+        est = np.array([t[col].to_numpy() for t in studies])
+        se = est.std(axis=0, ddof=1) / np.sqrt(len(studies))
+        assert (np.abs(est.mean(axis=0) - ADDITIVE_S) < 3 * se + 1e-3).all(), col
+        coverage = np.mean([_covers(t, col).to_numpy() for t in studies], axis=0)
+        assert (coverage >= 0.8).all(), (col, coverage)
+    widths = np.array([(t.ST_hi - t.ST_lo).to_numpy() for t in studies])
+    if shared == 0:  # the rows alone determine the error: every interval bounded, narrow
+        assert np.isfinite(widths).all() and np.median(widths) < 0.5
+
+
+def test_the_noise_share_is_a_share():
+    """Pure noise: the estimate of the noise's variance often exceeds the spread it is part
+    of; the share stays at most 1, and reaches it."""
+    rng = np.random.default_rng(3)
+    shares = [indices.noise_share(rng.normal(size=(8, 4))) for _ in range(50)]
+    assert max(shares) == 1.0 and min(shares) > 0.2
+
+
+def test_an_analysis_gives_the_same_table_every_time(ishigami_design):
+    rng = np.random.default_rng(4)
+    noise = rng.normal(size=(ishigami_design.n_points(), 4))
+    frame = _rows(ishigami_design, ishigami, 4, noise=lambda g, t: noise[g, t])
+    first, s2_first = indices.indices(ishigami_design, _values(ishigami_design, frame))
+    again, s2_again = indices.indices(ishigami_design, _values(ishigami_design, frame))
+    pd.testing.assert_frame_equal(first, again, check_exact=True)
+    pd.testing.assert_frame_equal(s2_first, s2_again, check_exact=True)
+
+
+def test_too_few_trials_are_refused(ishigami_design):
+    frame = _rows(ishigami_design, ishigami, 2)
+    with pytest.raises(ConfigError, match=r"trials=2: .*trials >= 3"):
+        indices.indices(ishigami_design, _values(ishigami_design, frame))
 
 
 @pytest.fixture(scope="module")
 def linear_factors():
-    # y = 1 x1 + 2 x2 + 3 x3, x1 on [0, 2], x2 on [1, 3], x3 one of 0, 1 (a listed factor).
+    # y = 1 x1 + 2 x2 + 3 x3 + 4 x4, x1 on [0, 2], x2 on [1, 3], x3 one of 0, 1 and x4 one
+    # of 0, 1, 2 (listed factors).
     return [
         _factor("x1", (0.0, 2.0)),
         _factor("x2", (1.0, 3.0)),
         design.factor("x3", ["0", "1"], key_info=lambda k: FLOAT),
+        design.factor("x4", ["0", "1", "2"], key_info=lambda k: FLOAT),
     ]
 
 
 def _linear(x):
-    return x @ np.array([1.0, 2.0, 3.0])
+    return x @ np.array([1.0, 2.0, 3.0, 4.0])
 
 
 def test_linear_function_sobol_indices(linear_factors):
     dsg = design.make("saltelli", 1024, linear_factors, seed=2, second_order=False)
-    frame = _rows(dsg, _linear, 1)
+    frame = _rows(dsg, _linear, 3)
     table, second = indices.indices(dsg, _values(dsg, frame), conf_level=0.99)
-    var = np.array([1 * 4 / 12, 4 * 4 / 12, 9 / 4])  # a^2 (hi - lo)^2 / 12; 9 p (1 - p)
+    # a^2 (hi - lo)^2 / 12 for a range; a^2 times the levels' variance for a listed factor
+    var = np.array([1 * 4 / 12, 4 * 4 / 12, 9 / 4, 16 * 2 / 3])
     s = dict(zip(dsg.names, var / var.sum(), strict=True))
     _within(table, "S1", s)
     _within(table, "ST", s)
@@ -128,15 +214,41 @@ def test_linear_function_sobol_indices(linear_factors):
 
 
 def test_linear_function_morris_effects(linear_factors):
+    """An elementary effect is the change over the factor's whole range: a (hi - lo) for a
+    range, a (last - first level) for a listed one, however many levels the Morris step
+    crosses; sigma 0 and every interval [mu*, mu*] (no noise)."""
     dsg = design.make("morris", 40, linear_factors, seed=3)
-    frame = _rows(dsg, _linear, 2)
-    table, _ = indices.indices(dsg, _values(dsg, frame), replicates=5)
+    frame = _rows(dsg, _linear, 3)
+    table, _ = indices.indices(dsg, _values(dsg, frame))
     t = table.set_index("parameter")
-    # An elementary effect is the change per unit of the unit interval: a (hi - lo) for a
-    # range; a listed factor's level flips at every Morris step of 2/3 (4 levels).
-    np.testing.assert_allclose(t.mu_star, [2.0, 4.0, 3.0 / (2 / 3)], rtol=1e-5)
+    np.testing.assert_allclose(t.mu_star, [2.0, 4.0, 3.0, 8.0], rtol=1e-5)
     np.testing.assert_allclose(t.sigma, 0.0, atol=1e-4)
     np.testing.assert_allclose(t.mu, t.mu_star, rtol=1e-5)
+    np.testing.assert_allclose(t.mu_star_hi - t.mu_star_lo, 0.0, atol=1e-4)
+
+
+def test_morris_effects_of_ranges_are_salibs():
+    """For factors that are all ranges, the effects are SALib's, computed independently."""
+    from SALib.analyze import morris
+
+    fs = [_factor(f"x{i}", (-np.pi, np.pi)) for i in (1, 2, 3)]
+    dsg = design.make("morris", 30, fs, seed=5)
+    u = dsg.unit_samples()
+    y = ishigami(-np.pi + 2 * np.pi * u)
+    ours, _ = indices.indices(dsg, {"y": np.repeat(y[:, None], 3, axis=1)})
+    si = morris.analyze(dsg.problem(), u, y, num_levels=dsg.morris_levels, num_resamples=10)
+    for k in ("mu_star", "mu", "sigma"):
+        np.testing.assert_allclose(ours[k], si[k], rtol=1e-9, atol=1e-12)
+
+
+def test_morris_intervals_carry_the_trials_noise(linear_factors):
+    dsg = design.make("morris", 40, linear_factors, seed=3)
+    rng = np.random.default_rng(6)
+    noise = rng.normal(scale=0.5, size=(dsg.n_points(), 8))
+    frame = _rows(dsg, _linear, 8, noise=lambda g, t: noise[g, t])
+    t = indices.indices(dsg, _values(dsg, frame))[0].set_index("parameter")
+    assert ((t.mu_lo <= [2.0, 4.0, 3.0, 8.0]) & ([2.0, 4.0, 3.0, 8.0] <= t.mu_hi)).all()
+    assert (t.mu_hi > t.mu_lo).all() and (t.sigma_hi > t.sigma_lo).all()
 
 
 def test_designs_sample_their_ranges_and_levels():
@@ -298,7 +410,9 @@ def test_sensitivity_command_refuses_bad_input_with_status_2():
         "jaxnav.sensitivity: error: outputs=success,speed: no output speed; allowed: success, "
         "tracking_rms_m, t_goal_s, formation_rms_m, out_of_bounds"
     ]
-    with pytest.raises(ConfigError, match="replicates=many: not allowed"):
-        sensitivity.split_args(["replicates=many", "design=saltelli"])
+    with pytest.raises(ConfigError, match=r"trials=2: not allowed; .*trials >= 3"):
+        sensitivity.run(
+            ["design=saltelli", "points=8", "cluster_size=interval(0.4,0.6)", "trials=2"]
+        )
     with pytest.raises(ConfigError, match="design=lhs: indices need design=saltelli"):
         sensitivity.run(["design=lhs", "points=8", "noise.sensor_sigma=interval(0,0.01)"])

@@ -1,14 +1,24 @@
-"""Sensitivity indices of a design's outputs, with their Monte Carlo noise accounted for.
+"""Sensitivity indices of a design's outputs, with the trials' noise taken out.
 
 The estimators behind ``python -m jaxnav.sensitivity`` (which explains the method): each
 output of a trial (:data:`OUTPUTS`, from a ``results.parquet`` row), as a (points, trials)
-matrix (:func:`trial_matrix`), each point's estimate the mean over its trials
-(:func:`point_means`); SALib's Sobol' (``design=saltelli``) or Morris (``design=morris``)
-indices of those estimates, each interval combining SALib's bootstrap over the design's points
-with the spread over trial resamples (:func:`indices`); the share of the estimates' variance
-that trial noise explains (:func:`noise_share`); and each output against each factor, the
-others averaged (:func:`response`). Pure computation on arrays and tables: reading and writing
-a run directory is :func:`analysis.sensitivity.analyze_run`'s.
+matrix (:func:`trial_matrix`). Sobol' indices (``design=saltelli``) are those of the
+conditional mean, the output averaged over the trials' dice: Saltelli's (2010) first-order,
+Jansen's total and Saltelli's (2002) second-order estimators with every product of two
+points' means replaced by its unbiased estimate from the paired trials (:func:`u_products`),
+which takes the trials' noise out of the numerators and the variance alike
+(:func:`sobol_terms`). Morris' elementary effects (``design=morris``) are changes over a
+factor's whole range, listed factors included (:func:`morris_effects`). Every interval is a
+normal interval from the estimator's error over the design's rows and over the trials
+(:func:`ratio_interval`); nothing is resampled at random, so an analysis of a run directory
+gives the same table every time. Also: the share of the points' means' variance that is
+trial noise (:func:`noise_share`), and each output against each factor, the others averaged
+(:func:`response`). Pure computation on arrays and tables: reading and writing a run
+directory is :func:`analysis.sensitivity.analyze_run`'s.
+
+SALib samples the designs and lays out the Saltelli blocks; its analysers are not used: they
+see one value per point, the trials' noise left in, and scale a listed factor's Morris
+effects by the grid's step rather than by the factor's range.
 """
 
 from __future__ import annotations
@@ -24,9 +34,8 @@ from scipy import stats as sps
 from jaxnav.engine import design as design_mod
 from jaxnav.engine.config import ConfigError
 
-DEFAULT_REPLICATES = 50
 CONF_LEVEL = 0.95
-POINT_RESAMPLES = 200  # SALib's bootstrap over the design's points
+MIN_TRIALS = 3  # the intervals' jackknife over trials leaves two out of three
 RESPONSE_BINS = 8
 
 
@@ -92,28 +101,145 @@ def trial_matrix(
     return np.asarray(per_trial(r, duration_s), float).reshape(n_points, trials)
 
 
-def point_means(values: np.ndarray, trials: np.ndarray | None = None) -> tuple[np.ndarray, int]:
-    """Each point's mean over the trials ``trials`` (default all) of ``values`` (P, T), and
-    how many points had no value (imputed with the mean of the others, so that the
-    estimators see every point)."""
-    v = values if trials is None else values[:, trials]
-    with warnings.catch_warnings():  # a point without values: imputed below
+def point_means(values: np.ndarray) -> np.ndarray:
+    """Each point's mean over its trials with a value (``values`` (P, T); NaN for a point
+    with none)."""
+    with warnings.catch_warnings():  # a point without values: NaN
         warnings.simplefilter("ignore", RuntimeWarning)
-        y = np.nanmean(v, axis=1)
-    missing = ~np.isfinite(y)
-    if missing.all():
-        return y, int(missing.sum())
-    y[missing] = np.mean(y[~missing])
-    return y, int(missing.sum())
+        return np.nanmean(values, axis=1)
+
+
+def delete_one_means(values: np.ndarray) -> np.ndarray:
+    """(T, P): each point's mean over its trials with a value, trial t left out (row t)."""
+    ok = np.isfinite(values)
+    v = np.where(ok, values, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (v.sum(axis=1)[None, :] - v.T) / (ok.sum(axis=1)[None, :] - ok.T)
+
+
+def u_products(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unbiased estimates of E[a] E[b], per row, from the paired trials of ``a`` and ``b``
+    (R, T) (the same trial in a column, NaN: no value): the U-statistic ``(sum a sum b -
+    sum ab) / (n (n - 1))`` over the n trials where both have a value. The plain product
+    of the two means is biased by their covariance over n, which is the trials' noise
+    (shared or not between the two points); this is not. Returns (all trials (R,), trial t
+    left out (T, R)); NaN where fewer than two trials remain."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    a0, b0 = np.where(ok, a, 0.0), np.where(ok, b, 0.0)
+    n, sa, sb, sab = ok.sum(1), a0.sum(1), b0.sum(1), (a0 * b0).sum(1)
+    nt, sat, sbt = n[None] - ok.T, sa[None] - a0.T, sb[None] - b0.T
+    sabt = sab[None] - (a0 * b0).T
+    with np.errstate(invalid="ignore", divide="ignore"):
+        full = np.where(n >= 2, (sa * sb - sab) / (n * (n - 1.0)), np.nan)
+        left_out = np.where(nt >= 2, (sat * sbt - sabt) / (nt * (nt - 1.0)), np.nan)
+    return full, left_out
+
+
+def _jackknife_cov(x: np.ndarray, y: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Jackknife covariance of two estimates from their T leave-one-out values along
+    ``axis`` (NaN values left out)."""
+    ok = np.isfinite(x) & np.isfinite(y)
+    t = ok.sum(axis=axis)
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        x, y = np.where(ok, x, np.nan), np.where(ok, y, np.nan)
+        dx = x - np.nanmean(x, axis=axis, keepdims=True)
+        dy = y - np.nanmean(y, axis=axis, keepdims=True)
+        return (t - 1.0) / t * np.nansum(dx * dy, axis=axis)
+
+
+@dataclasses.dataclass(frozen=True)
+class Estimate:
+    """An index with its interval ``lo``, ``hi`` (NaN: undefined; infinite: the data bound
+    it on neither side); ``conf_rows`` the half-width the design's rows alone would give,
+    ``sd_trials`` the standard error that the trials every point shares add."""
+
+    value: float
+    lo: float
+    hi: float
+    conf_rows: float
+    sd_trials: float
+
+
+UNDEFINED = Estimate(np.nan, np.nan, np.nan, np.nan, np.nan)
+
+
+def _mean_covariance(g, g_out, h, h_out) -> tuple[np.ndarray, np.ndarray]:
+    """The 2 x 2 covariance of (mean g, mean h) over rows as two parts: the rows' (their
+    sample covariance over R), and that of the trials every row shares (the jackknife
+    over trials of the means, less what the rows' part already holds: each row's own
+    jackknife covariance over R; floored at 0)."""
+    r = len(g)
+    rows = np.cov(np.vstack([g, h])) / r
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        means = np.nanmean(g_out, axis=1), np.nanmean(h_out, axis=1)
+    pairs = [(means[0], means[0]), (means[0], means[1]), (means[1], means[1])]
+    each = [(g_out, g_out), (g_out, h_out), (h_out, h_out)]
+    shared = [
+        float(_jackknife_cov(*m)) - float(np.nanmean(_jackknife_cov(*e, axis=0))) / r
+        for m, e in zip(pairs, each, strict=True)
+    ]
+    vgg, vhh = max(shared[0], 0.0), max(shared[2], 0.0)
+    vgh = float(np.clip(shared[1], -np.sqrt(vgg * vhh), np.sqrt(vgg * vhh)))
+    return rows, np.array([[vgg, vgh], [vgh, vhh]])
+
+
+def fieller(g_bar: float, h_bar: float, cov: np.ndarray, z: float) -> tuple[float, float]:
+    """Fieller's interval of the ratio g_bar / h_bar of two normal means with covariance
+    ``cov`` (2 x 2): the thetas with (g_bar - theta h_bar)^2 <= z^2 var(g - theta h). Exact
+    where the delta method fails, a denominator hardly clear of 0: the interval is then
+    unbounded, (-inf, inf)."""
+    (vgg, vgh), (_, vhh) = cov
+    a = h_bar**2 - z**2 * vhh
+    b = g_bar * h_bar - z**2 * vgh
+    c = g_bar**2 - z**2 * vgg
+    disc = b * b - a * c
+    if not a > 0 or disc < 0:
+        return -np.inf, np.inf
+    root = np.sqrt(disc)
+    return float((b - root) / a), float((b + root) / a)
+
+
+def ratio_interval(g, g_out, h, h_out, conf_level: float = CONF_LEVEL) -> Estimate:
+    """The estimate mean(g) / mean(h) over the design's rows, with its interval.
+
+    ``g``, ``h`` (R,) are each row's terms (a row: one Saltelli block or Morris trajectory;
+    NaN: left out) and ``g_out``, ``h_out`` (T, R) the same with trial t left out. The
+    means' error has two parts, as in a crossed design of rows and trials
+    (:func:`_mean_covariance`); the interval is Fieller's (:func:`fieller`), with Student's
+    quantile at the Welch-Satterthwaite degrees of freedom of the two parts (R - 1 for the
+    rows', T - 1 for the trials': with four trials, the trials' part is known only
+    roughly). The estimate is undefined (NaN) where mean(h) <= 0 (no variance left once the
+    noise is taken out; its interval then is unbounded, as a rule), the interval with fewer
+    than three trials or two rows."""
+    use = np.isfinite(g) & np.isfinite(h)
+    if use.sum() < 2:
+        return UNDEFINED
+    g, h, g_out, h_out = g[use], h[use], g_out[:, use], h_out[:, use]
+    r, t = len(g), g_out.shape[0]
+    g_bar, h_bar = float(np.mean(g)), float(np.mean(h))
+    theta = g_bar / h_bar if h_bar > 0 else np.nan
+    if t < MIN_TRIALS:
+        return Estimate(theta, np.nan, np.nan, np.nan, np.nan)
+    rows, shared = _mean_covariance(g, g_out, h, h_out)
+    grad = np.array([1.0, -g_bar / h_bar]) / h_bar  # the delta method's, for the parts' sizes
+    v_rows, v_trials = float(grad @ rows @ grad), float(grad @ shared @ grad)
+    dof_terms = v_rows**2 / (r - 1) + v_trials**2 / (t - 1)
+    dof = (v_rows + v_trials) ** 2 / dof_terms if dof_terms > 0 else np.inf
+    q = float(sps.t.ppf(0.5 + conf_level / 2, dof))
+    lo, hi = fieller(g_bar, h_bar, rows + shared, q)
+    return Estimate(theta, lo, hi, q * np.sqrt(v_rows), np.sqrt(v_trials))
 
 
 def noise_share(values: np.ndarray) -> float:
-    """Share of the variance of the points' means (``values`` (P, T)) that trial noise
-    explains, as far as common random numbers leave it: a two-way analysis of variance
-    without replication, points x trials. The trials' main effect (a trial that is good or
-    bad at every point) shifts all points alike and cancels; the interaction is the noise
-    that differs between points. Its variance, over T for a mean of T trials, over the
-    variance across points (NaN where undefined)."""
+    """Share of the variance of the points' means (``values`` (P, T)) that is trial noise,
+    as far as common random numbers leave it: a two-way analysis of variance without
+    replication, points x trials. The trials' main effect (a trial that is good or bad at
+    every point) shifts all points alike and cancels; the interaction is the noise that
+    differs between points. Its variance, over T for a mean of T trials, over the variance
+    across points, at most 1 (a spread that is all noise; the estimate of the noise can
+    exceed the spread it is part of); NaN where undefined."""
     values = values[np.isfinite(values).sum(axis=1) >= 2]  # points with a spread
     ok = np.isfinite(values)
     n_p, n_t = values.shape
@@ -125,149 +251,183 @@ def noise_share(values: np.ndarray) -> float:
         col = np.nanmean(values - row, axis=0, keepdims=True)
     resid = np.where(ok, values - row - np.nan_to_num(col), 0.0)
     dof = ok.sum() - n_p - n_t + 1
-    y, _ = point_means(values)
-    spread = np.var(y, ddof=1)
+    spread = np.var(point_means(values), ddof=1)
     if dof < 1 or not spread > 0:
         return np.nan
-    return float(np.sum(resid**2) / dof / np.mean(ok.sum(axis=1)) / spread)
+    return float(min(np.sum(resid**2) / dof / np.mean(ok.sum(axis=1)) / spread, 1.0))
 
 
-def _robust_sd(x) -> float:
-    """The spread of replicates as a standard deviation from their interquartile range: one
-    replicate that draws an outlying trial at many points can make an estimator explode, and
-    must not set the interval alone."""
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if len(x) < 2:
-        return 0.0
-    q1, q3 = np.percentile(x, [25, 75])
-    return float((q3 - q1) / (2 * sps.norm.ppf(0.75)))
+def sobol_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tuple]:
+    """Each Sobol' index's per-row terms (numerator g, with trial t left out) and the
+    variance's (key ``"V"``), from ``values`` (P, T) laid out as SALib's Saltelli sample:
+    per base row i a block A, AB_1..AB_D, (BA_1..BA_D,) B. Keys ``("S1", j)``, ``("ST",
+    j)``, ``("S2", j, k)``. Each term is built from :func:`u_products`, so its expectation
+    is that of the noise-free conditional mean f:
+
+    - V: (f_A - f_B)^2 / 2, the variance;
+    - S1 (Saltelli 2010): f_B (f_ABj - f_A);
+    - ST (Jansen): (f_A - f_ABj)^2 / 2;
+    - S2 (Saltelli 2002, as SALib): f_BAj f_ABk - f_A f_B, less the S1 terms of j and k.
+    """
+    d, n = len(design.factors), design.n
+    step = values.shape[0] // n
+    v = values - np.nanmean(values)  # centred: the products' spread does not grow with it
+    blocks = v.reshape(n, step, -1)
+    a, b = blocks[:, 0], blocks[:, step - 1]
+    ab = [blocks[:, 1 + j] for j in range(d)]
+
+    def half(x):
+        full, out = u_products(x, x)
+        return 0.5 * full, 0.5 * out
+
+    terms = {"V": half(a - b)}
+    for j in range(d):
+        terms["S1", j] = u_products(b, ab[j] - a)
+        terms["ST", j] = half(a - ab[j])
+    if design.second_order:
+        ba = [blocks[:, 1 + d + j] for j in range(d)]
+        base = u_products(a, b)
+        for j in range(d):
+            for k in range(j + 1, d):
+                cross = u_products(ba[j], ab[k])
+                terms["S2", j, k] = tuple(
+                    c - o - s1j - s1k
+                    for c, o, s1j, s1k in zip(
+                        cross, base, terms["S1", j], terms["S1", k], strict=True
+                    )
+                )
+    return terms
 
 
-def _sobol_point(design: design_mod.Design, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """S1 and ST (D,) of point estimates ``y`` with SALib's estimators (no bootstrap)."""
-    from SALib.analyze import sobol
+def factor_positions(design: design_mod.Design, u: np.ndarray) -> np.ndarray:
+    """(P, D) each point's position in each factor's whole range, in [0, 1]: the unit sample
+    for a range, the level's index over (levels - 1) for a listed factor (as
+    :meth:`~jaxnav.design.Factor.values` maps it)."""
+    pos = np.array(u, float)
+    for j, f in enumerate(design.factors):
+        if f.levels:
+            k = len(f.levels)
+            pos[:, j] = np.minimum((u[:, j] * k).astype(int), k - 1) / (k - 1)
+    return pos
 
+
+def morris_effects(design: design_mod.Design, y: np.ndarray) -> np.ndarray:
+    """(N, D) elementary effects of point values ``y`` (..., P) on the design's N
+    trajectories: each step's change of ``y`` over the change of the one factor it moves,
+    as a fraction of that factor's whole range (:func:`factor_positions`). For a linear
+    response a x over a range or over equally spaced levels, the effect is the change over
+    the whole range. Leading axes of ``y`` carry through: (..., N, D)."""
     d = len(design.factors)
-    if not np.ptp(y) > 0:
-        return np.full(d, np.nan), np.full(d, np.nan)
-    z = (y - y.mean()) / y.std()  # as SALib's analyze normalises
-    a, b, ab, _ = sobol.separate_output_values(z, d, design.n, design.second_order)
-    return (
-        np.array([sobol.first_order(a, ab[:, j], b) for j in range(d)]),
-        np.array([sobol.total_order(a, ab[:, j], b) for j in range(d)]),
-    )
+    pos = factor_positions(design, design.unit_samples()).reshape(design.n, d + 1, d)
+    dpos = np.diff(pos, axis=1)  # (N, D, D): step s moves one factor
+    moved = np.argmax(np.abs(dpos), axis=2)  # (N, D)
+    dx = np.take_along_axis(dpos, moved[..., None], axis=2)[..., 0]
+    dy = np.diff(y.reshape(*y.shape[:-1], design.n, d + 1), axis=-1)
+    ee = np.full(dy.shape, np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        np.put_along_axis(ee, np.broadcast_to(moved, dy.shape), dy / dx, axis=-1)
+    return ee
 
 
-def _morris_point(design, u, y, seed):
-    from SALib.analyze import morris
+def morris_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tuple]:
+    """Per-trajectory terms of mu* (|EE|), mu (EE) and sigma^2 (the squared deviation
+    from mu, with Bessel's factor) of each factor j, keys ``(stat, j)``, each (all trials
+    (N,), trial t left out (T, N)), from the points' means of ``values`` (P, T)."""
+    ee = morris_effects(design, point_means(values))  # (N, D)
+    ee_out = morris_effects(design, delete_one_means(values))  # (T, N, D)
+    terms = {}
+    for j in range(len(design.factors)):
+        e, e_out = ee[:, j], ee_out[:, :, j]
+        r = np.isfinite(e).sum()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            dev = (e - np.nanmean(e)) ** 2 * r / max(r - 1, 1)
+            dev_out = (e_out - np.nanmean(e_out, axis=1, keepdims=True)) ** 2 * r / max(r - 1, 1)
+        terms["mu_star", j] = (np.abs(e), np.abs(e_out))
+        terms["mu", j] = (e, e_out)
+        terms["sigma2", j] = (dev, dev_out)
+    return terms
 
-    si = morris.analyze(
-        design.problem(),
-        u,
-        y,
-        num_resamples=2,
-        conf_level=CONF_LEVEL,
-        num_levels=design.morris_levels,
-        seed=seed,
-    )
-    return np.asarray(si["mu_star"]), np.asarray(si["sigma"])
+
+def _columns(stat: str, e: Estimate) -> dict:
+    return {
+        stat: e.value,
+        f"{stat}_lo": e.lo,
+        f"{stat}_hi": e.hi,
+        f"{stat}_conf_rows": e.conf_rows,
+        f"{stat}_sd_trials": e.sd_trials,
+    }
+
+
+def _sqrt_estimate(e: Estimate) -> Estimate:
+    """sigma from sigma^2: the interval's ends mapped, the lower one at least 0."""
+    root = lambda x: np.sqrt(max(x, 0.0)) if np.isfinite(x) else np.nan  # noqa: E731
+    return Estimate(root(e.value), root(e.lo), root(e.hi), np.nan, np.nan)
 
 
 def indices(
     design: design_mod.Design,
     values: dict[str, np.ndarray],
-    replicates: int = DEFAULT_REPLICATES,
     conf_level: float = CONF_LEVEL,
-    seed: int = 0,
 ) -> tuple[pd.DataFrame, pd.DataFrame | None]:
     """Sensitivity indices of each output to each of the design's factors.
 
     **Arguments**
     - ``design``: a ``saltelli`` or ``morris`` design;
     - ``values``: output name -> (P, T) per-trial values (NaN: left out), rows the design's
-      points in order, columns the trials (the same trial keys at every point);
-    - ``replicates``: trial resamples for the Monte Carlo noise (0: none).
+      points in order, columns the trials (the same trial keys at every point), T >= 3
+      (:data:`MIN_TRIALS`).
 
     **Returns** (indices, second-order indices or None): one row per output and parameter,
-    with ``S1``, ``ST`` (Sobol') or ``mu_star``, ``sigma``, ``mu`` (Morris), each interval as
-    ``*_lo`` / ``*_hi``, its parts ``*_conf_points`` and ``*_sd_trials``, and per output
-    ``noise_share`` and ``n_imputed``.
+    with ``S1``, ``ST`` (Sobol', of the conditional mean) or ``mu_star``, ``mu``, ``sigma``
+    (Morris, per whole range), each interval as ``*_lo`` / ``*_hi``, its parts
+    ``*_conf_rows`` and ``*_sd_trials`` (:class:`Estimate`), and per output
+    ``noise_share`` and ``n_rows_left_out`` (rows without two trials with a value at every
+    point they need, left out of every index of that output).
     """
-    from SALib.analyze import morris, sobol
-
     if design.kind not in ("saltelli", "morris"):
         raise ConfigError(
             f"design={design.kind}: indices need design=saltelli (Sobol') or design=morris"
         )
-    z = sps.norm.ppf(0.5 + conf_level / 2)
-    rng = np.random.default_rng(seed)
-    problem, names = design.problem(), design.names
-    u = design.unit_samples() if design.kind == "morris" else None
+    names = design.names
     rows, second = [], []
     for name, v in values.items():
         if v.shape[0] != design.n_points():
             raise ValueError(f"{name}: {v.shape[0]} points, the design has {design.n_points()}")
-        y, n_imputed = point_means(v)
-        t = v.shape[1]
-        draws = [rng.integers(0, t, t) for _ in range(replicates)] if t > 1 else []
-        base = {"output": name, "noise_share": noise_share(v), "n_imputed": n_imputed}
-        if design.kind == "saltelli":
-            if np.ptp(y) > 0:
-                si = sobol.analyze(
-                    problem,
-                    y,
-                    calc_second_order=design.second_order,
-                    num_resamples=POINT_RESAMPLES,
-                    conf_level=conf_level,
-                    seed=seed,
-                )
-                est = {"S1": si["S1"], "ST": si["ST"]}
-                conf = {"S1": si["S1_conf"], "ST": si["ST_conf"]}
-                if design.second_order:
-                    for i in range(len(names)):
-                        for j in range(i + 1, len(names)):
-                            second.append(
-                                {
-                                    "output": name,
-                                    "parameter_1": names[i],
-                                    "parameter_2": names[j],
-                                    "S2": si["S2"][i, j],
-                                    "S2_conf": si["S2_conf"][i, j],
-                                }
-                            )
-            else:  # a constant output: no variance to share out
-                est = conf = {k: np.full(len(names), np.nan) for k in ("S1", "ST")}
-            reps = [_sobol_point(design, point_means(v, d)[0]) for d in draws]
-            rep = {"S1": [r[0] for r in reps], "ST": [r[1] for r in reps]}
-        else:
-            si = morris.analyze(
-                problem,
-                u,
-                y,
-                num_resamples=POINT_RESAMPLES,
-                conf_level=conf_level,
-                num_levels=design.morris_levels,
-                seed=seed,
+        if v.shape[1] < MIN_TRIALS:
+            raise ConfigError(
+                f"trials={v.shape[1]}: too few to take the trials' noise out of the indices; "
+                f"sensitivity indices need trials >= {MIN_TRIALS}"
             )
-            est = {
-                "mu_star": np.asarray(si["mu_star"]),
-                "sigma": np.asarray(si["sigma"]),
-                "mu": np.asarray(si["mu"]),
-            }
-            conf = {"mu_star": np.asarray(si["mu_star_conf"])}
-            reps = [_morris_point(design, u, point_means(v, d)[0], seed) for d in draws]
-            rep = {"mu_star": [r[0] for r in reps], "sigma": [r[1] for r in reps]}
+        terms = sobol_terms(design, v) if design.kind == "saltelli" else morris_terms(design, v)
+        keep = np.logical_and.reduce([np.isfinite(g) for g, _ in terms.values()])
+        h, h_out = terms.pop("V", (np.ones(len(keep)), np.ones((v.shape[1], len(keep)))))
+        est = {
+            key: ratio_interval(np.where(keep, g, np.nan), g_out, h, h_out, conf_level)
+            for key, (g, g_out) in terms.items()
+        }
+        base = {
+            "output": name,
+            "noise_share": noise_share(v),
+            "n_rows_left_out": int((~keep).sum()),
+        }
         for j, key in enumerate(names):
             row = {**base, "parameter": key}
-            for k, e in est.items():
-                row[k] = float(e[j])
-                c = float(conf[k][j]) if k in conf else 0.0
-                sd = _robust_sd([r[j] for r in rep.get(k, [])])
-                half = z * np.hypot(c / z, sd)
-                row[f"{k}_lo"], row[f"{k}_hi"] = row[k] - half, row[k] + half
-                row[f"{k}_conf_points"], row[f"{k}_sd_trials"] = c, sd
+            if design.kind == "saltelli":
+                row |= _columns("S1", est["S1", j]) | _columns("ST", est["ST", j])
+            else:
+                row |= _columns("mu_star", est["mu_star", j]) | _columns("mu", est["mu", j])
+                row |= _columns("sigma", _sqrt_estimate(est["sigma2", j]))
             rows.append(row)
+        for key in (k for k in terms if k[0] == "S2"):
+            second.append(
+                {
+                    "output": name,
+                    "parameter_1": names[key[1]],
+                    "parameter_2": names[key[2]],
+                    **_columns("S2", est[key]),
+                }
+            )
     table = pd.DataFrame(rows)
     first = ["output", "parameter"]
     table = table[first + [c for c in table.columns if c not in first]]
@@ -288,8 +448,7 @@ def response(
     rows = []
     keep = design.independent_rows()
     for name, v in values.items():
-        y, _ = point_means(v)
-        y = y[keep]
+        y = point_means(v)[keep]
         for f in design.factors:
             x = f.numeric([points[g][f.key] for g in keep])
             if f.levels:
@@ -301,7 +460,7 @@ def response(
                     (float(np.mean(x[idx == b])), idx == b) for b in range(bins) if (idx == b).any()
                 ]
             for centre, sel in groups:
-                yb = y[sel]
+                yb = y[sel & np.isfinite(y)]  # a point without values counts in no bin
                 half = (
                     sps.t.ppf(0.5 + conf_level / 2, len(yb) - 1) * sps.sem(yb)
                     if len(yb) > 1
@@ -312,8 +471,8 @@ def response(
                         "output": name,
                         "parameter": f.key,
                         "x": centre,
-                        "n_points": int(sel.sum()),
-                        "mean": float(np.mean(yb)),
+                        "n_points": len(yb),
+                        "mean": float(np.mean(yb)) if len(yb) else np.nan,
                         "mean_lo": float(np.mean(yb) - half),
                         "mean_hi": float(np.mean(yb) + half),
                     }

@@ -24,11 +24,14 @@ def wilson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
 
 
 def bootstrap_mean(x: np.ndarray, seed: int = 0, n_resamples: int = 2000) -> tuple[float, float]:
-    """Percentile bootstrap 95% interval of the mean of ``x``."""
+    """Percentile bootstrap 95% interval of the mean of the finite values of ``x``: NaN
+    for fewer than two (one value has no spread to resample), [x, x] for values all x."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
-    if len(x) < 2 or np.all(x == x[0]):
-        return (float(x[0]), float(x[0])) if len(x) else (np.nan, np.nan)
+    if len(x) < 2:
+        return (np.nan, np.nan)
+    if np.all(x == x[0]):
+        return (float(x[0]), float(x[0]))
     # Resample in batches of about 10^7 values, so memory stays flat with the sample size.
     r = sps.bootstrap(
         (x,),
