@@ -14,12 +14,14 @@ import pandas as pd
 import pytest
 import yaml
 from omegaconf import OmegaConf
+from scipy.stats import binom
 
 from jaxnav import sweep, tune
 from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import named_sweep
 from jaxnav.model import rollout
+from jaxnav.tune import multiplicity
 
 NAMES = ("cluster_size", "v_x", "v_y", "omega_z", "margin")
 
@@ -299,6 +301,45 @@ def test_paired_verdict_against_brute_force_cases():
     shifted[:100] += 1.0
     half = tune.paired_verdict(start, _trials(ok, shifted - 0.002, off))
     np.testing.assert_allclose(half["tracking_diff_mean_m"], -0.002, rtol=1e-6)
+
+
+def test_a_candidate_better_alone_is_not_better_among_six_by_holm():
+    # Tracking 1 mm lower, +-5.5 mm alternating: paired t-test p = 0.011. Alone its two routes
+    # are adjusted together (p x 2: better); among six candidates, five of them the start
+    # again, its p is the smallest of twelve (p x 12 > 0.05: not better).
+    track = 0.06 + 0.01 * np.random.default_rng(0).standard_normal(200)
+    ok = np.ones(200, bool)
+    start = _trials(ok, track)
+    cand = _trials(ok, track - 0.001 + 0.0055 * (-1.0) ** np.arange(200))
+    alone = tune.paired_verdict(start, cand)
+    assert 0.05 / 12 < alone["tracking_p"] < 0.025
+    assert alone["verdict"] == "better: lower tracking RMS"
+    assert alone["tracking_p_holm"] == pytest.approx(2 * alone["tracking_p"])
+    family = tune.family_verdicts(start, [cand, *[start] * 5])
+    assert [v["verdict"] for v in family] == ["not better"] * 6
+    assert family[0]["tracking_p_holm"] == pytest.approx(12 * alone["tracking_p"])
+    assert family[0]["tracking_p"] == alone["tracking_p"]  # the raw p is the same
+    # Uncorrected, the same family calls it better.
+    assert tune.family_verdicts(start, [cand, *[start] * 5], holm=False)[0]["better"]
+
+
+def test_false_better_rate_of_the_selection_under_a_null_is_at_most_alpha():
+    # Synthetic families (jaxnav.tune.multiplicity.family): the start and six candidates on
+    # 200 trials, success and tracking RMS paired by trial, all from one distribution. The
+    # rate at which any candidate is called better must be at most alpha = 0.05, within the
+    # Monte Carlo allowance of 300 families: at most the count that a true rate of 0.05
+    # exceeds with probability 0.001 (binomial: 28 of 300, 9.3 %). Measured on these
+    # families: Holm 2 of 300 (0.7 %); each comparison alone at 0.05 35 (11.7 %), and the
+    # rule before Holm (a bootstrap interval for the tracking) 36 (12 %).
+    n = 300
+    allowed = binom.ppf(0.999, n, 0.05)
+    holm = multiplicity.called_better(n, seed=1).any(axis=1)
+    uncorrected = multiplicity.called_better(n, seed=1, holm=False).any(axis=1)
+    assert holm.sum() <= allowed < uncorrected.sum(), (holm.sum(), allowed, uncorrected.sum())
+    # Not by calling nothing better: a candidate at 99 % success (the others 95 %) tracking
+    # 25 % lower is found in most families (measured 90 %).
+    better = multiplicity.called_better(n, seed=2, better=multiplicity.CLEARLY_BETTER)
+    assert better[:, 0].mean() >= 0.8
 
 
 def test_clip_by_percentile_against_numpy():

@@ -4,8 +4,10 @@ Optimises the chosen continuous parameters (cluster size, AN speeds, criterion m
 one configuration, by gradient (``tune.method=gradient``: optax through the smoothed
 simulator) or by CMA-ES (``tune.method=cmaes``: :mod:`jaxnav.population` on the exact
 simulator, one generation one batch), then validates ``tune.candidates`` kept candidates and
-the start in the exact simulator on the same held-out trials and returns the best of them by
-:func:`paired_verdict`, the start when none is better. For example::
+the start in the exact simulator on the same held-out trials and returns the best of those
+better than the start by :func:`family_verdicts` (the candidates one family of comparisons,
+Holm-adjusted, so that a false "better" among them has a chance of at most 5%:
+:mod:`jaxnav.tune.multiplicity` measures it), the start when none is. For example::
 
     python -m jaxnav.tune scenario=exp4 params=[cluster_size,v_x,v_y,omega_z,margin]
 
@@ -56,9 +58,10 @@ per iteration or generation: objective, its terms, tau and gradient norm or sigm
 parameter in its units, ``sim_steps``), ``validation/trials.parquet`` (every candidate's
 held-out trials), ``validation.csv`` and ``validation.md`` (one row per candidate: success
 rate with its Wilson 95% interval, tracking RMS mean with its bootstrap interval, median,
-the paired verdict against the start, ``chosen``), ``tuned.yaml`` (the base overrides and
-the returned values, in the format of ``sweeps/``: ``python -m jaxnav.sweep
-sweep=DIR/tuned.yaml`` runs it as is; under ``tune:`` whether it beat the start),
+the paired verdict against the start with its p-values raw and Holm-adjusted, ``chosen``),
+``tuned.yaml`` (the base overrides and the returned values, in the format of ``sweeps/``:
+``python -m jaxnav.sweep sweep=DIR/tuned.yaml`` runs it as is; under ``tune:`` whether it
+beat the start),
 ``figures/tune_history.{pdf,png}`` and ``tune.log``.
 
 Training keys are ``fold_in(fold_in(key(tune.seed), iteration), trial)``; validation trials
@@ -102,9 +105,12 @@ from jaxnav.tune.settings import (
 )
 from jaxnav.tune.validation import (
     VALIDATION_COLUMNS,
+    chosen_row,
     exact_objective,
     exact_results,
+    family_verdicts,
     kept_iterations,
+    paired_tests,
     paired_verdict,
     validate_candidates,
 )
@@ -119,11 +125,13 @@ __all__ = [
     "TuneConfig",
     "Weights",
     "batch_objective",
+    "chosen_row",
     "clip_by_percentile",
     "compose_tune",
     "configs_text",
     "exact_objective",
     "exact_results",
+    "family_verdicts",
     "help_text",
     "interval",
     "iteration_keys",
@@ -131,6 +139,7 @@ __all__ = [
     "main",
     "optimise",
     "optimizer",
+    "paired_tests",
     "paired_verdict",
     "plot_history",
     "run_cmaes",

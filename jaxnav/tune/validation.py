@@ -1,5 +1,5 @@
 """Candidates in the exact simulator: their per-trial results on held-out trials, and the
-paired verdict against the start."""
+paired verdict against the start, the candidates one family of comparisons (Holm)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
+from scipy.stats import ttest_1samp
 from statsmodels.stats.contingency_tables import mcnemar
+from statsmodels.stats.multitest import multipletests
 
 from jaxnav.engine import batch, stats
 from jaxnav.model import rollout
@@ -51,43 +53,109 @@ def _kept(trials: pd.DataFrame) -> np.ndarray:
     return ~(trials["diverged"].to_numpy(bool) | trials["out_of_bounds"].to_numpy(bool))
 
 
-def paired_verdict(start: pd.DataFrame, cand: pd.DataFrame, alpha: float = 0.05) -> dict:
-    """Is ``cand`` better than ``start``, on the same trials (rows in trial order)?
+def _mean_test(diff: np.ndarray) -> tuple[float, float, float, float]:
+    """Mean of the paired differences ``diff``, its 95% t interval and the two-sided p-value
+    of the paired t-test of a zero mean (no interval and p = 1 with fewer than two
+    differences; all equal, p = 1 when they are 0 and 0 when they are not)."""
+    if len(diff) < 2:
+        return (float(diff[0]), np.nan, np.nan, 1.0) if len(diff) else (np.nan,) * 3 + (1.0,)
+    if np.all(diff == diff[0]):  # no spread: the t statistic is 0/0 or infinite
+        return float(diff[0]), float(diff[0]), float(diff[0]), float(diff[0] == 0)
+    t = ttest_1samp(diff, 0.0)
+    ci = t.confidence_interval(0.95)
+    return float(diff.mean()), float(ci.low), float(ci.high), float(t.pvalue)
 
-    Better: a success rate significantly higher (exact McNemar test of the paired outcomes,
-    p < alpha) with a tracking RMS not significantly higher; or a success rate at least the
-    start's with a tracking RMS significantly lower. The tracking RMS is compared by the
-    paired differences over the trials where both have one (neither diverged nor off the
-    mat): significant when their bootstrap 95% interval of the mean excludes 0.
-    """
+
+def paired_tests(start: pd.DataFrame, cand: pd.DataFrame) -> dict:
+    """The two raw paired comparisons of ``cand`` with ``start`` on the same trials (rows in
+    trial order), each two-sided: successes by the exact McNemar test of the paired outcomes
+    (``mcnemar_p``; ``wins``/``losses``: the trials only ``cand``/only ``start`` succeeded
+    in), and tracking RMS by the paired t-test of the differences ``cand - start`` over the
+    trials where both have one (neither diverged nor off the mat): their mean, its 95% t
+    interval (``tracking_diff_lo_m``, ``tracking_diff_hi_m``) and ``tracking_p``.
+
+    The t-test, not the Wilcoxon signed-rank test: the criterion is the mean tracking RMS
+    (what a user's mean will be), and the signed-rank test answers another question (a shift
+    of the typical trial), which a candidate that tracks better in most trials and much
+    worse in a few would pass. With ~200 pairs the mean's sampling distribution is close to
+    normal even for the skewed differences of tracking errors; the null-rate measurement
+    (:mod:`jaxnav.tune.multiplicity`) includes such a tail."""
     a, b = start["success"].to_numpy(bool), cand["success"].to_numpy(bool)
-    table = [[np.sum(a & b), np.sum(a & ~b)], [np.sum(~a & b), np.sum(~a & ~b)]]
-    p = float(mcnemar(table, exact=True).pvalue) if table[0][1] + table[1][0] else 1.0
+    wins, losses = int(np.sum(~a & b)), int(np.sum(a & ~b))
+    table = [[np.sum(a & b), losses], [wins, np.sum(~a & ~b)]]
+    p = float(mcnemar(table, exact=True).pvalue) if wins + losses else 1.0
     both = _kept(start) & _kept(cand)
     diff = cand["tracking_rms_m"].to_numpy(float) - start["tracking_rms_m"].to_numpy(float)
-    diff = diff[both & np.isfinite(diff)]
-    mean = float(diff.mean()) if len(diff) else np.nan
-    lo, hi = stats.bootstrap_mean(diff) if len(diff) else (np.nan, np.nan)
-    more, fewer = int(np.sum(~a & b)), int(np.sum(a & ~b))
-    if more > fewer and p < alpha and not lo > 0:
-        verdict, better = "better: more successes", True
-    elif more >= fewer and hi < 0:
-        verdict, better = "better: lower tracking RMS", True
-    elif fewer > more and p < alpha:
-        verdict, better = "worse: fewer successes", False
-    elif lo > 0:
-        verdict, better = "worse: higher tracking RMS", False
-    else:
-        verdict, better = "not better", False
+    mean, lo, hi, p_track = _mean_test(diff[both & np.isfinite(diff)])
     return {
-        "better": better,
-        "verdict": verdict,
-        "success_diff": (more - fewer) / len(a),
+        "wins": wins,
+        "losses": losses,
+        "success_diff": (wins - losses) / len(a),
         "mcnemar_p": p,
         "tracking_diff_mean_m": mean,
         "tracking_diff_lo_m": lo,
         "tracking_diff_hi_m": hi,
+        "tracking_p": p_track,
     }
+
+
+def _label(t: dict, alpha: float) -> tuple[str, bool]:
+    """The verdict of one candidate's :func:`paired_tests` ``t`` with its adjusted p-values
+    (``mcnemar_p_holm``, ``tracking_p_holm``): "better" on an adjusted p, "worse" (and the
+    guard that the tracking is not significantly higher) on a raw one."""
+    higher = t["tracking_diff_mean_m"] > 0 and t["tracking_p"] < alpha
+    if t["wins"] > t["losses"] and t["mcnemar_p_holm"] < alpha and not higher:
+        return "better: more successes", True
+    if t["wins"] >= t["losses"] and t["tracking_diff_mean_m"] < 0 and t["tracking_p_holm"] < alpha:
+        return "better: lower tracking RMS", True
+    if t["losses"] > t["wins"] and t["mcnemar_p"] < alpha:
+        return "worse: fewer successes", False
+    if higher:
+        return "worse: higher tracking RMS", False
+    return "not better", False
+
+
+def family_verdicts(
+    start: pd.DataFrame, cands: list[pd.DataFrame], alpha: float = 0.05, holm: bool = True
+) -> list[dict]:
+    """Which of the candidates ``cands`` are better than ``start``, on the same trials (rows
+    in trial order), as one family of comparisons: each candidate's :func:`paired_tests` and
+    verdict (``better``, ``verdict``), its p-values raw and Holm-adjusted
+    (``mcnemar_p_holm``, ``tracking_p_holm``).
+
+    Better: a success rate significantly higher with a tracking RMS not significantly
+    higher; or a success rate at least the start's with a tracking RMS significantly lower.
+    A candidate with fewer successes is never better. Significant for "better" means a
+    Holm-adjusted p < ``alpha`` (statsmodels' ``multipletests``) over the family of every
+    route to "better" of every candidate: 2 x len(cands) two-sided p-values (McNemar and
+    tracking for each). The chance that any candidate of the family is called better when
+    none is (the family-wise error) is then at most ``alpha``, whatever the dependence
+    between the comparisons (the McNemar test is exact; the t-test's level holds as far as
+    the mean difference is near normal); each comparison at ``alpha`` alone allows up to
+    about the sum over the family.
+
+    The "worse" labels ("worse: fewer successes", "worse: higher tracking RMS", from the raw
+    p < ``alpha``), and the guard that a candidate better by its successes does not track
+    significantly worse, are per comparison, not corrected: they are warnings that select
+    nothing, where a false alarm costs nothing and a missed one hides a regression.
+    ``holm=False`` adjusts nothing (each comparison at ``alpha`` alone), to measure what the
+    correction does (:mod:`jaxnav.tune.multiplicity`)."""
+    tests = [paired_tests(start, c) for c in cands]
+    raw = np.array([[t["mcnemar_p"], t["tracking_p"]] for t in tests]).reshape(-1)
+    adj = multipletests(raw, alpha, method="holm")[1] if holm and len(raw) else raw
+    out = []
+    for t, (p_s, p_t) in zip(tests, adj.reshape(-1, 2), strict=True):
+        t = {**t, "mcnemar_p_holm": float(p_s), "tracking_p_holm": float(p_t)}
+        verdict, better = _label(t, alpha)
+        out.append({"better": better, "verdict": verdict, **t})
+    return out
+
+
+def paired_verdict(start: pd.DataFrame, cand: pd.DataFrame, alpha: float = 0.05) -> dict:
+    """Is ``cand`` better than ``start``, on the same trials (rows in trial order)? The
+    verdict of :func:`family_verdicts` for a family of this one candidate (its two routes
+    to "better" Holm-adjusted together)."""
+    return family_verdicts(start, [cand], alpha)[0]
 
 
 VALIDATION_COLUMNS = [
@@ -103,9 +171,24 @@ VALIDATION_COLUMNS = [
     "t_goal_median_s",
     "n_out_of_bounds",
     "n_collapsed",
+    "mcnemar_p",
+    "mcnemar_p_holm",
+    "tracking_p",
+    "tracking_p_holm",
     "verdict",
     "chosen",
 ]
+
+
+def chosen_row(table: pd.DataFrame) -> int:
+    """The row of ``table`` (one per candidate, row 0 the start) to return: among those
+    ``better`` the one with the highest ``success_rate``, then the lowest
+    ``tracking_rms_mean_m``; 0 (the start) when none is."""
+    better = table[table["better"]]
+    if better.empty:
+        return 0
+    ranked = better.sort_values(["success_rate", "tracking_rms_mean_m"], ascending=[False, True])
+    return int(ranked.index[0])
 
 
 def validate_candidates(
@@ -119,9 +202,9 @@ def validate_candidates(
     """Candidates ``thetas`` (P, k), row 0 the start, on the held-out trials (the sweep's
     keys ``fold_in(key(tune.validation_seed), trial)``, the same for every candidate) in the
     exact simulator ``params``/``static``. Returns the per-trial rows (a ``candidate``
-    column), one summary row per candidate with its :func:`paired_verdict` against the
-    start, and the row of the chosen one: among those better than the start the one with
-    the most successes, then the lowest tracking RMS mean; the start when none is."""
+    column), one summary row per candidate with its verdict against the start
+    (:func:`family_verdicts`: the P - 1 candidates one family, Holm-adjusted), and the row
+    of the chosen one (:func:`chosen_row`)."""
     keys = batch.trial_keys(tc.validation_seed, np.arange(tc.validation_trials))
     res = {
         k: np.asarray(v)
@@ -135,27 +218,19 @@ def validate_candidates(
         )
         for i, label in enumerate(labels)
     ]
-    rows = []
-    for i, df in enumerate(trials):
-        verdict = {"better": False, "verdict": "start"} if i == 0 else paired_verdict(trials[0], df)
-        rows.append(
-            {
-                "candidate": labels[i],
-                **stats.summarize_group(df),
-                "t_goal_median_s": float(df["t_goal_s"].median()),
-                **verdict,
-                **dict(zip(names, np.asarray(thetas[i], float).tolist(), strict=True)),
-            }
-        )
+    verdicts = [{"better": False, "verdict": "start"}, *family_verdicts(trials[0], trials[1:])]
+    rows = [
+        {
+            "candidate": labels[i],
+            **stats.summarize_group(df),
+            "t_goal_median_s": float(df["t_goal_s"].median()),
+            **verdict,
+            **dict(zip(names, np.asarray(thetas[i], float).tolist(), strict=True)),
+        }
+        for i, (df, verdict) in enumerate(zip(trials, verdicts, strict=True))
+    ]
     table = pd.DataFrame(rows)
-    better = table.index[table["better"]]
-    chosen = 0
-    if len(better):
-        chosen = int(
-            table.loc[better]
-            .sort_values(["success_rate", "tracking_rms_mean_m"], ascending=[False, True])
-            .index[0]
-        )
+    chosen = chosen_row(table)
     table["chosen"] = table.index == chosen
     table = table[
         [c for c in VALIDATION_COLUMNS if c in table]
