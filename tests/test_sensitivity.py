@@ -416,3 +416,30 @@ def test_sensitivity_command_refuses_bad_input_with_status_2():
         )
     with pytest.raises(ConfigError, match="design=lhs: indices need design=saltelli"):
         sensitivity.run(["design=lhs", "points=8", "noise.sensor_sigma=interval(0,0.01)"])
+
+
+def test_the_command_analyses_a_run_the_same_way_every_time(tmp_path):
+    """A Sobol' study through the simulator, then ``analyze=DIR`` twice: every file of
+    indices, intervals and response curves the same, byte for byte."""
+    run_dir = tmp_path / "study"
+    sensitivity.run(
+        [
+            "scenario=exp1",
+            "noise=paper",
+            "design=saltelli",
+            "points=4",
+            "duration_s=4",
+            "noise.sensor_sigma=interval(0,0.01)",
+            "cluster_size=interval(0.4,0.6)",
+            "trials=3",
+            "chunk_size=32",
+            f"hydra.run.dir={run_dir}",
+        ]
+    )
+    names = ("indices.csv", "indices_s2.csv", "response.csv")
+    first = {n: (run_dir / n).read_bytes() for n in names}
+    for _ in range(2):
+        sensitivity.run([f"analyze={run_dir}"])
+        assert {n: (run_dir / n).read_bytes() for n in names} == first
+    table = pd.read_csv(run_dir / "indices.csv")
+    assert {"S1_lo", "S1_hi", "ST_lo", "ST_hi"} <= set(table.columns)

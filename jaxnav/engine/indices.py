@@ -223,6 +223,11 @@ def ratio_interval(g, g_out, h, h_out, conf_level: float = CONF_LEVEL) -> Estima
     if t < MIN_TRIALS:
         return Estimate(theta, np.nan, np.nan, np.nan, np.nan)
     rows, shared = _mean_covariance(g, g_out, h, h_out)
+    if not h_bar > 0:  # no parts to size: Fieller's interval at the normal quantile
+        if not np.any(rows + shared) and h_bar == 0:
+            return UNDEFINED  # a constant output: no variance to share out
+        lo, hi = fieller(g_bar, h_bar, rows + shared, float(sps.norm.ppf(0.5 + conf_level / 2)))
+        return Estimate(theta, lo, hi, np.nan, np.nan)
     grad = np.array([1.0, -g_bar / h_bar]) / h_bar  # the delta method's, for the parts' sizes
     v_rows, v_trials = float(grad @ rows @ grad), float(grad @ shared @ grad)
     dof_terms = v_rows**2 / (r - 1) + v_trials**2 / (t - 1)
