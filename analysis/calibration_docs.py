@@ -7,7 +7,7 @@
 3. with ``--ship``: the fit's preset becomes ``conf/noise/calibrated.yaml``;
 4. ``python -m jaxnav.sweep sweep=paper noise=paper,calibrated trials=200`` (``DIR/check``),
    scored against the issue's targets: the paper's tracking and formation values inside the
-   simulated 5-95% ranges, the simulated tracking medians against the paper's, exp 4's median
+   simulated distributions, the simulated tracking medians against the paper's, exp 4's median
    time to reach its saddle, each experiment's failures and where they end; and every
    target value's percentile rank under ``noise=calibrated``;
 5. the calibrated model with larger robot-to-robot sensor differences (:data:`SENSORS`,
@@ -15,8 +15,10 @@
 6. exp 4 from the ridge's upper end (``DIR/exp4_*``): how often the cluster holds the deep
    saddle, or stops at the shallow one, against the start below the maximum;
 
-and writes ``DIR/calibration_results.md``, the tables the docs page shows. A step whose
-output is already in ``DIR`` is not run again.
+and rewrites the page's tables, its generated blocks (:mod:`analysis.blocks`), and
+``DIR/calibration_results.md`` with the same tables. A step whose output is already in
+``DIR`` is not run again. The ranks are each measured trial's among single simulated trials,
+and "inside" is :data:`jaxnav.engine.stats.INSIDE`, as the results contract defines them.
 """
 
 from __future__ import annotations
@@ -29,10 +31,11 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from analysis import paper
+from analysis import blocks, paper
 from jaxnav import calibrate
-from jaxnav.engine import config, runner
+from jaxnav.engine import config, runner, stats
 
+PAGE = Path(__file__).resolve().parent.parent / "docs" / "calibration.md"
 FIT = [
     "noise.sensor_sigma",
     "noise.banding_sigma",
@@ -87,7 +90,7 @@ def target_scores(results: pd.DataFrame, by: str = "noise") -> pd.DataFrame:
     for value, sim in results.groupby(by, sort=False):
         sim = sim.assign(t_reach_s=sim["t_goal_s"] - hold_s)
         rank = calibrate.percentile_ranks(sim, targets)
-        inside = (rank >= 5) & (rank <= 95)
+        inside = stats.inside(rank)
         track = targets.metric == "tracking_rms_m"
         form = targets.metric.str.startswith("rms_")
         medians = []
@@ -234,6 +237,42 @@ def holdout_rows(out: Path) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+HEADINGS = {
+    "targets": "Targets",
+    "sensors": "Larger sensor differences",
+    "exp4_starts": "Exp 4 from the ridge's upper end",
+    "holdout": "Leave one experiment out",
+    "fit": "The fit (conf/noise/calibrated.yaml)",
+}  # the page's generated blocks, and the headings of calibration_results.md
+
+
+def page_blocks(
+    out: Path, fit: Path, results: pd.DataFrame, sensors: list[pd.DataFrame], starts: pd.DataFrame
+) -> dict[str, str]:
+    """The page's generated blocks, by key (:data:`HEADINGS`): the check sweep's target scores
+    and ranks (``results``), the sensor sweeps' scores, exp 4's starts, the leave-one-out fits
+    and the fit's preset."""
+    trials = int(results.groupby(["scenario", "noise"]).size().max())
+    return {
+        "targets": "\n".join(
+            [
+                f"{trials} trials per experiment and noise condition:",
+                "",
+                target_scores(results).to_markdown(index=False, floatfmt=SCORE_FMT),
+                "",
+                "Percentile ranks of the paper's values under noise=calibrated (each measured "
+                "trial on its own):",
+                "",
+                rank_table(results, "calibrated").to_markdown(),
+            ]
+        ),
+        "sensors": "\n\n".join(t.to_markdown(index=False, floatfmt=SCORE_FMT) for t in sensors),
+        "exp4_starts": starts.to_markdown(index=False),
+        "holdout": holdout_rows(out).to_markdown(index=False),
+        "fit": "\n".join(["```yaml", (fit / "calibrated.yaml").read_text().rstrip(), "```"]),
+    }
+
+
 def main(argv: list[str] | None = None) -> None:
     from jaxnav import cli
 
@@ -291,34 +330,14 @@ def main(argv: list[str] | None = None) -> None:
             target_scores(pd.read_parquet(run / "results.parquet"), by=axis.split("=")[0])
         )
     starts = exp4_start_rows(out)
-    text = [
-        "## Targets, 200 trials per experiment",
-        "",
-        target_scores(results).to_markdown(index=False, floatfmt=SCORE_FMT),
-        "",
-        "Percentile ranks of the paper's values under noise=calibrated:",
-        "",
-        rank_table(results, "calibrated").to_markdown(),
-        "",
-        "## Larger sensor differences",
-        "",
-        *(t.to_markdown(index=False, floatfmt=SCORE_FMT) + "\n" for t in sensors),
-        "## Exp 4 from the ridge's upper end",
-        "",
-        starts.to_markdown(index=False),
-        "",
-        "## Leave one experiment out",
-        "",
-        holdout_rows(out).to_markdown(index=False),
-        "",
-        "## The fit (conf/noise/calibrated.yaml)",
-        "",
-        "```yaml",
-        (fit / "calibrated.yaml").read_text().rstrip(),
-        "```",
-    ]
-    (out / "calibration_results.md").write_text("\n".join(text) + "\n")
+    generated = page_blocks(out, fit, results, sensors, starts)
+    (out / "calibration_results.md").write_text(
+        "".join(f"## {HEADINGS[key]}\n\n{text}\n\n" for key, text in generated.items())
+    )
+    for key, text in generated.items():
+        blocks.replace_block(PAGE, "calibration_docs", key, text)
     print(out / "calibration_results.md")
+    print(PAGE)
 
 
 if __name__ == "__main__":

@@ -12,10 +12,12 @@ One row per experiment and reported quantity: the tracking RMS error (the paper'
 3, 5, 7: beta3-5 in rad, d2-5 in m, one trial each). Beside it, for each simulated condition
 (each noise level, or each combination of the swept parameters other than ``scenario``): the
 distribution over trials, as median and interquartile range [q25, q75], and the paper's
-value's percentile rank within it (``scipy.stats.percentileofscore``, kind "mean": the
-percentage of simulated trials below the paper's value, ties counted half; for tracking, of
-the paper's mean). Diverged and out-of-bounds trials are left out of the distributions, and
-counted; so, for tracking, are trials that never acquired the feature (no tracking RMS).
+value's percentile rank within it, like with like: a formation error (one trial) among the
+simulated trials, the tracking mean of five trials among the means of five simulated trials
+(:func:`jaxnav.engine.stats.mean_rank`); and which values lie outside the central 90 %
+(:data:`jaxnav.engine.stats.INSIDE`). Both are defined once, in the results contract
+(``docs/sweeps.md``). Diverged and out-of-bounds trials are left out of the distributions,
+and counted; so, for tracking, are trials that never acquired the feature (no tracking RMS).
 
 The paper's values come only from ``paper_values.yaml``.
 """
@@ -29,20 +31,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import yaml
-from scipy import stats as sps
 
 from analysis import figures
 from analysis.tables import escape
 from jaxnav import cli
-from jaxnav.engine import rundir, runner
+from jaxnav.engine import rundir, runner, stats
 from jaxnav.engine.config import ConfigError
 
 PAPER_VALUES = Path(__file__).with_name("paper_values.yaml")
 EXPERIMENTS = ("exp1", "exp2", "exp3", "exp4")
 FORMATION = ("beta3_rad", "beta4_rad", "beta5_rad", "d2_m", "d3_m", "d4_m", "d5_m")
 NOT_CONDITIONS = ("scenario", "grid_point")  # result columns before `trial` that are no axis
-PERCENTILE_KIND = "mean"
 DEFAULT_TRIALS = 200
+# Where the rank and "inside" are defined, for readers of the written tables.
+DEFINITION = 'docs/sweeps.md, "Percentile ranks and inside"'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,17 +151,11 @@ def conditions(results: pd.DataFrame) -> list[tuple[str, pd.Series]]:
     return out
 
 
-def percentile_rank(values: np.ndarray, score: float) -> float:
-    """Percentile rank of ``score`` among ``values`` (NaN if there are none)."""
-    values = np.asarray(values, float)
-    if len(values) == 0:
-        return np.nan
-    return float(sps.percentileofscore(values, score, kind=PERCENTILE_KIND))
-
-
 def distributions(results: pd.DataFrame) -> pd.DataFrame:
     """Long table: one row per experiment, quantity and condition, with the trial counts, the
-    simulated median and quartiles (in the paper's unit) and the paper value's rank."""
+    simulated median and quartiles (in the paper's unit), the paper value's rank among
+    simulated values of as many trials as it has (``paper_trials``: the tracking mean among
+    means of five, a formation error among single trials) and whether it is inside."""
     if "scenario" not in results:
         raise ConfigError(
             "the run has no scenario column; compare the output of e.g. "
@@ -186,6 +182,9 @@ def distributions(results: pd.DataFrame) -> pd.DataFrame:
                 q25, med, q75 = (
                     np.percentile(v, [25, 50, 75]) if len(v) else (np.nan, np.nan, np.nan)
                 )
+                # Like with like: the paper's mean of five tracking trials among simulated
+                # means of five, a formation error (one trial) among single trials.
+                rank = stats.mean_rank(v, ref["paper"], int(ref["paper_trials"]))
                 rows.append(
                     {
                         "experiment": exp,
@@ -197,19 +196,20 @@ def distributions(results: pd.DataFrame) -> pd.DataFrame:
                         "median": float(med),
                         "q25": float(q25),
                         "q75": float(q75),
-                        "percentile": percentile_rank(v, ref["paper"]),
+                        "percentile": rank,
+                        "inside": bool(stats.inside(rank)),
                     }
                 )
     return pd.DataFrame(rows)
 
 
-STATS = ("n", "median", "q25", "q75", "percentile")
+STATS = ("n", "median", "q25", "q75", "percentile", "inside")
 
 
 def comparison(results: pd.DataFrame) -> pd.DataFrame:
     """Wide table: one row per experiment and quantity (4 x 8), the paper's columns, then per
     condition ``"{condition} n"``, ``... median``, ``... q25``, ``... q75``,
-    ``... percentile``."""
+    ``... percentile``, ``... inside``."""
     long = distributions(results)
     table = paper_table()
     for label in long["condition"].unique():
@@ -241,6 +241,52 @@ def exclusions(results: pd.DataFrame) -> pd.DataFrame:
     )
 
 
+def placement(results: pd.DataFrame) -> pd.DataFrame:
+    """Where each paper value falls: the long table's ``experiment``, ``quantity``,
+    ``condition`` and ``percentile``, with ``side``: "inside" :data:`stats.INSIDE`, "above" or
+    "below" it, or "none" (no simulated values to rank it among)."""
+    long = distributions(results)
+    lo, hi = stats.INSIDE
+    rank = long["percentile"]
+    side = np.select(
+        [long["inside"], rank < lo, rank > hi], ["inside", "below", "above"], default="none"
+    )
+    return long[["experiment", "quantity", "condition", "percentile"]].assign(side=side)
+
+
+SIDES = {"above": "Above", "below": "Below", "none": "Without simulated values"}
+
+
+def where_values_fall(results: pd.DataFrame) -> str:
+    """Markdown, one item per condition: how many of the paper's values are inside, the
+    quantities outside in every experiment, and every value that is not inside, above or
+    below, by quantity and experiment, with its rank."""
+    lo, hi = stats.INSIDE
+    items = []
+    for label, g in placement(results).groupby("condition", sort=False):
+        inside = g.side == "inside"
+        parts = [f"**{label}**: {int(inside.sum())} of {len(g)} inside [{lo:g}, {hi:g}]"]
+        everywhere = [q.name for q in QUANTITIES if not inside[g.quantity == q.name].any()]
+        if everywhere:
+            parts.append(f"Outside in every experiment: {', '.join(everywhere)}")
+        for side, words in SIDES.items():
+            if (g.side == side).any():
+                parts.append(f"{words}: {_named(g[g.side == side])}")
+        items.append("- " + ". ".join(parts) + ".")
+    return "\n".join(items)
+
+
+def _named(place: pd.DataFrame) -> str:
+    """``placement`` rows as "tracking RMS (exp1 99.3, exp4 95.8); d4 (exp1 0)", quantities
+    in the tables' order."""
+    order = {q.name: i for i, q in enumerate(QUANTITIES)}
+    by_quantity = sorted(place.groupby("quantity"), key=lambda qg: order[qg[0]])
+    return "; ".join(
+        f"{q} ({', '.join(f'{r.experiment} {_pct(r.percentile, 1)}' for r in g.itertuples())})"
+        for q, g in by_quantity
+    )
+
+
 # --- writing --------------------------------------------------------------------------------
 
 
@@ -248,15 +294,19 @@ def _num(v: float, fmt: str) -> str:
     return "--" if pd.isna(v) else format(v, fmt)
 
 
-def _pct(p: float) -> str:
-    """Percentile rank, rounded, without rounding an inside value to 0 or 100."""
+def _pct(p: float, digits: int = 0) -> str:
+    """Percentile rank to ``digits`` decimals, without rounding a rank strictly between 0
+    and 100 to either: a value among the simulated ones is not shown as beyond them all."""
     if pd.isna(p):
         return "--"
-    if 0 < p < 1:
-        return "<1"
-    if 99 < p < 100:
-        return ">99"
-    return f"{p:.0f}"
+    step = 10.0**-digits
+    if 0 < p < step:
+        return f"<{step:g}"
+    if 100 - step < p < 100:
+        return f">{100 - step:g}"
+    if p in (0, 100):
+        return f"{p:.0f}"
+    return f"{p:.{digits}f}"
 
 
 def _paper_cell(r, fmt: str, dash: str) -> str:
@@ -329,10 +379,11 @@ def markdown(results: pd.DataFrame, source: str = "") -> str:
             "(range in parentheses), in mm; each formation error (Tables 1, 3, 5, 7: beta_i in "
             "rad, d_i in m) is from one trial.",
             "- **median [q25, q75]**: the simulated distribution over trials, by condition.",
-            "- **paper's pct**: the percentile rank of the paper's value (for tracking, its mean) "
-            'among the simulated trials, `scipy.stats.percentileofscore(kind="mean")`: the '
-            "percentage of simulated trials below it (ties count half). 0 or 100: outside every "
-            "simulated trial.",
+            "- **paper's pct**: the percentile rank of the paper's value, like with like: a "
+            "formation error among the simulated trials, the tracking mean of five trials among "
+            "the means of five simulated trials; the percentage below it (ties count half). 0 "
+            "or 100: beyond every simulated value. Inside: a rank in "
+            f"[{stats.INSIDE[0]:g}, {stats.INSIDE[1]:g}]. Definitions: {DEFINITION}.",
             "- **n**: trials in the distribution.",
             "",
             "Experiments: "
@@ -342,6 +393,10 @@ def markdown(results: pd.DataFrame, source: str = "") -> str:
             + ".",
             "",
             pd.DataFrame(rows).to_markdown(index=False, disable_numparse=True),
+            "",
+            "## Where the paper's values fall",
+            "",
+            where_values_fall(results),
             "",
             "## Excluded trials",
             "",
@@ -374,7 +429,8 @@ def latex(results: pd.DataFrame, source: str = "") -> str:
         r"simulated distributions. Paper: tracking RMS is the mean (range) of five trials "
         r"(Tables 2, 4, 6, 8); each formation error is from one trial (Tables 1, 3, 5, 7). "
         r"Simulated: median [interquartile range] over trials; pct.: percentile rank of the "
-        r"paper's value (for tracking, its mean) among the simulated trials. "
+        r"paper's value among simulated values of as many trials (for tracking, its mean of "
+        r"five among simulated means of five). "
         + escape(_excluded_sentence(excl))
         + r"; tracking rows also leave out the "
         + str(int(excl.n_no_tracking.sum()))

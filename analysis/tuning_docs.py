@@ -11,13 +11,14 @@ runs and reuses the others' outputs; ``--tables`` reruns none.
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import time
 from pathlib import Path
 
 import pandas as pd
 import yaml
+
+from analysis import blocks
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = ROOT / "runs" / "tuning_docs"
@@ -181,24 +182,16 @@ def methods_table() -> str:
     return "\n".join(lines)
 
 
-def replace_block(path: Path, key: str, text: str) -> None:
-    """Rewrite the block between the markers of ``key`` in ``path`` (both must exist)."""
-    src = path.read_text()
-    pattern = re.compile(rf"(<!-- tuning_docs:{key} -->\n).*?(<!-- /tuning_docs:{key} -->)", re.S)
-    if not pattern.search(src):
-        raise SystemExit(f"{path}: no block <!-- tuning_docs:{key} --> to rewrite")
-    path.write_text(pattern.sub(lambda m: m.group(1) + text + "\n" + m.group(2), src))
-
-
 def tables() -> None:
     """Rewrite the documented tables and copy the figures from the runs' outputs."""
     from jaxnav import tune
 
     page = ROOT / "docs" / "tuning.md"
-    replace_block(page, "methods", methods_table())
+    blocks.replace_block(page, "tuning_docs", "methods", methods_table())
     confirmed = any((RUNS_DIR / n / "confirm" / "results.parquet").exists() for n in RUNS)
-    replace_block(
+    blocks.replace_block(
         page,
+        "tuning_docs",
         "confirm",
         confirm_table()
         if confirmed
@@ -206,7 +199,7 @@ def tables() -> None:
     )
     for name in RUNS:
         if (RUNS_DIR / name / "validation.csv").exists():
-            replace_block(page, f"validation_{name}", validation_table(name))
+            blocks.replace_block(page, "tuning_docs", f"validation_{name}", validation_table(name))
             # Drawn again from history.csv, so the figures follow the plotting code.
             stem = RUNS_DIR / name / "figures" / "tune_history"
             history = pd.read_csv(RUNS_DIR / name / "history.csv")

@@ -68,6 +68,25 @@ def test_every_documented_command_and_name_exists():
             raise AssertionError(name)
 
 
+def test_every_generated_block_is_closed_and_names_a_script_that_writes_it():
+    """The blocks a script rewrites (analysis.blocks): each opened, then closed, once, and
+    named after a module of ``analysis`` that exists."""
+    from analysis import blocks
+
+    owners = {}
+    for page in PAGES:
+        marks = blocks.MARKER.findall(page.read_text())
+        opened = [(script, key) for slash, script, key in marks if not slash]
+        assert [(s, k) for slash, s, k in marks] == [m for m in opened for _ in (0, 1)], page
+        assert len(set(opened)) == len(opened), page
+        for script, _ in opened:
+            assert importlib.util.find_spec(f"analysis.{script}") is not None, script
+            owners.setdefault(script, set()).add(page.name)
+    assert owners["fidelity_docs"] == {"fidelity.md"}
+    assert owners["calibration_docs"] == {"calibration.md"}
+    assert owners["tuning_docs"] == {"tuning.md"}
+
+
 def test_the_configuration_reference_lists_every_key_group_choice_and_sweep():
     spec = importlib.util.spec_from_file_location("docs_hooks", DOCS / "scripts" / "hooks.py")
     hooks = importlib.util.module_from_spec(spec)
@@ -102,6 +121,19 @@ def test_the_results_contract_lists_every_column_of_a_trial():
     contract = page.split("## `results.parquet`", 1)[1].split("\n## ", 1)[0]
     for column in results:
         assert f"`{column}`" in contract, column
+
+
+def test_the_results_contract_states_the_ranks_the_code_computes():
+    from jaxnav.engine import stats
+
+    page = (DOCS / "sweeps.md").read_text()
+    section = page.split("## Percentile ranks and inside", 1)[1].split("\n## ", 1)[0]
+    lo, hi = stats.INSIDE
+    assert f"a rank in [{lo:g}, {hi:g}]" in section and f"{hi - lo:g} %" in section
+    assert f"at most {stats.MEAN_RANK_DRAWS:,} of them" in section
+    assert f'kind "{stats.RANK_KIND}"' in section
+    for page in ("fidelity.md", "calibration.md"):
+        assert "sweeps.md#percentile-ranks-and-inside" in (DOCS / page).read_text(), page
 
 
 def test_the_import_contracts_hold_and_cover_every_module():

@@ -144,6 +144,7 @@ MAINS = [
     "analysis.animate",
     "jaxnav.calibrate",
     "analysis.calibration_docs",
+    "analysis.fidelity_docs",
     "jaxnav.sensitivity",
     "analysis.sensitivity",
     "analysis.tuning_docs",

@@ -1,5 +1,6 @@
 """analysis.paper: the paper's Tables 1-8 against the distributions of a (tiny) sweep's trials."""
 
+import itertools
 import os
 import re
 import shutil
@@ -23,12 +24,13 @@ METRIC = {
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    """One tiny paper sweep shared by every test here: 4 x 2 grid points, 4 trials of 3 s."""
+    """One tiny paper sweep shared by every test here: 4 x 2 grid points, 6 trials of 3 s (at
+    least five: the paper's tracking mean is ranked among simulated means of five)."""
     from jaxnav.sweep import run_sweep
 
     out = tmp_path_factory.mktemp("paper_run")
     results, summary = run_sweep(
-        ["sweep=paper", "trials=4", "duration_s=3", "record=0"], out_dir=out
+        ["sweep=paper", "trials=6", "duration_s=3", "record=0"], out_dir=out
     )
     return out, results, summary
 
@@ -104,8 +106,13 @@ def test_distributions_agree_with_numpy(run):
             assert row[f"{label} median"] == pytest.approx(np.median(v))
             assert row[f"{label} q25"] == pytest.approx(pd.Series(v).quantile(0.25))
             assert row[f"{label} q75"] == pytest.approx(pd.Series(v).quantile(0.75))
-            below, at = np.sum(v < row.paper), np.sum(v == row.paper)
-            assert row[f"{label} percentile"] == pytest.approx(100 * (below + at / 2) / len(v))
+            # Like with like: the mean of five trials among the means of every five.
+            k = int(row.paper_trials)
+            means = np.array([np.mean(s) for s in itertools.combinations(v, k)])
+            below, at = np.sum(means < row.paper), np.sum(means == row.paper)
+            want = 100 * (below + at / 2) / len(means) if len(v) >= k else np.nan
+            assert row[f"{label} percentile"] == pytest.approx(want, nan_ok=True)
+            assert row[f"{label} inside"] == (5 <= want <= 95)
 
 
 def test_diverged_and_out_of_bounds_trials_are_excluded_and_counted(run):
@@ -124,10 +131,10 @@ def test_diverged_and_out_of_bounds_trials_are_excluded_and_counted(run):
     excl = paper.exclusions(r).set_index(["experiment", "condition"])
     assert excl.loc[
         ("exp1", "noise=none"), ["n_trials", "n_diverged", "n_out_of_bounds", "n_excluded"]
-    ].tolist() == [4, 2, 2, 3]
+    ].tolist() == [6, 2, 2, 3]
     assert excl.n_excluded.sum() == 3
-    assert "3 of 32 simulated trials excluded as diverged or out of bounds" in paper.markdown(r)
-    assert "3 of 32 simulated trials excluded" in paper.latex(r)
+    assert "3 of 48 simulated trials excluded as diverged or out of bounds" in paper.markdown(r)
+    assert "3 of 48 simulated trials excluded" in paper.latex(r)
 
 
 def test_writes_markdown_and_booktabs_latex(run):
@@ -213,3 +220,64 @@ def test_latex_compiles(run, tmp_path):
         timeout=120,
     )
     assert done.returncode == 0, done.stdout[-2000:]
+
+
+def _named(text: str, words: str) -> set[tuple[str, str]]:
+    """(experiment, quantity) pairs that ``text`` names after ``words``: "Above: d4 (exp1 0,
+    exp3 1.5); beta3 (exp2 100)."."""
+    if f"{words}: " not in text:
+        return set()
+    part = text.split(f"{words}: ", 1)[1].split(". ", 1)[0]
+    return {
+        (item.split()[0], q.strip())
+        for q, items in re.findall(r"([\w ]+) \(([^)]*)\)", part)
+        for item in items.split(", ")
+    }
+
+
+def test_every_paper_value_outside_is_named_with_its_side(run):
+    _, results, _ = run
+    text = paper.where_values_fall(results)
+    long = paper.distributions(results)
+    assert len(text.splitlines()) == 2  # one item per noise condition
+    for label, g in long.groupby("condition"):
+        (line,) = [ln for ln in text.splitlines() if f"**{label}**" in ln]
+        rank = g.percentile
+        inside = ((rank >= 5) & (rank <= 95)).sum()
+        assert f"{inside} of {len(g)} inside [5, 95]" in line
+        held = g[(rank >= 5) & (rank <= 95)].quantity.unique()
+        everywhere = [q for q in g.quantity.unique() if q not in held]
+        if everywhere:
+            assert f"Outside in every experiment: {', '.join(everywhere)}." in line
+        else:
+            assert "Outside in every experiment" not in line
+        for words, sel in (("Above", rank > 95), ("Below", rank < 5), ("Without", rank.isna())):
+            want = set(zip(g.experiment[sel], g.quantity[sel], strict=True))
+            assert _named(line.replace("Without simulated values", "Without"), words) == want
+    row = long[long.percentile.notna()].iloc[0]
+    assert f"{row.experiment} {paper._pct(row.percentile, 1)}" in text
+
+
+def test_the_fidelity_page_is_rewritten_only_inside_its_blocks(run, tmp_path):
+    from analysis import blocks, compare, fidelity_docs
+
+    out, results, summary = run
+    page = tmp_path / "fidelity.md"
+    page.write_text(fidelity_docs.PAGE.read_text())
+    fidelity_docs.write_page(out, results, page)
+    text = page.read_text()
+    assert paper.where_values_fall(results) in text
+    assert compare.comparison(summary).to_markdown(index=False) in text
+    assert "6 trials each (`python -m jaxnav.sweep sweep=paper trials=6`" in text
+
+    def outside_blocks(s):
+        return re.sub(
+            r"(<!-- fidelity_docs:(\w+) -->\n).*?(<!-- /fidelity_docs:\2 -->)", "", s, flags=re.S
+        )
+
+    assert outside_blocks(text) == outside_blocks(fidelity_docs.PAGE.read_text())
+    keys = [k for slash, s, k in blocks.MARKER.findall(text) if s == "fidelity_docs" and not slash]
+    assert keys == ["experiments", "ranks", "exp4"]
+    (tmp_path / "other.md").write_text("no blocks here\n")
+    with pytest.raises(SystemExit, match="no block <!-- fidelity_docs:ranks -->"):
+        blocks.replace_block(tmp_path / "other.md", "fidelity_docs", "ranks", "x")

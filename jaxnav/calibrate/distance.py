@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from scipy import stats as sps
+
+from jaxnav.engine import stats
 
 
 def crps(sample: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -61,8 +62,9 @@ def loss(sim: pd.DataFrame, targets: pd.DataFrame, w_fail: float) -> float:
 
 
 def percentile_ranks(sim: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
-    """Each target value's percentile rank (0-100, ties half) among the usable simulated
-    trials of its scenario and metric (NaN if there are none)."""
+    """Each target value's percentile rank (:func:`jaxnav.engine.stats.percentile_rank`:
+    0-100, ties half) among the usable simulated trials of its scenario and metric (NaN if
+    there are none). Each target is one measured trial, so single trials are its like."""
     out = np.full(len(targets), np.nan)
     for i, (scn, metric, y) in enumerate(
         targets[["scenario", "metric", "value"]].itertuples(index=False)
@@ -70,6 +72,5 @@ def percentile_ranks(sim: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
         rows = sim[sim["scenario"] == scn]
         x = rows.loc[~excluded(rows), metric].to_numpy(np.float64)
         x = x[np.isfinite(x)]
-        if len(x):
-            out[i] = sps.percentileofscore(x, y, kind="mean")
+        out[i] = stats.percentile_rank(x, y)
     return out

@@ -24,7 +24,7 @@ from jaxnav.calibrate.settings import (
     split_args,
 )
 from jaxnav.calibrate.targets import load_targets
-from jaxnav.engine import config, population
+from jaxnav.engine import config, population, stats
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import NOT_SWEPT, override_key
 
@@ -80,7 +80,7 @@ def validation_table(
     t["fitted"] = t["scenario"] != holdout
     for label, sim in (("start", before), ("calibrated", after)):
         t[f"rank_{label}"] = percentile_ranks(sim, targets)
-        t[f"inside_{label}"] = (t[f"rank_{label}"] >= 5) & (t[f"rank_{label}"] <= 95)
+        t[f"inside_{label}"] = stats.inside(t[f"rank_{label}"])
         med = {
             (s, m): np.nanmedian(g.loc[~excluded(g), m].to_numpy(np.float64))
             for s, g in sim.groupby("scenario")
@@ -97,13 +97,14 @@ def summary_lines(val: pd.DataFrame, before: pd.DataFrame, after: pd.DataFrame) 
     out = []
     track = val[val.metric == "tracking_rms_m"]
     form = val[val.metric.str.startswith("rms_")]
+    lo, hi = stats.INSIDE
     for label in ("start", "calibrated"):
         med_ratio = [
             float(np.median(g["value"]) / g[f"sim_median_{label}"].iloc[0])
             for _, g in track.groupby("scenario")
         ]
         out.append(
-            f"{label}: tracking values inside the simulated 5-95% range "
+            f"{label}: tracking values inside the simulated {lo:g}-{hi:g}% range "
             f"{int(track[f'inside_{label}'].sum())}/{len(track)}; formation values "
             f"{int(form[f'inside_{label}'].sum())}/{len(form)}; measured/simulated tracking "
             f"median ratios {', '.join(f'{r:.2f}' for r in med_ratio)}"

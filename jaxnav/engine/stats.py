@@ -2,10 +2,14 @@
 
 Intervals come from libraries: Wilson score intervals from statsmodels, bootstrap intervals of
 the mean from scipy. Diverged and out-of-bounds trials are counted and excluded from the error
-statistics.
+statistics. Below them, the one definition of a measured value's percentile rank among
+simulated ones and of "inside" (the results contract, docs/sweeps.md).
 """
 
 from __future__ import annotations
+
+import itertools
+import math
 
 import numpy as np
 import pandas as pd
@@ -98,3 +102,54 @@ def summarize(results: pd.DataFrame, by: list[str]) -> pd.DataFrame:
         key = key if isinstance(key, tuple) else (key,)
         rows.append({**dict(zip(by, key, strict=True)), **summarize_group(g)})
     return pd.DataFrame(rows)
+
+
+# --- A measured value in a simulated distribution: its percentile rank, and "inside" ---------
+# The one definition the results contract (docs/sweeps.md) states; the paper comparison, the
+# fidelity page and the calibration all use these.
+
+RANK_KIND = "mean"  # scipy's percentileofscore: the share below, ties counted half
+INSIDE = (5.0, 95.0)  # ranks inside: the central 90 % of the simulated distribution
+MEAN_RANK_DRAWS = 20000  # random k-subsets when there are more than this many
+
+
+def percentile_rank(values: np.ndarray, score: float) -> float:
+    """Percentile rank of ``score`` among the simulated ``values`` (n,): the percentage of
+    them below it, ties counted half (``scipy.stats.percentileofscore``, kind "mean"), in
+    [0, 100]; NaN when there are none."""
+    values = np.asarray(values, np.float64)
+    if len(values) == 0:
+        return np.nan
+    return float(sps.percentileofscore(values, score, kind=RANK_KIND))
+
+
+def mean_rank(
+    values: np.ndarray, mean: float, k: int, draws: int = MEAN_RANK_DRAWS, seed: int = 0
+) -> float:
+    """Percentile rank of ``mean``, the mean of ``k`` measured trials, among the means of
+    ``k`` simulated trials drawn without replacement from ``values`` (n,): like with like,
+    since a mean of k trials spreads less than one trial. Every k-subset when there are at
+    most ``draws`` of them (and for k = 1, where it is :func:`percentile_rank` exactly);
+    else ``draws`` random subsets from ``seed``, so the rank is reproducible. NaN when n < k.
+    """
+    values = np.asarray(values, np.float64)
+    n = len(values)
+    if n < k:
+        return np.nan
+    if k == 1:  # the means of one trial are the trials
+        return percentile_rank(values, mean)
+    if math.comb(n, k) <= draws:
+        subsets = np.array(list(itertools.combinations(range(n), k)))
+    else:
+        # The k smallest of n uniform keys index a uniformly random k-subset.
+        keys = np.random.default_rng(seed).random((draws, n))
+        subsets = np.argpartition(keys, k - 1, axis=1)[:, :k]
+    return percentile_rank(values[subsets].mean(axis=1), mean)
+
+
+def inside(rank: np.ndarray | float) -> np.ndarray:
+    """Whether each percentile rank lies inside :data:`INSIDE` (bounds included); a NaN rank
+    (no simulated values) is not inside. Same shape as ``rank``."""
+    rank = np.asarray(rank, np.float64)
+    lo, hi = INSIDE
+    return (rank >= lo) & (rank <= hi)

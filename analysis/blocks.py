@@ -1,0 +1,24 @@
+"""Generated blocks of the documentation pages.
+
+A script that regenerates a page's numbers (``analysis/tuning_docs.py``,
+``analysis/calibration_docs.py``, ``analysis/fidelity_docs.py``) owns the text between
+``<!-- SCRIPT:KEY -->`` and ``<!-- /SCRIPT:KEY -->`` on its page, SCRIPT its module's name,
+and rewrites only that; the prose around the blocks is written by hand.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+MARKER = re.compile(r"<!-- (/?)(\w+):(\w+) -->")  # groups: closing slash, script, key
+
+
+def replace_block(path: Path, script: str, key: str, text: str) -> None:
+    """Rewrite the block ``script:key`` of the page ``path`` with ``text`` (both markers must
+    exist; everything outside them is kept as it is)."""
+    src = path.read_text()
+    pattern = re.compile(rf"(<!-- {script}:{key} -->\n).*?(<!-- /{script}:{key} -->)", re.S)
+    if not pattern.search(src):
+        raise SystemExit(f"{path}: no block <!-- {script}:{key} --> to rewrite")
+    path.write_text(pattern.sub(lambda m: m.group(1) + text + "\n" + m.group(2), src))

@@ -1,0 +1,132 @@
+"""Regenerate the fidelity page's numbers (``docs/fidelity.md``).
+
+``python -m analysis.fidelity_docs [--out DIR] [--trials N]``
+
+Runs ``python -m jaxnav.sweep sweep=paper trials=N`` (N = 200) into ``DIR/paper``, unless a
+finished run is already there (its ``results.parquet``), and writes its
+``paper_comparison.md`` and ``.tex`` (:mod:`analysis.paper`). Then rewrites the page's
+generated blocks (:mod:`analysis.blocks`) from that run: ``experiments``, the table of
+``python -m analysis.compare``; ``ranks``, for each noise condition how many of the paper's
+values lie inside the simulated distribution and every one that does not, with its rank
+(:func:`analysis.paper.where_values_fall`); ``exp4``, where exp 4's cluster holds.
+"""
+
+from __future__ import annotations
+
+import platform
+from pathlib import Path
+
+import pandas as pd
+import yaml
+
+from analysis import blocks, compare, paper
+from jaxnav import cli
+from jaxnav.engine import config, stats
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGE = ROOT / "docs" / "fidelity.md"
+SCRIPT = "fidelity_docs"
+
+
+def run_trials(run: Path) -> int:
+    """Trials per grid point of the sweep in ``run`` (its ``sweep.yaml``)."""
+    return int(yaml.safe_load((run / "sweep.yaml").read_text())["identity"]["trials"])
+
+
+def machine(run: Path) -> str:
+    """The machine the run says it ran on (its ``provenance.yaml``), e.g. "2-core x86-64
+    CPU": on a CPU the sweep makes one JAX device per core."""
+    prov = yaml.safe_load((run / "provenance.yaml").read_text())
+    devices = prov["devices"]
+    if prov["backend"] != "cpu":
+        return f"{len(devices)} x {prov['backend'].upper()} ({', '.join(devices)})"
+    arch = "x86-64" if "x86_64" in prov["platform"] else platform.machine()
+    return f"{len(devices)}-core {arch} CPU"
+
+
+def experiments_block(run: Path) -> str:
+    """The experiments beside the paper's Tables 1-8: ``python -m analysis.compare``'s table,
+    with the commands and machine that made it."""
+    n = run_trials(run)
+    prov = yaml.safe_load((run / "provenance.yaml").read_text())
+    table = compare.comparison(pd.read_csv(run / "summary.csv"))
+    return (
+        f"The paper's experiments, {n} trials each (`python -m jaxnav.sweep sweep=paper "
+        f"trials={n}`, then `python -m analysis.compare RUN_DIR`; jaxnav commit "
+        f"{str(prov['git_commit'])[:7]}, {machine(run)}), beside the paper's Tables 1-8 (five "
+        "real trials each):\n\n" + table.to_markdown(index=False)
+    )
+
+
+def ranks_block(results: pd.DataFrame) -> str:
+    """Where the paper's values fall in the simulated distributions, per noise condition."""
+    lo, hi = stats.INSIDE
+    return (
+        f"Inside: a percentile rank in [{lo:g}, {hi:g}] ([the "
+        "definition](sweeps.md#percentile-ranks-and-inside)); above: a rank over "
+        f"{hi:g}, the paper's value larger than nearly every simulated one; below: a rank "
+        f"under {lo:g}. Each rank is like with like: the paper's tracking mean of five trials "
+        "among simulated means of five, each formation error (one trial) among single "
+        "trials.\n\n" + paper.where_values_fall(results)
+    )
+
+
+def exp4_block(results: pd.DataFrame) -> str:
+    """Where exp 4's cluster holds: the median distance of robot 1 and of the centre of
+    robots 2-5 to the saddle at the end, per noise condition, beside d/2."""
+    half = float(config.compose(["scenario=exp4"]).scenario.cluster_size) / 2
+    bad = results.diverged.astype(bool) | results.out_of_bounds.astype(bool)
+    rows = results[(results.scenario == "exp4") & ~bad]
+    med = rows.groupby("noise", sort=False)[["goal_dist_m", "centre_goal_dist_m"]].median()
+    one, centre = (
+        ", ".join(f"{med.loc[k, c]:.2f} m (noise={k})" for k in med.index)
+        for c in ("goal_dist_m", "centre_goal_dist_m")
+    )
+    return (
+        f"In exp 4, robot 1 ends a median {one} from the saddle and the centre of robots 2-5 a "
+        f"median {centre}. Eq. 3 balances the longitudinal pairs about that centre, which is "
+        f"d/2 ahead of robot 1, so robot 1 itself holds about d/2 = {half:.2f} m from the "
+        "saddle (the goal's definition: [the paper's "
+        "layers](paper.md#how-we-read-what-the-paper-leaves-open))."
+    )
+
+
+def write_page(run: Path, results: pd.DataFrame, page: Path = PAGE) -> None:
+    """Rewrite the page's generated blocks from the sweep in ``run`` (its rows ``results``)."""
+    blocks.replace_block(page, SCRIPT, "experiments", experiments_block(run))
+    blocks.replace_block(page, SCRIPT, "ranks", ranks_block(results))
+    blocks.replace_block(page, SCRIPT, "exp4", exp4_block(results))
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = cli.ArgumentParser(
+        prog="python -m analysis.fidelity_docs", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
+    ap.add_argument(
+        "--trials",
+        type=int,
+        default=paper.DEFAULT_TRIALS,
+        help="trials per grid point of the sweep, if it runs (default %(default)s)",
+    )
+    args = ap.parse_args(argv)
+    if args.trials < 1:
+        ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
+    run = args.out / "paper"
+    with cli.cli_errors("analysis.fidelity_docs"):
+        if (run / "results.parquet").exists():
+            if run_trials(run) != args.trials:
+                raise config.ConfigError(
+                    f"{run} holds a sweep of {run_trials(run)} trials, not --trials "
+                    f"{args.trials}; give its count or another --out"
+                )
+            results = paper.load(run)
+        else:
+            results, _ = paper.run_paper_sweep(args.trials, run)
+        paper.write(results, run)
+        write_page(run, results)
+    print(PAGE)
+
+
+if __name__ == "__main__":
+    main()
