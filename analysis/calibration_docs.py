@@ -36,6 +36,7 @@ from jaxnav import calibrate
 from jaxnav.engine import config, runner, stats
 
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "calibration.md"
+SHIPPED = config.CONF_DIR / "noise" / "calibrated.yaml"
 FIT = [
     "noise.sensor_sigma",
     "noise.banding_sigma",
@@ -247,11 +248,11 @@ HEADINGS = {
 
 
 def page_blocks(
-    out: Path, fit: Path, results: pd.DataFrame, sensors: list[pd.DataFrame], starts: pd.DataFrame
+    out: Path, results: pd.DataFrame, sensors: list[pd.DataFrame], starts: pd.DataFrame
 ) -> dict[str, str]:
     """The page's generated blocks, by key (:data:`HEADINGS`): the check sweep's target scores
     and ranks (``results``), the sensor sweeps' scores, exp 4's starts, the leave-one-out fits
-    and the fit's preset."""
+    and the shipped preset (the fit's, after ``--ship``)."""
     trials = int(results.groupby(["scenario", "noise"]).size().max())
     return {
         "targets": "\n".join(
@@ -269,7 +270,8 @@ def page_blocks(
         "sensors": "\n\n".join(t.to_markdown(index=False, floatfmt=SCORE_FMT) for t in sensors),
         "exp4_starts": starts.to_markdown(index=False),
         "holdout": holdout_rows(out).to_markdown(index=False),
-        "fit": "\n".join(["```yaml", (fit / "calibrated.yaml").read_text().rstrip(), "```"]),
+        # The shipped preset: what noise=calibrated, and so every table above, runs.
+        "fit": "\n".join(["```yaml", SHIPPED.read_text().rstrip(), "```"]),
     }
 
 
@@ -297,7 +299,7 @@ def main(argv: list[str] | None = None) -> None:
     for exp in paper.EXPERIMENTS:
         run_fit(out / f"holdout_{exp}", fit_argv(args.holdout_generations, exp))
     if args.ship:
-        shutil.copy(fit / "calibrated.yaml", config.CONF_DIR / "noise" / "calibrated.yaml")
+        shutil.copy(fit / "calibrated.yaml", SHIPPED)
     check = out / "check"
     if not (check / "results.parquet").exists():
         runner.run_sweep(
@@ -330,7 +332,7 @@ def main(argv: list[str] | None = None) -> None:
             target_scores(pd.read_parquet(run / "results.parquet"), by=axis.split("=")[0])
         )
     starts = exp4_start_rows(out)
-    generated = page_blocks(out, fit, results, sensors, starts)
+    generated = page_blocks(out, results, sensors, starts)
     (out / "calibration_results.md").write_text(
         "".join(f"## {HEADINGS[key]}\n\n{text}\n\n" for key, text in generated.items())
     )
