@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import docblocks
+from analysis import blocks
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "sensitivity.md"
@@ -201,20 +201,20 @@ def tables(out_dir: Path) -> None:
     for name in STUDIES:
         d = out_dir / name
         table = pd.read_csv(d / "indices.csv")
-        docblocks.replace_block(PAGE, "sensitivity_docs", f"{name}_about", about(name, d))
+        blocks.replace_block(PAGE, "sensitivity_docs", f"{name}_about", about(name, d))
         if "ST" in table:
             for stat in ("ST", "S1"):
-                docblocks.replace_block(
+                blocks.replace_block(
                     PAGE, "sensitivity_docs", f"{name}_{stat}", index_table(table, stat)
                 )
         else:
             for stat in ("mu_star", "sigma"):
-                docblocks.replace_block(
+                blocks.replace_block(
                     PAGE, "sensitivity_docs", f"{name}_{stat}", index_table(table, stat)
                 )
     saltelli = {n: out_dir / n for n in STUDIES if "morris" not in n}
-    docblocks.replace_block(PAGE, "sensitivity_docs", "leverage", leverage_table(saltelli))
-    docblocks.replace_block(
+    blocks.replace_block(PAGE, "sensitivity_docs", "leverage", leverage_table(saltelli))
+    blocks.replace_block(
         PAGE, "sensitivity_docs", "noise_left_in", noise_left_in_table(out_dir / "exp4")
     )
     for name, figure, target in FIGURES:
