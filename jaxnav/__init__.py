@@ -18,11 +18,13 @@ import sys
 from jaxnav._version import __version__ as __version__
 from jaxnav.engine.batch import simulate, trial_keys
 from jaxnav.engine.config import paper_params
+from jaxnav.model.controller import Action, Observation
 from jaxnav.model.rollout import Params, State, Static, init, step
 
 _MODEL = (
     "angles",
     "cluster",
+    "controller",
     "field",
     "lanes",
     "metrics",
@@ -55,12 +57,15 @@ def run_sweep(overrides: list[str], **kwargs):
 
 
 __all__ = [
+    "Action",
+    "Observation",
     "Params",
     "State",
     "Static",
     "batch",
     "cluster",
     "config",
+    "controller",
     "field",
     "init",
     "metrics",

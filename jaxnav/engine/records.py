@@ -3,8 +3,9 @@
 :func:`trajectories_frame` flattens a :class:`~jaxnav.model.rollout.Record` (arrays of shape
 (trials, steps, ...)) into named columns with their units: time, controller state, tracking
 error, every robot's pose (``x1_m``, ``y1_m``, ``theta1_rad``, ...) and reading (``z1``,
-...), the differentials, the gradient estimate, the cluster's variables (``x_c_m``, the
-sizes and angles of its formation) and its commanded velocities (``cmd_v_long_m_s``, ...).
+...), the differentials, the gradient of the plane through the readings as received
+(``grad_x_per_m``, ``grad_y_per_m``), the cluster's variables (``x_c_m``, the sizes and
+angles of its formation) and its commanded velocities (``cmd_v_long_m_s``, ...).
 """
 
 from __future__ import annotations

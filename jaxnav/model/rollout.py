@@ -28,6 +28,7 @@ import jax.numpy as jnp
 
 from jaxnav.model import (
     cluster,
+    controller,
     field,
     lanes,
     metrics,
@@ -38,7 +39,6 @@ from jaxnav.model import (
     scenario,
     sensing,
     smooth,
-    supervisor,
 )
 
 
@@ -52,6 +52,9 @@ class Params(NamedTuple):
     gains: cluster.ClusterGains
     cluster_size: jax.Array  # d_i setpoint [m]
     scenario: scenario.ScenarioParams
+    # A user's controller's own parameters (Static.law), name -> array; None for the
+    # shipped controllers, whose parameters are ``nav``.
+    law: dict[str, jax.Array] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +72,8 @@ class Static:
             :data:`jaxnav.cluster.FORMATIONS`;
         plane_laws: whether some leg may run extremum finding or contour following (else
             the five robots' step computes the paper's laws alone, as fast as before);
+        law: a user's controller (:func:`jaxnav.controller.of`), written for one trial,
+            its parameters ``Params.law``; None: the shipped controllers (``Params.nav``);
         testbed: whether some trial has one of the effects beyond the paper's list (sensor
             footprint, tracking delay, robot-to-robot differences of wheels, motors and
             sensors, wheel slip). Else their code is not traced and the step is the one
@@ -85,6 +90,7 @@ class Static:
     formation: str = "five"
     plane_laws: bool = False
     testbed: bool = False
+    law: controller.Controller | None = None
 
     @property
     def dt_s(self) -> float:
@@ -110,9 +116,7 @@ class State(NamedTuple):
     cal: sensing.SensorCal | None
     pose_hist: jax.Array | None
     metrics: metrics.Metrics
-    z_filt: jax.Array  # (n,) filtered readings the laws used at the last step
-    s: jax.Array  # controller state of the last step
-    s_pending: jax.Array  # int32, steps the criterion has disagreed with s
+    ctrl: object  # the controller's own state (jaxnav.controller; the paper's: PaperState)
     size_m: jax.Array  # cluster size setpoint for the next step [m]
     leg: jax.Array  # int32, the mission's current leg (0 for a plain scenario)
 
@@ -125,7 +129,7 @@ class Record(NamedTuple):
     s: jax.Array
     z: jax.Array  # (n,) readings [scalar units]
     diff: jax.Array  # (4,) z2-z4, z3-z5, z2-z3, z4-z5 (five robots; (0,) for three)
-    grad: jax.Array  # (2,) gradient of the plane through the readings [scalar units / m]
+    grad: jax.Array  # (2,) gradient of the plane through the readings as received [.../m]
     C: jax.Array  # (n_cluster,) cluster vector of the true poses
     R_meas: jax.Array  # (n, 3) tracked poses
     v_cluster: jax.Array  # (3,) AN command
@@ -181,6 +185,8 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
     pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, init_key, f)
     band = sensing.draw_banding(nz, band_key, static.n_band_modes, footprint=static.testbed)
     n, on = f.n_robots, static.testbed
+    size = jnp.asarray(params.cluster_size, jnp.float32)
+    t0 = jnp.zeros(jnp.shape(size), jnp.float32)
     return State(
         t=jnp.int32(0),
         pose=pose,
@@ -194,11 +200,19 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
         cal=sensing.draw_calibration(nz, cal_key, n) if on else None,
         pose_hist=sensing.init_history(pose, static.track_slots) if on else None,
         metrics=metrics.init_metrics(f, n_legs(params)),
-        z_filt=jnp.zeros(n),
-        s=jnp.float32(1.0),
-        s_pending=jnp.int32(0),
-        size_m=jnp.asarray(params.cluster_size, jnp.float32),
+        # A placeholder of the controller state's shapes: the first step replaces it with
+        # the controller's init of the first observation.
+        ctrl=_controller_start(params, static, pose, n, t0, size),
+        size_m=size,
         leg=jnp.int32(0),
+    )
+
+
+def _controller_start(params, static, pose, n, t0, size):
+    """A placeholder of the controller state's shapes, from an observation of zeros."""
+    law, own = law_of(static)
+    return law.init(
+        getattr(params, own), _observation(params, static, pose, jnp.zeros(n), t0, size)
     )
 
 
@@ -259,32 +273,32 @@ def _goal(
     return reached & (sp.has_goal > 0.5), dist
 
 
-def _law(
-    p: Params,
-    f: cluster.Formation,
-    state: State,
-    xy_meas: jax.Array,
-    theta_c: jax.Array,
-    z: jax.Array,
-    dt: float,
-    first: jax.Array,
-    plane_laws: bool,
-) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
-    """The primitive's law on this step's readings ``z`` (n, ...) at the measured positions
-    ``xy_meas`` (n, 2, ...), with the measured cluster heading ``theta_c``: (s, pending
-    steps, AN command (3,), plane gradient (2,), for the record). Extremum finding and contour
-    following run with s = 1; the feature laws (eqs. 3-7) need the five-robot cluster."""
-    grad, z_mean = navigation.plane_gradient(xy_meas, z)
-    if f is not cluster.FIVE:
-        v_plane = navigation.plane_command(p.nav, grad, z_mean, theta_c, state.size_m)
-        return jnp.ones_like(state.s), state.s_pending, v_plane, grad
-    s, pending = supervisor.switch(p.nav, state.s, state.s_pending, z, dt, first)
-    v = navigation.command(p.nav, z, s)
-    if not plane_laws:
-        return s, pending, v, grad
-    v_plane = navigation.plane_command(p.nav, grad, z_mean, theta_c, state.size_m)
-    feature = p.nav.primitive == navigation.FEATURE
-    return jnp.where(feature, s, 1.0), pending, jnp.where(feature, v, v_plane), grad
+def law_of(static: Static, n_batch: int = 0) -> tuple[controller.Controller, str]:
+    """The trial's controller and the field of :class:`Params` that holds its parameters:
+    a user's law (``static.law``, applied per trial to a batch of ``n_batch`` axes) with
+    ``law``, or the shipped laws for the formation, with the plane laws beside the feature
+    laws when some leg may run them (:func:`jaxnav.controller.paper`), with ``nav``."""
+    if static.law is not None:
+        return controller.per_trial(static.law, n_batch), "law"
+    return controller.paper(static.cluster is cluster.FIVE, static.plane_laws), "nav"
+
+
+def _observation(
+    p: Params, static: Static, R: jax.Array, z: jax.Array, t_s: jax.Array, size_m: jax.Array
+) -> controller.Observation:
+    """The controller's observation: the tracked poses ``R`` (n, 3, ...), the readings ``z``
+    (n, ...), the time ``t_s`` [s] and the cluster size setpoint ``size_m`` [m] (...)."""
+    return controller.Observation(
+        z=z,
+        R=R,
+        C=static.cluster.forward(R),
+        t_s=t_s,
+        dt_s=static.dt_s,
+        direction=p.nav.direction,
+        size_m=size_m,
+        primitive=p.nav.primitive,
+        level=p.nav.level,
+    )
 
 
 def _finite(tree, n_batch: int) -> jax.Array:
@@ -333,13 +347,18 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         else (state.pose, None)
     )
     R_meas = sensing.track(p.noise, pose_seen, draws.track)
-    # State machine, AN law, cluster-space control (the first step has no history).
+    # The controller (the first step starts it from its first observation), then
+    # cluster-space control.
+    law, own = law_of(static, key.ndim)
+    law_params = getattr(p, own)
+    obs = _observation(p, static, R_meas, z, t_s, state.size_m)
     first = state.t == 0
-    z_nav = navigation.filtered(p.nav, state.z_filt, z, dt, first)
-    C_meas = f.forward(R_meas)  # once: the law's heading and the resolved rate's C
-    s, s_pending, v_cluster, grad = _law(
-        p, f, state, R_meas[:, :2], C_meas[2], z_nav, dt, first, static.plane_laws
-    )
+    start = law.init(law_params, obs)
+    ctrl = jax.tree.map(lambda a, b: jnp.where(first, a, b), start, state.ctrl)
+    ctrl, action = law.step(law_params, ctrl, obs)
+    action = controller.completed(action, obs)
+    s, v_cluster, C_meas = action.s, action.v, obs.C
+    grad, _ = navigation.plane_gradient(R_meas[:, :2], z)  # for the record
     size = state.size_m
     R_dot = cluster.resolved_rate(C_meas, v_cluster, size, p.gains, f)
     cmd = cluster.limit_speed(
@@ -405,10 +424,8 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         state.cal,
         pose_hist,
         m,
-        z_nav,
-        s,
-        s_pending,
-        navigation.next_size(p.nav, size, z_nav, s, dt),
+        ctrl,
+        action.size_m,
         leg,
     )
     ok = _finite((pose, wheels, w_est, link.applied), key.ndim)  # metrics hold nan until set

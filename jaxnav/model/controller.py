@@ -1,0 +1,216 @@
+"""The controller interface: what the workstation has at a servo step in, a cluster command out.
+
+A controller is a pair of pure functions of one trial, ``init(params, obs) -> state`` and
+``step(params, state, obs) -> (state, Action)``: ``params`` its own parameters (array
+leaves, so that they vary across a batch), ``state`` anything it carries from one servo step
+to the next through the scan (filters, integrators, memory), ``obs`` the
+:class:`Observation`. The engine calls ``init`` with the trial's first observation and
+``step`` at every servo step, the first included; below the controller nothing depends on
+which law it is: the action's cluster-frame velocity goes through the resolved-rate law
+(:mod:`jaxnav.cluster`), the robots' speed limits, the servo link and the robots.
+
+The shipped controllers implement it (:func:`paper`): the paper's stack (the reading filter,
+the state machine of eqs. 6-7 with hysteresis and dwell time, the laws of eqs. 3-5 and the
+size law) and the plane laws of extremum finding and contour following. Their parameters
+are :class:`jaxnav.navigation.NavParams`.
+
+Arrays are in the lanes layout of :mod:`jaxnav.lanes`: a trial's documented shape, any
+batch axes last.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav.model import navigation, supervisor
+
+
+class Observation(NamedTuple):
+    """What the workstation has at a servo step.
+
+    Attributes:
+        z: (n,) readings as received [scalar units] (n robots: 5, or 3 for the triad).
+        R: (n, 3) tracked poses (x [m], y [m], heading [rad]), as the tracking system reports
+            them.
+        C: (n_c,) cluster vector of ``R`` (:mod:`jaxnav.cluster`; the five robots':
+            x_c, y_c, theta_c, then the shape variables).
+        t_s: time since the trial's start [s] (0 at the first step).
+        dt_s: servo period [s].
+        direction: the scenario's d, +1 ridge descent (or climb to a maximum), -1 trench
+            ascent (or descent to a minimum).
+        size_m: cluster size setpoint d_i of this step [m].
+        primitive: the leg's primitive (:data:`jaxnav.navigation.PRIMITIVES`: 0 feature, 1
+            extremum, 2 contour).
+        level: the contour's level z_des of the leg [scalar units].
+    """
+
+    z: jax.Array
+    R: jax.Array
+    C: jax.Array
+    t_s: jax.Array
+    dt_s: jax.Array
+    direction: jax.Array
+    size_m: jax.Array
+    primitive: jax.Array
+    level: jax.Array
+
+
+class Action(NamedTuple):
+    """What a controller commands at a servo step.
+
+    Attributes:
+        v: (3,) cluster-frame velocity command (v_long [m/s], v_lat [m/s], omega [rad/s]);
+            x along the formation, y towards robot 2.
+        s: the controller's state as the metrics read it: the feature is acquired while
+            s > 0.5 (None: 1, for a law without such a notion).
+        size_m: the cluster size setpoint for the next step [m] (None: keep this step's).
+    """
+
+    v: jax.Array
+    s: jax.Array | None = None
+    size_m: jax.Array | None = None
+
+
+def completed(action: Action, obs: Observation) -> Action:
+    """``action`` with its defaults filled in: s = 1, the size setpoint kept."""
+    return Action(
+        action.v,
+        jnp.ones_like(obs.t_s) if action.s is None else action.s,
+        obs.size_m if action.size_m is None else action.size_m,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Controller:
+    """A control law: ``init(params, obs) -> state`` and ``step(params, state, obs) ->
+    (state, Action)``, pure functions of one trial (hashable: part of the compiled step)."""
+
+    name: str
+    init: Callable[[Any, Observation], Any]
+    step: Callable[[Any, Any, Observation], tuple[Any, Action]]
+
+
+class PaperState(NamedTuple):
+    """The shipped controllers' state between steps.
+
+    Attributes:
+        z_filt: (n,) filtered readings of the last step [scalar units].
+        s: s of the last step (1 on the feature, ``s_off`` off it).
+        s_pending: int32, steps the criterion has disagreed with s.
+    """
+
+    z_filt: jax.Array
+    s: jax.Array
+    s_pending: jax.Array
+
+
+def _paper_init(nav: navigation.NavParams, obs: Observation) -> PaperState:
+    """s = 1 before the first reading: the first step takes the criterion's value."""
+    like = obs.t_s
+    return PaperState(
+        z_filt=jnp.zeros_like(obs.z),
+        s=jnp.ones_like(like, jnp.float32),
+        s_pending=jnp.zeros_like(like, jnp.int32),
+    )
+
+
+def _paper_step(
+    nav: navigation.NavParams, state: PaperState, obs: Observation, five: bool, plane_laws: bool
+) -> tuple[PaperState, Action]:
+    """The reading filter, then the primitive's law on the filtered readings ``z`` at the
+    tracked positions, with the measured cluster heading: extremum finding and contour
+    following run with s = 1; the feature laws (eqs. 3-7) need the five-robot cluster."""
+    first = obs.t_s == 0
+    z = navigation.filtered(nav, state.z_filt, obs.z, obs.dt_s, first)
+    xy, theta_c = obs.R[:, :2], obs.C[2]
+    if five:
+        s, pending = supervisor.switch(nav, state.s, state.s_pending, z, obs.dt_s, first)
+        v = navigation.command(nav, z, s)
+    if not five or plane_laws:
+        grad, z_mean = navigation.plane_gradient(xy, z)
+        v_plane = navigation.plane_command(nav, grad, z_mean, theta_c, obs.size_m)
+    if not five:
+        s, pending, v = jnp.ones_like(state.s), state.s_pending, v_plane
+    elif plane_laws:
+        feature = nav.primitive == navigation.FEATURE
+        s, v = jnp.where(feature, s, 1.0), jnp.where(feature, v, v_plane)
+    size = navigation.next_size(nav, obs.size_m, z, s, obs.dt_s)
+    return PaperState(z, s, pending), Action(v, s, size)
+
+
+@dataclasses.dataclass(frozen=True)
+class _PaperStep:
+    """:func:`_paper_step` for one formation and set of laws (equal by value, so that two
+    controllers built alike are one compiled step)."""
+
+    five: bool
+    plane_laws: bool
+
+    def __call__(self, nav, state, obs):
+        return _paper_step(nav, state, obs, self.five, self.plane_laws)
+
+
+def paper(five: bool, plane_laws: bool) -> Controller:
+    """The shipped controllers, for the five-robot cluster (``five``; else the triad, which
+    runs the plane laws alone) with or without the plane laws beside the feature laws
+    (``plane_laws``: some leg may run extremum finding or contour following; without, the
+    step computes the paper's laws alone)."""
+    return Controller("paper", _paper_init, _PaperStep(five, plane_laws))
+
+
+def of(law: Any, name: str = "") -> Controller:
+    """A :class:`Controller` from a user's law, written for one trial: a function
+    ``f(params, obs) -> Action`` (a law without state; its state is ``()``), or an object
+    with ``init(params, obs) -> state`` and ``step(params, state, obs) -> (state, Action)``.
+    """
+    if isinstance(law, Controller):
+        return law
+    if callable(getattr(law, "init", None)) and callable(getattr(law, "step", None)):
+        return Controller(name or type(law).__name__, law.init, law.step)
+    if callable(law):
+        return Controller(name or getattr(law, "__name__", "law"), _no_state, _Stateless(law))
+    raise TypeError(
+        f"{name or law!r}: a law is a function f(params, obs) -> Action or an object with "
+        "init(params, obs) and step(params, state, obs)"
+    )
+
+
+def _no_state(params, obs) -> tuple:
+    return ()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Stateless:
+    """A law without state as a controller's step."""
+
+    f: Callable[[Any, Observation], Action]
+
+    def __call__(self, params, state, obs):
+        return state, self.f(params, obs)
+
+
+def per_trial(law: Controller, n_batch: int) -> Controller:
+    """``law``, written for one trial, applied to a batch in the lanes layout (``n_batch``
+    batch axes last on every array: params, state and observation): one ``jax.vmap`` per
+    batch axis. The observation's servo period becomes an array of the batch's shape."""
+    if n_batch == 0:
+        return law
+
+    def lift(f):
+        for _ in range(n_batch):
+            f = jax.vmap(f, in_axes=-1, out_axes=-1)
+        return f
+
+    def with_dt(obs: Observation) -> Observation:
+        return obs._replace(dt_s=jnp.full(obs.t_s.shape, obs.dt_s, jnp.float32))
+
+    return Controller(
+        law.name,
+        lambda params, obs: lift(law.init)(params, with_dt(obs)),
+        lambda params, state, obs: lift(law.step)(params, state, with_dt(obs)),
+    )
