@@ -148,6 +148,7 @@ MAINS = [
     "jaxnav.sensitivity",
     "analysis.sensitivity",
     "analysis.tuning_docs",
+    "analysis.sensitivity_docs",
 ]
 
 

@@ -443,3 +443,21 @@ def test_the_command_analyses_a_run_the_same_way_every_time(tmp_path):
         assert {n: (run_dir / n).read_bytes() for n in names} == first
     table = pd.read_csv(run_dir / "indices.csv")
     assert {"S1_lo", "S1_hi", "ST_lo", "ST_hi"} <= set(table.columns)
+
+
+def test_the_pages_tables_show_unbounded_and_undefined_intervals_as_such():
+    from analysis import sensitivity_docs
+
+    table = pd.DataFrame(
+        {
+            "output": ["success", "success"],
+            "parameter": ["a", "b"],
+            "noise_share": [0.5, 0.5],
+            "ST": [0.42, np.nan],
+            "ST_lo": [-np.inf, np.nan],
+            "ST_hi": [np.inf, np.nan],
+        }
+    )
+    text = sensitivity_docs.index_table(table, "ST")
+    assert "| `a` | 0.42 [-∞, ∞] |" in text and "| `b` | n/a |" in text
+    assert "| *noise share* | 0.50 |" in text
