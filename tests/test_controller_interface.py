@@ -99,3 +99,49 @@ def test_the_documented_example_runs_as_the_page_shows_it():
     assert len(np.asarray(results["success"])) == 8
     assert np.asarray(results["acquired"]).all()  # s defaults to 1: acquired from the start
     assert not np.asarray(results["diverged"]).any()
+
+
+def _obs():
+    return controller.example_observation("five")
+
+
+def test_a_law_with_the_documented_outputs_passes_the_check():
+    for law, params in (
+        (PaperAsUserLaw, config.paper_params(1)[0].nav._asdict()),
+        (lambda p, obs: jaxnav.Action(v=jnp.zeros(3)), {}),
+    ):
+        controller.check(controller.of(law, "ok"), params, _obs())
+    assert controller.example_observation("triad").z.shape == (3,)
+
+
+@pytest.mark.parametrize(
+    "law, message",
+    [
+        (lambda p, obs: jaxnav.Action(v=jnp.zeros(2)), r"Action.v is float32\[2\]; .*shape \(3,\)"),
+        (lambda p, obs: jaxnav.Action(v=jnp.zeros(3, jnp.int32)), r"Action.v is int32\[3\]"),
+        (lambda p, obs: jaxnav.Action(v=jnp.zeros(3), s=jnp.ones(5)), r"Action.s is float32\[5\]"),
+        (lambda p, obs: jnp.zeros(3), "not an Action"),
+        (
+            lambda p, obs: jaxnav.Action(v=obs.z[:3] * p["gain"]),
+            "fails on one trial's observation: KeyError",
+        ),
+    ],
+)
+def test_a_law_with_wrong_outputs_is_refused_in_one_line(law, message):
+    with pytest.raises(ValueError, match=message) as err:
+        controller.check(controller.of(law, "mylaws:bad"), {}, _obs())
+    assert "law mylaws:bad" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_law_whose_state_changes_shape_is_refused():
+    class Growing:
+        @staticmethod
+        def init(p, obs):
+            return jnp.zeros(2)
+
+        @staticmethod
+        def step(p, state, obs):
+            return jnp.zeros(3), jaxnav.Action(v=jnp.zeros(3))
+
+    with pytest.raises(ValueError, match="step's state .* is not init's"):
+        controller.check(controller.of(Growing, "mylaws:growing"), {}, _obs())

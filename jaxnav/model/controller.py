@@ -27,7 +27,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav.model import navigation, supervisor
+from jaxnav.model import cluster, navigation, supervisor
 
 
 class Observation(NamedTuple):
@@ -213,4 +213,59 @@ def per_trial(law: Controller, n_batch: int) -> Controller:
         law.name,
         lambda params, obs: lift(law.init)(params, with_dt(obs)),
         lambda params, state, obs: lift(law.step)(params, state, with_dt(obs)),
+    )
+
+
+def check(law: Controller, params: Any, obs: Observation) -> None:
+    """Refuse a law whose outputs do not have the documented shapes and dtypes, traced
+    (``jax.eval_shape``: nothing runs) on one trial's observation ``obs`` with its
+    parameters ``params``: ``init``'s state must come back from ``step`` with the same
+    structure, shapes and dtypes, and the action's ``v`` be (3,) floats, its ``s`` and
+    ``size_m`` (if given) scalars. Raises ValueError naming the law and what is wrong."""
+
+    def spec(tree):
+        return jax.tree.map(lambda x: (x.shape, str(x.dtype)), tree)
+
+    try:
+        state = jax.eval_shape(law.init, params, obs)
+        new_state, action = jax.eval_shape(law.step, params, state, obs)
+    except Exception as e:  # the law's own error, as one line
+        first = (str(e).strip().splitlines() or [""])[0]
+        raise ValueError(
+            f"law {law.name}: fails on one trial's observation: {type(e).__name__}: {first}"
+        ) from None
+    if not isinstance(action, Action):
+        raise ValueError(f"law {law.name}: step returns {type(action).__name__}, not an Action")
+    if spec(new_state) != spec(state):
+        raise ValueError(
+            f"law {law.name}: step's state {spec(new_state)} is not init's {spec(state)}"
+        )
+    wants = {"v": (3,), "s": (), "size_m": ()}
+    for field, shape in wants.items():
+        x = getattr(action, field)
+        if x is None and field != "v":
+            continue
+        if x is None or x.shape != shape or not jnp.issubdtype(x.dtype, jnp.floating):
+            got = "None" if x is None else f"{x.dtype}{list(x.shape)}"
+            raise ValueError(
+                f"law {law.name}: Action.{field} is {got}; it must be floats of shape {shape}"
+            )
+
+
+def example_observation(formation: str = "five") -> Observation:
+    """One trial's observation of zeros for a formation (:data:`jaxnav.cluster.FORMATIONS`):
+    the shapes and dtypes a law sees (for :func:`check`)."""
+    f = jnp.float32
+    n = cluster.FORMATIONS[formation].n_robots
+    R = jnp.zeros((n, 3), f)
+    return Observation(
+        z=jnp.zeros(n, f),
+        R=R,
+        C=cluster.FORMATIONS[formation].forward(R),
+        t_s=f(0.0),
+        dt_s=f(0.1),
+        direction=f(1.0),
+        size_m=f(0.5),
+        primitive=f(0.0),
+        level=f(0.0),
     )
