@@ -4,6 +4,7 @@ model's public functions, gives the shipped controller's trials exactly; a law w
 and one with its own state (an integrator) run; shapes batch per trial."""
 
 import dataclasses
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -145,3 +146,62 @@ def test_a_law_whose_state_changes_shape_is_refused():
 
     with pytest.raises(ValueError, match="step's state .* is not init's"):
         controller.check(controller.of(Growing, "mylaws:growing"), {}, _obs())
+
+
+LAWS = """
+import jax.numpy as jnp
+import jaxnav
+
+def forward(params, obs):
+    return jaxnav.Action(v=jnp.stack([params["v"], 0.0, 0.0]))
+
+class Laws:
+    class Counter:
+        @staticmethod
+        def init(params, obs):
+            return jnp.float32(0.0)
+
+        @staticmethod
+        def step(params, state, obs):
+            return state + 1.0, jaxnav.Action(v=jnp.zeros(3))
+
+gain = 0.4
+"""
+
+
+@pytest.fixture
+def user_dir(tmp_path, monkeypatch):
+    (tmp_path / "mylaws_t29.py").write_text(LAWS)
+    (tmp_path / "broken_t29.py").write_text("import jax\nraise RuntimeError('no weights here')\n")
+    monkeypatch.chdir(tmp_path)
+    yield tmp_path
+    for name in ("mylaws_t29", "broken_t29"):
+        sys.modules.pop(name, None)
+
+
+def test_a_law_by_name_from_the_working_directory(user_dir):
+    from jaxnav.engine.config import laws
+
+    fwd = laws.load("mylaws_t29:forward")
+    controller.check(fwd, {"v": jnp.float32(0.1)}, controller.example_observation())
+    counter = laws.load("mylaws_t29:Laws.Counter")
+    controller.check(counter, {}, controller.example_observation())
+    assert fwd.name == "mylaws_t29:forward"
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ("mylaws_t29", r"controller.law=mylaws_t29: not allowed; a law is MODULE:NAME"),
+        ("nowhere_t29:pi", r"module nowhere_t29 does not import: ModuleNotFoundError: No module"),
+        ("broken_t29:pi", r"module broken_t29 does not import: RuntimeError: no weights here"),
+        ("mylaws_t29:pi", r"module mylaws_t29 has no pi"),
+        ("mylaws_t29:gain", r"not a law: float: a law is a function"),
+    ],
+)
+def test_a_law_that_does_not_load_is_refused_in_one_line(user_dir, spec, message):
+    from jaxnav.engine.config import ConfigError, laws
+
+    with pytest.raises(ConfigError, match=message) as err:
+        laws.load(spec)
+    assert "\n" not in str(err.value)

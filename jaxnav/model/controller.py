@@ -175,8 +175,8 @@ def of(law: Any, name: str = "") -> Controller:
     if callable(law):
         return Controller(name or getattr(law, "__name__", "law"), _no_state, _Stateless(law))
     raise TypeError(
-        f"{name or law!r}: a law is a function f(params, obs) -> Action or an object with "
-        "init(params, obs) and step(params, state, obs)"
+        f"{type(law).__name__}: a law is a function f(params, obs) -> Action or an object "
+        "with init(params, obs) and step(params, state, obs)"
     )
 
 
