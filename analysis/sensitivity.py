@@ -172,6 +172,18 @@ def _duration_s(run_dir: Path) -> float:
     )
 
 
+def output_values(run_dir: str | Path, outputs: list[str]) -> dict[str, np.ndarray]:
+    """Output name -> (points, trials) per-trial values (:func:`jaxnav.indices.trial_matrix`)
+    of a finished design run, its ``results.parquet`` read once."""
+    out = Path(run_dir)
+    results = pd.read_parquet(out / "results.parquet")
+    n_points, duration = rundir.load_plan(out).design.n_points(), _duration_s(out)
+    return {
+        o: indices.trial_matrix(results, indices.OUTPUTS[o].per_trial, n_points, duration)
+        for o in outputs
+    }
+
+
 def analyze_run(
     run_dir: str | Path,
     outputs: list[str] | None = None,
@@ -192,12 +204,7 @@ def analyze_run(
             f"analyze={out}: the design sampled again differs from the points "
             f"that ran (another SALib or SciPy version?)"
         )
-    results = pd.read_parquet(out / "results.parquet")
-    duration = _duration_s(out)
-    values = {
-        o: indices.trial_matrix(results, indices.OUTPUTS[o].per_trial, len(points), duration)
-        for o in outputs
-    }
+    values = output_values(out, outputs)
     table, second = (
         indices.indices(dsg, values) if dsg.kind in ("saltelli", "morris") else (None, None)
     )

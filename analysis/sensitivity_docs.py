@@ -115,15 +115,12 @@ def about(name: str, d: Path) -> str:
     )
 
 
-def _values(d: Path, output: str):
-    """(design, (P, T) values of ``output``) of the study in ``d``."""
-    from analysis.sensitivity import _duration_s
-    from jaxnav.engine import indices, rundir
+def _values(d: Path, outputs) -> tuple:
+    """(design, output -> (P, T) values) of the study in ``d``."""
+    from analysis.sensitivity import output_values
+    from jaxnav.engine import rundir
 
-    dsg = rundir.load_plan(d).design
-    results = pd.read_parquet(d / "results.parquet")
-    per_trial = indices.OUTPUTS[output].per_trial
-    return dsg, indices.trial_matrix(results, per_trial, dsg.n_points(), _duration_s(d))
+    return rundir.load_plan(d).design, output_values(d, list(outputs))
 
 
 def leverage_table(dirs: dict[str, Path]) -> str:
@@ -137,8 +134,8 @@ def leverage_table(dirs: dict[str, Path]) -> str:
         "|:--|:--|:--|--:|",
     ]
     for name, d in dirs.items():
-        for output in indices.DEFAULT_OUTPUTS:
-            dsg, v = _values(d, output)
+        dsg, values = _values(d, indices.DEFAULT_OUTPUTS)
+        for output, v in values.items():
             h, h_out = indices.sobol_terms(dsg, v)["V"]
             ratio = np.nanmean(h_out, axis=1) / np.nanmean(h)
             worst = int(np.argmax(np.abs(np.log(np.maximum(ratio, 1e-12)))))
@@ -147,7 +144,7 @@ def leverage_table(dirs: dict[str, Path]) -> str:
                 f"{worst} ({ratio[worst]:.2f}) |"
             )
     for name, d in dirs.items():
-        _, oob = _values(d, "out_of_bounds")
+        oob = _values(d, ["out_of_bounds"])[1]["out_of_bounds"]
         rate = oob.mean(axis=0)
         bad = [f"{t} ({100 * rate[t]:.1f} %)" for t in np.flatnonzero(rate > 0.05)]
         rest = np.delete(rate, np.flatnonzero(rate > 0.05))
@@ -173,8 +170,8 @@ def noise_left_in_table(d: Path, outputs=("success", "tracking_rms_m")) -> str:
     )
     lines = [head + " |", "|:--" + "|:--" * (2 * len(outputs)) + "|"]
     cols = []
-    for o in outputs:
-        dsg, v = _values(d, o)
+    dsg, values = _values(d, outputs)
+    for o, v in values.items():
         y = indices.point_means(v)
         y = np.where(np.isfinite(y), y, np.nanmean(y))
         si = sobol.analyze(dsg.problem(), y, calc_second_order=dsg.second_order, seed=1)

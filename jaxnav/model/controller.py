@@ -216,6 +216,11 @@ def per_trial(law: Controller, n_batch: int) -> Controller:
     )
 
 
+def one_line(error: BaseException) -> str:
+    """``Type: first line of the message`` of a user's law's or module's error."""
+    return f"{type(error).__name__}: {(str(error).strip().splitlines() or [''])[0]}"
+
+
 def check(law: Controller, params: Any, obs: Observation) -> None:
     """Refuse a law whose outputs do not have the documented shapes and dtypes, traced
     (``jax.eval_shape``: nothing runs) on one trial's observation ``obs`` with its
@@ -230,9 +235,8 @@ def check(law: Controller, params: Any, obs: Observation) -> None:
         state = jax.eval_shape(law.init, params, obs)
         new_state, action = jax.eval_shape(law.step, params, state, obs)
     except Exception as e:  # the law's own error, as one line
-        first = (str(e).strip().splitlines() or [""])[0]
         raise ValueError(
-            f"law {law.name}: fails on one trial's observation: {type(e).__name__}: {first}"
+            f"law {law.name}: fails on one trial's observation: {one_line(e)}"
         ) from None
     if not isinstance(action, Action):
         raise ValueError(f"law {law.name}: step returns {type(action).__name__}, not an Action")

@@ -27,9 +27,8 @@ def load(spec: str, key: str = "controller.law") -> controller.Controller:
     try:
         obj = importlib.import_module(module_name)
     except Exception as e:  # any error of the user's module, as one line
-        first = (str(e).strip().splitlines() or [""])[0]
         raise ConfigError(
-            f"{key}={spec}: module {module_name} does not import: {type(e).__name__}: {first}"
+            f"{key}={spec}: module {module_name} does not import: {controller.one_line(e)}"
         ) from None
     for part in name.split("."):
         if not hasattr(obj, part):
