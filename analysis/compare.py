@@ -3,7 +3,8 @@
 RUN_DIR is the output of a sweep over ``scenario`` (and optionally ``noise``), for example
 ``python -m jaxnav.sweep sweep=paper``. Prints a Markdown table: per experiment, the paper's
 mean tracking RMS (range over its five trials) and mean formation errors, and each simulated
-grid point's success rate, tracking RMS and formation errors: means of the summary.csv.
+grid point's (named by its other swept values: noise, controller, ...) success rate,
+tracking RMS and formation errors: means of the summary.csv.
 For the distributions over trials (median, quartiles, the paper's percentile rank) per table
 and quantity, see ``python -m analysis.paper RUN_DIR``.
 """
@@ -31,6 +32,8 @@ def comparison(summary: pd.DataFrame) -> pd.DataFrame:
             "the run did not sweep scenario; compare the output of e.g. "
             "`python -m jaxnav.sweep sweep=paper`"
         )
+    # The grid point's other swept values (noise, controller, ...): the columns before n.
+    swept = [c for c in summary.columns[: list(summary.columns).index("n")] if c != "scenario"]
     rows = []
     for exp, ref in paper_values().items():
         track, form = np.asarray(ref["tracking_rms_mm"]), ref["formation"]
@@ -49,7 +52,7 @@ def comparison(summary: pd.DataFrame) -> pd.DataFrame:
             }
         )
         for _, r in summary[summary.scenario == exp].iterrows():
-            label = f"jaxnav, noise={r['noise']}" if "noise" in summary else "jaxnav"
+            label = ", ".join(["jaxnav", *(f"{c}={r[c]}" for c in swept)])
             rows.append(
                 {
                     "exp": exp,

@@ -44,7 +44,8 @@ def _run(params, static, n=24):
 
 
 def _with_law(params, static, law, own):
-    return params._replace(law=own), dataclasses.replace(static, law=controller.of(law))
+    law = controller.of(law, "user")
+    return params._replace(law={law.name: own}), dataclasses.replace(static, law=law)
 
 
 @pytest.mark.parametrize("preset", ["paper", "filtered"])

@@ -25,7 +25,7 @@ from jaxnav.calibrate.settings import (
 )
 from jaxnav.calibrate.targets import load_targets
 from jaxnav.engine import config, population, stats
-from jaxnav.engine.config import ConfigError
+from jaxnav.engine.config import ConfigError, laws
 from jaxnav.engine.plan import NOT_SWEPT, override_key
 
 log = logging.getLogger("jaxnav.calibrate")
@@ -172,6 +172,9 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     base = [*cc.base, *model]
     cfgs = {s: config.compose([f"scenario={s}", *base]) for s in scenarios}
     names, ranges = list(cc.params), cc.range_of()
+    for k in names:  # a user's law's parameter: the range its controller file gives it
+        if laws.is_param(k) and k not in ranges:
+            ranges[k] = list(laws.param_range(cfgs[scenarios[0]], k, "the calibration"))
     lo = np.array([ranges[k][0] for k in names], np.float64)
     hi = np.array([ranges[k][1] for k in names], np.float64)
     # The search starts from the first scenario's values (clipped into the ranges); the start

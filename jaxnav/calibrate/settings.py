@@ -9,7 +9,7 @@ from omegaconf import OmegaConf
 from analysis import paper
 from jaxnav import cli
 from jaxnav.engine import config
-from jaxnav.engine.config import Allowed, ConfigError, param
+from jaxnav.engine.config import Allowed, ConfigError, laws, param
 
 CALIBRATE_YAML = config.CONF_DIR / "calibrate.yaml"
 FORMATION = paper.FORMATION
@@ -72,7 +72,7 @@ def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
     if len(set(cc.params)) < len(cc.params):
         raise ConfigError(f"params={','.join(cc.params)}: a key named twice")
     for k in cc.params:
-        if k not in ranges:
+        if k not in ranges and not laws.is_param(k):  # a law's: its file's range (job)
             raise ConfigError(
                 f"params={k}: no plausible range for it in calibrate.ranges; "
                 f"fit keys among {', '.join(ranges)}, or give its range "

@@ -19,21 +19,57 @@ def stack(trees: list) -> Params:
     return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *trees)
 
 
+def every_law(built: list[tuple[Params, Static]]) -> list[tuple[Params, Static]]:
+    """The points with the parameters of every user's law of the grid in each point's
+    ``Params.law`` (zeros at a point that runs another law, which never reads them), so
+    that points of several laws stack. Raises :class:`jaxnav.config.ConfigError` when two
+    points of one law give its parameters different shapes."""
+    laws: dict[str, dict] = {}
+    for p, _ in built:
+        for name, own in (p.law or {}).items():
+            first = laws.setdefault(name, own)
+            shapes = [jax.tree.map(np.shape, t) for t in (first, own)]
+            if shapes[0] != shapes[1]:
+                raise ConfigError(
+                    f"sweep: the grid changes the shapes of controller.params of law {name} "
+                    f"({shapes[0]} and {shapes[1]}); run those values as separate sweeps"
+                )
+    if not laws:
+        return built
+    return [
+        (
+            p._replace(
+                law={
+                    n: (p.law or {}).get(n, jax.tree.map(np.zeros_like, own))
+                    for n, own in laws.items()
+                }
+            ),
+            s,
+        )
+        for p, s in built
+    ]
+
+
 def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     """One program for grid points built apart: their Params stacked along a grid axis
-    (fields padded to common shapes) and the Static that serves them all (the longest trial,
-    the plane laws and the testbed effects if any point needs them). Raises
-    :class:`jaxnav.config.ConfigError` when the points differ in a shape-setting key."""
+    (fields padded to common shapes, every user's law's parameters at every point) and the
+    Static that serves them all (the longest trial, the plane laws and the testbed effects
+    if any point needs them; the points' law if they share one, else None: then
+    :func:`programs` gives each point's). Raises :class:`jaxnav.config.ConfigError` when the
+    points differ in a shape-setting key."""
     if len({p.scenario.later_legs.primitive.shape for p, _ in built}) > 1:
         raise ConfigError(
             "sweep: the grid changes the number of a mission's legs "
             "(scenario.then); run those values as separate sweeps"
         )
+    laws = {s.law for _, s in built}
     common = dict(
         n_steps=max(s.n_steps for _, s in built),
         plane_laws=any(s.plane_laws for _, s in built),
         testbed=any(s.testbed for _, s in built),
+        law=laws.pop() if len(laws) == 1 else None,
     )
+    built = every_law(built)
     shapes = {dataclasses.replace(s, **common) for _, s in built}
     if len(shapes) > 1:
         raise ConfigError(
@@ -49,14 +85,17 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
 
 def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[Static], np.ndarray]:
     """The programs that run a grid's points, and the program of each point: points that
-    trace the same code (the plane laws, the testbed's effects) share one, with ``static``'s
-    (the grid's common) number of steps. A point's rows then never depend on the rest of the
-    grid: a point without the testbed's effects runs the program a sweep of it alone runs
-    (XLA fuses a program that also traces the effects differently, and its last bits differ).
+    trace the same code (the law, the plane laws, the testbed's effects) share one, with
+    ``static``'s (the grid's common) number of steps. A point's rows then never depend on
+    the rest of the grid: a point without the testbed's effects runs the program a sweep of
+    it alone runs (XLA fuses a program that also traces the effects differently, and its
+    last bits differ).
     """
-    kinds = [(s.plane_laws, s.testbed) for _, s in built]
-    distinct = sorted(set(kinds))
-    statics = [dataclasses.replace(static, plane_laws=pl, testbed=tb) for pl, tb in distinct]
+    kinds = [(s.plane_laws, s.testbed, s.law) for _, s in built]
+    distinct = sorted(set(kinds), key=lambda k: (k[0], k[1], k[2].name if k[2] else ""))
+    statics = [
+        dataclasses.replace(static, plane_laws=pl, testbed=tb, law=law) for pl, tb, law in distinct
+    ]
     return statics, np.array([distinct.index(k) for k in kinds], np.int32)
 
 

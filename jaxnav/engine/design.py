@@ -232,6 +232,10 @@ def schema_key(key: str) -> KeyInfo:
     groups = {k.split(".")[0] for k in fields if "." in k}
     if key in groups or (key.startswith(tuple(f"{g}/" for g in groups))):
         return KeyInfo(None)  # a config group's choice
+    if key.startswith("controller.params.") and key.count(".") == 2:
+        # A user's law's parameter: composing the point checks that the file declares it,
+        # and its value against the file's controller.ranges.
+        return KeyInfo("float")
     if key not in fields:
         near = difflib.get_close_matches(key, list(fields), n=1, cutoff=0.6)
         hint = f"; did you mean {near[0]}?" if near else "; see conf/ for the keys"

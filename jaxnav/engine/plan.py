@@ -276,7 +276,7 @@ def build_grid(plan: Plan) -> Grid:
     """Compose, validate and build every grid point (:class:`Grid`)."""
     points = plan.points()
     if plan.design is not None:
-        cfgs, built = _design_configs(plan.fixed, points)
+        cfgs, built = _design_configs(plan.fixed, points, plan.design.factors)
     else:
         cfgs = [config.compose(plan.fixed + [f"{k}={v}" for k, v in pt.items()]) for pt in points]
         built = [config.build(c) for c in cfgs]
@@ -284,7 +284,7 @@ def build_grid(plan: Plan) -> Grid:
     return Grid(points, cfgs, params, static, batch.programs(built, static))
 
 
-def _design_configs(fixed: list[str], points: list[dict[str, str]]):
+def _design_configs(fixed: list[str], points: list[dict[str, str]], factors=()):
     """([config of the first point], (Params, Static) of every point) of a design.
 
     Composing thousands of points with Hydra takes a tenth of a second each, so only the
@@ -298,6 +298,7 @@ def _design_configs(fixed: list[str], points: list[dict[str, str]]):
         where = ", ".join(f"{k}={v}" for k, v in points[g].items())
         return ConfigError(f"design point {g} ({where}): {err}")
 
+    _law_factors_in_ranges(factors, fixed)
     try:
         first = config.compose(fixed + [f"{k}={v}" for k, v in points[0].items()])
     except ConfigError as err:
@@ -307,7 +308,9 @@ def _design_configs(fixed: list[str], points: list[dict[str, str]]):
     def each_point(fn):
         for g, pt in enumerate(points):
             for k, v in pt.items():
-                OmegaConf.update(work, k, v, merge=False)
+                # A law's parameters are untyped in the schema: a number, as Hydra parses it.
+                own = k.startswith("controller.params.")
+                OmegaConf.update(work, k, column_value(v) if own else v, merge=False)
             try:
                 yield fn(work)
             except ConfigError as err:
@@ -318,3 +321,21 @@ def _design_configs(fixed: list[str], points: list[dict[str, str]]):
     for _ in each_point(lambda cfg: config.validate(cfg, ranges=False)):
         pass
     return [first], list(each_point(config.build))
+
+
+def _law_factors_in_ranges(factors, fixed: list[str]) -> None:
+    """A design's range of a user's law's parameter inside the file's ``controller.ranges``
+    (the schema's keys are checked at both ends by :func:`jaxnav.engine.design.factor`), the
+    file composed with the design's ``fixed`` overrides."""
+    own = [f for f in factors if f.key.startswith("controller.params.") and f.lo is not None]
+    cfg = config.compose(fixed) if own else None
+    for f in own:
+        name = f.key.removeprefix("controller.params.")
+        if name not in cfg.controller.ranges:
+            continue
+        lo, hi = (float(x) for x in cfg.controller.ranges[name])
+        if not lo <= f.lo <= f.hi <= hi:
+            raise ConfigError(
+                f"{f.key}=interval({f.lo:g},{f.hi:g}): outside controller.ranges.{name}; "
+                f"{f.key} must be in [{lo:g}, {hi:g}]"
+            )

@@ -43,7 +43,7 @@ from omegaconf import OmegaConf
 
 from jaxnav._version import __version__
 from jaxnav.engine import config, design, stats
-from jaxnav.engine.config import ConfigError
+from jaxnav.engine.config import ConfigError, laws
 from jaxnav.engine.plan import ROW_NEUTRAL, Plan, column_value, override_key
 
 # libyaml's safe loader and dumper where PyYAML has them: a design's sweep.yaml lists
@@ -381,9 +381,10 @@ NOT_IDENTITY = (*ROW_NEUTRAL, "record", "record_every", "sweep", "resume")
 def content_hash(cfgs: list, points: list[dict[str, str]], is_design: bool) -> str:
     """sha256 of what a sweep computes: every grid point's resolved config (a design's first,
     and its points' values), keys of :data:`NOT_IDENTITY` left out, and the bytes of every
-    image a field reads. However the command line spelled it (``duration_s=2`` or ``2.0``,
-    overrides in any order, a named sweep or its overrides), equal values hash equal; an
-    edited config file or image of the user's does not."""
+    image a field reads, of a user's law's module and of its array files. However the
+    command line spelled it (``duration_s=2`` or ``2.0``, overrides in any order, a named
+    sweep or its overrides), equal values hash equal; an edited config file, image or law
+    of the user's does not."""
     h = hashlib.sha256()
     for cfg in cfgs:
         values = OmegaConf.to_container(cfg, resolve=True)
@@ -396,6 +397,12 @@ def content_hash(cfgs: list, points: list[dict[str, str]], is_design: bool) -> s
         ]:
             if leg.get("image"):
                 h.update(config.resolve_image(leg["image"]).read_bytes())
+        ct = values["controller"]
+        if ct.get("law"):  # a law of the user's: its module's source and array files
+            h.update(laws.source_bytes(ct["law"]))
+            for v in ct["params"].values():
+                if isinstance(v, str):
+                    h.update(Path(v).read_bytes())
     if is_design:
         numbers = [{k: column_value(v) for k, v in pt.items()} for pt in points]
         h.update(json.dumps(numbers, sort_keys=True).encode())

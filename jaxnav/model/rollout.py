@@ -52,9 +52,10 @@ class Params(NamedTuple):
     gains: cluster.ClusterGains
     cluster_size: jax.Array  # d_i setpoint [m]
     scenario: scenario.ScenarioParams
-    # A user's controller's own parameters (Static.law), name -> array; None for the
-    # shipped controllers, whose parameters are ``nav``.
-    law: dict[str, jax.Array] | None = None
+    # Users' controllers' own parameters: law name (Static.law.name) -> parameter name ->
+    # array; None for the shipped controllers, whose parameters are ``nav``. A grid of
+    # several laws holds every law's parameters at every point (zeros at the others').
+    law: dict[str, dict[str, jax.Array]] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,7 +74,8 @@ class Static:
         plane_laws: whether some leg may run extremum finding or contour following (else
             the five robots' step computes the paper's laws alone, as fast as before);
         law: a user's controller (:func:`jaxnav.controller.of`), written for one trial,
-            its parameters ``Params.law``; None: the shipped controllers (``Params.nav``);
+            its parameters ``Params.law[law.name]``; None: the shipped controllers
+            (``Params.nav``);
         testbed: whether some trial has one of the effects beyond the paper's list (sensor
             footprint, tracking delay, robot-to-robot differences of wheels, motors and
             sensors, wheel slip). Else their code is not traced and the step is the one
@@ -210,10 +212,8 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
 
 def _controller_start(params, static, pose, n, t0, size):
     """A placeholder of the controller state's shapes, from an observation of zeros."""
-    law, own = law_of(static)
-    return law.init(
-        getattr(params, own), _observation(params, static, pose, jnp.zeros(n), t0, size)
-    )
+    law, own = law_of(params, static)
+    return law.init(own, _observation(params, static, pose, jnp.zeros(n), t0, size))
 
 
 def n_legs(params: Params) -> int:
@@ -273,14 +273,16 @@ def _goal(
     return reached & (sp.has_goal > 0.5), dist
 
 
-def law_of(static: Static, n_batch: int = 0) -> tuple[controller.Controller, str]:
-    """The trial's controller and the field of :class:`Params` that holds its parameters:
-    a user's law (``static.law``, applied per trial to a batch of ``n_batch`` axes) with
-    ``law``, or the shipped laws for the formation, with the plane laws beside the feature
-    laws when some leg may run them (:func:`jaxnav.controller.paper`), with ``nav``."""
+def law_of(
+    params: Params, static: Static, n_batch: int = 0
+) -> tuple[controller.Controller, object]:
+    """The trial's controller and its parameters: a user's law (``static.law``, applied per
+    trial to a batch of ``n_batch`` axes) with ``params.law[static.law.name]``, or the
+    shipped laws for the formation, with the plane laws beside the feature laws when some
+    leg may run them (:func:`jaxnav.controller.paper`), with ``params.nav``."""
     if static.law is not None:
-        return controller.per_trial(static.law, n_batch), "law"
-    return controller.paper(static.cluster is cluster.FIVE, static.plane_laws), "nav"
+        return controller.per_trial(static.law, n_batch), params.law[static.law.name]
+    return controller.paper(static.cluster is cluster.FIVE, static.plane_laws), params.nav
 
 
 def _observation(
@@ -349,8 +351,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     R_meas = sensing.track(p.noise, pose_seen, draws.track)
     # The controller (the first step starts it from its first observation), then
     # cluster-space control.
-    law, own = law_of(static, key.ndim)
-    law_params = getattr(p, own)
+    law, law_params = law_of(p, static, key.ndim)
     obs = _observation(p, static, R_meas, z, t_s, state.size_m)
     first = state.t == 0
     start = law.init(law_params, obs)

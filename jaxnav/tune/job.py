@@ -27,13 +27,14 @@ from jaxnav.model.rollout import Params
 from jaxnav.tune.objective import Weights, batch_objective, iteration_keys, optimise
 from jaxnav.tune.settings import (
     TUNABLE,
-    UNITS,
     Interval,
     TuneConfig,
     compose_tune,
     interval,
+    key_of,
     split_args,
     start_value,
+    unit_of,
 )
 from jaxnav.tune.validation import (
     VALIDATION_COLUMNS,
@@ -52,9 +53,9 @@ log = logging.getLogger("jaxnav.tune")  # its level: jaxnav.tune.settings
 
 def tuned_overrides(base: list[str], names: list[str], values: np.ndarray) -> list[str]:
     """The base overrides, then ``key=value`` of each tuned parameter (these win)."""
-    keys = {TUNABLE[n][1] for n in names}
+    keys = {key_of(n) for n in names}
     kept = [o for o in base if o.split("=", 1)[0] not in keys]
-    return kept + [f"{TUNABLE[n][1]}={config.exact(v)}" for n, v in zip(names, values, strict=True)]
+    return kept + [f"{key_of(n)}={config.exact(v)}" for n, v in zip(names, values, strict=True)]
 
 
 def write_tuned(path: Path, overrides: list[str], header: str, about: dict | None = None) -> None:
@@ -94,7 +95,7 @@ def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Pa
         a.plot(it, history[n], color=style.PALETTE[(k + 2) % len(style.PALETTE)])
         a.set(
             xlabel=step,
-            ylabel=f"{n} [{UNITS.get(n, '1/s')}]" + (", search mean" if population else ""),
+            ylabel=f"{n} [{unit_of(n)}]" + (", search mean" if population else ""),
         )
     for a in list(axes.flat)[n_panels:]:
         a.set_visible(False)
@@ -385,7 +386,11 @@ def help_text(argv: list[str]) -> str:
         OmegaConf.structured(compose_tune(split_args(argv)[1])),
         TuneConfig,
         "tune",
-        (f"tunable parameters (params=[...]): {', '.join(TUNABLE)}", ""),
+        (
+            f"tunable parameters (params=[...]): {', '.join(TUNABLE)}, and a law's of your "
+            "own, controller.params.NAME",
+            "",
+        ),
     )
 
 

@@ -12,7 +12,7 @@ import pandas as pd
 
 from jaxnav.model import cluster, rollout
 from jaxnav.model.rollout import Params
-from jaxnav.tune.settings import TUNABLE, TuneConfig
+from jaxnav.tune.settings import LAW_PARAMS, TuneConfig, where_of
 
 # ---------------------------------------------------------------------------------------------
 # Parameters and objective (pure, traced)
@@ -25,15 +25,19 @@ def with_values(p: Params, names: tuple[str, ...], theta: jax.Array, tau: jax.Ar
         p.gains,
         p.cluster_size,
     )
+    law = p.law
     for i, n in enumerate(names):
-        where = TUNABLE[n][0]
+        where = where_of(n)
         if where == "cluster_size":
             size = theta[i]
         elif where == "nav":
             nav = nav._replace(**{n: theta[i]})
+        elif where == "law":  # the user's law's parameter (a tuned config runs one law)
+            own = n.removeprefix(LAW_PARAMS)
+            law = {k: {**v, own: theta[i]} for k, v in law.items()}
         else:
             gains = gains._replace(**{n: theta[i]})
-    return p._replace(nav=nav, gains=gains, cluster_size=size)
+    return p._replace(nav=nav, gains=gains, cluster_size=size, law=law)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 
 from jaxnav import cli
 from jaxnav.engine import config
-from jaxnav.engine.config import Allowed, ConfigError, param
+from jaxnav.engine.config import Allowed, ConfigError, laws, param
 
 log = logging.getLogger("jaxnav.tune")
 log.setLevel(logging.INFO)
@@ -39,6 +39,25 @@ TUNABLE = {
     **{n: ("nav", f"controller.{n}") for n in _NAV},
     **{n: ("gains", f"controller.{n}") for n in _GAINS},
 }
+# A law of the user's (controller.law): its scalar parameters by their full keys, each in the
+# interval its file's controller.ranges gives.
+LAW_PARAMS = laws.PARAMS
+is_law_param = laws.is_param
+
+
+def where_of(name: str) -> str:
+    """Where a tunable parameter lives in Params: cluster_size, nav, gains or law."""
+    return "law" if is_law_param(name) else TUNABLE[name][0]
+
+
+def key_of(name: str) -> str:
+    """A tunable parameter's config key."""
+    return name if is_law_param(name) else TUNABLE[name][1]
+
+
+def unit_of(name: str) -> str:
+    """A tunable parameter's unit, for axis labels."""
+    return config.unit_of(name) if is_law_param(name) else UNITS.get(name, "1/s")
 
 
 @dataclasses.dataclass
@@ -117,14 +136,15 @@ def compose_tune(dotlist: list[str]) -> TuneConfig:
     if not names:
         raise ConfigError("params=[]: nothing to tune; name at least one of " + ", ".join(TUNABLE))
     for n in names:
-        if n not in TUNABLE:
+        if n not in TUNABLE and not is_law_param(n):
             why = (
                 "not continuous"
                 if n in ("s_off", "dwell_s", "direction")
                 else "not a tunable parameter"
             )
             raise ConfigError(
-                f"params={n}: {why}; params takes continuous parameters among {', '.join(TUNABLE)}"
+                f"params={n}: {why}; params takes continuous parameters among "
+                f"{', '.join(TUNABLE)}, or a law's of your own, controller.params.NAME"
             )
     if len(set(names)) < len(names):
         raise ConfigError(f"params={','.join(names)}: a parameter named twice")
@@ -168,12 +188,17 @@ def start_value(cfg, name: str) -> float:
     """A parameter's value in a composed config, in its units."""
     if name == "cluster_size":
         return float(config.effective(cfg, "cluster_size"))
+    if is_law_param(name):
+        laws.param_range(cfg, name, "the tuner")  # a number of the law's
+        return float(cfg.controller.params[name.removeprefix(LAW_PARAMS)])
     return float(cfg.controller[name])
 
 
 def interval(cfg, tc: TuneConfig, name: str) -> Interval:
     """The interval of ``name`` (see :class:`Interval`); a start value outside it is a
     :class:`ConfigError`."""
+    if is_law_param(name):
+        return Interval(name, *laws.param_range(cfg, name, "the tuner"))
     if name == "cluster_size":
         lo = 2.0 * float(cfg.robot.body_radius_m)  # closer, the robots overlap
     else:

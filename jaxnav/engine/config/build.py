@@ -9,7 +9,7 @@ import math
 import numpy as np
 from omegaconf import DictConfig
 
-from jaxnav.engine.config import fields
+from jaxnav.engine.config import fields, laws
 from jaxnav.engine.config.compose import compose
 from jaxnav.engine.config.schema import ConfigError
 from jaxnav.engine.config.validate import effective, legs, substeps
@@ -123,7 +123,12 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         **{k: f32(ct[k]) for k in navigation.NavParams._fields if k not in from_scenario},
     )
     gains = cluster.ClusterGains(f32(ct.k_d), f32(ct.k_beta), f32(ct.k_phi))
-    params = Params(fp, noise, robot, nav, gains, f32(cluster_size), sp)
+    law, own = None, None
+    if ct.law is not None:  # a law of the user's: its parameters, checked on one trial
+        own = laws.arrays(ct)
+        law = laws.checked(str(ct.law), own, str(sc.formation))
+        own = {law.name: own}
+    params = Params(fp, noise, robot, nav, gains, f32(cluster_size), sp, own)
     static = Static(
         n_steps=int(round(float(duration_s) * sim.servo_hz)),
         servo_hz=float(sim.servo_hz),
@@ -134,6 +139,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         formation=str(sc.formation),
         plane_laws=any(leg[0] != navigation.FEATURE for leg in mission),
         testbed=any(nz[k] > 0 for k in TESTBED_EFFECTS),
+        law=law,
     )
     return params, static
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from jaxnav.engine.config import laws
 from jaxnav.engine.config.keys import known_keys
 from jaxnav.engine.config.schema import CONF_DIR, Config, ConfigError
 from jaxnav.engine.config.validate import validate
@@ -79,6 +80,7 @@ def compose_with_choices(
                 )
         _refuse_unknown_top_keys(raw, choices, search_dirs(overrides))
         cfg = typed(raw)  # drops the hydra key
+        _own_law(cfg, choices["controller"], search_dirs(overrides))
     except Exception as err:
         if os.environ.get("HYDRA_FULL_ERROR") == "1" or isinstance(err, ConfigError):
             raise
@@ -159,6 +161,10 @@ def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> Conf
         m := re.search(r"(?:override|Key) '([^']+)'", msg)
     ):
         key = m.group(1)
+        if key.startswith("controller.params."):
+            choice = _given("controller", overrides)
+            choice = _default_choice("controller") if choice == "?" else choice
+            return laws.undeclared(key.split(".", 2)[2], choice, declared_params(choice, dirs))
         if key in known_keys() and key.split(".")[0] in GROUPS:
             return _key_of_other_choices(key, overrides, dirs)
         near = difflib.get_close_matches(key, known_keys(), n=1, cutoff=0.6)
@@ -270,6 +276,24 @@ def file_keys(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ())
                 yield f"{prefix}{k}"
 
     return list(dict.fromkeys([*keys, *leaves(body, root)]))
+
+
+def declared_params(choice: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The names of the law's parameters that ``controller=choice`` declares (its
+    ``params:``, and those of the files its defaults list names)."""
+    prefix = "controller.params."
+    return [
+        k.removeprefix(prefix)
+        for k in file_keys("controller", choice, dirs)
+        if k.startswith(prefix)
+    ]
+
+
+def _own_law(cfg: DictConfig, choice: str, dirs) -> None:
+    """A law of the user's: only the parameters its file declares, array files resolved
+    beside that file."""
+    laws.check_declared(cfg, choice, declared_params(choice, dirs))
+    laws.resolve_files(cfg, group_file("controller", choice, dirs).parent)
 
 
 def _refuse_unknown_top_keys(raw: DictConfig, choices: dict[str, str], dirs) -> None:

@@ -1,15 +1,52 @@
-"""A user's control law by name: ``MODULE:NAME``, imported from the working directory or
-``PYTHONPATH``, made a :class:`jaxnav.controller.Controller` (``controller.law`` of a
-controller file; the config path that reads it is still to come)."""
+"""A user's control law (``controller.law``, ``controller.params``, ``controller.ranges`` of a
+controller file): the law by name, ``MODULE:NAME``, imported from the working directory or
+``PYTHONPATH`` and made a :class:`jaxnav.controller.Controller`; its parameters as arrays,
+checked against what the file declares; the law checked on one trial's observation."""
 
 from __future__ import annotations
 
+import functools
 import importlib
+import inspect
+import math
 import sys
+from collections.abc import Mapping
 from pathlib import Path
+
+import jax
+import numpy as np
+from omegaconf import OmegaConf
 
 from jaxnav.engine.config.schema import ConfigError
 from jaxnav.model import controller
+
+ARRAY_FILES = (".npy", ".npz")
+PARAMS = "controller.params."  # a law's parameter's key: controller.params.NAME
+
+
+def is_param(key: str) -> bool:
+    """Whether ``key`` is a user's law's parameter, ``controller.params.NAME``."""
+    return key.startswith(PARAMS) and key.count(".") == 2
+
+
+def param_range(cfg, key: str, what: str) -> tuple[float, float]:
+    """The range ``[lo, hi]`` that the controller file's ``controller.ranges`` gives the law's
+    parameter ``key`` (``controller.params.NAME``), for ``what`` (a tool that searches it);
+    :class:`ConfigError` if the parameter is no scalar of the law's or has no range."""
+    name = key.removeprefix(PARAMS)
+    value = cfg.controller.params.get(name)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(
+            f"params={key}: not a number of controller.params (controller.law="
+            f"{cfg.controller.law}); {what} takes a law's scalar parameters"
+        )
+    if name not in cfg.controller.ranges:
+        raise ConfigError(
+            f"params={key}: no controller.ranges.{name} in the controller file; {what} "
+            f"searches a law's parameter in the range [lo, hi] the file gives it"
+        )
+    lo, hi = (float(x) for x in cfg.controller.ranges[name])
+    return lo, hi
 
 
 def load(spec: str, key: str = "controller.law") -> controller.Controller:
@@ -38,3 +75,139 @@ def load(spec: str, key: str = "controller.law") -> controller.Controller:
         return controller.of(obj, spec)
     except TypeError as e:
         raise ConfigError(f"{key}={spec}: not a law: {e}") from None
+
+
+def source_bytes(spec: str) -> bytes:
+    """The bytes of the source file of the law's module (for a run's identity: an edited
+    law is another sweep)."""
+    module = importlib.import_module(str(spec).partition(":")[0])
+    try:
+        return Path(inspect.getsourcefile(module) or "").read_bytes()
+    except (TypeError, OSError):
+        return b""
+
+
+def undeclared(name: str, choice: str, declared: list[str]) -> ConfigError:
+    """A ``controller.params.NAME`` override that the controller file does not declare."""
+    has = f"it declares {', '.join(declared)}" if declared else "it declares none"
+    return ConfigError(
+        f"controller.params.{name}: not a parameter of controller={choice}; {has} (a "
+        f"controller file's params: lists the law's parameters)"
+    )
+
+
+def check_declared(cfg, choice: str, declared: list[str]) -> None:
+    """Refuse a parameter in ``cfg.controller.params`` that the chosen file does not declare
+    (added with ``+controller.params.NAME=``), and parameters without a law."""
+    ct = cfg.controller
+    for name in ct.params:
+        if name not in declared:
+            raise undeclared(name, choice, declared)
+    if ct.law is None and len(ct.params):
+        raise ConfigError(
+            f"controller.params: given without controller.law (controller={choice}); "
+            f"parameters are a law's of your own (law: MODULE:NAME)"
+        )
+
+
+def resolve_files(cfg, beside: Path) -> None:
+    """Make each array file a parameter names (``.npy``, ``.npz``) an absolute path, a
+    relative one taken beside the controller file (directory ``beside``)."""
+    for name, value in cfg.controller.params.items():
+        if isinstance(value, str) and value.endswith(ARRAY_FILES):
+            path = Path(value).expanduser()
+            path = path if path.is_absolute() else beside / path
+            if not path.is_file():
+                raise ConfigError(
+                    f"controller.params.{name}={value}: no such file (looked for {path})"
+                )
+            OmegaConf.update(cfg, f"controller.params.{name}", str(path.resolve()), merge=False)
+
+
+def _number(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def validate(ct) -> None:
+    """Each parameter a finite number, a rectangular list of them, or an array file; each
+    range ``[lo, hi]`` of a declared scalar parameter, lo < hi, holding its value."""
+    values = OmegaConf.to_container(ct.params) if OmegaConf.is_config(ct.params) else ct.params
+    for name, v in values.items():
+        if isinstance(v, str) and v.endswith(ARRAY_FILES):
+            continue
+        ok = _number(v)
+        if isinstance(v, list):
+            try:
+                a = np.array(v, dtype=np.float64)
+                ok = a.dtype == np.float64 and bool(np.all(np.isfinite(a))) and a.size > 0
+                ok = ok and all(not isinstance(x, bool) for x in np.ravel(np.array(v, object)))
+            except (ValueError, TypeError):
+                ok = False
+        if not ok:
+            raise ConfigError(
+                f"controller.params.{name}={v!r}: not allowed; a law's parameter is a finite "
+                f"number, a list of them (an array), or a {' or '.join(ARRAY_FILES)} file"
+            )
+    ranges = OmegaConf.to_container(ct.ranges) if OmegaConf.is_config(ct.ranges) else ct.ranges
+    for name, r in ranges.items():
+        if name not in values:
+            raise ConfigError(
+                f"controller.ranges.{name}: no such parameter; the law's parameters are "
+                f"{', '.join(values) or 'none'}"
+            )
+        if not (isinstance(r, list) and len(r) == 2 and all(map(_number, r)) and r[0] < r[1]):
+            raise ConfigError(
+                f"controller.ranges.{name}={r}: not a range; write [lo, hi] with finite lo < hi"
+            )
+        v = values[name]
+        if not _number(v):
+            raise ConfigError(
+                f"controller.ranges.{name}: controller.params.{name} is not a number; a "
+                f"range bounds a scalar parameter"
+            )
+        if not r[0] <= v <= r[1]:
+            raise ConfigError(
+                f"controller.params.{name}={v:g}: not allowed; controller.params.{name} must "
+                f"be in [{r[0]:g}, {r[1]:g}] (controller.ranges.{name})"
+            )
+
+
+@functools.lru_cache(maxsize=64)
+def _array_file(path: str, mtime_ns: int):
+    if path.endswith(".npz"):
+        with np.load(path) as held:
+            return {k: np.asarray(held[k], np.float32) for k in held.files}
+    return np.asarray(np.load(path), np.float32)
+
+
+def arrays(ct) -> dict:
+    """The law's parameters as float32 arrays by name (an ``.npz`` file: a dict of its
+    arrays)."""
+    out = {}
+    for name, v in ct.params.items():
+        if isinstance(v, str):
+            out[name] = _array_file(v, Path(v).stat().st_mtime_ns)
+        else:
+            v = OmegaConf.to_container(v) if OmegaConf.is_config(v) else v
+            out[name] = np.asarray(v, np.float32)
+    return out
+
+
+def checked(spec: str, params: Mapping, formation: str) -> controller.Controller:
+    """The law ``spec``, checked (:func:`jaxnav.controller.check`) on one trial's observation
+    of the formation with ``params`` (each law, formation and set of parameter shapes once);
+    :class:`ConfigError` in one line if it fails."""
+    law = load(spec)
+    shapes = jax.tree.map(lambda a: jax.ShapeDtypeStruct(np.shape(a), np.float32), dict(params))
+    key = (law, formation, str(jax.tree.structure(shapes)), str(jax.tree.leaves(shapes)))
+    if key not in _CHECKED:
+        try:
+            controller.check(law, shapes, controller.example_observation(formation))
+        except ValueError as e:
+            why = str(e).removeprefix(f"law {law.name}: ")
+            raise ConfigError(f"controller.law={spec}: {why}") from None
+        _CHECKED.add(key)
+    return law
+
+
+_CHECKED: set = set()  # the laws checked so far (a memo: a design builds thousands of points)

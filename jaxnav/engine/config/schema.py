@@ -165,6 +165,14 @@ class RobotConfig:
 
 @dataclasses.dataclass
 class ControllerConfig:
+    # A law of your own (docs/own-controller.md): MODULE:NAME, imported from the working
+    # directory or PYTHONPATH; null: the shipped laws, whose keys follow.
+    law: str | None = None
+    # The law's own parameters by name: a number, a list of numbers or a .npy/.npz file
+    # (relative: beside the controller file).
+    params: dict[str, Any] = dataclasses.field(default_factory=dict)
+    # A parameter's range by name, lo and hi: where sweeps, designs and the tuner take it.
+    ranges: dict[str, Any] = dataclasses.field(default_factory=dict)
     v_x: float = param(0.1, NON_NEGATIVE)  # AN speed, longitudinal (eq. 3) [m/s]
     v_y: float = param(0.1, NON_NEGATIVE)  # AN speed, lateral (eq. 4) [m/s]
     omega_z: float = param(0.3, NON_NEGATIVE)  # AN turn rate (eq. 5) [rad/s]

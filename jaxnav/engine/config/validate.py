@@ -9,7 +9,7 @@ from collections.abc import Mapping
 
 from omegaconf import DictConfig, OmegaConf
 
-from jaxnav.engine.config import fields
+from jaxnav.engine.config import fields, laws
 from jaxnav.engine.config.schema import Config, ConfigError
 from jaxnav.model import navigation
 
@@ -93,6 +93,7 @@ def validate(cfg: DictConfig, ranges: bool = True) -> None:
         )
     legs(cfg.scenario)
     ct = cfg.controller
+    laws.validate(ct)
     if ct.size_rate_m_s > 0 and not 2 * rb.body_radius_m <= ct.size_min_m <= ct.size_max_m:
         raise ConfigError(
             f"controller.size_min_m={ct.size_min_m:g}, size_max_m={ct.size_max_m:g}: the size "
