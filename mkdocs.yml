@@ -79,6 +79,7 @@ nav:
       - Reproducibility and resume: reproducibility.md
   - Beyond the paper:
       - Controllers and adaptive size: controllers.md
+      - Your own controller: own-controller.md
       - Three-robot primitives: primitives.md
       - Missions: missions.md
       - Fields from images and YAML: fields.md

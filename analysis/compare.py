@@ -33,7 +33,11 @@ def comparison(summary: pd.DataFrame) -> pd.DataFrame:
             "`python -m jaxnav.sweep sweep=paper`"
         )
     # The grid point's other swept values (noise, controller, ...): the columns before n.
-    swept = [c for c in summary.columns[: list(summary.columns).index("n")] if c != "scenario"]
+    swept = [
+        c
+        for c in summary.columns[: list(summary.columns).index("n")]
+        if c not in ("scenario", "grid_point")
+    ]
     rows = []
     for exp, ref in paper_values().items():
         track, form = np.asarray(ref["tracking_rms_mm"]), ref["formation"]

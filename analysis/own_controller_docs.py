@@ -91,6 +91,7 @@ def main(argv: list[str] | None = None) -> None:
         help="trials per grid point of the sweep, if it runs (default %(default)s)",
     )
     args = ap.parse_args(argv)
+    runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     if args.trials < 1:
         ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
     with cli.cli_errors("analysis.own_controller_docs"):

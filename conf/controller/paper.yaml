@@ -1,4 +1,7 @@
 # Adaptive navigation and cluster control as in the paper (Sections II-B to II-D).
+law: null       # the shipped laws; MODULE:NAME runs a law of your own (docs/own-controller.md)
+params: {}      # a law of your own's parameters, and their ranges
+ranges: {}
 v_x: 0.1        # m/s, Section II-C
 v_y: 0.1        # m/s
 omega_z: 0.3    # rad/s
