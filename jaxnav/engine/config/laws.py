@@ -128,6 +128,13 @@ def _number(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
+def _numbers(v: list) -> bool:
+    """Whether a nested list is a non-empty rectangular array of finite numbers (a ragged
+    one's elements are lists)."""
+    a = np.array(v, dtype=object)
+    return a.size > 0 and all(_number(x) for x in a.flat)
+
+
 def validate(ct) -> None:
     """Each parameter a finite number, a rectangular list of them, or an array file; each
     range ``[lo, hi]`` of a declared scalar parameter, lo < hi, holding its value."""
@@ -135,14 +142,7 @@ def validate(ct) -> None:
     for name, v in values.items():
         if isinstance(v, str) and v.endswith(ARRAY_FILES):
             continue
-        ok = _number(v)
-        if isinstance(v, list):
-            try:
-                a = np.array(v, dtype=np.float64)
-                ok = a.dtype == np.float64 and bool(np.all(np.isfinite(a))) and a.size > 0
-                ok = ok and all(not isinstance(x, bool) for x in np.ravel(np.array(v, object)))
-            except (ValueError, TypeError):
-                ok = False
+        ok = _number(v) or (isinstance(v, list) and _numbers(v))
         if not ok:
             raise ConfigError(
                 f"controller.params.{name}={v!r}: not allowed; a law's parameter is a finite "
