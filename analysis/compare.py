@@ -32,12 +32,10 @@ def comparison(summary: pd.DataFrame) -> pd.DataFrame:
             "the run did not sweep scenario; compare the output of e.g. "
             "`python -m jaxnav.sweep sweep=paper`"
         )
-    # The grid point's other swept values (noise, controller, ...): the columns before n.
-    swept = [
-        c
-        for c in summary.columns[: list(summary.columns).index("n")]
-        if c not in ("scenario", "grid_point")
-    ]
+    # The grid point's other swept values (noise, controller, ...): the columns before the
+    # statistics (summary.csv's first is n).
+    first = list(summary.columns).index("n" if "n" in summary else "success_rate")
+    swept = [c for c in summary.columns[:first] if c not in ("scenario", "grid_point")]
     rows = []
     for exp, ref in paper_values().items():
         track, form = np.asarray(ref["tracking_rms_mm"]), ref["formation"]

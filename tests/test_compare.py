@@ -38,6 +38,18 @@ def test_comparison_has_a_paper_row_and_a_row_per_grid_point():
     assert list(table.exp).count("exp1") == 3 and list(table.exp).count("exp2") == 1
     assert table.iloc[0]["tracking RMS (mm)"] == "90 (82-108)"
     assert table.iloc[1]["mean d_i RMS (mm)"] == "50"
+    assert list(table.source[:3]) == [
+        "paper (Tables 2, 1)",
+        "jaxnav, noise=none",
+        "jaxnav, noise=paper",
+    ]
+    # Every swept column names its grid points (a user's law beside the paper's).
+    summary = summary.rename(columns={"noise": "controller"}).replace({"none": "pi"})
+    summary.insert(0, "grid_point", range(len(summary)))
+    assert list(compare.comparison(summary).source[1:3]) == [
+        "jaxnav, controller=pi",
+        "jaxnav, controller=paper",
+    ]
 
 
 def test_compare_and_paper_read_one_paper_values_file():

@@ -140,7 +140,16 @@ def family_verdicts(
     nothing, where a false alarm costs nothing and a missed one hides a regression.
     ``holm=False`` adjusts nothing (each comparison at ``alpha`` alone), to measure what the
     correction does (:mod:`jaxnav.tune.multiplicity`)."""
-    tests = [paired_tests(start, c) for c in cands]
+    return pair_verdicts([(start, c) for c in cands], alpha, holm)
+
+
+def pair_verdicts(
+    pairs: list[tuple[pd.DataFrame, pd.DataFrame]], alpha: float = 0.05, holm: bool = True
+) -> list[dict]:
+    """:func:`family_verdicts` of pairs (reference, candidate), each on its own trials: the
+    family of every pair's two routes to "better" (a learned policy against the paper's law
+    in each of several scenarios, :mod:`jaxnav.learn`)."""
+    tests = [paired_tests(start, c) for start, c in pairs]
     raw = np.array([[t["mcnemar_p"], t["tracking_p"]] for t in tests]).reshape(-1)
     adj = multipletests(raw, alpha, method="holm")[1] if holm and len(raw) else raw
     out = []

@@ -1,0 +1,5 @@
+"""``python -m jaxnav.learn``."""
+
+from jaxnav.learn.job import main
+
+main()

@@ -1,0 +1,333 @@
+"""The whole learning job: ``python -m jaxnav.learn`` (see :mod:`jaxnav.learn`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import logging
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import pandas as pd
+import yaml
+from omegaconf import OmegaConf
+
+from jaxnav import cli
+from jaxnav.engine import batch, config, runner, stats
+from jaxnav.engine.config import Allowed, ConfigError, param
+from jaxnav.engine.rundir import write_atomic
+from jaxnav.learn import policy, train
+from jaxnav.tune.objective import Weights
+from jaxnav.tune.validation import exact_objective, pair_verdicts
+
+log = logging.getLogger("jaxnav.learn")
+log.setLevel(logging.INFO)
+LEARN_YAML = config.CONF_DIR / "learn.yaml"
+LAW = "jaxnav.learn.policy:mlp"
+INITS = ("proportional", "random")
+
+
+@dataclasses.dataclass
+class LearnConfig:
+    """The learner's keys (``learn.*`` on the command line; defaults in ``conf/learn.yaml``)."""
+
+    scenarios: list[str] = dataclasses.field(
+        default_factory=lambda: ["exp1", "exp2", "exp3", "exp4"]
+    )
+    base: list[str] = dataclasses.field(default_factory=lambda: ["noise=calibrated"])
+    hidden: list[int] = dataclasses.field(default_factory=lambda: [16, 16])
+    feature_scale: float = param(0.1, config.POSITIVE)
+    init: str = param("proportional", Allowed(choices=INITS))
+    band: float = param(0.1, config.POSITIVE)
+    generations: int = param(150, config.AT_LEAST_1)
+    popsize: int = param(64, Allowed(4, 10**6))
+    trials: int = param(4, config.AT_LEAST_1)
+    duration_s: float = param(60.0, config.POSITIVE)
+    sigma0: float = param(0.05, config.POSITIVE)
+    seed: int = param(0, Allowed(0, 2**32 - 1))
+    w_time: float = param(0.1, config.NON_NEGATIVE)
+    w_fail: float = param(0.3, config.NON_NEGATIVE)
+    validation_trials: int = param(200, config.AT_LEAST_1)
+    validation_seed: int = param(1000, Allowed(0, 2**32 - 1))
+    figures: bool = True
+
+
+def compose_learn(dotlist: list[str]) -> LearnConfig:
+    """``conf/learn.yaml`` over :class:`LearnConfig`, then ``dotlist``; every value checked
+    (:class:`ConfigError` names a bad one)."""
+    try:
+        cfg = OmegaConf.merge(
+            OmegaConf.structured(LearnConfig),
+            OmegaConf.load(LEARN_YAML),
+            OmegaConf.from_dotlist(dotlist),
+        )
+    except Exception as err:
+        e = str(config.explain(err))
+        raise ConfigError(e if e.startswith("learn.") else f"learn.{e}") from err
+    config.check_allowed(cfg, LearnConfig, "learn.")
+    lc: LearnConfig = OmegaConf.to_object(cfg)
+    if not lc.scenarios:
+        raise ConfigError("learn.scenarios=[]: nothing to train on; name conf/scenario choices")
+    if not lc.hidden or min(lc.hidden) < 1:
+        raise ConfigError(f"learn.hidden={lc.hidden}: layer widths must be >= 1, at least one")
+    if lc.validation_seed == lc.seed:
+        raise ConfigError(
+            f"learn.validation_seed={lc.validation_seed}: the training seed; the held-out "
+            "trials need another seed"
+        )
+    return lc
+
+
+def write_controller(out: Path, flat: np.ndarray, lc: LearnConfig, note: str) -> Path:
+    """``out/controller/learned.yaml`` and its weights ``learned.npz`` beside it: the policy
+    as a controller file (``python -m jaxnav.sweep --config-dir out controller=learned``)."""
+    where = out / "controller"
+    where.mkdir(parents=True, exist_ok=True)
+    weights = policy.unflatten(np.asarray(flat, np.float32), tuple(lc.hidden))
+    with open(where / ".learned.npz.tmp", "wb") as f:
+        np.savez(f, **weights)
+    (where / ".learned.npz.tmp").replace(where / "learned.npz")
+    paper = config.compose([]).controller
+    body = {
+        "law": LAW,
+        "params": {
+            "weights": "learned.npz",
+            "feature_scale": lc.feature_scale,
+            "v_long_m_s": float(paper.v_x),
+            "v_lat_m_s": float(paper.v_y),
+            "omega_rad_s": float(paper.omega_z),
+        },
+    }
+    text = "".join(f"# {line}\n" for line in note.splitlines()) + yaml.safe_dump(
+        body, sort_keys=False
+    )
+    write_atomic(where / "learned.yaml", text)
+    return where / "learned.yaml"
+
+
+def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
+    """Run the learner as the command line does; returns ``out``, ``history``,
+    ``validation`` (DataFrames), ``better`` and ``verdict``."""
+    model, own, run_dir = cli.split_tool_args(argv, "learn")
+    lc = compose_learn(own)
+    hidden = tuple(lc.hidden)
+    out = Path(
+        out_dir
+        or run_dir
+        or Path("runs") / "learn" / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(out / "learn.log")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
+    log.addHandler(handler)
+    try:
+        t0 = time.perf_counter()
+        x0 = (
+            train.imitate(hidden, lc.seed, lc.band / lc.feature_scale)
+            if lc.init == "proportional"
+            else policy.glorot(jax.random.key(lc.seed), hidden)
+        )
+        write_controller(out, x0, lc, "the search's start")
+        user = [f"hydra.searchpath=[file://{out.resolve()}]", *model]
+        cfgs = [
+            config.compose(
+                [
+                    *lc.base,
+                    f"scenario={s}",
+                    "controller=learned",
+                    *user,
+                    f"duration_s={lc.duration_s:g}",
+                ]
+            )
+            for s in lc.scenarios
+        ]
+        base, static = batch.stack_grid([config.build(c) for c in cfgs])
+        law, n_scen = static.law.name, len(cfgs)
+        w = Weights(lc.w_time, lc.w_fail)
+        n_points = lc.popsize * n_scen
+        run = runner.Runner(
+            static,
+            lc.seed,
+            False,
+            train.with_weights(base, np.stack([x0] * lc.popsize), hidden, law),
+        )
+        chunk = run.chunk_size(n_points * lc.trials, n_points * lc.trials)
+        horizon = static.n_steps * static.dt_s
+
+        def evaluate(X: np.ndarray, g: int) -> np.ndarray:
+            run.set_grid(train.with_weights(base, X, hidden, law))
+            gi = np.repeat(np.arange(n_points), lc.trials)
+            ti = np.tile(g * lc.trials + np.arange(lc.trials), n_points)
+            res = {
+                k: np.asarray(v).reshape(lc.popsize, -1) for k, v in run(gi, ti, chunk)[0].items()
+            }
+            return exact_objective(res, horizon, w).mean(axis=1)
+
+        def progress(row):
+            log.info(
+                "learn: generation %3d  J mean %.4f best %.4f  sigma %.3g  (%.0f s)",
+                row["generation"],
+                row["mean_loss"],
+                row["best_loss"],
+                row["sigma"],
+                time.perf_counter() - t0,
+            )
+
+        log.info(
+            "learn: %d weights (hidden %s), %d generations of %d candidates x %d scenarios x "
+            "%d trials x %d steps",
+            x0.size,
+            list(hidden),
+            lc.generations,
+            lc.popsize,
+            n_scen,
+            lc.trials,
+            static.n_steps,
+        )
+        found = train.search(
+            evaluate,
+            x0,
+            lc.sigma0,
+            lc.generations,
+            lc.popsize,
+            lc.seed,
+            out / "checkpoint.pkl",
+            progress,
+        )
+        train_s = time.perf_counter() - t0
+        history = pd.DataFrame(found["history"])
+        steps = n_points * lc.trials * static.n_steps
+        history["sim_steps"] = (history["generation"] + 1) * steps
+        write_atomic(out / "history.csv", history)
+        log.info("learn: trained in %.1f s, %d cluster-steps", train_s, len(history) * steps)
+        yaml_path = write_controller(out, found["mean"], lc, "the search's last mean")
+        table, trials = validate(out, lc, model)
+        better, verdict = overall(table)
+        write_controller(
+            out, found["mean"], lc, f"python -m jaxnav.learn {' '.join(argv)}\n{verdict}"
+        )
+        write_atomic(out / "validation.csv", table)
+        write_atomic(out / "validation.md", table.to_markdown(index=False, floatfmt=".4g") + "\n")
+        if lc.figures:
+            plot_history(history, out / "figures" / "learn_history")
+        log.info("learn: %s", verdict)
+        log.info("learn: done in %.1f s", time.perf_counter() - t0)
+    finally:
+        log.removeHandler(handler)
+        handler.close()
+    return {
+        "out": out,
+        "history": history,
+        "validation": table,
+        "trials": trials,
+        "better": better,
+        "verdict": verdict,
+        "train_s": train_s,
+        "controller": yaml_path,
+    }
+
+
+def validate(out: Path, lc: LearnConfig, model: list[str]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The learned policy and the paper's law on the same held-out trials of every scenario
+    (a sweep of ``controller=paper,learned``, seed ``validation_seed``, each scenario's own
+    duration), and the paired verdict per scenario (the scenarios one family, Holm)."""
+    rows, _ = runner.run_sweep(
+        [
+            *lc.base,
+            f"hydra.searchpath=[file://{out.resolve()}]",
+            *model,
+            f"scenario={','.join(lc.scenarios)}",
+            "controller=paper,learned",
+            f"trials={lc.validation_trials}",
+            f"seed={lc.validation_seed}",
+            "record=0",
+            "figures=false",
+        ],
+        out / "validation",
+    )
+    if "scenario" not in rows:  # one scenario: not a sweep axis
+        rows = rows.assign(scenario=lc.scenarios[0])
+    return verdict_table(rows, lc.scenarios), rows
+
+
+def verdict_table(rows: pd.DataFrame, scenarios: list[str]) -> pd.DataFrame:
+    """Per scenario, the paper's law's and the learned policy's summary of the same trials
+    (``rows``: a sweep's results with ``scenario``, ``controller`` and ``trial`` columns),
+    with the learned policy's paired verdict (the scenarios one family, Holm)."""
+    by = {k: g.sort_values("trial") for k, g in rows.groupby(["scenario", "controller"])}
+    pairs = [(by[s, "paper"], by[s, "learned"]) for s in scenarios]
+    table = []
+    for s, (paper, mine), v in zip(scenarios, pairs, pair_verdicts(pairs), strict=True):
+        for name, df in (("paper", paper), ("learned", mine)):
+            table.append(
+                {
+                    "scenario": s,
+                    "controller": name,
+                    **stats.summarize_group(df),
+                    "t_goal_median_s": float(df["t_goal_s"].median()),
+                    **(v if name == "learned" else {"better": False, "verdict": "reference"}),
+                }
+            )
+    return pd.DataFrame(table)
+
+
+def overall(table: pd.DataFrame) -> tuple[bool, str]:
+    """Is the learned policy better than the paper's law, from :func:`validate`'s table:
+    better in some scenario and worse in none; and the verdict as a sentence."""
+    mine = table[table.controller == "learned"]
+    better = bool(mine.better.any() and not mine.verdict.str.startswith("worse").any())
+    each = "; ".join(f"{s}: {v}" for s, v in zip(mine.scenario, mine.verdict, strict=True))
+    if better:
+        return True, f"the learned policy is better than the paper's law ({each})"
+    return (
+        False,
+        f"the learned policy is not better than the paper's law: keep the paper's ({each})",
+    )
+
+
+def plot_history(history: pd.DataFrame, stem: Path) -> list[Path]:
+    """The objective (mean and best of each generation) and sigma over the generations."""
+    from analysis import style
+
+    fig, (a, b) = style.figure(1, 2, width_in=style.PAGE_IN, height_in=2.2)
+    a.plot(history.generation, history.mean_loss, label="mean")
+    a.plot(history.generation, history.best_loss, label="best")
+    a.set(xlabel="generation", ylabel="objective J [m]")
+    a.legend()
+    b.plot(history.generation, history.sigma)
+    b.set(xlabel="generation", ylabel="sigma", yscale="log")
+    return style.save(fig, stem)
+
+
+def help_text(argv: list[str]) -> str:
+    """``--help``: the usage, the learner's keys with the values ``argv`` gives them."""
+    return cli.tool_help(
+        "python -m jaxnav.learn [--help] [--config-dir DIR] [overrides] [learn.KEY=VALUE ...]",
+        sys.modules[__package__].__doc__.split("\n\n")[1],
+        OmegaConf.structured(compose_learn(cli.split_tool_args(argv, "learn")[1])),
+        LearnConfig,
+        "learn",
+    )
+
+
+def configs_text(argv: list[str]) -> str:
+    """``--cfg job``: the learner's composed config."""
+    return OmegaConf.to_yaml(
+        OmegaConf.structured(compose_learn(cli.split_tool_args(argv, "learn")[1]))
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
+    done = cli.tool_main(
+        "jaxnav.learn", sys.argv[1:] if argv is None else argv, help_text, configs_text, learn
+    )
+    if done is None:
+        return
+    with pd.option_context("display.width", 200, "display.max_columns", 40):
+        print(done["validation"].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print(done["verdict"])
+    print(done["controller"])

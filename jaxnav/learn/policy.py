@@ -1,0 +1,106 @@
+"""A neural adaptive-navigation law: a small MLP from the cluster's differential readings to
+the cluster command, run as any user's law (:mod:`jaxnav.controller`; ``law:
+jaxnav.learn.policy:mlp`` in a controller file).
+
+**Features** (6,), none of which depends on where the field is: the four differentials of
+eqs. 3-5 (z2 - z4, z3 - z5, z2 - z3, z4 - z5) and the two of the straddle criterion (eqs. 6-7:
+z1 - z2, z1 - z3), each times the scenario's direction d (so that one policy serves ridges,
+d = +1, and trenches, d = -1, as the paper's laws do) and divided by ``feature_scale``
+[scalar units].
+
+**Command**: ``bounds * tanh(MLP(features))``, ``bounds`` = (``v_long_m_s``, ``v_lat_m_s``,
+``omega_rad_s``), the paper's setpoints by default: the policy never commands more than the
+paper's law does. Hidden layers are tanh. The metrics' s is the straddle criterion's (1 on
+the feature, -1 off it), as the paper's state machine with no margin: the policy itself
+reads the criterion's differentials and decides what to do off the feature.
+
+**Parameters** (``params``): ``weights``, a dict ``w0, b0, w1, b1, ...`` (layer k: ``w_k``
+(n_in, n_out), ``b_k`` (n_out,)), and the scalars above. The weights are array leaves, so a
+batch of different policies runs as one program.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxnav.model import navigation, supervisor
+from jaxnav.model.controller import Action, Observation
+
+N_FEATURES = 6
+N_ACTIONS = 3
+
+
+def features(z: jax.Array, direction: jax.Array, scale: jax.Array) -> jax.Array:
+    """(6,) features of one trial's readings ``z`` (5,) [scalar units]."""
+    criterion = jnp.stack([z[0] - z[1], z[0] - z[2]])
+    return direction * jnp.concatenate([navigation.differentials(z), criterion]) / scale
+
+
+def forward(weights: dict, x: jax.Array) -> jax.Array:
+    """The MLP's output (3,) in (-1, 1) for features ``x`` (6,)."""
+    n_layers = len(weights) // 2
+    h = x
+    for k in range(n_layers):
+        h = h @ weights[f"w{k}"] + weights[f"b{k}"]
+        h = jnp.tanh(h)
+    return h
+
+
+def mlp(params: dict, obs: Observation) -> Action:
+    """The policy as a law without state (:func:`jaxnav.controller.of`)."""
+    x = features(obs.z, obs.direction, params["feature_scale"])
+    bounds = jnp.stack([params["v_long_m_s"], params["v_lat_m_s"], params["omega_rad_s"]])
+    s = jnp.where(supervisor.criterion(obs.z, obs.direction, 0.0), 1.0, -1.0)
+    return Action(v=bounds * forward(params["weights"], x), s=s)
+
+
+def shapes(hidden: tuple[int, ...]) -> dict[str, tuple[int, ...]]:
+    """Each weight's shape for hidden layer widths ``hidden``."""
+    sizes = [N_FEATURES, *hidden, N_ACTIONS]
+    out = {}
+    for k, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+        out[f"w{k}"], out[f"b{k}"] = (a, b), (b,)
+    return out
+
+
+def size(hidden: tuple[int, ...]) -> int:
+    """Number of weights of the MLP."""
+    return sum(int(np.prod(s)) for s in shapes(hidden).values())
+
+
+def unflatten(flat: jax.Array, hidden: tuple[int, ...]) -> dict:
+    """The weights dict of a flat vector (D,) (:func:`flatten`'s inverse)."""
+    out, i = {}, 0
+    for name, shape in shapes(hidden).items():
+        n = int(np.prod(shape))
+        out[name] = flat[i : i + n].reshape(shape)
+        i += n
+    return out
+
+
+def flatten(weights: dict) -> np.ndarray:
+    """The flat vector (D,) of a weights dict, in :func:`shapes`' order."""
+    n_layers = len(weights) // 2
+    names = [f"{p}{k}" for k in range(n_layers) for p in ("w", "b")]
+    return np.concatenate([np.ravel(np.asarray(weights[n], np.float64)) for n in names])
+
+
+def hidden_of(weights: dict) -> tuple[int, ...]:
+    """The hidden layer widths of a weights dict."""
+    n_layers = len(weights) // 2
+    return tuple(int(np.shape(weights[f"b{k}"])[0]) for k in range(n_layers - 1))
+
+
+def glorot(key: jax.Array, hidden: tuple[int, ...]) -> np.ndarray:
+    """Flat random weights (Glorot-uniform matrices, zero biases)."""
+    parts = []
+    for name, shape in shapes(hidden).items():
+        key, sub = jax.random.split(key)
+        if name.startswith("w"):
+            limit = np.sqrt(6.0 / (shape[0] + shape[1]))
+            parts.append(np.asarray(jax.random.uniform(sub, shape, minval=-limit, maxval=limit)))
+        else:
+            parts.append(np.zeros(shape))
+    return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
