@@ -80,6 +80,7 @@ nav:
   - Beyond the paper:
       - Controllers and adaptive size: controllers.md
       - Your own controller: own-controller.md
+      - A learned controller: learned-controller.md
       - Three-robot primitives: primitives.md
       - Missions: missions.md
       - Fields from images and YAML: fields.md

@@ -16,7 +16,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from jaxnav import cli
-from jaxnav.engine import batch, config, runner, stats
+from jaxnav.engine import batch, config, rundir, runner, stats
 from jaxnav.engine.config import Allowed, ConfigError, param
 from jaxnav.engine.rundir import write_atomic
 from jaxnav.learn import policy, train
@@ -211,6 +211,15 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
         )
         write_atomic(out / "validation.csv", table)
         write_atomic(out / "validation.md", table.to_markdown(index=False, floatfmt=".4g") + "\n")
+        timing = {
+            "train_s": train_s,  # of this process (a resumed run: its remaining generations)
+            "total_s": time.perf_counter() - t0,
+            "cluster_steps": int(history["sim_steps"].iloc[-1]),
+            "weights": int(x0.size),
+            "validation_trials": lc.validation_trials,
+            "git_commit": str(rundir.provenance()["git_commit"]),
+        }
+        write_atomic(out / "timing.yaml", yaml.safe_dump(timing, sort_keys=False))
         if lc.figures:
             plot_history(history, out / "figures" / "learn_history")
         log.info("learn: %s", verdict)
