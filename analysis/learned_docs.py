@@ -4,7 +4,7 @@
 
 1. ``python -m jaxnav.learn`` on its defaults into ``DIR/train`` (default
    ``runs/learned_docs``), unless it finished there;
-2. with ``--ship``: its ``controller/learned.yaml`` and ``learned.npz`` become
+2. with ``--ship``: its ``conf/controller/learned.yaml`` and ``learned.npz`` become
    ``conf/controller/``'s;
 3. the learned policy, the paper's law and the saturated proportional laws on the paper's
    four experiments under ``noise=paper`` and ``noise=calibrated`` (``DIR/experiments``),
@@ -70,7 +70,7 @@ def doubled_noise() -> list[str]:
 def conditions(trained: Path, trials: int) -> dict[str, list[str]]:
     """Each comparison sweep's overrides."""
     common = [
-        f"hydra.searchpath=[file://{trained.resolve()}]",
+        f"hydra.searchpath=[file://{(trained / 'conf').resolve()}]",
         f"controller={','.join(LAWS)}",
         f"trials={trials}",
         f"seed={SEED}",
@@ -185,7 +185,9 @@ def main(argv: list[str] | None = None) -> None:
         trained = train(args.out / "train")
         if args.ship:
             for name in ("learned.yaml", "learned.npz"):
-                shutil.copy(trained / "controller" / name, config.CONF_DIR / "controller" / name)
+                shutil.copy(
+                    trained / "conf" / "controller" / name, config.CONF_DIR / "controller" / name
+                )
         write_page(args.out, args.trials)
     print(PAGE)
 

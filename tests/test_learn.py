@@ -136,8 +136,8 @@ def test_the_command_end_to_end_and_started_again_resumes(tmp_path):
     ]
     first = job.learn(args, tmp_path)
     for name in (
-        "controller/learned.yaml",
-        "controller/learned.npz",
+        "conf/controller/learned.yaml",
+        "conf/controller/learned.npz",
         "history.csv",
         "checkpoint.pkl",
         "validation.csv",

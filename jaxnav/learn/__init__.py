@@ -18,9 +18,10 @@ trials each generation (common random numbers across candidates); the search's s
 checkpointed every generation, and a run started again in its directory resumes.
 
 **Written** (``hydra.run.dir=DIR``, default ``runs/learn/DATE/TIME``):
-``controller/learned.yaml`` and its weights ``controller/learned.npz`` (``python -m
-jaxnav.sweep --config-dir DIR controller=learned`` runs the policy), ``history.csv`` (one row
-per generation: the objective's mean and best, sigma, simulated cluster-steps),
+``conf/controller/learned.yaml`` and its weights ``conf/controller/learned.npz``
+(``python -m jaxnav.sweep --config-dir DIR/conf controller=learned`` runs the policy),
+``history.csv`` (one row per generation: the objective's mean and best, sigma, simulated
+cluster-steps; written as the generations go),
 ``checkpoint.pkl``, ``validation/`` (the held-out sweep), ``validation.csv`` and
 ``validation.md`` (per scenario and law: success with its Wilson interval, tracking RMS, time
 to goal, and the learned policy's paired verdict), ``figures/learn_history.{pdf,png}`` and

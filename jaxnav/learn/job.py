@@ -82,9 +82,11 @@ def compose_learn(dotlist: list[str]) -> LearnConfig:
 
 
 def write_controller(out: Path, flat: np.ndarray, lc: LearnConfig, note: str) -> Path:
-    """``out/controller/learned.yaml`` and its weights ``learned.npz`` beside it: the policy
-    as a controller file (``python -m jaxnav.sweep --config-dir out controller=learned``)."""
-    where = out / "controller"
+    """``out/conf/controller/learned.yaml`` and its weights ``learned.npz`` beside it: the
+    policy as a controller file (``python -m jaxnav.sweep --config-dir out/conf
+    controller=learned``; a directory of its own: Hydra would take the run directory's
+    other folders, ``figures/``, for config groups)."""
+    where = out / "conf" / "controller"
     where.mkdir(parents=True, exist_ok=True)
     weights = policy.unflatten(np.asarray(flat, np.float32), tuple(lc.hidden))
     with open(where / ".learned.npz.tmp", "wb") as f:
@@ -131,7 +133,7 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
             else policy.glorot(jax.random.key(lc.seed), hidden)
         )
         write_controller(out, x0, lc, "the search's start")
-        user = [f"hydra.searchpath=[file://{out.resolve()}]", *model]
+        user = [f"hydra.searchpath=[file://{(out / 'conf').resolve()}]", *model]
         cfgs = [
             config.compose(
                 [
@@ -166,7 +168,13 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
             }
             return exact_objective(res, horizon, w).mean(axis=1)
 
+        bar = runner.progress_bar(lc.generations, desc="learn", unit="generation")
+        rows = []
+
         def progress(row):
+            rows.append(row)
+            write_atomic(out / "history.csv", pd.DataFrame(rows))  # so far (this process's)
+            bar.update()
             log.info(
                 "learn: generation %3d  J mean %.4f best %.4f  sigma %.3g  (%.0f s)",
                 row["generation"],
@@ -197,6 +205,7 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
             out / "checkpoint.pkl",
             progress,
         )
+        bar.close()
         train_s = time.perf_counter() - t0
         history = pd.DataFrame(found["history"])
         steps = n_points * lc.trials * static.n_steps
@@ -246,7 +255,7 @@ def validate(out: Path, lc: LearnConfig, model: list[str]) -> tuple[pd.DataFrame
     rows, _ = runner.run_sweep(
         [
             *lc.base,
-            f"hydra.searchpath=[file://{out.resolve()}]",
+            f"hydra.searchpath=[file://{(out / 'conf').resolve()}]",
             *model,
             f"scenario={','.join(lc.scenarios)}",
             "controller=paper,learned",
