@@ -13,7 +13,8 @@
    doubled), N held-out trials each (N = 200, seed 2000: neither the training's 0 nor the
    selection's 1000); each sweep runs the trained policy of ``DIR/train`` (``--config-dir``);
 4. rewrites the page's generated blocks (:mod:`analysis.blocks`): ``training``,
-   ``experiments``, ``generalisation``. A step whose output is already in ``DIR`` is not
+   ``experiments``, ``generalisation``, and copies the training's history figure to
+   ``docs/figures/``. A step whose output is already in ``DIR`` is not
    run again.
 """
 
@@ -34,6 +35,7 @@ from jaxnav.tune.validation import pair_verdicts
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "learned-controller.md"
+FIGURES = ROOT / "docs" / "figures"
 SCRIPT = "learned_docs"
 SEED = 2000
 LAWS = ("paper", "proportional", "learned")
@@ -157,6 +159,7 @@ def training_block(trained: Path) -> str:
 
 def write_page(out: Path, trials: int) -> None:
     trained = out / "train"
+    shutil.copy(trained / "figures" / "learn_history.png", FIGURES / "learn_history.png")
     runs = {name: sweep(out / name, o) for name, o in conditions(trained, trials).items()}
     blocks.replace_block(PAGE, SCRIPT, "training", training_block(trained))
     blocks.replace_block(

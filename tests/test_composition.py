@@ -69,9 +69,14 @@ def expected(choices: dict[str, str], dirs=()) -> dict:
 
 def check_composes(overrides: list[str], choices: dict[str, str], dirs=()) -> None:
     cfg = config.compose(overrides)
-    for key, value in leaves(expected({**DEFAULTS, **choices}, dirs)):
+    chosen = {**DEFAULTS, **choices}
+    for key, value in leaves(expected(chosen, dirs)):
         got = OmegaConf.select(cfg, key)
         got = OmegaConf.to_container(got) if OmegaConf.is_config(got) else got
+        if key.startswith("controller.params.") and str(value).endswith((".npy", ".npz")):
+            # A law's array file composes to its path, beside the controller file.
+            beside = config.group_file("controller", chosen["controller"], dirs).parent
+            value = str((beside / value).resolve())
         assert got == value, f"{' '.join(overrides)}: {key} composes to {got!r}, not {value!r}"
 
 
