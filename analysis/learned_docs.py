@@ -12,8 +12,10 @@
    exp 4 with another cluster size; ``DIR/noise2``: the calibrated noise's random effects
    doubled), N held-out trials each (N = 200, seed 2000: neither the training's 0 nor the
    selection's 1000); each sweep runs the trained policy of ``DIR/train`` (``--config-dir``);
-4. rewrites the page's generated blocks (:mod:`analysis.blocks`): ``training``,
-   ``experiments``, ``generalisation``, and copies the training's history figure to
+4. the second approach, the same search on a wider mix (:data:`VARIANTS`, ``DIR/train_randomised``),
+   on the held-out fields (``DIR/randomised``);
+5. rewrites the page's generated blocks (:mod:`analysis.blocks`): ``training``,
+   ``experiments``, ``generalisation``, ``randomised``, and copies the training's history figure to
    ``docs/figures/``. A step whose output is already in ``DIR`` is not
    run again.
 """
@@ -57,10 +59,25 @@ DOUBLED = (
 )
 
 
-def train(out: Path) -> Path:
-    """The learner's run in ``out`` (run unless it finished there)."""
+# The second approach: the same search on a wider mix (domain randomisation): other cluster
+# sizes on the paper's fields, and a Gaussian ridge on a sloped floor.
+VARIANTS = [
+    "scenario=exp1 cluster_size=0.5",
+    "scenario=exp2 cluster_size=0.5",
+    "scenario=exp3 cluster_size=0.6",
+    "scenario=exp4 cluster_size=0.7",
+    "scenario=exp4 field=ridge field.slope=[0.0,0.06]",
+]
+
+
+def variants_override() -> str:
+    return "learn.variants=[" + ",".join(f"'{v}'" for v in VARIANTS) + "]"
+
+
+def train(out: Path, args: list[str] = ()) -> Path:
+    """The learner's run in ``out`` with ``args`` (run unless it finished there)."""
     if not (out / "validation.csv").exists():
-        job.learn([], out)
+        job.learn(list(args), out)
     return out
 
 
@@ -98,7 +115,7 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
 
-def table(rows: pd.DataFrame, by: list[str]) -> str:
+def table(rows: pd.DataFrame, by: list[str], laws: tuple[str, ...] = LAWS) -> str:
     """Per condition (the columns ``by``) and law: success with its Wilson 95 % interval,
     tracking RMS, median time to goal, mean formation RMS; the learned policy's paired verdict
     against the paper's law and against the proportional laws (each table one family)."""
@@ -106,9 +123,9 @@ def table(rows: pd.DataFrame, by: list[str]) -> str:
     keyed = []
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
-        laws = {c: d.sort_values("trial") for c, d in g.groupby("controller")}
-        keyed.append((key, laws))
-    pairs = [(laws[ref], laws["learned"]) for _, laws in keyed for ref in ("paper", "proportional")]
+        keyed.append((key, {c: d.sort_values("trial") for c, d in g.groupby("controller")}))
+    refs = [law for law in laws if law != "learned"]
+    pairs = [(by_law[ref], by_law["learned"]) for _, by_law in keyed for ref in refs]
     verdicts = iter(pair_verdicts(pairs))
     lines = [
         f"| {' | '.join(by) or 'condition'} | law | success [Wilson 95%] | "
@@ -116,10 +133,10 @@ def table(rows: pd.DataFrame, by: list[str]) -> str:
         "learned vs this law |",
         "|" + "---|" * (len(by or [0]) + 6),
     ]
-    for key, laws in keyed:
-        against = {ref: next(verdicts) for ref in ("paper", "proportional")}
-        for law in LAWS:
-            df = laws[law]
+    for key, by_law in keyed:
+        against = {ref: next(verdicts) for ref in refs}
+        for law in laws:
+            df = by_law[law]
             s = stats.summarize_group(df)
             d_rms = np.nanmean([s[f"rms_d{i}_mean_m"] for i in (2, 3, 4, 5)])
             if law == "learned":
@@ -170,6 +187,34 @@ def write_page(out: Path, trials: int) -> None:
     noise2 = runs["noise2"].assign(condition=lambda d: d["scenario"] + ", noise doubled")
     general = pd.concat([fields, size, noise2], ignore_index=True)
     blocks.replace_block(PAGE, SCRIPT, "generalisation", table(general, ["condition"]))
+    wider = train(out / "train_randomised", [variants_override()])
+    held_out = sweep(
+        out / "randomised",
+        [
+            f"hydra.searchpath=[file://{(wider / 'conf').resolve()}]",
+            "controller=paper,learned",
+            "field=two_bumps,image_trench",
+            "noise=calibrated",
+            f"trials={trials}",
+            f"seed={SEED}",
+            "record=0",
+            "figures=false",
+        ],
+    )
+    timing = yaml.safe_load((wider / "timing.yaml").read_text())
+    blocks.replace_block(
+        PAGE,
+        SCRIPT,
+        "randomised",
+        f'`python -m jaxnav.learn "{variants_override()}"`: {timing["total_s"]:.0f} s from '
+        f"nothing to the validated policy ({timing['cluster_steps']:.3g} cluster-steps); on "
+        "the held-out fields, under `noise=calibrated`:\n\n"
+        + table(
+            held_out.assign(condition=lambda d: "field=" + d["field"]),
+            ["condition"],
+            ("paper", "learned"),
+        ),
+    )
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -126,6 +126,7 @@ def test_the_selection_refuses_a_policy_worse_than_the_papers_law():
 def test_the_command_end_to_end_and_started_again_resumes(tmp_path):
     args = [
         "learn.scenarios=[exp4]",
+        "learn.variants=['scenario=exp1 cluster_size=0.6']",
         "learn.generations=2",
         "learn.popsize=4",
         "learn.trials=1",

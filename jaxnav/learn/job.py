@@ -37,6 +37,9 @@ class LearnConfig:
     scenarios: list[str] = dataclasses.field(
         default_factory=lambda: ["exp1", "exp2", "exp3", "exp4"]
     )
+    # Further training conditions, each overrides separated by spaces ("scenario=exp4
+    # cluster_size=0.7"): trained on beside the scenarios, not validated.
+    variants: list[str] = dataclasses.field(default_factory=list)
     base: list[str] = dataclasses.field(default_factory=lambda: ["noise=calibrated"])
     hidden: list[int] = dataclasses.field(default_factory=lambda: [16, 16])
     feature_scale: float = param(0.1, config.POSITIVE)
@@ -134,17 +137,11 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
         )
         write_controller(out, x0, lc, "the search's start")
         user = [f"hydra.searchpath=[file://{(out / 'conf').resolve()}]", *model]
+        conditions = [[f"scenario={sc}"] for sc in lc.scenarios] + [v.split() for v in lc.variants]
+        horizon_s = f"duration_s={lc.duration_s:g}"
         cfgs = [
-            config.compose(
-                [
-                    *lc.base,
-                    f"scenario={s}",
-                    "controller=learned",
-                    *user,
-                    f"duration_s={lc.duration_s:g}",
-                ]
-            )
-            for s in lc.scenarios
+            config.compose([*lc.base, *c, "controller=learned", *user, horizon_s])
+            for c in conditions
         ]
         base, static = batch.stack_grid([config.build(c) for c in cfgs])
         law, n_scen = static.law.name, len(cfgs)
