@@ -152,3 +152,21 @@ def test_the_command_end_to_end_and_started_again_resumes(tmp_path):
     again = job.learn(args, tmp_path)  # nothing left to run: the same result
     pd.testing.assert_frame_equal(again["history"], first["history"])
     pd.testing.assert_frame_equal(again["validation"], first["validation"])
+
+
+@pytest.mark.parametrize(
+    "arg, message",
+    [
+        ("learn.scenarios=[exp9]", "scenario=exp9: no such scenario"),
+        ("learn.variants=['scenario=exp4 noise.bogus=1']", "noise.bogus: no such key"),
+        ("learn.hidden=[0]", r"learn.hidden=\[0\]: layer widths must be >= 1"),
+        ("learn.validation_seed=0", "the training seed; the held-out trials need another seed"),
+        ("learn.init=zeros", "learn.init=zeros: not allowed"),
+    ],
+)
+def test_bad_input_is_refused_before_anything_is_written(tmp_path, arg, message):
+    from jaxnav.engine.config import ConfigError
+
+    with pytest.raises(ConfigError, match=message) as err:
+        job.learn([arg], tmp_path / "run")
+    assert "\n" not in str(err.value) and not (tmp_path / "run").exists()

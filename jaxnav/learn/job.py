@@ -119,6 +119,10 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
     model, own, run_dir = cli.split_tool_args(argv, "learn")
     lc = compose_learn(own)
     hidden = tuple(lc.hidden)
+    conditions = [[f"scenario={sc}"] for sc in lc.scenarios] + [v.split() for v in lc.variants]
+    horizon_s = f"duration_s={lc.duration_s:g}"
+    for c in conditions:  # bad input: refused before anything is written or compiled
+        config.compose([*lc.base, *c, *model, horizon_s])
     out = Path(
         out_dir
         or run_dir
@@ -137,8 +141,6 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
         )
         write_controller(out, x0, lc, "the search's start")
         user = [f"hydra.searchpath=[file://{(out / 'conf').resolve()}]", *model]
-        conditions = [[f"scenario={sc}"] for sc in lc.scenarios] + [v.split() for v in lc.variants]
-        horizon_s = f"duration_s={lc.duration_s:g}"
         cfgs = [
             config.compose([*lc.base, *c, "controller=learned", *user, horizon_s])
             for c in conditions
