@@ -176,7 +176,8 @@ def test_command_line_bad_input_exits_2_with_one_line():
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "jaxnav.tune: error: params=dwell_s: not continuous; params takes continuous "
-        "parameters among " + ", ".join(tune.TUNABLE)
+        "parameters among " + ", ".join(tune.TUNABLE) + ", or a law's of your own, "
+        "controller.params.NAME"
     ]
 
 
