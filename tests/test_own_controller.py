@@ -205,3 +205,25 @@ def test_the_tuner_takes_a_laws_parameters_in_their_ranges(here):
 
     moved = with_values(params, ("controller.params.k_lat",), np.array([0.5], np.float32), 0.0)
     assert float(moved.law["mylaws:pi_ridge"]["k_lat"]) == 0.5
+
+
+def test_a_run_directory_imports_its_law_from_anywhere(here, tmp_path, monkeypatch):
+    """A run of a user's law, read again from another working directory (figures, tables,
+    resume=DIR): its sweep.yaml says where the law imports from."""
+    run = tmp_path / "run"
+    sweep.run_sweep([searchpath(here), "controller=pi", "trials=2", *SHORT], out_dir=run)
+    assert rundir.read_meta(run)["law_dirs"] == [str(here.resolve())]
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    sys.modules.pop("mylaws", None)
+    sys.path[:] = [p for p in sys.path if Path(p).resolve() != here.resolve()]
+    grid = plan.build_grid(rundir.load_plan(run))
+    assert grid.static.law.name == "mylaws:pi_ridge"
+    again, _ = sweep.run_sweep([f"resume={run}"])  # every row there: nothing runs
+    pd.testing.assert_frame_equal(again, pd.read_parquet(run / "results.parquet"))
+
+
+def test_a_run_of_the_shipped_laws_records_no_import_directories(tmp_path):
+    sweep.run_sweep(["trials=2", *SHORT], out_dir=tmp_path)
+    assert "law_dirs" not in rundir.read_meta(tmp_path)

@@ -70,8 +70,10 @@ def read_meta(run_dir: str | Path) -> dict:
 
 
 def load_plan(run_dir: str | Path) -> Plan:
-    """The :class:`Plan` a run directory's ``sweep.yaml`` records (axes in their order)."""
+    """The :class:`Plan` a run directory's ``sweep.yaml`` records (axes in their order); the
+    directories its users' laws import from go on the import path."""
     meta = read_meta(run_dir)
+    laws.on_import_path(meta.get("law_dirs", []))  # a user's law imports from anywhere
     plan = Plan(
         list(meta["fixed"]),
         [(k, [str(x) for x in v]) for ax in meta["grid"]["axes"] for k, v in ax.items()],
@@ -478,6 +480,12 @@ def _differing_keys(held_yaml: Path, cfg0) -> list[str]:
     ]
 
 
+def _law_dirs(cfgs: list) -> list[str]:
+    """Where the users' laws of a sweep's configs import from (:func:`laws.import_root`)."""
+    roots = {laws.import_root(c.controller.law) for c in cfgs if c.controller.law}
+    return sorted(r for r in roots if r)
+
+
 def prepare(plan: Plan, grid, out: Path) -> None:
     """Refuse a directory that holds another sweep's rows; write what this sweep is
     (``config.yaml``, ``sweep.yaml``, ``provenance.yaml``).
@@ -510,6 +518,7 @@ def prepare(plan: Plan, grid, out: Path) -> None:
             "chunk_size": int(cfg0.chunk_size),
             "shards": int(cfg0.shards),
             "devices": [str(d) for d in jax.local_devices()],
+            **({"law_dirs": law_dirs} if (law_dirs := _law_dirs(grid.cfgs)) else {}),
         },
         sort_keys=False,
         Dumper=YAML_DUMPER,

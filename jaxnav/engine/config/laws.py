@@ -77,6 +77,26 @@ def load(spec: str, key: str = "controller.law") -> controller.Controller:
         raise ConfigError(f"{key}={spec}: not a law: {e}") from None
 
 
+def import_root(spec: str) -> str | None:
+    """The directory from which the law's module imports (the working directory a sweep ran
+    in, for ``mylaws:pi``; the parent of its package for ``pkg.laws:pi``), kept in a run
+    directory so that its figures, tables and resumes import the law from anywhere; None
+    for jaxnav's own laws."""
+    module_name = str(spec).partition(":")[0]
+    if module_name.split(".")[0] == "jaxnav":
+        return None
+    source = inspect.getsourcefile(importlib.import_module(module_name))
+    return str(Path(source).resolve().parents[module_name.count(".")]) if source else None
+
+
+def on_import_path(dirs: list[str]) -> None:
+    """Put the directories ``dirs`` (:func:`import_root`'s) on the import path, after the
+    working directory."""
+    for d in dirs:
+        if d not in sys.path:
+            sys.path.insert(1, d)
+
+
 def source_bytes(spec: str) -> bytes:
     """The bytes of the source file of the law's module (for a run's identity: an edited
     law is another sweep)."""
