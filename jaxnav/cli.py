@@ -16,12 +16,15 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import datetime
 import errno
 import json
 import os
 import sys
 import textwrap
 from pathlib import Path
+
+from omegaconf import OmegaConf
 
 from jaxnav.engine import config, plan, runner
 from jaxnav.engine.config import ConfigError
@@ -230,6 +233,33 @@ def split_tool_args(
         else:
             model.append(a)
     return model, own, out
+
+
+def tool_config(schema: type, yaml_path: Path, dotlist: list[str], prefix: str):
+    """A tool's settings: ``yaml_path`` over the ``schema`` dataclass, then ``dotlist``,
+    every value checked against its :class:`~jaxnav.config.Allowed` (:class:`ConfigError`
+    names a bad one as ``PREFIX.KEY``); returns the dataclass instance."""
+    try:
+        cfg = OmegaConf.merge(
+            OmegaConf.structured(schema), OmegaConf.load(yaml_path), OmegaConf.from_dotlist(dotlist)
+        )
+    except Exception as err:
+        e = str(config.explain(err))
+        raise ConfigError(e if e.startswith(f"{prefix}.") else f"{prefix}.{e}") from err
+    config.check_allowed(cfg, schema, f"{prefix}.")
+    return OmegaConf.to_object(cfg)
+
+
+def tool_output(out_dir, run_dir, tool: str) -> Path:
+    """A tool's output directory, made: ``out_dir``, else ``hydra.run.dir``, else
+    ``runs/TOOL/DATE/TIME``."""
+    out = Path(
+        out_dir
+        or run_dir
+        or Path("runs") / tool / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def tool_help(

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 
-from omegaconf import OmegaConf
-
 from analysis import paper
 from jaxnav import cli
 from jaxnav.engine import config
@@ -55,17 +53,7 @@ def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
 def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
     """``conf/calibrate.yaml`` over :class:`CalibrateConfig`, then ``dotlist``; every value
     checked (:class:`ConfigError` names a bad one)."""
-    try:
-        cfg = OmegaConf.merge(
-            OmegaConf.structured(CalibrateConfig),
-            OmegaConf.load(CALIBRATE_YAML),
-            OmegaConf.from_dotlist(dotlist),
-        )
-    except Exception as err:
-        e = str(config.explain(err))
-        raise ConfigError(e if e.startswith("calibrate.") else f"calibrate.{e}") from err
-    config.check_allowed(cfg, CalibrateConfig, "calibrate.")
-    cc: CalibrateConfig = OmegaConf.to_object(cfg)
+    cc: CalibrateConfig = cli.tool_config(CalibrateConfig, CALIBRATE_YAML, dotlist, "calibrate")
     ranges = cc.range_of()
     if not cc.params:
         raise ConfigError("params=[]: nothing to fit; name keys among " + ", ".join(ranges))

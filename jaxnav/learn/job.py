@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import logging
 import sys
 import time
@@ -61,17 +60,7 @@ class LearnConfig:
 def compose_learn(dotlist: list[str]) -> LearnConfig:
     """``conf/learn.yaml`` over :class:`LearnConfig`, then ``dotlist``; every value checked
     (:class:`ConfigError` names a bad one)."""
-    try:
-        cfg = OmegaConf.merge(
-            OmegaConf.structured(LearnConfig),
-            OmegaConf.load(LEARN_YAML),
-            OmegaConf.from_dotlist(dotlist),
-        )
-    except Exception as err:
-        e = str(config.explain(err))
-        raise ConfigError(e if e.startswith("learn.") else f"learn.{e}") from err
-    config.check_allowed(cfg, LearnConfig, "learn.")
-    lc: LearnConfig = OmegaConf.to_object(cfg)
+    lc: LearnConfig = cli.tool_config(LearnConfig, LEARN_YAML, dotlist, "learn")
     if not lc.scenarios:
         raise ConfigError("learn.scenarios=[]: nothing to train on; name conf/scenario choices")
     if not lc.hidden or min(lc.hidden) < 1:
@@ -123,12 +112,7 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
     horizon_s = f"duration_s={lc.duration_s:g}"
     for c in conditions:  # bad input: refused before anything is written or compiled
         config.compose([*lc.base, *c, *model, horizon_s])
-    out = Path(
-        out_dir
-        or run_dir
-        or Path("runs") / "learn" / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
-    )
-    out.mkdir(parents=True, exist_ok=True)
+    out = cli.tool_output(out_dir, run_dir, "learn")
     handler = logging.FileHandler(out / "learn.log")
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
     log.addHandler(handler)

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import datetime
 import logging
 import math
 import sys
@@ -271,12 +270,7 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
                     f"a bounded box: set tune.upper.{iv.name} to a value above "
                     f"{iv.lo:g}"
                 )
-    out = Path(
-        out_dir
-        or run_dir
-        or Path("runs") / "tune" / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
-    )
-    out.mkdir(parents=True, exist_ok=True)
+    out = cli.tool_output(out_dir, run_dir, "tune")
     handler = logging.FileHandler(out / "tune.log")
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
     log.addHandler(handler)

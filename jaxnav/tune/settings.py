@@ -8,7 +8,6 @@ import math
 
 import jax
 import numpy as np
-from omegaconf import OmegaConf
 
 from jaxnav import cli
 from jaxnav.engine import config
@@ -111,17 +110,7 @@ def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
 def compose_tune(dotlist: list[str]) -> TuneConfig:
     """The tuner's config: ``conf/tune.yaml`` over :class:`TuneConfig`, then ``dotlist``;
     every value checked (:class:`ConfigError` names a bad one)."""
-    try:
-        cfg = OmegaConf.merge(
-            OmegaConf.structured(TuneConfig),
-            OmegaConf.load(TUNE_YAML),
-            OmegaConf.from_dotlist(dotlist),
-        )
-    except Exception as err:
-        e = config.explain(err)
-        raise ConfigError(f"tune.{e}" if not str(e).startswith("tune.") else str(e)) from err
-    config.check_allowed(cfg, TuneConfig, "tune.")
-    tc: TuneConfig = OmegaConf.to_object(cfg)
+    tc: TuneConfig = cli.tool_config(TuneConfig, TUNE_YAML, dotlist, "tune")
     if tc.tau_end > tc.tau0:
         raise ConfigError(
             f"tune.tau_end={tc.tau_end:g}: above tune.tau0={tc.tau0:g}; tau is "
