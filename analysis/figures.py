@@ -22,6 +22,7 @@ import dataclasses
 import functools
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
@@ -132,15 +133,22 @@ def moving_average(x: np.ndarray, n: int = MA_SAMPLES) -> np.ndarray:
 # Per-trial figures.
 
 
+# The background's field evaluations as one program each: run op by op, a field's search
+# compiles dozens of small programs, seconds before the first figure.
+_grey_value = jax.jit(field.grey_value)
+_value = jax.jit(field.value)
+_centerline_point = jax.jit(field.centerline_point)
+
+
 def _field_background(ax, p) -> None:
     fp = p.field
     h = float(fp.half_size_m)
     xs = np.linspace(-h, h, 300, dtype=np.float32)
     grid = np.stack(np.meshgrid(xs, xs), -1)
-    grey = np.asarray(field.grey_value(fp, jnp.asarray(grid)))
+    grey = np.asarray(_grey_value(fp, jnp.asarray(grid)))
     ax.imshow(grey, extent=(-h, h, -h, h), origin="lower", cmap="gray", vmin=0, vmax=1)
     v = np.linspace(float(fp.t_lo), float(fp.t_hi), 2000, dtype=np.float32)
-    line = np.asarray(field.centerline_point(fp, jnp.asarray(v)))
+    line = np.asarray(_centerline_point(fp, jnp.asarray(v)))
     inside = np.all(np.abs(line) <= h, axis=1)
     ax.plot(
         line[inside, 0],
@@ -157,7 +165,7 @@ def _field_background(ax, p) -> None:
             ax.contour(
                 xs,
                 xs,
-                np.asarray(field.value(fp, jnp.asarray(grid))),
+                np.asarray(_value(fp, jnp.asarray(grid))),
                 [float(legs.level[k])],
                 colors=[style.PALETTE[3]],
                 linewidths=0.8,

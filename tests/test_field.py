@@ -446,7 +446,7 @@ def ref_critical_points(n, n_grid=81):
 
 
 def test_exp4_critical_points_against_an_independent_search():
-    cp = field.critical_points(paper(4))
+    cp = field.find_critical_points(paper(4))
     assert len(cp.xy_m) > 0 and np.sum(cp.kind == "saddle") >= 2  # DESIGN: more than one
     # Each returned point: zero gradient and Hessian signs by finite differences of field.value
     # (float32, on a small stencil) ...
@@ -493,7 +493,7 @@ def test_exps_1_to_3_have_no_critical_points_on_the_mat(n):
     # exp 4 without its x_nl, where a spurious saddle would be most likely. Exps 1 and 2 are
     # verified by the reference alone.
     if n == 3:
-        cp = field.critical_points(paper(n))
+        cp = field.find_critical_points(paper(n))
         assert len(cp.xy_m) == 0, cp
 
 
@@ -519,7 +519,7 @@ def test_critical_points_of_an_analytic_field():
     want = np.stack([u0, np.ones(2)], -1) * SCALE
     gp = (0.5 - 2 * u0) / (u0**2 / d_hv**2 + 1)  # g'(u0), the numerator being zero there
     eig = np.abs(h * gp) / SCALE**2
-    cp = field.critical_points(p)
+    cp = field.find_critical_points(p)
     np.testing.assert_array_equal(cp.kind, ["saddle", "saddle"])
     np.testing.assert_allclose(cp.xy_m, want, atol=1e-3)
     np.testing.assert_allclose(cp.hess_eig, np.stack([-eig, eig], -1), rtol=1e-3)
@@ -543,3 +543,31 @@ def test_autodiff_gradient_matches_finite_differences(n):
     g = engine(_grad, paper(n), xy)
     scale_g = np.linalg.norm(g_fd, axis=-1, keepdims=True) + 1e-2 * abs(TABLE9[n]["h"])
     assert np.all(np.abs(g - g_fd) <= 2e-4 * scale_g), np.abs(g - g_fd).max()
+
+
+def test_the_table_holds_every_shipped_field_as_the_finder_finds_it():
+    # critical_points reads the shipped fields' from critical_points.json: every shipped field
+    # must be there (else a shipped sweep compiles the finder), and each entry must be what
+    # the finder finds today (else the table is stale: python -m analysis.critical_table).
+    import json
+
+    from analysis import critical_table
+    from jaxnav.model.field import _critical
+
+    table = json.loads(_critical.TABLE.read_text())
+    shipped = critical_table.shipped_fields()
+    assert {"exp4", "two_bumps", "hill_top", "image_exp4"} <= set(shipped)
+    for name, p in shipped.items():
+        key = _critical.table_key(p, **critical_table._FINDER)
+        assert key in table, f"{name}: not in the table; run python -m analysis.critical_table"
+        held, found = _critical.from_json(table[key]), field.find_critical_points(p)
+        assert list(held.kind) == list(found.kind), name
+        for a, b in zip(held, found, strict=True):
+            if a.dtype.kind == "f":
+                np.testing.assert_array_equal(a, b, err_msg=name)
+        assert field.critical_points(p) is not None
+    # Another field, or other arguments, are not in the table: the finder runs.
+    other = field.make_field(1.0, 0.0, 0.0, 0.5, (0.0, 0.0, 0.0, 1.0))
+    assert _critical.table_key(other, **critical_table._FINDER) not in table
+    p4 = shipped["exp4"]
+    assert _critical.table_key(p4, **{**critical_table._FINDER, "n_seeds": 21}) not in table

@@ -305,7 +305,7 @@ def test_image_critical_points_find_the_saddles_of_the_print():
     exp4 = field.critical_points(
         field.make_image_field(config.read_image("images/exp4.png"), [[-2, 0], [2, 0]])
     )
-    truth = field.critical_points(field.paper_field(4))
+    truth = field.find_critical_points(field.paper_field(4))
     found = exp4.xy_m[exp4.kind == "saddle"]
     for s in truth.xy_m[truth.kind == "saddle"]:
         assert np.min(np.linalg.norm(found - s, axis=1)) < 2 * h

@@ -158,6 +158,27 @@ def test_command_line_end_to_end(tmp_path):
         assert np.sqrt(np.mean(on.tracking_err_m**2)) == pytest.approx(row.tracking_rms_m, rel=1e-3)
 
 
+def test_a_program_compiled_for_one_device_runs_on_another_as_its_own_compilation():
+    # runner.on_device: the sweep compiles its program once and loads it onto each other
+    # device; what it computes there must be what that device's own compilation computes.
+    code = """
+import jax, jax.numpy as jnp, numpy as np
+from jax.sharding import SingleDeviceSharding
+from jaxnav.engine import runner
+d0, d1 = jax.local_devices()
+f = jax.jit(lambda x: jnp.cumsum(jnp.sin(x) * 1.5 + x * x))
+spec = lambda d: jax.ShapeDtypeStruct((1000,), np.float32, sharding=SingleDeviceSharding(d))
+moved = runner.on_device(f.lower(spec(d0)).compile(), d1)
+x = jax.device_put(np.linspace(0, 9, 1000, dtype=np.float32), d1)
+out = moved(x)
+assert out.devices() == {d1}, out.devices()
+assert np.array_equal(np.asarray(out), np.asarray(f.lower(spec(d1)).compile()(x)))
+"""
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+
+
 def test_two_devices_give_the_same_results_as_one(tmp_path):
     import jax
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import functools
+import io
 import logging
 import os
 import sys
@@ -272,10 +273,17 @@ class Runner:
             )
             return self._runs[program].lower(self._grids[i], spec, spec).compile()
 
-        # XLA fixes an executable's device when it compiles it, so each device compiles the
-        # same program; in parallel threads (XLA releases the GIL while it compiles).
-        with concurrent.futures.ThreadPoolExecutor(self.n_devices) as pool:
-            copies = list(pool.map(compile_on, range(self.n_devices)))
+        # XLA fixes an executable's device when it compiles it: the first device's copy is
+        # compiled, and loaded again onto each other device (the same machine code); where
+        # that is not possible, each device compiles its own, in parallel threads (XLA
+        # releases the GIL while it compiles).
+        first = compile_on(0)
+        try:
+            copies = [first] + [on_device(first, d) for d in self.devices[1:]]
+        except Exception as err:  # noqa: BLE001 (a private API of JAX's; any failure: compile)
+            log.debug("sweep: compiling for each device (%s)", err)
+            with concurrent.futures.ThreadPoolExecutor(self.n_devices) as pool:
+                copies = [first, *pool.map(compile_on, range(1, self.n_devices))]
         self._compiled[program, size] = copies
         return time.perf_counter() - t0
 
@@ -320,6 +328,38 @@ class Runner:
         n = len(grid_idx)
         res, rec = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs])[:n], *outs)
         return res, rec
+
+
+def on_device(compiled: jax.stages.Compiled, device) -> jax.stages.Compiled:
+    """The single-device executable ``compiled`` loaded onto ``device`` instead of its own.
+
+    Compiling a sweep's program takes seconds, and XLA binds an executable to the device it
+    was compiled for; its machine code does not depend on the device, so it is serialized and
+    loaded again with ``device`` in its device assignment and its argument shardings. Uses
+    :mod:`jax.experimental.serialize_executable`'s pickler, a private part of it: raises
+    where this JAX lacks it (the caller then compiles)."""
+    from jax._src.lib import xla_client
+    from jax.experimental import serialize_executable
+
+    payload, in_tree, out_tree = serialize_executable.serialize(compiled)
+    assignment = xla_client.CompileOptions()
+    assignment.device_assignment = xla_client.DeviceAssignment.create(np.array([[device.id]]))
+
+    class Onto(serialize_executable._JaxPjrtUnpickler):
+        def persistent_load(self, pid):
+            if pid[0] == "exec":
+                return self.backend.deserialize_executable(
+                    pid[1], executable_devices=self.execution_devices, compile_options=assignment
+                )
+            return device if pid[0] == "device" else super().persistent_load(pid)
+
+    unloaded, args_info, no_kwargs = Onto(io.BytesIO(payload), device.client, [device]).load()
+    moved = jax.stages.Compiled(
+        unloaded.load(), [], in_tree.unflatten(args_info), out_tree, no_kwargs=no_kwargs
+    )
+    if moved.runtime_executable().local_devices() != [device]:
+        raise RuntimeError(f"on_device: the executable did not move to {device}")
+    return moved
 
 
 def use_all_cpu_cores() -> None:

@@ -36,13 +36,14 @@ batch axes last (:mod:`jaxnav.model.lanes`).
 Each kind is a module of its own behind this one dispatch: ``_paper`` (the Appendix-B
 formula and its centerline search), ``_gaussians``, ``_image`` and ``_polyline`` (the
 polyline centerline of kinds 1 and 2); ``_dispatch`` selects by kind, ``_critical`` finds
-critical points.
+critical points (the shipped fields' from a table beside it).
 """
 
 from jaxnav.model.field._critical import (
     IMAGE_SMOOTH_PX,
     CriticalPoints,
     critical_points,
+    find_critical_points,
     image_critical_points,
 )
 from jaxnav.model.field._dispatch import (
@@ -100,6 +101,7 @@ __all__ = [
     "centerline_point",
     "centerline_tangent",
     "critical_points",
+    "find_critical_points",
     "from_grey",
     "grey_value",
     "image_critical_points",

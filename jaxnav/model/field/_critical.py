@@ -1,7 +1,19 @@
-"""Critical points of a field: the ground truth of the saddle experiments."""
+"""Critical points of a field: the ground truth of the saddle experiments.
+
+The finder's Newton program takes seconds to compile, which a sweep of a shipped scenario
+would pay before its first trial; so :func:`critical_points` first looks the field up in
+``critical_points.json`` beside this module, the finder's results for the shipped fields
+(keyed by every leaf's bytes and the finder's arguments; written by ``python -m
+analysis.critical_table``, and recomputed and compared by the tests). Any other field, or
+other arguments, runs the finder.
+"""
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import json
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -26,7 +38,54 @@ class CriticalPoints(NamedTuple):
     hess_eig: np.ndarray
 
 
+TABLE = Path(__file__).with_name("critical_points.json")
+
+
+def table_key(p: FieldParams, **finder) -> str:
+    """The table's key of field ``p`` searched with the finder's arguments ``finder``: a
+    hash of every leaf's dtype, shape and bytes, and of the arguments."""
+    h = hashlib.sha256(json.dumps(sorted(finder.items())).encode())
+    for leaf in p:
+        a = np.asarray(leaf)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def to_json(cp: CriticalPoints) -> dict:
+    """A table entry: every array as nested lists (float64 repr round-trips exactly)."""
+    return {k: np.asarray(v).tolist() for k, v in cp._asdict().items()}
+
+
+def from_json(entry: dict) -> CriticalPoints:
+    return CriticalPoints(
+        xy_m=np.asarray(entry["xy_m"], np.float64).reshape(-1, 2),
+        value=np.asarray(entry["value"], np.float64),
+        kind=np.asarray(entry["kind"], dtype="<U6"),
+        hess_eig=np.asarray(entry["hess_eig"], np.float64).reshape(-1, 2),
+    )
+
+
+@functools.cache
+def _table() -> dict:
+    return json.loads(TABLE.read_text()) if TABLE.exists() else {}
+
+
 def critical_points(
+    p: FieldParams,
+    n_seeds: int = 41,
+    n_iter: int = 60,
+    grad_tol: float = 1e-5,
+    merge_m: float = 1e-3,
+) -> CriticalPoints:
+    """:func:`find_critical_points`, from the shipped table where it holds ``p`` with these
+    arguments (the module's docstring)."""
+    finder = dict(n_seeds=n_seeds, n_iter=n_iter, grad_tol=grad_tol, merge_m=merge_m)
+    entry = _table().get(table_key(p, **finder))
+    return from_json(entry) if entry is not None else find_critical_points(p, **finder)
+
+
+def find_critical_points(
     p: FieldParams,
     n_seeds: int = 41,
     n_iter: int = 60,
