@@ -74,6 +74,7 @@ def recovered(tmp_path_factory):
     return calibrate.calibrate(argv, tmp / "run"), cfgs
 
 
+@pytest.mark.slow
 def test_the_fit_recovers_the_testbeds_gain(recovered):
     res, _ = recovered
     (fitted,) = res["fitted"]

@@ -48,6 +48,7 @@ def _with_law(params, static, law, own):
     return params._replace(law={law.name: own}), dataclasses.replace(static, law=law)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", ["paper", "filtered"])
 def test_the_paper_stack_as_a_user_law_gives_the_shipped_trials(preset):
     params, static = config.paper_params(
@@ -59,6 +60,7 @@ def test_the_paper_stack_as_a_user_law_gives_the_shipped_trials(preset):
         np.testing.assert_array_equal(user[k], shipped[k], err_msg=k)
 
 
+@pytest.mark.slow
 def test_a_law_without_state_and_one_with_an_integrator_run():
     params, static = config.paper_params(1, "none", ["duration_s=20"])
 

@@ -53,6 +53,7 @@ def _results(out):
     return pd.read_parquet(out / "results.parquet")
 
 
+@pytest.mark.slow
 def test_a_chunk_of_another_sweep_is_set_aside_and_its_rows_run_again(runs, tmp_path):
     # A chunk copied from the seed-1 sweep into the seed-0 directory was merged with exit 0,
     # its seed column still saying 0.

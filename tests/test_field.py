@@ -545,6 +545,7 @@ def test_autodiff_gradient_matches_finite_differences(n):
     assert np.all(np.abs(g - g_fd) <= 2e-4 * scale_g), np.abs(g - g_fd).max()
 
 
+@pytest.mark.slow
 def test_the_table_holds_every_shipped_field_as_the_finder_finds_it():
     # critical_points reads the shipped fields' from critical_points.json: every shipped field
     # must be there (else a shipped sweep compiles the finder), and each entry must be what

@@ -191,6 +191,7 @@ def test_polyline_points_tangents_and_ends():
     assert float(p.t_lo) == 0.0 and float(p.t_hi) == pytest.approx(3.0)
 
 
+@pytest.mark.slow
 def test_padding_for_a_sweep_changes_no_value():
     """Fields of every kind padded to common shapes and vmapped give, bit for bit, what each
     gives in a sweep of its own: padded Gaussians add exactly 0, padded polyline points are
@@ -410,6 +411,7 @@ def test_bad_images_are_refused(tmp_path):
     assert p.field.image.shape == (4, 4) and np.allclose(p.field.image, 0.2)
 
 
+@pytest.mark.slow
 def test_a_sweep_over_two_fields_of_one_kind_is_one_program(tmp_path):
     """field=two_bumps,ridge (Gaussian sums of 2 and 1 components) in one compiled program;
     each field's rows are its own: they differ, and the ridge's are, bit for bit, those of a

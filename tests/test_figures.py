@@ -39,6 +39,7 @@ def test_each_trial_figure_writes_pdf_and_png(run, name, tmp_path):
     _nonempty(style.save(figures.TRIAL_FIGURES[name](run, 1), tmp_path / name))
 
 
+@pytest.mark.slow
 def test_sweep_figures_and_make_all(run):
     written = figures.make_all(run.dir)
     names = {p.stem for p in written}

@@ -123,6 +123,7 @@ def test_the_selection_refuses_a_policy_worse_than_the_papers_law():
     assert not better
 
 
+@pytest.mark.slow
 def test_the_command_end_to_end_and_started_again_resumes(tmp_path):
     args = [
         "learn.scenarios=[exp4]",

@@ -46,6 +46,7 @@ def test_the_page_shows_the_example_files_as_they_are():
         assert f"```{'python' if name.endswith('.py') else 'yaml'}\n{text}```" in page, name
 
 
+@pytest.mark.slow
 def test_the_example_runs_beside_the_papers_law_as_the_page_shows_it(here, tmp_path):
     """The page's command (shortened), then the paper's law alone: its rows are the same
     bit for bit, so a user's law beside it changes nothing of the paper's."""

@@ -153,6 +153,7 @@ def _batch_from(params, static, states, keys):
     return {k: np.asarray(v) for k, v in res.items()}, jax.tree.map(np.asarray, rec)
 
 
+@pytest.mark.slow
 def test_a_diverged_trial_is_flagged_frozen_and_spoils_nothing(exp1):
     params, static = exp1
     keys, states = _starts(params, static, 6)
@@ -176,6 +177,7 @@ def test_a_diverged_trial_is_flagged_frozen_and_spoils_nothing(exp1):
     assert np.isfinite(row["tracking_rms_mean_m"])
 
 
+@pytest.mark.slow
 def test_leaving_the_mat_is_flagged_when_it_happens():
     params, static = config.paper_params(1, "paper", ["duration_s=20"])
     keys, states = _starts(params, static, 4)
@@ -251,6 +253,7 @@ def uninterrupted(tmp_path_factory):
     return run
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
 def test_a_killed_sweep_resumes_to_the_same_rows(tmp_path, uninterrupted, how):
     run = tmp_path / "run"
@@ -297,6 +300,7 @@ def test_another_sweep_into_a_used_directory_is_refused(uninterrupted):
 # --- the run identity: resolved content, not spelling ------------------------------------
 
 
+@pytest.mark.slow
 def test_the_same_sweep_spelled_differently_is_the_same_sweep(tmp_path):
     run = tmp_path / "run"
     first, _ = sweep.run_sweep([*TINY, "record=1"], out_dir=run)
@@ -349,6 +353,7 @@ def test_the_identity_holds_the_codes_uncommitted_changes(uninterrupted):
     assert clean != edited and clean["content"] == edited["content"]
 
 
+@pytest.mark.slow
 def test_a_run_directorys_sweep_yaml_runs_the_sweep_again(tmp_path, uninterrupted):
     # docs/reproducibility.md: sweep=DIR/sweep.yaml once ended in "no list under the key
     # overrides".
@@ -361,6 +366,7 @@ def test_a_run_directorys_sweep_yaml_runs_the_sweep_again(tmp_path, uninterrupte
 # --- reproducibility ------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_same_seed_same_rows_other_seed_other_rows(tmp_path, uninterrupted):
     again, _ = sweep.run_sweep(RESUMABLE, out_dir=tmp_path / "again")
     pd.testing.assert_frame_equal(

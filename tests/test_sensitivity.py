@@ -418,6 +418,7 @@ def test_sensitivity_command_refuses_bad_input_with_status_2():
         sensitivity.run(["design=lhs", "points=8", "noise.sensor_sigma=interval(0,0.01)"])
 
 
+@pytest.mark.slow
 def test_the_command_analyses_a_run_the_same_way_every_time(tmp_path):
     """A Sobol' study through the simulator, then ``analyze=DIR`` twice: every file of
     indices, intervals and response curves the same, byte for byte."""

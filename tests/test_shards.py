@@ -77,6 +77,7 @@ def _pids(run):
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
 def test_shards_through_a_launcher_merge_to_the_one_process_rows(
     tmp_path, reference, cache, launcher
@@ -98,6 +99,7 @@ def test_shards_through_a_launcher_merge_to_the_one_process_rows(
         assert "rows done" in (run / "shards" / i / "shard.log").read_text()
 
 
+@pytest.mark.slow
 def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
     run = tmp_path / "run"
     args = [*SHARDED, "shards=2", "hydra/launcher=joblib"]
@@ -171,6 +173,7 @@ def _launch_two_shards(launcher: str, run, cache):
     return proc, markers
 
 
+@pytest.mark.slow
 def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
     """submitit's launcher stops at the first job that dies; the command waits for the
     shard still running on this host, then names only the dead one."""
@@ -253,6 +256,7 @@ def test_a_shard_needs_a_named_directory():
         require_shared_dir(parse(["shards=2", "shard=1"]), None)
 
 
+@pytest.mark.slow
 def test_basic_launcher_runs_the_shards_in_this_process(tmp_path, reference):
     """``shards=N`` without a launcher: Hydra's basic one, one shard after another, here; the
     process's logging is as it was before."""

@@ -63,6 +63,7 @@ def two_grids(tmp_path_factory):
     return a, b
 
 
+@pytest.mark.slow
 def test_same_trial_same_metrics_whatever_the_chunking_and_other_grid_points(two_grids):
     a, b = two_grids
     ra = a[a.cluster_size == 0.5].set_index("trial")
@@ -107,6 +108,7 @@ def test_summary_agrees_with_an_independent_computation(two_grids):
             assert row.tracking_rms_mean_hi_m == pytest.approx(ci.high, rel=0.05)
 
 
+@pytest.mark.slow
 def test_command_line_end_to_end(tmp_path):
     out = tmp_path / "run"
     cmd = [
@@ -179,6 +181,7 @@ assert np.array_equal(np.asarray(out), np.asarray(f.lower(spec(d1)).compile()(x)
     assert done.returncode == 0, done.stderr
 
 
+@pytest.mark.slow
 def test_two_devices_give_the_same_results_as_one(tmp_path):
     import jax
 

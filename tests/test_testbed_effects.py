@@ -45,6 +45,7 @@ def test_the_effects_are_traced_only_when_some_trial_has_one(tmp_path):
     assert st.hw is None and st.cal is None and st.pose_hist is None and st.band.seen is None
 
 
+@pytest.mark.slow
 def test_a_points_rows_do_not_depend_on_the_effects_of_other_grid_points(tmp_path):
     # The noise=paper rows of noise=paper,calibrated once differed from those of noise=paper
     # alone (trial 0's tracking RMS 0.0512 against 0.0772): every point drew 9n words a step

@@ -40,6 +40,7 @@ def _short(seconds: float, noise: str = "none"):
     return jax.tree.map(jnp.asarray, params), static
 
 
+@pytest.mark.slow
 def test_smoothed_gradients_agree_with_central_differences():
     params, static = _short(1.5)
     keys = tune.iteration_keys(0, 0, 2)
@@ -114,6 +115,7 @@ def test_optimiser_finds_a_known_optimum_inside_the_intervals():
         assert np.isfinite(iv.inverse(x)) and iv.forward(jnp.float32(iv.inverse(x))) > x
 
 
+@pytest.mark.slow
 def test_tuner_finds_the_brute_force_optimum_of_a_simulated_objective():
     # One parameter of the real smoothed objective (exp 4, 3 s, four fixed trials, fixed tau):
     # its minimum by brute force over a grid, then the tuner's own loop (reparameterised Adam)
@@ -218,6 +220,7 @@ def small_run(tmp_path_factory):
     return run
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["gradient", "cmaes"])
 def test_the_returned_candidate_validates_no_worse_than_the_start(small_run, method):
     _, out, done = small_run(method)

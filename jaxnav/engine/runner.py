@@ -41,6 +41,15 @@ from jaxnav.model import rollout
 # batch widths may round differently, and a trial must not depend on the chunk it ran in.
 LANES = 32
 log = rundir.log
+# Programs loaded from JAX's persistent compilation cache, counted (see Runner.compile).
+_CACHE_HITS = [0]
+jax.monitoring.register_event_listener(
+    lambda event, **_: (
+        _CACHE_HITS.__setitem__(0, _CACHE_HITS[0] + 1)
+        if event == "/jax/compilation_cache/cache_hits"
+        else None
+    )
+)
 
 
 def run_sweep(
@@ -277,8 +286,11 @@ class Runner:
         # compiled, and loaded again onto each other device (the same machine code); where
         # that is not possible, each device compiles its own, in parallel threads (XLA
         # releases the GIL while it compiles).
+        hits = _CACHE_HITS[0]
         first = compile_on(0)
         try:
+            if _CACHE_HITS[0] != hits:  # XLA cannot serialize an executable it deserialized
+                raise RuntimeError("device 0's program came from the compilation cache")
             copies = [first] + [on_device(first, d) for d in self.devices[1:]]
         except Exception as err:  # noqa: BLE001 (a private API of JAX's; any failure: compile)
             log.debug("sweep: compiling for each device (%s)", err)
