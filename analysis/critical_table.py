@@ -33,13 +33,9 @@ def shipped_fields() -> dict[str, field.FieldParams]:
 def table() -> dict[str, dict]:
     """The table's entries: the finder's result for each shipped field, by its key."""
     return {
-        _critical.table_key(p, **_FINDER): _critical.to_json(field.find_critical_points(p))
+        _critical.table_key(p, **_critical.FINDER): _critical.to_json(field.find_critical_points(p))
         for p in shipped_fields().values()
     }
-
-
-# critical_points' defaults, which the goals use.
-_FINDER = dict(n_seeds=41, n_iter=60, grad_tol=1e-5, merge_m=1e-3)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -559,7 +559,7 @@ def test_the_table_holds_every_shipped_field_as_the_finder_finds_it():
     shipped = critical_table.shipped_fields()
     assert {"exp4", "two_bumps", "hill_top", "image_exp4"} <= set(shipped)
     for name, p in shipped.items():
-        key = _critical.table_key(p, **critical_table._FINDER)
+        key = _critical.table_key(p, **_critical.FINDER)
         assert key in table, f"{name}: not in the table; run python -m analysis.critical_table"
         held, found = _critical.from_json(table[key]), field.find_critical_points(p)
         assert list(held.kind) == list(found.kind), name
@@ -569,6 +569,6 @@ def test_the_table_holds_every_shipped_field_as_the_finder_finds_it():
         assert field.critical_points(p) is not None
     # Another field, or other arguments, are not in the table: the finder runs.
     other = field.make_field(1.0, 0.0, 0.0, 0.5, (0.0, 0.0, 0.0, 1.0))
-    assert _critical.table_key(other, **critical_table._FINDER) not in table
+    assert _critical.table_key(other, **_critical.FINDER) not in table
     p4 = shipped["exp4"]
-    assert _critical.table_key(p4, **{**critical_table._FINDER, "n_seeds": 21}) not in table
+    assert _critical.table_key(p4, **{**_critical.FINDER, "n_seeds": 21}) not in table

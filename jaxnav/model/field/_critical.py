@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import inspect
 import json
 from pathlib import Path
 from typing import NamedTuple
@@ -71,16 +72,11 @@ def _table() -> dict:
     return json.loads(TABLE.read_text()) if TABLE.exists() else {}
 
 
-def critical_points(
-    p: FieldParams,
-    n_seeds: int = 41,
-    n_iter: int = 60,
-    grad_tol: float = 1e-5,
-    merge_m: float = 1e-3,
-) -> CriticalPoints:
-    """:func:`find_critical_points`, from the shipped table where it holds ``p`` with these
-    arguments (the module's docstring)."""
-    finder = dict(n_seeds=n_seeds, n_iter=n_iter, grad_tol=grad_tol, merge_m=merge_m)
+def critical_points(p: FieldParams, **finder) -> CriticalPoints:
+    """:func:`find_critical_points` of ``p`` with the arguments ``finder`` (its keywords,
+    defaults :data:`FINDER`), from the shipped table where it holds them (the module's
+    docstring)."""
+    finder = {**FINDER, **finder}
     entry = _table().get(table_key(p, **finder))
     return from_json(entry) if entry is not None else find_critical_points(p, **finder)
 
@@ -150,6 +146,12 @@ def find_critical_points(
     chosen.sort(key=lambda i: (xy[i, 0], xy[i, 1]))
     eig = np.array([np.linalg.eigvalsh(hs[i]) for i in chosen]).reshape(-1, 2)
     return CriticalPoints(xy[chosen], z[chosen], _classify(eig), eig)
+
+
+# The finder's default arguments, the ones the goals use and the table's keys hold.
+FINDER = {
+    k: v.default for k, v in inspect.signature(find_critical_points).parameters.items() if k != "p"
+}
 
 
 def _classify(eig: np.ndarray) -> np.ndarray:
