@@ -43,13 +43,14 @@ LANES = 32
 log = rundir.log
 # Programs loaded from JAX's persistent compilation cache, counted (see Runner.compile).
 _CACHE_HITS = [0]
-jax.monitoring.register_event_listener(
-    lambda event, **_: (
-        _CACHE_HITS.__setitem__(0, _CACHE_HITS[0] + 1)
-        if event == "/jax/compilation_cache/cache_hits"
-        else None
-    )
-)
+
+
+def _count_cache_hit(event: str, **_) -> None:
+    if event == "/jax/compilation_cache/cache_hits":
+        _CACHE_HITS[0] += 1
+
+
+jax.monitoring.register_event_listener(_count_cache_hit)
 
 
 def run_sweep(
