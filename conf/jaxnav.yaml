@@ -33,3 +33,7 @@ sim:
   max_latency_s: 1.0    # longest command delay the link can hold (Section IV-E: "up to 1 sec")
   max_tracking_delay_s: 0.5  # longest tracking delay the pose history holds (ours)
   n_band_modes: 8       # cosines in the print banding
+  # The paper's field: each step's centerline search over the whole curve (full), or from
+  # the robots' last nearest points with the full search where that is not proved (warm):
+  # the same distances to float32 rounding, faster; trajectories differ in last bits.
+  centerline_search: full

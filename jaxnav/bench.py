@@ -134,6 +134,10 @@ def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, 
     keys = batch.trial_keys(0, np.arange(batch_size))
     start = jax.jit(jax.vmap(lambda p, k: rollout.init(p, k, static)))(grid, keys)
     p, st = lanes.to_lanes((grid, start))
+    # The warm-started search's hint, with or without sim.centerline_search=warm: the nearest
+    # points of the poses themselves (a robot moves a fraction of a grid cell per step).
+    hint = jax.jit(field.value_and_projection_at)(p.field, st.pose[:, 0], st.pose[:, 1])[2]
+    st = st._replace(v_near=hint)
     noise = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
     step_key = jax.jit(lambda k, t: lanes.keyed(jax.random.fold_in, k, t))(noise, st.t)
     draws = rollout.StepDraws.of(step_key, static.cluster.n_robots, static.testbed)
@@ -141,9 +145,14 @@ def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, 
     # Each case gets the arrays as arguments: closed over, they would be constants that XLA
     # folds away.
     cases = {
-        "whole step": lambda p, st, d, k: rollout.step(p, st, k, static)[0],
-        "field: value and centerline search": lambda p, st, d, k: field.value_and_projection_at(
-            p.field, st.pose[:, 0], st.pose[:, 1]
+        "whole step": lambda p, st, d, k: rollout.step(
+            p, st if static.warm_search else st._replace(v_near=None), k, static
+        )[0],
+        "field: value and full centerline search": lambda p, st, d, k: (
+            field.value_and_projection_at(p.field, st.pose[:, 0], st.pose[:, 1])
+        ),
+        "field: value and the step's warm-started search": lambda p, st, d, k: (
+            field.value_and_projection_at(p.field, st.pose[:, 0], st.pose[:, 1], st.v_near)
         ),
         "sensing: reading (banding, grey, noise)": lambda p, st, d, k: sensing.read(
             p.field, p.noise, st.band, st.pose[:, 0], st.pose[:, :2], d.sense

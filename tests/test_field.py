@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from jaxnav.model import field
+from jaxnav.model.field import _paper
 
 SCALE = 1.25  # metres per field unit: the +-2 unit field printed at +-2.5 m
 HALF_M = 2.5  # half side of the printed mat [m]
@@ -264,6 +265,114 @@ def test_centerline_distance_of_points_on_the_centerline_is_zero():
         xy = np.stack([_curve(TABLE9[n]["line"], v), v], -1) * SCALE
         xy = xy[np.all(np.abs(xy) <= HALF_M, axis=1)]
         assert engine(_dist, paper(n), xy).max() < 2e-4, n
+
+
+# ---------------------------------------------------------------------------------------------
+# 2b. The warm-started centerline search (the step's): the full search's answer bit for bit.
+
+_full = jax.jit(_paper.project)
+_near = jax.jit(_paper.project_near)
+_warm = jax.jit(_paper._warm)
+
+
+def _units(xy_m):
+    xy = jnp.asarray(np.asarray(xy_m) / SCALE, jnp.float32)
+    return xy[..., 0], xy[..., 1]
+
+
+def _assert_same(p, X, Y, hint):
+    d2, v = _full(p, X, Y)
+    d2_n, v_n = _near(p, X, Y, hint)
+    np.testing.assert_array_equal(np.asarray(d2_n), np.asarray(d2))
+    np.testing.assert_array_equal(np.asarray(v_n), np.asarray(v))
+    return np.asarray(_warm(p, X, Y, hint)[1])
+
+
+@functools.cache
+def _trial_poses(n):
+    """(steps * trials * 5,) x and y [m] of every robot at every step of 8 trials of exp ``n``
+    under the paper's noise, for the whole scenario (exp 3 through its inflection, exp 4 to
+    its saddle), and each point's position the step before."""
+    from jaxnav.engine import batch, config
+    from jaxnav.model import rollout
+
+    params, static = config.paper_params(n, "paper")
+    keys = batch.trial_keys(0, np.arange(8))
+    run = jax.jit(jax.vmap(lambda k: rollout.rollout(params, k, static, record=True)[1].pose))
+    pose = np.asarray(run(keys))  # (trials, steps, 5, 3)
+    return pose[:, 1:, :, :2].reshape(-1, 2), pose[:, :-1, :, :2].reshape(-1, 2)
+
+
+@pytest.mark.parametrize("n", FIELDS)
+def test_warm_search_is_the_full_search_on_every_step_of_the_trials(n):
+    """The step's search from the last step's nearest point: the full search's distance and
+    parameter bit for bit at every robot and step of the trials, both within the brute
+    force's tolerance, and the warm answer proved (no full search) at most of them."""
+    p = paper(n)
+    xy, xy_before = _trial_poses(n)
+    X, Y = _units(xy)
+    hint = _full(p, *_units(xy_before))[1]
+    certified = _assert_same(p, X, Y, hint)
+    d_ref = ref_distance_m(n, xy)
+    d = np.sqrt(np.asarray(_near(p, X, Y, hint)[0], np.float64)) * SCALE
+    print(f"exp {n}: {len(xy)} robot-steps, {certified.mean():.2%} proved by the warm search")
+    assert np.abs(d - d_ref).max() < 1e-4
+    assert certified.mean() > 0.9
+
+
+@pytest.mark.parametrize("n", FIELDS)
+def test_warm_search_is_the_full_search_from_any_hint(n):
+    """Whatever the hint (the true parameter, a neighbour's, the other local minimum's, any
+    point of the search interval, nan), the answer is the full search's: a wrong hint costs
+    time, never the result. Points on the mat, on the concave sides of exp 3's inflection and
+    next to the medial axis, where the nearest point jumps."""
+    p = paper(n)
+    rng = np.random.default_rng(40 + n)
+    xy = np.concatenate([mat_points(rng, 2000), _adversarial_points(n)])
+    X, Y = _units(xy)
+    v = _full(p, X, Y)[1]
+    lo, hi = float(p.t_lo), float(p.t_hi)
+    hints = [
+        v,
+        v + jnp.asarray(rng.normal(0.0, 0.05, v.shape), jnp.float32),
+        -v,  # the other branch of the symmetric cubic
+        jnp.asarray(rng.uniform(lo, hi, v.shape), jnp.float32),
+        jnp.full(v.shape, jnp.nan),
+    ]
+    proved = [_assert_same(p, X, Y, h).mean() for h in hints]
+    assert proved[0] > 0.6, proved
+
+
+def test_warm_search_on_random_cubics():
+    """Random cubic centerlines, S-shaped ones (a1 < 0: no bound, full search) among them."""
+    rng = np.random.default_rng(7)
+    for _ in range(12):
+        lo, hi = [-0.5, -1.5, -1.0, -1.0], [0.5, 1.5, 1.0, 1.0]
+        coeffs = tuple(float(c) for c in rng.uniform(lo, hi))
+        p = _paper.make_field(h=1.0, x_s=0.0, y_s=0.0, d_hv=0.7, coeffs=coeffs)
+        xy = mat_points(rng, 1500)
+        X, Y = _units(xy)
+        v = _full(p, X, Y)[1]
+        for h in (v, jnp.asarray(rng.uniform(float(p.t_lo), float(p.t_hi), v.shape), jnp.float32)):
+            _assert_same(p, X, Y, h)
+
+
+def test_warm_search_fallbacks():
+    """The full search for the lanes holding points the warm search cannot prove: none, few
+    enough to gather, or all of them; in the engine's layout (robots x lanes, each lane its
+    own field parameters), each the full search's answer bit for bit."""
+    lanes = 32
+    p = jax.tree.map(lambda a: jnp.asarray(np.stack([a] * lanes, -1)), paper(3))
+    rng = np.random.default_rng(3)
+    xy = np.stack([rng.uniform(-0.6, 0.6, (5, lanes)), rng.uniform(-1.0, 1.0, (5, lanes))], -1)
+    X, Y = _units(xy)
+    v = _full(p, X, Y)[1]
+    capacity = lanes // _paper.FALLBACK_SHARE
+    for n_bad in (0, 1, capacity, capacity + 1, lanes):
+        # A hint a field unit (19 cells) off: no sampled minimum in the window.
+        hint = v.at[2, :n_bad].add(1.0)
+        proved = _assert_same(p, X, Y, hint)
+        assert np.array_equal(~proved.all(axis=0), np.arange(lanes) < n_bad), (n_bad, proved)
 
 
 # ---------------------------------------------------------------------------------------------

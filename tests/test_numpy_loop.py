@@ -125,6 +125,34 @@ def test_one_step_matches_engine(engine_runs, n):
     assert reached[-1] == (n == 4)
 
 
+@pytest.fixture(scope="module")
+def warm_runs():
+    """As ``engine_runs``, for exps 3 and 4 with the warm-started centerline search."""
+    ps = [config.paper_params(n, "none", [*EXACT, "sim.centerline_search=warm"]) for n in (3, 4)]
+    static = dataclasses.replace(ps[0][1], n_steps=N_STEPS)
+    assert static.warm_search
+    params = batch.stack([p for p, _ in ps])
+    key = batch.trial_keys(0, np.arange(1))[0]
+    states, recs = jax.jit(jax.vmap(lambda pj: states_and_records(pj, key, static)))(params)
+    states, recs = jax.tree.map(np.asarray, (states, recs))
+    return [nl.params_from(p, static) for p, _ in ps], states, recs
+
+
+@pytest.mark.parametrize("b", [0, 1])
+def test_one_step_matches_engine_with_the_warm_started_search(warm_runs, b):
+    """The engine's step with ``sim.centerline_search=warm`` (exp 3 through its inflection,
+    exp 4 to its saddle) against the NumPy loop's polynomial roots at every step: poses,
+    readings and the centerline distance agree to float32 rounding."""
+    _, _, recs = warm_runs
+    err, out, ambiguous = _one_step(warm_runs, b)
+    assert ambiguous.mean() < 0.05
+    assert err[~ambiguous].max() < POSE_TOL, (err.max(), int(np.argmax(err)))
+    np.testing.assert_allclose(np.stack([o.z for o in out]), recs.z[b, :-1], atol=1e-5)
+    np.testing.assert_allclose(
+        [o.tracking_err_m for o in out], recs.tracking_err_m[b, :-1], atol=1e-5
+    )
+
+
 @pytest.mark.parametrize("n", [1, 4])
 def test_one_step_matches_engine_with_encoder_counts(engine_runs, n):
     """The same with the robots' 2400-count encoders: a wheel whose angle ends a substep

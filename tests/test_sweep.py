@@ -72,6 +72,24 @@ def test_same_trial_same_metrics_whatever_the_chunking_and_other_grid_points(two
     pd.testing.assert_frame_equal(ra[metrics], rb[metrics], check_exact=True)
 
 
+def test_the_warm_started_search_gives_the_same_rows_whatever_the_chunking(tmp_path):
+    """``sim.centerline_search=warm``: which lanes need the full search, and in how many
+    rounds, depends on the chunk's other trials; a trial's row does not (exp 3, whose
+    inflection the warm search cannot always prove)."""
+    args = [
+        "scenario=exp3",
+        "noise=paper",
+        "duration_s=12",
+        "trials=24",
+        "record=0",
+        "figures=false",
+        "sim.centerline_search=warm",
+    ]
+    a, _ = sweep.run_sweep([*args, "chunk_size=8"], out_dir=tmp_path / "a")
+    b, _ = sweep.run_sweep([*args, "chunk_size=24"], out_dir=tmp_path / "b")
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
 def test_swept_values_reach_the_rows_that_ran_with_them(tmp_path):
     res, _ = sweep.run_sweep(
         ["duration_s=6", "trials=8", "noise=none", "record=0", "noise.tracking_sigma_x_m=0.0,0.03"],

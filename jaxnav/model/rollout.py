@@ -76,6 +76,11 @@ class Static:
         law: a user's controller (:func:`jaxnav.controller.of`), written for one trial,
             its parameters ``Params.law[law.name]``; None: the shipped controllers
             (``Params.nav``);
+        warm_search: the paper's field searched for each robot's nearest centerline point
+            from its last step's (:func:`jaxnav.field.value_and_projection_at` with a hint):
+            the full search's answer, bit for bit, where it is proved, else the full search
+            (``sim.centerline_search=warm``). Faster; the step then fuses and rounds
+            differently, so trajectories differ from the full search's in last bits;
         testbed: whether some trial has one of the effects beyond the paper's list (sensor
             footprint, tracking delay, robot-to-robot differences of wheels, motors and
             sensors, wheel slip). Else their code is not traced and the step is the one
@@ -91,6 +96,7 @@ class Static:
     n_band_modes: int = 8
     formation: str = "five"
     plane_laws: bool = False
+    warm_search: bool = False
     testbed: bool = False
     law: controller.Controller | None = None
 
@@ -108,6 +114,9 @@ class State(NamedTuple):
 
     t: jax.Array  # int32 step index
     pose: jax.Array  # (n, 3) true robot poses [m, m, rad] (n = 5, or 3 for the triad)
+    # With Static.warm_search (else None): (n,) centerline parameters of the robots' nearest
+    # points at the last step, where the next step's search starts.
+    v_near: jax.Array | None
     wheels: omnidrive.WheelState
     w_est: jax.Array  # (n, 3) encoder wheel-speed estimates [rad/s]
     link: network.Link
@@ -192,6 +201,9 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
     return State(
         t=jnp.int32(0),
         pose=pose,
+        v_near=field.value_and_projection_at(params.field, pose[:, 0], pose[:, 1])[2]
+        if static.warm_search
+        else None,
         wheels=omnidrive.init_wheels((n,)),
         w_est=jnp.zeros((n, 3)),
         link=network.init_link(static.link_slots, n),
@@ -339,7 +351,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
 
     # Sense: the field under each robot's true position; tracked poses.
     x, y = state.pose[:, 0], state.pose[:, 1]
-    z_true, dist_m, v_near = field.value_and_projection_at(p.field, x, y)
+    z_true, dist_m, v_near = field.value_and_projection_at(p.field, x, y, state.v_near)
     z = sensing.read(
         p.field, p.noise, state.band, z_true, state.pose[:, :2], draws.sense, state.cal
     )
@@ -414,20 +426,18 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         state.hw,
         slip,
     )
-    moved = State(
-        state.t + 1,
-        pose,
-        wheels,
-        w_est,
-        link,
-        state.band,
-        state.hw,
-        state.cal,
-        pose_hist,
-        m,
-        ctrl,
-        action.size_m,
-        leg,
+    moved = state._replace(
+        t=state.t + 1,
+        pose=pose,
+        v_near=v_near if static.warm_search else None,
+        wheels=wheels,
+        w_est=w_est,
+        link=link,
+        pose_hist=pose_hist,
+        metrics=m,
+        ctrl=ctrl,
+        size_m=action.size_m,
+        leg=leg,
     )
     ok = _finite((pose, wheels, w_est, link.applied), key.ndim)  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))

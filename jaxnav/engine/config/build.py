@@ -136,6 +136,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         link_slots=int(math.ceil(sim.max_latency_s * sim.servo_hz)) + 1,
         track_slots=int(math.floor(sim.max_tracking_delay_s * sim.servo_hz + 1e-9)) + 2,
         n_band_modes=int(sim.n_band_modes),
+        warm_search=sim.centerline_search == "warm",
         formation=str(sc.formation),
         plane_laws=any(leg[0] != navigation.FEATURE for leg in mission),
         testbed=any(nz[k] > 0 for k in TESTBED_EFFECTS),

@@ -198,6 +198,7 @@ class SimConfig:
     max_latency_s: float = param(1.0, NON_NEGATIVE)
     max_tracking_delay_s: float = param(0.5, NON_NEGATIVE)
     n_band_modes: int = param(8, AT_LEAST_1)
+    centerline_search: str = param("full", Allowed(choices=("full", "warm")))
 
 
 @dataclasses.dataclass

@@ -86,14 +86,19 @@ def value_at(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
 
 
 def value_and_projection_at(
-    p: FieldParams, x: jax.Array, y: jax.Array
+    p: FieldParams, x: jax.Array, y: jax.Array, v_hint: jax.Array | None = None
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
     """:func:`value_and_projection` at positions given as x and y [m] of one shape (the
-    engine's layout, as :func:`value_at`)."""
+    engine's layout, as :func:`value_at`).
+
+    ``v_hint`` (x's shape): the nearest points' parameters of positions close by (the last
+    servo step's), from which the paper's kind searches first (:func:`_paper.project_near`);
+    the answer is the same, bit for bit, with or without it.
+    """
     return _by_kind(
         p,
         {
-            KIND_PAPER: lambda: _paper.projection(p, x, y),
+            KIND_PAPER: lambda: _paper.projection(p, x, y, v_hint),
             KIND_GAUSSIANS: lambda: _polyline.projection(p, _gaussians.value, x, y),
             KIND_IMAGE: lambda: _polyline.projection(p, _image.value, x, y),
         },
