@@ -120,7 +120,11 @@ def load(run_dir: str | Path) -> Run:
     for g, point in enumerate(run.points):  # the grid points are the rows that ran them
         for k, v in point.items():
             if str(first.loc[g, k]) != v and first.loc[g, k] != column_value(v):
-                raise ValueError(f"{d}: grid point {g} has {k}={first.loc[g, k]}, not {v}")
+                raise config.ConfigError(
+                    f"{d}: grid point {g}'s rows have {k}={first.loc[g, k]}, its sweep.yaml "
+                    f"{v}; the directory holds rows it does not describe (run the sweep again "
+                    f"into a new hydra.run.dir)"
+                )
     return run
 
 

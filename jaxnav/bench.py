@@ -138,7 +138,7 @@ def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, 
     # points of the poses themselves (a robot moves a fraction of a grid cell per step).
     hint = jax.jit(field.value_and_projection_at)(p.field, st.pose[:, 0], st.pose[:, 1])[2]
     st = st._replace(v_near=hint)
-    noise = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
+    noise = jax.vmap(lambda k: rollout.split_key(k).noise)(keys)
     step_key = jax.jit(lambda k, t: lanes.keyed(jax.random.fold_in, k, t))(noise, st.t)
     draws = rollout.StepDraws.of(step_key, static.cluster.n_robots, static.testbed)
     v = jnp.zeros((3, batch_size))

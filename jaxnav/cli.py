@@ -243,7 +243,7 @@ def tool_config(schema: type, yaml_path: Path, dotlist: list[str], prefix: str):
         cfg = OmegaConf.merge(
             OmegaConf.structured(schema), OmegaConf.load(yaml_path), OmegaConf.from_dotlist(dotlist)
         )
-    except Exception as err:
+    except config.input_errors() as err:
         e = str(config.explain(err))
         raise ConfigError(e if e.startswith(f"{prefix}.") else f"{prefix}.{e}") from err
     config.check_allowed(cfg, schema, f"{prefix}.")

@@ -8,7 +8,7 @@ from jaxnav.model import rollout
 def states_and_records(params, key, static):
     """Scan :func:`jaxnav.rollout.step` over ``static.n_steps`` steps of one trial (``key``):
     the state before every step and the step's record, each with a leading (n_steps,) axis."""
-    noise_key = rollout.split_key(key)[1]
+    noise_key = rollout.split_key(key).noise
 
     def body(st, _):
         new, rec = rollout.step(params, st, jax.random.fold_in(noise_key, st.t), static)

@@ -190,3 +190,27 @@ def test_the_schemas_defaults_are_the_default_files_values(schema, group, choice
     defaults = {f.name: getattr(schema(), f.name) for f in dataclasses.fields(schema)}
     assert set(values) == set(defaults)
     assert {k: v for k, v in values.items() if defaults[k] != v} == {}
+
+
+def test_bad_input_is_one_config_error_and_a_bug_is_itself(tmp_path, monkeypatch):
+    """A broken YAML file of the user's, a group choice that does not exist and an override
+    that does not parse each become a ConfigError (one line, exit 2); an error of jaxnav's
+    own code in the same composition surfaces as itself, not as "bad config"."""
+    (tmp_path / "scenario").mkdir()
+    (tmp_path / "scenario" / "broken.yaml").write_text("foo: [1, 2\n")
+    for overrides, says in [
+        ([f"hydra.searchpath=[{tmp_path}]", "scenario=broken"], "broken.yaml"),
+        (["scenario=nope"], "no such scenario"),
+        (["cluster_size=[1"], "cannot parse"),
+    ]:
+        with pytest.raises(ConfigError, match=says):
+            plan.parse(overrides).points()
+            config.compose(overrides)
+    compose_module = sys.modules["jaxnav.engine.config.compose"]
+
+    def bug(*args, **kwargs):
+        raise TypeError("a bug in jaxnav")
+
+    monkeypatch.setattr(compose_module, "typed", bug)
+    with pytest.raises(TypeError, match="a bug in jaxnav"):
+        config.compose(["scenario=exp1"])

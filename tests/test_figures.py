@@ -130,3 +130,22 @@ def test_a_field_named_after_its_scenario_is_named_once_in_titles():
     other = ["scenario=exp4", "field=paper"]  # a field of another name is still said
     cfg, choices = config.compose_with_choices(other)
     assert figures.title(cfg, choices, parse(other), {}).startswith("exp4, field=paper, ")
+
+
+def test_rows_that_do_not_match_their_sweep_are_one_line_exit_2(run, tmp_path, capsys):
+    """A run directory whose results were edited (a grid point's swept value changed) is
+    refused in one line with status 2, not with a traceback."""
+    import shutil
+
+    import pandas as pd
+
+    bad = tmp_path / "edited"
+    shutil.copytree(run.dir, bad)
+    res = pd.read_parquet(bad / "results.parquet")
+    res.loc[res.grid_point == 1, "cluster_size"] = 0.9
+    res.to_parquet(bad / "results.parquet")
+    with pytest.raises(SystemExit) as end:
+        figures.main([str(bad)])
+    assert end.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "does not describe" in err, err

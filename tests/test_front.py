@@ -212,6 +212,21 @@ def test_the_short_module_names_are_the_moved_modules_themselves():
     assert value_and_projection is model_field.value_and_projection
 
 
+def test_import_jaxnav_loads_its_names_on_use():
+    """``import jaxnav`` imports neither JAX nor the statistics and table libraries; the
+    first use of a name imports what it needs."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, jaxnav; heavy = ('jax', 'scipy', 'statsmodels', 'pandas', 'matplotlib');"
+        "print(sorted(m for m in heavy if m in sys.modules));"
+        "jaxnav.simulate; print('jax' in sys.modules, 'jaxnav.field' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split("\n")[:2] == ["[]", "True False"], out.stdout
+
+
 @pytest.mark.parametrize("module", ["jaxnav.sweep", "jaxnav.tune"])
 def test_help_into_a_closed_pipe_ends_without_a_traceback(module):
     """``python -m jaxnav.sweep --help | head``: the reader may be gone before the help is

@@ -145,7 +145,7 @@ def _starts(params, static, n):
 def _batch_from(params, static, states, keys):
     """Run trials with ``params`` from given states, recording every step."""
     p = jax.tree.map(jnp.asarray, batch.broadcast(params, len(keys)))
-    noise_keys = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
+    noise_keys = jax.vmap(lambda k: rollout.split_key(k).noise)(keys)
     final, rec = jax.jit(jax.vmap(lambda pp, s, k: rollout.rollout_from(pp, s, k, static, True)))(
         p, states, noise_keys
     )

@@ -242,7 +242,7 @@ def _lateral_offsets(sensors):
     cals = sensing.SensorCal(gains, offsets)
     run = jax.vmap(
         lambda cal: rollout.rollout_from(
-            params, st._replace(cal=cal), rollout.split_key(key)[1], static, record=True
+            params, st._replace(cal=cal), rollout.split_key(key).noise, static, record=True
         )[1]
     )
     rec = jax.jit(run)(cals)

@@ -124,7 +124,7 @@ def simulate(params: Params, keys: jax.Array, static: Static, record: bool = Fal
         records: batched per-step Record (B, n_steps, ...) if ``record``, else None.
     """
     start = jax.vmap(lambda p, k: rollout.init(p, k, static))(params, keys)
-    noise_keys = jax.vmap(lambda k: rollout.split_key(k)[1])(keys)
+    noise_keys = jax.vmap(lambda k: rollout.split_key(k).noise)(keys)
     lane_params, lane_start = lanes.to_lanes((params, start))
     final, rec = rollout.rollout_from(lane_params, lane_start, noise_keys, static, record)
     res = rollout.results(lane_params, final, static)

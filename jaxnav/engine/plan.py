@@ -146,7 +146,7 @@ def parse(argv: list[str]) -> Plan:
     for text in expanded:
         try:
             overrides += parser.parse_overrides([text])
-        except Exception as err:
+        except config.input_errors() as err:
             raise ConfigError(f"{text}: cannot parse it; {config.OVERRIDE_FORMS}") from err
     for ov in overrides:
         key = ov.key_or_group
@@ -167,7 +167,7 @@ def parse(argv: list[str]) -> Plan:
                 if ov.is_sweep_override()
                 else [ov.get_value_element_as_str()]
             )
-        except Exception as err:  # range(0,1,0), glob(): no list of values
+        except (ValueError, *config.input_errors()) as err:  # range(0,1,0), glob(): no list
             why = f" ({err})" if isinstance(err, ValueError) else ""
             raise ConfigError(
                 f"{ov.input_line}: not a list of values{why}; a sweep axis is a "

@@ -79,6 +79,7 @@ def done(m: Metrics) -> jax.Array:
 
 def update(
     m: Metrics,
+    *,
     t_s: jax.Array,
     s: jax.Array,
     track_err_m: jax.Array,

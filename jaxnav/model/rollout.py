@@ -152,10 +152,19 @@ class Record(NamedTuple):
     leg: jax.Array  # int32, the mission's leg of the step
 
 
-def split_key(key: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
-    """A trial key -> (initial-condition key, per-step noise key, print-banding key, robot
-    hardware key, sensor calibration key)."""
-    return tuple(jax.random.fold_in(key, i) for i in range(5))
+class TrialKeys(NamedTuple):
+    """A trial's keys, one per use (:func:`split_key`)."""
+
+    init: jax.Array  # the initial condition
+    noise: jax.Array  # the per-step noise (step t: fold_in(noise, t))
+    band: jax.Array  # the print banding
+    hardware: jax.Array  # the robots as built (the testbed's effects)
+    calibration: jax.Array  # the sensors' calibration (the testbed's effects)
+
+
+def split_key(key: jax.Array) -> TrialKeys:
+    """A trial key -> its :class:`TrialKeys`."""
+    return TrialKeys(*(jax.random.fold_in(key, i) for i in range(len(TrialKeys._fields))))
 
 
 class StepDraws(NamedTuple):
@@ -191,10 +200,10 @@ class StepDraws(NamedTuple):
 
 def init(params: Params, key: jax.Array, static: Static) -> State:
     """Initial state of one trial from its key (initial pose, banding, robot hardware)."""
-    init_key, _, band_key, hw_key, cal_key = split_key(key)
+    keys = split_key(key)
     f, nz = static.cluster, params.noise
-    pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, init_key, f)
-    band = sensing.draw_banding(nz, band_key, static.n_band_modes, footprint=static.testbed)
+    pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, keys.init, f)
+    band = sensing.draw_banding(nz, keys.band, static.n_band_modes, footprint=static.testbed)
     n, on = f.n_robots, static.testbed
     size = jnp.asarray(params.cluster_size, jnp.float32)
     t0 = jnp.zeros(jnp.shape(size), jnp.float32)
@@ -208,10 +217,10 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
         w_est=jnp.zeros((n, 3)),
         link=network.init_link(static.link_slots, n),
         band=band,
-        hw=omnidrive.draw_hardware(nz.wheel_radius_sigma, nz.motor_gain_sigma, hw_key, n)
+        hw=omnidrive.draw_hardware(nz.wheel_radius_sigma, nz.motor_gain_sigma, keys.hardware, n)
         if on
         else None,
-        cal=sensing.draw_calibration(nz, cal_key, n) if on else None,
+        cal=sensing.draw_calibration(nz, keys.calibration, n) if on else None,
         pose_hist=sensing.init_history(pose, static.track_slots) if on else None,
         metrics=metrics.init_metrics(f, n_legs(params)),
         # A placeholder of the controller state's shapes: the first step replaces it with
@@ -392,19 +401,21 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     acquire = jnp.where(
         prim == navigation.CONTOUR, jnp.abs(level_err) < p.scenario.level_tol, s > 0.5
     )
+    d_err_m, beta_err_rad = cluster.shape_errors(C_true, size, f)
     m_new = metrics.update(
         state.metrics,
-        t_s,
-        s,
-        track,
-        *cluster.shape_errors(C_true, size, f),
-        on,
-        in_goal,
-        jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
-        goal_dist,
-        _min_separation(state.pose),
-        2.0 * p.robot.body_radius_m,
-        acquire,
+        t_s=t_s,
+        s=s,
+        track_err_m=track,
+        d_err_m=d_err_m,
+        beta_err_rad=beta_err_rad,
+        on_mat=on,
+        in_goal=in_goal,
+        hold_steps=jnp.round(p.scenario.hold_s / dt).astype(jnp.int32),
+        goal_dist_m=goal_dist,
+        separation_m=_min_separation(state.pose),
+        collapse_m=2.0 * p.robot.body_radius_m,
+        acquire=acquire,
     )
     m = jax.tree.map(lambda a, b: jnp.where(active, a, b), m_new, state.metrics)
     # A mission's leg that reaches its goal hands over to the next.
@@ -446,21 +457,21 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
     diff = navigation.differentials(z) if f is cluster.FIVE else jnp.zeros((0,) + key.shape)
     rec = Record(
-        t_s,
-        state.pose,
-        s,
-        z,
-        diff,
-        grad,
-        C_true,
-        R_meas,
-        v_cluster,
-        cmd,
-        link.applied,
-        track,
-        active,
-        size,
-        state.leg,
+        t_s=t_s,
+        pose=state.pose,
+        s=s,
+        z=z,
+        diff=diff,
+        grad=grad,
+        C=C_true,
+        R_meas=R_meas,
+        v_cluster=v_cluster,
+        cmd=cmd,
+        applied=link.applied,
+        tracking_err_m=track,
+        active=active,
+        size_m=size,
+        leg=state.leg,
     )
     return new, rec
 
@@ -483,7 +494,7 @@ def rollout(
     of K steps into the next (values unchanged); gradients of a closed loop of steep smoothed
     switches grow exponentially with the horizon, and a window bounds that growth.
     """
-    noise_key = split_key(key)[1]
+    noise_key = split_key(key).noise
     return rollout_from(
         params, init(params, key, static), noise_key, static, record, remat, truncate
     )

@@ -81,7 +81,7 @@ def compose_with_choices(
         _refuse_unknown_top_keys(raw, choices, search_dirs(overrides))
         cfg = typed(raw)  # drops the hydra key
         _own_law(cfg, choices["controller"], search_dirs(overrides))
-    except Exception as err:
+    except input_errors() as err:
         if os.environ.get("HYDRA_FULL_ERROR") == "1" or isinstance(err, ConfigError):
             raise
         raise explain(err, overrides) from err
@@ -90,6 +90,18 @@ def compose_with_choices(
 
 
 GROUPS = ("scenario", "field", "noise", "robot", "controller")
+
+
+def input_errors() -> tuple[type[Exception], ...]:
+    """The exceptions that mean bad input rather than a bug of jaxnav: ours
+    (:class:`ConfigError`), Hydra's, OmegaConf's and a YAML file's. ``except
+    input_errors()`` turns those into one line for the user and lets any other error
+    surface as the bug it is."""
+    import yaml
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    return (ConfigError, HydraException, OmegaConfBaseException, yaml.YAMLError)
 
 
 def search_dirs(overrides: list[str] | tuple[str, ...]) -> list[Path]:
@@ -102,7 +114,7 @@ def search_dirs(overrides: list[str] | tuple[str, ...]) -> list[Path]:
         return []
     try:
         value = OverridesParser.create().parse_override(given[-1]).value()
-    except Exception as err:
+    except input_errors() as err:
         raise ConfigError(
             f"{given[-1]}: cannot parse it; write hydra.searchpath=[DIR, ...] (or --config-dir DIR)"
         ) from err
@@ -142,6 +154,7 @@ OVERRIDE_FORMS = (
 def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> ConfigError:
     """A Hydra or OmegaConf error as one :class:`ConfigError` line for the user, who gave
     ``overrides`` (their ``hydra.searchpath`` names the user's config directories)."""
+    import yaml
     from hydra.errors import (
         ConfigCompositionException,
         MissingConfigException,
@@ -151,6 +164,10 @@ def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> Conf
 
     msg = str(err)
     dirs = search_dirs(overrides)
+    if isinstance(err, yaml.MarkedYAMLError) and err.problem_mark is not None:
+        mark = err.problem_mark
+        where = f"{mark.name}, line {mark.line + 1}, column {mark.column + 1}"
+        return ConfigError(f"{where}: not valid YAML ({err.problem or err.context})")
     if isinstance(err, MissingConfigException) and (
         m := re.search(r"Could not find '(\w+)/([^']*)'", msg)
     ):
