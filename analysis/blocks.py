@@ -2,7 +2,9 @@
 
 A script that regenerates a page's numbers (``analysis/tuning_docs.py``,
 ``analysis/calibration_docs.py``, ``analysis/fidelity_docs.py``,
-``analysis/sensitivity_docs.py``, ``analysis/own_controller_docs.py``) owns the text between
+``analysis/sensitivity_docs.py``, ``analysis/own_controller_docs.py``,
+``analysis/controllers_docs.py``, ``analysis/primitives_docs.py``,
+``analysis/missions_docs.py``, ``analysis/fields_docs.py``) owns the text between
 ``<!-- SCRIPT:KEY -->`` and ``<!-- /SCRIPT:KEY -->`` on its page, SCRIPT its module's name,
 and rewrites only that; the prose around the blocks is written by hand.
 """

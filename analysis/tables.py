@@ -92,6 +92,13 @@ def format_interval(v, lo, hi, floatfmt: str = ".4g") -> str:
     return f"{cell} [{format_value(lo, floatfmt)}, {format_value(hi, floatfmt)}]"
 
 
+def success_cell(row) -> str:
+    """A summary row's success rate with its Wilson 95 % interval, in percent, one decimal:
+    ``97.7% [96.6, 98.5]``."""
+    rate, lo, hi = (100 * row[k] for k in ("success_rate", "success_lo", "success_hi"))
+    return f"{rate:.1f}% [{lo:.1f}, {hi:.1f}]"
+
+
 def cells(
     summary: pd.DataFrame, columns: list[str] | None = None, floatfmt: str = ".4g"
 ) -> pd.DataFrame:

@@ -19,6 +19,7 @@ import pandas as pd
 import yaml
 
 from analysis import blocks
+from analysis.tables import success_cell
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = ROOT / "runs" / "tuning_docs"
@@ -97,10 +98,7 @@ def confirm_table() -> str:
         "|:--|:--|:--|--:|:--|",
     ]
     s = pd.read_csv(RUNS_DIR / "confirm_start" / "summary.csv").iloc[0]
-    lines.append(
-        f"| start | {_pct(s['success_rate'], s['success_lo'], s['success_hi'])} | "
-        f"{_rms(s)} | {start['t_goal_s'].median():.1f} | |"
-    )
+    lines.append(f"| start | {success_cell(s)} | {_rms(s)} | {start['t_goal_s'].median():.1f} | |")
     for name, (what, _) in RUNS.items():
         res = RUNS_DIR / name / "confirm" / "results.parquet"
         if not res.exists():
@@ -109,7 +107,7 @@ def confirm_table() -> str:
         s = pd.read_csv(RUNS_DIR / name / "confirm" / "summary.csv").iloc[0]
         v = tune.paired_verdict(start.reset_index(drop=True), r.reset_index(drop=True))
         lines.append(
-            f"| {what} | {_pct(s['success_rate'], s['success_lo'], s['success_hi'])}"
+            f"| {what} | {success_cell(s)}"
             f" | {_rms(s)} | {r['t_goal_s'].median():.1f} | {v['verdict']} "
             f"(McNemar p = {v['mcnemar_p']:.2g}, tracking difference "
             f"{1000 * v['tracking_diff_mean_m']:+.1f} mm "
@@ -117,10 +115,6 @@ def confirm_table() -> str:
             f"{1000 * v['tracking_diff_hi_m']:+.1f}]) |"
         )
     return "\n".join(lines)
-
-
-def _pct(rate: float, lo: float, hi: float) -> str:
-    return f"{100 * rate:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
 def _rms(row) -> str:
@@ -139,7 +133,7 @@ def validation_table(name: str) -> str:
         "|:--|:--|:--|--:|:--|:--|",
     ]
     for _, r in v.iterrows():
-        rate = _pct(r["success_rate"], r["success_lo"], r["success_hi"])
+        rate = success_cell(r)
         lines.append(
             f"| {r['candidate']} | {rate} | {_rms(r)} | "
             f"{r['t_goal_median_s']:.1f} | {r['verdict']} | "
@@ -173,7 +167,7 @@ def methods_table() -> str:
             f"{int(h['sim_steps'].iloc[-1]):,}",
             f"{t['wall_s']:.0f}",
             r["candidate"],
-            _pct(r["success_rate"], r["success_lo"], r["success_hi"]),
+            success_cell(r),
             _rms(r),
             f"{r['t_goal_median_s']:.1f}",
             values,

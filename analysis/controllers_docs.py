@@ -1,0 +1,98 @@
+"""Regenerate the measured tables of ``docs/controllers.md``: four controllers on the paper's
+experiments, and the adaptive cluster size.
+
+``python -m analysis.controllers_docs [--out DIR] [--trials N]``
+
+Runs the page's sweeps, ``python -m jaxnav.sweep sweep=controllers trials=N`` and
+``python -m jaxnav.sweep sweep=adaptive_size trials=N`` (N = 500, without figures or recorded
+trajectories) into ``DIR/controllers`` and ``DIR/adaptive_size`` (default
+``runs/controllers_docs``), each unless a finished run is already there, and rewrites the
+page's generated blocks (:mod:`analysis.blocks`) of the same names: one row per grid point,
+its success with the Wilson 95 % interval, medians over its trials and its collapsed trials.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from analysis import blocks, fidelity_docs, tables
+from jaxnav import cli
+from jaxnav.engine import config, runner
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGE = ROOT / "docs" / "controllers.md"
+SCRIPT = "controllers_docs"
+DEFAULT_TRIALS = 500
+TRACKING = {"tracking RMS median (mm)": ("tracking_rms_median_m", 1e3, 1)}
+# block -> the table's medians: header -> (summary column, scale, decimals)
+TABLES = {
+    "controllers": {**TRACKING, "median switches of s": ("n_switches_median", 1, 1)},
+    "adaptive_size": {**TRACKING, "median final size (m)": ("cluster_size_final_median_m", 1, 3)},
+}
+
+
+def sweep(out: Path, overrides: list[str], trials: int) -> Path:
+    """The sweep ``overrides`` of ``trials`` trials in ``out``, unless it finished there."""
+    if (out / "results.parquet").exists():
+        held = fidelity_docs.run_trials(out)
+        if held != trials:
+            raise config.ConfigError(
+                f"{out} holds a sweep of {held} trials, not {trials}; remove it or give "
+                "another --out"
+            )
+        return out
+    runner.run_sweep([*overrides, f"trials={trials}", "record=0"], out.resolve())
+    return out
+
+
+def summary(run: Path) -> pd.DataFrame:
+    """The run's ``summary.csv``, with the medians per grid point of the trials' switches of
+    s and final cluster size (``results.parquet``), which it does not summarize."""
+    table = pd.read_csv(run / "summary.csv")
+    results = pd.read_parquet(run / "results.parquet")
+    medians = results.groupby("grid_point")[["n_switches", "cluster_size_final_m"]].median()
+    table["n_switches_median"] = table.grid_point.map(medians.n_switches)
+    table["cluster_size_final_median_m"] = table.grid_point.map(medians.cluster_size_final_m)
+    return table
+
+
+def grid_table(summary: pd.DataFrame, medians: dict[str, tuple[str, float, int]]) -> str:
+    """One row per grid point: its swept values (the summary's columns before ``n``), its
+    success, the ``medians`` (header -> (column, scale, decimals); blank where undefined)
+    and its collapsed trials."""
+    swept = [c for c in summary.columns[: summary.columns.get_loc("n")] if c != "grid_point"]
+    table = summary[swept].copy()
+    table["success (95% CI)"] = summary.apply(tables.success_cell, axis=1)
+    for head, (column, scale, decimals) in medians.items():
+        values = (scale * summary[column]).round(decimals)
+        table[head] = values.astype(object).where(values.notna(), None)  # None: a blank cell
+    table["collapsed"] = summary.n_collapsed
+    return table.to_markdown(index=False)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = cli.ArgumentParser(
+        prog="python -m analysis.controllers_docs", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
+    ap.add_argument(
+        "--trials",
+        type=int,
+        default=DEFAULT_TRIALS,
+        help="trials per grid point of the sweeps, if they run (default %(default)s)",
+    )
+    args = ap.parse_args(argv)
+    runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
+    if args.trials < 1:
+        ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
+    with cli.cli_errors("analysis.controllers_docs"):
+        for name, medians in TABLES.items():
+            run = sweep(args.out / name, [f"sweep={name}"], args.trials)
+            blocks.replace_block(PAGE, SCRIPT, name, grid_table(summary(run), medians))
+    print(PAGE)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,114 @@
+"""Regenerate the results of ``docs/missions.md``: the mission to the top, then down the crest.
+
+``python -m analysis.missions_docs [--out DIR]``
+
+Runs ``python -m jaxnav.sweep sweep=missions`` as the command line does (figures included,
+the compilation cache off; its wall time kept in ``timing.json``) into ``DIR/missions`` (default
+``runs/missions_docs``), unless a finished run is already there, and rewrites the page's
+generated blocks (:mod:`analysis.blocks`): ``about``, the command, its wall time and the
+machine; ``table``, per cluster size and noise, how far the trials got and the descent's
+tracking; ``reading``, the paragraph on that table.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from analysis import blocks, fidelity_docs, tables
+from jaxnav import cli, sweep
+from jaxnav.engine import config, runner
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGE = ROOT / "docs" / "missions.md"
+SCRIPT = "missions_docs"
+COMMAND = ["sweep=missions"]
+BY = ["cluster_size", "noise"]
+
+
+def run(out: Path, overrides: list[str]) -> tuple[Path, float]:
+    """The sweep ``overrides`` in ``out``, run as ``python -m jaxnav.sweep`` runs it (figures
+    included) with the compilation cache off, unless it finished there before; the run and
+    its wall time [s], compilation included."""
+    timing = out / "timing.json"
+    if not (out / "results.parquet").exists() or not timing.exists():
+        os.environ["JAXNAV_CACHE_DIR"] = ""  # read when the sweep starts JAX's cache
+        t0 = time.perf_counter()
+        sweep.run_sweep(overrides, out)
+        timing.write_text(json.dumps({"wall_s": time.perf_counter() - t0}))
+    return out, json.loads(timing.read_text())["wall_s"]
+
+
+def about_block(out: Path, wall: float) -> str:
+    return (
+        "`python -m jaxnav.sweep sweep=missions` (three cluster sizes, without and with the "
+        f"paper's effects, {fidelity_docs.run_trials(out)} trials each; {wall:.0f} s on a "
+        f"{fidelity_docs.machine(out)}, compilation cache off, figures included):"
+    )
+
+
+def table(out: Path) -> pd.DataFrame:
+    """Per grid point: success and the legs' median end times (summary.csv); the share of
+    trials past each leg and the median tracking RMS of the leg they ended in, over all
+    trials, those that left the mat included (results.parquet); the trials that left it."""
+    summary = pd.read_csv(out / "summary.csv").set_index(BY)
+    rows = pd.read_parquet(out / "results.parquet").groupby(BY, sort=False)
+    legs = rows.legs_done
+    return pd.DataFrame(
+        {
+            "success (95% CI)": summary.apply(tables.success_cell, axis=1),
+            "leg 1 done": legs.apply(lambda d: f"{100 * (d >= 1).mean():.1f}%"),
+            "both legs done": legs.apply(lambda d: f"{100 * (d >= 2).mean():.1f}%"),
+            "leg 1 ends, median (s)": summary.t_leg1_median_s.round(1),
+            "leg 2 ends, median (s)": summary.t_leg2_median_s.round(1),
+            "descent tracking RMS, median (mm)": (1e3 * rows.tracking_rms_m.median()).round(1),
+            "out of bounds": summary.n_out_of_bounds,
+        }
+    ).reset_index()
+
+
+def reading_block(out: Path) -> str:
+    """The paragraph on the table: the mission at 0.4 and 0.5 m, the first leg at 0.6 m."""
+    t = table(out).set_index(BY).loc[[0.4, 0.5]]
+    rms = t["descent tracking RMS, median (mm)"]
+    paper, none = rms.xs("paper", level="noise"), rms.xs("none", level="noise")
+    left = t["out of bounds"].xs("paper", level="noise")
+    done = t["success (95% CI)"].xs("paper", level="noise").str.split().str[0]
+    rows = pd.read_parquet(out / "results.parquet")
+    stuck = rows[(rows.cluster_size == 0.6) & (rows.noise == "none") & (rows.legs_done == 0)]
+    n = fidelity_docs.run_trials(out)
+    radius = config.compose(["field=two_bumps_mission"]).scenario.goal_radius_m
+    return (
+        "The mission is completed by every noise-free trial at 0.4 and 0.5 m, and by "
+        f"{' and '.join(done)} with the paper's effects (the descent's tracking RMS is "
+        f"{paper.min():.0f}-{paper.max():.0f} mm against {none.min():.0f}-{none.max():.0f} mm "
+        f"without them; {left.min()}-{left.max()} trials leave the mat). At 0.6 m the first "
+        f"leg fails without noise in {100 * len(stuck) / n:.1f}% of trials: the five-robot "
+        "plane fit is biased by the hill's curvature across the wide formation, and the "
+        f"cluster settles about {stuck.extremum_dist_m.median():.2f} m from the top, at the "
+        f"edge of the goal's {radius:.2f} m radius, so it never holds it (the noise moves it "
+        "across, and more trials finish)."
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = cli.ArgumentParser(
+        prog="python -m analysis.missions_docs", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
+    args = ap.parse_args(argv)
+    runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
+    with cli.cli_errors("analysis.missions_docs"):
+        out, wall = run(args.out / "missions", COMMAND)
+        blocks.replace_block(PAGE, SCRIPT, "about", about_block(out, wall))
+        blocks.replace_block(PAGE, SCRIPT, "table", table(out).to_markdown(index=False))
+        blocks.replace_block(PAGE, SCRIPT, "reading", reading_block(out))
+    print(PAGE)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,53 @@
+"""Regenerate the measured table of ``docs/primitives.md``: extremum finding and contour
+following with three robots.
+
+``python -m analysis.primitives_docs [--out DIR]``
+
+Runs the page's sweep, ``python -m jaxnav.sweep sweep=primitives`` (its 500 trials, without
+figures or recorded trajectories), into ``DIR/primitives`` (default ``runs/primitives_docs``)
+unless a finished run is already there, and rewrites the page's generated block
+(:mod:`analysis.blocks`) ``primitives``: one row per grid point, its success with the Wilson
+95 % interval, its median distance to the extremum or level RMS, and its collapsed trials.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from analysis import blocks, controllers_docs
+from jaxnav import cli
+from jaxnav.engine import config, runner
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGE = ROOT / "docs" / "primitives.md"
+SCRIPT = "primitives_docs"
+MEDIANS = {  # header -> (summary column, scale, decimals)
+    "distance to extremum, median (mm)": ("extremum_dist_median_m", 1e3, 1),
+    "level RMS, median (units)": ("level_rms_median", 1, 4),
+}
+
+
+def trials() -> int:
+    """The trials of ``sweep=primitives`` (its file sets them)."""
+    overrides = yaml.safe_load((config.SWEEPS_DIR / "primitives.yaml").read_text())["overrides"]
+    return int(next(o for o in overrides if o.startswith("trials=")).split("=")[1])
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = cli.ArgumentParser(
+        prog="python -m analysis.primitives_docs", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
+    args = ap.parse_args(argv)
+    runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
+    with cli.cli_errors("analysis.primitives_docs"):
+        run = controllers_docs.sweep(args.out / "primitives", ["sweep=primitives"], trials())
+        table = controllers_docs.grid_table(controllers_docs.summary(run), MEDIANS)
+        blocks.replace_block(PAGE, SCRIPT, "primitives", table)
+    print(PAGE)
+
+
+if __name__ == "__main__":
+    main()
