@@ -70,7 +70,14 @@ def compose_with_choices(
 ) -> tuple[DictConfig, dict[str, str]]:
     """:func:`compose`, and the choice of each config group (``{"scenario": "exp4", ...}``)."""
     try:
-        raw = _raw_compose(overrides)
+        try:
+            raw = _raw_compose(overrides)
+        except ValueError as err:
+            # OmegaConf applying an override raises the builtin for a sub-key of a list
+            # (scenario.then.x=1: its int("x")); anywhere else a ValueError is a bug.
+            if isinstance(err, ConfigError) or os.environ.get("HYDRA_FULL_ERROR") == "1":
+                raise
+            raise explain(err, overrides) from err
         choices = {g: raw.hydra.runtime.choices.get(g) for g in GROUPS}
         for g, c in choices.items():
             if c is None:  # Hydra's list of choices ([a, b]): several files at once
