@@ -10,7 +10,7 @@ params:                 # what is fitted: one value each for the whole testbed
   - robot.v_max_m_s
   - controller.k_d
   - controller.k_beta
-targets: paper          # paper: Tables 1-8 (analysis/paper_values.yaml); or a CSV of trials
+targets: paper          # paper: Tables 1-8 (jaxnav/analysis/paper_values.yaml); or a CSV of trials
 holdout: null           # a scenario left out of the fit (leave one experiment out), or null
 base: [noise=paper]     # the model the fit starts from (its values are the start)
 trials: 32              # trials per scenario and candidate, every generation (the same keys)

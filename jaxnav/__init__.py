@@ -17,11 +17,9 @@ documentation has always used. Every name here is imported when first used (PEP 
 from __future__ import annotations
 
 import importlib
-import importlib.abc
-import importlib.machinery
-import sys
 from typing import TYPE_CHECKING
 
+from jaxnav import _alias
 from jaxnav._version import __version__ as __version__
 
 _MODEL = (
@@ -106,26 +104,11 @@ def __dir__() -> list[str]:
     return sorted({*globals(), *_MODULES, *_NAMES})
 
 
-class _ShortNameLoader(importlib.abc.Loader):
-    """Loads ``jaxnav.field`` as the module ``jaxnav.model.field`` itself: the import system
-    returns what ``sys.modules`` holds after ``exec_module``."""
-
-    def exec_module(self, module) -> None:
-        sys.modules[module.__name__] = importlib.import_module(_MODULES[module.__name__[7:]])
+def _short_name(fullname: str) -> str | None:
+    return _MODULES.get(fullname[7:]) if fullname.startswith("jaxnav.") else None
 
 
-class _ShortNameFinder(importlib.abc.MetaPathFinder):
-    """``import jaxnav.field`` and ``from jaxnav.field import ...``, for each short name."""
-
-    def find_spec(self, fullname, path=None, target=None):
-        short = fullname.startswith("jaxnav.") and fullname[7:]
-        if short in _MODULES:
-            return importlib.machinery.ModuleSpec(fullname, _ShortNameLoader())
-        return None
-
-
-if not any(isinstance(f, _ShortNameFinder) for f in sys.meta_path):
-    sys.meta_path.append(_ShortNameFinder())
+_alias.install("jaxnav", _short_name)
 
 
 def run_sweep(overrides: list[str], **kwargs):

@@ -12,8 +12,8 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from analysis import figures
 from jaxnav import cli, sweep
+from jaxnav.analysis import figures
 from jaxnav.engine import rundir
 
 

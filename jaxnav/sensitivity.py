@@ -22,9 +22,9 @@ range, listed factors included, from the points' means; their intervals carry th
 errors.
 
 Writes into the run directory ``indices.csv`` and ``indices.md`` (one row per output and
-parameter), ``indices.tex`` (:mod:`analysis.tables`), ``indices_s2.csv`` (second-order
+parameter), ``indices.tex`` (:mod:`jaxnav.analysis.tables`), ``indices_s2.csv`` (second-order
 Sobol' indices), ``response.csv`` (each output against each parameter, the others averaged)
-and figures (:mod:`analysis.sensitivity`). The last line printed is the path of indices.csv.
+and figures (:mod:`jaxnav.analysis.sensitivity`). The last line printed is the path of indices.csv.
 """
 
 from __future__ import annotations
@@ -36,8 +36,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.sensitivity import analyze_run
 from jaxnav import cli, sweep
+from jaxnav.analysis.sensitivity import analyze_run
 from jaxnav.engine import config, indices, rundir
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import parse

@@ -32,12 +32,12 @@ def run_sweep(
 ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """Run a sweep as the command line does: :func:`jaxnav.engine.runner.run_sweep` (what it
     writes, checks and raises is said there), then, once the sweep is finished, its figures
-    (:func:`analysis.figures.after_run`; none with ``figures=false``). Returns (results,
+    (:func:`jaxnav.analysis.figures.after_run`; none with ``figures=false``). Returns (results,
     summary), or None for ``shard=I``."""
     out = Path(out_dir) if out_dir is not None else rundir.run_dir_of(plan.parse(overrides))
     done = runner.run_sweep(overrides, out_dir=out, progress=progress)
     if done is not None:
-        from analysis import figures  # matplotlib only when there are figures to draw
+        from jaxnav.analysis import figures  # matplotlib only when there are figures to draw
 
         with rundir.logging_to(out):
             figures.after_run(out)

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from analysis import compare
+from jaxnav.analysis import compare
 
 
 def test_paper_values_match_the_paper():
@@ -53,7 +53,7 @@ def test_comparison_has_a_paper_row_and_a_row_per_grid_point():
 
 
 def test_compare_and_paper_read_one_paper_values_file():
-    from analysis import paper
+    from jaxnav.analysis import paper
 
     assert compare.PAPER_VALUES == paper.PAPER_VALUES
     assert compare.paper_values() == paper.paper_values()

@@ -69,9 +69,9 @@ def test_every_documented_command_and_name_exists():
 
 
 def test_every_generated_block_is_closed_and_names_a_script_that_writes_it():
-    """The blocks a script rewrites (analysis.blocks): each opened, then closed, once, and
+    """The blocks a script rewrites (jaxnav.analysis.blocks): each opened, then closed, once, and
     named after a module of ``analysis`` that exists."""
-    from analysis import blocks
+    from jaxnav.analysis import blocks
 
     owners = {}
     for page in PAGES:
@@ -80,7 +80,7 @@ def test_every_generated_block_is_closed_and_names_a_script_that_writes_it():
         assert [(s, k) for slash, s, k in marks] == [m for m in opened for _ in (0, 1)], page
         assert len(set(opened)) == len(opened), page
         for script, _ in opened:
-            assert importlib.util.find_spec(f"analysis.{script}") is not None, script
+            assert importlib.util.find_spec(f"jaxnav.analysis.{script}") is not None, script
             owners.setdefault(script, set()).add(page.name)
     assert owners["fidelity_docs"] == {"fidelity.md"}
     assert owners["calibration_docs"] == {"calibration.md"}
@@ -165,10 +165,10 @@ def test_the_import_contracts_hold_and_cover_every_module():
     }
     modules = {
         f"{pkg}.{p.stem}"
-        for pkg in ("jaxnav", "analysis")
-        for p in (ROOT / pkg).iterdir()
+        for pkg in ("jaxnav", "jaxnav.analysis")
+        for p in ROOT.joinpath(*pkg.split(".")).iterdir()
         if not p.stem.startswith("_") and (p.suffix == ".py" or (p / "__init__.py").is_file())
-    }
+    } - {"jaxnav.analysis"}  # a package of parts, each named
     assert modules <= named, sorted(modules - named)
     for contract in contracts["contracts"]:
         for container in contract.get("containers", []):

@@ -134,7 +134,7 @@ def test_of_two_sweeps_started_in_one_directory_exactly_one_proceeds(tmp_path):
 def test_a_kill_while_a_figure_is_written_leaves_no_half_file(runs, tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 
-    from analysis import figures
+    from jaxnav.analysis import figures
 
     out = _copy(runs, "seed0", tmp_path)
     real = Figure.savefig

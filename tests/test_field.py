@@ -661,7 +661,7 @@ def test_the_table_holds_every_shipped_field_as_the_finder_finds_it():
     # the finder finds today (else the table is stale: python -m analysis.critical_table).
     import json
 
-    from analysis import critical_table
+    from jaxnav.analysis import critical_table
     from jaxnav.model.field import _critical
 
     table = json.loads(_critical.TABLE.read_text())

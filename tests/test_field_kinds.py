@@ -114,7 +114,7 @@ def test_image_of_a_smooth_field_converges_at_second_order():
 
 
 def test_shipped_exp4_image_prints_the_paper_field_back():
-    """conf/field/images/exp4.png (analysis/field_images.py) read back bilinearly is the
+    """conf/field/images/exp4.png (jaxnav/analysis/field_images.py) read back bilinearly is the
     paper's exp-4 grey within interpolation accuracy, away from the cliff at x = 1.25 m (a
     step no interpolation can follow)."""
     img = config.read_image("images/exp4.png")

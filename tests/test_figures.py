@@ -4,8 +4,8 @@ computations."""
 import numpy as np
 import pytest
 
-from analysis import figures, style
 from jaxnav import sweep
+from jaxnav.analysis import figures, style
 from jaxnav.engine import stats
 from jaxnav.engine.config import ConfigError
 
@@ -82,7 +82,7 @@ def test_an_animation_has_one_frame_per_stride_of_recorded_steps(run, tmp_path):
     import imageio_ffmpeg
     from PIL import Image
 
-    from analysis import animate
+    from jaxnav.analysis import animate
 
     n_steps = int(run.trajectories.query("grid_point == 1 and trial == 0").shape[0])
     mp4, gif = animate.animate(run, 1, trials=2, stride=4, out_dir=tmp_path)

@@ -3,6 +3,7 @@ directory, one-line errors from every entry point, and the progress bar."""
 
 import io
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import parse
 from jaxnav.engine.runner import progress_bar
+
+ROOT = Path(__file__).resolve().parents[1]
 
 CONF = config.CONF_DIR
 
@@ -137,18 +140,18 @@ MAINS = [
     "jaxnav.tune",
     "jaxnav.merge",
     "jaxnav.bench",
-    "analysis.figures",
-    "analysis.tables",
-    "analysis.paper",
-    "analysis.compare",
-    "analysis.animate",
+    "jaxnav.analysis.figures",
+    "jaxnav.analysis.tables",
+    "jaxnav.analysis.paper",
+    "jaxnav.analysis.compare",
+    "jaxnav.analysis.animate",
     "jaxnav.calibrate",
-    "analysis.calibration_docs",
-    "analysis.fidelity_docs",
+    "jaxnav.analysis.calibration_docs",
+    "jaxnav.analysis.fidelity_docs",
     "jaxnav.sensitivity",
-    "analysis.sensitivity",
-    "analysis.tuning_docs",
-    "analysis.sensitivity_docs",
+    "jaxnav.analysis.sensitivity",
+    "jaxnav.analysis.tuning_docs",
+    "jaxnav.analysis.sensitivity_docs",
 ]
 
 
@@ -173,7 +176,13 @@ def test_every_entry_point_has_help_and_refuses_bad_arguments_in_one_line(module
 
 
 @pytest.mark.parametrize(
-    "module", ["analysis.figures", "analysis.compare", "analysis.animate", "jaxnav.merge"]
+    "module",
+    [
+        "jaxnav.analysis.figures",
+        "jaxnav.analysis.compare",
+        "jaxnav.analysis.animate",
+        "jaxnav.merge",
+    ],
 )
 def test_a_directory_without_a_sweep_is_refused_in_one_line(module, capsys, tmp_path):
     with pytest.raises(SystemExit) as end:
@@ -210,6 +219,30 @@ def test_the_short_module_names_are_the_moved_modules_themselves():
 
     model_field = importlib.import_module("jaxnav.model.field")
     assert value_and_projection is model_field.value_and_projection
+
+
+def test_the_clones_analysis_is_jaxnav_analysis():
+    """From a clone, ``analysis.X`` is the module ``jaxnav.analysis.X`` itself, and
+    ``python -m analysis.figures`` runs it under the name it was called by; an ``analysis``
+    module that does not exist is not found."""
+    import importlib
+    import subprocess
+    import sys
+
+    import analysis.tables
+
+    from jaxnav.analysis import tables
+
+    assert analysis.tables is tables
+    assert importlib.util.find_spec("analysis.no_such_module") is None
+    out = subprocess.run(
+        [sys.executable, "-m", "analysis.figures", str(ROOT / "no-such-run")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.startswith("analysis.figures: error: "), out.stderr
 
 
 def test_import_jaxnav_loads_its_names_on_use():

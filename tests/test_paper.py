@@ -1,4 +1,5 @@
-"""analysis.paper: the paper's Tables 1-8 against the distributions of a (tiny) sweep's trials."""
+"""jaxnav.analysis.paper: the paper's Tables 1-8 against the distributions of a (tiny) sweep's
+trials."""
 
 import itertools
 import os
@@ -11,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import paper, tables
+from jaxnav.analysis import paper, tables
 
 PAPER_TEXT = Path(__file__).resolve().parents[2] / "shared/paper/mcdonald-kitts-neumann-2019.txt"
 EXPS = ["exp1", "exp2", "exp3", "exp4"]
@@ -259,7 +260,7 @@ def test_every_paper_value_outside_is_named_with_its_side(run):
 
 
 def test_the_fidelity_page_is_rewritten_only_inside_its_blocks(run, tmp_path):
-    from analysis import blocks, compare, fidelity_docs
+    from jaxnav.analysis import blocks, compare, fidelity_docs
 
     out, results, summary = run
     page = tmp_path / "fidelity.md"

@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import calibration_docs, paper
 from jaxnav import calibrate
+from jaxnav.analysis import calibration_docs, paper
 from jaxnav.engine import stats
 
 

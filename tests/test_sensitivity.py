@@ -447,7 +447,7 @@ def test_the_command_analyses_a_run_the_same_way_every_time(tmp_path):
 
 
 def test_the_pages_tables_show_unbounded_and_undefined_intervals_as_such():
-    from analysis import sensitivity_docs
+    from jaxnav.analysis import sensitivity_docs
 
     table = pd.DataFrame(
         {

@@ -1,4 +1,4 @@
-"""analysis.tables: any summary.csv as a LaTeX booktabs table with `value [lo, hi]` cells.
+"""jaxnav.analysis.tables: any summary.csv as a LaTeX booktabs table with `value [lo, hi]` cells.
 
 The summary here is jaxnav.stats.summarize of synthetic trials (the code that writes every
 summary.csv), through a CSV round trip; tests/test_paper.py renders a real sweep's."""
@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis import tables
+from jaxnav.analysis import tables
 from jaxnav.engine import stats
 
 SHOWN = [

@@ -1,6 +1,6 @@
 """Build-time pages for the API reference (mkdocs-gen-files): one page per module of the
-``jaxnav`` (with its subpackages) and ``analysis`` packages, rendered from the docstrings by
-mkdocstrings, and the section's navigation (``reference/SUMMARY.md``, read by
+``jaxnav`` package (with its subpackages, ``jaxnav.analysis`` among them), rendered from the
+docstrings by mkdocstrings, and the section's navigation (``reference/SUMMARY.md``, read by
 mkdocs-literate-nav).
 
 The modules are found on disk, so a new module gets its page without an edit here.
@@ -11,13 +11,13 @@ from pathlib import Path
 import mkdocs_gen_files
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("jaxnav", "analysis")
+PACKAGES = ("jaxnav",)
 
 nav = mkdocs_gen_files.Nav()
 with mkdocs_gen_files.open("reference/index.md", "w") as f:
     f.write(
-        "# API reference\n\nGenerated from the docstrings of the `jaxnav` and `analysis` "
-        "packages, one page per module. The engine's layers, in the order of the paper's "
+        "# API reference\n\nGenerated from the docstrings of the `jaxnav` package, "
+        "one page per module. The engine's layers, in the order of the paper's "
         "Fig. 1, and the equations each implements: [The paper's layers](../paper.md).\n"
     )
 nav["Overview"] = "index.md"

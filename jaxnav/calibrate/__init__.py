@@ -2,8 +2,8 @@
 
 Fits chosen parameters (``params=[noise.latency_jitter_s, robot.v_max_m_s, ...]``, each within
 the physically plausible range ``conf/calibrate.yaml`` gives it) to measured per-trial errors:
-by default the paper's Tables 1-8 (``analysis/paper_values.yaml``: five tracking RMS errors and
-one trial's seven formation errors per experiment), or a lab's own CSV of trials
+by default the paper's Tables 1-8 (``jaxnav/analysis/paper_values.yaml``: five tracking RMS
+errors and one trial's seven formation errors per experiment), or a lab's own CSV of trials
 (``targets=FILE.csv``: one row per trial, a ``scenario`` column naming a ``conf/scenario``
 choice, and metric columns named as in ``results.parquet``, e.g. ``tracking_rms_m``,
 ``rms_d4_m``). One parameter set serves every experiment: one testbed.

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from analysis import paper
 from jaxnav import cli
+from jaxnav.analysis import paper
 from jaxnav.engine import config
 from jaxnav.engine.config import Allowed, ConfigError, laws, param
 

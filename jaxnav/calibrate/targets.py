@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import paper
+from jaxnav.analysis import paper
 from jaxnav.calibrate.settings import FORMATION, METRICS
 from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
@@ -14,7 +14,7 @@ from jaxnav.engine.config import ConfigError
 
 def paper_targets() -> pd.DataFrame:
     """The paper's Tables 1-8 (and exp 4's time to its saddle) as targets, from
-    ``analysis/paper_values.yaml``: one row per measured value (scenario, metric, value in
+    ``jaxnav/analysis/paper_values.yaml``: one row per measured value (scenario, metric, value in
     the results' units, table)."""
     values = paper.paper_values()
     rows = []

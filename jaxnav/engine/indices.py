@@ -14,7 +14,7 @@ normal interval from the estimator's error over the design's rows and over the t
 gives the same table every time. Also: the share of the points' means' variance that is
 trial noise (:func:`noise_share`), and each output against each factor, the others averaged
 (:func:`response`). Pure computation on arrays and tables: reading and writing a run
-directory is :func:`analysis.sensitivity.analyze_run`'s.
+directory is :func:`jaxnav.analysis.sensitivity.analyze_run`'s.
 
 SALib samples the designs and lays out the Saltelli blocks; its analysers are not used: they
 see one value per point, the trials' noise left in, and scale a listed factor's Morris

@@ -609,7 +609,7 @@ def finish(
     run in one process, whatever the chunks, shards or devices that made them. Raises
     :class:`IncompleteSweep`, naming the shards that have not finished (with their
     ``failures``: shard -> error), while rows are missing. Drawing the figures is the command
-    line's step after this one (:func:`analysis.figures.after_run`)."""
+    line's step after this one (:func:`jaxnav.analysis.figures.after_run`)."""
     out = Path(out)
     meta = read_meta(out)
     remove_stale_temporaries(out)

@@ -291,7 +291,7 @@ def overall(table: pd.DataFrame) -> tuple[bool, str]:
 
 def plot_history(history: pd.DataFrame, stem: Path) -> list[Path]:
     """The objective (mean and best of each generation) and sigma over the generations."""
-    from analysis import style
+    from jaxnav.analysis import style
 
     fig, (a, b) = style.figure(1, 2, width_in=style.PAGE_IN, height_in=2.2)
     a.plot(history.generation, history.mean_loss, label="mean")

@@ -68,7 +68,7 @@ def write_tuned(path: Path, overrides: list[str], header: str, about: dict | Non
 def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Path]:
     """Objective (with its terms and tau) and each parameter over the iterations (CMA-ES:
     the generations, the search distribution's mean)."""
-    from analysis import style
+    from jaxnav.analysis import style
 
     n_panels = 1 + len(names)
     ncols = 2 if n_panels > 1 else 1

@@ -8,7 +8,7 @@ Writes each figure as vector PDF and PNG under ``RUN_DIR/figures/``:
   setpoint (Fig. 8), the longitudinal differentials raw and after a 50-sample moving average
   (Fig. 16, five robots); and the cluster paths of all its recorded trials (Figs. 9, 11, 13,
   15);
-- for designs (``design=``, :mod:`jaxnav.design`), the figures of :mod:`analysis.sensitivity`
+- for designs (``design=``, :mod:`jaxnav.design`), the figures of :mod:`jaxnav.analysis.sensitivity`
   (indices, where the design has them, and response curves) instead of those below;
 - for sweeps: success rate against each swept numeric parameter with Wilson 95% error bars
   (one line per value of a second swept parameter), the distribution of tracking RMS per grid
@@ -27,8 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from analysis import sensitivity, style
 from jaxnav import cli
+from jaxnav.analysis import sensitivity, style
 from jaxnav.engine import columns, config, rundir
 from jaxnav.engine.plan import Plan, column_value, override_key
 from jaxnav.model import cluster, field, navigation, scenario
@@ -492,11 +492,11 @@ def after_run(run_dir: str | Path) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(
-        prog="python -m analysis.figures", description=__doc__.split("\n\n")[0]
+        prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("run_dir", type=Path, help="a sweep's output directory")
     args = parser.parse_args(argv)
-    with cli.cli_errors("analysis.figures"):
+    with cli.cli_errors(__spec__.name):
         cli.run_dir(args.run_dir)
         written = make_all(args.run_dir)
     print(f"{len(written)} files in {args.run_dir / 'figures'}")

@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> None:
     from jaxnav.engine.config import ConfigError
 
     parser = cli.ArgumentParser(
-        prog="python -m analysis.tables",
+        prog=f"python -m {__spec__.name}",
         description="Write a sweep's summary.csv as a LaTeX booktabs table; columns with "
         "lo/hi partners become 'value [lo, hi]' cells.",
     )
@@ -179,7 +179,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if not args.summary_csv.is_file():
         parser.error(f"{args.summary_csv}: no such file; give a sweep's summary.csv")
-    with cli.cli_errors("analysis.tables"):
+    with cli.cli_errors(__spec__.name):
         try:
             summary = pd.read_csv(args.summary_csv)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:

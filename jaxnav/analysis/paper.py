@@ -32,9 +32,9 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from analysis import figures
-from analysis.tables import escape
 from jaxnav import cli
+from jaxnav.analysis import figures
+from jaxnav.analysis.tables import escape
 from jaxnav.engine import rundir, runner, stats
 from jaxnav.engine.config import ConfigError
 
@@ -509,7 +509,7 @@ def run_paper_sweep(trials: int, out_dir: str | Path | None = None) -> tuple[pd.
 
 def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(
-        prog="python -m analysis.paper",
+        prog=f"python -m {__spec__.name}",
         description="The paper's Tables 1-8 beside a sweep's simulated distributions; writes "
         "paper_comparison.md and paper_comparison.tex into the run directory.",
     )
@@ -529,7 +529,7 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--trials applies only without RUN_DIR (when the sweep runs here)")
     if args.trials is not None and args.trials < 1:
         parser.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
-    with cli.cli_errors("analysis.paper"):
+    with cli.cli_errors(__spec__.name):
         if args.run_dir is not None:
             run_dir, results = args.run_dir, load(args.run_dir)
         else:

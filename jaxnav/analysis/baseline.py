@@ -62,7 +62,7 @@ def differences(a: pd.DataFrame, b: pd.DataFrame) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m analysis.baseline", description=__doc__)
+    parser = argparse.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__)
     parser.add_argument("action", choices=("save", "check"))
     parser.add_argument("dir", type=Path, help="where the baseline is kept")
     parser.add_argument("--only", nargs="*", help="run only these (see --list)")

@@ -23,8 +23,8 @@ import pandas as pd
 import yaml
 from matplotlib import ticker
 
-from analysis import style, tables
 from jaxnav import cli
+from jaxnav.analysis import style, tables
 from jaxnav.engine import indices, rundir
 from jaxnav.engine.config import ConfigError
 
@@ -230,11 +230,11 @@ def analyze_run(
 
 def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(
-        prog="python -m analysis.sensitivity", description=__doc__.split("\n\n")[0]
+        prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("run_dir", help="a finished run of python -m jaxnav.sensitivity")
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    with cli.cli_errors("analysis.sensitivity"):
+    with cli.cli_errors(__spec__.name):
         out = cli.run_dir(args.run_dir)
         written = make_all(out)
     print(f"{len(written)} files in {out / 'figures'}")

@@ -1,6 +1,6 @@
 # The paper's reported errors (McDonald, Kitts & Neumann, IEEE Access 2019, Section IV),
-# typed in once; the only source of the paper's numbers for analysis.paper and
-# analysis.compare. Checked against the paper's Tables 1-8 value by value.
+# typed in once; the only source of the paper's numbers for jaxnav.analysis.paper and
+# jaxnav.analysis.compare. Checked against the paper's Tables 1-8 value by value.
 #
 # Tracking: RMS distance of robot 1 to the centerline after the controller first enters
 # s = 1, one value per trial, five trials per experiment [mm] (Tables 2, 4, 6, 8).

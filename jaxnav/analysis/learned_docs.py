@@ -14,7 +14,7 @@
    selection's 1000); each sweep runs the trained policy of ``DIR/train`` (``--config-dir``);
 4. the second approach, the same search on a wider mix (:data:`VARIANTS`, ``DIR/train_randomised``),
    on the held-out fields (``DIR/randomised``);
-5. rewrites the page's generated blocks (:mod:`analysis.blocks`): ``training``,
+5. rewrites the page's generated blocks (:mod:`jaxnav.analysis.blocks`): ``training``,
    ``experiments``, ``generalisation``, ``randomised``, and copies the training's history figure to
    ``docs/figures/``. A step whose output is already in ``DIR`` is not
    run again.
@@ -29,8 +29,8 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from analysis import blocks, fidelity_docs
 from jaxnav import cli
+from jaxnav.analysis import blocks, fidelity_docs
 from jaxnav.engine import config, runner, stats
 from jaxnav.learn import job
 from jaxnav.tune.validation import pair_verdicts
@@ -218,9 +218,7 @@ def write_page(out: Path, trials: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.learned_docs", description=__doc__.split("\n\n")[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     ap.add_argument("--trials", type=int, default=200, help="held-out trials per point")
     ap.add_argument("--ship", action="store_true", help="copy the trained controller to conf/")
@@ -229,7 +227,7 @@ def main(argv: list[str] | None = None) -> None:
     runner.use_compilation_cache()
     if args.trials < 1:
         ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
-    with cli.cli_errors("analysis.learned_docs"):
+    with cli.cli_errors(__spec__.name):
         trained = train(args.out / "train")
         if args.ship:
             for name in ("learned.yaml", "learned.npz"):

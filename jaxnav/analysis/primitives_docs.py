@@ -6,7 +6,7 @@ following with three robots.
 Runs the page's sweep, ``python -m jaxnav.sweep sweep=primitives`` (its 500 trials, without
 figures or recorded trajectories), into ``DIR/primitives`` (default ``runs/primitives_docs``)
 unless a finished run is already there, and rewrites the page's generated block
-(:mod:`analysis.blocks`) ``primitives``: one row per grid point, its success with the Wilson
+(:mod:`jaxnav.analysis.blocks`) ``primitives``: one row per grid point, its success with the Wilson
 95 % interval, its median distance to the extremum or level RMS, and its collapsed trials.
 """
 
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import yaml
 
-from analysis import blocks, controllers_docs
 from jaxnav import cli
+from jaxnav.analysis import blocks, controllers_docs
 from jaxnav.engine import config, runner
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,13 +36,11 @@ def trials() -> int:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.primitives_docs", description=__doc__.split("\n\n")[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
-    with cli.cli_errors("analysis.primitives_docs"):
+    with cli.cli_errors(__spec__.name):
         run = controllers_docs.sweep(args.out / "primitives", ["sweep=primitives"], trials())
         table = controllers_docs.grid_table(controllers_docs.summary(run), MEDIANS)
         blocks.replace_block(PAGE, SCRIPT, "primitives", table)

@@ -15,7 +15,7 @@
 6. exp 4 from the ridge's upper end (``DIR/exp4_*``): how often the cluster holds the deep
    saddle, or stops at the shallow one, against the start below the maximum;
 
-and rewrites the page's tables, its generated blocks (:mod:`analysis.blocks`), and
+and rewrites the page's tables, its generated blocks (:mod:`jaxnav.analysis.blocks`), and
 ``DIR/calibration_results.md`` with the same tables. A step whose output is already in
 ``DIR`` is not run again. The ranks are each measured trial's among single simulated trials,
 and "inside" is :data:`jaxnav.engine.stats.INSIDE`, as the results contract defines them.
@@ -31,8 +31,8 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from analysis import blocks, paper
 from jaxnav import calibrate
+from jaxnav.analysis import blocks, paper
 from jaxnav.engine import config, runner, stats
 
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "calibration.md"
@@ -278,7 +278,7 @@ def page_blocks(
 def main(argv: list[str] | None = None) -> None:
     from jaxnav import cli
 
-    ap = cli.ArgumentParser(prog="analysis.calibration_docs", description=__doc__.split("\n\n")[0])
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="runs/calibration_docs", help="output directory")
     ap.add_argument("--generations", type=int, default=48, help="CMA-ES generations of the fit")
     ap.add_argument(

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.paper import PAPER_VALUES, paper_values
 from jaxnav import cli
+from jaxnav.analysis.paper import PAPER_VALUES, paper_values
 from jaxnav.engine.config import ConfigError
 
 __all__ = ["PAPER_VALUES", "comparison", "main", "paper_values"]
@@ -75,11 +75,11 @@ def comparison(summary: pd.DataFrame) -> pd.DataFrame:
 
 def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(
-        prog="python -m analysis.compare", description=__doc__.split("\n\n")[0]
+        prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("run_dir", type=Path, help="the output directory of sweep=paper")
     args = parser.parse_args(argv)
-    with cli.cli_errors("analysis.compare"):
+    with cli.cli_errors(__spec__.name):
         summary = pd.read_csv(cli.run_dir(args.run_dir) / "summary.csv")
         table = comparison(summary)
     print(table.to_markdown(index=False))

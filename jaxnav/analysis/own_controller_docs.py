@@ -6,7 +6,7 @@ Runs the page's example, ``python -m jaxnav.sweep --config-dir myconf
 scenario=exp1,exp2,exp3,exp4 controller=pi,paper noise=paper trials=N`` (N = 200) from
 ``docs/examples/own-controller/`` into ``DIR/four`` (default ``runs/own_controller_docs``),
 unless a finished run is already there, and rewrites the page's generated block
-(:mod:`analysis.blocks`) ``four``: ``python -m analysis.compare``'s table of the run.
+(:mod:`jaxnav.analysis.blocks`) ``four``: ``python -m analysis.compare``'s table of the run.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-from analysis import blocks, compare, fidelity_docs
 from jaxnav import cli
+from jaxnav.analysis import blocks, compare, fidelity_docs
 from jaxnav.engine import config, runner
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -80,9 +80,7 @@ def four_block(out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.own_controller_docs", description=__doc__.split("\n\n")[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     ap.add_argument(
         "--trials",
@@ -94,7 +92,7 @@ def main(argv: list[str] | None = None) -> None:
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     if args.trials < 1:
         ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
-    with cli.cli_errors("analysis.own_controller_docs"):
+    with cli.cli_errors(__spec__.name):
         out = run(args.out / "four", args.trials)
         blocks.replace_block(PAGE, SCRIPT, "four", four_block(out))
     print(PAGE)

@@ -4,11 +4,11 @@
 
 Runs ``python -m jaxnav.sweep sweep=paper trials=N`` (N = 200) into ``DIR/paper``, unless a
 finished run is already there (its ``results.parquet``), and writes its
-``paper_comparison.md`` and ``.tex`` (:mod:`analysis.paper`). Then rewrites the page's
-generated blocks (:mod:`analysis.blocks`) from that run: ``experiments``, the table of
+``paper_comparison.md`` and ``.tex`` (:mod:`jaxnav.analysis.paper`). Then rewrites the page's
+generated blocks (:mod:`jaxnav.analysis.blocks`) from that run: ``experiments``, the table of
 ``python -m analysis.compare``; ``ranks``, for each noise condition how many of the paper's
 values lie inside the simulated distribution and every one that does not, with its rank
-(:func:`analysis.paper.where_values_fall`); ``exp4``, where exp 4's cluster holds.
+(:func:`jaxnav.analysis.paper.where_values_fall`); ``exp4``, where exp 4's cluster holds.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-from analysis import blocks, compare, paper
 from jaxnav import cli
+from jaxnav.analysis import blocks, compare, paper
 from jaxnav.engine import config, stats
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -99,9 +99,7 @@ def write_page(run: Path, results: pd.DataFrame, page: Path = PAGE) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.fidelity_docs", description=__doc__.split("\n\n")[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     ap.add_argument(
         "--trials",
@@ -113,7 +111,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.trials < 1:
         ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
     run = args.out / "paper"
-    with cli.cli_errors("analysis.fidelity_docs"):
+    with cli.cli_errors(__spec__.name):
         if (run / "results.parquet").exists():
             if run_trials(run) != args.trials:
                 raise config.ConfigError(

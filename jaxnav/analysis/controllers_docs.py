@@ -7,7 +7,7 @@ Runs the page's sweeps, ``python -m jaxnav.sweep sweep=controllers trials=N`` an
 ``python -m jaxnav.sweep sweep=adaptive_size trials=N`` (N = 500, without figures or recorded
 trajectories) into ``DIR/controllers`` and ``DIR/adaptive_size`` (default
 ``runs/controllers_docs``), each unless a finished run is already there, and rewrites the
-page's generated blocks (:mod:`analysis.blocks`) of the same names: one row per grid point,
+page's generated blocks (:mod:`jaxnav.analysis.blocks`) of the same names: one row per grid point,
 its success with the Wilson 95 % interval, medians over its trials and its collapsed trials.
 """
 
@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import blocks, fidelity_docs, tables
 from jaxnav import cli
+from jaxnav.analysis import blocks, fidelity_docs, tables
 from jaxnav.engine import config, runner
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,9 +73,7 @@ def grid_table(summary: pd.DataFrame, medians: dict[str, tuple[str, float, int]]
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.controllers_docs", description=__doc__.split("\n\n")[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     ap.add_argument(
         "--trials",
@@ -87,7 +85,7 @@ def main(argv: list[str] | None = None) -> None:
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     if args.trials < 1:
         ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
-    with cli.cli_errors("analysis.controllers_docs"):
+    with cli.cli_errors(__spec__.name):
         for name, medians in TABLES.items():
             run = sweep(args.out / name, [f"sweep={name}"], args.trials)
             blocks.replace_block(PAGE, SCRIPT, name, grid_table(summary(run), medians))

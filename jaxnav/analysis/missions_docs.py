@@ -5,7 +5,7 @@
 Runs ``python -m jaxnav.sweep sweep=missions`` as the command line does (figures included,
 the compilation cache off; its wall time kept in ``timing.json``) into ``DIR/missions`` (default
 ``runs/missions_docs``), unless a finished run is already there, and rewrites the page's
-generated blocks (:mod:`analysis.blocks`): ``about``, the command, its wall time and the
+generated blocks (:mod:`jaxnav.analysis.blocks`): ``about``, the command, its wall time and the
 machine; ``table``, per cluster size and noise, how far the trials got and the descent's
 tracking; ``reading``, the paragraph on that table.
 """
@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import blocks, fidelity_docs, tables
 from jaxnav import cli, sweep
+from jaxnav.analysis import blocks, fidelity_docs, tables
 from jaxnav.engine import config, runner
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -96,13 +96,11 @@ def reading_block(out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.missions_docs", description=__doc__.split("\n\n")[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
-    with cli.cli_errors("analysis.missions_docs"):
+    with cli.cli_errors(__spec__.name):
         out, wall = run(args.out / "missions", COMMAND)
         blocks.replace_block(PAGE, SCRIPT, "about", about_block(out, wall))
         blocks.replace_block(PAGE, SCRIPT, "table", table(out).to_markdown(index=False))

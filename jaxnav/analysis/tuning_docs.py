@@ -18,8 +18,8 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-from analysis import blocks
-from analysis.tables import success_cell
+from jaxnav.analysis import blocks
+from jaxnav.analysis.tables import success_cell
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS_DIR = ROOT / "runs" / "tuning_docs"
@@ -206,9 +206,7 @@ def tables() -> None:
 def main(argv: list[str] | None = None) -> None:
     from jaxnav import cli
 
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.tuning_docs", description=__doc__.splitlines()[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="comma-separated runs to redo, among " + ", ".join(RUNS))
     ap.add_argument("--tables", action="store_true", help="rerun nothing, rewrite the tables")
     ap.add_argument(

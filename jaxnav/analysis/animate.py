@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import figures, style
 from jaxnav import cli
+from jaxnav.analysis import figures, style
 from jaxnav.engine.config import ConfigError
 
 FORMATS = ("mp4", "gif")
@@ -165,7 +165,7 @@ def _positive(text: str) -> int:
 
 def main(argv: list[str] | None = None) -> None:
     parser = cli.ArgumentParser(
-        prog="python -m analysis.animate", description=__doc__.split("\n\n")[0]
+        prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("run_dir", type=Path, help="a sweep's output directory (record > 0)")
     parser.add_argument("--point", type=int, default=0, help="grid point (default 0)")
@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> None:
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     if not formats or set(formats) - set(FORMATS):
         parser.error(f"--formats {args.formats}: not allowed; --formats takes mp4, gif or mp4,gif")
-    with cli.cli_errors("analysis.animate"):
+    with cli.cli_errors(__spec__.name):
         run = figures.load(cli.run_dir(args.run_dir))
         written = animate(run, args.point, args.trials, args.stride, args.fps, formats, args.out)
     for p in written:

@@ -1,10 +1,10 @@
 """Generated blocks of the documentation pages.
 
-A script that regenerates a page's numbers (``analysis/tuning_docs.py``,
-``analysis/calibration_docs.py``, ``analysis/fidelity_docs.py``,
-``analysis/sensitivity_docs.py``, ``analysis/own_controller_docs.py``,
-``analysis/controllers_docs.py``, ``analysis/primitives_docs.py``,
-``analysis/missions_docs.py``, ``analysis/fields_docs.py``) owns the text between
+A script that regenerates a page's numbers (``jaxnav/analysis/tuning_docs.py``,
+``jaxnav/analysis/calibration_docs.py``, ``jaxnav/analysis/fidelity_docs.py``,
+``jaxnav/analysis/sensitivity_docs.py``, ``jaxnav/analysis/own_controller_docs.py``,
+``jaxnav/analysis/controllers_docs.py``, ``jaxnav/analysis/primitives_docs.py``,
+``jaxnav/analysis/missions_docs.py``, ``jaxnav/analysis/fields_docs.py``) owns the text between
 ``<!-- SCRIPT:KEY -->`` and ``<!-- /SCRIPT:KEY -->`` on its page, SCRIPT its module's name,
 and rewrites only that; the prose around the blocks is written by hand.
 """

@@ -2,7 +2,7 @@
 
 Runs each documented study (:data:`STUDIES`) into ``runs/sensitivity_docs/NAME`` unless its
 run directory is already finished there, analyses it with the current estimators
-(:func:`analysis.sensitivity.analyze_run`), then rewrites the blocks between
+(:func:`jaxnav.analysis.sensitivity.analyze_run`), then rewrites the blocks between
 ``<!-- sensitivity_docs:KEY -->`` and ``<!-- /sensitivity_docs:KEY -->`` in
 ``docs/sensitivity.md`` with tables made from the studies' ``indices.csv``, and copies their
 figures to ``docs/figures/``. ``--out DIR`` puts the runs elsewhere.
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis import blocks
+from jaxnav.analysis import blocks
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "sensitivity.md"
@@ -53,8 +53,8 @@ SHORT = {  # the tables' column heads
 def run(name: str, out_dir: Path) -> Path:
     """The study ``name`` into ``out_dir/name`` (its wall time in ``timing.json``), unless
     it is finished there; analysed again either way. Returns its run directory."""
-    from analysis.sensitivity import analyze_run
     from jaxnav import sensitivity
+    from jaxnav.analysis.sensitivity import analyze_run
 
     d = out_dir / name
     if not (d / "results.parquet").exists():
@@ -117,7 +117,7 @@ def about(name: str, d: Path) -> str:
 
 def _values(d: Path, outputs) -> tuple:
     """(design, output -> (P, T) values) of the study in ``d``."""
-    from analysis.sensitivity import output_values
+    from jaxnav.analysis.sensitivity import output_values
     from jaxnav.engine import rundir
 
     return rundir.load_plan(d).design, output_values(d, list(outputs))
@@ -224,13 +224,11 @@ def tables(out_dir: Path) -> None:
 def main(argv: list[str] | None = None) -> None:
     from jaxnav import cli
 
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.sensitivity_docs", description=__doc__.splitlines()[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=RUNS_DIR, help="where the studies run")
     ap.add_argument("--tables", action="store_true", help="analyse nothing, rewrite the tables")
     args = ap.parse_args(argv)
-    with cli.cli_errors("analysis.sensitivity_docs"):
+    with cli.cli_errors(__spec__.name):
         if not args.tables:
             for name in STUDIES:
                 print(f"sensitivity_docs: {name}: {' '.join(STUDIES[name])}", flush=True)

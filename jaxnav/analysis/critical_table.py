@@ -39,9 +39,7 @@ def table() -> dict[str, dict]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    argparse.ArgumentParser(
-        prog="python -m analysis.critical_table", description=__doc__
-    ).parse_args(argv)
+    argparse.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__).parse_args(argv)
     entries = table()
     _critical.TABLE.write_text(json.dumps(entries, indent=1, sort_keys=True) + "\n")
     print(f"{len(entries)} fields in {_critical.TABLE}")

@@ -6,7 +6,7 @@ Runs, as ``python -m jaxnav.sweep`` does (figures included, the compilation cach
 wall time kept in ``timing.json``), unless a finished run is already there:
 ``sweep=fields trials=500`` into ``DIR/fields`` (default ``runs/fields_docs``) and the printed
 exp-4 field with the noise scaled to grey, :data:`GREY`, into ``DIR/grey``. Then rewrites
-the page's generated blocks (:mod:`analysis.blocks`): ``about``, the command, its wall time
+the page's generated blocks (:mod:`jaxnav.analysis.blocks`): ``about``, the command, its wall time
 and the machine; ``table``, per field its success, tracking, time to goal and failures;
 ``reading``, the paragraph on the printed exp-4 field (the trench's failures below it are
 written by hand).
@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis import blocks, fidelity_docs, missions_docs, tables
 from jaxnav import cli
+from jaxnav.analysis import blocks, fidelity_docs, missions_docs, tables
 from jaxnav.engine import config, runner
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -92,13 +92,11 @@ def reading_block(out: Path, grey: Path, grey_wall: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = cli.ArgumentParser(
-        prog="python -m analysis.fields_docs", description=__doc__.split("\n\n")[0]
-    )
+    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
-    with cli.cli_errors("analysis.fields_docs"):
+    with cli.cli_errors(__spec__.name):
         out, wall = missions_docs.run(args.out / "fields", COMMAND)
         grey, grey_wall = missions_docs.run(args.out / "grey", GREY)
         blocks.replace_block(PAGE, SCRIPT, "about", about_block(out, wall))

@@ -1,0 +1,1 @@
+"""Analysis of sweep outputs: comparisons with the paper, tables for manuscripts."""
