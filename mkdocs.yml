@@ -53,9 +53,7 @@ plugins:
         python:
           paths: [.]
           options:
-            docstring_style: null
-            extensions:
-              - docs/scripts/griffe_docstrings.py:PlainDocstrings
+            docstring_style: google
             show_source: false
             show_root_heading: false
             show_root_toc_entry: false

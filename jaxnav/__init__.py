@@ -2,8 +2,8 @@
 
 The package has three parts:
 
-- :mod:`jaxnav.model`: the paper's layers, field to robots, and the time step (pure JAX);
-- :mod:`jaxnav.engine`: configuration, batches, designs, summaries and launchers that run
+- ``jaxnav.model``: the paper's layers, field to robots, and the time step (pure JAX);
+- ``jaxnav.engine``: configuration, batches, designs, summaries and launchers that run
   the model at scale;
 - the commands at the top: ``sweep``, ``merge``, ``tune``, ``calibrate``, ``sensitivity``,
   ``bench``, with ``cli`` (what they share) and ``numpy_loop`` (the NumPy oracle).
@@ -113,7 +113,7 @@ _alias.install("jaxnav", _short_name)
 
 def run_sweep(overrides: list[str], **kwargs):
     """Run a sweep as ``python -m jaxnav.sweep`` does, figures included; see
-    :func:`jaxnav.sweep.run_sweep`."""
+    ``jaxnav.sweep.run_sweep``."""
     from jaxnav import sweep  # imported on use, so ``python -m jaxnav.sweep`` runs it fresh
 
     return sweep.run_sweep(overrides, **kwargs)

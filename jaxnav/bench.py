@@ -5,9 +5,9 @@ Runs the engine on the default scenario (exp 4, the paper's effects, 120 s at 10
 their normal rate) at several batch sizes, sharded across all local devices as a sweep runs,
 and prints for each: cluster-steps per second after compilation (one cluster-step is one 10 Hz
 step of one five-robot trial, everything included), compile time and peak memory. Then the
-same model as a plain NumPy loop over trials and steps (:mod:`jaxnav.numpy_loop`) on a few
+same model as a plain NumPy loop over trials and steps (``jaxnav.numpy_loop``) on a few
 trials, and the ratio. ``--ops`` adds the per-element cost of the XLA functions the step
-leans on, next to the forms in :mod:`jaxnav.angles`; ``--layers BATCH`` the time of each
+leans on, next to the forms in ``jaxnav.angles``; ``--layers BATCH`` the time of each
 layer's function alone in a servo step (the profile of where the time goes).
 """
 
@@ -122,7 +122,7 @@ def ops(n: int = 1 << 16, reps: int = 200) -> dict[str, float]:
 
 def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, float]:
     """ms per servo step of each layer's function alone, compiled for the first device on a batch
-    of ``batch_size`` trials in the lanes layout (:mod:`jaxnav.lanes`), at the trials' start
+    of ``batch_size`` trials in the lanes layout (``jaxnav.lanes``), at the trials' start
     states; beside them the whole step. Best of five rounds of ``reps`` calls."""
     import jax
     import jax.numpy as jnp

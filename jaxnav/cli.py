@@ -1,13 +1,13 @@
 """What every command line shares: Hydra's flags, a help generated from the schema, and
 argument errors in one line.
 
-:func:`hydra_flags` splits the flags a Hydra user types (``--help``, ``--cfg job``, ``-m``,
+``hydra_flags`` splits the flags a Hydra user types (``--help``, ``--cfg job``, ``-m``,
 ``--config-dir DIR``, ``--info``) off a list of overrides; ``--config-dir DIR`` becomes the
 override ``hydra.searchpath=[file://DIR]``, which adds the user's config files to the shipped
-ones. :func:`keys_table` lists every key of a schema dataclass of :mod:`jaxnav.config` with
+ones. ``keys_table`` lists every key of a schema dataclass of ``jaxnav.config`` with
 its type, unit, allowed range and value, so ``--help`` is never a second hand-written list.
-:class:`ArgumentParser` is argparse's, except that a bad argument is answered in one line
-(and exit status 2); :func:`cli_errors` answers bad input and unfinished sweeps the same
+``ArgumentParser`` is argparse's, except that a bad argument is answered in one line
+(and exit status 2); ``cli_errors`` answers bad input and unfinished sweeps the same
 way (exit status 2 and 1).
 """
 
@@ -53,7 +53,7 @@ def hydra_flags(argv: list[str]) -> tuple[Flags, list[str]]:
     ``--config-dir DIR`` (``-cd DIR``, ``--config-dir=DIR``) has become one
     ``hydra.searchpath=[file:///abs/DIR, ...]`` in front (a later ``hydra.searchpath=``
     override wins over it). ``-m``/``--multirun`` is accepted and dropped: every grid is a
-    multirun here. Raises :class:`ConfigError` for an unknown flag or a missing directory."""
+    multirun here. Raises ``ConfigError`` for an unknown flag or a missing directory."""
     flags, rest = Flags(), []
     args = list(argv)
     while args:
@@ -237,7 +237,7 @@ def split_tool_args(
 
 def tool_config(schema: type, yaml_path: Path, dotlist: list[str], prefix: str):
     """A tool's settings: ``yaml_path`` over the ``schema`` dataclass, then ``dotlist``,
-    every value checked against its :class:`~jaxnav.config.Allowed` (:class:`ConfigError`
+    every value checked against its ``jaxnav.config.Allowed`` (``ConfigError``
     names a bad one as ``PREFIX.KEY``); returns the dataclass instance."""
     try:
         cfg = OmegaConf.merge(
@@ -365,7 +365,7 @@ class ArgumentParser(argparse.ArgumentParser):
 
 def run_dir(path: Path | str) -> Path:
     """``path`` if it holds a finished sweep (its ``summary.csv`` and ``results.parquet``),
-    else :class:`ConfigError` saying so."""
+    else ``ConfigError`` saying so."""
     path = Path(path)
     if not (path / "results.parquet").is_file() or not (path / "summary.csv").is_file():
         what = "no such directory" if not path.is_dir() else "no finished sweep there"

@@ -1,11 +1,11 @@
 """Global sensitivity analysis of a sweep's outputs to its parameters:
 ``python -m jaxnav.sensitivity [overrides] [outputs=a,b] [analyze=DIR]``.
 
-The overrides are a sweep's (:mod:`jaxnav.sweep`) with a design (:mod:`jaxnav.design`):
+The overrides are a sweep's (``jaxnav.sweep``) with a design (``jaxnav.design``):
 ``design=saltelli`` for Sobol' first-order and total indices (second-order too, unless
 ``second_order=false``), ``design=morris`` for Morris' mu*, mu and sigma, the cheap screening
 step; ``trials=`` at least 3. The sweep runs as any sweep does (chunked, sharded, resumable)
-into its directory; then the indices of each output (:mod:`jaxnav.engine.indices`).
+into its directory; then the indices of each output (``jaxnav.engine.indices``).
 ``analyze=DIR`` computes them again from a finished run without running anything; the same
 run gives the same table every time.
 
@@ -22,9 +22,9 @@ range, listed factors included, from the points' means; their intervals carry th
 errors.
 
 Writes into the run directory ``indices.csv`` and ``indices.md`` (one row per output and
-parameter), ``indices.tex`` (:mod:`jaxnav.analysis.tables`), ``indices_s2.csv`` (second-order
+parameter), ``indices.tex`` (``jaxnav.analysis.tables``), ``indices_s2.csv`` (second-order
 Sobol' indices), ``response.csv`` (each output against each parameter, the others averaged)
-and figures (:mod:`jaxnav.analysis.sensitivity`). The last line printed is the path of indices.csv.
+and figures (``jaxnav.analysis.sensitivity``). The last line printed is the path of indices.csv.
 """
 
 from __future__ import annotations

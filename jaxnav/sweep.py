@@ -30,9 +30,9 @@ from jaxnav.engine import columns, config, plan, rundir, runner
 def run_sweep(
     overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
 ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
-    """Run a sweep as the command line does: :func:`jaxnav.engine.runner.run_sweep` (what it
+    """Run a sweep as the command line does: ``jaxnav.engine.runner.run_sweep`` (what it
     writes, checks and raises is said there), then, once the sweep is finished, its figures
-    (:func:`jaxnav.analysis.figures.after_run`; none with ``figures=false``). Returns (results,
+    (``jaxnav.analysis.figures.after_run``; none with ``figures=false``). Returns (results,
     summary), or None for ``shard=I``."""
     out = Path(out_dir) if out_dir is not None else rundir.run_dir_of(plan.parse(overrides))
     done = runner.run_sweep(overrides, out_dir=out, progress=progress)

@@ -6,7 +6,7 @@ from jaxnav.model import rollout
 
 
 def states_and_records(params, key, static):
-    """Scan :func:`jaxnav.rollout.step` over ``static.n_steps`` steps of one trial (``key``):
+    """Scan ``jaxnav.rollout.step`` over ``static.n_steps`` steps of one trial (``key``):
     the state before every step and the step's record, each with a leading (n_steps,) axis."""
     noise_key = rollout.split_key(key).noise
 

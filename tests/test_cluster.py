@@ -184,7 +184,7 @@ GAINS = cluster.ClusterGains(np.float32(0.7), np.float32(1.3), np.float32(0.9))
 
 
 def _resolved_rate(R, v, size, gains, f=cluster.FIVE):
-    """:func:`cluster.resolved_rate` at the cluster vector of poses ``R``: (R_dot, C)."""
+    """``cluster.resolved_rate`` at the cluster vector of poses ``R``: (R_dot, C)."""
     C = f.forward(R)
     return cluster.resolved_rate(C, v, size, gains, f), C
 

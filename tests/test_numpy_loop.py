@@ -1,4 +1,4 @@
-"""The plain NumPy loop (:mod:`jaxnav.numpy_loop`, float64) against the engine (float32).
+"""The plain NumPy loop (``jaxnav.numpy_loop``, float64) against the engine (float32).
 
 The NumPy loop is written from the equations by other routes (polynomial roots for the
 centerline, a 15 x 15 solve with the analytic Jacobian for eq. 2), so agreement checks both.

@@ -208,7 +208,7 @@ def _nav(**given):
 
 
 def _plane_command(nav, xy, z, theta, size):
-    """:func:`navigation.plane_command` of a batch given batch first, (batch, 3)."""
+    """``navigation.plane_command`` of a batch given batch first, (batch, 3)."""
     xy, z, theta = lanes.to_lanes((f32(xy), f32(z), f32(theta)))
     return np.asarray(
         lanes.from_lanes(

@@ -2,7 +2,7 @@
 
 - ``configuration.md``: the block between ``<!-- config-reference -->`` and
   ``<!-- /config-reference -->`` is replaced, at build time, by tables generated from the
-  schema in ``jaxnav/engine/config/schema.py`` (through :func:`jaxnav.cli.keys_table`, the
+  schema in ``jaxnav/engine/config/schema.py`` (through ``jaxnav.cli.keys_table``, the
   code that writes ``--help``), the shipped config groups in ``conf/`` and the named sweeps
   in ``sweeps/``.
   There is no second, hand-written list of keys to keep in step.

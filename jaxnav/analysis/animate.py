@@ -34,7 +34,7 @@ def frame_steps(n_steps: int, stride: int) -> np.ndarray:
 
 def trials_of(run: figures.Run, g: int, k: int) -> list[pd.DataFrame]:
     """The first ``k`` recorded trials of grid point ``g``, each sorted by time; raises
-    :class:`ConfigError` when the run has none."""
+    ``ConfigError`` when the run has none."""
     t = run.trajectories
     if t is None or not len(t):
         raise ConfigError(

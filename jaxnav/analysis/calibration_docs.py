@@ -10,15 +10,15 @@
    simulated distributions, the simulated tracking medians against the paper's, exp 4's median
    time to reach its saddle, each experiment's failures and where they end; and every
    target value's percentile rank under ``noise=calibrated``;
-5. the calibrated model with larger robot-to-robot sensor differences (:data:`SENSORS`,
+5. the calibrated model with larger robot-to-robot sensor differences (``SENSORS``,
    ``DIR/sensors_*``), scored the same way, with each experiment's success rate;
 6. exp 4 from the ridge's upper end (``DIR/exp4_*``): how often the cluster holds the deep
    saddle, or stops at the shallow one, against the start below the maximum;
 
-and rewrites the page's tables, its generated blocks (:mod:`jaxnav.analysis.blocks`), and
+and rewrites the page's tables, its generated blocks (``jaxnav.analysis.blocks``), and
 ``DIR/calibration_results.md`` with the same tables. A step whose output is already in
 ``DIR`` is not run again. The ranks are each measured trial's among single simulated trials,
-and "inside" is :data:`jaxnav.engine.stats.INSIDE`, as the results contract defines them.
+and "inside" is ``jaxnav.engine.stats.INSIDE``, as the results contract defines them.
 """
 
 from __future__ import annotations
@@ -250,7 +250,7 @@ HEADINGS = {
 def page_blocks(
     out: Path, results: pd.DataFrame, sensors: list[pd.DataFrame], starts: pd.DataFrame
 ) -> dict[str, str]:
-    """The page's generated blocks, by key (:data:`HEADINGS`): the check sweep's target scores
+    """The page's generated blocks, by key (``HEADINGS``): the check sweep's target scores
     and ranks (``results``), the sensor sweeps' scores, exp 4's starts, the leave-one-out fits
     and the shipped preset (the fit's, after ``--ship``)."""
     trials = int(results.groupby(["scenario", "noise"]).size().max())

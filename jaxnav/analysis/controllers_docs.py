@@ -7,7 +7,7 @@ Runs the page's sweeps, ``python -m jaxnav.sweep sweep=controllers trials=N`` an
 ``python -m jaxnav.sweep sweep=adaptive_size trials=N`` (N = 500, without figures or recorded
 trajectories) into ``DIR/controllers`` and ``DIR/adaptive_size`` (default
 ``runs/controllers_docs``), each unless a finished run is already there, and rewrites the
-page's generated blocks (:mod:`jaxnav.analysis.blocks`) of the same names: one row per grid point,
+page's generated blocks (``jaxnav.analysis.blocks``) of the same names: one row per grid point,
 its success with the Wilson 95 % interval, medians over its trials and its collapsed trials.
 """
 

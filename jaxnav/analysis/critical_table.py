@@ -2,7 +2,7 @@
 
 ``python -m analysis.critical_table`` runs the critical-point finder on every shipped field
 (the paper's four experiments and every ``conf/field/`` file) and writes the table that
-:func:`jaxnav.field.critical_points` reads before it searches, so that a sweep of a shipped
+``jaxnav.field.critical_points`` reads before it searches, so that a sweep of a shipped
 scenario does not compile the finder's program before its first trial. Rerun it when a
 shipped field or the finder changes; ``tests/test_field.py`` recomputes every entry and fails
 where the table is stale.

@@ -4,11 +4,11 @@
 
 Runs ``python -m jaxnav.sweep sweep=paper trials=N`` (N = 200) into ``DIR/paper``, unless a
 finished run is already there (its ``results.parquet``), and writes its
-``paper_comparison.md`` and ``.tex`` (:mod:`jaxnav.analysis.paper`). Then rewrites the page's
-generated blocks (:mod:`jaxnav.analysis.blocks`) from that run: ``experiments``, the table of
+``paper_comparison.md`` and ``.tex`` (``jaxnav.analysis.paper``). Then rewrites the page's
+generated blocks (``jaxnav.analysis.blocks``) from that run: ``experiments``, the table of
 ``python -m analysis.compare``; ``ranks``, for each noise condition how many of the paper's
 values lie inside the simulated distribution and every one that does not, with its rank
-(:func:`jaxnav.analysis.paper.where_values_fall`); ``exp4``, where exp 4's cluster holds.
+(``jaxnav.analysis.paper.where_values_fall``); ``exp4``, where exp 4's cluster holds.
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@
 Runs, as ``python -m jaxnav.sweep`` does (figures included, the compilation cache off, each
 wall time kept in ``timing.json``), unless a finished run is already there:
 ``sweep=fields trials=500`` into ``DIR/fields`` (default ``runs/fields_docs``) and the printed
-exp-4 field with the noise scaled to grey, :data:`GREY`, into ``DIR/grey``. Then rewrites
-the page's generated blocks (:mod:`jaxnav.analysis.blocks`): ``about``, the command, its wall time
+exp-4 field with the noise scaled to grey, ``GREY``, into ``DIR/grey``. Then rewrites
+the page's generated blocks (``jaxnav.analysis.blocks``): ``about``, the command, its wall time
 and the machine; ``table``, per field its success, tracking, time to goal and failures;
 ``reading``, the paragraph on the printed exp-4 field (the trench's failures below it are
 written by hand).

@@ -8,7 +8,7 @@ Writes each figure as vector PDF and PNG under ``RUN_DIR/figures/``:
   setpoint (Fig. 8), the longitudinal differentials raw and after a 50-sample moving average
   (Fig. 16, five robots); and the cluster paths of all its recorded trials (Figs. 9, 11, 13,
   15);
-- for designs (``design=``, :mod:`jaxnav.design`), the figures of :mod:`jaxnav.analysis.sensitivity`
+- for designs (``design=``, ``jaxnav.design``), the figures of ``jaxnav.analysis.sensitivity``
   (indices, where the design has them, and response curves) instead of those below;
 - for sweeps: success rate against each swept numeric parameter with Wilson 95% error bars
   (one line per value of a second swept parameter), the distribution of tracking RMS per grid
@@ -71,7 +71,7 @@ class Run:
         return self.built(g)[1].cluster
 
     def label(self, g: int) -> str:
-        """What grid point ``g`` changes: its swept values (its :meth:`title` when nothing is
+        """What grid point ``g`` changes: its swept values (its ``title`` when nothing is
         swept)."""
         return ", ".join(f"{k}={v}" for k, v in self.points[g].items()) or self.title(g)
 
@@ -480,7 +480,7 @@ def make_all(run_dir: str | Path) -> list[Path]:
 
 
 def after_run(run_dir: str | Path) -> list[Path]:
-    """A finished sweep's last step: every figure (:func:`make_all`), unless it said
+    """A finished sweep's last step: every figure (``make_all``), unless it said
     ``figures=false``; returns the files written."""
     out = Path(run_dir)
     if not rundir.read_meta(out)["figures"]:

@@ -12,9 +12,9 @@
    exp 4 with another cluster size; ``DIR/noise2``: the calibrated noise's random effects
    doubled), N held-out trials each (N = 200, seed 2000: neither the training's 0 nor the
    selection's 1000); each sweep runs the trained policy of ``DIR/train`` (``--config-dir``);
-4. the second approach, the same search on a wider mix (:data:`VARIANTS`, ``DIR/train_randomised``),
+4. the second approach, the same search on a wider mix (``VARIANTS``, ``DIR/train_randomised``),
    on the held-out fields (``DIR/randomised``);
-5. rewrites the page's generated blocks (:mod:`jaxnav.analysis.blocks`): ``training``,
+5. rewrites the page's generated blocks (``jaxnav.analysis.blocks``): ``training``,
    ``experiments``, ``generalisation``, ``randomised``, and copies the training's history figure to
    ``docs/figures/``. A step whose output is already in ``DIR`` is not
    run again.

@@ -5,7 +5,7 @@
 Runs ``python -m jaxnav.sweep sweep=missions`` as the command line does (figures included,
 the compilation cache off; its wall time kept in ``timing.json``) into ``DIR/missions`` (default
 ``runs/missions_docs``), unless a finished run is already there, and rewrites the page's
-generated blocks (:mod:`jaxnav.analysis.blocks`): ``about``, the command, its wall time and the
+generated blocks (``jaxnav.analysis.blocks``): ``about``, the command, its wall time and the
 machine; ``table``, per cluster size and noise, how far the trials got and the descent's
 tracking; ``reading``, the paragraph on that table.
 """

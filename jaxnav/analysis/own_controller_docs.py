@@ -6,7 +6,7 @@ Runs the page's example, ``python -m jaxnav.sweep --config-dir myconf
 scenario=exp1,exp2,exp3,exp4 controller=pi,paper noise=paper trials=N`` (N = 200) from
 ``docs/examples/own-controller/`` into ``DIR/four`` (default ``runs/own_controller_docs``),
 unless a finished run is already there, and rewrites the page's generated block
-(:mod:`jaxnav.analysis.blocks`) ``four``: ``python -m analysis.compare``'s table of the run.
+(``jaxnav.analysis.blocks``) ``four``: ``python -m analysis.compare``'s table of the run.
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ One row per experiment and reported quantity: the tracking RMS error (the paper'
 distribution over trials, as median and interquartile range [q25, q75], and the paper's
 value's percentile rank within it, like with like: a formation error (one trial) among the
 simulated trials, the tracking mean of five trials among the means of five simulated trials
-(:func:`jaxnav.engine.stats.mean_rank`); and which values lie outside the central 90 %
-(:data:`jaxnav.engine.stats.INSIDE`). Both are defined once, in the results contract
+(``jaxnav.engine.stats.mean_rank``); and which values lie outside the central 90 %
+(``jaxnav.engine.stats.INSIDE``). Both are defined once, in the results contract
 (``docs/sweeps.md``). Diverged and out-of-bounds trials are left out of the distributions,
 and counted; so, for tracking, are trials that never acquired the feature (no tracking RMS).
 
@@ -243,7 +243,7 @@ def exclusions(results: pd.DataFrame) -> pd.DataFrame:
 
 def placement(results: pd.DataFrame) -> pd.DataFrame:
     """Where each paper value falls: the long table's ``experiment``, ``quantity``,
-    ``condition`` and ``percentile``, with ``side``: "inside" :data:`stats.INSIDE`, "above" or
+    ``condition`` and ``percentile``, with ``side``: "inside" ``stats.INSIDE``, "above" or
     "below" it, or "none" (no simulated values to rank it among)."""
     long = distributions(results)
     lo, hi = stats.INSIDE

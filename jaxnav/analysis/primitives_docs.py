@@ -6,7 +6,7 @@ following with three robots.
 Runs the page's sweep, ``python -m jaxnav.sweep sweep=primitives`` (its 500 trials, without
 figures or recorded trajectories), into ``DIR/primitives`` (default ``runs/primitives_docs``)
 unless a finished run is already there, and rewrites the page's generated block
-(:mod:`jaxnav.analysis.blocks`) ``primitives``: one row per grid point, its success with the Wilson
+(``jaxnav.analysis.blocks``) ``primitives``: one row per grid point, its success with the Wilson
 95 % interval, its median distance to the extremum or level RMS, and its collapsed trials.
 """
 

@@ -1,4 +1,4 @@
-"""Figures of a sensitivity study (:mod:`jaxnav.sensitivity`), as vector PDF and PNG in
+"""Figures of a sensitivity study (``jaxnav.sensitivity``), as vector PDF and PNG in
 ``RUN_DIR/figures/``:
 
 - ``sobol_indices``: first-order and total Sobol' indices with their intervals, horizontal
@@ -8,8 +8,8 @@
   design, with 95% intervals (one panel per parameter).
 
 ``python -m analysis.sensitivity RUN_DIR`` draws them from ``indices.csv`` and
-``response.csv``. Before them, :func:`analyze_run` computes the indices of a finished design
-run (:mod:`jaxnav.engine.indices`) and writes those files, and the others of the study,
+``response.csv``. Before them, ``analyze_run`` computes the indices of a finished design
+run (``jaxnav.engine.indices``) and writes those files, and the others of the study,
 beside its results.
 """
 
@@ -173,7 +173,7 @@ def _duration_s(run_dir: Path) -> float:
 
 
 def output_values(run_dir: str | Path, outputs: list[str]) -> dict[str, np.ndarray]:
-    """Output name -> (points, trials) per-trial values (:func:`jaxnav.indices.trial_matrix`)
+    """Output name -> (points, trials) per-trial values (``jaxnav.indices.trial_matrix``)
     of a finished design run, its ``results.parquet`` read once."""
     out = Path(run_dir)
     results = pd.read_parquet(out / "results.parquet")

@@ -1,8 +1,8 @@
 """Regenerate the sensitivity page's tables and figures: ``python -m analysis.sensitivity_docs``.
 
-Runs each documented study (:data:`STUDIES`) into ``runs/sensitivity_docs/NAME`` unless its
+Runs each documented study (``STUDIES``) into ``runs/sensitivity_docs/NAME`` unless its
 run directory is already finished there, analyses it with the current estimators
-(:func:`jaxnav.analysis.sensitivity.analyze_run`), then rewrites the blocks between
+(``jaxnav.analysis.sensitivity.analyze_run``), then rewrites the blocks between
 ``<!-- sensitivity_docs:KEY -->`` and ``<!-- /sensitivity_docs:KEY -->`` in
 ``docs/sensitivity.md`` with tables made from the studies' ``indices.csv``, and copies their
 figures to ``docs/figures/``. ``--out DIR`` puts the runs elsewhere.

@@ -2,8 +2,8 @@
 
 Fonts readable at column width (8 pt body, 7 pt ticks), a colour-blind-safe cycle (Okabe and
 Ito, 2008), constrained layout, embeddable fonts in vector output, and axis labels with units
-for the configuration's keys. Figures never restyle themselves: they call :func:`figure`,
-:func:`save` and :func:`axis_label`.
+for the configuration's keys. Figures never restyle themselves: they call ``figure``,
+``save`` and ``axis_label``.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@
 A chosen column that has interval partners in the summary (``success_rate`` with
 ``success_lo`` / ``success_hi``, ``acquired_rate`` with ``acquired_lo`` / ``acquired_hi``,
 ``tracking_rms_mean_m`` with ``tracking_rms_mean_lo_m`` / ``tracking_rms_mean_hi_m``: the names
-:mod:`jaxnav.stats` writes) becomes one cell ``value [lo, hi]``. Without ``--columns`` every
+``jaxnav.stats`` writes) becomes one cell ``value [lo, hi]``. Without ``--columns`` every
 column is shown, the partners folded into their values. The table is pandas'
 ``DataFrame.to_markdown`` in tabulate's ``latex_booktabs`` format, which escapes LaTeX's
 special characters in headers and cells (pandas' own ``to_latex`` needs jinja2, which is not

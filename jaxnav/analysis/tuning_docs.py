@@ -1,10 +1,10 @@
 """Regenerate the tuning page's tables and figures: ``python -m analysis.tuning_docs``.
 
-Runs each documented tuning command (:data:`RUNS`) into ``runs/tuning_docs/NAME``, then
+Runs each documented tuning command (``RUNS``) into ``runs/tuning_docs/NAME``, then
 rewrites the blocks between ``<!-- tuning_docs:KEY -->`` and ``<!-- /tuning_docs:KEY -->``
 in ``docs/tuning.md`` with tables made from the runs' own outputs, and
 copies the history figures to ``docs/figures/``. A run that returned another candidate than
-the start is checked on 500 fresh trials (:func:`confirm`). ``--only NAME,...`` reruns some
+the start is checked on 500 fresh trials (``confirm``). ``--only NAME,...`` reruns some
 runs and reuses the others' outputs; ``--tables`` reruns none.
 """
 

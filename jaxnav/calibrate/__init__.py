@@ -25,7 +25,7 @@ tables): a likelihood would need a density of the simulated errors from a few do
 a quantile distance quantiles that five values do not have. (Scoring rules of ensembles are a
 few lines of NumPy; no library of the project's dependencies has them.)
 
-**The search.** CMA-ES (:func:`jaxnav.population.cma_minimize`) in the unit box of the ranges;
+**The search.** CMA-ES (``jaxnav.population.cma_minimize``) in the unit box of the ranges;
 each generation's candidates x scenarios run as one batch of the exact simulator, every
 candidate on the same trial keys (common random numbers: candidates differ by their values,
 not by their dice), compiled once for the whole fit.

@@ -16,7 +16,7 @@ class Batch:
     """Candidates x scenarios as one compiled program, every candidate on the same trials.
 
     ``cfgs``: the composed model of each scenario (the start); a candidate sets the fitted
-    keys in each and rebuilds its Params with :func:`jaxnav.config.build` (one code path from
+    keys in each and rebuilds its Params with ``jaxnav.config.build`` (one code path from
     config to Params), so a candidate's grid point is exactly what ``python -m jaxnav.sweep``
     builds from the same overrides. The grid always holds ``n_candidates`` candidates (fewer
     are padded) and every call runs chunks of one size: the fit and its validation share one

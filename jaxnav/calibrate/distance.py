@@ -62,7 +62,7 @@ def loss(sim: pd.DataFrame, targets: pd.DataFrame, w_fail: float) -> float:
 
 
 def percentile_ranks(sim: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
-    """Each target value's percentile rank (:func:`jaxnav.engine.stats.percentile_rank`:
+    """Each target value's percentile rank (``jaxnav.engine.stats.percentile_rank``:
     0-100, ties half) among the usable simulated trials of its scenario and metric (NaN if
     there are none). Each target is one measured trial, so single trials are its like."""
     out = np.full(len(targets), np.nan)

@@ -1,5 +1,5 @@
 """The whole calibration: ``python -m jaxnav.calibrate`` (its outputs are listed in
-:mod:`jaxnav.calibrate`)."""
+``jaxnav.calibrate``)."""
 
 from __future__ import annotations
 

@@ -51,8 +51,8 @@ def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
 
 
 def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
-    """``conf/calibrate.yaml`` over :class:`CalibrateConfig`, then ``dotlist``; every value
-    checked (:class:`ConfigError` names a bad one)."""
+    """``conf/calibrate.yaml`` over ``CalibrateConfig``, then ``dotlist``; every value
+    checked (``ConfigError`` names a bad one)."""
     cc: CalibrateConfig = cli.tool_config(CalibrateConfig, CALIBRATE_YAML, dotlist, "calibrate")
     ranges = cc.range_of()
     if not cc.params:

@@ -52,7 +52,7 @@ def paper_targets() -> pd.DataFrame:
 
 def csv_targets(path: str | Path) -> pd.DataFrame:
     """A lab's trials as targets: a CSV with one row per trial, a ``scenario`` column (a
-    ``conf/scenario`` choice) and metric columns among :data:`METRICS` (empty cells: not
+    ``conf/scenario`` choice) and metric columns among ``METRICS`` (empty cells: not
     measured). Refused, naming the problem, when it is not such a file."""
     path = Path(path)
     name = f"targets={path}"

@@ -7,10 +7,10 @@ indices; ``population`` optimises a batch-evaluated loss (CMA-ES).
 
 A sweep: ``plan`` parses its overrides into a grid, ``runner`` runs it on the local devices
 (``run_sweep``, the programmatic entry point), ``rundir`` is its run directory (chunks,
-resume, merging; what :mod:`analysis` reads), ``records`` the table of its recorded trials;
+resume, merging; what ``analysis`` reads), ``records`` the table of its recorded trials;
 ``launch`` runs its shards through Hydra's launchers and ``shards`` keeps track of which
 run where.
 
-A module here imports from :mod:`jaxnav.model` and this package, never from the commands
+A module here imports from ``jaxnav.model`` and this package, never from the commands
 above it (checked by the import contract in ``pyproject.toml``).
 """

@@ -22,7 +22,7 @@ def stack(trees: list) -> Params:
 def every_law(built: list[tuple[Params, Static]]) -> list[tuple[Params, Static]]:
     """The points with the parameters of every user's law of the grid in each point's
     ``Params.law`` (zeros at a point that runs another law, which never reads them), so
-    that points of several laws stack. Raises :class:`jaxnav.config.ConfigError` when two
+    that points of several laws stack. Raises ``jaxnav.config.ConfigError`` when two
     points of one law give its parameters different shapes."""
     laws: dict[str, dict] = {}
     for p, _ in built:
@@ -55,7 +55,7 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     (fields padded to common shapes, every user's law's parameters at every point) and the
     Static that serves them all (the longest trial, the plane laws and the testbed effects
     if any point needs them; the points' law if they share one, else None: then
-    :func:`programs` gives each point's). Raises :class:`jaxnav.config.ConfigError` when the
+    ``programs`` gives each point's). Raises ``jaxnav.config.ConfigError`` when the
     points differ in a shape-setting key."""
     if len({p.scenario.later_legs.primitive.shape for p, _ in built}) > 1:
         raise ConfigError(
@@ -115,8 +115,8 @@ def trial_keys(seed: int, trials: np.ndarray | jax.Array) -> jax.Array:
 def simulate(params: Params, keys: jax.Array, static: Static, record: bool = False):
     """Run a batch of trials: ``params`` and ``keys`` carry a leading batch axis.
 
-    Each trial starts from its own :func:`jaxnav.rollout.init`; then the whole batch steps as
-    one, in the lanes layout (:mod:`jaxnav.lanes`: the batch axis last, where XLA's CPU code
+    Each trial starts from its own ``jaxnav.rollout.init``; then the whole batch steps as
+    one, in the lanes layout (``jaxnav.lanes``: the batch axis last, where XLA's CPU code
     vectorises it), and the outputs come back with the batch first.
 
     Returns:

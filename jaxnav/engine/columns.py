@@ -1,9 +1,9 @@
 """Each primitive's error, once: its results column, summary columns, unit and labels.
 
-A trial's error depends on what it navigates to (:data:`jaxnav.model.navigation.PRIMITIVES`):
+A trial's error depends on what it navigates to (``jaxnav.model.navigation.PRIMITIVES``):
 a feature's (ridge, trench, saddle) tracking RMS, a contour's level RMS (scalar units), or the
-distance to an extremum. :data:`PRIMITIVE_ERRORS` says, for each, which ``results.parquet``
-column holds it, how :mod:`jaxnav.engine.stats` names its summary columns
+distance to an extremum. ``PRIMITIVE_ERRORS`` says, for each, which ``results.parquet``
+column holds it, how ``jaxnav.engine.stats`` names its summary columns
 (``{stem}_mean{unit}``, ``{stem}_p95{unit}``, ...), and how figures and tables show it: the
 per-trial error (``label``) and the per-step sample behind it (``sample_label``), scaled by
 ``scale`` to the ``shown_unit``.

@@ -4,8 +4,8 @@
 as ranges (``interval(lo,hi)``, ``log_interval(lo,hi)``, Hydra's ``tag(log,interval(lo,hi))``)
 or as lists of values (``noise.quantize=false,true``: each value equally likely) with one of
 
-- ``lhs``: a Latin hypercube of N points (:class:`scipy.stats.qmc.LatinHypercube`);
-- ``sobol``: the first N points of a scrambled Sobol' sequence (:class:`scipy.stats.qmc.Sobol`,
+- ``lhs``: a Latin hypercube of N points (``scipy.stats.qmc.LatinHypercube``);
+- ``sobol``: the first N points of a scrambled Sobol' sequence (``scipy.stats.qmc.Sobol``,
   N a power of two);
 - ``saltelli``: Saltelli's scheme for Sobol' indices, N base samples (SALib's
   ``sample.sobol``): N (2D + 2) points with second-order indices (``second_order=true``, the
@@ -19,9 +19,9 @@ for a list (value ``floor(u k)`` of ``k``). The points are the sweep's grid poin
 program, chunked, sharded, resumable and merged as a grid is, and ``results.parquet`` carries
 each point's values in its columns. Designs draw from the sweep's ``seed``.
 
-Only numeric keys of the schema (:mod:`jaxnav.config`) can be factors: floats (intervals or
+Only numeric keys of the schema (``jaxnav.config``) can be factors: floats (intervals or
 lists), whole numbers and booleans (lists). Bad ranges, unknown keys and non-numeric keys are
-refused with a :class:`~jaxnav.config.ConfigError` before anything is built.
+refused with a ``jaxnav.config.ConfigError`` before anything is built.
 """
 
 from __future__ import annotations
@@ -113,7 +113,7 @@ class Design:
 
     def problem(self) -> dict:
         """SALib's problem: every factor on the unit interval (values come from
-        :meth:`Factor.values`)."""
+        ``Factor.values``)."""
         return {
             "num_vars": len(self.factors),
             "names": self.names,
@@ -174,7 +174,7 @@ class Design:
         }[self.kind]
 
     def to_dict(self) -> dict:
-        """What ``sweep.yaml`` records of the design (:func:`from_dict` reads it back)."""
+        """What ``sweep.yaml`` records of the design (``from_dict`` reads it back)."""
         return {
             "kind": self.kind,
             "points": self.n,
@@ -186,8 +186,8 @@ class Design:
 
 
 def from_dict(d: dict, key_info: Callable[[str], KeyInfo] | None = None) -> Design:
-    """The :class:`Design` that :meth:`Design.to_dict` recorded (``key_info``: as for
-    :func:`factor`, default the config schema)."""
+    """The ``Design`` that ``Design.to_dict`` recorded (``key_info``: as for
+    ``factor``, default the config schema)."""
     factors = []
     for item in d["factors"]:
         ((key, text),) = item.items()
@@ -217,14 +217,14 @@ def _spec(text: str):
 @dataclasses.dataclass(frozen=True)
 class KeyInfo:
     """What a key takes: ``kind`` one of float, int, bool (numeric) or None (anything else),
-    and its allowed values (a :class:`jaxnav.config.Allowed`, or None)."""
+    and its allowed values (a ``jaxnav.config.Allowed``, or None)."""
 
     kind: str | None
     allowed: object = None
 
 
 def schema_key(key: str) -> KeyInfo:
-    """A key of the config schema as a :class:`KeyInfo`; raises :class:`ConfigError` for a
+    """A key of the config schema as a ``KeyInfo``; raises ``ConfigError`` for a
     key the schema does not have."""
     from jaxnav.engine import config
 
@@ -248,8 +248,8 @@ def schema_key(key: str) -> KeyInfo:
 def factor(
     key: str, values, log: bool = False, key_info: Callable[[str], KeyInfo] = schema_key
 ) -> Factor:
-    """A checked :class:`Factor`: ``values`` a (lo, hi) range or a list of value strings.
-    Raises :class:`ConfigError` naming the key, the value and what is allowed."""
+    """A checked ``Factor``: ``values`` a (lo, hi) range or a list of value strings.
+    Raises ``ConfigError`` naming the key, the value and what is allowed."""
     info = key_info(key)
     if key in RUNNER_KEYS:
         raise ConfigError(
@@ -313,7 +313,7 @@ def _check_allowed(key: str, text: str, number: float, info: KeyInfo, what: str 
 def make(
     kind: str, n, factors: list[Factor], seed: int = 0, second_order=True, morris_levels=4
 ) -> Design:
-    """A checked :class:`Design`; raises :class:`ConfigError` for a bad kind or size."""
+    """A checked ``Design``; raises ``ConfigError`` for a bad kind or size."""
     if kind not in KINDS or kind == "grid":
         raise ConfigError(f"design={kind}: not allowed; design must be one of {', '.join(KINDS)}")
     if not factors:

@@ -1,20 +1,20 @@
 """Sensitivity indices of a design's outputs, with the trials' noise taken out.
 
 The estimators behind ``python -m jaxnav.sensitivity`` (which explains the method): each
-output of a trial (:data:`OUTPUTS`, from a ``results.parquet`` row), as a (points, trials)
-matrix (:func:`trial_matrix`). Sobol' indices (``design=saltelli``) are those of the
+output of a trial (``OUTPUTS``, from a ``results.parquet`` row), as a (points, trials)
+matrix (``trial_matrix``). Sobol' indices (``design=saltelli``) are those of the
 conditional mean, the output averaged over the trials' dice: Saltelli's (2010) first-order,
 Jansen's total and Saltelli's (2002) second-order estimators with every product of two
-points' means replaced by its unbiased estimate from the paired trials (:func:`u_products`),
+points' means replaced by its unbiased estimate from the paired trials (``u_products``),
 which takes the trials' noise out of the numerators and the variance alike
-(:func:`sobol_terms`). Morris' elementary effects (``design=morris``) are changes over a
-factor's whole range, listed factors included (:func:`morris_effects`). Every interval is a
+(``sobol_terms``). Morris' elementary effects (``design=morris``) are changes over a
+factor's whole range, listed factors included (``morris_effects``). Every interval is a
 normal interval from the estimator's error over the design's rows and over the trials
-(:func:`ratio_interval`); nothing is resampled at random, so an analysis of a run directory
+(``ratio_interval``); nothing is resampled at random, so an analysis of a run directory
 gives the same table every time. Also: the share of the points' means' variance that is
-trial noise (:func:`noise_share`), and each output against each factor, the others averaged
-(:func:`response`). Pure computation on arrays and tables: reading and writing a run
-directory is :func:`jaxnav.analysis.sensitivity.analyze_run`'s.
+trial noise (``noise_share``), and each output against each factor, the others averaged
+(``response``). Pure computation on arrays and tables: reading and writing a run
+directory is ``jaxnav.analysis.sensitivity.analyze_run``'s.
 
 SALib samples the designs and lays out the Saltelli blocks; its analysers are not used: they
 see one value per point, the trials' noise left in, and scale a listed factor's Morris
@@ -207,7 +207,7 @@ def ratio_interval(g, g_out, h, h_out, conf_level: float = CONF_LEVEL) -> Estima
     ``g``, ``h`` (R,) are each row's terms (a row: one Saltelli block or Morris trajectory;
     NaN: left out) and ``g_out``, ``h_out`` (T, R) the same with trial t left out. The
     means' error has two parts, as in a crossed design of rows and trials
-    (:func:`_mean_covariance`); the interval is Fieller's (:func:`fieller`), with Student's
+    (``_mean_covariance``); the interval is Fieller's (``fieller``), with Student's
     quantile at the Welch-Satterthwaite degrees of freedom of the two parts (R - 1 for the
     rows', T - 1 for the trials': with four trials, the trials' part is known only
     roughly). The estimate is undefined (NaN) where mean(h) <= 0 (no variance left once the
@@ -266,7 +266,7 @@ def sobol_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tupl
     """Each Sobol' index's per-row terms (numerator g, with trial t left out) and the
     variance's (key ``"V"``), from ``values`` (P, T) laid out as SALib's Saltelli sample:
     per base row i a block A, AB_1..AB_D, (BA_1..BA_D,) B. Keys ``("S1", j)``, ``("ST",
-    j)``, ``("S2", j, k)``. Each term is built from :func:`u_products`, so its expectation
+    j)``, ``("S2", j, k)``. Each term is built from ``u_products``, so its expectation
     is that of the noise-free conditional mean f:
 
     - V: (f_A - f_B)^2 / 2, the variance;
@@ -307,7 +307,7 @@ def sobol_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tupl
 def factor_positions(design: design_mod.Design, u: np.ndarray) -> np.ndarray:
     """(P, D) each point's position in each factor's whole range, in [0, 1]: the unit sample
     for a range, the level's index over (levels - 1) for a listed factor (as
-    :meth:`~jaxnav.design.Factor.values` maps it)."""
+    ``jaxnav.design.Factor.values`` maps it)."""
     pos = np.array(u, float)
     for j, f in enumerate(design.factors):
         if f.levels:
@@ -319,7 +319,7 @@ def factor_positions(design: design_mod.Design, u: np.ndarray) -> np.ndarray:
 def morris_effects(design: design_mod.Design, y: np.ndarray) -> np.ndarray:
     """(N, D) elementary effects of point values ``y`` (..., P) on the design's N
     trajectories: each step's change of ``y`` over the change of the one factor it moves,
-    as a fraction of that factor's whole range (:func:`factor_positions`). For a linear
+    as a fraction of that factor's whole range (``factor_positions``). For a linear
     response a x over a range or over equally spaced levels, the effect is the change over
     the whole range. Leading axes of ``y`` carry through: (..., N, D)."""
     d = len(design.factors)
@@ -381,12 +381,12 @@ def indices(
     - ``design``: a ``saltelli`` or ``morris`` design;
     - ``values``: output name -> (P, T) per-trial values (NaN: left out), rows the design's
       points in order, columns the trials (the same trial keys at every point), T >= 3
-      (:data:`MIN_TRIALS`).
+      (``MIN_TRIALS``).
 
     **Returns** (indices, second-order indices or None): one row per output and parameter,
     with ``S1``, ``ST`` (Sobol', of the conditional mean) or ``mu_star``, ``mu``, ``sigma``
     (Morris, per whole range), each interval as ``*_lo`` / ``*_hi``, its parts
-    ``*_conf_rows`` and ``*_sd_trials`` (:class:`Estimate`), and per output
+    ``*_conf_rows`` and ``*_sd_trials`` (``Estimate``), and per output
     ``noise_share`` and ``n_rows_left_out`` (rows without two trials with a value at every
     point they need, left out of every index of that output).
     """
@@ -447,8 +447,8 @@ def response(
     conf_level: float = CONF_LEVEL,
 ) -> pd.DataFrame:
     """Each output against each factor, the other factors averaged over the design: the
-    estimates of the design's independent points (:meth:`~jaxnav.design.Design.
-    independent_rows`) in ``bins`` equal-count bins of the factor (by level for a listed
+    estimates of the design's independent points (``jaxnav.design.Design.
+    independent_rows``) in ``bins`` equal-count bins of the factor (by level for a listed
     factor), the mean of each bin with a t interval. One row per output, factor and bin."""
     rows = []
     keep = design.independent_rows()
@@ -486,7 +486,7 @@ def response(
 
 
 def check_outputs(outputs: list[str]) -> list[str]:
-    """``outputs``, each a name in :data:`OUTPUTS` (else :class:`ConfigError`)."""
+    """``outputs``, each a name in ``OUTPUTS`` (else ``ConfigError``)."""
     unknown = [o for o in outputs if o not in OUTPUTS]
     if unknown:
         raise ConfigError(

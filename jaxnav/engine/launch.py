@@ -6,8 +6,8 @@ this process) prepares the sweep's directory, then launches one job per unfinish
 ``resume=DIR shard=I shards=N``. Each job rebuilds the sweep from ``DIR/sweep.yaml``, checks
 that its code makes the same rows (the identity), runs its contiguous slice of rows on all of
 its local devices and writes them to ``DIR/chunks/``; shard 0 also records the trajectories.
-Each job's task is :func:`jaxnav.engine.runner.shard_job`, handed in by the runner. When the
-launcher returns, :func:`jaxnav.engine.rundir.finish` merges the chunks, or names the shards
+Each job's task is ``jaxnav.engine.runner.shard_job``, handed in by the runner. When the
+launcher returns, ``jaxnav.engine.rundir.finish`` merges the chunks, or names the shards
 that failed. The shards share nothing but the directory, so it must be on a file system that
 every node sees.
 
@@ -65,10 +65,10 @@ class Launch:
     def run(self, out: Path, shards_todo: list[int], shards: int) -> dict[int, str]:
         """Launch one job per shard in ``shards_todo`` (of ``shards``) and wait for them;
         returns shard -> error for the jobs that failed (which rows are there,
-        :func:`jaxnav.engine.rundir.finish` reads from the directory). If the launcher itself
+        ``jaxnav.engine.rundir.finish`` reads from the directory). If the launcher itself
         stops (a job killed under submitit, a refused submission), it first waits for the
         shards still running on this host, and raises
-        :class:`~jaxnav.engine.rundir.IncompleteSweep` if some may still run on other
+        ``jaxnav.engine.rundir.IncompleteSweep`` if some may still run on other
         hosts."""
         from hydra._internal.callbacks import Callbacks
         from hydra.core.global_hydra import GlobalHydra
@@ -143,7 +143,7 @@ class Launch:
 def configure(overrides: list[str], out: Path, task: Callable[[DictConfig], int]) -> Launch:
     """Compose Hydra's own config with the command line's ``hydra/...`` and ``hydra.*``
     overrides, each shard's job running ``task`` and writing to ``DIR/shards/I/``; a launcher
-    that is not installed, or a bad launcher setting, raises :class:`ConfigError`."""
+    that is not installed, or a bad launcher setting, raises ``ConfigError``."""
     from hydra._internal.hydra import Hydra
     from hydra.core.global_hydra import GlobalHydra
     from hydra.types import RunMode

@@ -1,15 +1,15 @@
 """A sweep's plan: the command line's overrides parsed into a grid (or a design) of points.
 
-:func:`parse` turns Hydra overrides into a :class:`Plan`: the overrides every point shares
+``parse`` turns Hydra overrides into a ``Plan``: the overrides every point shares
 (``fixed``), the sweep axes (a comma list, a ``range()``, a list of group choices; all axes
 together form a Cartesian grid) or a design's factors (``design=lhs|sobol|saltelli|morris``,
-:mod:`jaxnav.engine.design`), and the Hydra overrides that say where the sweep writes and
+``jaxnav.engine.design``), and the Hydra overrides that say where the sweep writes and
 how its shards are launched. ``sweep=NAME`` adds the overrides of ``sweeps/NAME.yaml``
-(:func:`named_sweep`) before the command line's, wherever it stands: the command line's win.
-:func:`build_grid` composes, validates and builds every point, before anything compiles.
+(``named_sweep``) before the command line's, wherever it stands: the command line's win.
+``build_grid`` composes, validates and builds every point, before anything compiles.
 
-Nothing here runs or writes anything; :mod:`jaxnav.engine.rundir` reads a plan back from a
-run directory, :mod:`jaxnav.engine.runner` runs one.
+Nothing here runs or writes anything; ``jaxnav.engine.rundir`` reads a plan back from a
+run directory, ``jaxnav.engine.runner`` runs one.
 """
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def named_sweep(name: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str
 
 
 def parse(argv: list[str]) -> Plan:
-    """Parse Hydra overrides into a :class:`Plan`. ``sweep=NAME`` adds the named sweep's
+    """Parse Hydra overrides into a ``Plan``. ``sweep=NAME`` adds the named sweep's
     overrides before all of the command line's, wherever it stands, so that the command
     line's own win (``trials=100 sweep=missions`` runs 100 trials)."""
     dirs = config.search_dirs(argv)
@@ -262,7 +262,7 @@ class Grid(NamedTuple):
     """A sweep's grid points, built: ``points`` (one dict of key -> value string each),
     ``cfgs`` (their composed configs; a design keeps its first point's only), ``params``
     (Params stacked along a grid axis), ``static`` (the Static that serves them all) and
-    ``programs`` (:func:`jaxnav.engine.batch.programs`: the programs that run them, and the
+    ``programs`` (``jaxnav.engine.batch.programs``: the programs that run them, and the
     program of each point)."""
 
     points: list[dict[str, str]]
@@ -273,7 +273,7 @@ class Grid(NamedTuple):
 
 
 def build_grid(plan: Plan) -> Grid:
-    """Compose, validate and build every grid point (:class:`Grid`)."""
+    """Compose, validate and build every grid point (``Grid``)."""
     points = plan.points()
     if plan.design is not None:
         cfgs, built = _design_configs(plan.fixed, points, plan.design.factors)
@@ -325,7 +325,7 @@ def _design_configs(fixed: list[str], points: list[dict[str, str]], factors=()):
 
 def _law_factors_in_ranges(factors, fixed: list[str]) -> None:
     """A design's range of a user's law's parameter inside the file's ``controller.ranges``
-    (the schema's keys are checked at both ends by :func:`jaxnav.engine.design.factor`), the
+    (the schema's keys are checked at both ends by ``jaxnav.engine.design.factor``), the
     file composed with the design's ``fixed`` overrides."""
     own = [f for f in factors if f.key.startswith("controller.params.") and f.lo is not None]
     cfg = config.compose(fixed) if own else None

@@ -1,6 +1,6 @@
 """Population optimisation (CMA-ES) of a batch-evaluated loss, for the tuner and calibration.
 
-:func:`cma_minimize` asks the ``cmaes`` package's :class:`cmaes.CMA` for a whole generation,
+``cma_minimize`` asks the ``cmaes`` package's ``cmaes.CMA`` for a whole generation,
 hands it to the caller as one ``(popsize, D)`` array (the caller runs it as one batch of the
 engine), and tells the losses back. The search runs in the unit box ``[0, 1]^D`` mapped
 affinely onto ``[lower, upper]``, so ``sigma0`` is a fraction of each parameter's range and
@@ -40,7 +40,7 @@ def _check(
     popsize: int | None,
     names: Sequence[str],
 ) -> None:
-    """:class:`ConfigError` naming the first bad argument."""
+    """``ConfigError`` naming the first bad argument."""
     if x0.ndim != 1 or x0.size == 0 or lower.shape != x0.shape or upper.shape != x0.shape:
         raise ConfigError(
             f"x0, lower, upper: shapes {x0.shape}, {lower.shape}, {upper.shape};"

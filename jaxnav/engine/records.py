@@ -1,6 +1,6 @@
 """The recorded trials as a table: ``trajectories.parquet``, one row per (trial, kept step).
 
-:func:`trajectories_frame` flattens a :class:`~jaxnav.model.rollout.Record` (arrays of shape
+``trajectories_frame`` flattens a ``jaxnav.model.rollout.Record`` (arrays of shape
 (trials, steps, ...)) into named columns with their units: time, controller state, tracking
 error, every robot's pose (``x1_m``, ``y1_m``, ``theta1_rad``, ...) and reading (``z1``,
 ...), the differentials, the gradient of the plane through the readings as received

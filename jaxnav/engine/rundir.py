@@ -5,15 +5,15 @@ was cut into shards), ``config.yaml`` (the first point's resolved config), ``pro
 (versions, commit, host), ``sweep.log``, the rows as they finish in ``chunks/`` (one parquet
 file per chunk, ``rows_A_B.parquet`` for rows [A, B)), each shard's log and provenance in
 ``shards/I/``, and, once merged, ``results.parquet``, ``summary.csv`` and ``summary.md``.
-Rows are numbered grid point major, trial minor (:func:`flat_rows`).
+Rows are numbered grid point major, trial minor (``flat_rows``).
 
-The API the command lines, the launchers and :mod:`analysis` share:
+The API the command lines, the launchers and ``analysis`` share:
 
-- write: :func:`prepare` (refuse another sweep's directory, write what this sweep is),
-  :func:`write_chunk`, :func:`write_atomic` (any file, all at once);
-- what is missing: :func:`chunks_done`, :func:`missing`, :func:`pending` (per shard);
-- read: :func:`read_meta`, :func:`load_plan`;
-- merge: :func:`finish` (raises :class:`IncompleteSweep` while rows are missing).
+- write: ``prepare`` (refuse another sweep's directory, write what this sweep is),
+  ``write_chunk``, ``write_atomic`` (any file, all at once);
+- what is missing: ``chunks_done``, ``missing``, ``pending`` (per shard);
+- read: ``read_meta``, ``load_plan``;
+- merge: ``finish`` (raises ``IncompleteSweep`` while rows are missing).
 
 Every file is written atomically, so a killed process, or shards on several hosts writing
 into one shared directory, never leave half a file.
@@ -51,7 +51,7 @@ from jaxnav.engine.plan import ROW_NEUTRAL, Plan, column_value, override_key
 YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 YAML_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 # A sweep's progress is logged at INFO: the command line shows it on stderr (its handlers
-# pass everything), the run keeps it in sweep.log (:func:`logging_to`).
+# pass everything), the run keeps it in sweep.log (``logging_to``).
 log = logging.getLogger("jaxnav.sweep")
 log.setLevel(logging.INFO)
 
@@ -70,7 +70,7 @@ def read_meta(run_dir: str | Path) -> dict:
 
 
 def load_plan(run_dir: str | Path) -> Plan:
-    """The :class:`Plan` a run directory's ``sweep.yaml`` records (axes in their order); the
+    """The ``Plan`` a run directory's ``sweep.yaml`` records (axes in their order); the
     directories its users' laws import from go on the import path."""
     meta = read_meta(run_dir)
     laws.on_import_path(meta.get("law_dirs", []))  # a user's law imports from anywhere
@@ -103,7 +103,7 @@ def require_shared_dir(plan: Plan, out_dir) -> None:
 def run_dir_of(plan: Plan, out_dir: str | Path | None = None) -> Path:
     """The directory a sweep of ``plan`` writes to: ``out_dir``, else ``resume=``, else
     ``hydra.run.dir=``, else ``outputs/DATE/TIME``; a shard's must be named
-    (:func:`require_shared_dir`)."""
+    (``require_shared_dir``)."""
     require_shared_dir(plan, out_dir)
     return Path(
         out_dir
@@ -144,7 +144,7 @@ def write_atomic(path: Path, data, exclusive: bool = False) -> None:
     """Write text, bytes, a DataFrame (parquet, or CSV for .csv) or an Arrow table (parquet)
     to ``path`` all at once: a temporary file in the same directory, then a rename, so a
     killed process leaves the old file or the new one, never half of one (its temporary is
-    removed by the next run: :func:`remove_stale_temporaries`). ``exclusive``: a link instead
+    removed by the next run: ``remove_stale_temporaries``). ``exclusive``: a link instead
     of the rename, which raises FileExistsError if ``path`` is there (another process made
     it first)."""
     # Unique across processes and hosts: shards on other nodes may write the same file.
@@ -166,7 +166,7 @@ def write_atomic(path: Path, data, exclusive: bool = False) -> None:
 
 
 def remove_stale_temporaries(out: Path) -> list[Path]:
-    """Remove the temporaries of :func:`write_atomic` under ``out`` whose process, on this
+    """Remove the temporaries of ``write_atomic`` under ``out`` whose process, on this
     host, is gone (a kill during a write); those of other hosts' or live processes stay.
     Returns the removed files."""
     removed = []
@@ -211,7 +211,7 @@ def write_stamped(path: Path, frame: pd.DataFrame, stamp: str, **about) -> None:
 
 
 def read_stamped(path: Path, stamp: str, **about) -> tuple[pd.DataFrame | None, str]:
-    """(rows, "") of a file :func:`write_stamped` wrote with this ``stamp`` and ``about``,
+    """(rows, "") of a file ``write_stamped`` wrote with this ``stamp`` and ``about``,
     whose rows match their checksum; else (None, why not)."""
     try:
         table = pq.read_table(path)
@@ -258,7 +258,7 @@ def write_chunk(out: Path, a: int, b: int, rows: pd.DataFrame, stamp: str) -> No
 
 
 def chunks_done(out: Path, n_total: int, stamp: str) -> list[tuple[int, int]]:
-    """Row ranges [a, b) of the valid chunk files in ``out/chunks/`` (:func:`valid_chunks`)."""
+    """Row ranges [a, b) of the valid chunk files in ``out/chunks/`` (``valid_chunks``)."""
     return [(a, b) for a, b, _ in valid_chunks(out, n_total, stamp)]
 
 
@@ -266,7 +266,7 @@ def valid_chunks(out: Path, n_total: int, stamp: str) -> list[tuple[int, int, pd
     """(a, b, rows) of the valid chunk files in ``out/chunks/``, rows [a, b) in order and not
     overlapping (the longest first where two start at one row). A chunk whose stamp, rows
     or checksum is not this sweep's (``stamp``), or that cannot be read, is set aside
-    (:func:`set_aside`): its rows run again."""
+    (``set_aside``): its rows run again."""
     found = []
     for f in (out / "chunks").glob("rows_*_*.parquet"):
         if not f.is_file():
@@ -382,7 +382,7 @@ NOT_IDENTITY = (*ROW_NEUTRAL, "record", "record_every", "sweep", "resume")
 
 def content_hash(cfgs: list, points: list[dict[str, str]], is_design: bool) -> str:
     """sha256 of what a sweep computes: every grid point's resolved config (a design's first,
-    and its points' values), keys of :data:`NOT_IDENTITY` left out, and the bytes of every
+    and its points' values), keys of ``NOT_IDENTITY`` left out, and the bytes of every
     image a field reads, of a user's law's module and of its array files. However the
     command line spelled it (``duration_s=2`` or ``2.0``, overrides in any order, a named
     sweep or its overrides), equal values hash equal; an edited config file, image or law
@@ -412,10 +412,10 @@ def content_hash(cfgs: list, points: list[dict[str, str]], is_design: bool) -> s
 
 
 def sweep_identity(plan: Plan, grid, prov: dict) -> dict:
-    """What makes a sweep's rows (``grid``: :func:`jaxnav.engine.plan.build_grid`; ``prov``:
-    :func:`provenance`): equal identities give equal rows, whatever the chunking, the shards
+    """What makes a sweep's rows (``grid``: ``jaxnav.engine.plan.build_grid``; ``prov``:
+    ``provenance``): equal identities give equal rows, whatever the chunking, the shards
     or the number of devices, so their chunks may be combined. The resolved content of every
-    grid point (:func:`content_hash`), the trials and seed, and the code: its version, commit
+    grid point (``content_hash``), the trials and seed, and the code: its version, commit
     and uncommitted changes, and JAX's (another backend or XLA version rounds differently)."""
     points, cfgs, static = grid.points, grid.cfgs, grid.static
     return {
@@ -481,7 +481,7 @@ def _differing_keys(held_yaml: Path, cfg0) -> list[str]:
 
 
 def _law_dirs(cfgs: list) -> list[str]:
-    """Where the users' laws of a sweep's configs import from (:func:`laws.import_root`)."""
+    """Where the users' laws of a sweep's configs import from (``laws.import_root``)."""
     roots = {laws.import_root(c.controller.law) for c in cfgs if c.controller.law}
     return sorted(r for r in roots if r)
 
@@ -607,9 +607,9 @@ def finish(
     """Merge the chunks of the sweep in ``out`` into ``results.parquet``, ``summary.csv`` and
     ``summary.md``; returns (results, summary). Rows are in the order of one uninterrupted
     run in one process, whatever the chunks, shards or devices that made them. Raises
-    :class:`IncompleteSweep`, naming the shards that have not finished (with their
+    ``IncompleteSweep``, naming the shards that have not finished (with their
     ``failures``: shard -> error), while rows are missing. Drawing the figures is the command
-    line's step after this one (:func:`jaxnav.analysis.figures.after_run`)."""
+    line's step after this one (``jaxnav.analysis.figures.after_run``)."""
     out = Path(out)
     meta = read_meta(out)
     remove_stale_temporaries(out)

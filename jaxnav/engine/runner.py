@@ -1,17 +1,17 @@
 """Running a sweep: the compiled program on this host's devices, and the entry points.
 
-:func:`run_sweep` runs a sweep as ``python -m jaxnav.sweep`` does, without its figures: it
-parses the overrides (:mod:`jaxnav.engine.plan`), validates and builds every grid point,
-prepares the run directory (:mod:`jaxnav.engine.rundir`), runs the rows that are missing
-(or launches them as shards, :mod:`jaxnav.engine.launch`) and merges them. Each launched
-shard's job is :func:`shard_job`.
+``run_sweep`` runs a sweep as ``python -m jaxnav.sweep`` does, without its figures: it
+parses the overrides (``jaxnav.engine.plan``), validates and builds every grid point,
+prepares the run directory (``jaxnav.engine.rundir``), runs the rows that are missing
+(or launches them as shards, ``jaxnav.engine.launch``) and merges them. Each launched
+shard's job is ``shard_job``.
 
-The whole grid times ``trials`` runs as one compiled program (:class:`Runner`): grid points
+The whole grid times ``trials`` runs as one compiled program (``Runner``): grid points
 and trials flattened into one batch axis, in fixed-size chunks (the last one padded), each
 chunk split evenly across all local JAX devices. Trial k's key is ``fold_in(key(seed), k)``
 at every grid point (common random numbers), so its result does not depend on the chunk,
-the devices or the rest of the grid. :func:`use_all_cpu_cores` and
-:func:`use_compilation_cache` set JAX up for that, before it starts.
+the devices or the rest of the grid. ``use_all_cpu_cores`` and
+``use_compilation_cache`` set JAX up for that, before it starts.
 """
 
 from __future__ import annotations
@@ -62,14 +62,14 @@ def run_sweep(
     ``outputs/DATE/TIME``).
 
     Every value is checked before anything compiles (a bad one raises
-    :class:`~jaxnav.engine.config.ConfigError`). Each chunk's rows are written to ``chunks/`` as it
+    ``jaxnav.engine.config.ConfigError``). Each chunk's rows are written to ``chunks/`` as it
     finishes; a directory that holds chunks of the same sweep is resumed (only the missing
     rows run), one that holds another sweep's refuses.
 
     ``shards=N`` (N > 1) or a ``hydra/launcher=`` runs the rows as N jobs through that Hydra
-    launcher (:mod:`jaxnav.engine.launch`), only the shards with rows missing, then merges
-    them (:func:`jaxnav.engine.rundir.finish`); a shard that fails raises
-    :class:`~jaxnav.engine.rundir.IncompleteSweep` naming it.
+    launcher (``jaxnav.engine.launch``), only the shards with rows missing, then merges
+    them (``jaxnav.engine.rundir.finish``); a shard that fails raises
+    ``jaxnav.engine.rundir.IncompleteSweep`` naming it.
     ``shard=I`` runs only shard I's rows in this process and returns None (merge them with
     ``python -m jaxnav.merge DIR``).
     """
@@ -234,7 +234,7 @@ class Runner:
     the local devices; one per (program, chunk size), compiled when first needed. Counts its
     compilations.
 
-    ``programs`` (:func:`jaxnav.engine.batch.programs`): the Statics of the programs and the
+    ``programs`` (``jaxnav.engine.batch.programs``): the Statics of the programs and the
     program of each grid point; default, ``static`` for every point. A chunk whose rows
     belong to several programs runs each program on its own rows (padded to the chunk).
 
@@ -270,7 +270,7 @@ class Runner:
 
     def set_grid(self, params_grid) -> None:
         """Run later chunks on another grid of the same shapes (no recompilation), as
-        :mod:`jaxnav.calibrate` does for each generation of candidates."""
+        ``jaxnav.calibrate`` does for each generation of candidates."""
         self._grids = [jax.device_put(params_grid, d) for d in self.devices]
 
     def compile(self, size: int, program: int = 0) -> float:
@@ -349,7 +349,7 @@ def on_device(compiled: jax.stages.Compiled, device) -> jax.stages.Compiled:
     Compiling a sweep's program takes seconds, and XLA binds an executable to the device it
     was compiled for; its machine code does not depend on the device, so it is serialized and
     loaded again with ``device`` in its device assignment and its argument shardings. Uses
-    :mod:`jax.experimental.serialize_executable`'s pickler, a private part of it: raises
+    ``jax.experimental.serialize_executable``'s pickler, a private part of it: raises
     where this JAX lacks it (the caller then compiles)."""
     from jax._src.lib import xla_client
     from jax.experimental import serialize_executable

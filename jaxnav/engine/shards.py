@@ -1,11 +1,11 @@
 """Shard coordination: which shards of a sweep are running, and where.
 
 A sweep cut into ``shards=N`` runs each shard's contiguous slice of rows
-(:func:`jaxnav.engine.rundir.shard_rows`) as a job of its own, on this host or on others,
+(``jaxnav.engine.rundir.shard_rows``) as a job of its own, on this host or on others,
 all writing into one shared run directory. While shard I runs, ``shards/I/running.yaml``
-names its host and process (:func:`running`); a launcher that stopped early waits for the
+names its host and process (``running``); a launcher that stopped early waits for the
 shards still running on this host and learns which may still run elsewhere
-(:func:`running_elsewhere`), before it says what is missing.
+(``running_elsewhere``), before it says what is missing.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from jaxnav.engine.rundir import log, process_alive, running_shard, write_atomic
 @contextlib.contextmanager
 def running(shard_dir: Path, stamp: str):
     """While a shard runs, ``shards/I/running.yaml`` names its host and process and the
-    sweep's stamp (:func:`jaxnav.engine.rundir.stamp_of`), so that a launcher that stopped
+    sweep's stamp (``jaxnav.engine.rundir.stamp_of``), so that a launcher that stopped
     early can wait for the shards still running on this host, and a merge can name them."""
     marker = shard_dir / "running.yaml"
     who = {"host": platform.node(), "pid": os.getpid(), "stamp": stamp}

@@ -132,7 +132,7 @@ def mean_rank(
     """Percentile rank of ``mean``, the mean of ``k`` measured trials, among the means of
     ``k`` simulated trials drawn without replacement from ``values`` (n,): like with like,
     since a mean of k trials spreads less than one trial. Every k-subset when there are at
-    most ``draws`` of them (and for k = 1, where it is :func:`percentile_rank` exactly);
+    most ``draws`` of them (and for k = 1, where it is ``percentile_rank`` exactly);
     else ``draws`` random subsets from ``seed``, so the rank is reproducible. NaN when n < k.
     """
     values = np.asarray(values, np.float64)
@@ -151,7 +151,7 @@ def mean_rank(
 
 
 def inside(rank: np.ndarray | float) -> np.ndarray:
-    """Whether each percentile rank lies inside :data:`INSIDE` (bounds included); a NaN rank
+    """Whether each percentile rank lies inside ``INSIDE`` (bounds included); a NaN rank
     (no simulated values) is not inside. Same shape as ``rank``."""
     rank = np.asarray(rank, np.float64)
     lo, hi = INSIDE

@@ -1,7 +1,7 @@
 """A learned controller: ``python -m jaxnav.learn [overrides] [learn.KEY=VALUE ...]``
 (docs/learned-controller.md).
 
-Trains a small neural adaptive-navigation law (:mod:`jaxnav.learn.policy`: an MLP from the
+Trains a small neural adaptive-navigation law (``jaxnav.learn.policy``: an MLP from the
 cluster's differential readings to the cluster command, bounded by the paper's setpoints) by
 evolution strategies on the exact simulator with the testbed's effects (``noise=calibrated``
 by default), on a mix of the paper's experiments, then validates it against the paper's law
@@ -11,7 +11,7 @@ worse in none. For example::
 
     python -m jaxnav.learn learn.generations=150
 
-**Search** (:mod:`jaxnav.learn.train`): a warm start by imitation of the saturated
+**Search** (``jaxnav.learn.train``): a warm start by imitation of the saturated
 proportional laws, then separable CMA-ES (the ``cmaes`` package the calibration uses), each
 generation's candidates x scenarios x trials one batch of one compiled program, on fresh
 trials each generation (common random numbers across candidates); the search's state is

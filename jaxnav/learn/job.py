@@ -1,4 +1,4 @@
-"""The whole learning job: ``python -m jaxnav.learn`` (see :mod:`jaxnav.learn`)."""
+"""The whole learning job: ``python -m jaxnav.learn`` (see ``jaxnav.learn``)."""
 
 from __future__ import annotations
 
@@ -58,8 +58,8 @@ class LearnConfig:
 
 
 def compose_learn(dotlist: list[str]) -> LearnConfig:
-    """``conf/learn.yaml`` over :class:`LearnConfig`, then ``dotlist``; every value checked
-    (:class:`ConfigError` names a bad one)."""
+    """``conf/learn.yaml`` over ``LearnConfig``, then ``dotlist``; every value checked
+    (``ConfigError`` names a bad one)."""
     lc: LearnConfig = cli.tool_config(LearnConfig, LEARN_YAML, dotlist, "learn")
     if not lc.scenarios:
         raise ConfigError("learn.scenarios=[]: nothing to train on; name conf/scenario choices")
@@ -276,7 +276,7 @@ def verdict_table(rows: pd.DataFrame, scenarios: list[str]) -> pd.DataFrame:
 
 
 def overall(table: pd.DataFrame) -> tuple[bool, str]:
-    """Is the learned policy better than the paper's law, from :func:`validate`'s table:
+    """Is the learned policy better than the paper's law, from ``validate``'s table:
     better in some scenario and worse in none; and the verdict as a sentence."""
     mine = table[table.controller == "learned"]
     better = bool(mine.better.any() and not mine.verdict.str.startswith("worse").any())

@@ -1,5 +1,5 @@
 """A neural adaptive-navigation law: a small MLP from the cluster's differential readings to
-the cluster command, run as any user's law (:mod:`jaxnav.controller`; ``law:
+the cluster command, run as any user's law (``jaxnav.controller``; ``law:
 jaxnav.learn.policy:mlp`` in a controller file).
 
 **Features** (6,), none of which depends on where the field is: the four differentials of
@@ -49,7 +49,7 @@ def forward(weights: dict, x: jax.Array) -> jax.Array:
 
 
 def mlp(params: dict, obs: Observation) -> Action:
-    """The policy as a law without state (:func:`jaxnav.controller.of`)."""
+    """The policy as a law without state (``jaxnav.controller.of``)."""
     x = features(obs.z, obs.direction, params["feature_scale"])
     bounds = jnp.stack([params["v_long_m_s"], params["v_lat_m_s"], params["omega_rad_s"]])
     s = jnp.where(supervisor.criterion(obs.z, obs.direction, 0.0), 1.0, -1.0)
@@ -71,7 +71,7 @@ def size(hidden: tuple[int, ...]) -> int:
 
 
 def unflatten(flat: jax.Array, hidden: tuple[int, ...]) -> dict:
-    """The weights dict of a flat vector (D,) (:func:`flatten`'s inverse)."""
+    """The weights dict of a flat vector (D,) (``flatten``'s inverse)."""
     out, i = {}, 0
     for name, shape in shapes(hidden).items():
         n = int(np.prod(shape))
@@ -81,7 +81,7 @@ def unflatten(flat: jax.Array, hidden: tuple[int, ...]) -> dict:
 
 
 def flatten(weights: dict) -> np.ndarray:
-    """The flat vector (D,) of a weights dict, in :func:`shapes`' order."""
+    """The flat vector (D,) of a weights dict, in ``shapes``' order."""
     n_layers = len(weights) // 2
     names = [f"{p}{k}" for k in range(n_layers) for p in ("w", "b")]
     return np.concatenate([np.ravel(np.asarray(weights[n], np.float64)) for n in names])

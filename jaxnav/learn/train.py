@@ -8,14 +8,14 @@ drawn from a standard normal (differentials of about ``feature_scale``). The sea
 starts from a policy that already acquires and follows a ridge; ``learn.init=random`` starts
 from Glorot-uniform weights instead.
 
-**Search**: :class:`cmaes.SepCMA` (CMA-ES with a diagonal covariance: its cost grows with
+**Search**: ``cmaes.SepCMA`` (CMA-ES with a diagonal covariance: its cost grows with
 the number of weights D, not D^2, and it learns a step size per weight). Each generation
 asks ``popsize`` weight vectors and runs them all on the same ``trials`` starts and noise
 per scenario (common random numbers: candidates differ by their weights, not their dice;
 the trials are drawn afresh each generation), as one batch of one compiled program
-(:func:`with_weights`, run by :class:`jaxnav.engine.runner.Runner`). The loss of a
+(``with_weights``, run by ``jaxnav.engine.runner.Runner``). The loss of a
 candidate is the mean over its trials of the tuner's exact objective
-(:func:`jaxnav.tune.validation.exact_objective`): tracking RMS [m] + ``w_time`` x time to
+(``jaxnav.tune.validation.exact_objective``): tracking RMS [m] + ``w_time`` x time to
 goal / horizon + ``w_fail`` x (1 - success).
 
 **Checkpoint**: after each generation the search's state (the SepCMA object, the history,
@@ -55,7 +55,7 @@ def imitation_targets(x: jax.Array, band_over_scale: float) -> jax.Array:
 def imitate(
     hidden: tuple[int, ...], seed: int, band_over_scale: float, steps: int = 3000
 ) -> np.ndarray:
-    """Flat weights of the MLP fitted to :func:`imitation_targets` (targets scaled by 0.95,
+    """Flat weights of the MLP fitted to ``imitation_targets`` (targets scaled by 0.95,
     inside tanh's range)."""
     key = jax.random.key(seed)
     flat = jnp.asarray(policy.glorot(key, hidden), jnp.float32)

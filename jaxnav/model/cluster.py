@@ -1,7 +1,7 @@
 """Cluster-space control (Section II-B, Appendix A): the paper's five-robot cluster and the
 three-robot triangle of the authors' earlier primitives (Kitts, McDonald and Neumann 2018).
 
-Both are a :class:`Formation`: forward and inverse kinematics plus the layout of the cluster
+Both are a ``Formation``: forward and inverse kinematics plus the layout of the cluster
 vector, which is always (cluster pose (x_c, y_c, theta_c), sizes, shape angles, robot headings
 phi_i relative to theta_c). The resolved-rate law and its helpers take the formation as a
 (static) argument and are one code path for both.
@@ -14,14 +14,14 @@ Formation at beta = phi = 0, in the cluster frame with robot 1 at the origin: ro
 (0, +d2), robot 3 at (0, -d3), robot 4 at (d4, +d2), robot 5 at (d5, -d3). The cluster frame's
 x axis is the longitudinal (travel) direction, its y axis the lateral one, towards robot 2.
 
-Three robots (:data:`TRIAD`). ``C`` (..., 9) = ``(x_c, y_c, theta_c, p, q, beta, phi1, phi2,
+Three robots (``TRIAD``). ``C`` (..., 9) = ``(x_c, y_c, theta_c, p, q, beta, phi1, phi2,
 phi3)``: the centroid, the heading from the centroid to robot 1 (the nose), the distances
 p = |r2 - r1| and q = |r3 - r1|, the angle beta at robot 1 from robot 2 to robot 3, and the
 headings. Robot 2 is back-left of the nose, robot 3 back-right; the setpoint is the
 equilateral triangle p = q = cluster_size, beta = pi/3.
 
-The functions are written in the lanes layout of :mod:`jaxnav.lanes` (a trial's axes first,
-any batch axes last: R (5, 3, ...), C (15, ...)); :func:`forward`, :func:`inverse` and the
+The functions are written in the lanes layout of ``jaxnav.lanes`` (a trial's axes first,
+any batch axes last: R (5, 3, ...), C (15, ...)); ``forward``, ``inverse`` and the
 centres are also given with leading batch axes, as documented above.
 """
 
@@ -49,7 +49,7 @@ ANGLES = np.array([2, 7, 8, 9, 10, 11, 12, 13, 14])  # entries of C that are ang
 
 
 def _forward(R: jax.Array) -> jax.Array:
-    """Eqs. 8-22 in the lanes layout (:mod:`jaxnav.lanes`): R (5, 3, ...) -> C (15, ...)."""
+    """Eqs. 8-22 in the lanes layout (``jaxnav.lanes``): R (5, 3, ...) -> C (15, ...)."""
     x, y, th = R[:, 0], R[:, 1], R[:, 2]
     x1, x2, x3, x4, x5 = (x[i] for i in range(5))
     y1, y2, y3, y4, y5 = (y[i] for i in range(5))
@@ -178,7 +178,7 @@ class Formation:
     Attributes:
         name: config name; n_robots: robots in the cluster.
         forward: poses (n, 3, ...) -> C (n_cluster, ...); inverse: its closed-form inverse
-            (the lanes layout of :mod:`jaxnav.lanes`: a trial's axes first, any batch last).
+            (the lanes layout of ``jaxnav.lanes``: a trial's axes first, any batch last).
         shape_angles_rad: setpoints of the shape angles (one per angle) [rad].
         n_sizes: distances in C, each with the setpoint ``cluster_size``.
         size_names, angle_names: names of the sizes and shape angles (result columns).

@@ -4,17 +4,17 @@ A controller is a pair of pure functions of one trial, ``init(params, obs) -> st
 ``step(params, state, obs) -> (state, Action)``: ``params`` its own parameters (array
 leaves, so that they vary across a batch), ``state`` anything it carries from one servo step
 to the next through the scan (filters, integrators, memory), ``obs`` the
-:class:`Observation`. The engine calls ``init`` with the trial's first observation and
+``Observation``. The engine calls ``init`` with the trial's first observation and
 ``step`` at every servo step, the first included; below the controller nothing depends on
 which law it is: the action's cluster-frame velocity goes through the resolved-rate law
-(:mod:`jaxnav.cluster`), the robots' speed limits, the servo link and the robots.
+(``jaxnav.cluster``), the robots' speed limits, the servo link and the robots.
 
-The shipped controllers implement it (:func:`paper`): the paper's stack (the reading filter,
+The shipped controllers implement it (``paper``): the paper's stack (the reading filter,
 the state machine of eqs. 6-7 with hysteresis and dwell time, the laws of eqs. 3-5 and the
 size law) and the plane laws of extremum finding and contour following. Their parameters
-are :class:`jaxnav.navigation.NavParams`.
+are ``jaxnav.navigation.NavParams``.
 
-Arrays are in the lanes layout of :mod:`jaxnav.lanes`: a trial's documented shape, any
+Arrays are in the lanes layout of ``jaxnav.lanes``: a trial's documented shape, any
 batch axes last.
 """
 
@@ -37,14 +37,14 @@ class Observation(NamedTuple):
         z: (n,) readings as received [scalar units] (n robots: 5, or 3 for the triad).
         R: (n, 3) tracked poses (x [m], y [m], heading [rad]), as the tracking system reports
             them.
-        C: (n_c,) cluster vector of ``R`` (:mod:`jaxnav.cluster`; the five robots':
+        C: (n_c,) cluster vector of ``R`` (``jaxnav.cluster``; the five robots':
             x_c, y_c, theta_c, then the shape variables).
         t_s: time since the trial's start [s] (0 at the first step).
         dt_s: servo period [s].
         direction: the scenario's d, +1 ridge descent (or climb to a maximum), -1 trench
             ascent (or descent to a minimum).
         size_m: cluster size setpoint d_i of this step [m].
-        primitive: the leg's primitive (:data:`jaxnav.navigation.PRIMITIVES`: 0 feature, 1
+        primitive: the leg's primitive (``jaxnav.navigation.PRIMITIVES``: 0 feature, 1
             extremum, 2 contour).
         level: the contour's level z_des of the leg [scalar units].
     """
@@ -145,7 +145,7 @@ def _paper_step(
 
 @dataclasses.dataclass(frozen=True)
 class _PaperStep:
-    """:func:`_paper_step` for one formation and set of laws (equal by value, so that two
+    """``_paper_step`` for one formation and set of laws (equal by value, so that two
     controllers built alike are one compiled step)."""
 
     five: bool
@@ -164,7 +164,7 @@ def paper(five: bool, plane_laws: bool) -> Controller:
 
 
 def of(law: Any, name: str = "") -> Controller:
-    """A :class:`Controller` from a user's law, written for one trial: a function
+    """A ``Controller`` from a user's law, written for one trial: a function
     ``f(params, obs) -> Action`` (a law without state; its state is ``()``), or an object
     with ``init(params, obs) -> state`` and ``step(params, state, obs) -> (state, Action)``.
     """
@@ -257,8 +257,8 @@ def check(law: Controller, params: Any, obs: Observation) -> None:
 
 
 def example_observation(formation: str = "five") -> Observation:
-    """One trial's observation of zeros for a formation (:data:`jaxnav.cluster.FORMATIONS`):
-    the shapes and dtypes a law sees (for :func:`check`)."""
+    """One trial's observation of zeros for a formation (``jaxnav.cluster.FORMATIONS``):
+    the shapes and dtypes a law sees (for ``check``)."""
     f = jnp.float32
     n = cluster.FORMATIONS[formation].n_robots
     R = jnp.zeros((n, 3), f)

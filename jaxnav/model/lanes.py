@@ -11,7 +11,7 @@ front (``R[:, 0]``, ``z[1]``, reductions over ``axis=0``) and let per-trial valu
 against per-robot ones by NumPy's trailing alignment ((B,) against (n, B)). Written so, one
 function serves a single trial (no batch axes) and any batch alike. The few public
 functions documented with leading batch axes ((..., 5, 3)) move those axes to the end and
-back (:func:`view`); for a single trial that is no work at all.
+back (``view``); for a single trial that is no work at all.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def to_lanes(tree, n_batch: int = 1):
 
 
 def from_lanes(tree, n_batch: int = 1):
-    """Inverse of :func:`to_lanes`: the last ``n_batch`` axes of every leaf to the front."""
+    """Inverse of ``to_lanes``: the last ``n_batch`` axes of every leaf to the front."""
 
     def move(x):
         return jnp.moveaxis(x, tuple(range(-n_batch, 0)), tuple(range(n_batch)))

@@ -176,7 +176,7 @@ def summarize(
 
     Success needs that nothing left the mat, nothing diverged and the formation never
     collapsed (two robots closer than twice their radius), and, by primitive
-    (:data:`jaxnav.navigation.PRIMITIVES`): ridge, trench, saddle: acquired, the goal reached
+    (``jaxnav.navigation.PRIMITIVES``): ridge, trench, saddle: acquired, the goal reached
     (held, for a saddle) and the tracking RMS under half the cluster width (the d_i setpoint);
     extremum: the extremum reached and held; contour: the level acquired and its RMS error
     (``level_rms``, scalar units) under ``level_tol``. ``extremum_dist_m`` is the centre's

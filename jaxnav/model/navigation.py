@@ -11,13 +11,13 @@ Section IV-E's sensor noise), and a law for the cluster size (``size_rate_m_s``,
 conclusion).
 
 The other primitives of the authors' earlier work (Kitts, McDonald and Neumann 2018) steer by
-the plane fitted through the cluster's readings (:func:`plane_gradient`, exact through three):
+the plane fitted through the cluster's readings (``plane_gradient``, exact through three):
 extremum finding climbs (d = +1, to a maximum) or descends (d = -1, to a minimum) the
 gradient, contour following moves along the level set of ``level`` with a correction across
-it (:func:`plane_command`). ``primitive`` selects the law, so primitives sweep, and switch
+it (``plane_command``). ``primitive`` selects the law, so primitives sweep, and switch
 within a trial, like any parameter.
 
-Smoothed for gradients (:mod:`jaxnav.smooth`, ``smooth_tau`` > 0, used by :mod:`jaxnav.tune`
+Smoothed for gradients (``jaxnav.smooth``, ``smooth_tau`` > 0, used by ``jaxnav.tune``
 only): the sign of the bang-bang laws becomes tanh(x / tau), and the size law's "on the
 feature" test s > 1/2 a sigmoid blend. At ``smooth_tau = 0`` (every sweep) nothing changes.
 """
@@ -51,11 +51,11 @@ class NavParams(NamedTuple):
         size_rate_m_s: fastest change of the cluster size [m/s]; 0: a constant size.
         size_contrast: straddle contrast the size law holds [scalar units].
         size_min_m, size_max_m: the size law's range [m].
-        primitive: :data:`FEATURE` (eqs. 3-7), :data:`EXTREMUM` or :data:`CONTOUR`.
+        primitive: ``FEATURE`` (eqs. 3-7), ``EXTREMUM`` or ``CONTOUR``.
         level: the contour's level z_des [scalar units].
-        smooth_tau: temperature of the smoothed simulator (:mod:`jaxnav.smooth`) [scalar
+        smooth_tau: temperature of the smoothed simulator (``jaxnav.smooth``) [scalar
             units for the laws and the criterion]; 0: the exact simulator. Not a config key:
-            only :mod:`jaxnav.tune` sets it.
+            only ``jaxnav.tune`` sets it.
     """
 
     v_x: jax.Array
@@ -168,7 +168,7 @@ def plane_gradient(xy: jax.Array, z: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 
 def saturate_vector(x: jax.Array, band: jax.Array) -> jax.Array:
-    """The vector form of :func:`saturate` on (2, ...): the unit vector of x for ``band = 0``
+    """The vector form of ``saturate`` on (2, ...): the unit vector of x for ``band = 0``
     (zero at zero), else x / band shortened to length at most 1."""
     norm = jnp.hypot(x[0], x[1])
     limit = jnp.where(band > 0, jnp.maximum(norm, band), norm)
@@ -192,7 +192,7 @@ def plane_command(
     gradient is biased, and the cluster can stop short of the extremum or pass it.
 
     Arguments:
-        g, z_mean: the plane through the readings, :func:`plane_gradient`'s (2, ...) gradient
+        g, z_mean: the plane through the readings, ``plane_gradient``'s (2, ...) gradient
         [scalar units / m] and (...) mean reading; theta_c: (...) measured cluster heading
         [rad]; size_m: (...) cluster size setpoint [m].
 

@@ -31,7 +31,7 @@ class Link(NamedTuple):
         applied: (n, 3, ...) command each robot is executing.
         applied_sent: (n, ...) step at which the applied command was sent, int32.
 
-    (The lanes layout of :mod:`jaxnav.lanes`: any batch axes last.)
+    (The lanes layout of ``jaxnav.lanes``: any batch axes last.)
     """
 
     cmd: jax.Array

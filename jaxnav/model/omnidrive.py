@@ -5,7 +5,7 @@ closes a PID loop per wheel on an encoder estimate of the wheel speed, drives a 
 motor with saturated voltage, and moves by the forward kinematics of the wheel speeds that
 result. All of it runs at the robot rate, ``substeps`` times per 10 Hz servo step.
 
-Two imperfections of real robots, each off at zero (see :class:`Hardware`): robots that differ
+Two imperfections of real robots, each off at zero (see ``Hardware``): robots that differ
 from one another, drawn once per trial (each wheel's effective radius and each motor's gain off
 the nominal values the robot's own controller assumes, so that a robot drives a little faster
 or slower than commanded), and wheel slip, a random relative error of each robot's body
@@ -161,7 +161,7 @@ UNROLL_SUBSTEPS = 5
 
 
 def _cols(a: jax.Array) -> Cols:
-    """(n, 3, ...) -> three (n, ...) columns (the lanes layout of :mod:`jaxnav.lanes`)."""
+    """(n, 3, ...) -> three (n, ...) columns (the lanes layout of ``jaxnav.lanes``)."""
     return a[:, 0], a[:, 1], a[:, 2]
 
 
@@ -264,7 +264,7 @@ def _substep_cols(
     hw: Hardware | None = None,
     slip: Cols | None = None,
 ):
-    """:func:`robot_substep` on columns (``wheels`` holds a Cols per field; ``ticks`` each
+    """``robot_substep`` on columns (``wheels`` holds a Cols per field; ``ticks`` each
     wheel's encoder count; ``hw`` a Cols per field, ``slip`` the body-velocity factors)."""
     w_max = (
         [p.wheel_speed_max_rad_s] * 3
@@ -319,7 +319,7 @@ def robot_substep(
     """One robot-rate step for all robots.
 
     Arguments:
-        pose: (..., 5, 3) true poses [m, m, rad] (heading not wrapped: see :func:`drive`);
+        pose: (..., 5, 3) true poses [m, m, rad] (heading not wrapped: see ``drive``);
         wheels: wheel state; w_ref: (..., 5, 3) wheel speed setpoints [rad/s];
         w_est: (..., 5, 3) encoder speed estimate from the previous step [rad/s];
         dt: robot step [s]; k: the period's constants (default ``constants(p, dt)``);
@@ -361,7 +361,7 @@ def drive(
     """Hold a body-frame command (n, 3, ...) for one servo period, ``substeps`` robot steps.
 
     Poses, wheel states and ``hw`` are (n, 3, ...) too (the lanes layout of
-    :mod:`jaxnav.lanes`: any batch axes last). ``hw``: the trial's robots as built (default:
+    ``jaxnav.lanes``: any batch axes last). ``hw``: the trial's robots as built (default:
     nominal); ``slip``: (n, 3, ...) factors on
     each robot's body velocity during this period (default: none). The robots' own
     controllers (the inverse kinematics, the PID) assume the nominal values.

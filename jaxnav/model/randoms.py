@@ -5,7 +5,7 @@ entries, 5 sensor readings, 10 link draws, 15 slip factors with the testbed's ef
 Drawn one ``jax.random`` call at a time under ``vmap``, each call hashes, transposes and
 converts its own few words. Here one Threefry-2x32 hash (the counter-based generator that
 ``jax.random`` uses) gives all the words a step needs, directly as (words, *batch), and
-:func:`uniform` and :func:`normal` turn them into numbers as ``jax.random.uniform`` and
+``uniform`` and ``normal`` turn them into numbers as ``jax.random.uniform`` and
 ``jax.random.normal`` do. Trial ``k``'s words at step ``t`` depend only on its own key and
 ``t``, never on the batch it runs in.
 """

@@ -6,14 +6,14 @@ Each servo step (10 Hz) runs the paper's Fig. 1 from left to right:
     -> robot commands (cluster) -> servo link (network) -> robots (omnidrive, substeps)
 
 and adds a sample to the online metrics. ``Params`` holds everything a sweep may vary, as
-array leaves; :class:`Static` holds what sets array shapes (changing it recompiles).
+array leaves; ``Static`` holds what sets array shapes (changing it recompiles).
 
-The step is written in the lanes layout of :mod:`jaxnav.lanes`: a trial's arrays in their
-documented shapes, any batch axes last. One call of :func:`step` advances one trial or a
-whole batch (:func:`jaxnav.batch.simulate`), with the same code.
+The step is written in the lanes layout of ``jaxnav.lanes``: a trial's arrays in their
+documented shapes, any batch axes last. One call of ``step`` advances one trial or a
+whole batch (``jaxnav.batch.simulate``), with the same code.
 
-The same step serves the smoothed simulator of :mod:`jaxnav.tune` (``params.nav.smooth_tau``
-> 0, see :mod:`jaxnav.smooth`): there a trial never stops early, because stopping at the goal
+The same step serves the smoothed simulator of ``jaxnav.tune`` (``params.nav.smooth_tau``
+> 0, see ``jaxnav.smooth``): there a trial never stops early, because stopping at the goal
 or off the mat is a step in time that no gradient passes; the tuner's objective scores the
 whole horizon instead.
 """
@@ -70,14 +70,14 @@ class Static:
             delay, in whole steps, plus two);
         n_band_modes: cosines in the print banding;
         formation: ``five`` (the paper's cluster) or ``triad`` (three robots), from
-            :data:`jaxnav.cluster.FORMATIONS`;
+            ``jaxnav.cluster.FORMATIONS``;
         plane_laws: whether some leg may run extremum finding or contour following (else
             the five robots' step computes the paper's laws alone, as fast as before);
-        law: a user's controller (:func:`jaxnav.controller.of`), written for one trial,
+        law: a user's controller (``jaxnav.controller.of``), written for one trial,
             its parameters ``Params.law[law.name]``; None: the shipped controllers
             (``Params.nav``);
         warm_search: the paper's field searched for each robot's nearest centerline point
-            from its last step's (:func:`jaxnav.field.value_and_projection_at` with a hint):
+            from its last step's (``jaxnav.field.value_and_projection_at`` with a hint):
             the full search's answer, bit for bit, where it is proved, else the full search
             (``sim.centerline_search=warm``). Faster; the step then fuses and rounds
             differently, so trajectories differ from the full search's in last bits;
@@ -153,7 +153,7 @@ class Record(NamedTuple):
 
 
 class TrialKeys(NamedTuple):
-    """A trial's keys, one per use (:func:`split_key`)."""
+    """A trial's keys, one per use (``split_key``)."""
 
     init: jax.Array  # the initial condition
     noise: jax.Array  # the per-step noise (step t: fold_in(noise, t))
@@ -163,13 +163,13 @@ class TrialKeys(NamedTuple):
 
 
 def split_key(key: jax.Array) -> TrialKeys:
-    """A trial key -> its :class:`TrialKeys`."""
+    """A trial key -> its ``TrialKeys``."""
     return TrialKeys(*(jax.random.fold_in(key, i) for i in range(len(TrialKeys._fields))))
 
 
 class StepDraws(NamedTuple):
     """One step's random numbers for each trial, from one hash of its step key
-    (:mod:`jaxnav.randoms`): standard normals for the tracking noise (n, 3, ...), the sensor
+    (``jaxnav.randoms``): standard normals for the tracking noise (n, 3, ...), the sensor
     noise (n, ...) and, with the testbed's effects, the wheel slip (n, 3, ...); uniforms in
     [0, 1) for each packet's loss and latency jitter (n, ...)."""
 
@@ -284,7 +284,7 @@ def _goal(
     p: Params, f: cluster.Formation, pose: jax.Array, dist1_m: jax.Array, v1: jax.Array
 ) -> tuple[jax.Array, jax.Array]:
     """Is the trial in its goal region; (2, ...) distances of robot 1 and of the cluster's
-    centre (:attr:`jaxnav.cluster.Formation.centre`) to the goal point [m]."""
+    centre (``jaxnav.cluster.Formation.centre``) to the goal point [m]."""
     sp = p.scenario
     rel = jnp.stack([pose[0, :2], f.centre(pose)]) - sp.goal_xy_m  # (2, 2, ...)
     dist = jnp.hypot(rel[:, 0], rel[:, 1])
@@ -300,7 +300,7 @@ def law_of(
     """The trial's controller and its parameters: a user's law (``static.law``, applied per
     trial to a batch of ``n_batch`` axes) with ``params.law[static.law.name]``, or the
     shipped laws for the formation, with the plane laws beside the feature laws when some
-    leg may run them (:func:`jaxnav.controller.paper`), with ``params.nav``."""
+    leg may run them (``jaxnav.controller.paper``), with ``params.nav``."""
     if static.law is not None:
         return controller.per_trial(static.law, n_batch), params.law[static.law.name]
     return controller.paper(static.cluster is cluster.FIVE, static.plane_laws), params.nav
@@ -346,7 +346,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     Arguments:
         params: trial parameters; state: trial state at step ``state.t``;
         key: this step's noise key; static: shape-setting configuration. All of them may
-        carry batch axes last (:mod:`jaxnav.lanes`; ``key`` of the batch's shape): then the
+        carry batch axes last (``jaxnav.lanes``; ``key`` of the batch's shape): then the
         step advances every trial of the batch.
 
     Returns:
@@ -486,10 +486,10 @@ def rollout(
 ) -> tuple[State, Record | None]:
     """Run one trial for ``static.n_steps`` servo steps.
 
-    Returns the final state and, if ``record``, the per-step :class:`Record` (leading axis
+    Returns the final state and, if ``record``, the per-step ``Record`` (leading axis
     n_steps); without it no history is kept and memory does not grow with the steps.
     ``remat``: recompute each step in reverse mode (``jax.checkpoint``) instead of storing
-    its intermediates, for gradients over long horizons (:mod:`jaxnav.tune`). ``truncate``
+    its intermediates, for gradients over long horizons (``jaxnav.tune``). ``truncate``
     = K > 0: truncated backpropagation, no gradient flows through the state from one window
     of K steps into the next (values unchanged); gradients of a closed loop of steep smoothed
     switches grow exponentially with the horizon, and a window bounds that growth.
@@ -509,7 +509,7 @@ def rollout_from(
     remat: bool = False,
     truncate: int = 0,
 ) -> tuple[State, Record | None]:
-    """Scan :func:`step` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``
+    """Scan ``step`` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``
     (one trial, or a batch in the lanes layout with ``noise_key`` of the batch's shape;
     records then get a leading (n_steps,) axis and the batch's axes last)."""
 
@@ -528,7 +528,7 @@ def rollout_from(
 
 
 def results(params: Params, state: State, static: Static = Static()) -> dict[str, jax.Array]:
-    """Per-trial metrics (see :func:`jaxnav.metrics.summarize`) of a final state, by the
+    """Per-trial metrics (see ``jaxnav.metrics.summarize``) of a final state, by the
     primitive of the leg it ended in."""
     p = at_leg(params, state.leg)
     return {

@@ -12,7 +12,7 @@ Goals, computed once per scenario on the host:
   robot 1). Reached when robot 1's nearest centerline point passes it while robot 1 is within
   the cluster half-width (the d_i setpoint) of the centerline.
 - ``saddle``: the saddle point that descending (ridge) or ascending (trench) the feature from
-  the start leads to, from :func:`jaxnav.field.critical_points`. Reached when the cluster's
+  the start leads to, from ``jaxnav.field.critical_points``. Reached when the cluster's
   centre stays within ``goal_radius_m`` of it for ``hold_s``.
 - ``extremum``: the maximum (d = +1) or minimum (d = -1) that the gradient flow from the start
   point leads to, from the critical-point finder; reached as a saddle is.
@@ -23,8 +23,8 @@ primitive, a direction, a level and a goal: the scenario's own, then ``then``. E
 starts where the one before ends (its goal) and keeps the direction of travel along the
 centerline unless it names one (``travel``: +1 towards increasing centerline parameter, -1
 the other way; from a hilltop both ways descend, so the mission says which way its goal
-lies). The first leg is the scenario's own fields (and the navigation law's); :class:`Legs`
-holds the later ones, none for a plain scenario, a mission of one leg; :func:`all_legs` lists
+lies). The first leg is the scenario's own fields (and the navigation law's); ``Legs``
+holds the later ones, none for a plain scenario, a mission of one leg; ``all_legs`` lists
 every leg.
 """
 
@@ -44,9 +44,9 @@ class Legs(NamedTuple):
     """Legs of a mission: each leaf has a leading (L,) axis, in the mission's order.
 
     Attributes:
-        primitive, direction, level: the navigation law's (:class:`jaxnav.navigation.NavParams`).
+        primitive, direction, level: the navigation law's (``jaxnav.navigation.NavParams``).
         travel_sign, goal_xy_m (L, 2), goal_v, goal_is_point, has_goal, hold_s: the goal's (as
-        in :class:`ScenarioParams`).
+        in ``ScenarioParams``).
     """
 
     primitive: jax.Array
@@ -67,7 +67,7 @@ GOAL_FIELDS = tuple(k for k in Legs._fields if k not in NAV_LEG_FIELDS)
 class ScenarioParams(NamedTuple):
     """Start distribution and goal (array leaves). The goal fields are the first leg's;
     ``later_legs`` holds the mission's later legs, whose goals a trial's step reads from it
-    (:func:`jaxnav.rollout.at_leg`).
+    (``jaxnav.rollout.at_leg``).
 
     Attributes:
         start_v: centerline parameter of the start point (the paper's cubic: its y
@@ -84,7 +84,7 @@ class ScenarioParams(NamedTuple):
         level_tol: contour following: the level error that counts as on the contour
             (acquisition, and the RMS a success stays under) [scalar units].
         duration_s: the trial stops changing after this time [s].
-        later_legs: the mission's legs after the first (:class:`Legs`, (L - 1,) each; empty
+        later_legs: the mission's legs after the first (``Legs``, (L - 1,) each; empty
             for a plain scenario).
     """
 
@@ -108,7 +108,7 @@ class ScenarioParams(NamedTuple):
 
 def all_legs(nav, sp: ScenarioParams) -> Legs:
     """Every leg of the mission, (L,) each, the first from ``nav``'s
-    (:class:`jaxnav.navigation.NavParams`) and ``sp``'s own fields (host arrays)."""
+    (``jaxnav.navigation.NavParams``) and ``sp``'s own fields (host arrays)."""
     first = {k: getattr(nav if k in NAV_LEG_FIELDS else sp, k) for k in Legs._fields}
     return Legs(
         *(

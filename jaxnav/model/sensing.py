@@ -1,6 +1,6 @@
 """Sensing and the testbed's real-world effects (Sections III, IV-E).
 
-Each effect is one parameter of :class:`NoiseParams` and switches off at zero:
+Each effect is one parameter of ``NoiseParams`` and switches off at zero:
 
 - print banding: spatial noise on the printed field, fixed for a trial (stripes across the
   print direction, a random sum of cosines drawn at the trial's start) [scalar units];
@@ -20,8 +20,8 @@ Each effect is one parameter of :class:`NoiseParams` and switches off at zero:
 - tracking noise: white noise on each robot's tracked pose, per axis [m, m, rad];
 - tracking delay: the tracked pose is the true pose ``tracking_delay_s`` old (camera
   exposure, processing and the hop to the workstation), interpolated between servo steps;
-- packet dropout and servo latency: see :mod:`jaxnav.network`;
-- robot-to-robot differences and wheel slip: see :mod:`jaxnav.omnidrive`.
+- packet dropout and servo latency: see ``jaxnav.network``;
+- robot-to-robot differences and wheel slip: see ``jaxnav.omnidrive``.
 
 A reading is the printed grey under the robot plus sensor noise, saturated and expressed in
 scalar units (the inverse grey map), so differentials are in the paper's scalar units.
@@ -53,7 +53,7 @@ class NoiseParams(NamedTuple):
         footprint_m: std of the sensor's Gaussian spot on the print [m].
         tracking_delay_s: age of the tracked poses the controller receives [s].
         wheel_radius_sigma, motor_gain_sigma, slip_sigma: robot-to-robot differences and
-            wheel slip (relative stds; see :mod:`jaxnav.omnidrive`).
+            wheel slip (relative stds; see ``jaxnav.omnidrive``).
         sensor_gain_sigma: std of each robot's sensor gain error (relative), per trial.
         sensor_offset_sigma: std of each robot's sensor offset [grey, of the 0-1 range],
             per trial.

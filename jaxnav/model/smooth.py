@@ -3,13 +3,13 @@
 The paper's controller is made of steps: the bang-bang laws (eqs. 3-5, sign), the straddle
 criterion (eqs. 6-7, a comparison) and the choices that hang on s (the hysteresis, the size
 law). Their derivatives are zero almost everywhere, so a gradient through the exact
-simulator says nothing about speeds, margins or cluster sizes. :mod:`jaxnav.tune` runs the
+simulator says nothing about speeds, margins or cluster sizes. ``jaxnav.tune`` runs the
 same step function with a temperature ``tau`` > 0 (``NavParams.smooth_tau``, an array leaf,
 so annealing it does not recompile), which replaces each step by a smooth one of width
 ``tau``:
 
-- sign(x) -> tanh(x / tau)  (:func:`sign`),
-- [x > 0] -> sigmoid(x / tau)  (:func:`step`).
+- sign(x) -> tanh(x / tau)  (``sign``),
+- [x > 0] -> sigmoid(x / tau)  (``step``).
 
 At ``tau = 0`` both return the exact value itself (a ``where`` on the exact expression), so
 every result of the exact simulator is unchanged bit for bit. As ``tau`` -> 0 the smooth

@@ -9,8 +9,8 @@ Slow switching (Section II-B), beyond the paper: a hysteresis (the criterion let
 below ``margin - hysteresis``) and a dwell time (s follows the criterion only after it has
 disagreed with s for ``dwell_s``). Both at zero give the paper's memoryless machine.
 
-Smoothed for gradients (``nav.smooth_tau`` > 0, :mod:`jaxnav.smooth`, used by
-:mod:`jaxnav.tune` only): each comparison ``d (z1 - z_i) > margin`` becomes
+Smoothed for gradients (``nav.smooth_tau`` > 0, ``jaxnav.smooth``, used by
+``jaxnav.tune`` only): each comparison ``d (z1 - z_i) > margin`` becomes
 sigmoid((d (z1 - z_i) - margin) / tau), their "and" a product, and s the blend
 ``p + (1 - p) s_off`` of the two states by that probability-like weight p; the hysteresis'
 "s is on" test is smoothed the same way. The dwell counter stays discrete (it counts steps
@@ -54,7 +54,7 @@ def switch(
     """(s, pending steps) after this step's readings, with hysteresis and dwell time.
 
     Arguments:
-        nav: :class:`jaxnav.navigation.NavParams`; s_prev: s of the previous step;
+        nav: ``jaxnav.navigation.NavParams``; s_prev: s of the previous step;
         pending: consecutive steps the criterion has disagreed with ``s_prev``;
         z: readings (5, ...); first: the trial's first step (s takes the criterion's value).
     """

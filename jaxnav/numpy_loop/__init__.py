@@ -1,6 +1,6 @@
 """The engine's model as a plain NumPy loop: an independent test oracle and a speed baseline.
 
-This is the servo step of :mod:`jaxnav.rollout` written the way a straightforward port of the
+This is the servo step of ``jaxnav.rollout`` written the way a straightforward port of the
 paper's MATLAB would look: float64 NumPy arrays within a step, Python loops over the robot
 substeps, the servo steps and the trials. It imports no JAX (not even through other
 ``jaxnav`` modules); the engine's ``Params`` / ``Static`` / ``State`` are read with
@@ -38,7 +38,7 @@ Random numbers come from a ``numpy.random.Generator``; they do not reproduce the
 streams, but with the ``noise=none`` preset every effect is multiplied by zero and a step
 agrees with the engine's to float32 rounding.
 
-API: :func:`params_from`, :func:`state_from`, :func:`step`, :func:`run`, :func:`run_trials`.
+API: ``params_from``, ``state_from``, ``step``, ``run``, ``run_trials``.
 The package: ``params`` (parameters and state), ``layers`` (field and cluster space) and
 ``step`` (the servo step and the loops). Its modules import one another relatively, so that
 the package loads on its own, without ``jaxnav`` (see tests/test_numpy_loop.py).

@@ -28,7 +28,7 @@ def wrap(a: np.ndarray) -> np.ndarray:
 
 
 class NPParams(NamedTuple):
-    """One trial's parameters as Python floats and float64 arrays (see :func:`params_from`).
+    """One trial's parameters as Python floats and float64 arrays (see ``params_from``).
 
     Field (Appendix B; field units = metres / ``scale_m``): ``h, x_s, y_s, d_hv``,
     ``coeffs`` (4,) centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3``, ``nl_amp, nl_shift,
@@ -112,7 +112,7 @@ class NPParams(NamedTuple):
 
 def params_from(params: Any, static: Any) -> NPParams:
     """Convert the engine's ``rollout.Params`` and ``rollout.Static`` of ONE trial (unbatched;
-    leaves may be NumPy or JAX arrays) into :class:`NPParams`."""
+    leaves may be NumPy or JAX arrays) into ``NPParams``."""
     fp, nz, rb, nv, g, sp = (
         params.field,
         params.noise,
@@ -261,7 +261,7 @@ class NPState(NamedTuple):
 
 
 def state_from(engine_state: Any) -> NPState:
-    """:class:`NPState` from an engine ``rollout.State`` of one trial (e.g. ``rollout.init``)."""
+    """``NPState`` from an engine ``rollout.State`` of one trial (e.g. ``rollout.init``)."""
     st, w, lk, m = engine_state, engine_state.wheels, engine_state.link, engine_state.metrics
     nan = np.full(N_ROBOTS, np.nan)
     return NPState(

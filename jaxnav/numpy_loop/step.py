@@ -85,7 +85,7 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     """One 10 Hz servo step of one trial, robots at their own rate (``p.substeps`` per step).
 
     Arguments:
-        p: parameters (:func:`params_from`); state: the state at step ``state.t``;
+        p: parameters (``params_from``); state: the state at step ``state.t``;
         rng: source of this step's noise (tracking, sensor, dropout, jitter).
 
     Returns:
@@ -213,7 +213,7 @@ def run_trials(
     """Run each ``(params, initial state)`` for ``n_steps`` steps, one trial after another;
     trial ``i`` draws its noise from ``numpy.random.default_rng([seed, i])``.
 
-    Returns: one ``(final state, poses (n_steps, 5, 3))`` per trial, as :func:`run`.
+    Returns: one ``(final state, poses (n_steps, 5, 3))`` per trial, as ``run``.
     """
     return [
         run(p, st, n_steps, np.random.default_rng([seed, i])) for i, (p, st) in enumerate(trials)

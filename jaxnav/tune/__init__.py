@@ -2,17 +2,17 @@
 
 Optimises the chosen continuous parameters (cluster size, AN speeds, criterion margin, ...) of
 one configuration, by gradient (``tune.method=gradient``: optax through the smoothed
-simulator) or by CMA-ES (``tune.method=cmaes``: :mod:`jaxnav.population` on the exact
+simulator) or by CMA-ES (``tune.method=cmaes``: ``jaxnav.population`` on the exact
 simulator, one generation one batch), then validates ``tune.candidates`` kept candidates and
 the start in the exact simulator on the same held-out trials and returns the best of those
-better than the start by :func:`family_verdicts` (the candidates one family of comparisons,
+better than the start by ``family_verdicts`` (the candidates one family of comparisons,
 Holm-adjusted, so that a false "better" among them has a chance of at most 5%:
-:mod:`jaxnav.tune.multiplicity` measures it), the start when none is. For example::
+``jaxnav.tune.multiplicity`` measures it), the start when none is. For example::
 
     python -m jaxnav.tune scenario=exp4 params=[cluster_size,v_x,v_y,omega_z,margin]
 
-**Simulator.** Training runs :func:`jaxnav.rollout.step` itself with ``nav.smooth_tau = tau``
-> 0 (:mod:`jaxnav.smooth`: sign -> tanh(x / tau) in eqs. 3-5, the criterion's steps ->
+**Simulator.** Training runs ``jaxnav.rollout.step`` itself with ``nav.smooth_tau = tau``
+> 0 (``jaxnav.smooth``: sign -> tanh(x / tau) in eqs. 3-5, the criterion's steps ->
 sigmoids, s a blend; trials do not stop early), on ``tune.duration_s`` of each trial and the
 noise of the base config with ``tune.train_overrides`` (default: the print is not quantized
 and the encoders are ideal: a rounded reading has no derivative along the mat, and through
@@ -20,7 +20,7 @@ the encoder counts' floor automatic differentiation sees the wheel PID loop with
 feedback). tau is annealed geometrically from
 ``tune.tau0`` to ``tune.tau_end`` over the iterations; it is an array leaf, so nothing
 recompiles. Gradients flow back through windows of ``tune.truncate_steps`` servo steps
-only (truncated backpropagation, :func:`jaxnav.rollout.rollout`): through the whole horizon
+only (truncated backpropagation, ``jaxnav.rollout.rollout``): through the whole horizon
 the closed loop of steep switches makes them grow about tenfold per simulated second.
 Within a window they are exact (tests/test_tune.py checks them against central
 differences); across windows they are biased towards effects that show within one.
@@ -46,7 +46,7 @@ The weights ``w_time`` and ``w_fail`` are in metres (tracking-RMS equivalents).
 
 **Parameters** keep to their intervals by reparameterisation: each is ``lo + (hi - lo)
 sigmoid(u)`` when bounded above, else ``lo + softplus(u)``, and Adam works on u. ``lo`` is the
-config's :class:`~jaxnav.config.Allowed` lower end (cluster_size: twice the robots' radius);
+config's ``jaxnav.config.Allowed`` lower end (cluster_size: twice the robots' radius);
 ``hi`` is ``tune.upper[name]`` where given. A start value on the interval's edge starts just
 inside it.
 

@@ -1,5 +1,5 @@
 """The whole tuning job: ``python -m jaxnav.tune`` (its outputs are listed in
-:mod:`jaxnav.tune`)."""
+``jaxnav.tune``)."""
 
 from __future__ import annotations
 
@@ -157,7 +157,7 @@ def run_cmaes(
     w: Weights,
     progress,
 ) -> tuple[pd.DataFrame, np.ndarray, list[str]]:
-    """CMA-ES (:func:`jaxnav.population.cma_minimize`) on the exact simulator ``params``:
+    """CMA-ES (``jaxnav.population.cma_minimize``) on the exact simulator ``params``:
     each generation is one batch of ``popsize x batch`` trials, every candidate on the
     generation's same trials. Returns the history, the kept candidates (the search
     distribution's means at evenly spaced generations, and the best candidate evaluated)
@@ -234,7 +234,7 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
     """Run the tuner as the command line does (see the module's docstring); returns a dict
     with ``out``, ``history``, ``validation`` (DataFrames), ``tuned`` (name -> value),
     ``beats_start`` and ``tuned_yaml``; progress goes to the ``jaxnav.tune`` logger. Bad
-    input raises :class:`ConfigError` before anything compiles."""
+    input raises ``ConfigError`` before anything compiles."""
     base_args, tune_args, run_dir = split_args(argv)
     plan = parse(base_args)  # expands sweep=NAME|PATH; refuses malformed overrides
     if plan.axes:
@@ -371,7 +371,7 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
 
 
 def help_text(argv: list[str]) -> str:
-    """``--help``: the usage, the tuner's keys (from :class:`TuneConfig`) with the values
+    """``--help``: the usage, the tuner's keys (from ``TuneConfig``) with the values
     ``argv`` gives them, and where the simulated config's keys are listed."""
     return cli.tool_help(
         "python -m jaxnav.tune [--help] [--cfg job] [--config-dir DIR] [overrides] "

@@ -2,12 +2,12 @@
 ``python -m jaxnav.tune.multiplicity [--families N] [--seed S] [--better SUCCESS FACTOR]``.
 
 The tuner validates its kept candidates against the start on one set of held-out trials and
-returns one of those called better (:func:`jaxnav.tune.family_verdicts`): a multiple
+returns one of those called better (``jaxnav.tune.family_verdicts``): a multiple
 comparison. This measures the family-wise rate of a false "better" under a synthetic null,
 the start and every candidate drawn from the same distribution of per-trial outcomes, with
 and without the Holm correction, and the power to find a candidate that is clearly better.
 
-The synthetic trials (:func:`family`) are modelled on exp 4's validation (docs/tuning.md):
+The synthetic trials (``family``) are modelled on exp 4's validation (docs/tuning.md):
 a success rate of 95 % (the kept candidates' range is 89-99 %), a tracking RMS with a median
 of 60 mm, a spread of 0.3 in log and, in 5 % of a run's trials, a bad stretch that makes it
 e^1.5 = 4.5 times larger: a per-trial standard deviation of 0.05 m about a mean of 73 mm
@@ -52,7 +52,7 @@ def family(
     """The start and ``n_candidates`` candidates on the same ``n_trials`` synthetic trials,
     every run's outcomes from the same distribution, except the first candidate's: its
     probability of a success and the factor on its tracking RMS are ``better`` (the
-    default: the null). Each a frame with the columns :func:`jaxnav.tune.paired_tests`
+    default: the null). Each a frame with the columns ``jaxnav.tune.paired_tests``
     reads, rows in trial order."""
     n_runs = n_candidates + 1
     p_success = np.full((n_runs, 1), SUCCESS)
@@ -84,8 +84,8 @@ def called_better(
     better: tuple[float, float] = (SUCCESS, 1.0),
     alpha: float = 0.05,
 ) -> np.ndarray:
-    """(n_families, n_candidates) bool: which candidates :func:`family_verdicts` calls better
-    in each of ``n_families`` synthetic families (:func:`family`, one generator seeded
+    """(n_families, n_candidates) bool: which candidates ``family_verdicts`` calls better
+    in each of ``n_families`` synthetic families (``family``, one generator seeded
     ``seed``; the same families for every ``holm``)."""
     rng = np.random.default_rng(seed)
     # multipletests(method="holm") runs gc.collect() on every call; frozen, the objects

@@ -93,7 +93,7 @@ def batch_objective(
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Mean objective over trials ``keys`` (B,) at parameters ``theta`` (k,) [natural units]
     and temperature ``tau``; also the batch means of its terms. ``remat``, ``truncate``: see
-    :func:`jaxnav.rollout.rollout`.
+    ``jaxnav.rollout.rollout``.
 
     ``clip_percentile`` = q > 0: the value is the same, but its gradient is the mean of the
     per-trial gradients (with respect to theta) each scaled down to at most the q-th

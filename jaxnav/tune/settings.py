@@ -108,8 +108,8 @@ def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
 
 
 def compose_tune(dotlist: list[str]) -> TuneConfig:
-    """The tuner's config: ``conf/tune.yaml`` over :class:`TuneConfig`, then ``dotlist``;
-    every value checked (:class:`ConfigError` names a bad one)."""
+    """The tuner's config: ``conf/tune.yaml`` over ``TuneConfig``, then ``dotlist``;
+    every value checked (``ConfigError`` names a bad one)."""
     tc: TuneConfig = cli.tool_config(TuneConfig, TUNE_YAML, dotlist, "tune")
     if tc.tau_end > tc.tau0:
         raise ConfigError(
@@ -184,8 +184,8 @@ def start_value(cfg, name: str) -> float:
 
 
 def interval(cfg, tc: TuneConfig, name: str) -> Interval:
-    """The interval of ``name`` (see :class:`Interval`); a start value outside it is a
-    :class:`ConfigError`."""
+    """The interval of ``name`` (see ``Interval``); a start value outside it is a
+    ``ConfigError``."""
     if is_law_param(name):
         return Interval(name, *laws.param_range(cfg, name, "the tuner"))
     if name == "cluster_size":

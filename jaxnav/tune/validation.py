@@ -24,7 +24,7 @@ from jaxnav.tune.settings import TuneConfig
 def exact_results(
     thetas: jax.Array, keys: jax.Array, base: Params, names: tuple[str, ...], static: rollout.Static
 ) -> dict[str, jax.Array]:
-    """Per-trial metrics (:func:`jaxnav.rollout.results`) of candidates ``thetas`` (P, k)
+    """Per-trial metrics (``jaxnav.rollout.results``) of candidates ``thetas`` (P, k)
     [natural units] on trials ``keys`` (B,), the same trials for every candidate, in the
     exact simulator (smooth_tau = 0); each value (P, B). One batch of P x B trials."""
     n_cand, n_trials = thetas.shape[0], keys.shape[0]
@@ -49,7 +49,7 @@ def exact_objective(res: dict[str, np.ndarray], horizon_s: float, w: Weights) ->
 
 def _kept(trials: pd.DataFrame) -> np.ndarray:
     """(n,) bool: the trials whose errors the statistics keep (neither diverged nor off the
-    mat, as :func:`jaxnav.stats.summarize_group`)."""
+    mat, as ``jaxnav.stats.summarize_group``)."""
     return ~(trials["diverged"].to_numpy(bool) | trials["out_of_bounds"].to_numpy(bool))
 
 
@@ -79,7 +79,7 @@ def paired_tests(start: pd.DataFrame, cand: pd.DataFrame) -> dict:
     of the typical trial), which a candidate that tracks better in most trials and much
     worse in a few would pass. With ~200 pairs the mean's sampling distribution is close to
     normal even for the skewed differences of tracking errors; the null-rate measurement
-    (:mod:`jaxnav.tune.multiplicity`) includes such a tail."""
+    (``jaxnav.tune.multiplicity``) includes such a tail."""
     a, b = start["success"].to_numpy(bool), cand["success"].to_numpy(bool)
     wins, losses = int(np.sum(~a & b)), int(np.sum(a & ~b))
     table = [[np.sum(a & b), losses], [wins, np.sum(~a & ~b)]]
@@ -100,7 +100,7 @@ def paired_tests(start: pd.DataFrame, cand: pd.DataFrame) -> dict:
 
 
 def _label(t: dict, alpha: float) -> tuple[str, bool]:
-    """The verdict of one candidate's :func:`paired_tests` ``t`` with its adjusted p-values
+    """The verdict of one candidate's ``paired_tests`` ``t`` with its adjusted p-values
     (``mcnemar_p_holm``, ``tracking_p_holm``): "better" on an adjusted p, "worse" (and the
     guard that the tracking is not significantly higher) on a raw one."""
     higher = t["tracking_diff_mean_m"] > 0 and t["tracking_p"] < alpha
@@ -119,7 +119,7 @@ def family_verdicts(
     start: pd.DataFrame, cands: list[pd.DataFrame], alpha: float = 0.05, holm: bool = True
 ) -> list[dict]:
     """Which of the candidates ``cands`` are better than ``start``, on the same trials (rows
-    in trial order), as one family of comparisons: each candidate's :func:`paired_tests` and
+    in trial order), as one family of comparisons: each candidate's ``paired_tests`` and
     verdict (``better``, ``verdict``), its p-values raw and Holm-adjusted
     (``mcnemar_p_holm``, ``tracking_p_holm``).
 
@@ -139,16 +139,16 @@ def family_verdicts(
     significantly worse, are per comparison, not corrected: they are warnings that select
     nothing, where a false alarm costs nothing and a missed one hides a regression.
     ``holm=False`` adjusts nothing (each comparison at ``alpha`` alone), to measure what the
-    correction does (:mod:`jaxnav.tune.multiplicity`)."""
+    correction does (``jaxnav.tune.multiplicity``)."""
     return pair_verdicts([(start, c) for c in cands], alpha, holm)
 
 
 def pair_verdicts(
     pairs: list[tuple[pd.DataFrame, pd.DataFrame]], alpha: float = 0.05, holm: bool = True
 ) -> list[dict]:
-    """:func:`family_verdicts` of pairs (reference, candidate), each on its own trials: the
+    """``family_verdicts`` of pairs (reference, candidate), each on its own trials: the
     family of every pair's two routes to "better" (a learned policy against the paper's law
-    in each of several scenarios, :mod:`jaxnav.learn`)."""
+    in each of several scenarios, ``jaxnav.learn``)."""
     tests = [paired_tests(start, c) for start, c in pairs]
     raw = np.array([[t["mcnemar_p"], t["tracking_p"]] for t in tests]).reshape(-1)
     adj = multipletests(raw, alpha, method="holm")[1] if holm and len(raw) else raw
@@ -162,7 +162,7 @@ def pair_verdicts(
 
 def paired_verdict(start: pd.DataFrame, cand: pd.DataFrame, alpha: float = 0.05) -> dict:
     """Is ``cand`` better than ``start``, on the same trials (rows in trial order)? The
-    verdict of :func:`family_verdicts` for a family of this one candidate (its two routes
+    verdict of ``family_verdicts`` for a family of this one candidate (its two routes
     to "better" Holm-adjusted together)."""
     return family_verdicts(start, [cand], alpha)[0]
 
@@ -212,8 +212,8 @@ def validate_candidates(
     keys ``fold_in(key(tune.validation_seed), trial)``, the same for every candidate) in the
     exact simulator ``params``/``static``. Returns the per-trial rows (a ``candidate``
     column), one summary row per candidate with its verdict against the start
-    (:func:`family_verdicts`: the P - 1 candidates one family, Holm-adjusted), and the row
-    of the chosen one (:func:`chosen_row`)."""
+    (``family_verdicts``: the P - 1 candidates one family, Holm-adjusted), and the row
+    of the chosen one (``chosen_row``)."""
     keys = batch.trial_keys(tc.validation_seed, np.arange(tc.validation_trials))
     res = {
         k: np.asarray(v)

@@ -1,11 +1,11 @@
 """Configuration: Hydra structured configs behind ``conf/``, and their conversion to Params.
 
 ``conf/`` holds the values (the paper's, or ours with a note where the paper gives none); the
-schema's dataclasses give every key its type and range (``schema``). :func:`compose` reads
+schema's dataclasses give every key its type and range (``schema``). ``compose`` reads
 ``conf/`` with Hydra's compose API and command-line style overrides (``compose``), checks it
-(``validate``) and explains a bad override in one line; :func:`build` turns a composed config
-into the :class:`jaxnav.model.rollout.Params` pytree and the
-:class:`jaxnav.model.rollout.Static` shape settings (``build``, with the fields of
+(``validate``) and explains a bad override in one line; ``build`` turns a composed config
+into the ``jaxnav.model.rollout.Params`` pytree and the
+``jaxnav.model.rollout.Static`` shape settings (``build``, with the fields of
 ``conf/field/`` in ``fields``); ``keys`` documents the schema's keys (units, labels).
 """
 

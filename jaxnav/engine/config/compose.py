@@ -22,7 +22,7 @@ def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
     """The composed, type-checked and validated config of ``conf/jaxnav.yaml`` with Hydra
     overrides (``hydra.searchpath=[DIR, ...]`` adds the config groups of the user's
     directories, whose files win over shipped ones of the same name); a bad override raises
-    :class:`ConfigError`."""
+    ``ConfigError``."""
     return compose_with_choices(overrides)[0]
 
 
@@ -68,7 +68,7 @@ def _raw_compose(overrides) -> DictConfig:
 def compose_with_choices(
     overrides: list[str] | tuple[str, ...] = (),
 ) -> tuple[DictConfig, dict[str, str]]:
-    """:func:`compose`, and the choice of each config group (``{"scenario": "exp4", ...}``)."""
+    """``compose``, and the choice of each config group (``{"scenario": "exp4", ...}``)."""
     try:
         try:
             raw = _raw_compose(overrides)
@@ -101,7 +101,7 @@ GROUPS = ("scenario", "field", "noise", "robot", "controller")
 
 def input_errors() -> tuple[type[Exception], ...]:
     """The exceptions that mean bad input rather than a bug of jaxnav: ours
-    (:class:`ConfigError`), Hydra's, OmegaConf's and a YAML file's. ``except
+    (``ConfigError``), Hydra's, OmegaConf's and a YAML file's. ``except
     input_errors()`` turns those into one line for the user and lets any other error
     surface as the bug it is."""
     import yaml
@@ -159,7 +159,7 @@ OVERRIDE_FORMS = (
 
 
 def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> ConfigError:
-    """A Hydra or OmegaConf error as one :class:`ConfigError` line for the user, who gave
+    """A Hydra or OmegaConf error as one ``ConfigError`` line for the user, who gave
     ``overrides`` (their ``hydra.searchpath`` names the user's config directories)."""
     import yaml
     from hydra.errors import (
@@ -322,7 +322,7 @@ def _own_law(cfg: DictConfig, choice: str, dirs) -> None:
 
 def _refuse_unknown_top_keys(raw: DictConfig, choices: dict[str, str], dirs) -> None:
     """A top-level key no schema has (``scenaro:`` in a ``@package _global_`` file) is a
-    mistake that would vanish in :func:`typed`: name it, the file that sets it and the key
+    mistake that would vanish in ``typed``: name it, the file that sets it and the key
     it may mean."""
     schema = [f.name for f in dataclasses.fields(Config)]  # no structured config to build
     odd = [k for k in raw if k not in schema and k != "hydra"]

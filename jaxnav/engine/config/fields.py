@@ -135,7 +135,7 @@ def read_image(path: str) -> np.ndarray:
 
 def field_spec(cfg: DictConfig) -> str:
     """The checked field of ``cfg`` as a JSON string (the cache key of its FieldParams).
-    Raises :class:`ConfigError` naming the bad key."""
+    Raises ``ConfigError`` naming the bad key."""
     fc = cfg.field
     if fc.kind == "paper":
         preset = cfg.scenario.field_preset if fc.preset is None else fc.preset

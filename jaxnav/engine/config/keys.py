@@ -17,7 +17,7 @@ from jaxnav.engine.config.validate import schema_fields
 
 
 def schema_owner(key: str, schema=None) -> type:
-    """The dataclass of ``schema`` (default :class:`Config`) that holds the dotted key's
+    """The dataclass of ``schema`` (default ``Config``) that holds the dotted key's
     leaf."""
     owner = schema or Config
     for part in key.split(".")[:-1]:

@@ -1,6 +1,6 @@
 """A user's control law (``controller.law``, ``controller.params``, ``controller.ranges`` of a
 controller file): the law by name, ``MODULE:NAME``, imported from the working directory or
-``PYTHONPATH`` and made a :class:`jaxnav.controller.Controller`; its parameters as arrays,
+``PYTHONPATH`` and made a ``jaxnav.controller.Controller``; its parameters as arrays,
 checked against what the file declares; the law checked on one trial's observation."""
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def is_param(key: str) -> bool:
 def param_range(cfg, key: str, what: str) -> tuple[float, float]:
     """The range ``[lo, hi]`` that the controller file's ``controller.ranges`` gives the law's
     parameter ``key`` (``controller.params.NAME``), for ``what`` (a tool that searches it);
-    :class:`ConfigError` if the parameter is no scalar of the law's or has no range."""
+    ``ConfigError`` if the parameter is no scalar of the law's or has no range."""
     name = key.removeprefix(PARAMS)
     value = cfg.controller.params.get(name)
     if isinstance(value, bool) or not isinstance(value, int | float):
@@ -51,7 +51,7 @@ def param_range(cfg, key: str, what: str) -> tuple[float, float]:
 
 def load(spec: str, key: str = "controller.law") -> controller.Controller:
     """The law ``spec`` = ``MODULE:NAME`` (NAME may be dotted: ``mylaws:Laws.pi``), with the
-    working directory first on the import path; :class:`ConfigError` in one line when it
+    working directory first on the import path; ``ConfigError`` in one line when it
     is not of that form, its module does not import (the module and Python's error), it
     has no such name, or the name is neither a function nor an object with ``init`` and
     ``step``."""
@@ -90,7 +90,7 @@ def import_root(spec: str) -> str | None:
 
 
 def on_import_path(dirs: list[str]) -> None:
-    """Put the directories ``dirs`` (:func:`import_root`'s) on the import path, after the
+    """Put the directories ``dirs`` (``import_root``'s) on the import path, after the
     working directory."""
     for d in dirs:
         if d not in sys.path:
@@ -214,9 +214,9 @@ def arrays(ct) -> dict:
 
 
 def checked(spec: str, params: Mapping, formation: str) -> controller.Controller:
-    """The law ``spec``, checked (:func:`jaxnav.controller.check`) on one trial's observation
+    """The law ``spec``, checked (``jaxnav.controller.check``) on one trial's observation
     of the formation with ``params`` (each law, formation and set of parameter shapes once);
-    :class:`ConfigError` in one line if it fails."""
+    ``ConfigError`` in one line if it fails."""
     law = load(spec)
     shapes = jax.tree.map(lambda a: jax.ShapeDtypeStruct(np.shape(a), np.float32), dict(params))
     key = (law, formation, str(jax.tree.structure(shapes)), str(jax.tree.leaves(shapes)))

@@ -102,7 +102,7 @@ class ScenarioConfig:
 @dataclasses.dataclass
 class FieldConfig:
     """The scalar field (``conf/field/``): the paper's (``kind: paper``), a sum of Gaussians
-    (``gaussians``) or a greyscale image (``image``); see :mod:`jaxnav.field`."""
+    (``gaussians``) or a greyscale image (``image``); see ``jaxnav.field``."""
 
     kind: str = param("paper", Allowed(choices=tuple(field.KINDS)))
     # paper: Table 9's row; null takes scenario.field_preset.

@@ -29,9 +29,9 @@ def schema_fields(schema=None, prefix: str = ""):
 
 
 def check_allowed(cfg: DictConfig, schema=None, prefix: str = "") -> None:
-    """Check every value of ``cfg`` against its field's :class:`Allowed` in ``schema`` (a
-    dataclass, default :class:`Config`; ``prefix`` names its keys in messages); raise
-    :class:`ConfigError` naming the first bad one."""
+    """Check every value of ``cfg`` against its field's ``Allowed`` in ``schema`` (a
+    dataclass, default ``Config``; ``prefix`` names its keys in messages); raise
+    ``ConfigError`` naming the first bad one."""
     for key, f in schema_fields(schema):
         value = OmegaConf.select(cfg, key)
         allowed = f.metadata.get("allowed")
@@ -49,7 +49,7 @@ def check_allowed(cfg: DictConfig, schema=None, prefix: str = "") -> None:
 def validate(cfg: DictConfig, ranges: bool = True) -> None:
     """Check every value against its allowed range (unless ``ranges`` is false: a design's
     points, whose factors were checked at both ends of their ranges), and the rules between
-    values; raise :class:`ConfigError` naming the first bad one (before anything is built or
+    values; raise ``ConfigError`` naming the first bad one (before anything is built or
     compiled)."""
 
     if ranges:

@@ -1,6 +1,6 @@
 """Scalar fields: the paper's (Appendix B, Tables 9-10), sums of Gaussians, and images.
 
-A field is one of three kinds, told apart by the ``kind`` leaf of :class:`FieldParams`:
+A field is one of three kinds, told apart by the ``kind`` leaf of ``FieldParams``:
 
 - ``KIND_PAPER`` (0): the Appendix-B formula around a cubic centerline (below);
 - ``KIND_GAUSSIANS`` (1): a plane plus a sum of anisotropic Gaussians (bumps and ridges),
@@ -12,7 +12,7 @@ A field is one of three kinds, told apart by the ``kind`` leaf of :class:`FieldP
 
 Kinds 1 and 2 have a polyline centerline (metres; its parameter ``v`` is arc length [m]),
 kind 0 the paper's cubic. A kind's arrays are empty (size 0) in a field of another kind, and
-:func:`pad_to_common` pads the fields of a sweep to common shapes, so fields of every kind
+``pad_to_common`` pads the fields of a sweep to common shapes, so fields of every kind
 stack into one ``Params`` pytree: a sweep over fields is one compiled program. Which kinds a
 traced function computes is decided from those (static) shapes: a grid of paper fields only
 runs the paper's code, unchanged; a mixed grid computes each kind present and selects by
@@ -28,10 +28,10 @@ to the centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3`` and
 ``x_nl(u) = nl_amp (u + nl_shift)^2`` for ``u < nl_cut``, else 0 (Table 9, exp 4). The
 printed formula's ``x_s y`` is read as ``y_s y`` (see DESIGN.md); Table 9 gives no ``y_nl``.
 
-Every coefficient is an array leaf of :class:`FieldParams`, so fields can be swept and
+Every coefficient is an array leaf of ``FieldParams``, so fields can be swept and
 ``vmap``-ed like any other parameter. Positions are in metres, shape ``(..., 2)``; the
 engine's step calls the ``*_at`` forms with x and y apart and the field's leaves carrying the
-batch axes last (:mod:`jaxnav.model.lanes`).
+batch axes last (``jaxnav.model.lanes``).
 
 Each kind is a module of its own behind this one dispatch: ``_paper`` (the Appendix-B
 formula and its centerline search), ``_gaussians``, ``_image`` and ``_polyline`` (the

@@ -1,7 +1,7 @@
 """Critical points of a field: the ground truth of the saddle experiments.
 
 The finder's Newton program takes seconds to compile, which a sweep of a shipped scenario
-would pay before its first trial; so :func:`critical_points` first looks the field up in
+would pay before its first trial; so ``critical_points`` first looks the field up in
 ``critical_points.json`` beside this module, the finder's results for the shipped fields
 (keyed by every leaf's bytes and the finder's arguments; written by ``python -m
 analysis.critical_table``, and recomputed and compared by the tests). Any other field, or
@@ -73,8 +73,8 @@ def _table() -> dict:
 
 
 def critical_points(p: FieldParams, **finder) -> CriticalPoints:
-    """:func:`find_critical_points` of ``p`` with the arguments ``finder`` (its keywords,
-    defaults :data:`FINDER`), from the shipped table where it holds them (the module's
+    """``find_critical_points`` of ``p`` with the arguments ``finder`` (its keywords,
+    defaults ``FINDER``), from the shipped table where it holds them (the module's
     docstring)."""
     finder = {**FINDER, **finder}
     entry = _table().get(table_key(p, **finder))
@@ -101,7 +101,7 @@ def find_critical_points(
     An image (kind 2) is piecewise bilinear: its gradient jumps at every pixel, so Newton's
     method does not apply. Its ground truth is the critical points of the image smoothed by a
     Gaussian of ``IMAGE_SMOOTH_PX`` pixels, found on the pixel grid (see
-    :func:`image_critical_points`).
+    ``image_critical_points``).
     """
     if int(p.kind) == KIND_IMAGE:
         return image_critical_points(p)

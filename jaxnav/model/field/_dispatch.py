@@ -73,8 +73,8 @@ def _line_kinds(p: FieldParams, fn) -> dict:
 
 
 def value_at(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
-    """:func:`value` at positions given as x and y [m] of one shape; ``p``'s leaves may
-    carry batch axes last (the engine's layout, :mod:`jaxnav.lanes`)."""
+    """``value`` at positions given as x and y [m] of one shape; ``p``'s leaves may
+    carry batch axes last (the engine's layout, ``jaxnav.lanes``)."""
     return _by_kind(
         p,
         {
@@ -88,11 +88,11 @@ def value_at(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
 def value_and_projection_at(
     p: FieldParams, x: jax.Array, y: jax.Array, v_hint: jax.Array | None = None
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """:func:`value_and_projection` at positions given as x and y [m] of one shape (the
-    engine's layout, as :func:`value_at`).
+    """``value_and_projection`` at positions given as x and y [m] of one shape (the
+    engine's layout, as ``value_at``).
 
     ``v_hint`` (x's shape): the nearest points' parameters of positions close by (the last
-    servo step's), from which the paper's kind searches first (:func:`_paper.project_near`);
+    servo step's), from which the paper's kind searches first (``_paper.project_near``);
     the answer is the same, bit for bit, with or without it.
     """
     return _by_kind(
@@ -158,7 +158,7 @@ def centerline_tangent(p: FieldParams, v: jax.Array) -> jax.Array:
 
 def inside(p: FieldParams, x: jax.Array, y: jax.Array) -> jax.Array:
     """True where ``(x, y)`` [m] lies on the printed mat (the engine's layout, as
-    :func:`value_at`)."""
+    ``value_at``)."""
     return (jnp.abs(x) <= p.half_size_m) & (jnp.abs(y) <= p.half_size_m)
 
 
@@ -173,7 +173,7 @@ def to_grey(p: FieldParams, z: jax.Array) -> jax.Array:
 
 
 def from_grey(p: FieldParams, g: jax.Array) -> jax.Array:
-    """Inverse of :func:`to_grey`: a grey reading in scalar units."""
+    """Inverse of ``to_grey``: a grey reading in scalar units."""
     return p.z_lo + (g - p.grey_min) * (p.z_hi - p.z_lo) / (p.grey_max - p.grey_min)
 
 

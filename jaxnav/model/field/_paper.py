@@ -3,7 +3,7 @@
     z = h (y_s v + 1) (x_s u + 1 + x_nl(u)) / ((d / d_hv)^2 + 1)
 
 in field units (u, v) = (x, y) / scale, where ``d`` is the shortest distance to the
-centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3``; its search is :func:`project`.
+centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3``; its search is ``project``.
 """
 
 from __future__ import annotations
@@ -182,8 +182,8 @@ def project(p: FieldParams, X: jax.Array, Y: jax.Array) -> tuple[jax.Array, jax.
 
 
 def _candidates(p: FieldParams, X: jax.Array, Y: jax.Array) -> list[jax.Array]:
-    """:func:`project`'s candidates: the grid indices (3 int arrays, shape of X) of f's
-    sampled local minima (:func:`_local_minima`)."""
+    """``project``'s candidates: the grid indices (3 int arrays, shape of X) of f's
+    sampled local minima (``_local_minima``)."""
     frac = _grid_frac(X.dtype).reshape((N_T_GRID,) + (1,) * X.ndim)
     f = _sampled(p, X, Y, frac)  # (N, *X.shape)
     is_min = jnp.concatenate([f[:1] < f[1:2], _is_min(f[:-2], f[1:-1], f[2:]), f[-1:] <= f[-2:-1]])
@@ -248,17 +248,17 @@ def _refine(
 def project_near(
     p: FieldParams, X: jax.Array, Y: jax.Array, v_hint: jax.Array
 ) -> tuple[jax.Array, jax.Array]:
-    """:func:`project`'s answer, bit for bit, searched near ``v_hint`` (the parameters of
+    """``project``'s answer, bit for bit, searched near ``v_hint`` (the parameters of
     the last nearest points, shape of X) where that can be proved to give it.
 
     The warm search samples f at the ``2 N_WINDOW + 1`` grid points around the hint's
     cell, takes the one sampled local minimum there and refines it by the same Newton
-    steps as :func:`project` (:func:`_refine`), so its answer is the full search's candidate
+    steps as ``project`` (``_refine``), so its answer is the full search's candidate
     of that grid point. The full search keeps that candidate when every other candidate
-    is farther from the point, which :func:`_certified` proves from a lower bound on
+    is farther from the point, which ``_certified`` proves from a lower bound on
     f(v) - f(v*) over the whole line. Points without that proof (the first step, a jump
     between two local minima of f, as near the exp 3 cubic's inflection, a point far off
-    the concave side) get the full search (:func:`_full_search_where`).
+    the concave side) get the full search (``_full_search_where``).
     """
     i, ok = _warm(p, X, Y, v_hint)
     i = _full_search_where(p, X, Y, i, ~ok)
@@ -268,8 +268,8 @@ def project_near(
 def _warm(
     p: FieldParams, X: jax.Array, Y: jax.Array, v_hint: jax.Array
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """The warm search of :func:`project_near`: the grid index (int) of the candidate it
-    refines, and whether that candidate is proved to be :func:`project`'s winner (both of
+    """The warm search of ``project_near``: the grid index (int) of the candidate it
+    refines, and whether that candidate is proved to be ``project``'s winner (both of
     X's shape)."""
     cell = (p.t_hi - p.t_lo) / (N_T_GRID - 1)
     w = N_WINDOW
@@ -294,7 +294,7 @@ def _warm(
 def _certified(
     p: FieldParams, X: jax.Array, Y: jax.Array, d2: jax.Array, v: jax.Array, cell: jax.Array
 ) -> jax.Array:
-    """Whether :func:`project` would return the refined point ``v`` (distance ``d2``) of a
+    """Whether ``project`` would return the refined point ``v`` (distance ``d2``) of a
     sampled minimum with no other sampled minimum within two grid points.
 
     With e = u(v*) - X, g = f'(v*)/2 and the cubic's divided difference w(v),
@@ -329,7 +329,7 @@ def _certified(
 def _full_search_where(
     p: FieldParams, X: jax.Array, Y: jax.Array, i: jax.Array, redo: jax.Array
 ) -> jax.Array:
-    """Grid indices ``i`` (int, shape of X) with :func:`project`'s winning candidate's where
+    """Grid indices ``i`` (int, shape of X) with ``project``'s winning candidate's where
     ``redo``: the full search of the lanes (X's last axis, the batch's in the engine's
     layout) that hold such a point, ``lanes // FALLBACK_SHARE`` of them at a time, as many
     rounds as they need (none when no point needs it; one, as a rule).

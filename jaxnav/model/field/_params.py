@@ -83,7 +83,7 @@ class FieldParams(NamedTuple):
 
 
 # In the kinds' functions, positions come as two arrays x, y of any one shape, and a field's
-# leaves may carry batch axes last (the lanes layout of :mod:`jaxnav.lanes`): a field's
+# leaves may carry batch axes last (the lanes layout of ``jaxnav.lanes``): a field's
 # scalars broadcast against positions (n, ...), its vectors (K, ...) are spread.
 
 
