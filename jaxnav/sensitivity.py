@@ -46,7 +46,16 @@ KEYS = ("outputs", "analyze")  # this command's own keys
 
 
 def split_args(argv: list[str]) -> tuple[list[str], dict]:
-    """(the sweep's overrides, this command's own keys: outputs, analyze)."""
+    """(the sweep's overrides, this command's own keys: outputs, analyze).
+
+    Args:
+        argv: the command line, Hydra's flags removed.
+
+    Returns:
+        the other arguments, in order, and ``{"outputs": [names], "analyze": DIR}`` for
+        those given (``outputs`` checked by ``jaxnav.engine.indices.check_outputs``, a
+        ``ConfigError`` for an unknown one).
+    """
     own, rest = {}, []
     for a in argv:
         key, sep, value = a.partition("=")
@@ -61,7 +70,22 @@ def split_args(argv: list[str]) -> tuple[list[str], dict]:
 
 def run(argv: list[str], progress: bool = False) -> tuple[Path, pd.DataFrame]:
     """Run the design's sweep (unless ``analyze=DIR``), then its analysis; returns (run
-    directory, indices)."""
+    directory, indices). The sweep runs with ``figures=false`` unless ``figures=`` is given.
+
+    Args:
+        argv: the command line, Hydra's flags removed: the sweep's overrides and
+            ``outputs=``, ``analyze=``.
+        progress: show the sweep's progress bar.
+
+    Returns:
+        the run directory and the indices table (``jaxnav.analysis.sensitivity.analyze_run``).
+
+    Raises:
+        ConfigError: if neither a design nor ``resume=`` is given, if the design is not
+            ``saltelli`` or ``morris``, or if ``trials`` (of a new run) is below
+            ``jaxnav.engine.indices.MIN_TRIALS``; ``analyze_run`` raises it for a run
+            directory that holds no design run.
+    """
     overrides, own = split_args(argv)
     if "analyze" in own:
         out = Path(own["analyze"])
@@ -93,7 +117,15 @@ def run(argv: list[str], progress: bool = False) -> tuple[Path, pd.DataFrame]:
 
 
 def help_text(argv: list[str]) -> str:
-    """``--help``: usage, what the command does, its own keys and the outputs."""
+    """``--help``: usage, what the command does, its own keys and the outputs.
+
+    Args:
+        argv: the command line, Hydra's flags removed (unused: the text is the same for
+            every command line).
+
+    Returns:
+        the help text.
+    """
     outputs = "\n".join(f"  {name:18s} {o.label}" for name, o in indices.OUTPUTS.items())
     return "\n".join(
         [
@@ -115,6 +147,17 @@ def help_text(argv: list[str]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m jaxnav.sensitivity``: run (``jaxnav.cli.tool_main``: ``--help``, ``--cfg
+    job`` and ``--info`` answered instead; bad input one line on stderr and exit status 2),
+    then print the indices' main columns and, last, the path of ``indices.csv``.
+
+    Args:
+        argv: the command line; None: ``sys.argv[1:]``.
+
+    Raises:
+        SystemExit: with status 130 when interrupted (Ctrl-C or SIGTERM); finished chunks
+            are kept.
+    """
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
     signal.signal(signal.SIGTERM, cli.interrupt)
     argv = sys.argv[1:] if argv is None else argv

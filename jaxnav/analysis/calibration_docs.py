@@ -1,6 +1,7 @@
 """Regenerate the calibration's documented results (``docs/calibration.md``).
 
-``python -m analysis.calibration_docs [--out DIR] [--generations N] [--ship]``
+``python -m analysis.calibration_docs [--out DIR] [--generations N] [--holdout-generations N]
+[--trials N] [--ship]``
 
 1. the fit to the paper's Tables 1-8 with the parameters of ``FIT`` (``DIR/fit``);
 2. the four leave-one-experiment-out fits (``DIR/holdout_expN``);
@@ -69,6 +70,16 @@ SENSORS = {
 
 
 def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
+    """The overrides of ``python -m jaxnav.calibrate`` that fit the parameters of ``FIT``.
+
+    Args:
+        generations: CMA-ES generations of the fit (``calibrate.generations``).
+        holdout: the experiment to leave out of the fit (``holdout=``, e.g. ``"exp1"``);
+            None or empty: fit all four.
+
+    Returns:
+        The overrides, ``params=[...]`` first.
+    """
     return [
         f"params=[{','.join(FIT)}]",
         f"calibrate.generations={generations}",
@@ -77,6 +88,16 @@ def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
 
 
 def run_fit(out: Path, argv: list[str]) -> Path:
+    """Run the calibration ``argv`` into ``out`` (``jaxnav.calibrate.calibrate``), unless
+    its ``validation.csv`` is already there.
+
+    Args:
+        out: the fit's output directory.
+        argv: the calibration's overrides (``fit_argv``).
+
+    Returns:
+        ``out``.
+    """
     if not (out / "validation.csv").exists():
         calibrate.calibrate(argv, out)
     return out
@@ -84,7 +105,26 @@ def run_fit(out: Path, argv: list[str]) -> Path:
 
 def target_scores(results: pd.DataFrame, by: str = "noise") -> pd.DataFrame:
     """Per value of column ``by``: the issue's target quantities from a ``sweep=paper`` run,
-    and each experiment's success rate."""
+    and each experiment's success rate.
+
+    The columns: how many of the paper's 20 tracking and 28 formation values lie inside the
+    simulated distributions (``jaxnav.engine.stats.inside`` of each value's percentile rank
+    among single simulated trials), the paper's tracking median over the simulated one per
+    experiment (trials that count in no error distribution left out), exp 4's median time to
+    its saddle [s] (``t_goal_s`` less the scenario's ``hold_s``) and the share of its trials
+    that reached it, each experiment's success rate, and its failed trials with how many of
+    them end behind their start (``behind_start``).
+
+    Args:
+        results: the rows of a ``sweep=paper`` run (its ``results.parquet``), all four
+            experiments at every value of ``by``.
+        by: the column whose values are the table's rows (``"noise"``, or a swept key such as
+            ``"noise.sensor_gain_sigma"``).
+
+    Returns:
+        One row per value of ``by``, in the order they first appear (format its columns with
+        ``SCORE_FMT``).
+    """
     targets = calibrate.paper_targets()
     rows = []
     hold_s = float(config.compose(["scenario=exp4"]).scenario.hold_s)
@@ -126,7 +166,18 @@ SCORE_FMT = ("g", "g", "g", "g", ".1f", "g", "g", "g")  # target_scores' columns
 
 def behind_start(rows: pd.DataFrame, scenario: str) -> tuple[int, int]:
     """(failed trials, those of them whose final position projects onto the centerline
-    behind the start, against the direction of travel) of one scenario's rows."""
+    behind the start, against the direction of travel) of one scenario's rows.
+
+    Args:
+        rows: one scenario's result rows (columns ``success``, ``final_x_m`` and
+            ``final_y_m`` [m]).
+        scenario: that scenario's name (``"exp1"`` ... ``"exp4"``), whose field, start
+            (``scenario.start_v``) and direction of travel (``scenario.travel_sign``) the
+            projection uses.
+
+    Returns:
+        (failed trials, those of them that end behind their start).
+    """
     from jaxnav import field
 
     params = _params(scenario)
@@ -149,7 +200,17 @@ def _params(scenario: str):
 
 def rank_table(results: pd.DataFrame, noise: str) -> pd.DataFrame:
     """Every target value's percentile rank among ``noise``'s simulated trials: one row per
-    metric, one column per experiment (the tracking row lists the five trials)."""
+    metric, one column per experiment (the tracking row lists the five trials).
+
+    Args:
+        results: the rows of a ``sweep=paper`` run that swept ``noise`` (its
+            ``results.parquet``).
+        noise: the noise condition whose trials rank the targets (e.g. ``"calibrated"``).
+
+    Returns:
+        The ranks (0-100, ties half) as text, integers from 1 up and 0, one decimal below 1;
+        blank where an experiment has no such metric.
+    """
     hold_s = float(config.compose(["scenario=exp4"]).scenario.hold_s)
     sim = results[results["noise"] == noise]
     sim = sim.assign(t_reach_s=sim["t_goal_s"] - hold_s)
@@ -171,7 +232,20 @@ EXP4_RUNS = {
 
 def exp4_start_rows(out: Path) -> pd.DataFrame:
     """Exp 4 from the ridge's upper end (start_v 0.85, 0.7) and from its own start: the
-    deep saddle reached and held, the shallow one held, ends near the shallow one."""
+    deep saddle reached and held, the shallow one held, ends near the shallow one.
+
+    Runs the sweeps of ``EXP4_RUNS`` (``EXP4``'s 96 trials, 150 s each) into
+    ``out/exp4_deep``, ``out/exp4_shallow`` and ``out/exp4_below``, each unless its
+    ``results.parquet`` is already there.
+
+    Args:
+        out: the calibration's output directory (``DIR``).
+
+    Returns:
+        One row per start from the ridge's upper end, then one for ``scenario=exp4``'s own
+        start: the share holding each saddle, the median time to hold it [s], the share ending
+        within 0.4 m of the shallow saddle and the median tracking RMS [mm].
+    """
     runs = {}
     for name, extra in EXP4_RUNS.items():
         run = out / f"exp4_{name}"
@@ -220,6 +294,17 @@ def _tracking_mm(rows: pd.DataFrame) -> str:
 
 
 def holdout_rows(out: Path) -> pd.DataFrame:
+    """The leave-one-experiment-out fits: per held-out experiment, how many of its five
+    tracking values lie inside before and after the fit, their ranks after, and the fitted
+    sensor gain and offset sigmas.
+
+    Args:
+        out: the calibration's output directory, holding each fit in ``holdout_expN``
+            (its ``validation.csv`` and ``calibrated.yaml``).
+
+    Returns:
+        One row per experiment of ``jaxnav.analysis.paper.EXPERIMENTS``.
+    """
     rows = []
     for exp in paper.EXPERIMENTS:
         val = pd.read_csv(out / f"holdout_{exp}" / "validation.csv")
@@ -252,7 +337,18 @@ def page_blocks(
 ) -> dict[str, str]:
     """The page's generated blocks, by key (``HEADINGS``): the check sweep's target scores
     and ranks (``results``), the sensor sweeps' scores, exp 4's starts, the leave-one-out fits
-    and the shipped preset (the fit's, after ``--ship``)."""
+    and the shipped preset (the fit's, after ``--ship``).
+
+    Args:
+        out: the calibration's output directory, holding the leave-one-out fits
+            (``holdout_rows``).
+        results: the rows of the check sweep (``sweep=paper noise=paper,calibrated``).
+        sensors: the sensor sweeps' ``target_scores``, one table per entry of ``SENSORS``.
+        starts: exp 4's starts (``exp4_start_rows``).
+
+    Returns:
+        Block key -> its Markdown text.
+    """
     trials = int(results.groupby(["scenario", "noise"]).size().max())
     return {
         "targets": "\n".join(
@@ -276,6 +372,16 @@ def page_blocks(
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): run what ``--out`` lacks, rewrite the
+    page's blocks and ``DIR/calibration_results.md``, and print both paths.
+
+    Options: ``--out DIR`` (default ``runs/calibration_docs``), ``--generations N`` (the
+    fit's CMA-ES generations, 48), ``--holdout-generations N`` (each leave-one-out fit's,
+    16), ``--trials N`` (trials per point of the check and sensor sweeps, 200), ``--ship``.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     from jaxnav import cli
 
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])

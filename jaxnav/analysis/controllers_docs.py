@@ -34,7 +34,24 @@ TABLES = {
 
 
 def sweep(out: Path, overrides: list[str], trials: int) -> Path:
-    """The sweep ``overrides`` of ``trials`` trials in ``out``, unless it finished there."""
+    """The sweep ``overrides`` of ``trials`` trials in ``out``, unless it finished there.
+
+    Runs as ``jaxnav.engine.runner.run_sweep`` does (no figures), with ``record=0`` (no
+    recorded trajectories).
+
+    Args:
+        out: the sweep's output directory; finished when it holds ``results.parquet``.
+        overrides: the sweep's overrides (e.g. ``["sweep=controllers"]``), before
+            ``trials=``.
+        trials: trials per grid point.
+
+    Returns:
+        ``out``.
+
+    Raises:
+        ConfigError: if ``out`` holds a finished sweep of another number of trials
+            (its ``sweep.yaml``).
+    """
     if (out / "results.parquet").exists():
         held = fidelity_docs.run_trials(out)
         if held != trials:
@@ -49,7 +66,15 @@ def sweep(out: Path, overrides: list[str], trials: int) -> Path:
 
 def summary(run: Path) -> pd.DataFrame:
     """The run's ``summary.csv``, with the medians per grid point of the trials' switches of
-    s and final cluster size (``results.parquet``), which it does not summarize."""
+    s and final cluster size (``results.parquet``), which it does not summarize.
+
+    Args:
+        run: a finished sweep's output directory.
+
+    Returns:
+        ``summary.csv`` with the columns ``n_switches_median`` and
+        ``cluster_size_final_median_m`` [m] added.
+    """
     table = pd.read_csv(run / "summary.csv")
     results = pd.read_parquet(run / "results.parquet")
     medians = results.groupby("grid_point")[["n_switches", "cluster_size_final_m"]].median()
@@ -61,7 +86,17 @@ def summary(run: Path) -> pd.DataFrame:
 def grid_table(summary: pd.DataFrame, medians: dict[str, tuple[str, float, int]]) -> str:
     """One row per grid point: its swept values (the summary's columns before ``n``), its
     success, the ``medians`` (header -> (column, scale, decimals); blank where undefined)
-    and its collapsed trials."""
+    and its collapsed trials.
+
+    Args:
+        summary: one row per grid point (``summary``'s table).
+        medians: the table's median columns: header -> (the summary's column, the factor
+            that scales it to the header's unit, decimals to round to); a NaN median is a
+            blank cell.
+
+    Returns:
+        The table as Markdown.
+    """
     swept = [c for c in summary.columns[: summary.columns.get_loc("n")] if c != "grid_point"]
     table = summary[swept].copy()
     table["success (95% CI)"] = summary.apply(tables.success_cell, axis=1)
@@ -73,6 +108,13 @@ def grid_table(summary: pd.DataFrame, medians: dict[str, tuple[str, float, int]]
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--out DIR``, ``--trials N``
+    (default ``DEFAULT_TRIALS``, at least 1); prints the page's path. Bad input, or a
+    finished sweep in ``DIR`` of another number of trials, exits with status 2.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     ap.add_argument(

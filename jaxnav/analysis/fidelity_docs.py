@@ -29,13 +29,25 @@ SCRIPT = "fidelity_docs"
 
 
 def run_trials(run: Path) -> int:
-    """Trials per grid point of the sweep in ``run`` (its ``sweep.yaml``)."""
+    """Trials per grid point of the sweep in ``run`` (its ``sweep.yaml``).
+
+    Args:
+        run: a sweep's output directory.
+    """
     return int(yaml.safe_load((run / "sweep.yaml").read_text())["identity"]["trials"])
 
 
 def machine(run: Path) -> str:
     """The machine the run says it ran on (its ``provenance.yaml``), e.g. "2-core x86-64
-    CPU": on a CPU the sweep makes one JAX device per core."""
+    CPU": on a CPU the sweep makes one JAX device per core.
+
+    Args:
+        run: a sweep's output directory.
+
+    Returns:
+        On a CPU, "N-core ARCH CPU"; else the number of devices, the backend and the
+        devices' names, e.g. "1 x GPU (...)".
+    """
     prov = yaml.safe_load((run / "provenance.yaml").read_text())
     devices = prov["devices"]
     if prov["backend"] != "cpu":
@@ -46,7 +58,15 @@ def machine(run: Path) -> str:
 
 def experiments_block(run: Path) -> str:
     """The experiments beside the paper's Tables 1-8: ``python -m analysis.compare``'s table,
-    with the commands and machine that made it."""
+    with the commands and machine that made it.
+
+    Args:
+        run: the finished ``sweep=paper`` run (its ``summary.csv``, ``sweep.yaml`` and
+            ``provenance.yaml``).
+
+    Returns:
+        The block's Markdown.
+    """
     n = run_trials(run)
     prov = yaml.safe_load((run / "provenance.yaml").read_text())
     table = compare.comparison(pd.read_csv(run / "summary.csv"))
@@ -59,7 +79,15 @@ def experiments_block(run: Path) -> str:
 
 
 def ranks_block(results: pd.DataFrame) -> str:
-    """Where the paper's values fall in the simulated distributions, per noise condition."""
+    """Where the paper's values fall in the simulated distributions, per noise condition.
+
+    Args:
+        results: the rows of a ``sweep=paper`` run (``jaxnav.analysis.paper.load``).
+
+    Returns:
+        The block's Markdown: what inside, above and below mean, then
+        ``jaxnav.analysis.paper.where_values_fall``.
+    """
     lo, hi = stats.INSIDE
     return (
         f"Inside: a percentile rank in [{lo:g}, {hi:g}] ([the "
@@ -73,7 +101,18 @@ def ranks_block(results: pd.DataFrame) -> str:
 
 def exp4_block(results: pd.DataFrame) -> str:
     """Where exp 4's cluster holds: the median distance of robot 1 and of the centre of
-    robots 2-5 to the saddle at the end, per noise condition, beside d/2."""
+    robots 2-5 to the saddle at the end, per noise condition, beside d/2.
+
+    Diverged trials and those that left the mat are left out; d is ``scenario=exp4``'s
+    ``cluster_size`` [m].
+
+    Args:
+        results: the rows of a ``sweep=paper`` run, with columns ``noise``, ``diverged``,
+            ``out_of_bounds``, ``goal_dist_m`` and ``centre_goal_dist_m`` [m].
+
+    Returns:
+        The block's paragraph.
+    """
     half = float(config.compose(["scenario=exp4"]).scenario.cluster_size) / 2
     bad = results.diverged.astype(bool) | results.out_of_bounds.astype(bool)
     rows = results[(results.scenario == "exp4") & ~bad]
@@ -92,13 +131,33 @@ def exp4_block(results: pd.DataFrame) -> str:
 
 
 def write_page(run: Path, results: pd.DataFrame, page: Path = PAGE) -> None:
-    """Rewrite the page's generated blocks from the sweep in ``run`` (its rows ``results``)."""
+    """Rewrite the page's generated blocks from the sweep in ``run`` (its rows ``results``).
+
+    Args:
+        run: the finished ``sweep=paper`` run.
+        results: its rows (``jaxnav.analysis.paper.load``).
+        page: the page to rewrite, its blocks ``experiments``, ``ranks`` and ``exp4``.
+    """
     blocks.replace_block(page, SCRIPT, "experiments", experiments_block(run))
     blocks.replace_block(page, SCRIPT, "ranks", ranks_block(results))
     blocks.replace_block(page, SCRIPT, "exp4", exp4_block(results))
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--out DIR``, ``--trials N``
+    (default ``jaxnav.analysis.paper.DEFAULT_TRIALS``, at least 1); writes the run's
+    ``paper_comparison`` files, rewrites the page and prints its path.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+
+    Raises:
+        SystemExit: with status 2 when ``--trials`` is below 1, or when ``DIR/paper`` holds a
+            finished sweep of another number of trials (the ``ConfigError`` below, reported
+            on one line by ``jaxnav.cli.cli_errors``).
+        ConfigError: if ``DIR/paper`` holds a finished sweep of another number of trials
+            than ``--trials`` and ``HYDRA_FULL_ERROR=1`` is set.
+    """
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     ap.add_argument(

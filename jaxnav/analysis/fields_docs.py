@@ -36,7 +36,16 @@ GREY = [
 
 
 def kind(field: str) -> tuple[str, str]:
-    """The field's kind (a paper field's with its preset) and its scenario's goal."""
+    """The field's kind (a paper field's with its preset) and its scenario's goal.
+
+    Args:
+        field: a field preset's name (``conf/field/NAME.yaml``, e.g. ``"image_exp4"``).
+
+    Returns:
+        (kind, goal): ``"gaussians"``, ``"image"`` or ``"paper (exp N)"`` (the field's preset,
+        else its scenario's ``field_preset``), and the scenario's ``goal`` (e.g.
+        ``"saddle"``).
+    """
     cfg = config.compose([f"field={field}"])
     if cfg.field.kind != "paper":
         return cfg.field.kind, cfg.scenario.goal
@@ -46,7 +55,15 @@ def kind(field: str) -> tuple[str, str]:
 
 def table(out: Path) -> pd.DataFrame:
     """Per field: summary.csv's success and tracking, results.parquet's median time to
-    goal and its counts of trials out of bounds and collapsed."""
+    goal and its counts of trials out of bounds and collapsed.
+
+    Args:
+        out: the finished ``sweep=fields`` run.
+
+    Returns:
+        One row per field, with its kind and goal (``kind``); tracking RMS median and p95
+        in mm, the median time to goal in s.
+    """
     summary = pd.read_csv(out / "summary.csv").set_index("field")
     rows = pd.read_parquet(out / "results.parquet").groupby("field", sort=False)
     kinds = summary.index.map(kind)
@@ -66,6 +83,12 @@ def table(out: Path) -> pd.DataFrame:
 
 
 def about_block(out: Path, wall: float) -> str:
+    """The line above the table: the command, its wall time and the machine.
+
+    Args:
+        out: the finished ``sweep=fields`` run (the machine from its ``provenance.yaml``).
+        wall: the sweep's wall time [s] (``jaxnav.analysis.missions_docs.run``).
+    """
     return (
         f"`python -m jaxnav.sweep {' '.join(COMMAND)}` (five fields of all three kinds in one "
         f"compiled program, the paper's effects, 120 s trials; {wall:.0f} s wall time on a "
@@ -75,7 +98,13 @@ def about_block(out: Path, wall: float) -> str:
 
 
 def reading_block(out: Path, grey: Path, grey_wall: float) -> str:
-    """The paragraph on the printed exp-4 field: beside its formula, and with grey noise."""
+    """The paragraph on the printed exp-4 field: beside its formula, and with grey noise.
+
+    Args:
+        out: the finished ``sweep=fields`` run.
+        grey: the finished run of ``GREY`` (the printed field, its noise scaled to grey).
+        grey_wall: that run's wall time [s].
+    """
     t = table(out).set_index("field")
     s = pd.read_csv(grey / "summary.csv").iloc[0]
     return (
@@ -92,6 +121,12 @@ def reading_block(out: Path, grey: Path, grey_wall: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--out DIR``; prints the page's
+    path.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     args = ap.parse_args(argv)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -34,6 +35,9 @@ from jaxnav.analysis import blocks, fidelity_docs
 from jaxnav.engine import config, runner, stats
 from jaxnav.learn import job
 from jaxnav.tune.validation import pair_verdicts
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "learned-controller.md"
@@ -71,23 +75,44 @@ VARIANTS = [
 
 
 def variants_override() -> str:
+    """The learner's override ``learn.variants=[...]`` of ``VARIANTS``, each quoted."""
     return "learn.variants=[" + ",".join(f"'{v}'" for v in VARIANTS) + "]"
 
 
-def train(out: Path, args: list[str] = ()) -> Path:
-    """The learner's run in ``out`` with ``args`` (run unless it finished there)."""
+def train(out: Path, args: Sequence[str] = ()) -> Path:
+    """The learner's run in ``out`` with ``args`` (run unless it finished there).
+
+    Args:
+        out: the learner's output directory; finished when it holds ``validation.csv``.
+        args: overrides of ``python -m jaxnav.learn`` (e.g. ``variants_override()``);
+            none: its defaults.
+
+    Returns:
+        ``out``.
+    """
     if not (out / "validation.csv").exists():
         job.learn(list(args), out)
     return out
 
 
 def doubled_noise() -> list[str]:
+    """Overrides that double ``noise=calibrated``'s random effects (``DOUBLED``)."""
     nz = config.compose(["noise=calibrated"]).noise
     return [f"noise.{k}={config.exact(2 * float(nz[k]))}" for k in DOUBLED]
 
 
 def conditions(trained: Path, trials: int) -> dict[str, list[str]]:
-    """Each comparison sweep's overrides."""
+    """Each comparison sweep's overrides.
+
+    Args:
+        trained: the learner's run directory, whose ``conf/`` goes first on Hydra's search
+            path (so ``controller=learned`` is its trained policy).
+        trials: held-out trials per grid point (seed ``SEED``).
+
+    Returns:
+        Sweep name (``experiments``, ``fields``, ``size``, ``noise2``) -> its overrides, each
+        comparing the laws of ``LAWS`` without records or figures.
+    """
     common = [
         f"hydra.searchpath=[file://{(trained / 'conf').resolve()}]",
         f"controller={','.join(LAWS)}",
@@ -105,7 +130,15 @@ def conditions(trained: Path, trials: int) -> dict[str, list[str]]:
 
 
 def sweep(out: Path, overrides: list[str]) -> pd.DataFrame:
-    """The rows of the sweep in ``out`` (run unless it finished there)."""
+    """The rows of the sweep in ``out`` (run unless it finished there).
+
+    Args:
+        out: the sweep's output directory; finished when it holds ``results.parquet``.
+        overrides: the sweep's overrides (``conditions``).
+
+    Returns:
+        Its ``results.parquet``.
+    """
     if not (out / "results.parquet").exists():
         runner.run_sweep(overrides, out)
     return pd.read_parquet(out / "results.parquet")
@@ -118,7 +151,20 @@ def _pct(x: float) -> str:
 def table(rows: pd.DataFrame, by: list[str], laws: tuple[str, ...] = LAWS) -> str:
     """Per condition (the columns ``by``) and law: success with its Wilson 95 % interval,
     tracking RMS, median time to goal, mean formation RMS; the learned policy's paired verdict
-    against the paper's law and against the proportional laws (each table one family)."""
+    against the paper's law and against the proportional laws (each table one family).
+
+    Args:
+        rows: a comparison sweep's rows, each law's on the same trials (columns
+            ``controller``, ``trial``, ``t_goal_s`` and those of ``by``).
+        by: the columns that name a condition; empty: one condition, ``all``.
+        laws: the controllers, in the table's order, ``"learned"`` among them; the learned
+            policy's verdict is against each of the others.
+
+    Returns:
+        The table as Markdown: tracking RMS and the mean of d_2-d_5's RMS in mm, time to
+        goal in s; each verdict with the mean tracking difference [mm] and its interval, and the
+        trials won and lost.
+    """
     groups = rows.groupby(by, sort=False) if by else [((), rows)]
     keyed = []
     for key, g in groups:
@@ -159,6 +205,13 @@ def table(rows: pd.DataFrame, by: list[str], laws: tuple[str, ...] = LAWS) -> st
 
 
 def training_block(trained: Path) -> str:
+    """The training's sentence: generations, weights, training and total time, the machine,
+    and the learner's own held-out verdict.
+
+    Args:
+        trained: the learner's run directory (its ``timing.yaml``, ``history.csv``,
+            ``validation.csv`` and ``validation/``).
+    """
     timing = yaml.safe_load((trained / "timing.yaml").read_text())
     history = pd.read_csv(trained / "history.csv")
     valid = pd.read_csv(trained / "validation.csv")
@@ -175,6 +228,14 @@ def training_block(trained: Path) -> str:
 
 
 def write_page(out: Path, trials: int) -> None:
+    """Run the comparison sweeps and the second approach (steps 3-4 of the module's
+    docstring) unless they finished, copy the training's history figure and rewrite the
+    page's blocks.
+
+    Args:
+        out: the script's output directory (``DIR``), the trained policy in ``out/train``.
+        trials: held-out trials per grid point of each comparison sweep.
+    """
     trained = out / "train"
     shutil.copy(trained / "figures" / "learn_history.png", FIGURES / "learn_history.png")
     runs = {name: sweep(out / name, o) for name, o in conditions(trained, trials).items()}
@@ -218,6 +279,12 @@ def write_page(out: Path, trials: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--out DIR``, ``--trials N``
+    (default 200, at least 1), ``--ship``; prints the page's path.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     ap.add_argument("--trials", type=int, default=200, help="held-out trials per point")

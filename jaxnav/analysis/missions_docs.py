@@ -33,7 +33,18 @@ BY = ["cluster_size", "noise"]
 def run(out: Path, overrides: list[str]) -> tuple[Path, float]:
     """The sweep ``overrides`` in ``out``, run as ``python -m jaxnav.sweep`` runs it (figures
     included) with the compilation cache off, unless it finished there before; the run and
-    its wall time [s], compilation included."""
+    its wall time [s], compilation included.
+
+    Finished means ``results.parquet`` and ``timing.json`` are there; a run sets
+    ``JAXNAV_CACHE_DIR`` to empty in this process's environment (left so afterwards).
+
+    Args:
+        out: the sweep's output directory; the wall time goes to its ``timing.json``.
+        overrides: the sweep's overrides (e.g. ``COMMAND``).
+
+    Returns:
+        (``out``, wall time [s]).
+    """
     timing = out / "timing.json"
     if not (out / "results.parquet").exists() or not timing.exists():
         os.environ["JAXNAV_CACHE_DIR"] = ""  # read when the sweep starts JAX's cache
@@ -44,6 +55,13 @@ def run(out: Path, overrides: list[str]) -> tuple[Path, float]:
 
 
 def about_block(out: Path, wall: float) -> str:
+    """The line above the table: the command, its trials, wall time and machine.
+
+    Args:
+        out: the finished ``sweep=missions`` run (its ``sweep.yaml`` and
+            ``provenance.yaml``).
+        wall: the sweep's wall time [s] (``run``).
+    """
     return (
         "`python -m jaxnav.sweep sweep=missions` (three cluster sizes, without and with the "
         f"paper's effects, {fidelity_docs.run_trials(out)} trials each; {wall:.0f} s on a "
@@ -54,7 +72,14 @@ def about_block(out: Path, wall: float) -> str:
 def table(out: Path) -> pd.DataFrame:
     """Per grid point: success and the legs' median end times (summary.csv); the share of
     trials past each leg and the median tracking RMS of the leg they ended in, over all
-    trials, those that left the mat included (results.parquet); the trials that left it."""
+    trials, those that left the mat included (results.parquet); the trials that left it.
+
+    Args:
+        out: the finished ``sweep=missions`` run.
+
+    Returns:
+        One row per cluster size and noise (``BY``); times in s, tracking RMS in mm.
+    """
     summary = pd.read_csv(out / "summary.csv").set_index(BY)
     rows = pd.read_parquet(out / "results.parquet").groupby(BY, sort=False)
     legs = rows.legs_done
@@ -72,7 +97,11 @@ def table(out: Path) -> pd.DataFrame:
 
 
 def reading_block(out: Path) -> str:
-    """The paragraph on the table: the mission at 0.4 and 0.5 m, the first leg at 0.6 m."""
+    """The paragraph on the table: the mission at 0.4 and 0.5 m, the first leg at 0.6 m.
+
+    Args:
+        out: the finished ``sweep=missions`` run.
+    """
     t = table(out).set_index(BY).loc[[0.4, 0.5]]
     rms = t["descent tracking RMS, median (mm)"]
     paper, none = rms.xs("paper", level="noise"), rms.xs("none", level="noise")
@@ -96,6 +125,12 @@ def reading_block(out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--out DIR``; prints the page's
+    path.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     args = ap.parse_args(argv)

@@ -30,7 +30,15 @@ DEFAULT_TRIALS = 200
 
 
 def overrides(trials: int) -> list[str]:
-    """The sweep of the page's example on the paper's four experiments."""
+    """The sweep of the page's example on the paper's four experiments.
+
+    Args:
+        trials: trials per grid point.
+
+    Returns:
+        The overrides: the example's ``myconf`` on Hydra's search path, both laws
+        (``pi``, ``paper``) under ``noise=paper``, no recorded trajectories.
+    """
     return [
         f"hydra.searchpath=[file://{EXAMPLE / 'myconf'}]",
         "scenario=exp1,exp2,exp3,exp4",
@@ -43,7 +51,22 @@ def overrides(trials: int) -> list[str]:
 
 def run(out: Path, trials: int) -> Path:
     """The sweep in ``out``, run from the example's directory (where ``mylaws`` imports)
-    unless it finished there before."""
+    unless it finished there before.
+
+    While it runs, the example's directory is the working directory and first on
+    ``sys.path``; both are restored afterwards.
+
+    Args:
+        out: the sweep's output directory; finished when it holds ``results.parquet``.
+        trials: trials per grid point (``overrides``).
+
+    Returns:
+        ``out``.
+
+    Raises:
+        ConfigError: if ``out`` holds a finished sweep of another number of trials (its
+            ``sweep.yaml``).
+    """
     if (out / "results.parquet").exists():
         held = int(yaml.safe_load((out / "sweep.yaml").read_text())["identity"]["trials"])
         if held != trials:
@@ -65,7 +88,15 @@ def run(out: Path, trials: int) -> Path:
 
 def four_block(out: Path) -> str:
     """The four experiments, the example law beside the paper's, with the command and the
-    machine that made them."""
+    machine that made them.
+
+    Args:
+        out: the finished sweep (``run``): its ``summary.csv``, ``sweep.yaml`` and
+            ``provenance.yaml``.
+
+    Returns:
+        The block's Markdown, ``python -m analysis.compare``'s table last.
+    """
     prov = yaml.safe_load((out / "provenance.yaml").read_text())
     n = int(yaml.safe_load((out / "sweep.yaml").read_text())["identity"]["trials"])
     table = compare.comparison(pd.read_csv(out / "summary.csv"))
@@ -80,6 +111,13 @@ def four_block(out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--out DIR``, ``--trials N``
+    (default ``DEFAULT_TRIALS``, at least 1); prints the page's path. Bad input, or a
+    finished sweep in ``DIR/four`` of another number of trials, exits with status 2.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     ap.add_argument(

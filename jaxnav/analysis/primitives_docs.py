@@ -36,6 +36,13 @@ def trials() -> int:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--out DIR``; prints the page's
+    path. A finished sweep in ``DIR/primitives`` of another number of trials than
+    ``sweep=primitives`` sets exits with status 2.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
     args = ap.parse_args(argv)

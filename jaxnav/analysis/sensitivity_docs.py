@@ -14,11 +14,15 @@ import json
 import shutil
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from jaxnav.analysis import blocks
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "sensitivity.md"
@@ -52,7 +56,18 @@ SHORT = {  # the tables' column heads
 
 def run(name: str, out_dir: Path) -> Path:
     """The study ``name`` into ``out_dir/name`` (its wall time in ``timing.json``), unless
-    it is finished there; analysed again either way. Returns its run directory."""
+    it is finished there; analysed again either way. Returns its run directory.
+
+    Finished means ``results.parquet`` is there; the analysis is
+    ``jaxnav.analysis.sensitivity.analyze_run`` (indices, response curves, figures).
+
+    Args:
+        name: a study of ``STUDIES``.
+        out_dir: the directory of the studies' run directories.
+
+    Returns:
+        ``out_dir/name``.
+    """
     from jaxnav import sensitivity
     from jaxnav.analysis.sensitivity import analyze_run
 
@@ -67,8 +82,15 @@ def run(name: str, out_dir: Path) -> Path:
 
 
 def cell(value: float, lo: float, hi: float, fmt: str = ".2f") -> str:
-    """``0.42 [0.30, 0.55]``: an unbounded end as -∞ or ∞, an undefined value as n/a, an
-    undefined interval left out."""
+    """``0.42 [0.30, 0.55]``: an unbounded end as -∞ or ∞, a value that is not finite
+    (undefined or infinite) as n/a, an undefined interval left out.
+
+    Args:
+        value: the statistic.
+        lo: its interval's lower end (NaN: no interval; -inf: unbounded).
+        hi: its interval's upper end (NaN: no interval; inf: unbounded).
+        fmt: the format spec of all three numbers.
+    """
     if not np.isfinite(value):
         return "n/a"
     if np.isnan(lo) or np.isnan(hi):
@@ -80,7 +102,13 @@ def index_table(table: pd.DataFrame, stat: str) -> str:
     """Markdown: one row per parameter (sorted by the first output's ``stat``, largest
     first), one column per output, each cell ``stat [lo, hi]``; a first row with each
     output's noise share. Sobol' indices to two decimals; Morris' statistics, in the
-    outputs' units, to three significant digits."""
+    outputs' units, to three significant digits.
+
+    Args:
+        table: a study's ``indices.csv``: per output and parameter ``stat``, ``stat_lo``,
+            ``stat_hi`` and the output's ``noise_share``.
+        stat: ``"S1"`` or ``"ST"`` (Sobol'), ``"mu_star"`` or ``"sigma"`` (Morris).
+    """
     from jaxnav.engine import indices
 
     sobol = stat in ("S1", "ST")
@@ -101,7 +129,15 @@ def index_table(table: pd.DataFrame, stat: str) -> str:
 
 
 def about(name: str, d: Path) -> str:
-    """One line: the command, the design's size and, if this script ran it, its wall time."""
+    """One line: the command, the design's size and, if this script ran it, its wall time.
+
+    The wall time (from ``timing.json``) is in minutes and always said to be on a 2-core
+    x86-64 CPU, whatever machine ran it.
+
+    Args:
+        name: a study of ``STUDIES``.
+        d: its run directory (its ``sweep.yaml``, and ``timing.json`` if ``run`` ran it).
+    """
     import yaml
 
     sweep = yaml.safe_load((d / "sweep.yaml").read_text())
@@ -126,7 +162,11 @@ def _values(d: Path, outputs) -> tuple:
 def leverage_table(dirs: dict[str, Path]) -> str:
     """Markdown: per Saltelli study and output, the variance of the conditional mean with
     one trial left out over its value from all trials (least, most, and the trial that
-    moves it most), and the trials that leave the mat at more than 5 % of the points."""
+    moves it most), and the trials that leave the mat at more than 5 % of the points.
+
+    Args:
+        dirs: study name -> its run directory, Saltelli designs only.
+    """
     from jaxnav.engine import indices
 
     lines = [
@@ -157,9 +197,17 @@ def leverage_table(dirs: dict[str, Path]) -> str:
     return "\n".join(lines)
 
 
-def noise_left_in_table(d: Path, outputs=("success", "tracking_rms_m")) -> str:
+def noise_left_in_table(d: Path, outputs: Sequence[str] = ("success", "tracking_rms_m")) -> str:
     """Markdown: the total indices of ``outputs`` from SALib's estimator on the points'
-    means (the noise left in; SALib's bootstrap seeded) beside this project's."""
+    means (the noise left in; SALib's bootstrap seeded) beside this project's.
+
+    A point whose mean is not finite gets the NaN-ignoring mean of all points' means
+    (``np.nanmean``) before SALib's estimator.
+
+    Args:
+        d: a Saltelli study's run directory (its ``indices.csv``, plan and results).
+        outputs: the outputs, keys of ``SHORT``; two columns each.
+    """
     from SALib.analyze import sobol
 
     from jaxnav.engine import indices
@@ -194,7 +242,11 @@ def noise_left_in_table(d: Path, outputs=("success", "tracking_rms_m")) -> str:
 
 
 def tables(out_dir: Path) -> None:
-    """Rewrite the page's blocks and copy the figures from the studies' run directories."""
+    """Rewrite the page's blocks and copy the figures from the studies' run directories.
+
+    Args:
+        out_dir: the directory of the studies' run directories, each analysed (``run``).
+    """
     for name in STUDIES:
         d = out_dir / name
         table = pd.read_csv(d / "indices.csv")
@@ -222,6 +274,12 @@ def tables(out_dir: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--out DIR`` (default ``RUNS_DIR``),
+    ``--tables`` (run and analyse nothing, rewrite the tables); prints the page's path.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     from jaxnav import cli
 
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.splitlines()[0])

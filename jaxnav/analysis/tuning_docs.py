@@ -55,7 +55,14 @@ RUNS = {
 
 
 def run(name: str) -> None:
-    """One documented run into ``RUNS_DIR/name`` (its wall time in ``timing.json``)."""
+    """One documented run into ``RUNS_DIR/name`` (its wall time in ``timing.json``).
+
+    Whatever ``RUNS_DIR/name`` held before is removed first; ``timing.json`` holds the
+    wall time and the tuner's training time, ``wall_s`` and ``train_s`` [s].
+
+    Args:
+        name: a run of ``RUNS``.
+    """
     from jaxnav import tune
     from jaxnav.engine import runner
 
@@ -74,7 +81,14 @@ CONFIRM = ["trials=500", "seed=2000", "record=0", "figures=false"]  # fresh held
 
 def confirm(name: str) -> None:
     """The returned candidate and the start, each a sweep on 500 fresh trials (seed 2000,
-    neither trained on nor selected on), when the run returned another candidate."""
+    neither trained on nor selected on), when the run returned another candidate.
+
+    The start's sweep goes to ``RUNS_DIR/confirm_start`` (unless it finished there), the
+    candidate's to ``RUNS_DIR/name/confirm``.
+
+    Args:
+        name: a finished run of ``RUNS`` (its ``tuned.yaml``).
+    """
     from jaxnav.engine import runner
 
     out = RUNS_DIR / name
@@ -125,7 +139,14 @@ def _rms(row) -> str:
 
 
 def validation_table(name: str) -> str:
-    """Every candidate of one run beside the start (``validation.csv``)."""
+    """Every candidate of one run beside the start (``validation.csv``).
+
+    Args:
+        name: a finished run of ``RUNS``.
+
+    Returns:
+        The table as Markdown, the returned candidate marked.
+    """
     v = pd.read_csv(RUNS_DIR / name / "validation.csv")
     lines = [
         "| candidate | success [Wilson 95%] | tracking RMS mean [95%] (m) | "
@@ -204,6 +225,13 @@ def tables() -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line (see the module's docstring): ``--only NAME,...``, ``--tables``,
+    ``--confirm`` (no tuning; every run's ``confirm`` again); a name not in ``RUNS`` exits
+    with status 2.
+
+    Args:
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+    """
     from jaxnav import cli
 
     ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.splitlines()[0])

@@ -15,12 +15,20 @@ from jaxnav.engine.runner import Runner
 class Batch:
     """Candidates x scenarios as one compiled program, every candidate on the same trials.
 
-    ``cfgs``: the composed model of each scenario (the start); a candidate sets the fitted
-    keys in each and rebuilds its Params with ``jaxnav.config.build`` (one code path from
-    config to Params), so a candidate's grid point is exactly what ``python -m jaxnav.sweep``
-    builds from the same overrides. The grid always holds ``n_candidates`` candidates (fewer
-    are padded) and every call runs chunks of one size: the fit and its validation share one
-    compiled program.
+    A candidate sets the fitted keys in each scenario's composed model and rebuilds its
+    Params with ``jaxnav.config.build`` (one code path from config to Params), so a
+    candidate's grid point is exactly what ``python -m jaxnav.sweep`` builds from the same
+    overrides. The grid always holds ``n_candidates`` candidates (fewer are padded) and every
+    call runs chunks of one size: the fit and its validation share one compiled program,
+    made at the first ``run``.
+
+    Args:
+        cfgs: the composed model of each scenario (the start), by scenario name.
+        names: the fitted keys (dotted, ``noise.slip_sigma``), in a candidate's order.
+        n_candidates: the candidates the grid holds.
+        seed: the runner's seed (the trials' keys).
+        chunk_rows: trials per chunk, rounded up to a whole number of the runner's lanes
+            (``Runner.chunk_size``).
     """
 
     def __init__(
@@ -40,8 +48,16 @@ class Batch:
         self.steps_run = 0
 
     def configs(self, x: np.ndarray) -> list[DictConfig]:
-        """The composed config of each scenario with the values ``x`` (D,) set; a NaN keeps
-        each scenario's own value (the start of a fit over a per-scenario key)."""
+        """The composed config of each scenario with the values ``x`` set, each validated
+        (``jaxnav.config.validate``).
+
+        Args:
+            x: (D,) a value per fitted key (``names``' order); a NaN keeps each scenario's own
+                value (the start of a fit over a per-scenario key).
+
+        Returns:
+            one config per scenario, in ``cfgs``' order.
+        """
         out = []
         for scn in self.scenarios:
             cfg = self.cfgs[scn].copy()
@@ -69,8 +85,22 @@ class Batch:
             self.runner.set_grid(params)
 
     def run(self, X: np.ndarray, trials: int, trial0: int = 0) -> pd.DataFrame:
-        """Results rows of ``trials`` trials (indices trial0...) of every candidate (rows of
-        ``X``, at most ``n_candidates``) in every scenario, as one batch."""
+        """Results rows of ``trials`` trials of every candidate in every scenario, as one
+        batch (a ``ValueError`` for more than ``n_candidates`` candidates, or for candidates
+        that change a shape-setting key).
+
+        Args:
+            X: (P, D) candidates, P at most ``n_candidates`` (one candidate: (D,)); NaN as in
+                ``configs``.
+            trials: trials per candidate and scenario.
+            trial0: the first trial index (indices ``trial0 ... trial0 + trials - 1``, the
+                same for every candidate).
+
+        Returns:
+            one row per trial: ``candidate`` (row of ``X``), ``scenario``, ``trial``, the
+            results' columns and ``t_reach_s`` (``t_goal_s`` less the scenario's
+            ``hold_s``) [s].
+        """
         X = np.atleast_2d(np.asarray(X, np.float64))
         self._set_grid(X)
         n_points = len(X) * len(self.scenarios)

@@ -10,9 +10,17 @@ from jaxnav.engine import stats
 
 
 def crps(sample: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Continuous ranked probability score of measured values ``y`` (m,) under the empirical
-    distribution of ``sample`` (n,), n >= 2: ``mean|X - y| - sum_{i != j}|X_i - X_j| / (2 n
-    (n - 1))`` (the unbiased, "fair" ensemble estimator). Returns (m,)."""
+    """Continuous ranked probability score of measured values under the empirical
+    distribution of a sample: ``mean|X - y| - sum_{i != j}|X_i - X_j| / (2 n (n - 1))``
+    (the unbiased, "fair" ensemble estimator).
+
+    Args:
+        sample: (n,) simulated values, n >= 2.
+        y: (m,) measured values, in ``sample``'s units.
+
+    Returns:
+        (m,) the score of each measured value, in ``sample``'s units.
+    """
     x = np.sort(np.asarray(sample, np.float64))
     n = len(x)
     spread = 2.0 * np.sum((2.0 * np.arange(1, n + 1) - n - 1) * x) / (n * (n - 1))
@@ -20,7 +28,14 @@ def crps(sample: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def excluded(rows: pd.DataFrame) -> pd.Series:
-    """Trials that count in no error distribution: diverged, off the mat, never acquired."""
+    """Trials that count in no error distribution: diverged, off the mat, never acquired.
+
+    Args:
+        rows: results rows (``diverged``, ``out_of_bounds`` and ``acquired`` columns).
+
+    Returns:
+        bool per row, True for an excluded trial.
+    """
     return (
         rows["diverged"].astype(bool)
         | rows["out_of_bounds"].astype(bool)
@@ -29,7 +44,14 @@ def excluded(rows: pd.DataFrame) -> pd.Series:
 
 
 def kind(metric: str) -> str:
-    """The loss's groups: tracking, formation, and each other metric on its own."""
+    """The loss's groups: tracking, formation, and each other metric on its own.
+
+    Args:
+        metric: a target's metric (a results column, ``METRICS``).
+
+    Returns:
+        ``tracking`` for ``tracking_rms_m``, ``formation`` for ``rms_*``, else ``metric``.
+    """
     return (
         "tracking"
         if metric == "tracking_rms_m"
@@ -40,9 +62,19 @@ def kind(metric: str) -> str:
 
 
 def loss(sim: pd.DataFrame, targets: pd.DataFrame, w_fail: float) -> float:
-    """The calibration loss of one candidate's simulated trials ``sim`` (results rows with a
-    ``scenario`` column) against ``targets`` (see the module docstring); inf when a scored
-    metric has fewer than two usable simulated trials."""
+    """The calibration loss of one candidate's simulated trials against the targets (see
+    the ``jaxnav.calibrate`` docstring): the mean over kinds (``kind``) of the mean relative
+    CRPS of their measured values, plus ``w_fail`` times the failing fraction of simulated
+    trials (``excluded``, or goal not reached), averaged over the scenarios.
+
+    Args:
+        sim: one candidate's results rows with a ``scenario`` column.
+        targets: the measured values (``scenario``, ``metric``, ``value`` columns).
+        w_fail: weight of the failing fraction.
+
+    Returns:
+        the loss; inf when a scored metric has fewer than two usable simulated trials.
+    """
     terms: dict[str, list] = {}
     fails = []
     for scn, tg in targets.groupby("scenario", sort=False):
@@ -63,8 +95,16 @@ def loss(sim: pd.DataFrame, targets: pd.DataFrame, w_fail: float) -> float:
 
 def percentile_ranks(sim: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
     """Each target value's percentile rank (``jaxnav.engine.stats.percentile_rank``:
-    0-100, ties half) among the usable simulated trials of its scenario and metric (NaN if
-    there are none). Each target is one measured trial, so single trials are its like."""
+    0-100, ties half) among the usable simulated trials of its scenario and metric. Each
+    target is one measured trial, so single trials are its like.
+
+    Args:
+        sim: results rows with a ``scenario`` column.
+        targets: the measured values (``scenario``, ``metric``, ``value`` columns).
+
+    Returns:
+        (len(targets),) ranks in [0, 100], NaN where no usable simulated trial is left.
+    """
     out = np.full(len(targets), np.nan)
     for i, (scn, metric, y) in enumerate(
         targets[["scenario", "metric", "value"]].itertuples(index=False)

@@ -38,7 +38,18 @@ def preset_text(
     every noise value of the base model as composed (``cfg``: one scenario's config of it),
     every other key the base's overrides set, then each fitted key, exactly. A group choice
     of the base other than ``noise=`` (``controller=proportional``) is no value a preset can
-    hold: the header names it, to be given beside the preset."""
+    hold: the header names it, to be given beside the preset.
+
+    Args:
+        names: the fitted keys (dotted, ``noise.slip_sigma``).
+        values: (D,) their fitted values, in ``names``' order.
+        cfg: one scenario's composed config of the base model.
+        base: the base model's overrides (``calibrate.base`` and the command line's).
+        header: text written at the top, each line a comment.
+
+    Returns:
+        the preset's YAML text.
+    """
     tree = OmegaConf.create({"noise": OmegaConf.to_container(cfg.noise, resolve=True)})
     keys, others, noise = [], [], "paper"
     for o in base:
@@ -65,7 +76,18 @@ def preset_text(
 def sweep_text(
     model: list[str], names: list[str], values: np.ndarray, scenarios: list[str], header: str
 ) -> str:
-    """A sweep file: the scenarios, the model's overrides and the fitted values (exact)."""
+    """A sweep file: the scenarios, the model's overrides and the fitted values (exact).
+
+    Args:
+        model: the model's overrides (the base model's, as the fit composed it).
+        names: the fitted keys (dotted).
+        values: (D,) their fitted values, in ``names``' order.
+        scenarios: the scenarios the sweep runs.
+        header: text written at the top, each line a comment.
+
+    Returns:
+        the sweep file's YAML text (``python -m jaxnav.sweep sweep=FILE`` runs it).
+    """
     fitted = [f"{k}={config.exact(v)}" for k, v in zip(names, values, strict=True)]
     body = {"overrides": [f"scenario={','.join(scenarios)}", *model, *fitted]}
     return "".join(f"# {line}\n" for line in header.splitlines()) + yaml.safe_dump(
@@ -76,6 +98,21 @@ def sweep_text(
 def validation_table(
     targets: pd.DataFrame, before: pd.DataFrame, after: pd.DataFrame, holdout: str | None
 ) -> pd.DataFrame:
+    """The validation: each target value's percentile rank in the simulated distribution of
+    the start and of the fit.
+
+    Args:
+        targets: the measured values (``scenario``, ``metric``, ``value`` columns).
+        before: the start's results rows on the held-out trials (``scenario`` column).
+        after: the fit's results rows on the same trials.
+        holdout: the scenario left out of the fit; None: none.
+
+    Returns:
+        ``targets`` with ``fitted`` (its scenario was fitted), and for ``start`` and
+        ``calibrated``: ``rank_*`` (``distance.percentile_ranks``), ``inside_*`` (the rank
+        inside ``jaxnav.engine.stats.INSIDE``) and ``sim_median_*`` (the median of the usable
+        simulated trials of the value's scenario and metric).
+    """
     t = targets.copy()
     t["fitted"] = t["scenario"] != holdout
     for label, sim in (("start", before), ("calibrated", after)):
@@ -93,7 +130,18 @@ def validation_table(
 
 
 def summary_lines(val: pd.DataFrame, before: pd.DataFrame, after: pd.DataFrame) -> list[str]:
-    """The counts the issue's targets name, before and after."""
+    """The counts the issue's targets name, before and after: target values inside the
+    simulated range, measured/simulated tracking median ratios, the held-out scenario's
+    tracking values inside, and exp 4's median time to goal.
+
+    Args:
+        val: ``validation_table``'s table.
+        before: the start's results rows on the held-out trials.
+        after: the fit's results rows on the same trials.
+
+    Returns:
+        the summary, one sentence a line.
+    """
     out = []
     track = val[val.metric == "tracking_rms_m"]
     form = val[val.metric.str.startswith("rms_")]
@@ -129,6 +177,19 @@ def summary_lines(val: pd.DataFrame, before: pd.DataFrame, after: pd.DataFrame) 
 
 
 def plot_history(history: pd.DataFrame, names: list[str], ranges: dict, stem: Path) -> list[Path]:
+    """The loss (best and mean of each generation, log scale) and the search mean of each
+    fitted key as a fraction of its range, over the generations.
+
+    Args:
+        history: ``jaxnav.engine.population.cma_minimize``'s history (``generation``,
+            ``best_loss``, ``mean_loss``, ``mean_<name>``).
+        names: the fitted keys.
+        ranges: ``{key: [lo, hi]}`` of each fitted key.
+        stem: the figure's path without suffix (its directory is made).
+
+    Returns:
+        the files written, ``stem.pdf`` and ``stem.png``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -155,8 +216,25 @@ def plot_history(history: pd.DataFrame, names: list[str], ranges: dict, stem: Pa
 
 
 def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
-    """Run a calibration (see the module docstring) into ``out_dir``; returns the fitted
-    values, the history and the validation table."""
+    """Run a calibration (see the ``jaxnav.calibrate`` docstring) into ``out_dir``.
+
+    Args:
+        argv: the command line's overrides: the model's, ``calibrate.KEY=VALUE``,
+            ``params=``, ``targets=``, ``holdout=`` and ``hydra.run.dir=DIR``.
+        out_dir: the output directory; None: ``hydra.run.dir``, else
+            ``outputs/calibrate/DATE/TIME``.
+
+    Returns:
+        ``names`` (the fitted keys), ``start`` (the search's start, clipped into the
+        ranges) and ``fitted`` (the best candidate), (D,) each; ``history`` and
+        ``validation`` (DataFrames); ``summary`` (``summary_lines``); ``out`` (the output
+        directory); ``fit_s`` (the search's seconds) and ``cluster_steps`` (simulated in
+        all, validation included).
+
+    Raises:
+        ConfigError: if ``holdout`` is not a scenario of the targets, or leaves no target
+            to fit (and as ``compose_calibrate`` and ``load_targets`` raise it).
+    """
     model, own, run_dir = split_args(argv)
     cc = compose_calibrate(own)
     targets = load_targets(cc.targets)
@@ -267,7 +345,14 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
 
 
 def help_text(argv: list[str]) -> str:
-    """``--help``: usage, the calibration's keys with the values ``argv`` gives them."""
+    """``--help``: usage, the calibration's keys with the values ``argv`` gives them.
+
+    Args:
+        argv: the command line, Hydra's flags removed.
+
+    Returns:
+        the help text.
+    """
     cc = compose_calibrate(split_args(argv)[1])
     return cli.tool_help(
         "python -m jaxnav.calibrate [--help] [--config-dir DIR] [model overrides] "
@@ -281,6 +366,13 @@ def help_text(argv: list[str]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m jaxnav.calibrate``: run the calibration (``jaxnav.cli.tool_main``:
+    ``--help``, ``--cfg job`` and ``--info`` answered instead; bad input one line on stderr
+    and exit status 2), then print its summary and the path of ``calibrated.yaml``.
+
+    Args:
+        argv: the command line; None: ``sys.argv[1:]``.
+    """
     logging.basicConfig(level=logging.INFO, format="[%(name)s] %(message)s")
     res = cli.tool_main(
         "jaxnav.calibrate",

@@ -46,13 +46,35 @@ class CalibrateConfig:
 
 def split_args(argv: list[str]) -> tuple[list[str], list[str], str | None]:
     """(overrides of the simulated model, ``calibrate.*`` dotlist, output directory) of a
-    command line; ``params=``, ``targets=`` and ``holdout=`` need no prefix."""
+    command line; ``params=``, ``targets=`` and ``holdout=`` need no prefix
+    (``jaxnav.cli.split_tool_args``: ``ConfigError`` for an argument that is no override).
+
+    Args:
+        argv: the command line, Hydra's flags removed.
+
+    Returns:
+        the model's overrides, the calibration's own ``KEY=VALUE`` (prefix removed), and
+        ``hydra.run.dir`` (None when not given).
+    """
     return cli.split_tool_args(argv, "calibrate", ("params", "targets", "holdout"))
 
 
 def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
     """``conf/calibrate.yaml`` over ``CalibrateConfig``, then ``dotlist``; every value
-    checked (``ConfigError`` names a bad one)."""
+    checked (``ConfigError`` names a bad one).
+
+    Args:
+        dotlist: the calibration's own ``KEY=VALUE`` overrides (``split_args``' second).
+
+    Returns:
+        the calibration's settings.
+
+    Raises:
+        ConfigError: if a value is not allowed (``jaxnav.cli.tool_config``), if ``params``
+            is empty or names a key twice, if a fitted key has no range (neither in
+            ``calibrate.ranges`` nor a user's law's parameter), or if a range is not
+            ``[lo, hi]`` with lo < hi.
+    """
     cc: CalibrateConfig = cli.tool_config(CalibrateConfig, CALIBRATE_YAML, dotlist, "calibrate")
     ranges = cc.range_of()
     if not cc.params:

@@ -53,7 +53,20 @@ def paper_targets() -> pd.DataFrame:
 def csv_targets(path: str | Path) -> pd.DataFrame:
     """A lab's trials as targets: a CSV with one row per trial, a ``scenario`` column (a
     ``conf/scenario`` choice) and metric columns among ``METRICS`` (empty cells: not
-    measured). Refused, naming the problem, when it is not such a file."""
+    measured). Refused, naming the problem, when it is not such a file.
+
+    Args:
+        path: the CSV file.
+
+    Returns:
+        one row per measured value: ``scenario``, ``metric``, ``value`` (the results'
+        units), ``table`` (0).
+
+    Raises:
+        ConfigError: if ``path`` is no file or no CSV file, has no ``scenario`` column, has
+            a column that is not a metric of ``METRICS``, names a scenario that is not in
+            ``conf/scenario``, has cells but no numeric value, or holds a negative value.
+    """
     path = Path(path)
     name = f"targets={path}"
     if not path.is_file():
@@ -95,4 +108,13 @@ def csv_targets(path: str | Path) -> pd.DataFrame:
 
 
 def load_targets(spec: str) -> pd.DataFrame:
+    """The targets that ``targets=`` names (``ConfigError`` for a CSV file refused by
+    ``csv_targets``).
+
+    Args:
+        spec: ``paper`` (``paper_targets``) or the path of a lab's CSV (``csv_targets``).
+
+    Returns:
+        one row per measured value (``scenario``, ``metric``, ``value``, ``table``).
+    """
     return paper_targets() if spec == "paper" else csv_targets(spec)

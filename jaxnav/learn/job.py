@@ -59,7 +59,19 @@ class LearnConfig:
 
 def compose_learn(dotlist: list[str]) -> LearnConfig:
     """``conf/learn.yaml`` over ``LearnConfig``, then ``dotlist``; every value checked
-    (``ConfigError`` names a bad one)."""
+    (``ConfigError`` names a bad one).
+
+    Args:
+        dotlist: the learner's own ``KEY=VALUE`` overrides, ``learn.`` prefix removed.
+
+    Returns:
+        the learner's settings.
+
+    Raises:
+        ConfigError: if a value is not allowed (``jaxnav.cli.tool_config``), if
+            ``learn.scenarios`` is empty, if ``learn.hidden`` is empty or has a width below
+            1, or if ``learn.validation_seed`` equals ``learn.seed``.
+    """
     lc: LearnConfig = cli.tool_config(LearnConfig, LEARN_YAML, dotlist, "learn")
     if not lc.scenarios:
         raise ConfigError("learn.scenarios=[]: nothing to train on; name conf/scenario choices")
@@ -77,7 +89,18 @@ def write_controller(out: Path, flat: np.ndarray, lc: LearnConfig, note: str) ->
     """``out/conf/controller/learned.yaml`` and its weights ``learned.npz`` beside it: the
     policy as a controller file (``python -m jaxnav.sweep --config-dir out/conf
     controller=learned``; a directory of its own: Hydra would take the run directory's
-    other folders, ``figures/``, for config groups)."""
+    other folders, ``figures/``, for config groups). Both are written atomically; the
+    bounds are the paper's setpoints.
+
+    Args:
+        out: the run directory.
+        flat: (D,) the policy's flat weights (written as float32).
+        lc: the learner's settings (``hidden``, ``feature_scale``).
+        note: text written at the top of the YAML file, each line a comment.
+
+    Returns:
+        the path of ``learned.yaml``.
+    """
     where = out / "conf" / "controller"
     where.mkdir(parents=True, exist_ok=True)
     weights = policy.unflatten(np.asarray(flat, np.float32), tuple(lc.hidden))
@@ -103,8 +126,22 @@ def write_controller(out: Path, flat: np.ndarray, lc: LearnConfig, note: str) ->
 
 
 def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
-    """Run the learner as the command line does; returns ``out``, ``history``,
-    ``validation`` (DataFrames), ``better`` and ``verdict``."""
+    """Run the learner as the command line does: bad input is refused (``ConfigError``)
+    before anything is written or compiled.
+
+    Args:
+        argv: the command line's overrides: the model's, ``learn.KEY=VALUE`` and
+            ``hydra.run.dir=DIR``.
+        out_dir: the output directory; None: ``hydra.run.dir``, else
+            ``runs/learn/DATE/TIME``.
+
+    Returns:
+        ``out`` (the run directory), ``history`` (one row per generation), ``validation``
+        (``verdict_table``'s table) and ``trials`` (the held-out sweep's rows), DataFrames
+        but ``out``; ``better`` (bool) and ``verdict`` (a sentence, ``overall``);
+        ``train_s`` (the search's seconds in this process) and ``controller`` (the path of
+        ``learned.yaml``).
+    """
     model, own, run_dir = cli.split_tool_args(argv, "learn")
     lc = compose_learn(own)
     hidden = tuple(lc.hidden)
@@ -234,7 +271,18 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
 def validate(out: Path, lc: LearnConfig, model: list[str]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The learned policy and the paper's law on the same held-out trials of every scenario
     (a sweep of ``controller=paper,learned``, seed ``validation_seed``, each scenario's own
-    duration), and the paired verdict per scenario (the scenarios one family, Holm)."""
+    duration, into ``out/validation``), and the paired verdict per scenario (the scenarios
+    one family, Holm).
+
+    Args:
+        out: the run directory, whose ``conf/`` holds the learned controller.
+        lc: the learner's settings (``base``, ``scenarios``, ``validation_trials``,
+            ``validation_seed``).
+        model: the command line's overrides of the simulated model.
+
+    Returns:
+        ``verdict_table``'s table and the sweep's results rows (one per trial).
+    """
     rows, _ = runner.run_sweep(
         [
             *lc.base,
@@ -255,9 +303,19 @@ def validate(out: Path, lc: LearnConfig, model: list[str]) -> tuple[pd.DataFrame
 
 
 def verdict_table(rows: pd.DataFrame, scenarios: list[str]) -> pd.DataFrame:
-    """Per scenario, the paper's law's and the learned policy's summary of the same trials
-    (``rows``: a sweep's results with ``scenario``, ``controller`` and ``trial`` columns),
-    with the learned policy's paired verdict (the scenarios one family, Holm)."""
+    """Per scenario, the paper's law's and the learned policy's summary of the same trials,
+    with the learned policy's paired verdict (the scenarios one family, Holm).
+
+    Args:
+        rows: a sweep's results with ``scenario``, ``controller`` (``paper`` and
+            ``learned``) and ``trial`` columns.
+        scenarios: the scenarios, in the table's order.
+
+    Returns:
+        two rows per scenario (``paper``, then ``learned``): ``jaxnav.engine.stats``'s
+        summary, ``t_goal_median_s`` [s], and ``better`` and ``verdict`` (the paper's row:
+        False and ``reference``).
+    """
     by = {k: g.sort_values("trial") for k, g in rows.groupby(["scenario", "controller"])}
     pairs = [(by[s, "paper"], by[s, "learned"]) for s in scenarios]
     table = []
@@ -277,7 +335,14 @@ def verdict_table(rows: pd.DataFrame, scenarios: list[str]) -> pd.DataFrame:
 
 def overall(table: pd.DataFrame) -> tuple[bool, str]:
     """Is the learned policy better than the paper's law, from ``validate``'s table:
-    better in some scenario and worse in none; and the verdict as a sentence."""
+    better in some scenario and worse in none; and the verdict as a sentence.
+
+    Args:
+        table: ``verdict_table``'s table.
+
+    Returns:
+        (better, the verdict as a sentence naming each scenario's verdict).
+    """
     mine = table[table.controller == "learned"]
     better = bool(mine.better.any() and not mine.verdict.str.startswith("worse").any())
     each = "; ".join(f"{s}: {v}" for s, v in zip(mine.scenario, mine.verdict, strict=True))
@@ -290,7 +355,16 @@ def overall(table: pd.DataFrame) -> tuple[bool, str]:
 
 
 def plot_history(history: pd.DataFrame, stem: Path) -> list[Path]:
-    """The objective (mean and best of each generation) and sigma over the generations."""
+    """The objective (mean and best of each generation) and sigma over the generations.
+
+    Args:
+        history: the search's history (``generation``, ``mean_loss``, ``best_loss``,
+            ``sigma`` columns).
+        stem: the figure's path without suffix.
+
+    Returns:
+        the files written (``jaxnav.analysis.style.save``).
+    """
     from jaxnav.analysis import style
 
     fig, (a, b) = style.figure(1, 2, width_in=style.PAGE_IN, height_in=2.2)
@@ -304,7 +378,14 @@ def plot_history(history: pd.DataFrame, stem: Path) -> list[Path]:
 
 
 def help_text(argv: list[str]) -> str:
-    """``--help``: the usage, the learner's keys with the values ``argv`` gives them."""
+    """``--help``: the usage, the learner's keys with the values ``argv`` gives them.
+
+    Args:
+        argv: the command line, Hydra's flags removed.
+
+    Returns:
+        the help text.
+    """
     return cli.tool_help(
         "python -m jaxnav.learn [--help] [--config-dir DIR] [overrides] [learn.KEY=VALUE ...]",
         sys.modules[__package__].__doc__.split("\n\n")[1],
@@ -315,13 +396,27 @@ def help_text(argv: list[str]) -> str:
 
 
 def configs_text(argv: list[str]) -> str:
-    """``--cfg job``: the learner's composed config."""
+    """``--cfg job``: the learner's composed config.
+
+    Args:
+        argv: the command line, Hydra's flags removed.
+
+    Returns:
+        the learner's settings as YAML.
+    """
     return OmegaConf.to_yaml(
         OmegaConf.structured(compose_learn(cli.split_tool_args(argv, "learn")[1]))
     )
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m jaxnav.learn``: run the learner (``jaxnav.cli.tool_main``: ``--help``,
+    ``--cfg job`` and ``--info`` answered instead; bad input one line on stderr and exit
+    status 2), then print the validation table, the verdict and the controller file's path.
+
+    Args:
+        argv: the command line; None: ``sys.argv[1:]``.
+    """
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
     done = cli.tool_main(
         "jaxnav.learn", sys.argv[1:] if argv is None else argv, help_text, configs_text, learn

@@ -42,9 +42,18 @@ from jaxnav.model.rollout import Params
 
 
 def imitation_targets(x: jax.Array, band_over_scale: float) -> jax.Array:
-    """(B, 3) the proportional laws of eqs. 3-5 in (-1, 1) units, for features ``x`` (B, 6)
-    (direction-normalised differentials over ``feature_scale``; ``band_over_scale`` = band /
-    feature_scale): s x sat(long), sat(lat), sat(rot), s = +-1 by the straddle criterion."""
+    """(B, 3) the proportional laws of eqs. 3-5 in (-1, 1) units: s x sat(long), sat(lat),
+    sat(rot), s = +-1 by the straddle criterion (both criterion features > 0), sat(u) = u /
+    ``band_over_scale`` clipped to [-1, 1].
+
+    Args:
+        x: (B, 6) features (``jaxnav.learn.policy.features``: direction-normalised
+            differentials over ``feature_scale``).
+        band_over_scale: band / feature_scale, the laws' band in feature units.
+
+    Returns:
+        (B, 3) targets in [-1, 1].
+    """
     sat = lambda u: jnp.clip(u / band_over_scale, -1.0, 1.0)  # noqa: E731
     s = jnp.where((x[:, 4] > 0) & (x[:, 5] > 0), 1.0, -1.0)
     return jnp.stack(
@@ -56,7 +65,18 @@ def imitate(
     hidden: tuple[int, ...], seed: int, band_over_scale: float, steps: int = 3000
 ) -> np.ndarray:
     """Flat weights of the MLP fitted to ``imitation_targets`` (targets scaled by 0.95,
-    inside tanh's range)."""
+    inside tanh's range): optax Adam (learning rate 3e-3) on the mean squared error, from
+    Glorot-uniform weights, each step on 512 fresh standard-normal feature vectors.
+
+    Args:
+        hidden: the hidden layers' widths.
+        seed: seeds the starting weights and the features drawn.
+        band_over_scale: band / feature_scale (``imitation_targets``).
+        steps: Adam steps.
+
+    Returns:
+        (D,) float64 weights in ``jaxnav.learn.policy.shapes``' order.
+    """
     key = jax.random.key(seed)
     flat = jnp.asarray(policy.glorot(key, hidden), jnp.float32)
     opt = optax.adam(3e-3)
@@ -82,9 +102,20 @@ def imitate(
 
 
 def with_weights(base: Params, W: np.ndarray, hidden: tuple[int, ...], law: str) -> Params:
-    """The grid of every candidate ``W`` (P, D) in every scenario of ``base`` (Params
-    stacked over S scenarios, the learned law ``law`` among their laws): (P x S) points,
-    candidate-major, each with its candidate's weights."""
+    """The grid of every candidate in every scenario: (P x S) points, candidate-major, each
+    with its candidate's weights.
+
+    Args:
+        base: Params stacked over S scenarios (leading axis S), the learned law ``law``
+            among their laws.
+        W: (P, D) candidates' flat weights.
+        hidden: the hidden layers' widths.
+        law: the learned law's name (``Static.law.name``), its key in ``Params.law``.
+
+    Returns:
+        Params of P x S points (point ``c * S + s``: candidate c in scenario s), the law's
+        ``weights`` float32.
+    """
     n_scen = jax.tree.leaves(base)[0].shape[0]
     grid = jax.tree.map(lambda x: np.tile(np.asarray(x), (len(W),) + (1,) * (np.ndim(x) - 1)), base)
     weights = {
@@ -105,11 +136,26 @@ def search(
     checkpoint: Path,
     progress: Callable[[dict], None] = lambda row: None,
 ) -> dict:
-    """Minimise ``evaluate(X (popsize, D), generation) -> losses (popsize,)`` by SepCMA from
-    ``x0``, resuming from ``checkpoint`` when it holds this search's state (same ``x0``,
-    ``sigma0``, ``popsize`` and ``seed``). Returns ``{"mean", "best", "best_loss",
-    "history"}``: the search distribution's last mean, the best candidate evaluated and its
-    loss, one history row per generation."""
+    """Minimise ``evaluate`` by SepCMA from ``x0``, resuming from ``checkpoint`` when it
+    holds this search's state (same ``x0``, ``sigma0``, ``popsize`` and ``seed``).
+
+    Args:
+        evaluate: ``evaluate(X (popsize, D), generation) -> losses (popsize,)``; non-finite
+            losses rank last.
+        x0: (D,) the search distribution's first mean.
+        sigma0: its first step size.
+        generations: generations in all (a resumed search runs only those left).
+        popsize: candidates per generation.
+        seed: seeds SepCMA; each generation draws from a seed of its own made from it.
+        checkpoint: the pickle the state is written to, atomically, after every generation.
+        progress: called with each generation's history row once it is checkpointed.
+
+    Returns:
+        ``{"mean", "best", "best_loss", "history"}``: the search distribution's last mean,
+        the best candidate evaluated and its loss (``x0`` and inf while none is finite), one
+        history row per generation (``generation``, ``mean_loss`` of the finite losses,
+        ``best_loss``, ``sigma``).
+    """
     settings = {"x0": x0.tobytes(), "sigma0": sigma0, "popsize": popsize, "seed": seed}
     state = None
     if checkpoint.exists():

@@ -19,8 +19,14 @@ def project(p: NPParams, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     from the eigenvalues of its companion matrix; f is evaluated at their real parts (a complex
     root's real part cannot beat the real global minimum) and the smallest wins.
 
+    Args:
+        p: the trial's parameters (the centerline ``coeffs`` and the stationarity
+            polynomial ``stat_base``, ``stat_x``, ``stat_y``, ``stat_deg``).
+        uv: (n, 2) positions (X, Y) [field units].
+
     Returns:
-        d2: (n,) squared distance [field units^2]; v: (n,) parameter of the nearest point.
+        (d2, v): (n,) squared distance to the nearest centerline point [field units^2] and
+        (n,) that point's centerline parameter v [field units].
     """
     X, Y = uv[:, 0], uv[:, 1]
     c = p.stat_base + X[:, None] * p.stat_x + Y[:, None] * p.stat_y  # (n, 6), ascending
@@ -44,9 +50,13 @@ def project(p: NPParams, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def value_and_distance(p: NPParams, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Field at positions ``xy`` (n, 2) [m].
 
+    Args:
+        p: the trial's parameters (the field's).
+        xy: (n, 2) positions [m].
+
     Returns:
-        z: (n,) [scalar units]; dist_m: (n,) centerline distance [m]; v: (n,) nearest-point
-        parameter [field units].
+        (z, dist_m, v): (n,) field values [scalar units], (n,) centerline distances [m] and
+        (n,) nearest-point parameters [field units].
     """
     uv = np.asarray(xy, np.float64) / p.scale_m
     d2, v = project(p, uv)
@@ -60,8 +70,20 @@ def read(
     p: NPParams, state: NPState, z_true: np.ndarray, xy: np.ndarray, eps: np.ndarray
 ) -> np.ndarray:
     """Readings (5,) [scalar units]: print (z + banding, grey map, quantization, saturation),
-    then each robot's sensor gain and offset, sensor noise ``sensor_sigma * eps`` in grey,
-    saturation, back to scalar units."""
+    then each robot's sensor gain and offset, sensor noise ``sensor_sigma * eps`` (in scalar
+    units, added in grey), saturation, back to scalar units.
+
+    Args:
+        p: the trial's parameters (field grey map, noise, ``footprint_m``).
+        state: the trial's state (print banding ``band_k``, ``band_phase``; sensor
+            ``sensor_gain``, ``sensor_offset``).
+        z_true: (5,) field values under the robots [scalar units].
+        xy: (5, 2) the robots' positions [m] (the banding varies along y).
+        eps: (5,) standard normal draws of the sensor noise.
+
+    Returns:
+        (5,) readings [scalar units].
+    """
     band = 0.0
     if len(state.band_k):
         # A Gaussian spot of std footprint_m averages cos(k y) to exp(-(k footprint_m)^2/2) of it.
@@ -86,7 +108,15 @@ def read(
 
 
 def forward(R: np.ndarray) -> np.ndarray:
-    """Eqs. 8-22: poses (5, 3) -> cluster vector (15,), angles wrapped."""
+    """Eqs. 8-22: poses (5, 3) -> cluster vector (15,), angles wrapped.
+
+    Args:
+        R: (5, 3) poses (x [m], y [m], heading [rad]), rows robots 1..5.
+
+    Returns:
+        (15,) C: x_c, y_c (robot 1's position) [m], theta_c [rad], d2, d3, d4, d5 [m],
+        beta3, beta4, beta5 and phi1..phi5 [rad].
+    """
     x, y, th = R[:, 0], R[:, 1], R[:, 2]
     tc = np.arctan2(x[0] - x[1], y[1] - y[0])
     return np.concatenate(
@@ -124,6 +154,12 @@ def jacobian(R: np.ndarray) -> np.ndarray:
     Each entry of C is a coordinate, a distance ``hypot(dx, dy)`` (gradient: the unit vector)
     or an angle ``atan2(a, b)`` (gradient ``(b grad a - a grad b) / (a^2 + b^2)``) of
     differences of robot coordinates.
+
+    Args:
+        R: (5, 3) poses (x [m], y [m], heading [rad]), rows robots 1..5.
+
+    Returns:
+        (15, 15) J, row i the gradient of C_i with respect to the 15 robot coordinates.
     """
     x, y = R[:, 0], R[:, 1]
     J = np.zeros((15, 15))
@@ -170,8 +206,18 @@ def jacobian(R: np.ndarray) -> np.ndarray:
 def resolved_rate(p: NPParams, R_meas: np.ndarray, v_cluster: np.ndarray) -> np.ndarray:
     """Eq. 2 and the shape servo: solve ``J(R) R_dot = C_dot_AN + K (C_des - C)``.
 
-    Arguments: R_meas (5, 3) tracked poses; v_cluster (3,) AN command in the cluster frame.
-    Returns: R_dot (5, 3) world-frame robot velocities [m/s, m/s, rad/s].
+    ``C_dot_AN`` is the AN command rotated into the world frame by theta_c; ``C_des`` keeps
+    the measured pose (x_c, y_c, theta_c), every distance at ``cluster_size`` and every angle
+    at 0 (angle errors wrapped).
+
+    Args:
+        p: the trial's parameters (``gains`` K (15,) [1/s], ``cluster_size`` [m]).
+        R_meas: (5, 3) tracked poses [m, m, rad].
+        v_cluster: (3,) AN command in the cluster frame (v_long [m/s], v_lat [m/s],
+            omega [rad/s]).
+
+    Returns:
+        R_dot (5, 3) world-frame robot velocities [m/s, m/s, rad/s].
     """
     C = forward(R_meas)
     c, s = np.cos(C[2]), np.sin(C[2])

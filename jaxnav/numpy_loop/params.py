@@ -19,7 +19,14 @@ def _a(x: Any) -> np.ndarray:
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
-    """Angles wrapped to (-pi, pi] [rad]."""
+    """Angles wrapped to (-pi, pi] [rad].
+
+    Args:
+        a: angles [rad], any shape.
+
+    Returns:
+        ``a`` wrapped, same shape.
+    """
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
@@ -30,23 +37,73 @@ def wrap(a: np.ndarray) -> np.ndarray:
 class NPParams(NamedTuple):
     """One trial's parameters as Python floats and float64 arrays (see ``params_from``).
 
-    Field (Appendix B; field units = metres / ``scale_m``): ``h, x_s, y_s, d_hv``,
-    ``coeffs`` (4,) centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3``, ``nl_amp, nl_shift,
-    nl_cut``, ``scale_m`` [m per field unit], ``half_size_m`` [m], ``grey_min, grey_max,
-    grey_res``, ``z_lo, z_hi`` [scalar units]; ``stat_base`` (6,), ``stat_x`` (6,),
-    ``stat_y`` (6,): coefficients (ascending powers of v) of the stationarity polynomial
-    ``base + X stat_x + Y stat_y``; ``stat_deg``: its degree (5, 3 or 1).
-    Noise: ``sensor_sigma, banding_sigma`` [scalar units], ``quantize`` (0/1),
-    ``tracking_sigma`` (3,) [m, m, rad], ``dropout_prob``, ``latency_s, latency_jitter_s`` [s],
-    ``footprint_m`` [m], ``tracking_delay_s`` [s], ``slip_sigma`` (relative).
-    Robot: ``wheel_radius_m, base_radius_m, motor_tau_s`` [m, m, s], ``wheel_speed_max``
-    [rad/s], ``kp, ki, kd``, ``counts_per_rev``, ``v_max`` [m/s], ``omega_max`` [rad/s],
-    ``wheel_matrix`` (3, 3) body velocity -> wheel speeds, ``wheel_matrix_inv`` (3, 3).
-    Navigation: ``v_x, v_y`` [m/s], ``omega_z`` [rad/s], ``direction`` (+1 ridge, -1 trench),
-    ``margin`` [scalar units], ``s_off``. Cluster: ``gains`` (15,) [1/s] in C order,
-    ``cluster_size`` [m]. Goal: ``goal_xy`` (2,) [m], ``goal_v`` [field units],
-    ``goal_is_point``, ``goal_radius_m`` [m], ``travel_sign``, ``hold_steps``,
-    ``duration_s`` [s]. Timing: ``dt`` servo period [s], ``substeps``, ``link_slots``.
+    In groups: field (Appendix B; field units = metres / ``scale_m``), ``h`` to
+    ``stat_deg``; noise, ``sensor_sigma`` to ``slip_sigma``; robot, ``wheel_radius_m`` to
+    ``wheel_matrix_inv``; navigation, ``v_x`` to ``s_off``; cluster, ``gains`` and
+    ``cluster_size``; goal, ``goal_xy`` to ``duration_s``; timing, ``dt`` to ``link_slots``.
+
+    Attributes:
+        h: the field's height at the origin [scalar units].
+        x_s: the field's slope in x [1 / field unit].
+        y_s: the field's slope in y [1 / field unit].
+        d_hv: the field's half-value distance from the centerline [field units].
+        coeffs: (4,) centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3`` [field units].
+        nl_amp: amplitude of the x nonlinearity ``nl_amp (u + nl_shift)^2 for u < nl_cut``.
+        nl_shift: shift of the x nonlinearity [field units].
+        nl_cut: the x nonlinearity is zero from ``u = nl_cut`` on [field units].
+        scale_m: [m per field unit].
+        half_size_m: half side of the printed mat [m].
+        grey_min: grey of ``z_lo``.
+        grey_max: grey of ``z_hi``.
+        grey_res: the colormap's grey resolution (the print's step when ``quantize``).
+        z_lo: field value mapped onto ``grey_min`` [scalar units].
+        z_hi: field value mapped onto ``grey_max`` [scalar units].
+        stat_base: (6,) coefficients (ascending powers of v) of the stationarity polynomial
+            ``base + X stat_x + Y stat_y``, its part that does not depend on the position.
+        stat_x: (6,) its coefficients of X.
+        stat_y: (6,) its coefficients of Y.
+        stat_deg: its degree (5, 3 or 1).
+        sensor_sigma: std of the reading noise [scalar units].
+        banding_sigma: std of the print banding [scalar units].
+        quantize: 1 to print at ``grey_res``, 0 for a continuous print (0/1).
+        tracking_sigma: (3,) std of the tracked pose noise [m, m, rad].
+        dropout_prob: probability that a command packet is lost.
+        latency_s: delay of every command packet [s].
+        latency_jitter_s: extra delay, uniform in [0, latency_jitter_s], per packet [s].
+        footprint_m: std of the sensor's Gaussian spot on the print [m].
+        tracking_delay_s: age of the tracked poses [s].
+        slip_sigma: std of the wheel slip factors (relative).
+        wheel_radius_m: wheel radius r [m].
+        base_radius_m: wheel distance from the robot's centre L [m].
+        motor_tau_s: first-order motor time constant [s].
+        wheel_speed_max: wheel speed at full voltage [rad/s].
+        kp: wheel PID proportional gain [voltage fraction per rad/s].
+        ki: wheel PID integral gain [voltage fraction per rad].
+        kd: wheel PID derivative gain [voltage fraction per rad/s^2].
+        counts_per_rev: encoder counts per wheel revolution (0: exact speed).
+        v_max: the robot's speed limit [m/s].
+        omega_max: the robot's rotation rate limit [rad/s].
+        wheel_matrix: (3, 3) body velocity -> wheel speeds [rad/s].
+        wheel_matrix_inv: (3, 3) its inverse, wheel speeds -> body velocity.
+        v_x: longitudinal speed setpoint [m/s].
+        v_y: lateral speed setpoint [m/s].
+        omega_z: rotation rate setpoint [rad/s].
+        direction: d, +1 ridge, -1 trench.
+        margin: straddle criterion margin [scalar units].
+        s_off: s when the criterion fails (-1 paper, or 0).
+        gains: (15,) shape servo gains K [1/s] in C order (zero for the pose x_c, y_c,
+            theta_c).
+        cluster_size: the size setpoint of every distance [m].
+        goal_xy: (2,) goal point [m].
+        goal_v: centerline parameter of the goal [field units].
+        goal_is_point: 1 for a point goal, 0 for a finish line.
+        goal_radius_m: radius of a point goal [m].
+        travel_sign: +1 if travel goes towards increasing centerline parameter, else -1.
+        hold_steps: servo steps the goal must be held.
+        duration_s: the trial's duration [s].
+        dt: servo period [s].
+        substeps: robot steps per servo step.
+        link_slots: longest command delay the link holds, in steps, plus one.
     """
 
     h: float
@@ -111,8 +168,21 @@ class NPParams(NamedTuple):
 
 
 def params_from(params: Any, static: Any) -> NPParams:
-    """Convert the engine's ``rollout.Params`` and ``rollout.Static`` of ONE trial (unbatched;
-    leaves may be NumPy or JAX arrays) into ``NPParams``."""
+    """Convert the engine's ``rollout.Params`` and ``rollout.Static`` of ONE trial into
+    ``NPParams``.
+
+    Args:
+        params: the engine's ``rollout.Params`` of one trial (unbatched; leaves may be NumPy
+            or JAX arrays; read with ``np.asarray`` only, hence ``Any``).
+        static: the engine's ``rollout.Static`` (``servo_hz``, ``substeps``,
+            ``link_slots``).
+
+    Returns:
+        the trial's parameters in float64.
+
+    Raises:
+        NotImplementedError: if the field is not the paper's (``field.kind`` other than 0).
+    """
     fp, nz, rb, nv, g, sp = (
         params.field,
         params.noise,
@@ -213,22 +283,36 @@ class NPState(NamedTuple):
     Attributes:
         t: servo step index (int).
         pose: (5, 3) true poses [m, m, rad], rows robots 1..5.
-        speed, angle, integral, prev_err: (5, 3) per wheel: speed [rad/s], angle [rad],
-            PID integrator [rad], last speed error [rad/s].
+        speed: (5, 3) per wheel: speed [rad/s].
+        angle: (5, 3) per wheel: angle [rad].
+        integral: (5, 3) per wheel: PID integrator [rad].
+        prev_err: (5, 3) per wheel: last speed error [rad/s].
         w_est: (5, 3) encoder wheel-speed estimates [rad/s].
-        link_cmd: (L, 5, 3) commands sent at steps t-1, t-2, ... (newest first) [m/s, rad/s];
-        link_arrive: (L, 5) int64 step each arrives (NEVER if lost);
-        applied: (5, 3) command each robot executes; applied_sent: (5,) int64 its send step.
-        band_k, band_phase: (K,) print banding wavenumbers [rad/m] and phases [rad].
-        wheel_scale, motor_scale: (5, 3) each wheel's radius and motor gain over nominal
-            (drawn by the engine at the trial's start; ones without its testbed effects).
-        sensor_gain, sensor_offset: (5,) each robot's sensor: it reads ``gain * grey +
-            offset`` (drawn by the engine; ones and zeros without its testbed effects).
+        link_cmd: (L, 5, 3) commands sent at steps t-1, t-2, ... (newest first) [m/s, rad/s].
+        link_arrive: (L, 5) int64 step each arrives (NEVER if lost).
+        applied: (5, 3) command each robot executes.
+        applied_sent: (5,) int64 the send step of ``applied``.
+        band_k: (K,) print banding wavenumbers [rad/m].
+        band_phase: (K,) print banding phases [rad].
+        wheel_scale: (5, 3) each wheel's radius over nominal (drawn by the engine at the
+            trial's start; ones without its testbed effects).
+        motor_scale: (5, 3) each wheel's motor gain over nominal (drawn by the engine at the
+            trial's start; ones without its testbed effects).
+        sensor_gain: (5,) each robot's sensor gain: it reads ``gain * grey + offset`` (drawn
+            by the engine; ones without its testbed effects).
+        sensor_offset: (5,) each robot's sensor offset [grey] (drawn by the engine; zeros
+            without its testbed effects).
         history: (H, 5, 3) true poses of the last steps, newest first (the tracking delay).
-        in_goal_steps (int), goal_reached, out_of_bounds, diverged (bool): termination.
-        s, z (5,), v_cluster (3,), cmd (5, 3), tracking_err_m: the last step's controller
-            state, readings [scalar units], AN command, robot commands and robot 1's
-            centerline distance [m] (nan before the first step).
+        in_goal_steps: (int) consecutive steps in the goal (termination).
+        goal_reached: (bool) the goal was reached and held (termination).
+        out_of_bounds: (bool) a robot left the mat (termination).
+        diverged: (bool) the state became non-finite (termination).
+        s: the last step's controller state (nan before the first step).
+        z: (5,) the last step's readings [scalar units] (nan before the first step).
+        v_cluster: (3,) the last step's AN command (nan before the first step).
+        cmd: (5, 3) the last step's robot commands (nan before the first step).
+        tracking_err_m: the last step's centerline distance of robot 1 [m] (nan before the
+            first step).
     """
 
     t: int
@@ -261,7 +345,15 @@ class NPState(NamedTuple):
 
 
 def state_from(engine_state: Any) -> NPState:
-    """``NPState`` from an engine ``rollout.State`` of one trial (e.g. ``rollout.init``)."""
+    """``NPState`` from an engine ``rollout.State`` of one trial (e.g. ``rollout.init``).
+
+    Args:
+        engine_state: the engine's ``rollout.State`` of one trial (unbatched; read with
+            ``np.asarray`` only, hence ``Any``).
+
+    Returns:
+        the trial's state in float64, the last step's outputs nan.
+    """
     st, w, lk, m = engine_state, engine_state.wheels, engine_state.link, engine_state.metrics
     nan = np.full(N_ROBOTS, np.nan)
     return NPState(

@@ -33,7 +33,16 @@ def _link(
 
 def tracked(p: NPParams, history: np.ndarray) -> np.ndarray:
     """The poses (5, 3) the tracking system reports: the true poses ``tracking_delay_s``
-    ago, from ``history`` (newest first), linear between servo steps, headings unwrapped."""
+    ago, from ``history`` (newest first), linear between servo steps, headings unwrapped.
+
+    Args:
+        p: the trial's parameters (``tracking_delay_s``, ``dt``).
+        history: (H, 5, 3) true poses of the last servo steps, newest first [m, m, rad]
+            (a delay beyond the history takes its oldest pose).
+
+    Returns:
+        (5, 3) the delayed poses [m, m, rad], before tracking noise.
+    """
     lag = p.tracking_delay_s / p.dt
     if lag == 0:
         return history[0]
@@ -84,13 +93,17 @@ def _drive(p: NPParams, state: NPState, v_body: np.ndarray, slip: np.ndarray):
 def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     """One 10 Hz servo step of one trial, robots at their own rate (``p.substeps`` per step).
 
-    Arguments:
-        p: parameters (``params_from``); state: the state at step ``state.t``;
-        rng: source of this step's noise (tracking, sensor, dropout, jitter).
+    Args:
+        p: parameters (``params_from``).
+        state: the state at step ``state.t``.
+        rng: source of this step's noise (tracking, sensor, dropout, jitter, and slip when
+            ``slip_sigma`` is not 0), drawn at every step, done or not.
 
     Returns:
         the state one servo period later; a trial that is done (goal held, off the mat,
-        diverged, past its duration) keeps its pose and only counts ``t`` on.
+        diverged, past its duration), or becomes done at this step, keeps its pose, wheels,
+        link and history: it only counts ``t`` on and updates its termination flags and the
+        last step's outputs (``s``, ``z``, ``v_cluster``, ``cmd``, ``tracking_err_m``).
     """
     eps_track = rng.standard_normal((N_ROBOTS, 3))
     eps_sense = rng.standard_normal(N_ROBOTS)
@@ -195,6 +208,12 @@ def run(
 ) -> tuple[NPState, np.ndarray]:
     """``n_steps`` servo steps from ``init_state``.
 
+    Args:
+        p: the trial's parameters (``params_from``).
+        init_state: the state to start from (``state_from``).
+        n_steps: servo steps to run.
+        rng: source of the trial's noise, drawn from step after step.
+
     Returns:
         the final state and ``poses`` (n_steps, 5, 3): the true poses at the start of each
         step (as the engine's ``Record.pose``); the final state holds the pose after the last.
@@ -213,7 +232,13 @@ def run_trials(
     """Run each ``(params, initial state)`` for ``n_steps`` steps, one trial after another;
     trial ``i`` draws its noise from ``numpy.random.default_rng([seed, i])``.
 
-    Returns: one ``(final state, poses (n_steps, 5, 3))`` per trial, as ``run``.
+    Args:
+        trials: each trial's ``(params, initial state)`` (``params_from``, ``state_from``).
+        n_steps: servo steps per trial.
+        seed: the first entry of every trial's generator seed.
+
+    Returns:
+        one ``(final state, poses (n_steps, 5, 3))`` per trial, as ``run``.
     """
     return [
         run(p, st, n_steps, np.random.default_rng([seed, i])) for i, (p, st) in enumerate(trials)
