@@ -32,6 +32,7 @@ import subprocess
 import sys
 import uuid
 from pathlib import Path
+from typing import Any
 
 import jax
 import numpy as np
@@ -44,7 +45,7 @@ from omegaconf import OmegaConf
 from jaxnav._version import __version__
 from jaxnav.engine import config, design, stats
 from jaxnav.engine.config import ConfigError, laws
-from jaxnav.engine.plan import ROW_NEUTRAL, Plan, column_value, override_key
+from jaxnav.engine.plan import ROW_NEUTRAL, Grid, Plan, column_value, override_key
 
 # libyaml's safe loader and dumper where PyYAML has them: a design's sweep.yaml lists
 # thousands of points, which the pure-Python ones take tens of seconds to read.
@@ -62,7 +63,19 @@ class IncompleteSweep(RuntimeError):
 
 
 def read_meta(run_dir: str | Path) -> dict:
-    """A run directory's ``sweep.yaml``: what the sweep is and how it was cut."""
+    """A run directory's ``sweep.yaml``: what the sweep is and how it was cut.
+
+    Args:
+        run_dir: the sweep's run directory.
+
+    Returns:
+        The parsed ``sweep.yaml``: the sweep's ``identity``, its ``grid`` (axes or design,
+        and points), ``overrides``, ``fixed``, ``shards``, ``record``, ``chunk_size`` and the
+        rest that ``prepare`` writes.
+
+    Raises:
+        ConfigError: if the directory holds no ``sweep.yaml`` (no sweep there).
+    """
     path = Path(run_dir) / "sweep.yaml"
     if not path.exists():
         raise ConfigError(f"{run_dir}: no sweep there (no sweep.yaml)")
@@ -71,7 +84,18 @@ def read_meta(run_dir: str | Path) -> dict:
 
 def load_plan(run_dir: str | Path) -> Plan:
     """The ``Plan`` a run directory's ``sweep.yaml`` records (axes in their order); the
-    directories its users' laws import from go on the import path."""
+    directories its users' laws import from go on the import path.
+
+    A design's points are the ones it ran, read back, not sampled again.
+
+    Args:
+        run_dir: the sweep's run directory (``read_meta``: ``ConfigError`` if it holds no
+            ``sweep.yaml``).
+
+    Returns:
+        The sweep's plan: its fixed overrides, axes, Hydra overrides, the overrides that
+        make it again and, for a design, the design and its points.
+    """
     meta = read_meta(run_dir)
     laws.on_import_path(meta.get("law_dirs", []))  # a user's law imports from anywhere
     plan = Plan(
@@ -87,12 +111,30 @@ def load_plan(run_dir: str | Path) -> Plan:
 
 
 def log_dir(out: Path, shard: int | None) -> Path:
-    """Where a run logs and keeps its provenance: ``out``, or ``out/shards/I`` for shard I."""
+    """Where a run logs and keeps its provenance: ``out``, or ``out/shards/I`` for shard I.
+
+    Args:
+        out: the sweep's run directory.
+        shard: the shard I, or None for a run that is not a shard.
+
+    Returns:
+        ``out``, or ``out/shards/I``.
+    """
     return out if shard is None else out / "shards" / str(shard)
 
 
-def require_shared_dir(plan: Plan, out_dir) -> None:
-    """``shard=I`` writes into the directory every shard shares: it must be named."""
+def require_shared_dir(plan: Plan, out_dir: str | Path | None) -> None:
+    """``shard=I`` writes into the directory every shard shares: it must be named.
+
+    Args:
+        plan: the sweep's plan; its fixed overrides may hold ``shard=I``, its ``resume=`` or
+            ``hydra.run.dir=`` may name the directory.
+        out_dir: the directory the caller names, or None.
+
+    Raises:
+        ConfigError: if ``plan`` runs one shard (``shard=I``) and none of ``out_dir``,
+            ``resume=`` and ``hydra.run.dir=`` names the directory.
+    """
     shard = [f for f in plan.fixed if override_key(f) == "shard"]
     if shard and not (out_dir or plan.resume or plan.run_dir):
         raise ConfigError(
@@ -103,7 +145,16 @@ def require_shared_dir(plan: Plan, out_dir) -> None:
 def run_dir_of(plan: Plan, out_dir: str | Path | None = None) -> Path:
     """The directory a sweep of ``plan`` writes to: ``out_dir``, else ``resume=``, else
     ``hydra.run.dir=``, else ``outputs/DATE/TIME``; a shard's must be named
-    (``require_shared_dir``)."""
+    (``require_shared_dir``, whose ``ConfigError`` passes through).
+
+    Args:
+        plan: the sweep's plan (its ``resume=``, ``hydra.run.dir=`` and ``shard=``).
+        out_dir: the directory the caller names, or None to take the plan's.
+
+    Returns:
+        The run directory (``outputs/DATE/TIME`` relative to the working directory when
+        nothing names one).
+    """
     require_shared_dir(plan, out_dir)
     return Path(
         out_dir
@@ -116,7 +167,14 @@ def run_dir_of(plan: Plan, out_dir: str | Path | None = None) -> Path:
 @contextlib.contextmanager
 def logging_to(out: Path, shard: int | None = None):
     """While it lasts, the sweep's log lines also go to its log file: ``out/sweep.log``, or
-    ``out/shards/I/shard.log`` for shard I (appended to)."""
+    ``out/shards/I/shard.log`` for shard I (appended to).
+
+    The log's directory is made if it is not there.
+
+    Args:
+        out: the sweep's run directory.
+        shard: the shard I, or None for a run that is not a shard.
+    """
     logs = log_dir(out, shard)
     logs.mkdir(parents=True, exist_ok=True)
     handler = logging.FileHandler(logs / ("sweep.log" if shard is None else "shard.log"))
@@ -131,22 +189,51 @@ def logging_to(out: Path, shard: int | None = None):
 
 def shard_rows(n_total: int, shards: int, shard: int) -> tuple[int, int]:
     """Rows [a, b) of shard ``shard`` of ``shards``: contiguous, sizes within one of each
-    other."""
+    other.
+
+    Args:
+        n_total: the sweep's rows, grid points x trials.
+        shards: how many shards the rows are cut into.
+        shard: which of them, 0 to ``shards - 1``.
+
+    Returns:
+        (a, b): the shard's first row and one past its last.
+    """
     return shard * n_total // shards, (shard + 1) * n_total // shards
 
 
 def flat_rows(n_points: int, trials: int) -> tuple[np.ndarray, np.ndarray]:
-    """(grid index, trial index) of every row: grid point major, trial minor."""
+    """(grid index, trial index) of every row: grid point major, trial minor.
+
+    Args:
+        n_points: the sweep's grid points.
+        trials: trials per grid point.
+
+    Returns:
+        Two (n_points * trials,) integer arrays: each row's grid point and its trial.
+    """
     return np.repeat(np.arange(n_points), trials), np.tile(np.arange(trials), n_points)
 
 
-def write_atomic(path: Path, data, exclusive: bool = False) -> None:
+def write_atomic(
+    path: Path, data: str | bytes | pd.DataFrame | pa.Table, exclusive: bool = False
+) -> None:
     """Write text, bytes, a DataFrame (parquet, or CSV for .csv) or an Arrow table (parquet)
     to ``path`` all at once: a temporary file in the same directory, then a rename, so a
     killed process leaves the old file or the new one, never half of one (its temporary is
-    removed by the next run: ``remove_stale_temporaries``). ``exclusive``: a link instead
-    of the rename, which raises FileExistsError if ``path`` is there (another process made
-    it first)."""
+    removed by the next run: ``remove_stale_temporaries``).
+
+    Args:
+        path: the file to write; its directory must exist.
+        data: text, bytes, a DataFrame (CSV without its index if ``path`` ends in ``.csv``,
+            else parquet) or an Arrow table (parquet, whatever the suffix).
+        exclusive: a link instead of the rename, so that the write fails if ``path`` is
+            there (another process made it first).
+
+    Raises:
+        FileExistsError: with ``exclusive``, if ``path`` is there already (from ``os.link``;
+            the temporary is removed).
+    """
     # Unique across processes and hosts: shards on other nodes may write the same file.
     tmp = path.with_name(f".{path.name}.{platform.node()}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
@@ -168,7 +255,13 @@ def write_atomic(path: Path, data, exclusive: bool = False) -> None:
 def remove_stale_temporaries(out: Path) -> list[Path]:
     """Remove the temporaries of ``write_atomic`` under ``out`` whose process, on this
     host, is gone (a kill during a write); those of other hosts' or live processes stay.
-    Returns the removed files."""
+
+    Args:
+        out: the directory searched, recursively (nothing is removed if it is not there).
+
+    Returns:
+        The removed files.
+    """
     removed = []
     for tmp in out.rglob(".*.tmp") if out.is_dir() else []:
         parts = tmp.name.rsplit(".", 4)  # .NAME, host, pid, uuid, tmp
@@ -181,7 +274,15 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
 
 def process_alive(pid: int) -> bool:
     """Whether process ``pid`` runs on this host (a zombie, exited but not yet reaped, does
-    not)."""
+    not).
+
+    Args:
+        pid: the process id, on this host.
+
+    Returns:
+        True if the process exists (another user's too) and is not a zombie; where
+        ``/proc`` cannot tell, True if it exists.
+    """
     try:
         os.kill(pid, 0)  # no signal: only asks whether the process exists
     except ProcessLookupError:
@@ -194,7 +295,14 @@ def process_alive(pid: int) -> bool:
 
 
 def stamp_of(identity: dict) -> str:
-    """A sweep identity's short hash, stamped into every chunk and trajectories file."""
+    """A sweep identity's short hash, stamped into every chunk and trajectories file.
+
+    Args:
+        identity: the sweep's identity (``sweep_identity``), JSON-serializable.
+
+    Returns:
+        The first 32 hex digits of the sha256 of ``identity`` as JSON, keys sorted.
+    """
     return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:32]
 
 
@@ -202,17 +310,36 @@ def _checksum(rows: pd.DataFrame) -> str:
     return hashlib.sha256(pd.util.hash_pandas_object(rows, index=False).to_numpy()).hexdigest()
 
 
-def write_stamped(path: Path, frame: pd.DataFrame, stamp: str, **about) -> None:
+def write_stamped(path: Path, frame: pd.DataFrame, stamp: str, **about: Any) -> None:
     """Write ``frame`` as parquet with, in its metadata, the sweep's ``stamp``, a checksum of
-    its rows and ``about`` (a chunk's row range, ``span``), all at once."""
+    its rows and ``about`` (a chunk's row range, ``span``), all at once (``write_atomic``).
+
+    Args:
+        path: the parquet file to write.
+        frame: the rows (written without the index).
+        stamp: the sweep's stamp (``stamp_of``).
+        **about: further facts to keep in the metadata, JSON-serializable (a chunk's
+            ``span=[a, b]``); ``read_stamped`` checks them.
+    """
     table = pa.Table.from_pandas(frame, preserve_index=False)
     info = json.dumps({"stamp": stamp, "checksum": _checksum(frame), **about}).encode()
     write_atomic(path, table.replace_schema_metadata({**table.schema.metadata, STAMP: info}))
 
 
-def read_stamped(path: Path, stamp: str, **about) -> tuple[pd.DataFrame | None, str]:
+def read_stamped(path: Path, stamp: str, **about: Any) -> tuple[pd.DataFrame | None, str]:
     """(rows, "") of a file ``write_stamped`` wrote with this ``stamp`` and ``about``,
-    whose rows match their checksum; else (None, why not)."""
+    whose rows match their checksum; else (None, why not).
+
+    Args:
+        path: the parquet file to read.
+        stamp: the sweep's stamp (``stamp_of``) the file must carry.
+        **about: the facts its metadata must hold, each equal (a chunk's ``span=[a, b]``).
+
+    Returns:
+        (rows, "") if the file is readable, this sweep's and intact; else (None, why not:
+        unreadable, no stamp, another sweep's, other ``about``, or rows that do not match
+        their checksum).
+    """
     try:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException) as err:
@@ -236,7 +363,18 @@ SET_ASIDE = "set_aside"
 
 
 def set_aside(out: Path, path: Path, why: str) -> Path:
-    """Move ``path`` into ``out/set_aside/`` (never deleted), saying why in one log line."""
+    """Move ``path`` into ``out/set_aside/`` (never deleted), saying why in one log line.
+
+    A file of that name already set aside stays: the new one gets a random suffix.
+
+    Args:
+        out: the sweep's run directory.
+        path: the file to move, inside ``out`` (it keeps its place relative to ``out``).
+        why: why it is set aside, for the log line (a warning).
+
+    Returns:
+        Where the file is now.
+    """
     to = out / SET_ASIDE / path.relative_to(out)
     to.parent.mkdir(parents=True, exist_ok=True)
     while to.exists():
@@ -247,18 +385,44 @@ def set_aside(out: Path, path: Path, why: str) -> Path:
 
 
 def chunk_path(out: Path, a: int, b: int) -> Path:
-    """The chunk file of rows [a, b) of the sweep in ``out``."""
+    """The chunk file of rows [a, b) of the sweep in ``out``.
+
+    Args:
+        out: the sweep's run directory.
+        a: the chunk's first row.
+        b: one past its last row.
+
+    Returns:
+        ``out/chunks/rows_A_B.parquet``, A and B zero-padded to nine digits.
+    """
     return out / "chunks" / f"rows_{a:09d}_{b:09d}.parquet"
 
 
 def write_chunk(out: Path, a: int, b: int, rows: pd.DataFrame, stamp: str) -> None:
     """Write rows [a, b) (a ``row`` column, then the metrics) as one chunk file, stamped with
-    the sweep's ``stamp`` and its rows."""
+    the sweep's ``stamp`` and its rows.
+
+    Args:
+        out: the sweep's run directory (its ``chunks/`` must exist).
+        a: the chunk's first row.
+        b: one past its last row.
+        rows: the b - a rows: a ``row`` column, then the metrics.
+        stamp: the sweep's stamp (``stamp_of``).
+    """
     write_stamped(chunk_path(out, a, b), rows, stamp, span=[a, b])
 
 
 def chunks_done(out: Path, n_total: int, stamp: str) -> list[tuple[int, int]]:
-    """Row ranges [a, b) of the valid chunk files in ``out/chunks/`` (``valid_chunks``)."""
+    """Row ranges [a, b) of the valid chunk files in ``out/chunks/`` (``valid_chunks``).
+
+    Args:
+        out: the sweep's run directory.
+        n_total: the sweep's rows, grid points x trials.
+        stamp: the sweep's stamp (``stamp_of``); a chunk without it is set aside.
+
+    Returns:
+        The ranges (a, b) in order, not overlapping.
+    """
     return [(a, b) for a, b, _ in valid_chunks(out, n_total, stamp)]
 
 
@@ -266,7 +430,17 @@ def valid_chunks(out: Path, n_total: int, stamp: str) -> list[tuple[int, int, pd
     """(a, b, rows) of the valid chunk files in ``out/chunks/``, rows [a, b) in order and not
     overlapping (the longest first where two start at one row). A chunk whose stamp, rows
     or checksum is not this sweep's (``stamp``), or that cannot be read, is set aside
-    (``set_aside``): its rows run again."""
+    (``set_aside``): its rows run again. A chunk beyond ``n_total``, empty, or overlapping
+    one taken before is passed over and left where it is.
+
+    Args:
+        out: the sweep's run directory.
+        n_total: the sweep's rows, grid points x trials.
+        stamp: the sweep's stamp (``stamp_of``).
+
+    Returns:
+        (a, b, rows) of each valid chunk, by its first row.
+    """
     found = []
     for f in (out / "chunks").glob("rows_*_*.parquet"):
         if not f.is_file():
@@ -290,7 +464,15 @@ def valid_chunks(out: Path, n_total: int, stamp: str) -> list[tuple[int, int, pd
 
 def trajectories_done(out: Path, stamp: str) -> bool:
     """Whether ``out/trajectories.parquet`` is this sweep's and intact; one that is not is
-    set aside, to be recorded again."""
+    set aside, to be recorded again.
+
+    Args:
+        out: the sweep's run directory.
+        stamp: the sweep's stamp (``stamp_of``).
+
+    Returns:
+        True if the file is there, this sweep's and intact.
+    """
     path = out / "trajectories.parquet"
     if not path.exists():
         return False
@@ -303,7 +485,16 @@ def trajectories_done(out: Path, stamp: str) -> bool:
 def missing(
     done: list[tuple[int, int]], n_total: int, rows: tuple[int, int] | None = None
 ) -> list[tuple[int, int]]:
-    """Row ranges of [0, n_total) not covered by ``done``, clipped to ``rows`` = [lo, hi)."""
+    """Row ranges of [0, n_total) not covered by ``done``, clipped to ``rows`` = [lo, hi).
+
+    Args:
+        done: the ranges [a, b) done, in order of a (``chunks_done``).
+        n_total: the sweep's rows, grid points x trials.
+        rows: (lo, hi), the rows asked about (a shard's: ``shard_rows``), or None for all.
+
+    Returns:
+        The missing ranges [a, b) within [lo, hi), in order.
+    """
     gaps, at = [], 0
     for a, b in done:
         if a > at:
@@ -386,7 +577,17 @@ def content_hash(cfgs: list, points: list[dict[str, str]], is_design: bool) -> s
     image a field reads, of a user's law's module and of its array files. However the
     command line spelled it (``duration_s=2`` or ``2.0``, overrides in any order, a named
     sweep or its overrides), equal values hash equal; an edited config file, image or law
-    of the user's does not."""
+    of the user's does not.
+
+    Args:
+        cfgs: the composed configs (``DictConfig``) of the grid points, or a design's first
+            point's only (``Grid.cfgs``).
+        points: the grid points, key -> value as spelled (``Grid.points``).
+        is_design: whether the sweep is a design: its points' values are hashed too.
+
+    Returns:
+        The sha256 as 64 hex digits.
+    """
     h = hashlib.sha256()
     for cfg in cfgs:
         values = OmegaConf.to_container(cfg, resolve=True)
@@ -411,12 +612,22 @@ def content_hash(cfgs: list, points: list[dict[str, str]], is_design: bool) -> s
     return h.hexdigest()
 
 
-def sweep_identity(plan: Plan, grid, prov: dict) -> dict:
-    """What makes a sweep's rows (``grid``: ``jaxnav.engine.plan.build_grid``; ``prov``:
-    ``provenance``): equal identities give equal rows, whatever the chunking, the shards
-    or the number of devices, so their chunks may be combined. The resolved content of every
-    grid point (``content_hash``), the trials and seed, and the code: its version, commit
-    and uncommitted changes, and JAX's (another backend or XLA version rounds differently)."""
+def sweep_identity(plan: Plan, grid: Grid, prov: dict) -> dict:
+    """What makes a sweep's rows: equal identities give equal rows, whatever the chunking,
+    the shards or the number of devices, so their chunks may be combined. The resolved
+    content of every grid point (``content_hash``), the trials and seed, and the code: its
+    version, commit and uncommitted changes, and JAX's (another backend or XLA version
+    rounds differently).
+
+    Args:
+        plan: the sweep's plan (whether it is a design).
+        grid: its grid points, built (``jaxnav.engine.plan.build_grid``).
+        prov: the versions, commit and backend (``provenance``).
+
+    Returns:
+        The identity: ``content``, ``n_points``, ``n_steps``, ``trials``, ``seed``,
+        ``jaxnav``, ``git_commit``, ``git_changes``, ``jax``, ``jaxlib`` and ``backend``.
+    """
     points, cfgs, static = grid.points, grid.cfgs, grid.static
     return {
         "content": content_hash(cfgs, points, plan.design is not None),
@@ -433,8 +644,17 @@ def sweep_identity(plan: Plan, grid, prov: dict) -> dict:
     }
 
 
-def grid_layout(plan: Plan, points) -> dict:
-    """How a sweep's rows are laid out: its axes (or design) and points, as spelled."""
+def grid_layout(plan: Plan, points: list[dict[str, str]]) -> dict:
+    """How a sweep's rows are laid out: its axes (or design) and points, as spelled.
+
+    Args:
+        plan: the sweep's plan (its axes, and its design if any).
+        points: the grid points, key -> value as spelled (``Grid.points``).
+
+    Returns:
+        ``{"axes": [{key: values}, ...], "points": points}``, and ``"design"`` (the design as
+        a dict) for a design.
+    """
     layout = {"axes": [{k: v} for k, v in plan.axes], "points": points}
     if plan.design is not None:
         layout["design"] = plan.design.to_dict()
@@ -486,13 +706,27 @@ def _law_dirs(cfgs: list) -> list[str]:
     return sorted(r for r in roots if r)
 
 
-def prepare(plan: Plan, grid, out: Path) -> None:
+def prepare(plan: Plan, grid: Grid, out: Path) -> None:
     """Refuse a directory that holds another sweep's rows; write what this sweep is
     (``config.yaml``, ``sweep.yaml``, ``provenance.yaml``).
 
-    A shard (``shard=I``) writes its provenance to ``shards/I/``, and ``sweep.yaml`` only if
-    none is there, created exclusively: of shards that start together one writes it and
-    every other checks its identity against it.
+    A shard (``shard=I``) writes its provenance to ``shards/I/``, no ``config.yaml``, and
+    ``sweep.yaml`` only if none is there, created exclusively: of shards that start together
+    one writes it and every other checks its identity against it. A run that is not a shard
+    rewrites a held ``sweep.yaml`` of its own sweep (how it runs now: ``record=``,
+    ``chunk_size=``, ...) and sets aside trajectories recorded with other ``record=`` or
+    ``record_every=``. Stale temporaries of killed writes are removed first
+    (``remove_stale_temporaries``).
+
+    Args:
+        plan: the sweep's plan.
+        grid: its grid points, built (``jaxnav.engine.plan.build_grid``).
+        out: the run directory (made if it is not there).
+
+    Raises:
+        ConfigError: if ``out`` holds chunks but no ``sweep.yaml``, holds another sweep's
+            results (its identity differs), or, for a shard, is cut into another number of
+            ``shards=``.
     """
     points, cfg0 = grid.points, grid.cfgs[0]
     prov = provenance()
@@ -560,7 +794,18 @@ def prepare(plan: Plan, grid, out: Path) -> None:
 def running_shard(out: Path, shard: int) -> str | None:
     """Where shard ``shard`` of the sweep in ``out`` runs now (``host pid N``), from its
     ``shards/I/running.yaml``; None if it does not (no marker, or its process on this host
-    is gone)."""
+    is gone).
+
+    A marker that cannot be read, lacks its host or pid, or carries another sweep's stamp
+    counts as none; a process on another host is taken to run.
+
+    Args:
+        out: the sweep's run directory (with its ``sweep.yaml``).
+        shard: the shard I.
+
+    Returns:
+        ``HOST pid PID``, or None.
+    """
     try:
         who = yaml.safe_load((log_dir(out, shard) / "running.yaml").read_text())
     except (FileNotFoundError, yaml.YAMLError):
@@ -585,7 +830,17 @@ def _drop_other_recording(out: Path, cfg0) -> None:
 
 def pending(out: Path) -> dict[int, str]:
     """What each unfinished shard of the sweep in ``out`` lacks: shard -> its missing rows
-    (and, for shard 0, the recorded trials). Empty when the sweep can be merged."""
+    (and, for shard 0, the recorded trials). Empty when the sweep can be merged.
+
+    Invalid chunks, and a trajectories file that is not this sweep's, are set aside on the
+    way (``valid_chunks``, ``trajectories_done``).
+
+    Args:
+        out: the sweep's run directory (with its ``sweep.yaml``).
+
+    Returns:
+        Shard -> what it lacks, as one line (``rows 0..99, the recorded trials``).
+    """
     meta = read_meta(out)
     stamp = stamp_of(meta["identity"])
     n_total = meta["identity"]["n_points"] * meta["identity"]["trials"]
@@ -605,11 +860,25 @@ def finish(
     out: str | Path, failures: dict[int, str] | None = None
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Merge the chunks of the sweep in ``out`` into ``results.parquet``, ``summary.csv`` and
-    ``summary.md``; returns (results, summary). Rows are in the order of one uninterrupted
-    run in one process, whatever the chunks, shards or devices that made them. Raises
-    ``IncompleteSweep``, naming the shards that have not finished (with their
-    ``failures``: shard -> error), while rows are missing. Drawing the figures is the command
-    line's step after this one (``jaxnav.analysis.figures.after_run``)."""
+    ``summary.md``. Rows are in the order of one uninterrupted run in one process, whatever
+    the chunks, shards or devices that made them. Drawing the figures is the command line's
+    step after this one (``jaxnav.analysis.figures.after_run``).
+
+    Args:
+        out: the sweep's run directory.
+        failures: shard -> the error it failed with, named in the message of
+            ``IncompleteSweep``; None for none.
+
+    Returns:
+        (results, summary): every row (the swept keys' values, ``grid_point``, ``trial``,
+        ``seed``, then the metrics), and its summary by grid point.
+
+    Raises:
+        IncompleteSweep: while rows (or shard 0's recorded trials) are missing, naming the
+            shards that have not finished (with their ``failures``, where they still run,
+            their logs) and what to run; or if the chunks' rows are not rows 0 to
+            n_total - 1.
+    """
     out = Path(out)
     meta = read_meta(out)
     remove_stale_temporaries(out)

@@ -71,7 +71,20 @@ TESTBED_EFFECTS = (
 
 
 def build(cfg: DictConfig) -> tuple[Params, Static]:
-    """Params (array leaves) and Static (shapes) of one composed config."""
+    """Params (array leaves) and Static (shapes) of one composed config.
+
+    ``ConfigError`` passes through from building it: a scenario whose goal cannot be found
+    (``scenario.start_v``, ``scenario.goal``), or a user's law that fails its check on one
+    trial (``laws.checked``).
+
+    Args:
+        cfg: the composed, validated config (``compose``).
+
+    Returns:
+        (params, static): the ``jaxnav.model.rollout.Params`` pytree, float32 leaves, and
+        the ``jaxnav.model.rollout.Static`` settings (steps, rates, buffer slots, formation,
+        the law).
+    """
     sc, nz, rb, ct, sim = cfg.scenario, cfg.noise, cfg.robot, cfg.controller, cfg.sim
     f32 = np.float32
     cluster_size, duration_s = effective(cfg, "cluster_size"), effective(cfg, "duration_s")
@@ -149,5 +162,14 @@ def paper_params(
     n: int, noise: str = "none", overrides: list[str] | tuple[str, ...] = ()
 ) -> tuple[Params, Static]:
     """Params of the paper's experiment ``n`` (1..4) with a noise preset (``none``, ``paper``,
-    ``harsh``) and further Hydra overrides."""
+    ``harsh``) and further Hydra overrides.
+
+    Args:
+        n: the experiment, 1 to 4 (``scenario=expN``).
+        noise: the noise preset (``noise=NAME``): ``none``, ``paper`` or ``harsh``.
+        overrides: further Hydra overrides, applied after those two.
+
+    Returns:
+        (params, static) of the composed config (``build``).
+    """
     return build(compose([f"scenario=exp{n}", f"noise={noise}", *overrides]))

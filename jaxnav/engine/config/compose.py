@@ -9,6 +9,7 @@ import os
 import re
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -17,12 +18,25 @@ from jaxnav.engine.config.keys import known_keys
 from jaxnav.engine.config.schema import CONF_DIR, Config, ConfigError
 from jaxnav.engine.config.validate import validate
 
+if TYPE_CHECKING:
+    from hydra.core.config_search_path import ConfigSearchPath
+
 
 def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
     """The composed, type-checked and validated config of ``conf/jaxnav.yaml`` with Hydra
-    overrides (``hydra.searchpath=[DIR, ...]`` adds the config groups of the user's
-    directories, whose files win over shipped ones of the same name); a bad override raises
-    ``ConfigError``."""
+    overrides.
+
+    Args:
+        overrides: Hydra overrides (``key=value``, ``group=choice``, ``+key=value``);
+            ``hydra.searchpath=[DIR, ...]`` adds the config groups of the user's
+            directories, whose files win over shipped ones of the same name.
+
+    Returns:
+        The config, typed by the schema (``typed``), without its ``hydra`` key.
+
+    Raises:
+        ConfigError: for a bad override or value, in one line (``compose_with_choices``).
+    """
     return compose_with_choices(overrides)[0]
 
 
@@ -31,11 +45,18 @@ def compose(overrides: list[str] | tuple[str, ...] = ()) -> DictConfig:
 PRIMARY = "jaxnav"
 
 
-def search_path(dirs: list[Path] | tuple[Path, ...] = ()):
+def search_path(dirs: list[Path] | tuple[Path, ...] = ()) -> ConfigSearchPath:
     """Hydra's config search path: its own configs, then the user's directories ``dirs`` in
     order, then the shipped ``conf/``. The first match wins, so a user's ``noise/paper.yaml``
     is the ``noise=paper`` that composes (Hydra puts ``hydra.searchpath`` after the primary
-    config's directory)."""
+    config's directory).
+
+    Args:
+        dirs: the user's config directories (``search_dirs``), first the one that wins.
+
+    Returns:
+        Hydra's ``ConfigSearchPath``, for ``Hydra.create_main_hydra2``.
+    """
     from hydra._internal.utils import create_config_search_path
 
     csp = create_config_search_path(None)  # Hydra's own, plugins', then "schema", last
@@ -68,7 +89,26 @@ def _raw_compose(overrides) -> DictConfig:
 def compose_with_choices(
     overrides: list[str] | tuple[str, ...] = (),
 ) -> tuple[DictConfig, dict[str, str]]:
-    """``compose``, and the choice of each config group (``{"scenario": "exp4", ...}``)."""
+    """``compose``, and the choice of each config group (``{"scenario": "exp4", ...}``).
+
+    With ``HYDRA_FULL_ERROR=1`` Hydra's and OmegaConf's errors pass through as they are;
+    an error that is not bad input (``input_errors``) passes through as the bug it is.
+
+    Args:
+        overrides: Hydra overrides, as for ``compose``.
+
+    Returns:
+        (config, choices): the config as ``compose`` gives it, and group -> its choice for
+        each of ``GROUPS``.
+
+    Raises:
+        ConfigError: in one line (``explain``), for an override or a config file that
+            Hydra, OmegaConf or the YAML parser refuse, a bad ``hydra.searchpath``
+            (``search_dirs``), a group given several choices (``group=a,b``), a top-level
+            key no schema has, a law's parameter its controller file does not declare,
+            parameters without a law, a missing array file, or a value ``validate``
+            refuses.
+    """
     try:
         try:
             raw = _raw_compose(overrides)
@@ -113,7 +153,19 @@ def input_errors() -> tuple[type[Exception], ...]:
 
 def search_dirs(overrides: list[str] | tuple[str, ...]) -> list[Path]:
     """The user's config directories that the last ``hydra.searchpath=[...]`` override names
-    (``file://`` or plain paths; ``pkg://`` entries are Hydra's alone), in order."""
+    (``file://`` or plain paths; ``pkg://`` entries are Hydra's alone), in order.
+
+    Args:
+        overrides: Hydra overrides; only ``hydra.searchpath=`` ones count (also with ``+``
+            or ``~``).
+
+    Returns:
+        The directories (empty if no override names any).
+
+    Raises:
+        ConfigError: if the override does not parse or is not a list of strings, or a
+            directory holds a ``jaxnav.yaml`` (the primary config's name) or does not exist.
+    """
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     given = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") == "hydra.searchpath"]
@@ -149,7 +201,15 @@ def search_dirs(overrides: list[str] | tuple[str, ...]) -> list[Path]:
 
 def group_choices(group: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
     """The choices of a config group: the shipped ``conf/GROUP/*.yaml`` and those of the
-    user's directories ``dirs``, sorted."""
+    user's directories ``dirs``, sorted.
+
+    Args:
+        group: the config group (``scenario``, ``field``, ``noise``, ...).
+        dirs: the user's config directories (``search_dirs``).
+
+    Returns:
+        The choices' names (file stems), each once.
+    """
     return sorted({p.stem for d in [*dirs, CONF_DIR] for p in (d / group).glob("*.yaml")})
 
 
@@ -160,7 +220,21 @@ OVERRIDE_FORMS = (
 
 def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> ConfigError:
     """A Hydra or OmegaConf error as one ``ConfigError`` line for the user, who gave
-    ``overrides`` (their ``hydra.searchpath`` names the user's config directories)."""
+    ``overrides`` (their ``hydra.searchpath`` names the user's config directories).
+
+    It names the place of a YAML error; the known choices of a missing group file; for an
+    unknown key, a law's parameter the controller file does not declare, the choices of
+    the group that set the key, or the nearest known key; the type a key takes; the forms
+    of an override.
+
+    Args:
+        err: the error (Hydra's, OmegaConf's, a YAML parser's, or another).
+        overrides: the overrides the user gave.
+
+    Returns:
+        The ``ConfigError`` to raise (at least the error's first line, where none of those
+        applies).
+    """
     import yaml
     from hydra.errors import (
         ConfigCompositionException,
@@ -275,7 +349,16 @@ def _default_choice(group: str) -> str:
 
 def group_file(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ()) -> Path:
     """The file ``group=choice`` composes: the first ``GROUP/CHOICE.yaml`` of the user's
-    directories ``dirs``, else the shipped one."""
+    directories ``dirs``, else the shipped one.
+
+    Args:
+        group: the config group.
+        choice: the choice's name.
+        dirs: the user's config directories (``search_dirs``).
+
+    Returns:
+        The file's path (the shipped one's, which need not exist, when none is found).
+    """
     found = [Path(d) / group / f"{choice}.yaml" for d in [*dirs, CONF_DIR]]
     return next((p for p in found if p.is_file()), found[-1])
 
@@ -283,7 +366,16 @@ def group_file(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ()
 def file_keys(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
     """The dotted keys, from the config's root, that ``group=choice`` sets: its own and those
     of the files of its group its defaults list names (``controller=proportional`` sets every
-    key of ``controller=paper``), under its package (``# @package _global_``, or the group)."""
+    key of ``controller=paper``), under its package (``# @package _global_``, or the group).
+
+    Args:
+        group: the config group.
+        choice: the choice's name.
+        dirs: the user's config directories (``search_dirs``).
+
+    Returns:
+        The keys, each once, those of the defaults list first.
+    """
     path = group_file(group, choice, dirs)
     body = OmegaConf.load(path)
     keys = []
@@ -304,7 +396,15 @@ def file_keys(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ())
 
 def declared_params(choice: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
     """The names of the law's parameters that ``controller=choice`` declares (its
-    ``params:``, and those of the files its defaults list names)."""
+    ``params:``, and those of the files its defaults list names).
+
+    Args:
+        choice: the controller file's name.
+        dirs: the user's config directories (``search_dirs``).
+
+    Returns:
+        The parameters' names (NAME of ``controller.params.NAME``).
+    """
     prefix = "controller.params."
     return [
         k.removeprefix(prefix)
@@ -338,7 +438,16 @@ def _refuse_unknown_top_keys(raw: DictConfig, choices: dict[str, str], dirs) -> 
 
 
 def typed(cfg: DictConfig) -> DictConfig:
-    """Merge ``cfg`` into the structured schema, which checks every key and type."""
+    """Merge ``cfg`` into the structured schema, which checks every key and type.
+
+    Top-level keys the schema lacks (``hydra``) are dropped.
+
+    Args:
+        cfg: the composed config, untyped (Hydra's composition).
+
+    Returns:
+        The config typed by ``Config``.
+    """
     schema = OmegaConf.structured(Config)
     known = {k: cfg[k] for k in cfg if k in schema}
     return OmegaConf.merge(schema, known)

@@ -94,7 +94,15 @@ def _axis_in_mat(g: field.Gaussian, half_m: float) -> list[list[float]]:
 
 
 def resolve_image(path: str) -> Path:
-    """An image path as given (absolute, or relative to the cwd), else in ``conf/field/``."""
+    """An image path as given (absolute, or relative to the cwd), else in ``conf/field/``.
+
+    Args:
+        path: the image's path as the config gives it (``~`` expanded).
+
+    Returns:
+        The path itself if it is absolute or exists relative to the cwd, else
+        ``conf/field/PATH`` (which need not exist).
+    """
     p = Path(path).expanduser()
     if p.is_absolute() or p.exists():
         return p
@@ -102,7 +110,19 @@ def resolve_image(path: str) -> Path:
 
 
 def read_image(path: str) -> np.ndarray:
-    """A square 8- or 16-bit greyscale PNG as (n, n) grey in [0, 1] (row 0 at the top)."""
+    """A square 8- or 16-bit greyscale PNG as (n, n) grey in [0, 1] (row 0 at the top).
+
+    Args:
+        path: the image's path (``resolve_image``).
+
+    Returns:
+        (n, n) float64 grey in [0, 1]: the pixel values over 255 (8-bit) or 65535 (16-bit).
+
+    Raises:
+        ConfigError: if there is no such file, it is not an image, its mode is not 8- or
+            16-bit greyscale (L, I;16, I;16B, I), or it is not square with 2 to
+            ``field.MAX_IMAGE_PX`` pixels a side.
+    """
     from PIL import Image, UnidentifiedImageError
 
     where = resolve_image(path)
@@ -135,7 +155,21 @@ def read_image(path: str) -> np.ndarray:
 
 def field_spec(cfg: DictConfig) -> str:
     """The checked field of ``cfg`` as a JSON string (the cache key of its FieldParams).
-    Raises ``ConfigError`` naming the bad key."""
+
+    An image field's spec holds the image's absolute path and its modification time, so
+    that an edited image is another field.
+
+    Args:
+        cfg: the composed config (its ``field``, and ``scenario.field_preset`` for a paper
+            field whose ``preset`` is null).
+
+    Returns:
+        The spec: JSON, keys sorted (a paper field's: its kind and preset).
+
+    Raises:
+        ConfigError: naming the bad key: a component, the slope, the grey map, the
+            centerline (a polyline, or ``centerline_axis``), or the image.
+    """
     fc = cfg.field
     if fc.kind == "paper":
         preset = cfg.scenario.field_preset if fc.preset is None else fc.preset
@@ -188,6 +222,14 @@ def field_spec(cfg: DictConfig) -> str:
 
 @functools.lru_cache(maxsize=64)
 def from_spec(spec: str) -> field.FieldParams:
+    """The field a spec describes, built (cached: the 64 specs used last).
+
+    Args:
+        spec: a field's spec (``field_spec``), a JSON string.
+
+    Returns:
+        The field's ``FieldParams``: the paper's preset, a sum of Gaussians or an image.
+    """
     s = json.loads(spec)
     if s["kind"] == "paper":
         return field.paper_field(s["preset"])

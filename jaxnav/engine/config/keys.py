@@ -16,9 +16,19 @@ from jaxnav.engine.config.schema import Config
 from jaxnav.engine.config.validate import schema_fields
 
 
-def schema_owner(key: str, schema=None) -> type:
+def schema_owner(key: str, schema: type | None = None) -> type:
     """The dataclass of ``schema`` (default ``Config``) that holds the dotted key's
-    leaf."""
+    leaf.
+
+    Args:
+        key: a dotted key of the schema (``scenario.cluster_size``); each part but the last
+            must name a nested dataclass field.
+        schema: the root dataclass, or None for ``Config``.
+
+    Returns:
+        The dataclass that has the key's last part as a field (``schema`` itself for a
+        top-level key).
+    """
     owner = schema or Config
     for part in key.split(".")[:-1]:
         owner = next(f.default_factory for f in dataclasses.fields(owner) if f.name == part)
@@ -28,7 +38,16 @@ def schema_owner(key: str, schema=None) -> type:
 @functools.cache
 def schema_comments(schema: type) -> dict[str, str]:
     """The comments on each field of a dataclass's source: the comment lines right above it
-    and the one at its end, joined."""
+    and the one at its end, joined.
+
+    Cached per dataclass.
+
+    Args:
+        schema: the dataclass (its source must be readable: ``inspect.getsource``).
+
+    Returns:
+        Field name -> its comments, joined with spaces ("" for a field without any).
+    """
     src = textwrap.dedent(inspect.getsource(schema))
     lines = src.splitlines()
     notes = {
@@ -67,7 +86,16 @@ UNIT_SUFFIXES = {
 
 def unit_of(key: str, note: str = "") -> str:
     """A key's unit: from its name's suffix (``latency_s``: s), else the last ``[unit]`` of
-    its comment in the schema (``note``), else empty."""
+    its comment in the schema (``note``), else empty.
+
+    Args:
+        key: the key, dotted or not (only its last part's suffix counts: ``UNIT_SUFFIXES``).
+        note: its comment in the schema (``schema_comments``); a bracket holding a list
+            (with a comma or braces) is no unit.
+
+    Returns:
+        The unit (``m``, ``rad/s``, ``scalar units``), or "".
+    """
     name = key.rsplit(".", 1)[-1]
     for suffix, unit in UNIT_SUFFIXES.items():
         if name.endswith(suffix):
@@ -76,8 +104,19 @@ def unit_of(key: str, note: str = "") -> str:
     return found[-1] if found else ""
 
 
-def value_label(key: str, value) -> str:
-    """``key=value`` with the value's unit: ``cluster_size=0.5 m``."""
+def value_label(key: str, value: object) -> str:
+    """``key=value`` with the value's unit: ``cluster_size=0.5 m``.
+
+    A key the schema does not know, a key without a unit, and one in ``scalar units`` get
+    no unit.
+
+    Args:
+        key: a dotted key of the schema.
+        value: its value, shown as ``str`` shows it (a number, or text already formatted).
+
+    Returns:
+        ``key=value``, then a space and the unit if it has one.
+    """
     owner = schema_owner(key) if key in known_keys() else None
     note = schema_comments(owner).get(key.rsplit(".", 1)[-1], "") if owner else ""
     unit = unit_of(key, note) if key in known_keys() else ""
@@ -92,5 +131,12 @@ def known_keys() -> list[str]:
 def exact(value: float) -> str:
     """A number as an override's text that composes to exactly ``value``: Python's shortest
     repr of the float64, which reads back bit for bit (a value rounded to a few digits would
-    run another model than the one a tuner or calibration validated)."""
+    run another model than the one a tuner or calibration validated).
+
+    Args:
+        value: the number (converted to a Python float first).
+
+    Returns:
+        Its ``repr`` as a float (``0.1``, ``2.0``).
+    """
     return repr(float(value))

@@ -12,6 +12,7 @@ import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import jax
 import numpy as np
@@ -20,19 +21,41 @@ from omegaconf import OmegaConf
 from jaxnav.engine.config.schema import ConfigError
 from jaxnav.model import controller
 
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
 ARRAY_FILES = (".npy", ".npz")
 PARAMS = "controller.params."  # a law's parameter's key: controller.params.NAME
 
 
 def is_param(key: str) -> bool:
-    """Whether ``key`` is a user's law's parameter, ``controller.params.NAME``."""
+    """Whether ``key`` is a user's law's parameter, ``controller.params.NAME``.
+
+    Args:
+        key: a dotted config key.
+
+    Returns:
+        True for ``controller.params.NAME`` (NAME without a dot).
+    """
     return key.startswith(PARAMS) and key.count(".") == 2
 
 
-def param_range(cfg, key: str, what: str) -> tuple[float, float]:
+def param_range(cfg: DictConfig, key: str, what: str) -> tuple[float, float]:
     """The range ``[lo, hi]`` that the controller file's ``controller.ranges`` gives the law's
-    parameter ``key`` (``controller.params.NAME``), for ``what`` (a tool that searches it);
-    ``ConfigError`` if the parameter is no scalar of the law's or has no range."""
+    parameter ``key`` (``controller.params.NAME``), for ``what`` (a tool that searches it).
+
+    Args:
+        cfg: a composed config with a user's law.
+        key: the parameter's key, ``controller.params.NAME``.
+        what: the tool that searches the parameter, for the message (``the tuner``).
+
+    Returns:
+        (lo, hi) as floats.
+
+    Raises:
+        ConfigError: if the parameter is no scalar of the law's (not a number, or a
+            boolean), or ``controller.ranges`` gives it no range.
+    """
     name = key.removeprefix(PARAMS)
     value = cfg.controller.params.get(name)
     if isinstance(value, bool) or not isinstance(value, int | float):
@@ -51,10 +74,20 @@ def param_range(cfg, key: str, what: str) -> tuple[float, float]:
 
 def load(spec: str, key: str = "controller.law") -> controller.Controller:
     """The law ``spec`` = ``MODULE:NAME`` (NAME may be dotted: ``mylaws:Laws.pi``), with the
-    working directory first on the import path; ``ConfigError`` in one line when it
-    is not of that form, its module does not import (the module and Python's error), it
-    has no such name, or the name is neither a function nor an object with ``init`` and
-    ``step``."""
+    working directory on the import path (put first where it is not on it already).
+
+    Args:
+        spec: the law, ``MODULE:NAME``.
+        key: the key that names it, for the message.
+
+    Returns:
+        The law as a ``jaxnav.controller.Controller`` (``controller.of``).
+
+    Raises:
+        ConfigError: in one line, when ``spec`` is not of that form, its module does not
+            import (the module and Python's error), it has no such name, or the name is
+            neither a function nor an object with ``init`` and ``step``.
+    """
     module_name, sep, name = str(spec).partition(":")
     if not sep or not module_name or not name:
         raise ConfigError(f"{key}={spec}: not allowed; a law is MODULE:NAME, e.g. mylaws:pi")
@@ -80,8 +113,16 @@ def load(spec: str, key: str = "controller.law") -> controller.Controller:
 def import_root(spec: str) -> str | None:
     """The directory from which the law's module imports (the working directory a sweep ran
     in, for ``mylaws:pi``; the parent of its package for ``pkg.laws:pi``), kept in a run
-    directory so that its figures, tables and resumes import the law from anywhere; None
-    for jaxnav's own laws."""
+    directory so that its figures, tables and resumes import the law from anywhere.
+
+    The module is imported (it must import).
+
+    Args:
+        spec: the law, ``MODULE:NAME``.
+
+    Returns:
+        The directory, or None for jaxnav's own laws and a module without a source file.
+    """
     module_name = str(spec).partition(":")[0]
     if module_name.split(".")[0] == "jaxnav":
         return None
@@ -91,7 +132,11 @@ def import_root(spec: str) -> str | None:
 
 def on_import_path(dirs: list[str]) -> None:
     """Put the directories ``dirs`` (``import_root``'s) on the import path, after the
-    working directory."""
+    working directory.
+
+    Args:
+        dirs: the directories; one already on the path stays where it is.
+    """
     for d in dirs:
         if d not in sys.path:
             sys.path.insert(1, d)
@@ -99,7 +144,14 @@ def on_import_path(dirs: list[str]) -> None:
 
 def source_bytes(spec: str) -> bytes:
     """The bytes of the source file of the law's module (for a run's identity: an edited
-    law is another sweep)."""
+    law is another sweep).
+
+    Args:
+        spec: the law, ``MODULE:NAME`` (its module is imported).
+
+    Returns:
+        The file's bytes, or ``b""`` if the module has no source file that can be read.
+    """
     module = importlib.import_module(str(spec).partition(":")[0])
     try:
         return Path(inspect.getsourcefile(module) or "").read_bytes()
@@ -108,7 +160,16 @@ def source_bytes(spec: str) -> bytes:
 
 
 def undeclared(name: str, choice: str, declared: list[str]) -> ConfigError:
-    """A ``controller.params.NAME`` override that the controller file does not declare."""
+    """A ``controller.params.NAME`` override that the controller file does not declare.
+
+    Args:
+        name: the parameter's NAME.
+        choice: the controller file chosen (``controller=CHOICE``).
+        declared: the parameters it declares.
+
+    Returns:
+        The error to raise, naming the parameter, the file and what it declares.
+    """
     has = f"it declares {', '.join(declared)}" if declared else "it declares none"
     return ConfigError(
         f"controller.params.{name}: not a parameter of controller={choice}; {has} (a "
@@ -116,9 +177,19 @@ def undeclared(name: str, choice: str, declared: list[str]) -> ConfigError:
     )
 
 
-def check_declared(cfg, choice: str, declared: list[str]) -> None:
+def check_declared(cfg: DictConfig, choice: str, declared: list[str]) -> None:
     """Refuse a parameter in ``cfg.controller.params`` that the chosen file does not declare
-    (added with ``+controller.params.NAME=``), and parameters without a law."""
+    (added with ``+controller.params.NAME=``), and parameters without a law.
+
+    Args:
+        cfg: the composed config.
+        choice: the controller file chosen (``controller=CHOICE``).
+        declared: the parameters it declares (its ``params:``).
+
+    Raises:
+        ConfigError: if a parameter is not declared (``undeclared``), or parameters are
+            given without ``controller.law``.
+    """
     ct = cfg.controller
     for name in ct.params:
         if name not in declared:
@@ -130,9 +201,19 @@ def check_declared(cfg, choice: str, declared: list[str]) -> None:
         )
 
 
-def resolve_files(cfg, beside: Path) -> None:
+def resolve_files(cfg: DictConfig, beside: Path) -> None:
     """Make each array file a parameter names (``.npy``, ``.npz``) an absolute path, a
-    relative one taken beside the controller file (directory ``beside``)."""
+    relative one taken beside the controller file (directory ``beside``).
+
+    ``cfg`` is changed in place; ``~`` is expanded.
+
+    Args:
+        cfg: the composed config.
+        beside: the controller file's directory.
+
+    Raises:
+        ConfigError: if a named array file does not exist.
+    """
     for name, value in cfg.controller.params.items():
         if isinstance(value, str) and value.endswith(ARRAY_FILES):
             path = Path(value).expanduser()
@@ -155,9 +236,18 @@ def _numbers(v: list) -> bool:
     return a.size > 0 and all(_number(x) for x in a.flat)
 
 
-def validate(ct) -> None:
+def validate(ct: DictConfig) -> None:
     """Each parameter a finite number, a rectangular list of them, or an array file; each
-    range ``[lo, hi]`` of a declared scalar parameter, lo < hi, holding its value."""
+    range ``[lo, hi]`` of a declared scalar parameter, lo < hi, holding its value.
+
+    Args:
+        ct: the config's ``controller`` node (its ``params`` and ``ranges``).
+
+    Raises:
+        ConfigError: naming the first parameter that is none of those, or the first range
+            that names no parameter, is not ``[lo, hi]`` with finite lo < hi, bounds a
+            parameter that is not a number, or does not hold the parameter's value.
+    """
     values = OmegaConf.to_container(ct.params) if OmegaConf.is_config(ct.params) else ct.params
     for name, v in values.items():
         if isinstance(v, str) and v.endswith(ARRAY_FILES):
@@ -200,9 +290,19 @@ def _array_file(path: str, mtime_ns: int):
     return np.asarray(np.load(path), np.float32)
 
 
-def arrays(ct) -> dict:
+def arrays(ct: DictConfig) -> dict:
     """The law's parameters as float32 arrays by name (an ``.npz`` file: a dict of its
-    arrays)."""
+    arrays).
+
+    Array files are cached by path and modification time (an edited file is read again).
+
+    Args:
+        ct: the config's ``controller`` node; its array files' paths absolute
+            (``resolve_files``) or relative to the working directory.
+
+    Returns:
+        Name -> float32 array, or for an ``.npz`` file name -> {array name -> float32 array}.
+    """
     out = {}
     for name, v in ct.params.items():
         if isinstance(v, str):
@@ -215,8 +315,19 @@ def arrays(ct) -> dict:
 
 def checked(spec: str, params: Mapping, formation: str) -> controller.Controller:
     """The law ``spec``, checked (``jaxnav.controller.check``) on one trial's observation
-    of the formation with ``params`` (each law, formation and set of parameter shapes once);
-    ``ConfigError`` in one line if it fails."""
+    of the formation with ``params`` (each law, formation and set of parameter shapes once).
+
+    Args:
+        spec: the law, ``MODULE:NAME`` (``load``, whose ``ConfigError`` passes through).
+        params: the law's parameters by name (``arrays``); only their shapes count.
+        formation: the formation (``five`` or ``triad``).
+
+    Returns:
+        The law, loaded.
+
+    Raises:
+        ConfigError: in one line, if the check fails.
+    """
     law = load(spec)
     shapes = jax.tree.map(lambda a: jax.ShapeDtypeStruct(np.shape(a), np.float32), dict(params))
     key = (law, formation, str(jax.tree.structure(shapes)), str(jax.tree.leaves(shapes)))

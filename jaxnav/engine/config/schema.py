@@ -40,7 +40,16 @@ class Allowed:
     hi_open: bool = False
     choices: tuple = ()
 
-    def admits(self, v) -> bool:
+    def admits(self, v: float | str) -> bool:
+        """Whether the value is allowed: one of ``choices`` if there are any, else in the
+        interval (each end open or closed as ``lo_open``, ``hi_open`` say).
+
+        Args:
+            v: the value (a number, or a string where ``choices`` are strings).
+
+        Returns:
+            True if ``v`` is allowed.
+        """
         if self.choices:
             return v in self.choices
         return (v > self.lo if self.lo_open else v >= self.lo) and (
@@ -62,7 +71,18 @@ class Allowed:
         )
 
 
-def param(default, allowed: Allowed | None = None):
+def param(default: Any, allowed: Allowed | None = None) -> Any:
+    """A schema field with a default and what it may be, kept in the field's metadata
+    (``metadata["allowed"]``, which ``jaxnav.engine.config.validate.check_allowed`` reads).
+
+    Args:
+        default: the field's default value (immutable: a number, a string, None).
+        allowed: what the value may be, or None for anything of the field's type.
+
+    Returns:
+        The ``dataclasses.field`` (typed ``Any``, as ``dataclasses.field`` is, so that it
+        stands for the field's value in the class body).
+    """
     return dataclasses.field(default=default, metadata={"allowed": allowed})
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -18,8 +18,20 @@ from jaxnav.model import navigation
 _MAX_SUBSTEP_TURN_RAD = 1.0
 
 
-def schema_fields(schema=None, prefix: str = ""):
-    """(dotted key, dataclass field) of every leaf of the schema, depth first."""
+def schema_fields(
+    schema: type | None = None, prefix: str = ""
+) -> Iterator[tuple[str, dataclasses.Field]]:
+    """(dotted key, dataclass field) of every leaf of the schema, depth first.
+
+    A field whose default factory is a dataclass is a branch: its fields are walked.
+
+    Args:
+        schema: the root dataclass, or None for ``Config``.
+        prefix: put before every key (``scenario.`` for the fields of ``ScenarioConfig``).
+
+    Yields:
+        (``prefix`` + dotted key, its ``dataclasses.Field``).
+    """
     for f in dataclasses.fields(schema or Config):
         sub = f.default_factory if f.default_factory is not dataclasses.MISSING else None
         if dataclasses.is_dataclass(sub):
@@ -28,10 +40,20 @@ def schema_fields(schema=None, prefix: str = ""):
             yield prefix + f.name, f
 
 
-def check_allowed(cfg: DictConfig, schema=None, prefix: str = "") -> None:
-    """Check every value of ``cfg`` against its field's ``Allowed`` in ``schema`` (a
-    dataclass, default ``Config``; ``prefix`` names its keys in messages); raise
-    ``ConfigError`` naming the first bad one."""
+def check_allowed(cfg: DictConfig, schema: type | None = None, prefix: str = "") -> None:
+    """Check every value of ``cfg`` against its field's ``Allowed`` in ``schema``.
+
+    A null value passes, a field without ``Allowed`` too; a number that is not finite
+    fails.
+
+    Args:
+        cfg: the config whose keys are ``schema``'s.
+        schema: the dataclass, or None for ``Config``.
+        prefix: put before its keys in messages only (``tune.``).
+
+    Raises:
+        ConfigError: naming the first bad value and what is allowed.
+    """
     for key, f in schema_fields(schema):
         value = OmegaConf.select(cfg, key)
         allowed = f.metadata.get("allowed")
@@ -47,10 +69,24 @@ def check_allowed(cfg: DictConfig, schema=None, prefix: str = "") -> None:
 
 
 def validate(cfg: DictConfig, ranges: bool = True) -> None:
-    """Check every value against its allowed range (unless ``ranges`` is false: a design's
-    points, whose factors were checked at both ends of their ranges), and the rules between
-    values; raise ``ConfigError`` naming the first bad one (before anything is built or
-    compiled)."""
+    """Check every value against its allowed range, and the rules between values (before
+    anything is built or compiled).
+
+    The rules: the field (``fields.field_spec``); robots that do not overlap at the cluster
+    size; latency within the trial and the link, tracking delay within the pose history;
+    banding wavelengths min <= max; the shard among the shards; the mission's legs
+    (``legs``); the law's parameters (``laws.validate``); the size law's bounds (when
+    ``controller.size_rate_m_s`` > 0); robots at least at the servo rate, each substep turning
+    at most 1 rad.
+
+    Args:
+        cfg: the composed config.
+        ranges: check each value against its allowed range; false for a design's points,
+            whose factors were checked at both ends of their ranges.
+
+    Raises:
+        ConfigError: naming the first bad value and what is allowed.
+    """
 
     if ranges:
         check_allowed(cfg)
@@ -122,9 +158,26 @@ _GOALS = {"feature": ("saddle", "end"), "extremum": ("extremum",), "contour": ("
 _LEG_KEYS = ("primitive", "direction", "level", "goal", "travel")
 
 
-def legs(sc) -> list[tuple[int, float, float, str, float]]:
+def legs(sc: DictConfig) -> list[tuple[int, float, float, str, float]]:
     """The mission's legs, checked: ``(primitive code, direction, level, goal, travel)`` for
-    the scenario's own leg, then each of ``scenario.then``."""
+    the scenario's own leg, then each of ``scenario.then``.
+
+    A leg of ``then`` without a direction takes ``scenario.direction``; without a level, 0;
+    without a travel, 0 (the leg before's way).
+
+    Args:
+        sc: the config's ``scenario`` node.
+
+    Returns:
+        One tuple per leg: the primitive's code (``navigation.PRIMITIVES``), direction
+        (+1 or -1), level [scalar units], goal and travel (-1, 0 or 1).
+
+    Raises:
+        ConfigError: naming the first leg that is not ``{primitive, goal}`` with optional
+            ``direction``, ``level`` and ``travel``, or whose primitive, direction, travel or
+            goal is not allowed; a feature leg without the five-robot formation; a leg
+            without a goal (``none``) that is not the last.
+    """
     out = []
     own = {k: sc[k] for k in _LEG_KEYS if k != "travel"}
     for k, leg in enumerate([own, *sc.then]):
@@ -176,11 +229,26 @@ def legs(sc) -> list[tuple[int, float, float, str, float]]:
     return out
 
 
-def effective(cfg: DictConfig, name: str):
-    """``cluster_size`` or ``duration_s``: the top-level value, else the scenario's."""
+def effective(cfg: DictConfig, name: str) -> float:
+    """``cluster_size`` or ``duration_s``: the top-level value, else the scenario's.
+
+    Args:
+        cfg: the composed config.
+        name: ``cluster_size`` or ``duration_s``.
+
+    Returns:
+        The value: the cluster size [m] or the trial's duration [s].
+    """
     return cfg.scenario[name] if cfg[name] is None else cfg[name]
 
 
-def substeps(sim) -> int:
-    """Robot substeps per servo step: robot_hz / servo_hz, rounded (at least one)."""
+def substeps(sim: DictConfig) -> int:
+    """Robot substeps per servo step: robot_hz / servo_hz, rounded (at least one).
+
+    Args:
+        sim: the config's ``sim`` node (``robot_hz``, ``servo_hz`` [Hz]).
+
+    Returns:
+        The substeps, at least 1.
+    """
     return max(1, int(round(sim.robot_hz / sim.servo_hz)))
