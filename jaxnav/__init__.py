@@ -17,7 +17,7 @@ documentation has always used. Every name here is imported when first used (PEP 
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from jaxnav import _alias
 from jaxnav._version import __version__ as __version__
@@ -56,6 +56,8 @@ _NAMES = {
 }
 
 if TYPE_CHECKING:  # the same names, explicitly, for editors and static tools
+    import pandas as pd
+
     from jaxnav.engine import batch as batch
     from jaxnav.engine import config as config
     from jaxnav.engine import design as design
@@ -111,9 +113,18 @@ def _short_name(fullname: str) -> str | None:
 _alias.install("jaxnav", _short_name)
 
 
-def run_sweep(overrides: list[str], **kwargs):
+def run_sweep(overrides: list[str], **kwargs: Any) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """Run a sweep as ``python -m jaxnav.sweep`` does, figures included; see
-    ``jaxnav.sweep.run_sweep``."""
+    ``jaxnav.sweep.run_sweep``.
+
+    Args:
+        overrides: Hydra overrides, as on the command line (without Hydra's flags).
+        **kwargs: passed on to ``jaxnav.sweep.run_sweep``: ``out_dir`` (the output
+            directory) and ``progress`` (show a progress bar).
+
+    Returns:
+        (results, summary) DataFrames, or None for ``shard=I``.
+    """
     from jaxnav import sweep  # imported on use, so ``python -m jaxnav.sweep`` runs it fresh
 
     return sweep.run_sweep(overrides, **kwargs)

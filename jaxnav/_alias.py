@@ -13,6 +13,11 @@ import importlib.machinery
 import importlib.util
 import sys
 from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from types import ModuleType
 
 
 class _Loader(importlib.abc.Loader):
@@ -37,7 +42,23 @@ class Finder(importlib.abc.MetaPathFinder):
     def __init__(self, key: str, real_name: Callable[[str], str | None]):
         self.key, self.real_name = key, real_name
 
-    def find_spec(self, fullname, path=None, target=None):
+    def find_spec(
+        self,
+        fullname: str,
+        path: Sequence[str] | None = None,
+        target: ModuleType | None = None,
+    ) -> importlib.machinery.ModuleSpec | None:
+        """The alias's spec, whose loader puts the real module in its place.
+
+        Args:
+            fullname: the dotted name being imported.
+            path: the parent package's ``__path__`` (None for a top-level module); unused.
+            target: the module being reloaded, if any; unused.
+
+        Returns:
+            A spec for ``fullname``, or None when it is no alias or its real module cannot
+            be found (the other finders then look).
+        """
         real = self.real_name(fullname)
         if real is None or importlib.util.find_spec(real) is None:
             return None

@@ -18,8 +18,12 @@ import json
 import resource
 import sys
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from jaxnav.model.rollout import Params, Static
 
 
 def _peak_rss_mb() -> float:
@@ -33,7 +37,23 @@ def _device_peak_mb(jax) -> float | None:
 
 
 def engine(batches: list[int], n_steps: int | None, overrides: list[str]) -> dict:
-    """Cluster-steps/s, compile time and peak memory of the engine at each batch size."""
+    """Cluster-steps/s, compile time and peak memory of the engine at each batch size.
+
+    Each size runs as one chunk of the sweep's runner (no records), compiled, run once to
+    warm up, then timed on a second run; one line per size is printed.
+
+    Args:
+        batches: the batch sizes [trials]; each is rounded up to a whole number of lanes
+            (``LANES`` x the local devices), as a sweep's chunk is.
+        n_steps: servo steps per trial; None: the scenario's (120 s at 10 Hz by default).
+        overrides: Hydra overrides of the simulated configuration.
+
+    Returns:
+        ``rows`` (rounded batch size -> ``cluster_steps_per_s``, ``run_s`` [s],
+        ``compile_s`` [s], ``peak_rss_mb`` [MB] the process's peak so far,
+        ``device_peak_mb`` [MB] summed over the devices, None where they do not report it),
+        ``n_steps``, and the ``params`` and ``static`` that ran.
+    """
     import jax
 
     from jaxnav.engine import batch, config
@@ -72,8 +92,22 @@ def engine(batches: list[int], n_steps: int | None, overrides: list[str]) -> dic
     return dict(rows=rows, n_steps=static.n_steps, params=params, static=static)
 
 
-def numpy_baseline(params, static, n_trials: int, n_steps: int) -> float:
-    """Cluster-steps/s of the plain NumPy loop on ``n_trials`` trials of ``n_steps`` steps."""
+def numpy_baseline(params: Params, static: Static, n_trials: int, n_steps: int) -> float:
+    """Cluster-steps/s of the plain NumPy loop on ``n_trials`` trials of ``n_steps`` steps.
+
+    The trials start where the engine's trials 0, 1, ... of seed 0 start; only the loop is
+    timed, not the conversion of their parameters and start states.
+
+    Args:
+        params: the configuration's parameters (``jaxnav.config.build``; the paper's fields
+            only, which the NumPy loop has).
+        static: its static settings.
+        n_trials: trials to run, one after another.
+        n_steps: servo steps per trial.
+
+    Returns:
+        Cluster-steps per second [1/s].
+    """
     import jax
 
     from jaxnav import numpy_loop
@@ -91,7 +125,16 @@ def numpy_baseline(params, static, n_trials: int, n_steps: int) -> float:
 
 def ops(n: int = 1 << 16, reps: int = 200) -> dict[str, float]:
     """ns per element of single XLA operations on a length-n float32 vector, kept in cache
-    (each repeated ``reps`` times inside one compiled loop)."""
+    (each repeated ``reps`` times inside one compiled loop), next to ``jaxnav.angles``'s
+    forms; one line per operation is printed.
+
+    Args:
+        n: the vector's length [elements].
+        reps: applications of the operation per timed call.
+
+    Returns:
+        Operation name -> ns per element, of one timed call after a warm-up.
+    """
     import jax
     import jax.numpy as jnp
 
@@ -120,10 +163,23 @@ def ops(n: int = 1 << 16, reps: int = 200) -> dict[str, float]:
     return out
 
 
-def layers(params, static, batch_size: int = 2048, reps: int = 30) -> dict[str, float]:
+def layers(
+    params: Params, static: Static, batch_size: int = 2048, reps: int = 30
+) -> dict[str, float]:
     """ms per servo step of each layer's function alone, compiled for the first device on a batch
     of ``batch_size`` trials in the lanes layout (``jaxnav.lanes``), at the trials' start
-    states; beside them the whole step. Best of five rounds of ``reps`` calls."""
+    states; beside them the whole step. Best of five rounds of ``reps`` calls; one line per
+    function is printed.
+
+    Args:
+        params: the configuration's parameters, one trial's (broadcast to the batch).
+        static: its static settings.
+        batch_size: trials in the batch.
+        reps: calls per timed round.
+
+    Returns:
+        Function name -> ms per call (one servo step of the whole batch).
+    """
     import jax
     import jax.numpy as jnp
 
@@ -204,6 +260,24 @@ def _positive(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> dict:
+    """``python -m jaxnav.bench``: the engine at each ``--batches`` size, the NumPy loop (for
+    the paper's fields only) and their ratio, then ``--layers`` and ``--ops`` if asked; the
+    report is printed as it goes and written with ``--json FILE``.
+
+    Args:
+        argv: the command line after the program's name; None: ``sys.argv[1:]``.
+
+    Returns:
+        The report: ``cluster_steps_per_s``, ``compile_s_per_batch``,
+        ``peak_rss_mb_after_batch`` and ``device_peak_mb`` by batch size, the largest
+        ``compile_s``, ``numpy_loop_cluster_steps_per_s`` and ``speedup_vs_numpy`` (best
+        batch; None when the NumPy loop was skipped), ``peak_rss_mb``, ``n_steps``,
+        ``devices``, and ``layers_ms_per_step`` / ``ops_ns_per_element`` when asked.
+
+    Raises:
+        SystemExit: with status 2 for a bad argument, and as ``jaxnav.cli.cli_errors`` says
+            for bad overrides (2) or a refused write (3).
+    """
     from jaxnav import cli
 
     parser = cli.ArgumentParser(prog="python -m jaxnav.bench", description=__doc__.split("\n\n")[0])

@@ -23,12 +23,20 @@ import os
 import sys
 import textwrap
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from omegaconf import OmegaConf
 
 from jaxnav.engine import config, plan, runner
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.rundir import IncompleteSweep
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterator
+    from types import FrameType
+    from typing import Any
+
+    from omegaconf import DictConfig
 
 MULTIRUN = ("-m", "--multirun")
 HELP = ("-h", "--help", "--hydra-help")
@@ -40,7 +48,16 @@ FLAGS = "--help, --cfg job, -m/--multirun, --config-dir DIR (-cd DIR), --info"
 
 @dataclasses.dataclass
 class Flags:
-    """Hydra's flags of one command line."""
+    """Hydra's flags of one command line.
+
+    Attributes:
+        help: ``--help`` (``-h``, ``--hydra-help``) was given.
+        cfg: ``--cfg job`` (or ``all``, the same here): print the composed config instead of
+            running; None without the flag.
+        info: ``--info`` (with or without a topic) was given.
+        config_dirs: the ``--config-dir DIR`` (``-cd DIR``) directories, absolute, in the
+            order given.
+    """
 
     help: bool = False
     cfg: str | None = None  # --cfg job: print the composed config instead of running
@@ -49,11 +66,26 @@ class Flags:
 
 
 def hydra_flags(argv: list[str]) -> tuple[Flags, list[str]]:
-    """Split Hydra's flags off ``argv``; returns them and the overrides, where each
-    ``--config-dir DIR`` (``-cd DIR``, ``--config-dir=DIR``) has become one
-    ``hydra.searchpath=[file:///abs/DIR, ...]`` in front (a later ``hydra.searchpath=``
-    override wins over it). ``-m``/``--multirun`` is accepted and dropped: every grid is a
-    multirun here. Raises ``ConfigError`` for an unknown flag or a missing directory."""
+    """Split Hydra's flags off ``argv``.
+
+    Each ``--config-dir DIR`` (``-cd DIR``, ``--config-dir=DIR``) becomes part of one
+    ``hydra.searchpath=[file:///abs/DIR, ...]`` override in front of the others (a later
+    ``hydra.searchpath=`` override wins over it). ``-m``/``--multirun`` is accepted and
+    dropped: every grid is a multirun here. ``--info`` may be followed by one of Hydra's
+    topics (``INFO_TOPICS``), which is dropped too.
+
+    Args:
+        argv: the command line after the program's name: flags and ``key=value`` overrides.
+
+    Returns:
+        The flags, and the overrides (``hydra.searchpath=[...]`` first when a
+        ``--config-dir`` was given).
+
+    Raises:
+        ConfigError: for ``--cfg`` with a value other than ``job`` or ``all``, for
+            ``--config-dir`` without a value or naming no directory, and for any other
+            argument that starts with ``-``.
+    """
     flags, rest = Flags(), []
     args = list(argv)
     while args:
@@ -119,9 +151,22 @@ def _value_text(value, width: int = 28) -> str:
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
-def keys_table(values, schema: type = config.Config, prefix: str = "") -> list[list[str]]:
+def keys_table(
+    values: DictConfig, schema: type = config.Config, prefix: str = ""
+) -> list[list[str]]:
     """One row per key of ``schema``: key, type, unit, allowed values, the value in
-    ``values`` (a composed config of that schema), and the key's comment in the schema."""
+    ``values``, and the key's comment in the schema.
+
+    Args:
+        values: a composed config of that schema, whose values the table shows.
+        schema: the schema dataclass (default: the simulated configuration's,
+            ``jaxnav.config.Config``).
+        prefix: put in front of each key in the table (a tool's ``PREFIX.``).
+
+    Returns:
+        One row of six strings per key: ``prefix`` + dotted key, type, unit, allowed values,
+        value (shortened to 28 characters), comment.
+    """
     from omegaconf import OmegaConf
 
     rows = []
@@ -146,7 +191,17 @@ def keys_table(values, schema: type = config.Config, prefix: str = "") -> list[l
 
 def format_table(rows: list[list[str]], header: list[str], width: int = 96) -> str:
     """Rows as aligned columns, each row's last column (its note) wrapped on the lines below
-    it."""
+    it.
+
+    Args:
+        rows: the table's rows, each with as many strings as ``header`` (the last one the
+            note, wrapped below its row when not empty).
+        header: the columns' names; the last one (the notes') is not printed.
+        width: the notes' wrapping width [characters], their indent of 4 included.
+
+    Returns:
+        The table as lines of text, header first.
+    """
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header) - 1)]
     out = []
     for row in [header[:-1], *rows]:
@@ -159,7 +214,17 @@ def format_table(rows: list[list[str]], header: list[str], width: int = 96) -> s
 def sweep_help(prog: str, doc: str, overrides: list[str]) -> str:
     """``--help`` of the sweep command: usage, flags, config groups and their choices (the
     user's from ``--config-dir`` included), named sweeps, and every key with type, unit,
-    allowed values and the value it takes with ``overrides``."""
+    allowed values and the value it takes with ``overrides``.
+
+    Args:
+        prog: the command, as the usage line names it.
+        doc: the command's description (its module's docstring), printed after the usage.
+        overrides: the command line's overrides, Hydra's flags split off (``hydra_flags``);
+            the keys show the values of the first grid point they make.
+
+    Returns:
+        The help text.
+    """
     parsed = plan.parse(overrides)
     point = parsed.points()[0]
     cfg, choices = config.compose_with_choices(
@@ -200,7 +265,15 @@ def sweep_help(prog: str, doc: str, overrides: list[str]) -> str:
 
 
 def info_text(overrides: list[str]) -> str:
-    """``--info``: where config groups and named sweeps are looked for, in order."""
+    """``--info``: where config groups and named sweeps are looked for, in order.
+
+    Args:
+        overrides: the command line's overrides; their ``hydra.searchpath`` (from
+            ``--config-dir``) comes before the shipped configs.
+
+    Returns:
+        The report, one directory a line.
+    """
     dirs = config.search_dirs(overrides)
     return "\n".join(
         [
@@ -216,9 +289,22 @@ def info_text(overrides: list[str]) -> str:
 def split_tool_args(
     argv: list[str], prefix: str, bare: tuple[str, ...] = ()
 ) -> tuple[list[str], list[str], str | None]:
-    """A tool's command line on top of the model (``jaxnav.tune``, ``jaxnav.calibrate``):
-    (overrides of the simulated model, the tool's own dotlist, ``hydra.run.dir``). The tool's
-    keys are ``PREFIX.KEY=value``, or ``KEY=value`` for the keys in ``bare``."""
+    """A tool's command line on top of the model (``jaxnav.tune``, ``jaxnav.calibrate``).
+
+    The tool's keys are ``PREFIX.KEY=value``, or ``KEY=value`` for the keys in ``bare``.
+
+    Args:
+        argv: the overrides, Hydra's flags split off (``hydra_flags``).
+        prefix: the tool's key prefix (``tune``), without the dot.
+        bare: the tool's keys that are also given without ``PREFIX.`` (``params``).
+
+    Returns:
+        (overrides of the simulated model, the tool's own dotlist with ``PREFIX.`` removed,
+        ``hydra.run.dir``'s value or None).
+
+    Raises:
+        ConfigError: for an argument that is not ``key=value``.
+    """
     model, own, out = [], [], None
     for a in argv:
         key, eq, value = a.partition("=")
@@ -235,10 +321,24 @@ def split_tool_args(
     return model, own, out
 
 
-def tool_config(schema: type, yaml_path: Path, dotlist: list[str], prefix: str):
+def tool_config(schema: type, yaml_path: Path, dotlist: list[str], prefix: str) -> Any:
     """A tool's settings: ``yaml_path`` over the ``schema`` dataclass, then ``dotlist``,
-    every value checked against its ``jaxnav.config.Allowed`` (``ConfigError``
-    names a bad one as ``PREFIX.KEY``); returns the dataclass instance."""
+    every value checked against its ``jaxnav.config.Allowed``.
+
+    Args:
+        schema: the tool's settings dataclass (``jaxnav.tune.TuneConfig``).
+        yaml_path: the tool's shipped defaults (``conf/tune.yaml``).
+        dotlist: the tool's own ``KEY=value`` overrides, without ``PREFIX.``.
+        prefix: the tool's key prefix, to name a bad key as ``PREFIX.KEY``.
+
+    Returns:
+        The ``schema`` dataclass instance.
+
+    Raises:
+        ConfigError: when the YAML file does not parse, or it or a dotlist entry does not
+            merge (an unknown key, a value of the wrong type), the key named as
+            ``PREFIX.KEY``; ``check_allowed`` raises it too for a value it does not allow.
+    """
     try:
         cfg = OmegaConf.merge(
             OmegaConf.structured(schema), OmegaConf.load(yaml_path), OmegaConf.from_dotlist(dotlist)
@@ -250,9 +350,19 @@ def tool_config(schema: type, yaml_path: Path, dotlist: list[str], prefix: str):
     return OmegaConf.to_object(cfg)
 
 
-def tool_output(out_dir, run_dir, tool: str) -> Path:
+def tool_output(out_dir: str | Path | None, run_dir: str | None, tool: str) -> Path:
     """A tool's output directory, made: ``out_dir``, else ``hydra.run.dir``, else
-    ``runs/TOOL/DATE/TIME``."""
+    ``runs/TOOL/DATE/TIME``.
+
+    Args:
+        out_dir: the directory the caller asks for; None (or empty): the next choice.
+        run_dir: the command line's ``hydra.run.dir`` (``split_tool_args``); None (or
+            empty): ``runs/TOOL/DATE/TIME``.
+        tool: the tool's name, for the default directory.
+
+    Returns:
+        The directory, created with its parents if needed.
+    """
     out = Path(
         out_dir
         or run_dir
@@ -263,10 +373,28 @@ def tool_output(out_dir, run_dir, tool: str) -> Path:
 
 
 def tool_help(
-    usage: str, doc: str, values, schema: type, prefix: str, extra: tuple[str, ...] = ()
+    usage: str,
+    doc: str,
+    values: DictConfig,
+    schema: type,
+    prefix: str,
+    extra: tuple[str, ...] = (),
 ) -> str:
     """``--help`` of a tool: usage, its docstring's summary, ``extra`` lines, and its own keys
-    (``PREFIX.KEY``, from the schema dataclass) with the values ``values`` gives them."""
+    (``PREFIX.KEY``, from the schema dataclass) with the values ``values`` gives them.
+
+    Args:
+        usage: the usage line, after ``usage:``.
+        doc: the tool's description (a paragraph of its docstring).
+        values: the tool's composed settings (``OmegaConf.structured`` of the dataclass),
+            whose values the keys table shows.
+        schema: the tool's settings dataclass.
+        prefix: the tool's key prefix, without the dot.
+        extra: lines printed between the description and the keys.
+
+    Returns:
+        The help text.
+    """
     rows = keys_table(values, schema, f"{prefix}.")
     return "\n".join(
         [
@@ -284,10 +412,28 @@ def tool_help(
     )
 
 
-def tool_main(prog: str, argv: list[str], help_text, cfg_text, run):
+def tool_main(
+    prog: str,
+    argv: list[str],
+    help_text: Callable[[list[str]], str],
+    cfg_text: Callable[[list[str]], str],
+    run: Callable[[list[str]], Any],
+) -> Any:
     """A tool's command line: Hydra's flags first (``--help`` prints ``help_text(argv)``,
     ``--cfg job`` ``cfg_text(argv)``, ``--info`` the search path), else ``run(argv)``; bad
-    input is one line and exit status 2. Returns what ``run`` returns (None for a flag)."""
+    input is one line and exit status 2 (``cli_errors``). Uses every CPU core and the
+    compilation cache.
+
+    Args:
+        prog: the tool's name, in front of its error messages.
+        argv: the command line after the program's name.
+        help_text: the ``--help`` text of the overrides (Hydra's flags split off).
+        cfg_text: the ``--cfg job`` text of the overrides.
+        run: runs the tool on the overrides.
+
+    Returns:
+        What ``run`` returns; None when a flag printed something instead.
+    """
     runner.use_all_cpu_cores()
     runner.use_compilation_cache()
     with cli_errors(prog):
@@ -301,11 +447,22 @@ def tool_main(prog: str, argv: list[str], help_text, cfg_text, run):
 
 
 @contextlib.contextmanager
-def cli_errors(prog: str):
+def cli_errors(prog: str) -> Iterator[None]:
     """A command line's errors as one line on stderr: bad input exits with status 2, a sweep
     with rows missing with status 1, a file system that refuses a write (full, read-only)
     with status 3 (``HYDRA_FULL_ERROR=1`` shows the traceback); output into a pipe whose
-    reader has gone (``--help | head``) ends the command quietly, status 1."""
+    reader has gone (``--help | head``) ends the command quietly, status 1. Any other error
+    passes through.
+
+    Args:
+        prog: the command's name, in front of each message (``PROG: error: ...``).
+
+    Raises:
+        SystemExit: with status 2 for a ``ConfigError``, 1 for an ``IncompleteSweep`` or a
+            broken pipe, ``EXIT_STORAGE`` (3) for an ``OSError`` that ``storage_advice``
+            knows; with ``HYDRA_FULL_ERROR=1`` the first and the last are raised as they are
+            instead.
+    """
     try:
         yield
     except (ConfigError, IncompleteSweep) as err:
@@ -340,7 +497,16 @@ _STORAGE = {
 
 def storage_advice(err: OSError) -> str | None:
     """What to do about an operating system's refusal to store or read a file (a full disk,
-    a read-only mount), or None when ``err`` is not one (then it is a bug to show)."""
+    a read-only mount), or None when ``err`` is not one (then it is a bug to show).
+
+    Args:
+        err: the error, known by its ``errno`` or, without one (pyarrow's), by the system's
+            message in its text.
+
+    Returns:
+        The advice, ending with "then run the same command again: finished chunks are
+        kept"; None for any other error.
+    """
     what = _STORAGE.get(err.errno)
     if what is None:  # pyarrow's errors carry no errno, only the system's words
         text = str(err)
@@ -350,8 +516,16 @@ def storage_advice(err: OSError) -> str | None:
     return f"{what}, then run the same command again: finished chunks are kept"
 
 
-def interrupt(signum, frame):
-    """A SIGTERM handler: a sweep ends as with Ctrl-C (finished chunks are kept)."""
+def interrupt(signum: int, frame: FrameType | None):
+    """A SIGTERM handler: a sweep ends as with Ctrl-C (finished chunks are kept).
+
+    Args:
+        signum: the signal's number (unused).
+        frame: the interrupted stack frame (unused).
+
+    Raises:
+        KeyboardInterrupt: always.
+    """
     raise KeyboardInterrupt
 
 
@@ -360,12 +534,29 @@ class ArgumentParser(argparse.ArgumentParser):
     2."""
 
     def error(self, message: str):
+        """Print ``PROG: error: MESSAGE (see --help)`` on stderr and exit.
+
+        Args:
+            message: argparse's description of the bad argument.
+
+        Raises:
+            SystemExit: with status 2, always.
+        """
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def run_dir(path: Path | str) -> Path:
-    """``path`` if it holds a finished sweep (its ``summary.csv`` and ``results.parquet``),
-    else ``ConfigError`` saying so."""
+    """``path`` if it holds a finished sweep (its ``summary.csv`` and ``results.parquet``).
+
+    Args:
+        path: a sweep's output directory.
+
+    Returns:
+        ``path`` as a ``Path``.
+
+    Raises:
+        ConfigError: when either file is missing, saying whether the directory exists.
+    """
     path = Path(path)
     if not (path / "results.parquet").is_file() or not (path / "summary.csv").is_file():
         what = "no such directory" if not path.is_dir() else "no finished sweep there"

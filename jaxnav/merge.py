@@ -18,6 +18,19 @@ from jaxnav.engine import rundir
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m jaxnav.merge DIR``: merge the shards' chunks (``jaxnav.engine.rundir.finish``),
+    draw the figures (``jaxnav.analysis.figures.after_run``) and print the summary
+    (``jaxnav.sweep.print_summary``).
+
+    Args:
+        argv: the command line after the program's name (the run directory); None:
+            ``sys.argv[1:]``.
+
+    Raises:
+        SystemExit: with status 1 while rows are missing (the message names the shards that
+            lack them), 2 for bad arguments or input, 3 for a refused write
+            (``jaxnav.cli.cli_errors``).
+    """
     parser = cli.ArgumentParser(prog="python -m jaxnav.merge", description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dir", type=Path, help="the sweep's output directory")
     args = parser.parse_args(argv)

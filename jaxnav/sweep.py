@@ -32,8 +32,18 @@ def run_sweep(
 ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """Run a sweep as the command line does: ``jaxnav.engine.runner.run_sweep`` (what it
     writes, checks and raises is said there), then, once the sweep is finished, its figures
-    (``jaxnav.analysis.figures.after_run``; none with ``figures=false``). Returns (results,
-    summary), or None for ``shard=I``."""
+    (``jaxnav.analysis.figures.after_run``; none with ``figures=false``), their log lines in
+    the sweep's log.
+
+    Args:
+        overrides: Hydra overrides, as on the command line (without Hydra's flags).
+        out_dir: the output directory; None: ``resume=``, else ``hydra.run.dir=``, else
+            ``outputs/DATE/TIME`` (``jaxnav.engine.rundir.run_dir_of``).
+        progress: show a progress bar of the chunks.
+
+    Returns:
+        (results, summary) DataFrames, or None for ``shard=I`` (no figures then).
+    """
     out = Path(out_dir) if out_dir is not None else rundir.run_dir_of(plan.parse(overrides))
     done = runner.run_sweep(overrides, out_dir=out, progress=progress)
     if done is not None:
@@ -45,6 +55,19 @@ def run_sweep(
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m jaxnav.sweep``: Hydra's flags (``--help``, ``--cfg job``, ``--info``)
+    print and return; else run the sweep (``run_sweep``, with a progress bar) and print its
+    summary (``print_summary``), or, for ``shard=I``, where its rows are and how to merge
+    them. SIGTERM ends it as Ctrl-C does.
+
+    Args:
+        argv: the command line after the program's name; None: ``sys.argv[1:]``.
+
+    Raises:
+        SystemExit: with status 130 when interrupted (Ctrl-C or SIGTERM; finished chunks are
+            kept and the message says how to resume), and as ``jaxnav.cli.cli_errors`` says
+            (2 bad input, 1 rows missing, 3 a refused write).
+    """
     runner.use_all_cpu_cores()
     runner.use_compilation_cache()
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
@@ -85,7 +108,14 @@ def main(argv: list[str] | None = None) -> None:
 
 def composed_configs(overrides: list[str]) -> str:
     """``--cfg job``: the composed config of each grid point, as YAML, each under a comment
-    that names its point."""
+    that names its point.
+
+    Args:
+        overrides: the command line's overrides (Hydra's flags split off).
+
+    Returns:
+        The YAML documents, one per grid point, in grid order.
+    """
     parsed = plan.parse(overrides)
     parts = []
     for g, point in enumerate(parsed.points()):
@@ -96,7 +126,17 @@ def composed_configs(overrides: list[str]) -> str:
 
 
 def print_summary(summary: pd.DataFrame, out: Path) -> None:
-    """The command line's report: the summary's main columns, then the path of summary.csv."""
+    """The command line's report on stdout: the summary's main columns, then the path of
+    summary.csv.
+
+    The columns: the swept ones, ``n``, the success rate with its interval, mean, median and
+    p95 of each primitive's error that has values (else of the first), the median time to
+    acquire and ``n_excluded``.
+
+    Args:
+        summary: the sweep's summary, one row per grid point (``summary.csv``).
+        out: the sweep's output directory, which holds ``summary.csv``.
+    """
     swept = list(summary.columns[1 : summary.columns.get_loc("n")])  # after grid_point
 
     def shown(e: columns.ErrorColumn) -> list[str]:

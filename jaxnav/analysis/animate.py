@@ -28,13 +28,34 @@ GIF_DPI = 60  # smaller: a GIF stores every pixel of every frame
 
 
 def frame_steps(n_steps: int, stride: int) -> np.ndarray:
-    """The recorded steps that become frames: every ``stride``-th of ``n_steps``, from 0."""
+    """The recorded steps that become frames: every ``stride``-th of ``n_steps``, from 0.
+
+    Args:
+        n_steps: recorded steps available (the shortest shown trial's).
+        stride: one frame every ``stride`` recorded steps (>= 1).
+
+    Returns:
+        (ceil(n_steps / stride),) the steps' indices: 0, stride, 2 stride, ...
+    """
     return np.arange(0, n_steps, stride)
 
 
 def trials_of(run: figures.Run, g: int, k: int) -> list[pd.DataFrame]:
-    """The first ``k`` recorded trials of grid point ``g``, each sorted by time; raises
-    ``ConfigError`` when the run has none."""
+    """The first ``k`` recorded trials of grid point ``g``, each sorted by time.
+
+    Args:
+        run: the loaded run directory (``figures.load``).
+        g: the grid point's index, 0 to ``len(run.points) - 1``.
+        k: how many recorded trials at most, the lowest trial numbers first.
+
+    Returns:
+        One table per trial: its rows of ``trajectories.parquet``, sorted by ``t_s``, index
+        reset.
+
+    Raises:
+        ConfigError: if the run recorded no trials (no or an empty ``trajectories.parquet``),
+            if ``g`` is no grid point of the run, or if grid point ``g`` has no recorded trial.
+    """
     t = run.trajectories
     if t is None or not len(t):
         raise ConfigError(
@@ -78,7 +99,25 @@ def animate(
 ) -> list[Path]:
     """Write the animation of grid point ``g``'s first ``trials`` recorded trials, one frame
     every ``stride`` recorded steps at ``fps`` frames per second, in each of ``formats``
-    (mp4, gif), to ``out_dir`` (default ``RUN_DIR/animations``); returns the files."""
+    (mp4, gif), to ``out_dir`` (default ``RUN_DIR/animations``); returns the files.
+
+    The trials are shown together, as long as the shortest of them is recorded.
+
+    Args:
+        run: the loaded run directory (``figures.load``); it must hold recorded trials.
+        g: the grid point's index.
+        trials: how many of its recorded trials to show together (the first ones).
+        stride: one frame every ``stride`` recorded steps (>= 1).
+        fps: frames per second of the written files.
+        formats: which files to write, each ``"mp4"`` (H.264 through ffmpeg, at
+            ``MP4_DPI``) or ``"gif"`` (Pillow, at ``GIF_DPI``).
+        out_dir: the directory to write to (created if missing); default
+            ``RUN_DIR/animations``.
+
+    Returns:
+        The files written, ``out_dir/pNN.FORMAT`` (``Run.slug``), one per entry of
+        ``formats``, in its order.
+    """
     import matplotlib.pyplot as plt
 
     trs = trials_of(run, g, trials)
@@ -164,6 +203,15 @@ def _positive(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m analysis.animate RUN_DIR [--point N] [--trials K] [--stride S] [--fps F]
+    [--formats mp4,gif] [--out DIR]``: write the animations and print their paths. A bad
+    argument, a directory without a finished sweep, or a run without the recorded trials
+    asked for ends the command with exit status 2.
+
+    Args:
+        argv: the command line's arguments after the program's name (default
+            ``sys.argv[1:]``).
+    """
     parser = cli.ArgumentParser(
         prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0]
     )

@@ -49,7 +49,18 @@ def _run(overrides: list[str], out: Path) -> None:
 
 def differences(a: pd.DataFrame, b: pd.DataFrame) -> str | None:
     """None when ``a`` and ``b`` hold the same columns and values bit for bit, else what
-    differs first."""
+    differs first.
+
+    Args:
+        a: one table (the baseline's, as ``main`` calls it).
+        b: the other (the current code's).
+
+    Returns:
+        None when they are the same (same columns in the same order, as many rows, every
+        column ``equals``, NaNs in the same places), else one line: the columns that only one
+        of them has, the two row counts, or the first column that differs and the first row
+        where it does.
+    """
     if list(a.columns) != list(b.columns):
         return f"columns differ: {sorted(set(a.columns) ^ set(b.columns))}"
     if len(a) != len(b):
@@ -62,6 +73,19 @@ def differences(a: pd.DataFrame, b: pd.DataFrame) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m analysis.baseline {save,check} DIR [--only NAME ...] [--list]``: run each
+    baseline run (``runs()``) in a temporary directory and keep its tables under ``DIR/NAME/``
+    (``save``) or compare them with the kept ones (``check``), printing one ``DIFFERS`` line
+    per table that is missing from the baseline or differs.
+
+    Args:
+        argv: the command line's arguments after the program's name (default
+            ``sys.argv[1:]``).
+
+    Returns:
+        The exit status: 0 when every table was saved or matched bit for bit (and after
+        ``--list``), 1 when one is missing from the baseline or differs.
+    """
     parser = argparse.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__)
     parser.add_argument("action", choices=("save", "check"))
     parser.add_argument("dir", type=Path, help="where the baseline is kept")

@@ -19,7 +19,20 @@ MARKER = re.compile(r"<!-- (/?)(\w+):(\w+) -->")  # groups: closing slash, scrip
 
 def replace_block(path: Path, script: str, key: str, text: str) -> None:
     """Rewrite the block ``script:key`` of the page ``path`` with ``text`` (both markers must
-    exist; everything outside them is kept as it is)."""
+    exist; everything outside them is kept as it is).
+
+    Args:
+        path: the Markdown page that holds the block.
+        script: the owning script's module name, the ``SCRIPT`` of the markers
+            (``tuning_docs``, ``fields_docs``, ...).
+        key: the block's name on that page, the ``KEY`` of the markers.
+        text: the block's new content, written between the opening marker's line and the
+            closing marker (a newline is added after it).
+
+    Raises:
+        SystemExit: with status 1 and the message ``PATH: no block <!-- SCRIPT:KEY --> to
+            rewrite`` when the page lacks the pair of markers (the page is left as it was).
+    """
     src = path.read_text()
     pattern = re.compile(rf"(<!-- {script}:{key} -->\n).*?(<!-- /{script}:{key} -->)", re.S)
     if not pattern.search(src):

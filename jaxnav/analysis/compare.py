@@ -26,7 +26,23 @@ BETA_COLS = ["rms_beta3_mean_rad", "rms_beta4_mean_rad", "rms_beta5_mean_rad"]
 
 
 def comparison(summary: pd.DataFrame) -> pd.DataFrame:
-    """One row for the paper and one per simulated grid point, per experiment."""
+    """One row for the paper and one per simulated grid point, per experiment.
+
+    Args:
+        summary: a sweep's ``summary.csv`` (one row per grid point) over ``scenario``; the
+            columns before its statistics (before ``n``, or ``success_rate`` when it has no
+            ``n``), other than ``scenario`` and ``grid_point``, name each grid point.
+
+    Returns:
+        Columns ``exp``, ``source`` (the paper's tables, or ``jaxnav, KEY=VALUE, ...``),
+        ``success [Wilson 95%]`` (in percent; the paper's row: how many real trials),
+        ``tracking RMS (mm)`` (the paper's mean of five trials and their range; the
+        simulated mean with its median and 95th percentile), ``mean d_i RMS (mm)`` (over
+        d2-d5) and ``mean beta_i RMS (rad)`` (over beta3-beta5), as formatted strings.
+
+    Raises:
+        ConfigError: if ``summary`` has no ``scenario`` column (the run did not sweep it).
+    """
     if "scenario" not in summary:
         raise ConfigError(
             "the run did not sweep scenario; compare the output of e.g. "
@@ -74,6 +90,14 @@ def comparison(summary: pd.DataFrame) -> pd.DataFrame:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m analysis.compare RUN_DIR``: print ``comparison`` of the run's
+    ``summary.csv`` as a Markdown table. A directory without a finished sweep, or one that
+    did not sweep ``scenario``, ends the command with exit status 2 (``cli.cli_errors``).
+
+    Args:
+        argv: the command line's arguments after the program's name (default
+            ``sys.argv[1:]``).
+    """
     parser = cli.ArgumentParser(
         prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0]
     )

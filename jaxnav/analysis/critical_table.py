@@ -39,6 +39,14 @@ def table() -> dict[str, dict]:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m analysis.critical_table``: write ``table()`` to
+    ``jaxnav/model/field/critical_points.json`` (``_critical.TABLE``) and print how many
+    fields it holds.
+
+    Args:
+        argv: the command line's arguments after the program's name (default
+            ``sys.argv[1:]``); it takes none but ``--help``.
+    """
     argparse.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__).parse_args(argv)
     entries = table()
     _critical.TABLE.write_text(json.dumps(entries, indent=1, sort_keys=True) + "\n")

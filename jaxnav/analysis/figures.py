@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -33,13 +34,28 @@ from jaxnav.engine import columns, config, rundir
 from jaxnav.engine.plan import Plan, column_value, override_key
 from jaxnav.model import cluster, field, navigation, scenario
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from omegaconf import DictConfig
+
+    from jaxnav.model.rollout import Params, Static
+
 MAX_POINTS = 12  # grid points that get per-trial figures
 MA_SAMPLES = 50  # Fig. 16's moving average
 
 
 @dataclasses.dataclass
 class Run:
-    """A sweep's output directory, loaded."""
+    """A sweep's output directory, loaded.
+
+    Attributes:
+        dir: the run directory.
+        results: its ``results.parquet``, one row per grid point and trial.
+        summary: its ``summary.csv``, one row per grid point.
+        trajectories: its ``trajectories.parquet`` (one row per recorded trial and step), or
+            None when the sweep recorded no trials.
+        plan: the sweep's ``Plan``, read back from its ``sweep.yaml``.
+    """
 
     dir: Path
     results: pd.DataFrame
@@ -56,38 +72,93 @@ class Run:
     def points(self) -> list[dict[str, str]]:
         return self.plan.points()
 
-    def built(self, g: int):
-        """The (Params, Static) of grid point ``g``, rebuilt from the run's overrides."""
+    def built(self, g: int) -> tuple[Params, Static]:
+        """The (Params, Static) of grid point ``g``, rebuilt from the run's overrides.
+
+        The config is composed once per grid point (the run's fixed overrides, then the
+        point's swept values) and kept, with the point's ``title``.
+
+        Args:
+            g: the grid point's index, 0 to ``len(self.points) - 1``.
+
+        Returns:
+            The grid point's ``(Params, Static)``, as ``config.build`` makes them.
+        """
         if g not in self._params:
             overrides = self.plan.fixed + [f"{k}={v}" for k, v in self.points[g].items()]
             cfg, choices = config.compose_with_choices(overrides)
             self._params[g] = (*config.build(cfg), title(cfg, choices, self.plan, self.points[g]))
         return self._params[g][:2]
 
-    def params(self, g: int):
+    def params(self, g: int) -> Params:
+        """The ``Params`` of grid point ``g`` (``built``).
+
+        Args:
+            g: the grid point's index.
+        """
         return self.built(g)[0]
 
     def formation(self, g: int) -> cluster.Formation:
+        """The formation of grid point ``g``: its robots' kinematics and the layout of its
+        cluster vector (``built``).
+
+        Args:
+            g: the grid point's index.
+        """
         return self.built(g)[1].cluster
 
     def label(self, g: int) -> str:
         """What grid point ``g`` changes: its swept values (its ``title`` when nothing is
-        swept)."""
+        swept).
+
+        Args:
+            g: the grid point's index.
+
+        Returns:
+            ``KEY=VALUE, ...`` of the point's swept values, as ``sweep.yaml`` spells them.
+        """
         return ", ".join(f"{k}={v}" for k, v in self.points[g].items()) or self.title(g)
 
     def title(self, g: int) -> str:
-        """Grid point ``g`` by its parameters: ``exp4, noise=paper, cluster_size=0.5 m``."""
+        """Grid point ``g`` by its parameters: ``exp4, noise=paper, cluster_size=0.5 m``.
+
+        Args:
+            g: the grid point's index.
+
+        Returns:
+            The module's ``title`` of the point's composed config.
+        """
         self.built(g)
         return self._params[g][2]
 
     def slug(self, g: int) -> str:
+        """Grid point ``g``'s part of file names: ``p00``, ``p01``, ...
+
+        Args:
+            g: the grid point's index.
+        """
         return f"p{g:02d}"
 
 
-def title(cfg, choices: dict[str, str], plan: Plan, point: dict[str, str]) -> str:
+def title(cfg: DictConfig, choices: dict[str, str], plan: Plan, point: dict[str, str]) -> str:
     """A grid point named by its parameters: the scenario, the noise preset and every other
     config group the command line chose, the cluster size, then its other swept values, with
-    their units (``exp4, noise=paper, cluster_size=0.5 m, noise.latency_s=0.2 s``)."""
+    their units (``exp4, noise=paper, cluster_size=0.5 m, noise.latency_s=0.2 s``).
+
+    A field named after the scenario it sets (``field=two_bumps_mission`` with that
+    scenario) is named once, as the scenario.
+
+    Args:
+        cfg: the grid point's composed config.
+        choices: the choice of each config group (``{"scenario": "exp4", ...}``), as
+            ``config.compose_with_choices`` returns it.
+        plan: the sweep's plan; the groups its fixed overrides set are named.
+        point: the grid point's swept values, key -> value string; the groups among them
+            are named, and every other key but the cluster size follows the cluster size.
+
+    Returns:
+        The title, parts joined by ``", "``.
+    """
     named = {override_key(f) for f in plan.fixed} | set(point)
     # A field named after the scenario it sets (field=two_bumps_mission) is said once.
     groups = [
@@ -107,6 +178,22 @@ def title(cfg, choices: dict[str, str], plan: Plan, point: dict[str, str]) -> st
 
 
 def load(run_dir: str | Path) -> Run:
+    """A sweep's output directory, loaded: its results, summary, recorded trials (where it
+    has them) and plan, checked to agree.
+
+    Args:
+        run_dir: the sweep's output directory; it must hold ``results.parquet``,
+            ``summary.csv`` and ``sweep.yaml`` (``cli.run_dir`` checks the first two with a
+            readable error).
+
+    Returns:
+        The loaded run.
+
+    Raises:
+        ConfigError: if a grid point's rows in ``results.parquet`` hold another value of a
+            swept key than its ``sweep.yaml`` gives (the directory holds rows that its
+            sweep does not describe).
+    """
     d = Path(run_dir)
     traj = d / "trajectories.parquet"
     run = Run(
@@ -129,7 +216,16 @@ def load(run_dir: str | Path) -> Run:
 
 
 def moving_average(x: np.ndarray, n: int = MA_SAMPLES) -> np.ndarray:
-    """Trailing n-sample moving average (shorter windows over the first n-1 samples)."""
+    """Trailing n-sample moving average (shorter windows over the first n-1 samples).
+
+    Args:
+        x: (T,) the samples.
+        n: the window's length in samples (Fig. 16: 50).
+
+    Returns:
+        (T,) float64 the mean of each sample and the ``n - 1`` before it (of those there
+        are, NaNs left out).
+    """
     return pd.Series(np.asarray(x, float)).rolling(n, min_periods=1).mean().to_numpy()
 
 
@@ -206,8 +302,19 @@ def _active(tr: pd.DataFrame) -> pd.DataFrame:
     return tr[tr.active]
 
 
-def robot_paths(run: Run, g: int):
-    """Paths of all robots of one recorded trial over the field (Figs. 5, 10, 12, 14)."""
+def robot_paths(run: Run, g: int) -> Figure:
+    """Paths of all robots of one recorded trial over the field (Figs. 5, 10, 12, 14).
+
+    The field's greyscale, centerline and goals are drawn below, and robot 1's start
+    marked; only the steps while the trial ran (``active``) are drawn.
+
+    Args:
+        run: the loaded run directory; it must hold recorded trials.
+        g: the grid point's index; its first recorded trial (lowest trial number) is drawn.
+
+    Returns:
+        The figure.
+    """
     tr = _active(_trial(run, g))
     fig, ax = style.figure(height_in=style.COLUMN_IN * 1.15)
     _field_background(ax, run.params(g))
@@ -228,9 +335,17 @@ def robot_paths(run: Run, g: int):
     return fig
 
 
-def cluster_paths(run: Run, g: int):
+def cluster_paths(run: Run, g: int) -> Figure:
     """The cluster's position (robot 1 of five, a triangle's centroid) of every recorded
-    trial (Figs. 9, 11, 13, 15)."""
+    trial (Figs. 9, 11, 13, 15).
+
+    Args:
+        run: the loaded run directory; it must hold recorded trials.
+        g: the grid point's index; all its recorded trials are drawn, each with its start.
+
+    Returns:
+        The figure.
+    """
     t = run.trajectories
     t = t[(t.grid_point == g) & t.active]
     fig, ax = style.figure(height_in=style.COLUMN_IN * 1.1)
@@ -244,9 +359,20 @@ def cluster_paths(run: Run, g: int):
     return fig
 
 
-def tracking_error(run: Run, g: int):
+def tracking_error(run: Run, g: int) -> Figure:
     """|tracking error| against time (Fig. 6): robot 1's distance to the centerline, the
-    cluster's distance to the extremum, or its level error on a contour."""
+    cluster's distance to the extremum, or its level error on a contour.
+
+    Distances are shown in mm, the level error in scalar units
+    (``columns.BY_PRIMITIVE`` of the point's primitive).
+
+    Args:
+        run: the loaded run directory; it must hold recorded trials.
+        g: the grid point's index; its first recorded trial (lowest trial number) is drawn.
+
+    Returns:
+        The figure.
+    """
     tr = _active(_trial(run, g))
     error = columns.BY_PRIMITIVE[int(run.params(g).nav.primitive)]
     fig, ax = style.figure()
@@ -255,8 +381,16 @@ def tracking_error(run: Run, g: int):
     return fig
 
 
-def controller_state(run: Run, g: int):
-    """Controller state s against time (Fig. 7)."""
+def controller_state(run: Run, g: int) -> Figure:
+    """Controller state s against time (Fig. 7).
+
+    Args:
+        run: the loaded run directory; it must hold recorded trials.
+        g: the grid point's index; its first recorded trial (lowest trial number) is drawn.
+
+    Returns:
+        The figure: s (-1, 0 or 1) as a step plot.
+    """
     tr = _active(_trial(run, g))
     fig, ax = style.figure(height_in=1.6)
     ax.step(tr.t_s, tr.s, where="post")
@@ -264,9 +398,17 @@ def controller_state(run: Run, g: int):
     return fig
 
 
-def formation_distances(run: Run, g: int):
+def formation_distances(run: Run, g: int) -> Figure:
     """Each size (d_i of five robots, p and q of three) against time with its setpoint
-    (Fig. 8)."""
+    (Fig. 8).
+
+    Args:
+        run: the loaded run directory; it must hold recorded trials.
+        g: the grid point's index; its first recorded trial (lowest trial number) is drawn.
+
+    Returns:
+        The figure: each size [m] and the ``cluster_size`` setpoint (dashed).
+    """
     tr = _active(_trial(run, g))
     fig, ax = style.figure()
     for name in run.formation(g).size_names:
@@ -283,9 +425,19 @@ def formation_distances(run: Run, g: int):
     return fig
 
 
-def differentials(run: Run, g: int):
+def differentials(run: Run, g: int) -> Figure | None:
     """Longitudinal differentials raw and after a 50-sample moving average (Fig. 16); None
-    for a cluster without them (three robots)."""
+    for a cluster without them (three robots).
+
+    Args:
+        run: the loaded run directory; it must hold recorded trials.
+        g: the grid point's index; its first recorded trial (lowest trial number) is drawn.
+
+    Returns:
+        The figure, two panels: z_2 - z_4 and z_3 - z_5 [scalar units], each raw and after
+        the ``MA_SAMPLES``-sample moving average; None when the trial has no ``dz24``
+        column.
+    """
     tr = _active(_trial(run, g))
     if "dz24" not in tr:
         return None
@@ -324,9 +476,19 @@ def _numeric(run: Run, key: str) -> bool:
     return pd.api.types.is_numeric_dtype(run.summary[key])
 
 
-def success_vs(run: Run, key: str, by: list[str]):
+def success_vs(run: Run, key: str, by: list[str]) -> Figure:
     """Success rate against ``key`` with Wilson 95% bars, one line per combination of the
-    values of the keys ``by`` (the other swept keys)."""
+    values of the keys ``by`` (the other swept keys).
+
+    Args:
+        run: the loaded run directory.
+        key: a swept key with numeric values (a ``summary.csv`` column): the x axis.
+        by: the keys whose values tell the lines apart, and name them in the legend; empty:
+            one line, no legend.
+
+    Returns:
+        The figure: success rate [%] with its ``success_lo`` / ``success_hi`` interval.
+    """
     s = run.summary
     fig, ax = style.figure()
     groups = list(s.groupby(by, sort=False)) if by else [((), s)]
@@ -354,10 +516,21 @@ def success_vs(run: Run, key: str, by: list[str]):
     return fig
 
 
-def tracking_distribution(run: Run):
+def tracking_distribution(run: Run) -> Figure:
     """Distribution of each grid point's error (box plots; excluded trials left out): tracking
     RMS, or the level RMS or distance to the extremum of the other primitives, one panel for
-    each that the grid holds."""
+    each that the grid holds.
+
+    Excluded trials are those that diverged or left the mat; trials without a value (NaN)
+    are left out too. With more than 8 grid points the figure is a page wide and each box
+    is ticked with the point's values alone (the keys in the axis label).
+
+    Args:
+        run: the loaded run directory.
+
+    Returns:
+        The figure.
+    """
     r = run.results[~(run.results.diverged | run.results.out_of_bounds)]
     panels: dict[str, list[tuple[int, np.ndarray]]] = {}
     for g in range(len(run.points)):
@@ -387,8 +560,18 @@ def tracking_distribution(run: Run):
     return fig
 
 
-def success_heatmap(run: Run, key_x: str, key_y: str):
-    """Success rate over a two-parameter grid."""
+def success_heatmap(run: Run, key_x: str, key_y: str) -> Figure:
+    """Success rate over a two-parameter grid.
+
+    Args:
+        run: the loaded run directory (a sweep over ``key_x`` and ``key_y``).
+        key_x: the swept key along the x axis (columns of cells).
+        key_y: the swept key along the y axis (rows of cells).
+
+    Returns:
+        The figure: one cell per grid point, coloured by its success rate [%] and labelled
+        with it, with a colour bar.
+    """
     table = run.summary.pivot_table(
         index=key_y, columns=key_x, values="success_rate", aggfunc="first", sort=False
     )
@@ -413,9 +596,16 @@ def success_heatmap(run: Run, key_x: str, key_y: str):
     return fig
 
 
-def fields_overview(run: Run):
+def fields_overview(run: Run) -> Figure:
     """One panel per grid point: its printed field, centerline and goal, the paths of robot 1
-    in its recorded trials, and its success rate (for sweeps over ``field``)."""
+    in its recorded trials, and its success rate (for sweeps over ``field``).
+
+    Args:
+        run: the loaded run directory; without recorded trials the panels have no paths.
+
+    Returns:
+        The figure, a page wide, at most five panels to a row.
+    """
     n = len(run.points)
     cols = min(n, 5)
     rows = -(-n // cols)
@@ -440,7 +630,21 @@ def fields_overview(run: Run):
 
 
 def make_all(run_dir: str | Path) -> list[Path]:
-    """Every figure for a run directory; returns the files written."""
+    """Every figure for a run directory; returns the files written.
+
+    The per-trial figures (``TRIAL_FIGURES``) of the first ``MAX_POINTS`` grid points with
+    recorded trials; then, for a design, its indices and response curves
+    (``sensitivity.analyze_run``) and their figures, and nothing else; for any other sweep
+    the sweep figures that its axes allow, and last ``figures/index.md``, which lists the
+    PDFs and names each grid point.
+
+    Args:
+        run_dir: the sweep's output directory (``load``); the figures go to its
+            ``figures/``.
+
+    Returns:
+        The files written, PDF and PNG of each figure (``index.md`` not among them).
+    """
     run = load(run_dir)
     out = run.dir / "figures"
     written: list[Path] = []
@@ -481,7 +685,15 @@ def make_all(run_dir: str | Path) -> list[Path]:
 
 def after_run(run_dir: str | Path) -> list[Path]:
     """A finished sweep's last step: every figure (``make_all``), unless it said
-    ``figures=false``; returns the files written."""
+    ``figures=false``; returns the files written.
+
+    Args:
+        run_dir: the finished sweep's output directory; its ``sweep.yaml`` says whether to
+            draw.
+
+    Returns:
+        The files written; empty with ``figures=false``.
+    """
     out = Path(run_dir)
     if not rundir.read_meta(out)["figures"]:
         return []
@@ -491,6 +703,14 @@ def after_run(run_dir: str | Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m analysis.figures RUN_DIR``: every figure of a finished sweep
+    (``make_all``), and how many files it wrote. A directory without a finished sweep ends
+    the command with exit status 2.
+
+    Args:
+        argv: the command line's arguments after the program's name (default
+            ``sys.argv[1:]``).
+    """
     parser = cli.ArgumentParser(
         prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0]
     )

@@ -79,7 +79,18 @@ QUANTITIES = (
 
 def paper_values() -> dict:
     """``paper_values.yaml``, checked for shape: per experiment, five tracking values and the
-    seven formation errors."""
+    seven formation errors.
+
+    Returns:
+        Experiment (``exp1``..``exp4``) -> its values: ``tracking_rms_mm`` (the five
+        trials' tracking RMS [mm]), ``formation`` (``beta3_rad``..``d5_m``), the tables they
+        come from (``tracking_table``, ``formation_table``), and the experiment's
+        ``feature`` and ``section``.
+
+    Raises:
+        ValueError: if an experiment has not five tracking values, or not exactly the seven
+            formation errors of ``FORMATION``.
+    """
     values = yaml.safe_load(PAPER_VALUES.read_text())
     for exp in EXPERIMENTS:
         ref = values[exp]
@@ -127,7 +138,15 @@ def paper_table() -> pd.DataFrame:
 
 
 def condition_columns(results: pd.DataFrame) -> list[str]:
-    """The swept parameters other than ``scenario``: the columns before ``trial``."""
+    """The swept parameters other than ``scenario``: the columns before ``trial``.
+
+    Args:
+        results: a sweep's ``results.parquet``; without a ``trial`` column, its ``noise``
+            column if it has one.
+
+    Returns:
+        The condition columns, in order, without ``scenario`` and ``grid_point``.
+    """
     cols = list(results.columns)
     swept = cols[: cols.index("trial")] if "trial" in cols else [c for c in cols if c == "noise"]
     return [c for c in swept if c not in NOT_CONDITIONS]
@@ -137,9 +156,19 @@ def _show(v) -> str:
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def conditions(results: pd.DataFrame) -> list[tuple[str, pd.Series]]:
+def conditions(results: pd.DataFrame) -> list[tuple[str, pd.Series | np.ndarray]]:
     """(label, row mask) per simulated condition, in order of appearance, e.g.
-    ("noise=none", ...); one ("jaxnav", all rows) when nothing but the scenario was swept."""
+    ("noise=none", ...); one ("jaxnav", all rows) when nothing but the scenario was swept.
+
+    Args:
+        results: a sweep's ``results.parquet``; its conditions are the combinations of
+            ``condition_columns`` that occur (NaN a value of its own).
+
+    Returns:
+        ``(label, mask)`` per condition: the label ``KEY=VALUE, ...``, the mask a boolean
+        array over ``results``' rows (a ``pd.Series`` on its index for the single
+        ``"jaxnav"`` condition).
+    """
     cols = condition_columns(results)
     if not cols:
         return [("jaxnav", pd.Series(True, index=results.index))]
@@ -155,7 +184,25 @@ def distributions(results: pd.DataFrame) -> pd.DataFrame:
     """Long table: one row per experiment, quantity and condition, with the trial counts, the
     simulated median and quartiles (in the paper's unit), the paper value's rank among
     simulated values of as many trials as it has (``paper_trials``: the tracking mean among
-    means of five, a formation error among single trials) and whether it is inside."""
+    means of five, a formation error among single trials) and whether it is inside.
+
+    Diverged and out-of-bounds trials are left out of every distribution, and trials
+    without a finite value (``n_missing``) out of that quantity's.
+
+    Args:
+        results: a sweep's ``results.parquet`` (one row per grid point and trial) with a
+            ``scenario`` column (``load``).
+
+    Returns:
+        Columns ``experiment``, ``quantity``, ``condition``, ``n_trials``, ``n_diverged``,
+        ``n_out_of_bounds``, ``n_excluded``, ``n_missing``, ``n`` (values in the
+        distribution), ``median``, ``q25``, ``q75`` (NaN without values), ``percentile``
+        (``stats.mean_rank``; NaN with fewer values than ``paper_trials``) and ``inside``
+        (``stats.inside``).
+
+    Raises:
+        ConfigError: if ``results`` has no ``scenario`` column.
+    """
     if "scenario" not in results:
         raise ConfigError(
             "the run has no scenario column; compare the output of e.g. "
@@ -209,7 +256,15 @@ STATS = ("n", "median", "q25", "q75", "percentile", "inside")
 def comparison(results: pd.DataFrame) -> pd.DataFrame:
     """Wide table: one row per experiment and quantity (4 x 8), the paper's columns, then per
     condition ``"{condition} n"``, ``... median``, ``... q25``, ``... q75``,
-    ``... percentile``, ``... inside``."""
+    ``... percentile``, ``... inside``.
+
+    Args:
+        results: a sweep's ``results.parquet`` (one row per grid point and trial) with a
+            ``scenario`` column (``load``).
+
+    Returns:
+        ``paper_table()`` with each condition's columns of ``distributions`` joined on.
+    """
     long = distributions(results)
     table = paper_table()
     for label in long["condition"].unique():
@@ -221,7 +276,17 @@ def comparison(results: pd.DataFrame) -> pd.DataFrame:
 
 def exclusions(results: pd.DataFrame) -> pd.DataFrame:
     """Per experiment and condition: trials, how many diverged or left the mat (excluded from
-    every distribution) and how many never acquired the feature (no tracking RMS)."""
+    every distribution) and how many never acquired the feature (no tracking RMS).
+
+    Args:
+        results: a sweep's ``results.parquet`` (one row per grid point and trial) with a
+            ``scenario`` column (``load``).
+
+    Returns:
+        Columns ``experiment``, ``condition``, ``n_trials``, ``n_diverged``,
+        ``n_out_of_bounds``, ``n_excluded`` and ``n_no_tracking`` (excluded trials not
+        counted).
+    """
     long = distributions(results)
     track = long[long.quantity == TRACKING.name]
     return (
@@ -244,7 +309,15 @@ def exclusions(results: pd.DataFrame) -> pd.DataFrame:
 def placement(results: pd.DataFrame) -> pd.DataFrame:
     """Where each paper value falls: the long table's ``experiment``, ``quantity``,
     ``condition`` and ``percentile``, with ``side``: "inside" ``stats.INSIDE``, "above" or
-    "below" it, or "none" (no simulated values to rank it among)."""
+    "below" it, or "none" (no simulated values to rank it among).
+
+    Args:
+        results: a sweep's ``results.parquet`` (one row per grid point and trial) with a
+            ``scenario`` column (``load``).
+
+    Returns:
+        One row per experiment, quantity and condition, in ``distributions``' order.
+    """
     long = distributions(results)
     lo, hi = stats.INSIDE
     rank = long["percentile"]
@@ -260,7 +333,15 @@ SIDES = {"above": "Above", "below": "Below", "none": "Without simulated values"}
 def where_values_fall(results: pd.DataFrame) -> str:
     """Markdown, one item per condition: how many of the paper's values are inside, the
     quantities outside in every experiment, and every value that is not inside, above or
-    below, by quantity and experiment, with its rank."""
+    below, by quantity and experiment, with its rank.
+
+    Args:
+        results: a sweep's ``results.parquet`` (one row per grid point and trial) with a
+            ``scenario`` column (``load``).
+
+    Returns:
+        The Markdown list, one line per condition (no trailing newline).
+    """
     lo, hi = stats.INSIDE
     items = []
     for label, g in placement(results).groupby("condition", sort=False):
@@ -340,7 +421,20 @@ def _excluded_sentence(excl: pd.DataFrame) -> str:
 
 
 def markdown(results: pd.DataFrame, source: str = "") -> str:
-    """The comparison as a Markdown document."""
+    """The comparison as a Markdown document.
+
+    Its parts: a legend, the experiments, the wide table (``comparison``), where the
+    paper's values fall (``where_values_fall``) and the excluded trials (``exclusions``).
+
+    Args:
+        results: a sweep's ``results.parquet`` (one row per grid point and trial) with a
+            ``scenario`` column (``load``).
+        source: the simulated run (its directory), named in the document's first line
+            after ``simulated run:``; empty: not named.
+
+    Returns:
+        The document, ending in a newline.
+    """
     table, excl = comparison(results), exclusions(results)
     labels = _labels(table)
     rows = []
@@ -412,7 +506,21 @@ def markdown(results: pd.DataFrame, source: str = "") -> str:
 
 def latex(results: pd.DataFrame, source: str = "") -> str:
     """The comparison as a LaTeX ``table*`` (both columns of a two-column page, as in the
-    paper's journal) around a booktabs ``tabular``; needs ``\\usepackage{booktabs}``."""
+    paper's journal) around a booktabs ``tabular``; needs ``\\usepackage{booktabs}``.
+
+    One row per experiment and quantity, the paper's value and, per condition, the median
+    [interquartile range] and the paper value's percentile rank; the caption counts the
+    excluded trials.
+
+    Args:
+        results: a sweep's ``results.parquet`` (one row per grid point and trial) with a
+            ``scenario`` column (``load``).
+        source: the simulated run (its directory), named in the leading ``%`` comment
+            (``from SOURCE``); empty: not named.
+
+    Returns:
+        The LaTeX text, ending in a newline; its label is ``tab:paper-comparison``.
+    """
     table, excl = comparison(results), exclusions(results)
     labels = _labels(table)
     refs = paper_values()
@@ -472,7 +580,17 @@ def latex(results: pd.DataFrame, source: str = "") -> str:
 
 
 def write(results: pd.DataFrame, run_dir: str | Path) -> tuple[Path, Path]:
-    """Write ``paper_comparison.md`` and ``paper_comparison.tex`` into ``run_dir``."""
+    """Write ``paper_comparison.md`` and ``paper_comparison.tex`` into ``run_dir``.
+
+    Args:
+        results: a sweep's ``results.parquet`` (one row per grid point and trial) with a
+            ``scenario`` column (``load``).
+        run_dir: the directory to write to (it must exist), also named in both files as
+            their source.
+
+    Returns:
+        The two files written, ``(markdown, latex)``.
+    """
     run_dir = Path(run_dir)
     md, tex = run_dir / "paper_comparison.md", run_dir / "paper_comparison.tex"
     md.write_text(markdown(results, str(run_dir)))
@@ -482,7 +600,18 @@ def write(results: pd.DataFrame, run_dir: str | Path) -> tuple[Path, Path]:
 
 def load(run_dir: str | Path) -> pd.DataFrame:
     """A run's results.parquet; a run that did not sweep ``scenario`` gets its scenario from
-    its config.yaml."""
+    its config.yaml.
+
+    Args:
+        run_dir: the sweep's output directory.
+
+    Returns:
+        The results, with a ``scenario`` column first where the run did not sweep it and
+        its ``config.yaml`` exists (else without one: ``distributions`` then refuses it).
+
+    Raises:
+        ConfigError: if ``run_dir`` holds no ``results.parquet``.
+    """
     run_dir = Path(run_dir)
     path = run_dir / "results.parquet"
     if not path.exists():
@@ -496,7 +625,20 @@ def load(run_dir: str | Path) -> pd.DataFrame:
 
 def run_paper_sweep(trials: int, out_dir: str | Path | None = None) -> tuple[pd.DataFrame, Path]:
     """Run ``sweep=paper trials=N`` into ``out_dir`` (default ``outputs/paper/DATE/TIME``) as
-    ``python -m jaxnav.sweep`` does, figures included."""
+    ``python -m jaxnav.sweep`` does, figures included.
+
+    It uses every CPU core (``runner.use_all_cpu_cores``) and shows its progress.
+
+    Args:
+        trials: trials per grid point, the ``N`` of ``trials=N`` (``main``'s default
+            ``DEFAULT_TRIALS``).
+        out_dir: the run directory; default ``outputs/paper/YYYY-MM-DD/HH-MM-SS`` under the
+            working directory, at the time of the call.
+
+    Returns:
+        ``(results, out_dir)``: the sweep's results (as its ``results.parquet``) and where
+        they are.
+    """
     runner.use_all_cpu_cores()
     out = Path(
         out_dir or Path("outputs") / "paper" / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
@@ -508,6 +650,15 @@ def run_paper_sweep(trials: int, out_dir: str | Path | None = None) -> tuple[pd.
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m analysis.paper [RUN_DIR] [--trials N]``: write ``paper_comparison.md`` and
+    ``paper_comparison.tex`` into RUN_DIR (or into a ``sweep=paper trials=N`` run made
+    first, without it), print the Markdown and both paths. ``--trials`` with RUN_DIR, a
+    ``--trials`` below 1, or a RUN_DIR without results end the command with exit status 2.
+
+    Args:
+        argv: the command line's arguments after the program's name (default
+            ``sys.argv[1:]``).
+    """
     parser = cli.ArgumentParser(
         prog=f"python -m {__spec__.name}",
         description="The paper's Tables 1-8 beside a sweep's simulated distributions; writes "

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -27,6 +28,13 @@ from jaxnav import cli
 from jaxnav.analysis import style, tables
 from jaxnav.engine import indices, rundir
 from jaxnav.engine.config import ConfigError
+
+if TYPE_CHECKING:
+    from collections.abc import Collection
+
+    from matplotlib.figure import Figure
+
+    from jaxnav.engine.design import Design
 
 
 def _label(output: str) -> str:
@@ -57,9 +65,22 @@ def _errors(value, lo, hi, limits) -> np.ndarray:
     return np.clip(np.vstack([value - lo, hi - value]), 0, None)
 
 
-def sobol_bars(table: pd.DataFrame):
+def sobol_bars(table: pd.DataFrame) -> Figure:
     """S1 and ST with intervals as horizontal bars, one panel per output; an unbounded
-    interval runs to the panel's edge (-0.5 or 1.5, or the widest bounded end)."""
+    interval runs to the panel's edge (-0.5 or 1.5, or the widest bounded end).
+
+    A panel's x range runs from the lowest finite index or interval end, clipped to
+    [-0.5, -0.05], to the highest, clipped to [1.05, 1.5]; an undefined (NaN) end draws no
+    error bar on that side, a NaN index a bar of length 0. Parameters are sorted by ST, the
+    largest at the top; two panels to a row.
+
+    Args:
+        table: a Saltelli design's ``indices.csv`` (``jaxnav.engine.indices.indices``): one
+            row per output and parameter, with ``S1``, ``ST`` and their ``*_lo`` / ``*_hi``.
+
+    Returns:
+        The figure.
+    """
     outputs = list(dict.fromkeys(table.output))
     n_par = table.parameter.nunique()
     fig, axes = _grid(len(outputs), 2, 0.25 * n_par + 0.7)
@@ -91,8 +112,19 @@ def sobol_bars(table: pd.DataFrame):
     return fig
 
 
-def morris_scatter(table: pd.DataFrame):
-    """Morris mu* (with its interval) against sigma, one panel per output."""
+def morris_scatter(table: pd.DataFrame) -> Figure:
+    """Morris mu* (with its interval) against sigma, one panel per output.
+
+    The three parameters of largest mu* are named in each panel; three panels to a row.
+
+    Args:
+        table: a Morris design's ``indices.csv`` (``jaxnav.engine.indices.indices``): one
+            row per output and parameter, with ``mu_star``, ``mu_star_lo``, ``mu_star_hi``
+            and ``sigma``.
+
+    Returns:
+        The figure.
+    """
     outputs = list(dict.fromkeys(table.output))
     fig, axes = _grid(len(outputs), 3, 2.0)
     for ax, out in zip(axes, outputs, strict=False):
@@ -114,9 +146,27 @@ def morris_scatter(table: pd.DataFrame):
     return fig
 
 
-def response_curves(curves: pd.DataFrame, output: str, log_keys=(), level_keys=()):
+def response_curves(
+    curves: pd.DataFrame,
+    output: str,
+    log_keys: Collection[str] = (),
+    level_keys: Collection[str] = (),
+) -> Figure:
     """``output`` against each parameter (the others averaged), with 95% intervals;
-    ``log_keys`` on log axes, ``level_keys`` (listed factors) ticked at their levels."""
+    ``log_keys`` on log axes, ``level_keys`` (listed factors) ticked at their levels.
+
+    Args:
+        curves: a design's ``response.csv`` (``jaxnav.engine.indices.response``): one row
+            per output, parameter and bin, with ``x``, ``mean``, ``mean_lo`` and
+            ``mean_hi``.
+        output: the output to draw (a value of ``curves.output``).
+        log_keys: the parameters drawn on a log x axis (factors sampled on a log scale).
+        level_keys: the parameters ticked at each bin's ``x``, its level (factors with
+            listed levels); a parameter in both is drawn on a log axis.
+
+    Returns:
+        The figure, one panel per parameter, three to a row.
+    """
     c = curves[curves.output == output]
     params = list(dict.fromkeys(c.parameter))
     fig, axes = _grid(len(params), 3, 1.6)
@@ -142,9 +192,25 @@ def make_all(
     run_dir: str | Path,
     table: pd.DataFrame | None = None,
     curves: pd.DataFrame | None = None,
-    design=None,
+    design: Design | None = None,
 ) -> list[Path]:
-    """Every sensitivity figure of a run directory; returns the files written."""
+    """Every sensitivity figure of a run directory; returns the files written.
+
+    ``sobol_indices`` when the indices have ``ST``, ``morris`` when they have ``mu_star``,
+    and ``response_OUTPUT`` for each output of the response curves, into
+    ``run_dir/figures/``.
+
+    Args:
+        run_dir: the design run's directory.
+        table: the indices; default its ``indices.csv``, or none where it has none (designs
+            other than Saltelli and Morris).
+        curves: the response curves; default its ``response.csv``.
+        design: the run's design, whose factors say which axes are logarithmic and which
+            are ticked at their levels; default the one its ``sweep.yaml`` records.
+
+    Returns:
+        The files written, PDF and PNG of each figure.
+    """
     d = Path(run_dir)
     if table is None and (d / "indices.csv").exists():
         table = pd.read_csv(d / "indices.csv")
@@ -173,8 +239,18 @@ def _duration_s(run_dir: Path) -> float:
 
 
 def output_values(run_dir: str | Path, outputs: list[str]) -> dict[str, np.ndarray]:
-    """Output name -> (points, trials) per-trial values (``jaxnav.indices.trial_matrix``)
-    of a finished design run, its ``results.parquet`` read once."""
+    """Output name -> (points, trials) per-trial values
+    (``jaxnav.engine.indices.trial_matrix``) of a finished design run, its
+    ``results.parquet`` read once.
+
+    Args:
+        run_dir: the finished design run's directory (``results.parquet``, ``sweep.yaml``
+            and ``config.yaml``, whose duration [s] the per-trial values may need).
+        outputs: names of ``indices.OUTPUTS``.
+
+    Returns:
+        Each output's (n_points, trials) values, rows in the design's point order.
+    """
     out = Path(run_dir)
     results = pd.read_parquet(out / "results.parquet")
     n_points, duration = rundir.load_plan(out).design.n_points(), _duration_s(out)
@@ -188,9 +264,31 @@ def analyze_run(
     run_dir: str | Path,
     outputs: list[str] | None = None,
     figures: bool = True,
-) -> pd.DataFrame:
+) -> pd.DataFrame | None:
     """Indices, response curves and figures of a finished design run in ``run_dir``; writes
-    them there and returns the indices."""
+    them there and returns the indices.
+
+    Writes ``response.csv``; for a Saltelli or Morris design also ``indices.csv``,
+    ``indices.md`` and ``indices.tex`` (S1 and ST, or mu* and sigma), and where the design
+    has second-order indices (Saltelli) ``indices_s2.csv``; then, with ``figures``,
+    ``make_all``'s figures.
+
+    Args:
+        run_dir: the finished design run's directory.
+        outputs: the outputs to analyse, names of ``indices.OUTPUTS`` (an unknown one:
+            ``ConfigError`` from ``indices.check_outputs``); default
+            ``indices.DEFAULT_OUTPUTS``.
+        figures: whether to draw the figures too.
+
+    Returns:
+        The indices (``indices.csv``), or None for a design without them (``lhs``,
+        ``sobol``: response curves only).
+
+    Raises:
+        ConfigError: if the run is no design run (its ``sweep.yaml`` has no design), or if
+            its design, sampled again, does not give the points that ran (another SALib or
+            SciPy version).
+    """
     out = Path(run_dir)
     plan = rundir.load_plan(out)
     if plan.design is None:
@@ -229,6 +327,14 @@ def analyze_run(
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m analysis.sensitivity RUN_DIR``: draw the figures of an analysed design run
+    from its ``indices.csv`` and ``response.csv`` (``make_all``), and say how many files it
+    wrote. A directory without a finished sweep ends the command with exit status 2.
+
+    Args:
+        argv: the command line's arguments after the program's name (default
+            ``sys.argv[1:]``).
+    """
     parser = cli.ArgumentParser(
         prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0]
     )

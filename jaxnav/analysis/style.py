@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -18,6 +19,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 from cycler import cycler  # noqa: E402
 
 from jaxnav.engine import config, rundir  # noqa: E402
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 # Okabe-Ito without black (black is kept for references such as setpoints and centerlines).
 PALETTE = ["#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442"]
@@ -58,17 +62,43 @@ def figure(
     ncols: int = 1,
     width_in: float = COLUMN_IN,
     height_in: float | None = None,
-    **kwargs,
-):
-    """A styled figure and its axes; ``height_in`` defaults to 4:3 panels."""
+    **kwargs: Any,
+) -> tuple[Figure, Any]:
+    """A styled figure and its axes; ``height_in`` defaults to 4:3 panels.
+
+    Args:
+        nrows: rows of panels.
+        ncols: columns of panels.
+        width_in: the figure's width [in]; default one column (``COLUMN_IN``), ``PAGE_IN``
+            for the full page.
+        height_in: the figure's height [in]; default 4:3 panels,
+            ``width_in * 0.75 * nrows / ncols``.
+        **kwargs: passed on to ``plt.subplots`` (``sharex``, ``squeeze``, ...).
+
+    Returns:
+        ``(fig, axes)``, as ``plt.subplots`` returns them; ``axes`` is one ``Axes`` for a
+        single panel (unless ``squeeze=False``), else an array of them.
+    """
     apply()
     height = height_in if height_in is not None else width_in * 0.75 * nrows / ncols
     return plt.subplots(nrows, ncols, figsize=(width_in, height), **kwargs)
 
 
-def save(fig, stem: Path) -> list[Path]:
+def save(fig: Figure, stem: Path) -> list[Path]:
     """Write ``stem.pdf`` (vector) and ``stem.png``; close the figure. Axes titles wider
-    than the figure (a grid point named by many parameters) wrap onto a second line."""
+    than the figure (a grid point named by many parameters) wrap onto a second line.
+
+    Each file is written all at once (``rundir.write_atomic``), so a killed process leaves
+    no half file.
+
+    Args:
+        fig: the figure to write; it is closed afterwards.
+        stem: the files' path without a suffix (``RUN_DIR/figures/robot_paths_p00``); its
+            directory is created if missing.
+
+    Returns:
+        The two files written: ``[stem.pdf, stem.png]``.
+    """
     for ax in fig.axes:
         ax.title.set_wrap(True)
     stem.parent.mkdir(parents=True, exist_ok=True)
@@ -92,7 +122,17 @@ KNOWN = {
 
 
 def axis_label(key: str) -> str:
-    """A swept key as an axis label with its unit, read from the key's unit suffix."""
+    """A swept key as an axis label with its unit, read from the key's unit suffix.
+
+    Args:
+        key: a configuration key, dotted or not (``noise.latency_s``, ``cluster_size``).
+
+    Returns:
+        The label: a hand-written one for the keys of ``KNOWN``, else the key's last
+        component with underscores as spaces and its longest unit suffix
+        (``config.UNIT_SUFFIXES``) as ``(unit)``, e.g. ``goal radius (m)``; without a unit
+        suffix just the words.
+    """
     if key in KNOWN:
         return KNOWN[key]
     name = key.rsplit(".", 1)[-1]

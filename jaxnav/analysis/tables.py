@@ -16,9 +16,13 @@ from __future__ import annotations
 
 import numbers
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
 
 MISSING = "--"  # a NaN cell (an en dash in LaTeX)
 # The characters tabulate's latex_booktabs escapes, for text that bypasses it.
@@ -39,15 +43,32 @@ _ESCAPES = {
 
 
 def escape(text: str) -> str:
-    """``text`` with LaTeX's special characters escaped (as tabulate's latex formats do)."""
+    """``text`` with LaTeX's special characters escaped (as tabulate's latex formats do).
+
+    Args:
+        text: the text (anything else is turned into its ``str`` first).
+
+    Returns:
+        The text with each of ``\\ & % $ # _ { } ~ ^ < >`` replaced by its LaTeX form.
+    """
     return "".join(_ESCAPES.get(ch, ch) for ch in str(text))
 
 
-def interval_partners(column: str, columns) -> tuple[str, str] | None:
+def interval_partners(column: str, columns: Iterable[str]) -> tuple[str, str] | None:
     """The (lo, hi) columns of ``column``'s interval among ``columns``, or None.
 
     ``x_rate`` pairs with ``x_lo``/``x_hi``; ``x_UNIT`` with ``x_lo_UNIT``/``x_hi_UNIT``;
-    anything ``x`` with ``x_lo``/``x_hi``."""
+    anything ``x`` with ``x_lo``/``x_hi``. The first of these pairs (in this order) of which
+    both columns exist wins.
+
+    Args:
+        column: the column whose interval is looked for (``success_rate``,
+            ``tracking_rms_mean_m``).
+        columns: every column there is (a summary's ``columns``).
+
+    Returns:
+        The ``(lo, hi)`` column names, or None when ``columns`` lacks either of every pair.
+    """
     columns = set(columns)
     candidates = []
     if column.endswith("_rate"):
@@ -64,13 +85,30 @@ def interval_partners(column: str, columns) -> tuple[str, str] | None:
 
 
 def default_columns(summary: pd.DataFrame) -> list[str]:
-    """Every column, less those that are another column's interval bounds."""
+    """Every column, less those that are another column's interval bounds.
+
+    Args:
+        summary: the table (a sweep's ``summary.csv``).
+
+    Returns:
+        Its column names in order, without the ``lo`` / ``hi`` partners
+        (``interval_partners``) of any of its columns.
+    """
     partners = {p for c in summary.columns for p in (interval_partners(c, summary.columns) or ())}
     return [c for c in summary.columns if c not in partners]
 
 
-def format_value(v, floatfmt: str = ".4g") -> str:
-    """One cell: integers as integers, floats with ``floatfmt``, NaN as ``--``."""
+def format_value(v: object, floatfmt: str = ".4g") -> str:
+    """One cell: integers as integers, floats with ``floatfmt``, NaN as ``--``.
+
+    Args:
+        v: the cell's value, of any type: None and NaN become ``MISSING``, booleans
+            ``True`` / ``False``, other numbers as above, anything else its ``str``.
+        floatfmt: the ``format`` spec of a float (``".4g"``, ``".3f"``).
+
+    Returns:
+        The cell's text (not escaped for LaTeX).
+    """
     if v is None or (
         isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_) and np.isnan(v)
     ):
@@ -84,17 +122,36 @@ def format_value(v, floatfmt: str = ".4g") -> str:
     return str(v)
 
 
-def format_interval(v, lo, hi, floatfmt: str = ".4g") -> str:
-    """``value [lo, hi]``; just the value where the interval is missing."""
+def format_interval(v: object, lo: object, hi: object, floatfmt: str = ".4g") -> str:
+    """``value [lo, hi]``; just the value where the interval is missing.
+
+    Args:
+        v: the value, formatted as ``format_value`` does.
+        lo: the interval's lower end; None or NaN: no interval.
+        hi: the interval's upper end; None or NaN: no interval.
+        floatfmt: the ``format`` spec of the floats.
+
+    Returns:
+        ``value [lo, hi]``; just ``value`` when either end is missing, and ``--`` when the
+        value is.
+    """
     cell = format_value(v, floatfmt)
     if cell == MISSING or pd.isna(lo) or pd.isna(hi):
         return cell
     return f"{cell} [{format_value(lo, floatfmt)}, {format_value(hi, floatfmt)}]"
 
 
-def success_cell(row) -> str:
+def success_cell(row: pd.Series) -> str:
     """A summary row's success rate with its Wilson 95 % interval, in percent, one decimal:
-    ``97.7% [96.6, 98.5]``."""
+    ``97.7% [96.6, 98.5]``.
+
+    Args:
+        row: one row of a sweep's ``summary.csv``, with ``success_rate``, ``success_lo`` and
+            ``success_hi`` as fractions in [0, 1].
+
+    Returns:
+        The cell's text.
+    """
     rate, lo, hi = (100 * row[k] for k in ("success_rate", "success_lo", "success_hi"))
     return f"{rate:.1f}% [{lo:.1f}, {hi:.1f}]"
 
@@ -102,7 +159,25 @@ def success_cell(row) -> str:
 def cells(
     summary: pd.DataFrame, columns: list[str] | None = None, floatfmt: str = ".4g"
 ) -> pd.DataFrame:
-    """The table's cells as strings, one column per chosen column (intervals folded in)."""
+    """The table's cells as strings, one column per chosen column (intervals folded in).
+
+    A ``floatfmt`` that is no format spec raises ``ValueError`` (from ``format``) at the
+    first float.
+
+    Args:
+        summary: the table (a sweep's ``summary.csv``).
+        columns: which columns, in order; default ``default_columns(summary)``. A column
+            with interval partners (``interval_partners``) becomes ``value [lo, hi]`` cells.
+        floatfmt: the ``format`` spec of floats.
+
+    Returns:
+        The cells (``format_value``, ``format_interval``), ``summary``'s index, the chosen
+        columns' names.
+
+    Raises:
+        KeyError: if a chosen column is not in ``summary``; the message names the missing
+            ones and the columns there are.
+    """
     columns = default_columns(summary) if columns is None else list(columns)
     unknown = [c for c in columns if c not in summary.columns]
     if unknown:
@@ -135,10 +210,23 @@ def to_latex(
 ) -> str:
     """``summary`` (e.g. a sweep's summary.csv) as a LaTeX booktabs ``tabular``.
 
-    ``columns``: which, in order (default: all, interval bounds folded into their values).
-    ``headers``: new names for some columns (escaped like the rest). ``caption`` / ``label``:
-    wrap the tabular in a ``table`` environment with them (the caption is escaped; the label
-    is used as given)."""
+    Numeric columns are right-aligned, the rest (booleans included) left-aligned. ``cells``
+    raises ``KeyError`` for a column not in ``summary``, and ``ValueError`` for a
+    ``floatfmt`` that is no format spec.
+
+    Args:
+        summary: the table (a sweep's ``summary.csv``).
+        columns: which, in order (default: all, interval bounds folded into their values).
+        floatfmt: the ``format`` spec of floats (``".4g"``).
+        headers: new names for some columns, old name -> new (escaped like the rest).
+        caption: wrap the tabular in a ``table`` environment with this caption (escaped).
+        label: wrap the tabular in a ``table`` environment with this ``\\label`` (used as
+            given, not escaped).
+
+    Returns:
+        The LaTeX text, ending in a newline: the ``tabular`` alone without ``caption`` and
+        ``label``, else the ``table`` environment around it.
+    """
     frame = cells(summary, columns, floatfmt)
     numeric = [
         pd.api.types.is_numeric_dtype(summary[c]) and not pd.api.types.is_bool_dtype(summary[c])
@@ -162,6 +250,21 @@ def to_latex(
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m analysis.tables SUMMARY_CSV [--columns a,b,c] [--out FILE.tex]
+    [--floatfmt F] [--caption TEXT] [--label KEY]``: write the table (``to_latex``) to
+    ``--out`` (and print its path) or to stdout.
+
+    Args:
+        argv: the command line's arguments after the program's name (default
+            ``sys.argv[1:]``).
+
+    Raises:
+        ConfigError: when ``SUMMARY_CSV`` is not a CSV table; ``cli.cli_errors`` answers it
+            with one line and exit status 2 (``SystemExit``), unless ``HYDRA_FULL_ERROR=1``.
+            A ``SUMMARY_CSV`` that is no file, a ``--columns`` entry not in it and a
+            ``--floatfmt`` that is no format end the command with exit status 2 too
+            (``SystemExit``, from the parser).
+    """
     from jaxnav import cli
     from jaxnav.engine.config import ConfigError
 

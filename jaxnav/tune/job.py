@@ -8,6 +8,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -43,6 +44,9 @@ from jaxnav.tune.validation import (
     validate_candidates,
 )
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
 # ---------------------------------------------------------------------------------------------
 # The whole job
 
@@ -51,7 +55,16 @@ log = logging.getLogger("jaxnav.tune")  # its level: jaxnav.tune.settings
 
 
 def tuned_overrides(base: list[str], names: list[str], values: np.ndarray) -> list[str]:
-    """The base overrides, then ``key=value`` of each tuned parameter (these win)."""
+    """The base overrides, then ``key=value`` of each tuned parameter (these win).
+
+    Args:
+        base: the simulated config's overrides; those of a tuned key are dropped.
+        names: the tuned parameters.
+        values: (k,) their values [natural units], in ``names``' order.
+
+    Returns:
+        The overrides of the tuned configuration.
+    """
     keys = {key_of(n) for n in names}
     kept = [o for o in base if o.split("=", 1)[0] not in keys]
     return kept + [f"{key_of(n)}={config.exact(v)}" for n, v in zip(names, values, strict=True)]
@@ -59,7 +72,15 @@ def tuned_overrides(base: list[str], names: list[str], values: np.ndarray) -> li
 
 def write_tuned(path: Path, overrides: list[str], header: str, about: dict | None = None) -> None:
     """``tuned.yaml`` in the format of ``sweeps/`` (the sweep reads only ``overrides``;
-    ``about`` goes under the key ``tune``)."""
+    ``about`` goes under the key ``tune``), written atomically.
+
+    Args:
+        path: the file to write.
+        overrides: the tuned configuration's overrides (``tuned_overrides``).
+        header: lines written first, each as a ``#`` comment.
+        about: the tuner's notes (method, whether it beat the start, ...); None or empty:
+            no ``tune`` key.
+    """
     text = "".join(f"# {line}\n" for line in header.splitlines())
     body = {"overrides": overrides, **({"tune": about} if about else {})}
     write_atomic(path, text + yaml.safe_dump(body, sort_keys=False))
@@ -67,7 +88,18 @@ def write_tuned(path: Path, overrides: list[str], header: str, about: dict | Non
 
 def plot_history(history: pd.DataFrame, names: list[str], stem: Path) -> list[Path]:
     """Objective (with its terms and tau) and each parameter over the iterations (CMA-ES:
-    the generations, the search distribution's mean)."""
+    the generations, the search distribution's mean), one panel each, two columns.
+
+    Args:
+        history: the tuner's history (``run_gradient``, ``run_cmaes``): ``iteration``,
+            ``objective``, ``tracking_rms_m``, ``tau`` (gradient) or ``sigma`` (CMA-ES),
+            and a column per parameter.
+        names: the parameters, a panel each.
+        stem: the figure's path without suffix.
+
+    Returns:
+        The files written, ``stem.pdf`` and ``stem.png``.
+    """
     from jaxnav.analysis import style
 
     n_panels = 1 + len(names)
@@ -109,10 +141,25 @@ def run_gradient(
     params: Params,
     static: rollout.Static,
     w: Weights,
-    progress,
+    progress: Callable[[dict], None] | None,
 ) -> tuple[pd.DataFrame, np.ndarray, list[str]]:
-    """Adam through the smoothed simulator (``params``: the training config). Returns the
-    history, the kept iterates (K, k) and their labels."""
+    """Adam through the smoothed simulator (``params``: the training config).
+
+    Args:
+        tc: the tuner's settings.
+        names: the tuned parameters (k of them).
+        intervals: their intervals, in ``names``' order.
+        x0: (k,) the start [natural units].
+        params: the training config's parameters (``tune.train_overrides`` applied).
+        static: its static settings.
+        w: the objective's weights and widths.
+        progress: called with each iteration's history row (``optimise``); None: not.
+
+    Returns:
+        The history (``optimise``'s, the parameters' columns named, with ``sim_steps``),
+        the kept iterates (K, k) [natural units] (``kept_iterations``; the last the final
+        parameters) and their labels (``iteration I``).
+    """
     u0 = np.array([iv.inverse(x) for iv, x in zip(intervals, x0, strict=True)], np.float32)
 
     def to_natural(u):
@@ -155,13 +202,33 @@ def run_cmaes(
     params: Params,
     static: rollout.Static,
     w: Weights,
-    progress,
+    progress: Callable[[dict], None],
 ) -> tuple[pd.DataFrame, np.ndarray, list[str]]:
     """CMA-ES (``jaxnav.population.cma_minimize``) on the exact simulator ``params``:
     each generation is one batch of ``popsize x batch`` trials, every candidate on the
-    generation's same trials. Returns the history, the kept candidates (the search
-    distribution's means at evenly spaced generations, and the best candidate evaluated)
-    and their labels."""
+    generation's same trials, scored by ``exact_objective``.
+
+    Args:
+        tc: the tuner's settings (``sigma0``, ``popsize``, ``iterations`` generations,
+            ``batch``, ``seed``, ``candidates``).
+        names: the tuned parameters (k of them).
+        intervals: their intervals, in ``names``' order; every ``hi`` finite (the search
+            box).
+        x0: (k,) the start [natural units], the search distribution's first mean.
+        params: the exact simulator's parameters.
+        static: its static settings.
+        w: the objective's weights.
+        progress: called after each generation with ``iteration`` (the generation),
+            ``objective`` (the population's mean), ``tau`` (0) and the generation's best
+            candidate by parameter index.
+
+    Returns:
+        The history (one row per generation: mean and best objective, mean tracking RMS
+        and success rate, the search mean and best candidate per parameter, ``sigma``,
+        ``sim_steps``), the kept candidates (K, k) [natural units] (the search
+        distribution's means at evenly spaced generations, and the best candidate
+        evaluated) and their labels.
+    """
     horizon = static.n_steps * static.dt_s
     terms = []
 
@@ -231,10 +298,29 @@ def run_cmaes(
 
 
 def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
-    """Run the tuner as the command line does (see the module's docstring); returns a dict
-    with ``out``, ``history``, ``validation`` (DataFrames), ``tuned`` (name -> value),
-    ``beats_start`` and ``tuned_yaml``; progress goes to the ``jaxnav.tune`` logger. Bad
-    input raises ``ConfigError`` before anything compiles."""
+    """Run the tuner as the command line does (see the module's docstring); progress goes
+    to the ``jaxnav.tune`` logger and ``tune.log``. Bad input raises ``ConfigError`` before
+    anything compiles.
+
+    Args:
+        argv: the overrides (simulated config, ``tune.*``, ``params=[...]``,
+            ``hydra.run.dir=``), Hydra's flags split off.
+        out_dir: the output directory; None: ``hydra.run.dir``, else
+            ``runs/tune/DATE/TIME``.
+
+    Returns:
+        ``out`` (the output directory), ``history``, ``validation`` (the summary table) and
+        ``trials`` (the per-trial rows) DataFrames, ``train_s`` (training time [s]),
+        ``tuned`` (name -> value), ``beats_start``, ``verdict`` (a sentence) and
+        ``tuned_yaml`` (its path).
+
+    Raises:
+        ConfigError: for a sweep axis among the overrides (one configuration is tuned),
+            for a scenario other than one leg of ``primitive=feature`` with
+            ``formation=five``, and with ``tune.method=cmaes`` for a parameter without
+            ``tune.upper``; and as ``split_args``, ``compose_tune``, ``interval`` and
+            ``start_value`` say.
+    """
     base_args, tune_args, run_dir = split_args(argv)
     plan = parse(base_args)  # expands sweep=NAME|PATH; refuses malformed overrides
     if plan.axes:
@@ -372,7 +458,14 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
 
 def help_text(argv: list[str]) -> str:
     """``--help``: the usage, the tuner's keys (from ``TuneConfig``) with the values
-    ``argv`` gives them, and where the simulated config's keys are listed."""
+    ``argv`` gives them, and where the simulated config's keys are listed.
+
+    Args:
+        argv: the overrides, Hydra's flags split off.
+
+    Returns:
+        The help text.
+    """
     return cli.tool_help(
         "python -m jaxnav.tune [--help] [--cfg job] [--config-dir DIR] [overrides] "
         "params=[a,b,...]",
@@ -389,7 +482,14 @@ def help_text(argv: list[str]) -> str:
 
 
 def configs_text(argv: list[str]) -> str:
-    """``--cfg job``: the tuner's composed config and the simulated configuration's."""
+    """``--cfg job``: the tuner's composed config and the simulated configuration's.
+
+    Args:
+        argv: the overrides, Hydra's flags split off.
+
+    Returns:
+        Both configs as YAML, each under a comment.
+    """
     base, tune_args, _ = split_args(argv)
     plan = parse(base)
     tc = OmegaConf.structured(compose_tune(tune_args))
@@ -400,6 +500,15 @@ def configs_text(argv: list[str]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m jaxnav.tune``: ``tune`` through ``jaxnav.cli.tool_main``, then the
+    validation table, the verdict and the path of ``tuned.yaml`` on stdout.
+
+    Args:
+        argv: the command line after the program's name; None: ``sys.argv[1:]``.
+
+    Raises:
+        SystemExit: as ``jaxnav.cli.cli_errors`` says (2 for bad input).
+    """
     logging.basicConfig(level=logging.WARNING, format="[%(name)s] %(message)s")
     done = cli.tool_main(
         "jaxnav.tune", sys.argv[1:] if argv is None else argv, help_text, configs_text, tune

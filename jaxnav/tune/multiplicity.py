@@ -14,7 +14,7 @@ e^1.5 = 4.5 times larger: a per-trial standard deviation of 0.05 m about a mean 
 (measured on exp 4: 0.05-0.11 m about 65-87 mm). Every run of a family shares one
 per-trial component, half the variance of its latent outcome: the same starts and noise
 (common random numbers) make the runs' results on a trial alike. A failed trial is off the
-mat and has no tracking RMS.
+mat (``out_of_bounds``), so its tracking RMS does not count.
 """
 
 from __future__ import annotations
@@ -53,7 +53,19 @@ def family(
     every run's outcomes from the same distribution, except the first candidate's: its
     probability of a success and the factor on its tracking RMS are ``better`` (the
     default: the null). Each a frame with the columns ``jaxnav.tune.paired_tests``
-    reads, rows in trial order."""
+    reads, rows in trial order.
+
+    Args:
+        rng: the generator the outcomes are drawn from.
+        n_candidates: candidates besides the start.
+        n_trials: trials per run.
+        better: the first candidate's probability of a success and factor on its tracking
+            RMS; the default ``(SUCCESS, 1.0)`` makes it like the others.
+
+    Returns:
+        The start's frame and the candidates' frames (``success``, ``tracking_rms_m`` [m],
+        ``diverged``, ``out_of_bounds``), ``n_trials`` rows each.
+    """
     n_runs = n_candidates + 1
     p_success = np.full((n_runs, 1), SUCCESS)
     p_success[1] = better[0]
@@ -86,7 +98,20 @@ def called_better(
 ) -> np.ndarray:
     """(n_families, n_candidates) bool: which candidates ``family_verdicts`` calls better
     in each of ``n_families`` synthetic families (``family``, one generator seeded
-    ``seed``; the same families for every ``holm``)."""
+    ``seed``; the same families for every ``holm``).
+
+    Args:
+        n_families: synthetic families to draw.
+        seed: the generator's seed.
+        holm: Holm-adjust each family (``family_verdicts``); False: each comparison alone.
+        n_candidates: candidates per family, besides the start.
+        better: the first candidate's probability of a success and factor on its tracking
+            RMS (``family``); the default: the null.
+        alpha: the significance level.
+
+    Returns:
+        (n_families, n_candidates) bool, True where a candidate is called better.
+    """
     rng = np.random.default_rng(seed)
     # multipletests(method="holm") runs gc.collect() on every call; frozen, the objects
     # already there (JAX's, pandas') are not scanned each time.
@@ -114,6 +139,13 @@ def _rate(hits: np.ndarray) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m jaxnav.tune.multiplicity``: print, for 5 and 6 candidates, uncorrected and
+    Holm-adjusted, the rate of a false "better" under the null and the rate at which the
+    ``--better`` candidate is called better, each with its Wilson 95% interval.
+
+    Args:
+        argv: the command line after the program's name; None: ``sys.argv[1:]``.
+    """
     from jaxnav import cli
 
     ap = cli.ArgumentParser(

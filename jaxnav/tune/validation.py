@@ -26,7 +26,19 @@ def exact_results(
 ) -> dict[str, jax.Array]:
     """Per-trial metrics (``jaxnav.rollout.results``) of candidates ``thetas`` (P, k)
     [natural units] on trials ``keys`` (B,), the same trials for every candidate, in the
-    exact simulator (smooth_tau = 0); each value (P, B). One batch of P x B trials."""
+    exact simulator (smooth_tau = 0); each value (P, B). One batch of P x B trials, compiled
+    once per ``names`` and ``static`` (static arguments of ``jax.jit``).
+
+    Args:
+        thetas: (P, k) the candidates' values of the tuned parameters [natural units].
+        keys: (B,) the trials' keys.
+        base: the parameters the tuned ones are set in (``with_values``).
+        names: the tuned parameters, in the columns' order of ``thetas``.
+        static: the simulation's static settings.
+
+    Returns:
+        Metric name -> (P, B) values, candidate by trial.
+    """
     n_cand, n_trials = thetas.shape[0], keys.shape[0]
     params = jax.vmap(lambda th: with_values(base, names, th, 0.0))(thetas)
     flat = jax.tree.map(lambda x: jnp.repeat(x, n_trials, axis=0), params)
@@ -36,8 +48,18 @@ def exact_results(
 
 def exact_objective(res: dict[str, np.ndarray], horizon_s: float, w: Weights) -> np.ndarray:
     """The objective's exact counterpart per trial (same shape as ``res``'s values): tracking
-    RMS [m] (the cluster size when there is none) + ``w_time`` x time to goal / horizon (1
-    when never reached) + ``w_fail`` x (1 - success)."""
+    RMS [m] (the final cluster size when there is none) + ``w_time`` x time to goal / horizon
+    (1 when never reached) + ``w_fail`` x (1 - success).
+
+    Args:
+        res: per-trial metrics (``exact_results``): ``tracking_rms_m``,
+            ``cluster_size_final_m``, ``t_goal_s`` and ``success``, all of one shape.
+        horizon_s: the trials' horizon [s] (``n_steps`` x ``dt_s``).
+        w: the weights (``w_time``, ``w_fail`` [m]; the widths are not used).
+
+    Returns:
+        The objective of each trial [m].
+    """
     track = np.where(
         np.isfinite(res["tracking_rms_m"]), res["tracking_rms_m"], res["cluster_size_final_m"]
     )
@@ -79,7 +101,18 @@ def paired_tests(start: pd.DataFrame, cand: pd.DataFrame) -> dict:
     of the typical trial), which a candidate that tracks better in most trials and much
     worse in a few would pass. With ~200 pairs the mean's sampling distribution is close to
     normal even for the skewed differences of tracking errors; the null-rate measurement
-    (``jaxnav.tune.multiplicity``) includes such a tail."""
+    (``jaxnav.tune.multiplicity``) includes such a tail.
+
+    Args:
+        start: the reference's per-trial rows (``success``, ``tracking_rms_m``,
+            ``diverged``, ``out_of_bounds``), in trial order.
+        cand: the candidate's rows on the same trials, in the same order.
+
+    Returns:
+        ``wins``, ``losses``, ``success_diff`` ((wins - losses) / trials), ``mcnemar_p``
+        (1 when no trial differs), ``tracking_diff_mean_m``, ``tracking_diff_lo_m``,
+        ``tracking_diff_hi_m`` [m] and ``tracking_p``.
+    """
     a, b = start["success"].to_numpy(bool), cand["success"].to_numpy(bool)
     wins, losses = int(np.sum(~a & b)), int(np.sum(a & ~b))
     table = [[np.sum(a & b), losses], [wins, np.sum(~a & ~b)]]
@@ -139,7 +172,19 @@ def family_verdicts(
     significantly worse, are per comparison, not corrected: they are warnings that select
     nothing, where a false alarm costs nothing and a missed one hides a regression.
     ``holm=False`` adjusts nothing (each comparison at ``alpha`` alone), to measure what the
-    correction does (``jaxnav.tune.multiplicity``)."""
+    correction does (``jaxnav.tune.multiplicity``).
+
+    Args:
+        start: the start's per-trial rows (the columns ``paired_tests`` reads).
+        cands: each candidate's rows on the same trials.
+        alpha: the significance level (family-wise for "better").
+        holm: Holm-adjust the "better" p-values over the family; False: none.
+
+    Returns:
+        One dict per candidate, in order: ``better`` (bool), ``verdict`` (its label), the
+        ``paired_tests`` entries, ``mcnemar_p_holm`` and ``tracking_p_holm`` (the raw
+        p-values when ``holm`` is False).
+    """
     return pair_verdicts([(start, c) for c in cands], alpha, holm)
 
 
@@ -148,7 +193,17 @@ def pair_verdicts(
 ) -> list[dict]:
     """``family_verdicts`` of pairs (reference, candidate), each on its own trials: the
     family of every pair's two routes to "better" (a learned policy against the paper's law
-    in each of several scenarios, ``jaxnav.learn``)."""
+    in each of several scenarios, ``jaxnav.learn``).
+
+    Args:
+        pairs: (reference rows, candidate rows), each pair on trials of its own, rows in
+            trial order.
+        alpha: the significance level.
+        holm: Holm-adjust the 2 x len(pairs) p-values as one family; False: none.
+
+    Returns:
+        One verdict dict per pair, as ``family_verdicts``'s.
+    """
     tests = [paired_tests(start, c) for start, c in pairs]
     raw = np.array([[t["mcnemar_p"], t["tracking_p"]] for t in tests]).reshape(-1)
     adj = multipletests(raw, alpha, method="holm")[1] if holm and len(raw) else raw
@@ -163,7 +218,16 @@ def pair_verdicts(
 def paired_verdict(start: pd.DataFrame, cand: pd.DataFrame, alpha: float = 0.05) -> dict:
     """Is ``cand`` better than ``start``, on the same trials (rows in trial order)? The
     verdict of ``family_verdicts`` for a family of this one candidate (its two routes
-    to "better" Holm-adjusted together)."""
+    to "better" Holm-adjusted together).
+
+    Args:
+        start: the start's per-trial rows.
+        cand: the candidate's rows on the same trials.
+        alpha: the significance level.
+
+    Returns:
+        The candidate's verdict dict (``family_verdicts``).
+    """
     return family_verdicts(start, [cand], alpha)[0]
 
 
@@ -192,7 +256,14 @@ VALIDATION_COLUMNS = [
 def chosen_row(table: pd.DataFrame) -> int:
     """The row of ``table`` (one per candidate, row 0 the start) to return: among those
     ``better`` the one with the highest ``success_rate``, then the lowest
-    ``tracking_rms_mean_m``; 0 (the start) when none is."""
+    ``tracking_rms_mean_m``; 0 (the start) when none is.
+
+    Args:
+        table: the validation table, a default integer index, a bool ``better`` column.
+
+    Returns:
+        The chosen row's index.
+    """
     better = table[table["better"]]
     if better.empty:
         return 0
@@ -213,7 +284,20 @@ def validate_candidates(
     exact simulator ``params``/``static``. Returns the per-trial rows (a ``candidate``
     column), one summary row per candidate with its verdict against the start
     (``family_verdicts``: the P - 1 candidates one family, Holm-adjusted), and the row
-    of the chosen one (``chosen_row``)."""
+    of the chosen one (``chosen_row``).
+
+    Args:
+        thetas: (P, k) the candidates' values [natural units], row 0 the start.
+        labels: (P,) their names in the tables (``start`` first).
+        params: the exact simulator's parameters the tuned ones are set in.
+        names: the tuned parameters, in the columns' order of ``thetas``.
+        static: the exact simulator's static settings.
+        tc: the tuner's settings (``validation_seed``, ``validation_trials``).
+
+    Returns:
+        The per-trial rows of every candidate, the summary table (``VALIDATION_COLUMNS``
+        first, then the rest, the parameters' values among them) and the chosen row.
+    """
     keys = batch.trial_keys(tc.validation_seed, np.arange(tc.validation_trials))
     res = {
         k: np.asarray(v)
@@ -250,5 +334,17 @@ def validate_candidates(
 
 def kept_iterations(n_iterations: int, k: int) -> list[int]:
     """``k`` evenly spaced iterations in 1..n_iterations (the last included): the iterates
-    kept as candidates, each the parameters after that many steps."""
+    kept as candidates, each the parameters after that many steps.
+
+    Rounded to integers, repeats dropped: with ``k > n_iterations`` fewer than ``k`` come
+    back, and with ``k >= 2 n_iterations`` iteration 0 (the start) among them (``round``
+    takes 0.5 to 0).
+
+    Args:
+        n_iterations: the steps taken (``tune.iterations``).
+        k: how many to keep (``tune.candidates``).
+
+    Returns:
+        The iterations, sorted.
+    """
     return sorted({int(round(x)) for x in np.linspace(0, n_iterations, k + 1)[1:]})
