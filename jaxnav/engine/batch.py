@@ -15,15 +15,33 @@ from jaxnav.model.rollout import Params, Static
 
 
 def stack(trees: list) -> Params:
-    """Stack pytrees with equal structure along a new leading (batch) axis."""
+    """Stack pytrees with equal structure along a new leading (batch) axis.
+
+    Args:
+        trees: the pytrees (``Params`` as a rule), all of one structure and leaf shapes.
+
+    Returns:
+        One pytree of that structure whose leaves are NumPy arrays (len(trees), ...).
+    """
     return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *trees)
 
 
 def every_law(built: list[tuple[Params, Static]]) -> list[tuple[Params, Static]]:
     """The points with the parameters of every user's law of the grid in each point's
     ``Params.law`` (zeros at a point that runs another law, which never reads them), so
-    that points of several laws stack. Raises ``jaxnav.config.ConfigError`` when two
-    points of one law give its parameters different shapes."""
+    that points of several laws stack.
+
+    Args:
+        built: each grid point's (Params, Static), as ``jaxnav.engine.config.build``
+            builds them.
+
+    Returns:
+        ``built`` with every point's ``Params.law`` holding every law's parameters;
+            ``built`` itself when no point runs a user's law.
+
+    Raises:
+        ConfigError: when two points of one law give its parameters different shapes.
+    """
     laws: dict[str, dict] = {}
     for p, _ in built:
         for name, own in (p.law or {}).items():
@@ -55,8 +73,20 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     (fields padded to common shapes, every user's law's parameters at every point) and the
     Static that serves them all (the longest trial, the plane laws and the testbed effects
     if any point needs them; the points' law if they share one, else None: then
-    ``programs`` gives each point's). Raises ``jaxnav.config.ConfigError`` when the
-    points differ in a shape-setting key."""
+    ``programs`` gives each point's).
+
+    Args:
+        built: each grid point's (Params, Static), as ``jaxnav.engine.config.build``
+            builds them.
+
+    Returns:
+        The Params with JAX array leaves (n_points, ...), and the common Static.
+
+    Raises:
+        ConfigError: when the points differ in a shape-setting key: the number of a
+            mission's legs (``scenario.then``), ``sim.*`` or ``scenario.formation``, or the
+            shapes of a user's law's parameters (``every_law``).
+    """
     if len({p.scenario.later_legs.primitive.shape for p, _ in built}) > 1:
         raise ConfigError(
             "sweep: the grid changes the number of a mission's legs "
@@ -90,6 +120,15 @@ def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[S
     the rest of the grid: a point without the testbed's effects runs the program a sweep of
     it alone runs (XLA fuses a program that also traces the effects differently, and its
     last bits differ).
+
+    Args:
+        built: each grid point's (Params, Static), as ``jaxnav.engine.config.build``
+            builds them.
+        static: the grid's common Static (``stack_grid``'s).
+
+    Returns:
+        The distinct programs' Statics, in a fixed order, and (n_points,) int32 the index
+            into them of each point's program.
     """
     kinds = [(s.plane_laws, s.testbed, s.law) for _, s in built]
     distinct = sorted(set(kinds), key=lambda k: (k[0], k[1], k[2].name if k[2] else ""))
@@ -100,28 +139,54 @@ def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[S
 
 
 def broadcast(params: Params, n: int) -> Params:
-    """Repeat one parameter set ``n`` times along a new leading axis."""
+    """Repeat one parameter set ``n`` times along a new leading axis.
+
+    Args:
+        params: one trial's parameters (no batch axis).
+        n: the batch size.
+
+    Returns:
+        The parameters with NumPy leaves (n, ...), read-only broadcast views of one copy.
+    """
     return jax.tree.map(lambda x: np.broadcast_to(np.asarray(x), (n,) + np.shape(x)), params)
 
 
 def trial_keys(seed: int, trials: np.ndarray | jax.Array) -> jax.Array:
     """Key of each trial index: ``fold_in(key(seed), trial)``, the same at every grid point
-    (common random numbers), whatever the batch it runs in."""
+    (common random numbers), whatever the batch it runs in.
+
+    Args:
+        seed: the sweep's seed.
+        trials: (B,) trial indices (as uint32).
+
+    Returns:
+        (B,) typed PRNG keys, one per trial index.
+    """
     base = jax.random.key(seed)
     return jax.vmap(lambda t: jax.random.fold_in(base, t))(jnp.asarray(trials, jnp.uint32))
 
 
 @functools.partial(jax.jit, static_argnames=("static", "record"))
-def simulate(params: Params, keys: jax.Array, static: Static, record: bool = False):
+def simulate(
+    params: Params, keys: jax.Array, static: Static, record: bool = False
+) -> tuple[dict[str, jax.Array], rollout.State, rollout.Record | None]:
     """Run a batch of trials: ``params`` and ``keys`` carry a leading batch axis.
 
     Each trial starts from its own ``jaxnav.rollout.init``; then the whole batch steps as
     one, in the lanes layout (``jaxnav.lanes``: the batch axis last, where XLA's CPU code
     vectorises it), and the outputs come back with the batch first.
 
+    Args:
+        params: the trials' parameters, every leaf with a leading batch axis (B, ...).
+        keys: (B,) the trials' keys (``trial_keys``).
+        static: the shape-setting configuration they share (static under ``jax.jit``: a
+            new one compiles again).
+        record: whether to record every step (static under ``jax.jit``).
+
     Returns:
-        results: dict of (B,) per-trial metrics; final: batched final State;
-        records: batched per-step Record (B, n_steps, ...) if ``record``, else None.
+        The per-trial results, a dict of (B,) metrics (``jaxnav.rollout.results``); the
+            batched final State; and the batched per-step Record (B, n_steps, ...) if
+            ``record``, else None.
     """
     start = jax.vmap(lambda p, k: rollout.init(p, k, static))(params, keys)
     noise_keys = jax.vmap(lambda k: rollout.split_key(k).noise)(keys)

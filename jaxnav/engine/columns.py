@@ -18,7 +18,21 @@ from jaxnav.model import navigation
 
 @dataclasses.dataclass(frozen=True)
 class ErrorColumn:
-    """One primitive's error."""
+    """One primitive's error.
+
+    Attributes:
+        column: the ``results.parquet`` column that holds it.
+        stem: the stem of its summary columns: ``{stem}_mean{unit}``,
+            ``{stem}_median{unit}``, ...
+        unit: the unit suffix of the column and its summary columns (``"_m"``, or ``""`` for
+            none).
+        primitive: the primitive it is the error of: ``navigation.FEATURE``, ``EXTREMUM`` or
+            ``CONTOUR``.
+        name: the per-trial error, in words.
+        sample: the per-step sample the error is made of, in words.
+        shown_unit: the unit figures and tables show it in.
+        scale: the factor from the results' unit to ``shown_unit``.
+    """
 
     column: str  # results.parquet column
     stem: str  # summary columns: {stem}_mean{unit}, {stem}_median{unit}, ...
@@ -40,7 +54,15 @@ class ErrorColumn:
         return f"{self.sample} ({self.shown_unit})"
 
     def summary_column(self, statistic: str) -> str:
-        """The summary column of a statistic (``mean``, ``median``, ``p95``, ...)."""
+        """The summary column of a statistic.
+
+        Args:
+            statistic: the statistic's name in the column: ``mean``, ``mean_lo``,
+                ``mean_hi``, ``median``, ``std`` or ``p95`` (``jaxnav.engine.stats.describe``).
+
+        Returns:
+            The column's name, ``{stem}_{statistic}{unit}``.
+        """
         return f"{self.stem}_{statistic}{self.unit}"
 
 

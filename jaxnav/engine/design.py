@@ -29,11 +29,15 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from jaxnav.engine.config import ConfigError
+
+if TYPE_CHECKING:
+    from hydra.core.override_parser.types import Override
 
 KINDS = ("grid", "lhs", "sobol", "saltelli", "morris")
 # Command-line keys of a design (never passed to the config).
@@ -57,7 +61,15 @@ RUNNER_KEYS = (
 @dataclasses.dataclass(frozen=True)
 class Factor:
     """One sampled key: a range ``[lo, hi]`` (``log``: sampled on a log scale) or listed
-    ``levels`` (value strings as given, each equally likely)."""
+    ``levels`` (value strings as given, each equally likely).
+
+    Attributes:
+        key: the config key it samples (``noise.sigma``, ...).
+        lo: the range's lower end; None for a listed factor.
+        hi: the range's upper end; None for a listed factor.
+        log: whether the range is sampled on a log scale (``log_interval``).
+        levels: the listed values, as given; empty for a range.
+    """
 
     key: str
     lo: float | None = None
@@ -66,7 +78,17 @@ class Factor:
     levels: tuple[str, ...] = ()
 
     def values(self, u: np.ndarray) -> list[str]:
-        """The values (as override strings) of unit samples ``u`` (n,) in [0, 1]."""
+        """The values (as override strings) of unit samples.
+
+        A range maps linearly (or logarithmically) onto ``[lo, hi]``, rounded to float32,
+        the precision the model runs at; a list's level ``floor(u k)`` of its ``k``.
+
+        Args:
+            u: (n,) unit samples, in [0, 1].
+
+        Returns:
+            The n values, as override strings (``repr`` of a float, or a level as given).
+        """
         if self.levels:
             k = len(self.levels)
             return [self.levels[i] for i in np.minimum((u * k).astype(int), k - 1)]
@@ -78,9 +100,17 @@ class Factor:
         x = np.clip(x.astype(np.float32).astype(np.float64), self.lo, self.hi)
         return [repr(float(v)) for v in x]
 
-    def numeric(self, values) -> np.ndarray:
+    def numeric(self, values: Iterable[str | float | bool]) -> np.ndarray:
         """The factor's values as numbers (a list's levels by their own value, booleans 0 and
-        1), for analysis and figures."""
+        1), for analysis and figures.
+
+        Args:
+            values: the factor's values: override strings (``"0.5"``, ``"true"``) or a
+                results column's entries.
+
+        Returns:
+            (n,) the values as floats.
+        """
         return np.array([_as_number(v) for v in values], float)
 
     def describe(self) -> str:
@@ -98,7 +128,17 @@ def _as_number(v) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class Design:
-    """A design: its kind, size ``n`` (``points=``), factors and seed."""
+    """A design: its kind, size ``n`` (``points=``), factors and seed.
+
+    Attributes:
+        kind: ``lhs``, ``sobol``, ``saltelli`` or ``morris``.
+        n: the size, ``points=``: the number of points (``lhs``, ``sobol``), of base samples
+            (``saltelli``) or of trajectories (``morris``).
+        factors: the sampled keys, in order (the unit samples' columns).
+        seed: the sampler's seed, the sweep's ``seed``.
+        second_order: for ``saltelli``: whether to sample for second-order indices too.
+        morris_levels: for ``morris``: the number of levels of its grid.
+    """
 
     kind: str
     n: int
@@ -121,7 +161,12 @@ class Design:
         }
 
     def unit_samples(self) -> np.ndarray:
-        """The design's points on the unit hypercube: (n_points, D), rows in run order."""
+        """The design's points on the unit hypercube: (n_points, D), rows in run order.
+
+        Raises:
+            AssertionError: for a kind that samples no points (``grid``, or one ``make``
+                refuses).
+        """
         d = len(self.factors)
         if self.kind == "lhs":
             from scipy.stats import qmc
@@ -186,8 +231,16 @@ class Design:
 
 
 def from_dict(d: dict, key_info: Callable[[str], KeyInfo] | None = None) -> Design:
-    """The ``Design`` that ``Design.to_dict`` recorded (``key_info``: as for
-    ``factor``, default the config schema)."""
+    """The ``Design`` that ``Design.to_dict`` recorded.
+
+    Args:
+        d: what ``Design.to_dict`` returned (``sweep.yaml``'s design).
+        key_info: as for ``factor``: what each key takes (default ``schema_key``, the
+            config schema).
+
+    Returns:
+        The design, its factors checked again (``factor``).
+    """
     factors = []
     for item in d["factors"]:
         ((key, text),) = item.items()
@@ -216,16 +269,32 @@ def _spec(text: str):
 
 @dataclasses.dataclass(frozen=True)
 class KeyInfo:
-    """What a key takes: ``kind`` one of float, int, bool (numeric) or None (anything else),
-    and its allowed values (a ``jaxnav.config.Allowed``, or None)."""
+    """What a key takes.
+
+    Attributes:
+        kind: ``"float"``, ``"int"``, ``"bool"`` (numeric) or None (anything else).
+        allowed: its allowed values (a ``jaxnav.config.Allowed``), or None.
+    """
 
     kind: str | None
     allowed: object = None
 
 
 def schema_key(key: str) -> KeyInfo:
-    """A key of the config schema as a ``KeyInfo``; raises ``ConfigError`` for a
-    key the schema does not have."""
+    """A key of the config schema as a ``KeyInfo``.
+
+    A config group's choice (``controller=...``) takes anything (kind None); a user's law's
+    parameter (``controller.params.NAME``) takes a float.
+
+    Args:
+        key: the dotted config key, as on the command line.
+
+    Returns:
+        What the key takes.
+
+    Raises:
+        ConfigError: for a key the schema does not have (naming the nearest one, if any).
+    """
     from jaxnav.engine import config
 
     fields = dict(config.schema_fields())
@@ -246,10 +315,30 @@ def schema_key(key: str) -> KeyInfo:
 
 
 def factor(
-    key: str, values, log: bool = False, key_info: Callable[[str], KeyInfo] = schema_key
+    key: str,
+    values: tuple[float, float] | list[str],
+    log: bool = False,
+    key_info: Callable[[str], KeyInfo] = schema_key,
 ) -> Factor:
-    """A checked ``Factor``: ``values`` a (lo, hi) range or a list of value strings.
-    Raises ``ConfigError`` naming the key, the value and what is allowed."""
+    """A checked ``Factor``.
+
+    Args:
+        key: the config key to sample.
+        values: a (lo, hi) range (a float key only), or a list of value strings (at least
+            two distinct ones).
+        log: for a range: sample it on a log scale (then lo > 0).
+        key_info: what each key takes (default ``schema_key``, the config schema).
+
+    Returns:
+        The factor.
+
+    Raises:
+        ConfigError: naming the key, the value and what is allowed: for a runner key, a
+            non-numeric key, a listed value that is not a number (or a boolean, or a whole
+            number, as the key takes), fewer than two distinct levels, a range for a key
+            that is not a float or takes a list of choices, a range that is not finite with
+            lo < hi (or lo > 0 on a log scale), or a value the key does not allow.
+    """
     info = key_info(key)
     if key in RUNNER_KEYS:
         raise ConfigError(
@@ -311,9 +400,33 @@ def _check_allowed(key: str, text: str, number: float, info: KeyInfo, what: str 
 
 
 def make(
-    kind: str, n, factors: list[Factor], seed: int = 0, second_order=True, morris_levels=4
+    kind: str,
+    n: int | str | None,
+    factors: list[Factor],
+    seed: int = 0,
+    second_order: bool | str = True,
+    morris_levels: int | str = 4,
 ) -> Design:
-    """A checked ``Design``; raises ``ConfigError`` for a bad kind or size."""
+    """A checked ``Design``.
+
+    Args:
+        kind: the design: ``lhs``, ``sobol``, ``saltelli`` or ``morris``.
+        n: ``points=``, as given (a string from the command line): the number of points,
+            base samples (``saltelli``) or trajectories (``morris``); at least 2, a power
+            of two for ``sobol`` and ``saltelli``.
+        factors: the sampled keys (``factor``), at least one, each key once.
+        seed: the sampler's seed.
+        second_order: ``second_order=``, for ``saltelli``: true or false (a bool or its
+            string).
+        morris_levels: ``morris_levels=``, for ``morris``: an even number >= 2.
+
+    Returns:
+        The design.
+
+    Raises:
+        ConfigError: for a bad kind or size, no factors, a key given twice, or a bad
+            ``second_order`` or ``morris_levels``.
+    """
     if kind not in KINDS or kind == "grid":
         raise ConfigError(f"design={kind}: not allowed; design must be one of {', '.join(KINDS)}")
     if not factors:
@@ -368,8 +481,16 @@ def override_parser():
     return parser
 
 
-def interval_of(override) -> tuple[float, float, bool] | None:
-    """(lo, hi, log) of a parsed override whose value is an interval, else None."""
+def interval_of(override: Override) -> tuple[float, float, bool] | None:
+    """(lo, hi, log) of a parsed override whose value is an interval, else None.
+
+    Args:
+        override: one override, parsed by ``override_parser``.
+
+    Returns:
+        The interval's ends and whether it is tagged ``log`` (``log_interval``), or None
+            when the value is no interval.
+    """
     from hydra.core.override_parser.types import IntervalSweep
 
     value = override.value() if override.is_sweep_override() else None

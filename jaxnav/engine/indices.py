@@ -41,8 +41,15 @@ RESPONSE_BINS = 8
 
 @dataclasses.dataclass(frozen=True)
 class Output:
-    """An output: ``per_trial(results, duration_s)`` gives each row's value (NaN: left out of
-    its point's mean)."""
+    """An output of a trial.
+
+    Attributes:
+        name: its name, as ``outputs=`` and the tables give it.
+        label: its label in figures, with its unit.
+        per_trial: ``per_trial(results, duration_s)`` gives each row's value (NaN: left out
+            of its point's mean), from ``results.parquet``'s rows and the trial's length
+            [s].
+    """
 
     name: str
     label: str
@@ -90,10 +97,28 @@ DEFAULT_OUTPUTS = ["success", "tracking_rms_m", "t_goal_s", "formation_rms_m", "
 
 
 def trial_matrix(
-    results: pd.DataFrame, per_trial, n_points: int, duration_s: float = np.nan
+    results: pd.DataFrame,
+    per_trial: Callable[[pd.DataFrame, float], np.ndarray],
+    n_points: int,
+    duration_s: float = np.nan,
 ) -> np.ndarray:
-    """(n_points, trials) values of one output, rows in grid-point order, columns by trial
-    (``results`` as ``results.parquet``: one row per grid point and trial)."""
+    """(n_points, trials) values of one output, rows in grid-point order, columns by trial.
+
+    Args:
+        results: as ``results.parquet``: one row per grid point and trial (columns
+            ``grid_point``, ``trial`` and those ``per_trial`` reads).
+        per_trial: the output's ``Output.per_trial``.
+        n_points: the number of grid points.
+        duration_s: a trial's length [s], which ``per_trial`` may use (the time to goal of a
+            trial that did not reach it).
+
+    Returns:
+        (n_points, trials) the output's values (NaN: left out), trials = the largest
+            ``trial`` + 1.
+
+    Raises:
+        ValueError: if ``results`` does not hold one row per point and trial.
+    """
     r = results.sort_values(["grid_point", "trial"], kind="stable")
     trials = int(r["trial"].max()) + 1
     if len(r) != n_points * trials:
@@ -102,15 +127,28 @@ def trial_matrix(
 
 
 def point_means(values: np.ndarray) -> np.ndarray:
-    """Each point's mean over its trials with a value (``values`` (P, T); NaN for a point
-    with none)."""
+    """Each point's mean over its trials with a value.
+
+    Args:
+        values: (P, T) per-trial values (NaN: no value).
+
+    Returns:
+        (P,) the means (NaN for a point with none).
+    """
     with warnings.catch_warnings():  # a point without values: NaN
         warnings.simplefilter("ignore", RuntimeWarning)
         return np.nanmean(values, axis=1)
 
 
 def delete_one_means(values: np.ndarray) -> np.ndarray:
-    """(T, P): each point's mean over its trials with a value, trial t left out (row t)."""
+    """(T, P): each point's mean over its trials with a value, trial t left out (row t).
+
+    Args:
+        values: (P, T) per-trial values (NaN: no value).
+
+    Returns:
+        (T, P) the leave-one-out means (NaN where no other trial has a value).
+    """
     ok = np.isfinite(values)
     v = np.where(ok, values, 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -118,12 +156,19 @@ def delete_one_means(values: np.ndarray) -> np.ndarray:
 
 
 def u_products(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unbiased estimates of E[a] E[b], per row, from the paired trials of ``a`` and ``b``
-    (R, T) (the same trial in a column, NaN: no value): the U-statistic ``(sum a sum b -
-    sum ab) / (n (n - 1))`` over the n trials where both have a value. The plain product
-    of the two means is biased by their covariance over n, which is the trials' noise
-    (shared or not between the two points); this is not. Returns (all trials (R,), trial t
-    left out (T, R)); NaN where fewer than two trials remain."""
+    """Unbiased estimates of E[a] E[b], per row, from the paired trials of ``a`` and ``b``:
+    the U-statistic ``(sum a sum b - sum ab) / (n (n - 1))`` over the n trials where both
+    have a value. The plain product of the two means is biased by their covariance over n,
+    which is the trials' noise (shared or not between the two points); this is not.
+
+    Args:
+        a: (R, T) one point's values per row (the same trial in a column, NaN: no value).
+        b: (R, T) the other point's, trials paired with ``a``'s.
+
+    Returns:
+        The estimates with all trials (R,), and with trial t left out (T, R); NaN where
+            fewer than two trials remain.
+    """
     ok = np.isfinite(a) & np.isfinite(b)
     a0, b0 = np.where(ok, a, 0.0), np.where(ok, b, 0.0)
     n, sa, sb, sab = ok.sum(1), a0.sum(1), b0.sum(1), (a0 * b0).sum(1)
@@ -150,9 +195,16 @@ def _jackknife_cov(x: np.ndarray, y: np.ndarray, axis: int = 0) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class Estimate:
-    """An index with its interval ``lo``, ``hi`` (NaN: undefined; infinite: the data bound
-    it on neither side); ``conf_rows`` the half-width the design's rows alone would give,
-    ``sd_trials`` the standard error that the trials every point shares add."""
+    """An index with its interval (NaN: undefined; infinite: the data bound it on neither
+    side).
+
+    Attributes:
+        value: the index.
+        lo: the interval's lower end.
+        hi: the interval's upper end.
+        conf_rows: the half-width the design's rows alone would give.
+        sd_trials: the standard error that the trials every point shares add.
+    """
 
     value: float
     lo: float
@@ -186,10 +238,19 @@ def _mean_covariance(g, g_out, h, h_out) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fieller(g_bar: float, h_bar: float, cov: np.ndarray, z: float) -> tuple[float, float]:
-    """Fieller's interval of the ratio g_bar / h_bar of two normal means with covariance
-    ``cov`` (2 x 2): the thetas with (g_bar - theta h_bar)^2 <= z^2 var(g - theta h). Exact
-    where the delta method fails, a denominator hardly clear of 0: the interval is then
-    unbounded, (-inf, inf)."""
+    """Fieller's interval of the ratio g_bar / h_bar of two normal means: the thetas with
+    (g_bar - theta h_bar)^2 <= z^2 var(g - theta h). Exact where the delta method fails, a
+    denominator hardly clear of 0: the interval is then unbounded, (-inf, inf).
+
+    Args:
+        g_bar: the numerator's mean.
+        h_bar: the denominator's mean.
+        cov: (2, 2) the covariance of (g_bar, h_bar).
+        z: the quantile that sets the level (1.96 for a normal 95% interval).
+
+    Returns:
+        The interval's (lower, upper) ends; (-inf, inf) where it is unbounded.
+    """
     (vgg, vgh), (_, vhh) = cov
     a = h_bar**2 - z**2 * vhh
     b = g_bar * h_bar - z**2 * vgh
@@ -201,18 +262,34 @@ def fieller(g_bar: float, h_bar: float, cov: np.ndarray, z: float) -> tuple[floa
     return float((b - root) / a), float((b + root) / a)
 
 
-def ratio_interval(g, g_out, h, h_out, conf_level: float = CONF_LEVEL) -> Estimate:
+def ratio_interval(
+    g: np.ndarray,
+    g_out: np.ndarray,
+    h: np.ndarray,
+    h_out: np.ndarray,
+    conf_level: float = CONF_LEVEL,
+) -> Estimate:
     """The estimate mean(g) / mean(h) over the design's rows, with its interval.
 
-    ``g``, ``h`` (R,) are each row's terms (a row: one Saltelli block or Morris trajectory;
-    NaN: left out) and ``g_out``, ``h_out`` (T, R) the same with trial t left out. The
-    means' error has two parts, as in a crossed design of rows and trials
-    (``_mean_covariance``); the interval is Fieller's (``fieller``), with Student's
-    quantile at the Welch-Satterthwaite degrees of freedom of the two parts (R - 1 for the
-    rows', T - 1 for the trials': with four trials, the trials' part is known only
-    roughly). The estimate is undefined (NaN) where mean(h) <= 0 (no variance left once the
-    noise is taken out; its interval then is unbounded, as a rule), the interval with fewer
-    than three trials or two rows."""
+    A row is one Saltelli block or Morris trajectory. The means' error has two parts, as in
+    a crossed design of rows and trials (``_mean_covariance``); the interval is Fieller's
+    (``fieller``), with Student's quantile at the Welch-Satterthwaite degrees of freedom of
+    the two parts (R - 1 for the rows', T - 1 for the trials': with four trials, the
+    trials' part is known only roughly). The estimate is undefined (NaN) where
+    mean(h) <= 0 (no variance left once the noise is taken out; its interval then is
+    unbounded, as a rule); the interval is undefined with fewer than three trials, and the
+    estimate with it with fewer than two rows.
+
+    Args:
+        g: (R,) each row's numerator term (NaN: the row left out).
+        g_out: (T, R) the same with trial t left out (row t).
+        h: (R,) each row's denominator term (NaN: the row left out).
+        h_out: (T, R) the same with trial t left out.
+        conf_level: the interval's confidence level.
+
+    Returns:
+        The estimate, its interval and the interval's parts.
+    """
     use = np.isfinite(g) & np.isfinite(h)
     if use.sum() < 2:
         return UNDEFINED
@@ -238,13 +315,20 @@ def ratio_interval(g, g_out, h, h_out, conf_level: float = CONF_LEVEL) -> Estima
 
 
 def noise_share(values: np.ndarray) -> float:
-    """Share of the variance of the points' means (``values`` (P, T)) that is trial noise,
-    as far as common random numbers leave it: a two-way analysis of variance without
-    replication, points x trials. The trials' main effect (a trial that is good or bad at
-    every point) shifts all points alike and cancels; the interaction is the noise that
-    differs between points. Its variance, over T for a mean of T trials, over the variance
-    across points, at most 1 (a spread that is all noise; the estimate of the noise can
-    exceed the spread it is part of); NaN where undefined."""
+    """Share of the variance of the points' means that is trial noise, as far as common
+    random numbers leave it: a two-way analysis of variance without replication, points x
+    trials. The trials' main effect (a trial that is good or bad at every point) shifts all
+    points alike and cancels; the interaction is the noise that differs between points.
+
+    Args:
+        values: (P, T) per-trial values (NaN: no value); points with fewer than two values
+            are left out.
+
+    Returns:
+        The interaction's variance, over T for a mean of T trials, over the variance across
+            points, at most 1 (a spread that is all noise; the estimate of the noise can
+            exceed the spread it is part of); NaN where undefined.
+    """
     values = values[np.isfinite(values).sum(axis=1) >= 2]  # points with a spread
     ok = np.isfinite(values)
     n_p, n_t = values.shape
@@ -264,15 +348,22 @@ def noise_share(values: np.ndarray) -> float:
 
 def sobol_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tuple]:
     """Each Sobol' index's per-row terms (numerator g, with trial t left out) and the
-    variance's (key ``"V"``), from ``values`` (P, T) laid out as SALib's Saltelli sample:
-    per base row i a block A, AB_1..AB_D, (BA_1..BA_D,) B. Keys ``("S1", j)``, ``("ST",
-    j)``, ``("S2", j, k)``. Each term is built from ``u_products``, so its expectation
-    is that of the noise-free conditional mean f:
+    variance's (key ``"V"``). Keys ``("S1", j)``, ``("ST", j)``, ``("S2", j, k)``. Each
+    term is built from ``u_products``, so its expectation is that of the noise-free
+    conditional mean f:
 
     - V: (f_A - f_B)^2 / 2, the variance;
     - S1 (Saltelli 2010): f_B (f_ABj - f_A);
     - ST (Jansen): (f_A - f_ABj)^2 / 2;
     - S2 (Saltelli 2002, as SALib): f_BAj f_ABk - f_A f_B, less the S1 terms of j and k.
+
+    Args:
+        design: a ``saltelli`` design.
+        values: (P, T) per-trial values (NaN: no value), laid out as SALib's Saltelli
+            sample: per base row i a block A, AB_1..AB_D, (BA_1..BA_D,) B.
+
+    Returns:
+        Key -> (terms with all trials (N,), trial t left out (T, N)), N the base rows.
     """
     d, n = len(design.factors), design.n
     step = values.shape[0] // n
@@ -307,7 +398,15 @@ def sobol_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tupl
 def factor_positions(design: design_mod.Design, u: np.ndarray) -> np.ndarray:
     """(P, D) each point's position in each factor's whole range, in [0, 1]: the unit sample
     for a range, the level's index over (levels - 1) for a listed factor (as
-    ``jaxnav.design.Factor.values`` maps it)."""
+    ``jaxnav.design.Factor.values`` maps it).
+
+    Args:
+        design: the design whose factors ``u``'s columns are.
+        u: (P, D) the points' unit samples (``Design.unit_samples``).
+
+    Returns:
+        (P, D) the positions.
+    """
     pos = np.array(u, float)
     for j, f in enumerate(design.factors):
         if f.levels:
@@ -317,11 +416,18 @@ def factor_positions(design: design_mod.Design, u: np.ndarray) -> np.ndarray:
 
 
 def morris_effects(design: design_mod.Design, y: np.ndarray) -> np.ndarray:
-    """(N, D) elementary effects of point values ``y`` (..., P) on the design's N
-    trajectories: each step's change of ``y`` over the change of the one factor it moves,
-    as a fraction of that factor's whole range (``factor_positions``). For a linear
-    response a x over a range or over equally spaced levels, the effect is the change over
-    the whole range. Leading axes of ``y`` carry through: (..., N, D)."""
+    """(N, D) elementary effects of point values ``y`` on the design's N trajectories: each
+    step's change of ``y`` over the change of the one factor it moves, as a fraction of
+    that factor's whole range (``factor_positions``). For a linear response a x over a
+    range or over equally spaced levels, the effect is the change over the whole range.
+
+    Args:
+        design: a ``morris`` design.
+        y: (..., P) values of the design's points, in run order.
+
+    Returns:
+        (..., N, D) the effects (leading axes of ``y`` carry through).
+    """
     d = len(design.factors)
     pos = factor_positions(design, design.unit_samples()).reshape(design.n, d + 1, d)
     dpos = np.diff(pos, axis=1)  # (N, D, D): step s moves one factor
@@ -336,8 +442,16 @@ def morris_effects(design: design_mod.Design, y: np.ndarray) -> np.ndarray:
 
 def morris_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tuple]:
     """Per-trajectory terms of mu* (|EE|), mu (EE) and sigma^2 (the squared deviation
-    from mu, with Bessel's factor) of each factor j, keys ``(stat, j)``, each (all trials
-    (N,), trial t left out (T, N)), from the points' means of ``values`` (P, T)."""
+    from mu, with Bessel's factor) of each factor j, from the points' means.
+
+    Args:
+        design: a ``morris`` design.
+        values: (P, T) per-trial values (NaN: no value).
+
+    Returns:
+        Key ``(stat, j)`` (stat ``mu_star``, ``mu`` or ``sigma2``) -> (all trials (N,),
+            trial t left out (T, N)).
+    """
     ee = morris_effects(design, point_means(values))  # (N, D)
     ee_out = morris_effects(design, delete_one_means(values))  # (T, N, D)
     terms = {}
@@ -377,18 +491,28 @@ def indices(
 ) -> tuple[pd.DataFrame, pd.DataFrame | None]:
     """Sensitivity indices of each output to each of the design's factors.
 
-    **Arguments**
-    - ``design``: a ``saltelli`` or ``morris`` design;
-    - ``values``: output name -> (P, T) per-trial values (NaN: left out), rows the design's
-      points in order, columns the trials (the same trial keys at every point), T >= 3
-      (``MIN_TRIALS``).
+    Args:
+        design: a ``saltelli`` or ``morris`` design.
+        values: output name -> (P, T) per-trial values (NaN: left out), rows the design's
+            points in order, columns the trials (the same trial keys at every point), T >= 3
+            (``MIN_TRIALS``).
+        conf_level: the intervals' confidence level.
 
-    **Returns** (indices, second-order indices or None): one row per output and parameter,
-    with ``S1``, ``ST`` (Sobol', of the conditional mean) or ``mu_star``, ``mu``, ``sigma``
-    (Morris, per whole range), each interval as ``*_lo`` / ``*_hi``, its parts
-    ``*_conf_rows`` and ``*_sd_trials`` (``Estimate``), and per output
-    ``noise_share`` and ``n_rows_left_out`` (rows without two trials with a value at every
-    point they need, left out of every index of that output).
+    Returns:
+        The indices and the second-order indices (None where there are none: Morris,
+            ``second_order=false`` or a single factor). The indices: one row per output
+            and parameter, with ``S1``, ``ST`` (Sobol', of the conditional mean) or
+            ``mu_star``, ``mu``, ``sigma`` (Morris, per whole range), each interval as
+            ``*_lo`` / ``*_hi``, its parts ``*_conf_rows`` and ``*_sd_trials``
+            (``Estimate``), and per output ``noise_share`` and ``n_rows_left_out`` (rows
+            without two trials with a value at every point they need, left out of every
+            index of that output). The second-order indices: one row per output and pair
+            of parameters, ``S2`` and its interval's columns.
+
+    Raises:
+        ConfigError: for a design that is neither ``saltelli`` nor ``morris``, or fewer
+            than ``MIN_TRIALS`` trials.
+        ValueError: if an output's values have other than the design's number of points.
     """
     if design.kind not in ("saltelli", "morris"):
         raise ConfigError(
@@ -449,7 +573,21 @@ def response(
     """Each output against each factor, the other factors averaged over the design: the
     estimates of the design's independent points (``jaxnav.design.Design.
     independent_rows``) in ``bins`` equal-count bins of the factor (by level for a listed
-    factor), the mean of each bin with a t interval. One row per output, factor and bin."""
+    factor), the mean of each bin with a t interval.
+
+    Args:
+        design: the design (its factors and independent points).
+        points: the design's points, key -> value string (``Design.points``).
+        values: output name -> (P, T) per-trial values (NaN: left out), rows the design's
+            points in order.
+        bins: the number of equal-count bins of a range (a listed factor has one per level).
+        conf_level: the intervals' confidence level.
+
+    Returns:
+        One row per output, factor and bin: ``output``, ``parameter``, ``x`` (the bin's
+            mean factor value, or its level), ``n_points``, ``mean``, ``mean_lo`` and
+            ``mean_hi``.
+    """
     rows = []
     keep = design.independent_rows()
     for name, v in values.items():
@@ -486,7 +624,17 @@ def response(
 
 
 def check_outputs(outputs: list[str]) -> list[str]:
-    """``outputs``, each a name in ``OUTPUTS`` (else ``ConfigError``)."""
+    """``outputs``, each a name in ``OUTPUTS``.
+
+    Args:
+        outputs: output names (``outputs=``).
+
+    Returns:
+        ``outputs`` itself.
+
+    Raises:
+        ConfigError: naming the first name that is not in ``OUTPUTS``.
+    """
     unknown = [o for o in outputs if o not in OUTPUTS]
     if unknown:
         raise ConfigError(

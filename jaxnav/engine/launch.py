@@ -56,20 +56,38 @@ def _hydra_error(err: Exception) -> ConfigError:
 
 @dataclasses.dataclass
 class Launch:
-    """A Hydra launcher, configured for one sweep directory, and the task its jobs run."""
+    """A Hydra launcher, configured for one sweep directory, and the task its jobs run.
+
+    Attributes:
+        hydra: Hydra's own ``hydra._internal.hydra.Hydra``, which holds the config loader.
+        cfg: Hydra's composed config, with the launcher's settings (``configure``).
+        task: one shard's job: its config -> the shard index
+            (``jaxnav.engine.runner.shard_job``).
+    """
 
     hydra: object  # hydra._internal.hydra.Hydra
     cfg: DictConfig
     task: Callable[[DictConfig], int]  # one shard's job: its config -> the shard index
 
     def run(self, out: Path, shards_todo: list[int], shards: int) -> dict[int, str]:
-        """Launch one job per shard in ``shards_todo`` (of ``shards``) and wait for them;
-        returns shard -> error for the jobs that failed (which rows are there,
-        ``jaxnav.engine.rundir.finish`` reads from the directory). If the launcher itself
-        stops (a job killed under submitit, a refused submission), it first waits for the
-        shards still running on this host, and raises
-        ``jaxnav.engine.rundir.IncompleteSweep`` if some may still run on other
-        hosts."""
+        """Launch one job per shard in ``shards_todo`` and wait for them (which rows are
+        there, ``jaxnav.engine.rundir.finish`` reads from the directory). If the launcher
+        itself stops (a job killed under submitit, a refused submission), it first waits for
+        the shards still running on this host.
+
+        Args:
+            out: the sweep's run directory.
+            shards_todo: the shards to run (an empty list launches nothing).
+            shards: the sweep's number of shards.
+
+        Returns:
+            Shard -> error for the jobs that failed (every shard of ``shards_todo``, if the
+                launcher itself stopped and none may still run elsewhere).
+
+        Raises:
+            IncompleteSweep: if the launcher itself stopped and some shards may still run
+                on other hosts.
+        """
         from hydra._internal.callbacks import Callbacks
         from hydra.core.global_hydra import GlobalHydra
         from hydra.core.plugins import Plugins
@@ -142,8 +160,22 @@ class Launch:
 
 def configure(overrides: list[str], out: Path, task: Callable[[DictConfig], int]) -> Launch:
     """Compose Hydra's own config with the command line's ``hydra/...`` and ``hydra.*``
-    overrides, each shard's job running ``task`` and writing to ``DIR/shards/I/``; a launcher
-    that is not installed, or a bad launcher setting, raises ``ConfigError``."""
+    overrides, each shard's job running ``task`` and writing to ``DIR/shards/I/``.
+
+    Args:
+        overrides: the command line's ``hydra/...`` and ``hydra.*`` overrides
+            (``Plan.hydra``).
+        out: the sweep's run directory, ``DIR``.
+        task: one shard's job: its config -> the shard index
+            (``jaxnav.engine.runner.shard_job``).
+
+    Returns:
+        The configured launcher.
+
+    Raises:
+        ConfigError: for a launcher that is not installed (naming those that are), or a bad
+            launcher setting (Hydra's own words).
+    """
     from hydra._internal.hydra import Hydra
     from hydra.core.global_hydra import GlobalHydra
     from hydra.types import RunMode

@@ -49,7 +49,24 @@ ROW_NEUTRAL = ("chunk_size", "figures", "shards", "shard")
 @dataclasses.dataclass
 class Plan:
     """A parsed command line: overrides for every grid point, the sweep axes, and the Hydra
-    overrides that say how shards are launched (``hydra/launcher=...``, ``hydra.launcher.*``)."""
+    overrides that say how shards are launched (``hydra/launcher=...``, ``hydra.launcher.*``).
+
+    Attributes:
+        fixed: the overrides every grid point shares, ``key=value``.
+        axes: the sweep axes, (key, its value strings), in order; for a design each
+            factor's key and description.
+        run_dir: the run directory given by ``hydra.run.dir=`` or ``hydra.sweep.dir=``, or
+            None.
+        resume: the directory given by ``resume=``, or None.
+        hydra: the Hydra overrides that say how shards are launched.
+        design: a design (``jaxnav.design``) instead of a grid: its points are the grid
+            points, and its factors the swept keys (``axes`` then holds each factor's
+            description); None for a grid.
+        design_points: the design's points, key -> value string; None for a grid.
+        overrides: the overrides that make this sweep again, named sweeps expanded (the run
+            directory's ``sweep.yaml`` keeps them, so that ``sweep=DIR/sweep.yaml`` runs it
+            once more).
+    """
 
     fixed: list[str]
     axes: list[tuple[str, list[str]]]
@@ -86,19 +103,49 @@ class Plan:
 
 def sweeps_dirs(dirs: list[Path] | tuple[Path, ...] = ()) -> list[Path]:
     """Where named sweeps are looked for, first wins: ``DIR/sweeps/`` of each of the user's
-    config directories ``dirs`` (``--config-dir``), then the shipped ``sweeps/``."""
+    config directories, then the shipped ``sweeps/``.
+
+    Args:
+        dirs: the user's config directories (``--config-dir``), in order.
+
+    Returns:
+        The directories, in the order they are searched.
+    """
     return [*(Path(d) / "sweeps" for d in dirs), SWEEPS_DIR]
 
 
 def sweep_names(dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
-    """The names ``sweep=NAME`` takes, the user's (in ``dirs``) and the shipped ones."""
+    """The names ``sweep=NAME`` takes, the user's and the shipped ones.
+
+    Args:
+        dirs: the user's config directories (``--config-dir``).
+
+    Returns:
+        The names, sorted, each once.
+    """
     return sorted({p.stem for d in sweeps_dirs(dirs) for p in d.glob("*.yaml")})
 
 
 def named_sweep(name: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
     """The overrides of ``sweeps/NAME.yaml`` (the first found in the user's config
-    directories ``dirs``, then the shipped ones), or of the file ``NAME`` itself when it
-    ends in ``.yaml`` (such as the ``tuned.yaml`` that ``python -m jaxnav.tune`` writes)."""
+    directories, then the shipped ones), or of the file ``NAME`` itself when it ends in
+    ``.yaml`` (such as the ``tuned.yaml`` that ``python -m jaxnav.tune`` writes).
+
+    A run directory's ``sweep.yaml`` is a sweep file too (one written before it kept its
+    overrides gives its grid).
+
+    Args:
+        name: the value of ``sweep=``: a sweep's name, or a path ending in ``.yaml`` or
+            ``.yml``.
+        dirs: the user's config directories (``--config-dir``), searched first.
+
+    Returns:
+        The overrides, as strings.
+
+    Raises:
+        ConfigError: for no such sweep or file, a file that is not a sweep file, or one
+            without a list under the key ``overrides``.
+    """
     is_file = name.endswith((".yaml", ".yml"))
     found = [d / f"{name}.yaml" for d in sweeps_dirs(dirs) if (d / f"{name}.yaml").is_file()]
     path = Path(name) if is_file else (found or [SWEEPS_DIR / f"{name}.yaml"])[0]
@@ -134,7 +181,22 @@ def named_sweep(name: str, dirs: list[Path] | tuple[Path, ...] = ()) -> list[str
 def parse(argv: list[str]) -> Plan:
     """Parse Hydra overrides into a ``Plan``. ``sweep=NAME`` adds the named sweep's
     overrides before all of the command line's, wherever it stands, so that the command
-    line's own win (``trials=100 sweep=missions`` runs 100 trials)."""
+    line's own win (``trials=100 sweep=missions`` runs 100 trials).
+
+    Args:
+        argv: the command line's overrides, ``key=value`` each.
+
+    Returns:
+        The plan: a grid's, or a design's (``design=``).
+
+    Raises:
+        ConfigError: for an override that does not parse or has no key, a list or range
+            that is not a list of values or is empty, a list of a key that takes one value
+            (``NOT_SWEPT``, the design's keys, a path with a comma), an interval without a
+            design, a design key without a design, and a design's bad factors or settings
+            (``jaxnav.engine.design.factor``, ``make``); a named sweep's errors
+            (``named_sweep``).
+    """
     dirs = config.search_dirs(argv)
     named = [o for a in argv if a.startswith("sweep=") for o in named_sweep(a[6:], dirs)]
     expanded = [*named, *argv]
@@ -245,8 +307,15 @@ def _design_plan(plan: Plan, latest: dict, args: dict) -> Plan:
     return plan
 
 
-def column_value(v: str):
-    """A point's value string as a results column holds it: a float where it is a number."""
+def column_value(v: str) -> float | str:
+    """A point's value string as a results column holds it: a float where it is a number.
+
+    Args:
+        v: the value string, as in a point's dict.
+
+    Returns:
+        ``float(v)``, or ``v`` itself where that fails.
+    """
     try:
         return float(v)
     except ValueError:
@@ -254,16 +323,28 @@ def column_value(v: str):
 
 
 def override_key(override: str) -> str:
-    """The key of ``key=value``."""
+    """The key of ``key=value``.
+
+    Args:
+        override: the override, ``key=value`` (the whole string if it has no ``=``).
+
+    Returns:
+        The text before the first ``=``, prefixes such as ``+`` kept.
+    """
     return override.split("=", 1)[0]
 
 
 class Grid(NamedTuple):
-    """A sweep's grid points, built: ``points`` (one dict of key -> value string each),
-    ``cfgs`` (their composed configs; a design keeps its first point's only), ``params``
-    (Params stacked along a grid axis), ``static`` (the Static that serves them all) and
-    ``programs`` (``jaxnav.engine.batch.programs``: the programs that run them, and the
-    program of each point)."""
+    """A sweep's grid points, built.
+
+    Attributes:
+        points: one dict of key -> value string per grid point.
+        cfgs: their composed configs; a design keeps its first point's only.
+        params: the points' Params stacked along a grid axis.
+        static: the Static that serves them all.
+        programs: ``jaxnav.engine.batch.programs``: the programs that run them, and the
+            program of each point.
+    """
 
     points: list[dict[str, str]]
     cfgs: list
@@ -273,7 +354,19 @@ class Grid(NamedTuple):
 
 
 def build_grid(plan: Plan) -> Grid:
-    """Compose, validate and build every grid point (``Grid``)."""
+    """Compose, validate and build every grid point.
+
+    Args:
+        plan: the sweep's plan (``parse``).
+
+    Returns:
+        The grid points, built.
+
+    Raises:
+        ConfigError: from composing, validating or building a point (a design's naming the
+            point), or from stacking them (``jaxnav.engine.batch.stack_grid``: points that
+            differ in a shape-setting key).
+    """
     points = plan.points()
     if plan.design is not None:
         cfgs, built = _design_configs(plan.fixed, points, plan.design.factors)

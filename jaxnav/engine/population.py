@@ -27,7 +27,14 @@ Evaluate = Callable[[np.ndarray], np.ndarray]
 
 
 def fold(z: np.ndarray) -> np.ndarray:
-    """The triangle wave of period 2 onto [0, 1]: the identity on [0, 1], mirrored beyond."""
+    """The triangle wave of period 2 onto [0, 1]: the identity on [0, 1], mirrored beyond.
+
+    Args:
+        z: (...) points of the real line (the search's unconstrained coordinates).
+
+    Returns:
+        (...) the points folded onto [0, 1].
+    """
     return 1.0 - np.abs(np.mod(z, 2.0) - 1.0)
 
 
@@ -79,25 +86,33 @@ def cma_minimize(
 ) -> pd.DataFrame:
     """Minimise ``evaluate`` by CMA-ES within the box ``[lower, upper]``.
 
-    **Arguments:**
+    Args:
+        evaluate: ``X (popsize, D)`` in natural units, every row within the bounds ->
+            losses ``(popsize,)``; non-finite losses rank behind every finite one.
+        x0: ``(D,)`` start, the search distribution's first mean, within the bounds.
+        lower: ``(D,)`` finite lower bounds, ``lower < upper``.
+        upper: ``(D,)`` finite upper bounds.
+        sigma0: the first step size as a fraction of each range, in (0, 1].
+        generations: how many generations to run (the only stopping rule), at least 1.
+        popsize: candidates per generation, at least 4 (default ``4 + floor(3 ln D)``).
+        seed: the sampler's seed (same seed and losses: same candidates).
+        callback: ``callback(generation, X, losses)`` after each generation's evaluation.
+        names: the parameters' names, for the history's columns, D distinct ones (default
+            ``x0, x1, ...``).
 
-    - ``evaluate``: ``X (popsize, D)`` in natural units, every row within the bounds ->
-      losses ``(popsize,)``; non-finite losses rank behind every finite one.
-    - ``x0``, ``lower``, ``upper``: ``(D,)`` start (the search distribution's first mean) and
-      finite bounds, ``lower < upper``, ``x0`` within them.
-    - ``sigma0``: the first step size as a fraction of each range, in (0, 1].
-    - ``generations``: how many generations to run (the only stopping rule).
-    - ``popsize``: candidates per generation (default ``4 + floor(3 ln D)``).
-    - ``seed``: the sampler's seed (same seed and losses: same candidates).
-    - ``callback``: ``callback(generation, X, losses)`` after each generation's evaluation.
-    - ``names``: the parameters' names, for the history's columns (default ``x0, x1, ...``).
+    Returns:
+        The history, one row per generation: ``generation``, ``best_loss`` and
+            ``mean_loss`` (over the generation's finite losses), the generation's best candidate
+            (a column per parameter, natural units), ``mean_<name>`` the search distribution's
+            mean that generation was drawn from (natural units, folded into the box), ``sigma``
+            its step size (unit box) and ``n_evaluations`` (cumulative).
 
-    **Returns:** the history, one row per generation: ``generation``, ``best_loss`` and
-    ``mean_loss`` (over the generation's finite losses), the generation's best candidate
-    (a column per parameter, natural units), ``mean_<name>`` the search distribution's mean
-    that generation was drawn from (natural units, folded into the box), ``sigma`` its step
-    size (unit box) and
-    ``n_evaluations`` (cumulative).
+    Raises:
+        ConfigError: naming the first bad argument: shapes of ``x0``, ``lower``, ``upper``
+            that are not one (D,), bounds that are not finite with ``lower < upper``, an
+            ``x0`` outside them, ``sigma0`` outside (0, 1], ``generations < 1``,
+            ``popsize < 4``, or ``names`` not D distinct names.
+        ValueError: if ``evaluate`` returns other than one loss per candidate.
     """
     x0, lo, hi = (np.asarray(a, np.float64) for a in (x0, lower, upper))
     names = [f"x{i}" for i in range(x0.size)] if names is None else list(names)

@@ -19,7 +19,19 @@ from jaxnav.model import cluster, rollout
 def trajectories_frame(
     rec: rollout.Record, every: int = 1, formation: cluster.Formation = cluster.FIVE
 ) -> pd.DataFrame:
-    """Long table of recorded trials: one row per (trial, kept step), flat named columns."""
+    """Long table of recorded trials: one row per (trial, kept step), flat named columns.
+
+    Args:
+        rec: the per-step records of a batch of trials, each leaf (trials, steps, ...)
+            (``jaxnav.engine.batch.simulate`` with ``record``).
+        every: keep every ``every``-th step (steps 0, every, 2 every, ...); 1 keeps all.
+        formation: the cluster's formation, which names the robots' and the cluster's
+            columns (default the paper's five robots).
+
+    Returns:
+        One row per (trial, kept step), trial-major: ``row`` first (the trial's index in
+            ``rec``), then the named columns with their units (``t_s``, ``x1_m``, ...).
+    """
     sl = slice(None, None, every)
     n, t = rec.t_s[:, sl].shape
     cols = {

@@ -25,6 +25,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import jax
 import numpy as np
@@ -36,6 +37,9 @@ from jaxnav.engine import batch, launch, records, rundir, shards
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import ROW_NEUTRAL, build_grid, column_value, override_key, parse
 from jaxnav.model import rollout
+
+if TYPE_CHECKING:
+    from typing import Any, TextIO
 
 # Trials per device in a chunk come in whole multiples of LANES: XLA's CPU code for other
 # batch widths may round differently, and a trial must not depend on the chunk it ran in.
@@ -58,20 +62,33 @@ def run_sweep(
 ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """Run a sweep as the command line does, less its figures; returns (results, summary)
     DataFrames and writes them, with the resolved config, recorded trajectories and a log, to
-    the output directory (``out_dir``, else ``resume=``, else ``hydra.run.dir=``, else
-    ``outputs/DATE/TIME``).
+    the output directory.
 
-    Every value is checked before anything compiles (a bad one raises
-    ``jaxnav.engine.config.ConfigError``). Each chunk's rows are written to ``chunks/`` as it
-    finishes; a directory that holds chunks of the same sweep is resumed (only the missing
-    rows run), one that holds another sweep's refuses.
+    Every value is checked before anything compiles. Each chunk's rows are written to
+    ``chunks/`` as it finishes; a directory that holds chunks of the same sweep is resumed
+    (only the missing rows run), one that holds another sweep's refuses.
 
     ``shards=N`` (N > 1) or a ``hydra/launcher=`` runs the rows as N jobs through that Hydra
     launcher (``jaxnav.engine.launch``), only the shards with rows missing, then merges
-    them (``jaxnav.engine.rundir.finish``); a shard that fails raises
-    ``jaxnav.engine.rundir.IncompleteSweep`` naming it.
-    ``shard=I`` runs only shard I's rows in this process and returns None (merge them with
-    ``python -m jaxnav.merge DIR``).
+    them (``jaxnav.engine.rundir.finish``). ``shard=I`` runs only shard I's rows in this
+    process and returns None (merge them with ``python -m jaxnav.merge DIR``).
+
+    Args:
+        overrides: the command line's overrides (``key=value``, ``sweep=NAME``,
+            ``resume=DIR``, ...), as ``python -m jaxnav.sweep`` takes them.
+        out_dir: the output directory; default ``resume=``, else ``hydra.run.dir=``, else
+            ``outputs/DATE/TIME``.
+        progress: whether to show a progress bar of the chunks (``progress_bar``).
+
+    Returns:
+        The results (one row per grid point and trial) and the summary (one row per grid
+            point); None for ``shard=I``.
+
+    Raises:
+        ConfigError: for a bad value (``jaxnav.engine.config.ConfigError``), before
+            anything compiles; for ``resume=DIR`` where ``DIR`` holds no ``sweep.yaml``.
+        IncompleteSweep: when a shard fails or rows are missing after the shards ran
+            (``jaxnav.engine.rundir.IncompleteSweep``, naming the shards).
     """
     plan = parse(overrides)
     if plan.resume and not (Path(plan.resume) / "sweep.yaml").exists():
@@ -126,7 +143,18 @@ def run_sweep(
 
 def shard_job(cfg: DictConfig) -> int:
     """The task each launched job runs: shard ``cfg.shard`` of ``cfg.shards`` of the sweep in
-    ``cfg.resume``. Returns the shard index."""
+    ``cfg.resume``.
+
+    In a fresh process it first sets JAX up (``use_all_cpu_cores``,
+    ``use_compilation_cache``) and, when its launcher runs on this host, stops with it
+    (``jaxnav.engine.shards.stop_with_launcher``).
+
+    Args:
+        cfg: the job's config from the launcher, with ``resume``, ``shard`` and ``shards``.
+
+    Returns:
+        The shard index.
+    """
     use_all_cpu_cores()  # a fresh process: JAX has not started yet
     use_compilation_cache()
     if (pid := shards.launcher_here()) is not None and pid != os.getpid():
@@ -242,6 +270,16 @@ class Runner:
     rather than one SPMD program partitioned across devices: XLA's
     CPU code for a partitioned program rounds some operations differently, and a trial's
     result must not depend on the device count.
+
+    Args:
+        static: the programs' shape-setting configuration, when ``programs`` is None.
+        seed: the sweep's seed (trial k's key is ``fold_in(key(seed), k)``).
+        record: whether the programs record every step.
+        params_grid: the grid points' Params stacked along a grid axis (``Grid.params``),
+            copied onto every device.
+        devices: the devices to split chunks across (default every local device).
+        programs: ``jaxnav.engine.batch.programs``: the Statics of the programs and the
+            program of each grid point; default, ``static`` for every point.
     """
 
     def __init__(
@@ -249,7 +287,7 @@ class Runner:
         static: rollout.Static,
         seed: int,
         record: bool,
-        params_grid,
+        params_grid: rollout.Params,
         devices: list | None = None,
         programs: tuple[list[rollout.Static], np.ndarray] | None = None,
     ):
@@ -268,13 +306,34 @@ class Runner:
 
         self._runs = [jax.jit(functools.partial(run, static=s)) for s in statics]
 
-    def set_grid(self, params_grid) -> None:
+    def set_grid(self, params_grid: rollout.Params) -> None:
         """Run later chunks on another grid of the same shapes (no recompilation), as
-        ``jaxnav.calibrate`` does for each generation of candidates."""
+        ``jaxnav.calibrate`` does for each generation of candidates.
+
+        Args:
+            params_grid: the new grid's Params stacked along a grid axis, with the shapes
+                of the grid the programs were compiled for.
+        """
         self._grids = [jax.device_put(params_grid, d) for d in self.devices]
 
     def compile(self, size: int, program: int = 0) -> float:
-        """Compile ``program`` for chunks of ``size``; returns the seconds it took."""
+        """Compile ``program`` for chunks of ``size``, for every device.
+
+        Device 0 compiles it; every other device loads that executable (``on_device``),
+        or compiles its own where that fails.
+
+        Args:
+            size: the chunk size, rows (a whole multiple of the number of devices).
+            program: the program's index in ``programs``' Statics.
+
+        Returns:
+            The seconds it took [s].
+
+        Raises:
+            RuntimeError: never to the caller: raised and caught inside when device 0's
+                program came from the compilation cache (which cannot be serialized again),
+                so that each device compiles its own.
+        """
         t0 = time.perf_counter()
 
         def compile_on(i):
@@ -301,6 +360,16 @@ class Runner:
         return time.perf_counter() - t0
 
     def chunk_size(self, requested: int, n_total: int) -> int:
+        """The chunk size to run: the smaller of ``requested`` and ``n_total``, rounded up to
+        a whole multiple of ``LANES`` trials per device (at least one).
+
+        Args:
+            requested: the chunk size asked for, rows (``chunk_size=``).
+            n_total: the rows to run.
+
+        Returns:
+            The chunk size, rows: a whole multiple of ``LANES`` times the number of devices.
+        """
         per = LANES * self.n_devices
         return per * max(1, -(-min(requested, n_total) // per))
 
@@ -343,14 +412,25 @@ class Runner:
         return res, rec
 
 
-def on_device(compiled: jax.stages.Compiled, device) -> jax.stages.Compiled:
+def on_device(compiled: jax.stages.Compiled, device: jax.Device) -> jax.stages.Compiled:
     """The single-device executable ``compiled`` loaded onto ``device`` instead of its own.
 
     Compiling a sweep's program takes seconds, and XLA binds an executable to the device it
     was compiled for; its machine code does not depend on the device, so it is serialized and
     loaded again with ``device`` in its device assignment and its argument shardings. Uses
     ``jax.experimental.serialize_executable``'s pickler, a private part of it: raises
-    where this JAX lacks it (the caller then compiles)."""
+    where this JAX lacks it (the caller then compiles).
+
+    Args:
+        compiled: a single-device executable, compiled for another device.
+        device: the device to load it onto.
+
+    Returns:
+        The executable, on ``device``.
+
+    Raises:
+        RuntimeError: if the loaded executable is not on ``device``.
+    """
     from jax._src.lib import xla_client
     from jax.experimental import serialize_executable
 
@@ -411,10 +491,19 @@ class _Lines:
         self.stream.flush()
 
 
-def progress_bar(total: int, file=None, **kwargs):
+def progress_bar(total: int, file: TextIO | None = None, **kwargs: Any):
     """A tqdm bar over ``total`` chunks: a widget in a notebook, a bar redrawn in place in a
-    terminal, one line per refresh (at most every 10 s) in a file or pipe; ``file`` default
-    stderr."""
+    terminal, one line per refresh (at most every 10 s) in a file or pipe.
+
+    Args:
+        total: the bar's total, in chunks (in ``unit``s where ``kwargs`` names another,
+            as ``jaxnav.learn`` does for generations).
+        file: the stream it writes to (default stderr); in a notebook it is a widget
+            instead.
+        **kwargs: more of ``tqdm``'s arguments, over the defaults (``unit="chunk"``,
+            ``desc="sweep"``; in a file or pipe ``mininterval=10.0``, ``ascii=True``,
+            ``ncols=80``).
+    """
     from tqdm import autonotebook, notebook, std
 
     file = sys.stderr if file is None else file

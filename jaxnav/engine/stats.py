@@ -20,7 +20,16 @@ from jaxnav.engine.columns import PRIMITIVE_ERRORS
 
 
 def wilson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
-    """Wilson score interval of a proportion k / n."""
+    """Wilson score interval of a proportion k / n.
+
+    Args:
+        k: the number of successes.
+        n: the number of trials; 0 gives (NaN, NaN).
+        alpha: one minus the interval's confidence level (0.05: a 95% interval).
+
+    Returns:
+        The interval's (lower, upper) bounds, in [0, 1].
+    """
     if n == 0:
         return (np.nan, np.nan)
     lo, hi = proportion_confint(k, n, alpha=alpha, method="wilson")
@@ -29,7 +38,16 @@ def wilson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
 
 def bootstrap_mean(x: np.ndarray, seed: int = 0, n_resamples: int = 2000) -> tuple[float, float]:
     """Percentile bootstrap 95% interval of the mean of the finite values of ``x``: NaN
-    for fewer than two (one value has no spread to resample), [x, x] for values all x."""
+    for fewer than two (one value has no spread to resample), [x, x] for values all x.
+
+    Args:
+        x: (n,) the sample; its non-finite values are left out.
+        seed: the resampling's seed (the same seed and sample: the same interval).
+        n_resamples: the number of bootstrap resamples.
+
+    Returns:
+        The interval's (lower, upper) bounds, in the unit of ``x``.
+    """
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     if len(x) < 2:
@@ -51,7 +69,19 @@ def bootstrap_mean(x: np.ndarray, seed: int = 0, n_resamples: int = 2000) -> tup
 
 def describe(x: np.ndarray, stem: str, unit: str) -> dict:
     """Mean with its bootstrap interval, median, std and p95 of the finite values ``x``, as
-    ``{stem}_mean{unit}``, ``{stem}_mean_lo{unit}``, ... (NaN when there are none)."""
+    ``{stem}_mean{unit}``, ``{stem}_mean_lo{unit}``, ... (NaN when there are none).
+
+    Args:
+        x: (n,) the finite values (the caller leaves out the others).
+        stem: the columns' stem, such as ``tracking_rms``.
+        unit: the columns' unit suffix, such as ``_m`` (``""`` for none).
+
+    Returns:
+        Column name -> value: ``{stem}_mean{unit}``, ``{stem}_mean_lo{unit}`` and
+            ``{stem}_mean_hi{unit}`` (the bootstrap interval, ``bootstrap_mean``),
+            ``{stem}_median{unit}``, ``{stem}_std{unit}`` (with Bessel's correction; NaN for
+            fewer than two values) and ``{stem}_p95{unit}``.
+    """
     some = len(x) > 0
     lo, hi = bootstrap_mean(x)
     return {
@@ -65,7 +95,22 @@ def describe(x: np.ndarray, stem: str, unit: str) -> dict:
 
 
 def summarize_group(df: pd.DataFrame) -> dict:
-    """Summary statistics of the trials of one grid point."""
+    """Summary statistics of the trials of one grid point.
+
+    Diverged and out-of-bounds trials are counted and left out of the error statistics;
+    collapsed formations stay in them.
+
+    Args:
+        df: the point's rows of ``results.parquet``, one per trial (columns ``success``,
+            ``acquired``, ``diverged``, ``out_of_bounds``, ``t_acquire_s``, the errors of
+            ``jaxnav.engine.columns.PRIMITIVE_ERRORS``, ...).
+
+    Returns:
+        Summary column -> value: ``n``, the success and acquisition rates with their Wilson
+            intervals, each primitive's error statistics (``describe``), the formation errors'
+            means, the median acquisition time, a mission's legs, and the counts ``n_diverged``,
+            ``n_out_of_bounds``, ``n_collapsed`` and ``n_excluded``.
+    """
     n = len(df)
     bad = df["diverged"].astype(bool) | df["out_of_bounds"].astype(bool)
     ok = df[~bad]
@@ -97,7 +142,16 @@ def summarize_group(df: pd.DataFrame) -> dict:
 
 
 def summarize(results: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """One summary row per combination of the ``by`` columns (the swept parameters)."""
+    """One summary row per combination of the ``by`` columns (the swept parameters).
+
+    Args:
+        results: the per-trial rows (``results.parquet``).
+        by: the columns to group by, the swept parameters; empty: one row for all trials.
+
+    Returns:
+        One row per combination, in order of first appearance (NaN keys kept): the ``by``
+            columns, then ``summarize_group``'s columns.
+    """
     if not by:
         return pd.DataFrame([summarize_group(results)])
     rows = []
@@ -117,9 +171,17 @@ MEAN_RANK_DRAWS = 20000  # random k-subsets when there are more than this many
 
 
 def percentile_rank(values: np.ndarray, score: float) -> float:
-    """Percentile rank of ``score`` among the simulated ``values`` (n,): the percentage of
-    them below it, ties counted half (``scipy.stats.percentileofscore``, kind "mean"), in
-    [0, 100]; NaN when there are none."""
+    """Percentile rank of ``score`` among the simulated values: the percentage of them
+    below it, ties counted half (``scipy.stats.percentileofscore``, kind "mean"), in
+    [0, 100]; NaN when there are none.
+
+    Args:
+        values: (n,) the simulated values.
+        score: the measured value, in the unit of ``values``.
+
+    Returns:
+        The rank, in [0, 100] (NaN when ``values`` is empty).
+    """
     values = np.asarray(values, np.float64)
     if len(values) == 0:
         return np.nan
@@ -130,10 +192,20 @@ def mean_rank(
     values: np.ndarray, mean: float, k: int, draws: int = MEAN_RANK_DRAWS, seed: int = 0
 ) -> float:
     """Percentile rank of ``mean``, the mean of ``k`` measured trials, among the means of
-    ``k`` simulated trials drawn without replacement from ``values`` (n,): like with like,
+    ``k`` simulated trials drawn without replacement from ``values``: like with like,
     since a mean of k trials spreads less than one trial. Every k-subset when there are at
     most ``draws`` of them (and for k = 1, where it is ``percentile_rank`` exactly);
     else ``draws`` random subsets from ``seed``, so the rank is reproducible. NaN when n < k.
+
+    Args:
+        values: (n,) the simulated trials' values.
+        mean: the mean of the measured trials, in the unit of ``values``.
+        k: the number of measured trials behind ``mean``.
+        draws: the most k-subsets to enumerate; beyond it, this many random subsets.
+        seed: the seed of the random subsets.
+
+    Returns:
+        The rank, in [0, 100] (NaN when n < k).
     """
     values = np.asarray(values, np.float64)
     n = len(values)
@@ -152,7 +224,14 @@ def mean_rank(
 
 def inside(rank: np.ndarray | float) -> np.ndarray:
     """Whether each percentile rank lies inside ``INSIDE`` (bounds included); a NaN rank
-    (no simulated values) is not inside. Same shape as ``rank``."""
+    (no simulated values) is not inside.
+
+    Args:
+        rank: (...) percentile ranks, in [0, 100] (``percentile_rank``, ``mean_rank``).
+
+    Returns:
+        (...) booleans, the same shape as ``rank``.
+    """
     rank = np.asarray(rank, np.float64)
     lo, hi = INSIDE
     return (rank >= lo) & (rank <= hi)
