@@ -20,7 +20,14 @@ _ATAN_COEFFS = (8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1, -3.333294
 
 
 def wrap(a: jax.Array) -> jax.Array:
-    """Angle wrapped to (-pi, pi] [rad]."""
+    """Angle wrapped to (-pi, pi] [rad].
+
+    Args:
+        a: angles [rad], any shape.
+
+    Returns:
+        ``a`` wrapped to (-pi, pi] [rad], the shape of ``a``.
+    """
     r = a - TWO_PI * jnp.ceil(a / TWO_PI - 0.5)
     # The subtraction can round just past either end.
     r = jnp.where(r > np.pi, r - TWO_PI, r)
@@ -32,6 +39,14 @@ def atan2(y: jax.Array, x: jax.Array) -> jax.Array:
 
     Octant reduction to t = min(|x|, |y|) / max(|x|, |y|) in [0, 1], then to
     |t'| <= tan(pi/8) by atan(t) = pi/4 + atan((t - 1) / (t + 1)), then Cephes' polynomial.
+
+    Args:
+        y: ordinates, any shape.
+        x: abscissae, broadcasting against ``y``.
+
+    Returns:
+        The angle of the point (x, y) in [-pi, pi] [rad], the shape of ``y`` and ``x``
+            broadcast together.
     """
     ax, ay = jnp.abs(x), jnp.abs(y)
     hi, lo = jnp.maximum(ax, ay), jnp.minimum(ax, ay)
@@ -52,6 +67,12 @@ def small_rotation(a: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(cos a, sin a) by their Taylor series, for |a| <= 0.5 rad (error below 3e-10).
 
     Used for the turn of one robot substep, which the robot's speed limits keep small.
+
+    Args:
+        a: angles [rad], any shape, |a| <= 0.5.
+
+    Returns:
+        (cos a, sin a), each the shape of ``a``.
     """
     a2 = a * a
     c = 1.0 + a2 * (-1 / 2 + a2 * (1 / 24 + a2 * (-1 / 720 + a2 * (1 / 40320))))
@@ -69,6 +90,13 @@ def sincos(a: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(sin a, cos a) [rad], as ``jnp.sin`` and ``jnp.cos``: reduction by multiples of pi/2
     to [-pi/4, pi/4], then Cephes' single-precision polynomials (multiplies, adds and
     selects, which XLA vectorises; its own sin and cos cost about 8 ns an element on a CPU).
+
+    Args:
+        a: angles [rad], any shape (the reduction by pi/2 loses nothing for |a| < 1e3, the
+            arguments the step sees).
+
+    Returns:
+        (sin a, cos a), each the shape of ``a``.
     """
     q = jnp.round(a * (2.0 / np.pi))
     r = ((a - q * _PIO2[0]) - q * _PIO2[1]) - q * _PIO2[2]

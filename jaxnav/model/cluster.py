@@ -130,25 +130,56 @@ def _centroid(R: jax.Array) -> jax.Array:
 
 @lanes.view(2, out_ndim=1)
 def forward(R: jax.Array) -> jax.Array:
-    """Forward kinematics, eqs. 8-22: robot poses (..., 5, 3) -> cluster vector (..., 15)."""
+    """Forward kinematics, eqs. 8-22: robot poses (..., 5, 3) -> cluster vector (..., 15).
+
+    Args:
+        R: (..., 5, 3) robot poses, rows robots 1..5, columns (x [m], y [m], theta [rad]),
+            any batch axes first.
+
+    Returns:
+        (..., 15) cluster vector ``C`` in the order of Section II-B.
+    """
     return _forward(R)
 
 
 @lanes.view(1, out_ndim=2)
 def inverse(C: jax.Array) -> jax.Array:
-    """Closed-form inverse kinematics: cluster vector (..., 15) -> robot poses (..., 5, 3)."""
+    """Closed-form inverse kinematics: cluster vector (..., 15) -> robot poses (..., 5, 3).
+
+    Args:
+        C: (..., 15) cluster vector in the order of Section II-B, any batch axes first.
+
+    Returns:
+        (..., 5, 3) robot poses, rows robots 1..5, columns (x [m], y [m], theta [rad]).
+    """
     return _inverse(C)
 
 
 @lanes.view(2, out_ndim=1)
 def triad_forward(R: jax.Array) -> jax.Array:
-    """Three-robot forward kinematics: poses (..., 3, 3) -> cluster vector (..., 9)."""
+    """Three-robot forward kinematics: poses (..., 3, 3) -> cluster vector (..., 9).
+
+    Args:
+        R: (..., 3, 3) robot poses, rows robots 1..3 (robot 1 the nose), columns
+            (x [m], y [m], theta [rad]), any batch axes first.
+
+    Returns:
+        (..., 9) cluster vector ``(x_c, y_c, theta_c, p, q, beta, phi1, phi2, phi3)``.
+    """
     return _triad_forward(R)
 
 
 @lanes.view(1, out_ndim=2)
 def triad_inverse(C: jax.Array) -> jax.Array:
-    """Three-robot inverse kinematics: cluster vector (..., 9) -> poses (..., 3, 3)."""
+    """Three-robot inverse kinematics: cluster vector (..., 9) -> poses (..., 3, 3).
+
+    Args:
+        C: (..., 9) cluster vector ``(x_c, y_c, theta_c, p, q, beta, phi1, phi2, phi3)``,
+            any batch axes first.
+
+    Returns:
+        (..., 3, 3) robot poses, rows robots 1..3, columns (x [m], y [m], theta [rad]).
+    """
     return _triad_inverse(C)
 
 
@@ -159,13 +190,26 @@ def differential_centre(R: jax.Array) -> jax.Array:
 
     With robot 1 at the rear (Fig. 2), this point lies d/2 ahead of it, so at a saddle the
     law holds this point, not robot 1, on the saddle.
+
+    Args:
+        R: (..., 5, 3) robot poses [m, m, rad], rows robots 1..5, any batch axes first.
+
+    Returns:
+        (..., 2) mean (x, y) of robots 2-5 [m].
     """
     return _differential_centre(R)
 
 
 @lanes.view(2, out_ndim=1)
 def centroid(R: jax.Array) -> jax.Array:
-    """(..., 2) centroid of all robots [m], from poses (..., n, 3)."""
+    """(..., 2) centroid of all robots [m], from poses (..., n, 3).
+
+    Args:
+        R: (..., n, 3) robot poses [m, m, rad], any batch axes first.
+
+    Returns:
+        (..., 2) mean (x, y) of the n robots [m].
+    """
     return _centroid(R)
 
 
@@ -176,12 +220,16 @@ class Formation:
     ``C`` is ``(x_c, y_c, theta_c, sizes..., shape angles..., phi_1..phi_n)``.
 
     Attributes:
-        name: config name; n_robots: robots in the cluster.
-        forward: poses (n, 3, ...) -> C (n_cluster, ...); inverse: its closed-form inverse
-            (the lanes layout of ``jaxnav.lanes``: a trial's axes first, any batch last).
+        name: config name.
+        n_robots: robots in the cluster.
+        forward: poses (n, 3, ...) -> C (n_cluster, ...) (the lanes layout of
+            ``jaxnav.lanes``: a trial's axes first, any batch last).
+        inverse: the closed-form inverse of ``forward``, C (n_cluster, ...) -> poses
+            (n, 3, ...) (the lanes layout too).
         shape_angles_rad: setpoints of the shape angles (one per angle) [rad].
         n_sizes: distances in C, each with the setpoint ``cluster_size``.
-        size_names, angle_names: names of the sizes and shape angles (result columns).
+        size_names: names of the sizes (result columns).
+        angle_names: names of the shape angles (result columns).
         centre: poses (n, 3, ...) -> (2, ...), the point a point goal (saddle, extremum) is
             held at: where the cluster's readings are balanced.
     """
@@ -238,7 +286,16 @@ FORMATIONS = {f.name: f for f in (FIVE, TRIAD)}
 
 
 def wrap_cluster(dC: jax.Array, f: Formation = FIVE) -> jax.Array:
-    """Wrap the angle entries of a cluster-space difference (n_cluster, ...)."""
+    """Wrap the angle entries of a cluster-space difference (n_cluster, ...).
+
+    Args:
+        dC: (n_cluster, ...) a difference of two cluster vectors.
+        f: the formation (its layout says which entries are angles).
+
+    Returns:
+        (n_cluster, ...) ``dC`` with theta_c, the shape angles and the headings wrapped to
+            (-pi, pi] [rad], the rest as it is.
+    """
     a = f.shape_angles.start
     return jnp.concatenate([dC[:2], wrap(dC[2:3]), dC[3:a], wrap(dC[a:])])
 
@@ -248,6 +305,15 @@ def inverse_jacobian_apply(C: jax.Array, C_dot: jax.Array, f: Formation = FIVE) 
 
     The inverse Jacobian is the derivative of the inverse kinematics, so one forward-mode
     product replaces the solve of ``J(R) R_dot = C_dot`` (eq. 2).
+
+    Args:
+        C: (n_cluster, ...) cluster vector at which the Jacobian is taken.
+        C_dot: (n_cluster, ...) cluster velocities (per second: [m/s] for positions and
+            sizes, [rad/s] for angles).
+        f: the formation.
+
+    Returns:
+        (n, 3, ...) world-frame robot velocities [m/s, m/s, rad/s].
     """
     return jax.jvp(f.inverse, (C,), (C_dot,))[1]
 
@@ -260,7 +326,17 @@ def _column(values, batch: tuple[int, ...], dtype) -> jax.Array:
 
 def shape_setpoint(cluster_size: jax.Array, C: jax.Array, f: Formation = FIVE) -> jax.Array:
     """Desired cluster vector (n_cluster, ...): sizes = cluster_size (...), shape angles at
-    their setpoints, phi_i = 0, pose as measured."""
+    their setpoints, phi_i = 0, pose as measured.
+
+    Args:
+        cluster_size: (...) size setpoint [m], broadcasting against the batch axes of ``C``.
+        C: (n_cluster, ...) measured cluster vector; only its pose (the first three
+            entries) is read.
+        f: the formation.
+
+    Returns:
+        (n_cluster, ...) the desired cluster vector, in ``C``'s dtype.
+    """
     batch = C.shape[1:]
     return jnp.concatenate(
         [
@@ -276,7 +352,16 @@ def shape_errors(
     C: jax.Array, cluster_size: jax.Array, f: Formation = FIVE
 ) -> tuple[jax.Array, jax.Array]:
     """(sizes - cluster_size [m] (n_sizes, ...), shape angles - setpoints [rad] (k, ...)), the
-    formation errors of Tables 1, 3, 5 and 7, from C (n_cluster, ...)."""
+    formation errors of Tables 1, 3, 5 and 7, from C (n_cluster, ...).
+
+    Args:
+        C: (n_cluster, ...) cluster vector.
+        cluster_size: (...) size setpoint [m].
+        f: the formation.
+
+    Returns:
+        (n_sizes, ...) size errors [m] and (k, ...) shape-angle errors [rad].
+    """
     return (
         C[f.sizes] - cluster_size,
         C[f.shape_angles] - _column(f.shape_angles_rad, C.shape[1:], C.dtype),
@@ -284,7 +369,13 @@ def shape_errors(
 
 
 class ClusterGains(NamedTuple):
-    """Resolved-rate gains [1/s] on the shape errors (cluster pose is driven by AN alone)."""
+    """Resolved-rate gains [1/s] on the shape errors (cluster pose is driven by AN alone).
+
+    Attributes:
+        k_d: gain on the size errors (d_i; p, q) [1/s].
+        k_beta: gain on the shape-angle errors [1/s].
+        k_phi: gain on the robot heading errors phi_i [1/s].
+    """
 
     k_d: jax.Array
     k_beta: jax.Array
@@ -292,7 +383,16 @@ class ClusterGains(NamedTuple):
 
 
 def gain_vector(g: ClusterGains, f: Formation = FIVE) -> jax.Array:
-    """Gains as an (n_cluster, ...) vector in C order, zero on the cluster pose."""
+    """Gains as an (n_cluster, ...) vector in C order, zero on the cluster pose.
+
+    Args:
+        g: the shape gains [1/s]; ``k_beta`` and ``k_phi`` broadcast against the shape of
+            ``k_d``, which sets the batch axes.
+        f: the formation (how many sizes, shape angles and headings).
+
+    Returns:
+        (n_cluster, ...) gains [1/s] in C order.
+    """
     batch = jnp.shape(g.k_d)
     return jnp.concatenate(
         [
@@ -316,15 +416,16 @@ def resolved_rate(
     ``R_dot = J^-1(C) (C_dot_AN + K * wrap(C_des - C))``, where ``C_dot_AN`` carries the AN
     command rotated from the cluster frame into the world frame.
 
-    Arguments:
+    Args:
         C: (n_cluster, ...) measured cluster vector, ``f.forward`` of the measured poses.
         v_cluster: (3, ...) AN command (v_long [m/s], v_lat [m/s], omega [rad/s]) in the
             cluster frame.
         cluster_size: (...) size setpoint [m].
-        gains: shape gains; f: the formation.
+        gains: shape gains.
+        f: the formation.
 
     Returns:
-        R_dot: (n, 3, ...) world-frame robot velocities [m/s, m/s, rad/s].
+        (n, 3, ...) world-frame robot velocities R_dot [m/s, m/s, rad/s].
     """
     s, c = sincos(C[2])
     vx, vy, w = v_cluster[0], v_cluster[1], v_cluster[2]
@@ -335,14 +436,33 @@ def resolved_rate(
 
 
 def world_to_body(R: jax.Array, R_dot: jax.Array) -> jax.Array:
-    """Rotate world-frame robot velocities (n, 3, ...) into each robot's body frame."""
+    """Rotate world-frame robot velocities (n, 3, ...) into each robot's body frame.
+
+    Args:
+        R: (n, 3, ...) robot poses [m, m, rad]; only the headings are read.
+        R_dot: (n, 3, ...) world-frame robot velocities [m/s, m/s, rad/s].
+
+    Returns:
+        (n, 3, ...) body-frame velocities (v_x [m/s], v_y [m/s], omega [rad/s]).
+    """
     s, c = sincos(R[:, 2])
     vx, vy = R_dot[:, 0], R_dot[:, 1]
     return jnp.stack([c * vx + s * vy, -s * vx + c * vy, R_dot[:, 2]], axis=1)
 
 
 def limit_speed(cmd: jax.Array, v_max: jax.Array, omega_max: jax.Array) -> jax.Array:
-    """Scale each robot's command (n, 3, ...) down to the speed limits, keeping its direction."""
+    """Scale each robot's command (n, 3, ...) down to the speed limits, keeping its direction.
+
+    One factor per robot, at most 1, scales all three components, so that both limits hold.
+
+    Args:
+        cmd: (n, 3, ...) body-frame commands (v_x [m/s], v_y [m/s], omega [rad/s]).
+        v_max: (...) limit on each robot's translational speed hypot(v_x, v_y) [m/s].
+        omega_max: (...) limit on each robot's |omega| [rad/s].
+
+    Returns:
+        (n, 3, ...) the scaled commands.
+    """
     v = jnp.hypot(cmd[:, 0], cmd[:, 1])
     scale = jnp.minimum(
         1.0,

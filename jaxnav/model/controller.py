@@ -77,7 +77,16 @@ class Action(NamedTuple):
 
 
 def completed(action: Action, obs: Observation) -> Action:
-    """``action`` with its defaults filled in: s = 1, the size setpoint kept."""
+    """``action`` with its defaults filled in: s = 1, the size setpoint kept.
+
+    Args:
+        action: the controller's action, ``s`` and ``size_m`` possibly None.
+        obs: the step's observation (its ``size_m``, and ``t_s`` for the shape of s).
+
+    Returns:
+        The action with ``s`` ones of ``obs.t_s``'s shape where it was None and ``size_m``
+            ``obs.size_m`` where it was None.
+    """
     return Action(
         action.v,
         jnp.ones_like(obs.t_s) if action.s is None else action.s,
@@ -88,7 +97,13 @@ def completed(action: Action, obs: Observation) -> Action:
 @dataclasses.dataclass(frozen=True)
 class Controller:
     """A control law: ``init(params, obs) -> state`` and ``step(params, state, obs) ->
-    (state, Action)``, pure functions of one trial (hashable: part of the compiled step)."""
+    (state, Action)``, pure functions of one trial (hashable: part of the compiled step).
+
+    Attributes:
+        name: the law's name (the key of its parameters in ``Params.law``).
+        init: ``init(params, obs) -> state``.
+        step: ``step(params, state, obs) -> (state, Action)``.
+    """
 
     name: str
     init: Callable[[Any, Observation], Any]
@@ -156,10 +171,17 @@ class _PaperStep:
 
 
 def paper(five: bool, plane_laws: bool) -> Controller:
-    """The shipped controllers, for the five-robot cluster (``five``; else the triad, which
-    runs the plane laws alone) with or without the plane laws beside the feature laws
-    (``plane_laws``: some leg may run extremum finding or contour following; without, the
-    step computes the paper's laws alone)."""
+    """The shipped controllers, for the five-robot cluster or the triad, with or without the
+    plane laws beside the feature laws.
+
+    Args:
+        five: the five-robot cluster (else the triad, which runs the plane laws alone).
+        plane_laws: some leg may run extremum finding or contour following; without, the
+            step computes the paper's laws alone.
+
+    Returns:
+        The controller, named ``paper``, its parameters ``jaxnav.navigation.NavParams``.
+    """
     return Controller("paper", _paper_init, _PaperStep(five, plane_laws))
 
 
@@ -167,6 +189,19 @@ def of(law: Any, name: str = "") -> Controller:
     """A ``Controller`` from a user's law, written for one trial: a function
     ``f(params, obs) -> Action`` (a law without state; its state is ``()``), or an object
     with ``init(params, obs) -> state`` and ``step(params, state, obs) -> (state, Action)``.
+
+    Args:
+        law: the law: a ``Controller`` (returned as it is), an object with ``init`` and
+            ``step``, or a function ``f(params, obs) -> Action``.
+        name: the controller's name; empty: the object's type name, or the function's
+            ``__name__`` (``law`` if it has none).
+
+    Returns:
+        The controller.
+
+    Raises:
+        TypeError: if ``law`` is neither a ``Controller``, nor an object with callable
+            ``init`` and ``step``, nor callable.
     """
     if isinstance(law, Controller):
         return law
@@ -197,7 +232,15 @@ class _Stateless:
 def per_trial(law: Controller, n_batch: int) -> Controller:
     """``law``, written for one trial, applied to a batch in the lanes layout (``n_batch``
     batch axes last on every array: params, state and observation): one ``jax.vmap`` per
-    batch axis. The observation's servo period becomes an array of the batch's shape."""
+    batch axis. The observation's servo period becomes an array of the batch's shape.
+
+    Args:
+        law: the controller, written for one trial.
+        n_batch: trailing batch axes (0 returns ``law`` itself).
+
+    Returns:
+        The controller of the batch, with ``law``'s name.
+    """
     if n_batch == 0:
         return law
 
@@ -217,7 +260,14 @@ def per_trial(law: Controller, n_batch: int) -> Controller:
 
 
 def one_line(error: BaseException) -> str:
-    """``Type: first line of the message`` of a user's law's or module's error."""
+    """``Type: first line of the message`` of a user's law's or module's error.
+
+    Args:
+        error: the exception.
+
+    Returns:
+        Its type's name and the first line of its message (empty if it has none).
+    """
     return f"{type(error).__name__}: {(str(error).strip().splitlines() or [''])[0]}"
 
 
@@ -226,7 +276,19 @@ def check(law: Controller, params: Any, obs: Observation) -> None:
     (``jax.eval_shape``: nothing runs) on one trial's observation ``obs`` with its
     parameters ``params``: ``init``'s state must come back from ``step`` with the same
     structure, shapes and dtypes, and the action's ``v`` be (3,) floats, its ``s`` and
-    ``size_m`` (if given) scalars. Raises ValueError naming the law and what is wrong."""
+    ``size_m`` (if given) scalars.
+
+    Args:
+        law: the controller, written for one trial.
+        params: its parameters for one trial (any pytree the law takes).
+        obs: one trial's observation (as ``example_observation``'s).
+
+    Raises:
+        ValueError: naming the law and what is wrong: if ``init`` or ``step`` fails on
+            ``obs`` (its own error, as one line), ``step`` returns no ``Action``, ``step``'s
+            state differs from ``init``'s in structure, shapes or dtypes, or an action field
+            is not floats of its shape (``v`` None included).
+    """
 
     def spec(tree):
         return jax.tree.map(lambda x: (x.shape, str(x.dtype)), tree)
@@ -258,7 +320,16 @@ def check(law: Controller, params: Any, obs: Observation) -> None:
 
 def example_observation(formation: str = "five") -> Observation:
     """One trial's observation of zeros for a formation (``jaxnav.cluster.FORMATIONS``):
-    the shapes and dtypes a law sees (for ``check``)."""
+    the shapes and dtypes a law sees (for ``check``).
+
+    Args:
+        formation: the formation's name, a key of ``jaxnav.cluster.FORMATIONS``
+            (``five`` or ``triad``).
+
+    Returns:
+        The observation: float32 zeros, with ``dt_s`` 0.1 s, ``direction`` +1 and
+            ``size_m`` 0.5 m.
+    """
     f = jnp.float32
     n = cluster.FORMATIONS[formation].n_robots
     R = jnp.zeros((n, 3), f)

@@ -46,6 +46,16 @@ class Metrics(NamedTuple):
 
 
 def init_metrics(formation: cluster.Formation = cluster.FIVE, n_legs: int = 1) -> Metrics:
+    """The accumulators of one trial before its first sample.
+
+    Args:
+        formation: the formation (how many size and shape-angle errors are summed).
+        n_legs: L, legs of the trial's mission (1 for a plain scenario).
+
+    Returns:
+        The metrics, without batch axes: counts and sums zero, flags False, times nan,
+            ``goal_dist`` nan, ``min_separation`` inf.
+    """
     i0, f0, no = jnp.int32(0), jnp.float32(0.0), jnp.bool_(False)
     nan = jnp.float32(jnp.nan)
     return Metrics(
@@ -73,7 +83,14 @@ def init_metrics(formation: cluster.Formation = cluster.FIVE, n_legs: int = 1) -
 
 
 def done(m: Metrics) -> jax.Array:
-    """A trial that is done stops changing."""
+    """A trial that is done stops changing.
+
+    Args:
+        m: the trial's metrics.
+
+    Returns:
+        (...) bool, the trial reached its goal, left the mat or diverged.
+    """
     return m.goal_reached | m.out_of_bounds | m.diverged
 
 
@@ -97,8 +114,30 @@ def update(
 
     Tracking starts at the first sample that ``acquire`` (default: s = 1) holds. A sample
     with a robot off the mat is not counted; it marks the trial out of bounds (at
-    ``t_s``). ``separation_m`` is the smallest distance between two robots; below
-    ``collapse_m`` (twice the robots' radius) the formation has collapsed.
+    ``t_s``). Below ``collapse_m`` the formation has collapsed.
+
+    Args:
+        m: the trial's metrics before the sample.
+        t_s: (...) time of the sample [s].
+        s: (...) the controller's state (the feature is acquired while s > 0.5).
+        track_err_m: (...) the primitive's tracking sample: robot 1's distance to the
+            centerline [m], the centre's distance to the extremum [m], or a contour's level
+            error [scalar units].
+        d_err_m: (n_sizes, ...) size errors [m].
+        beta_err_rad: (n_angles, ...) shape-angle errors [rad].
+        on_mat: (...) bool, every robot is on the mat.
+        in_goal: (...) bool, the trial is in its goal region.
+        hold_steps: (...) int32, consecutive samples in the goal region needed to reach it
+            (taken as at least 1).
+        goal_dist_m: (2, ...) distances of robot 1 and of the cluster's centre to the goal
+            [m].
+        separation_m: (...) the smallest distance between two robots [m].
+        collapse_m: (...) the separation below which the formation has collapsed (twice the
+            robots' radius) [m].
+        acquire: (...) bool, the sample counts as acquisition (default: s = 1, s > 0.5).
+
+    Returns:
+        The metrics with the sample added.
     """
     take = on_mat
     i = take.astype(jnp.int32)
@@ -140,7 +179,17 @@ def update(
 def end_leg(m: Metrics, leg: jax.Array, reached: jax.Array, last: jax.Array) -> Metrics:
     """Record when leg ``leg`` reached its goal (if ``reached`` now) and, unless it is the
     mission's ``last``, start the next one: its goal and its tracking start afresh, so the
-    trial goes on and the tracking results are the last leg's."""
+    trial goes on and the tracking results are the last leg's.
+
+    Args:
+        m: the trial's metrics after this step's sample.
+        leg: (...) int32, the mission's current leg (0 first).
+        reached: (...) bool, the leg reached its goal at this step.
+        last: (...) bool, the leg is the mission's last.
+
+    Returns:
+        The metrics; with one leg, ``m`` with ``t_legs`` recorded and nothing else changed.
+    """
     n_legs = m.t_legs.shape[0]
     index = jnp.arange(n_legs).reshape((n_legs,) + (1,) * jnp.ndim(leg))
     m = m._replace(t_legs=jnp.where(reached & (index == leg), m.t_goal, m.t_legs))
@@ -185,6 +234,19 @@ def summarize(
     A mission (more than one leg) succeeds as its last leg does, reached through every leg
     before it (``last_leg``); ``legs_done`` counts the legs that reached their goals and
     ``t_leg{k}_s`` says when.
+
+    Args:
+        m: the trial's final metrics.
+        final_pose: (n, 3, ...) the final true poses [m, m, rad].
+        cluster_size_m: (...) the d_i setpoint [m] (the tracking RMS a feature's success
+            stays under).
+        primitive: (...) the primitive of the leg the trial ended in.
+        level_tol: (...) the contour's level tolerance [scalar units].
+        formation: the formation.
+        last_leg: (...) bool, the trial ended in its mission's last leg.
+
+    Returns:
+        The results by column name, each (...).
     """
     track = _rms(m.track_sq, m.n_track)
     collapsed = ~jnp.isnan(m.t_collapse)

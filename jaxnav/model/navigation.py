@@ -36,7 +36,8 @@ class NavParams(NamedTuple):
     """AN law parameters (array leaves).
 
     Attributes:
-        v_x, v_y: longitudinal and lateral speed setpoints [m/s].
+        v_x: longitudinal speed setpoint [m/s].
+        v_y: lateral speed setpoint [m/s].
         omega_z: rotation rate setpoint [rad/s].
         direction: d, +1 ridge descent, -1 trench ascent.
         margin: straddle criterion margin (footnote 2) [scalar units].
@@ -50,7 +51,8 @@ class NavParams(NamedTuple):
             once (the paper).
         size_rate_m_s: fastest change of the cluster size [m/s]; 0: a constant size.
         size_contrast: straddle contrast the size law holds [scalar units].
-        size_min_m, size_max_m: the size law's range [m].
+        size_min_m: the lower end of the size law's range [m].
+        size_max_m: the upper end of the size law's range [m].
         primitive: ``FEATURE`` (eqs. 3-7), ``EXTREMUM`` or ``CONTOUR``.
         level: the contour's level z_des [scalar units].
         smooth_tau: temperature of the smoothed simulator (``jaxnav.smooth``) [scalar
@@ -83,21 +85,48 @@ PRIMITIVES = {"feature": FEATURE, "extremum": EXTREMUM, "contour": CONTOUR}
 
 
 def differentials(z: jax.Array) -> jax.Array:
-    """(4, ...): longitudinal (z2-z4, z3-z5), then lateral (z2-z3, z4-z5), from z (5, ...)."""
+    """(4, ...): longitudinal (z2-z4, z3-z5), then lateral (z2-z3, z4-z5), from z (5, ...).
+
+    Args:
+        z: (5, ...) readings of robots 1..5 [scalar units].
+
+    Returns:
+        (4, ...) the differentials [scalar units].
+    """
     z1, z2, z3, z4, z5 = (z[i] for i in range(5))
     return jnp.stack([z2 - z4, z3 - z5, z2 - z3, z4 - z5])
 
 
 def saturate(x: jax.Array, band: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
     """sign(x) for ``band = 0`` (bang-bang; tanh(x / tau) when smoothed, ``tau`` > 0), else
-    x / band clipped to [-1, 1] (already continuous, never smoothed)."""
+    x / band clipped to [-1, 1] (already continuous, never smoothed).
+
+    Args:
+        x: differentials [scalar units], any shape.
+        band: differential at which the law reaches +-1 [scalar units], broadcasting
+            against ``x``; 0: bang-bang.
+        tau: temperature of the smoothed simulator (``jaxnav.smooth``); 0: exact.
+
+    Returns:
+        The saturated law in [-1, 1], ``x``, ``band`` and ``tau`` broadcast together.
+    """
     safe = jnp.where(band > 0, band, 1.0)
     return jnp.where(band > 0, jnp.clip(x / safe, -1.0, 1.0), smooth.sign(x, tau))
 
 
 def command(p: NavParams, z: jax.Array, s: jax.Array) -> jax.Array:
     """Eqs. 3-5 on readings z (5, ...): cluster-frame command (3, ...) (v_long [m/s], v_lat
-    [m/s], omega [rad/s])."""
+    [m/s], omega [rad/s]).
+
+    Args:
+        p: the law's parameters (setpoints, ``direction``, ``band``, ``smooth_tau``).
+        z: (5, ...) readings of robots 1..5 [scalar units].
+        s: (...) controller state (``jaxnav.supervisor``: 1 on the feature, ``s_off`` off
+            it); it scales the longitudinal law (eq. 3) alone.
+
+    Returns:
+        (3, ...) cluster-frame command (v_long [m/s], v_lat [m/s], omega [rad/s]).
+    """
     dz = differentials(z)
     d = p.direction
     vx = s * d * p.v_x * saturate(dz[0] + dz[1], p.band, p.smooth_tau)  # eq. 3
@@ -111,14 +140,34 @@ def filtered(
 ) -> jax.Array:
     """Exponential filter of the readings (n, ...): ``z`` itself at the first step or with
     ``filter_tau_s = 0``. Linear, so the differentials of the filtered readings are the
-    filtered differentials."""
+    filtered differentials.
+
+    Args:
+        p: the law's parameters (``filter_tau_s`` [s]).
+        z_prev: (n, ...) filtered readings of the previous step [scalar units].
+        z: (n, ...) this step's readings [scalar units].
+        dt_s: servo period [s].
+        first: (...) bool, the trial's first step.
+
+    Returns:
+        (n, ...) filtered readings [scalar units],
+            ``z_prev + dt_s / (filter_tau_s + dt_s) (z - z_prev)``.
+    """
     alpha = dt_s / (p.filter_tau_s + dt_s)
     return jnp.where(first | (p.filter_tau_s <= 0), z, z_prev + alpha * (z - z_prev))
 
 
 def contrast(z: jax.Array, direction: jax.Array) -> jax.Array:
     """Straddle contrast d (z1 - (z2 + z3) / 2) [scalar units]: how far robots 2 and 3 sit
-    down the feature's flanks from robot 1 (positive while the criterion holds)."""
+    down the feature's flanks from robot 1 (positive while the criterion holds).
+
+    Args:
+        z: (5, ...) readings of robots 1..5 [scalar units] (robots 1-3 are read).
+        direction: (...) d, +1 ridge, -1 trench.
+
+    Returns:
+        (...) the contrast [scalar units].
+    """
     return direction * (z[0] - 0.5 * (z[1] + z[2]))
 
 
@@ -134,6 +183,18 @@ def next_size(
     it holds (smoothed: the two blended by sigmoid((s - 1/2) / tau)). We size from the
     contrast rather than from the lateral differentials because
     those vanish whenever the cluster is centred on its feature, whatever its size.
+
+    Args:
+        p: the law's parameters (``size_rate_m_s``, ``size_contrast``, ``size_min_m``,
+            ``size_max_m``, ``direction``, ``smooth_tau``).
+        size_m: (...) this step's cluster size setpoint [m].
+        z: (5, ...) readings of robots 1..5 [scalar units].
+        s: (...) controller state (1 on the feature).
+        dt_s: servo period [s].
+
+    Returns:
+        (...) the next step's size setpoint [m]; ``size_m`` itself with
+            ``size_rate_m_s = 0``.
     """
     step_m = dt_s * p.size_rate_m_s
     err = (p.size_contrast - contrast(z, p.direction)) / p.size_contrast
@@ -153,8 +214,15 @@ def next_size(
 def plane_gradient(xy: jax.Array, z: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Least-squares plane through readings ``z`` (n, ...) taken at ``xy`` (n, 2, ...) [m].
 
-    Returns its gradient (2, ...) [scalar units / m] and its value at the robots' mean
-    position, the mean reading (...). Three robots not on a line give the plane through them.
+    Three robots not on a line give the plane through them.
+
+    Args:
+        xy: (n, 2, ...) the robots' positions [m].
+        z: (n, ...) their readings [scalar units].
+
+    Returns:
+        The plane's gradient (2, ...) [scalar units / m] and its value at the robots' mean
+            position, the mean reading (...).
     """
     dxy = xy - jnp.mean(xy, axis=0)
     z_mean = jnp.mean(z, axis=0)
@@ -169,7 +237,16 @@ def plane_gradient(xy: jax.Array, z: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 def saturate_vector(x: jax.Array, band: jax.Array) -> jax.Array:
     """The vector form of ``saturate`` on (2, ...): the unit vector of x for ``band = 0``
-    (zero at zero), else x / band shortened to length at most 1."""
+    (zero at zero), else x / band shortened to length at most 1.
+
+    Args:
+        x: (2, ...) vectors.
+        band: (...) length at which the vector form saturates, in the units of ``x``;
+            0: the unit vector.
+
+    Returns:
+        (2, ...) vectors of length at most 1.
+    """
     norm = jnp.hypot(x[0], x[1])
     limit = jnp.where(band > 0, jnp.maximum(norm, band), norm)
     return jnp.where(limit > 0, x / jnp.where(limit > 0, limit, 1.0), 0.0)
@@ -191,10 +268,14 @@ def plane_command(
     cluster outweighs its slope (the top of a narrow ridge, as exp 4's maximum), the fitted
     gradient is biased, and the cluster can stop short of the extremum or pass it.
 
-    Arguments:
-        g, z_mean: the plane through the readings, ``plane_gradient``'s (2, ...) gradient
-        [scalar units / m] and (...) mean reading; theta_c: (...) measured cluster heading
-        [rad]; size_m: (...) cluster size setpoint [m].
+    Args:
+        p: the law's parameters (``primitive``, ``direction``, ``v_x``, ``v_y``, ``band``,
+            ``level``, ``smooth_tau``).
+        g: (2, ...) gradient of the plane through the readings, ``plane_gradient``'s
+            [scalar units / m].
+        z_mean: (...) the plane's mean reading, ``plane_gradient``'s [scalar units].
+        theta_c: (...) measured cluster heading [rad].
+        size_m: (...) cluster size setpoint [m].
 
     Returns:
         (3, ...) cluster-frame command (v_long [m/s], v_lat [m/s], omega [rad/s]).

@@ -41,6 +41,16 @@ class Link(NamedTuple):
 
 
 def init_link(n_slots: int, n_robots: int = 5) -> Link:
+    """An empty link of one trial: nothing in flight, every robot executing zeros.
+
+    Args:
+        n_slots: L, the ring's length (the longest delay it holds, in steps, plus one).
+        n_robots: n, robots in the cluster.
+
+    Returns:
+        The link, without batch axes: every ``arrive`` NEVER, ``applied`` zeros and
+            ``applied_sent`` -1 (before any step).
+    """
     return Link(
         cmd=jnp.zeros((n_slots, n_robots, 3)),
         arrive=jnp.full((n_slots, n_robots), NEVER, jnp.int32),
@@ -60,9 +70,19 @@ def send(
 ) -> Link:
     """Send ``cmd`` (n, 3, ...) at step ``t`` and deliver what has arrived by then.
 
-    ``u_drop``, ``u_jit`` (n, ...): uniform draws in [0, 1) for each packet's loss and
-    latency jitter. Returns the new link; ``link.applied`` is what the robots execute during
-    step ``t``.
+    Args:
+        noise: the link's parameters (``dropout_prob``, ``latency_s``,
+            ``latency_jitter_s``).
+        link: the link before this step.
+        cmd: (n, 3, ...) body-frame commands sent at step ``t`` (v_x [m/s], v_y [m/s],
+            omega [rad/s]).
+        t: (...) int32, this step's index.
+        dt_s: servo period [s] (delays are rounded to whole steps of it, at most L - 1).
+        u_drop: (n, ...) uniform draws in [0, 1) for each packet's loss.
+        u_jit: (n, ...) uniform draws in [0, 1) for each packet's latency jitter.
+
+    Returns:
+        The new link; ``link.applied`` is what the robots execute during step ``t``.
     """
     n_slots = link.cmd.shape[0]
     lost = u_drop < noise.dropout_prob

@@ -30,14 +30,19 @@ class RobotParams(NamedTuple):
     """Robot parameters (array leaves). Values in ``conf/robot/`` say where each comes from.
 
     Attributes:
-        wheel_radius_m, base_radius_m: r and L [m].
+        wheel_radius_m: r, the wheels' radius [m].
+        base_radius_m: L, the radius of the circle the wheels sit on [m].
         body_radius_m: radius of the chassis [m] (two robots closer than twice it collide).
         alpha0_rad: angle of wheel 1 in the body frame [rad].
         motor_tau_s: first-order motor time constant [s].
         wheel_speed_max_rad_s: wheel speed at full voltage [rad/s].
-        kp, ki, kd: wheel PID gains [voltage fraction per rad/s, per rad, per rad/s^2].
+        kp: wheel PID proportional gain [voltage fraction per rad/s].
+        ki: wheel PID integral gain [voltage fraction per rad].
+        kd: wheel PID derivative gain [voltage fraction per rad/s^2].
         counts_per_rev: encoder counts per wheel revolution (0: exact speed).
-        v_max_m_s, omega_max_rad_s: command limits enforced by the robot.
+        v_max_m_s: limit on the commanded translational speed, enforced by the robot [m/s].
+        omega_max_rad_s: limit on the commanded rotation rate, enforced by the robot
+            [rad/s].
     """
 
     wheel_radius_m: jax.Array
@@ -69,7 +74,14 @@ class Hardware(NamedTuple):
 
 
 def nominal_hardware(shape: tuple[int, ...]) -> Hardware:
-    """Robots exactly as designed: every scale 1."""
+    """Robots exactly as designed: every scale 1.
+
+    Args:
+        shape: the robots' shape, as (n,) (each scale gets a trailing axis of 3 wheels).
+
+    Returns:
+        The hardware, each scale ones of ``shape + (3,)``.
+    """
     one = jnp.ones(shape + (3,))
     return Hardware(one, one)
 
@@ -78,7 +90,17 @@ def draw_hardware(
     wheel_radius_sigma: jax.Array, motor_gain_sigma: jax.Array, key: jax.Array, n_robots: int
 ) -> Hardware:
     """Each wheel's radius and motor gain off nominal by relative Gaussian errors of the
-    given stds, independently per robot and wheel (exactly nominal at zero)."""
+    given stds, independently per robot and wheel (exactly nominal at zero).
+
+    Args:
+        wheel_radius_sigma: relative std of each wheel's effective radius.
+        motor_gain_sigma: relative std of each motor's gain.
+        key: the trial's hardware key.
+        n_robots: n, robots in the cluster.
+
+    Returns:
+        The trial's robots as built, each scale (n, 3).
+    """
     k_r, k_m = jax.random.split(key)
     shape = (n_robots, 3)
     return Hardware(
@@ -89,7 +111,15 @@ def draw_hardware(
 
 def slip_factors(slip_sigma: jax.Array, eps: jax.Array) -> jax.Array:
     """(n, 3, ...) factors on each robot's body velocity (v_x, v_y, omega) for one servo
-    period: ``1 + slip_sigma eps`` from standard normal draws ``eps`` (exactly 1 at zero)."""
+    period: ``1 + slip_sigma eps`` from standard normal draws ``eps`` (exactly 1 at zero).
+
+    Args:
+        slip_sigma: (...) relative std of the slip.
+        eps: (n, 3, ...) standard normal draws.
+
+    Returns:
+        (n, 3, ...) the factors.
+    """
     return 1.0 + slip_sigma * eps
 
 
@@ -97,8 +127,10 @@ class WheelState(NamedTuple):
     """Per-wheel state, each (n, 3, ...): robots x wheels (any batch axes last).
 
     Attributes:
-        speed: true wheel speed [rad/s]; angle: wheel angle [rad] (drives the encoder);
-        integral: PID integrator [rad]; prev_err: last speed error [rad/s] (PID's D term).
+        speed: true wheel speed [rad/s].
+        angle: wheel angle [rad] (drives the encoder).
+        integral: PID integrator [rad].
+        prev_err: last speed error [rad/s] (PID's D term).
     """
 
     speed: jax.Array
@@ -108,7 +140,14 @@ class WheelState(NamedTuple):
 
 
 def wheel_angles(p: RobotParams) -> jax.Array:
-    """(3, ...) wheel angles alpha_j [rad] in the body frame."""
+    """(3, ...) wheel angles alpha_j [rad] in the body frame.
+
+    Args:
+        p: the robots' parameters (``alpha0_rad`` (...), the angle of wheel 1).
+
+    Returns:
+        (3, ...) ``alpha0_rad + 2 pi j / 3`` for wheels j = 0, 1, 2 [rad].
+    """
     steps = jnp.array([0.0, 2.0, 4.0]).reshape((3,) + (1,) * jnp.ndim(p.alpha0_rad))
     return p.alpha0_rad + steps * (jnp.pi / 3.0)
 
@@ -117,10 +156,12 @@ class Constants(NamedTuple):
     """What a servo period's robot substeps share, computed once per period.
 
     Attributes:
-        sin_a, cos_a: (3,) sines and cosines of the wheel angles;
-        decay: 1 - exp(-dt / motor_tau_s), the motor's exact one-step response;
-        inv_dt: 1 / dt [1/s]; kd_dt: the PID's kd / dt;
-        encoder: whether the robot counts encoder ticks (``counts_per_rev`` > 0);
+        sin_a: (3,) sines of the wheel angles.
+        cos_a: (3,) cosines of the wheel angles.
+        decay: 1 - exp(-dt / motor_tau_s), the motor's exact one-step response.
+        inv_dt: 1 / dt [1/s].
+        kd_dt: the PID's kd / dt.
+        encoder: whether the robot counts encoder ticks (``counts_per_rev`` > 0).
         per_count: wheel angle of one tick [rad] (2 pi without an encoder).
 
     Divisions cost a CPU several multiplies each, so the substeps multiply by these.
@@ -136,6 +177,16 @@ class Constants(NamedTuple):
 
 
 def constants(p: RobotParams, dt: jax.Array) -> Constants:
+    """The substeps' shared constants for robot step ``dt``.
+
+    Args:
+        p: the robots' parameters.
+        dt: the robot step [s].
+
+    Returns:
+        The constants (``Constants``), with the shapes of ``p``'s leaves (and a leading
+            (3,) wheel axis for the sines and cosines).
+    """
     a = wheel_angles(p)
     encoder = p.counts_per_rev > 0
     per_count = 2.0 * jnp.pi / jnp.where(encoder, p.counts_per_rev, 1.0)
@@ -192,7 +243,17 @@ def _forward_cols(p: RobotParams, w: Cols, k: Constants, rim_scale: Cols | None 
 
 
 def inverse_kinematics(p: RobotParams, v_body: jax.Array, k: Constants | None = None) -> jax.Array:
-    """Body velocity (..., 3) [v_x, v_y, omega] -> wheel speeds (..., 3) [rad/s]."""
+    """Body velocity (..., 3) [v_x, v_y, omega] -> wheel speeds (..., 3) [rad/s].
+
+    Args:
+        p: the robots' parameters (r, L and the wheel angles).
+        v_body: (..., 3) body-frame velocity (v_x [m/s], v_y [m/s], omega [rad/s]).
+        k: precomputed constants (only the wheel angles are used; default:
+            ``constants(p, 1.0)``).
+
+    Returns:
+        (..., 3) wheel speeds w_j [rad/s].
+    """
     k = constants(p, 1.0) if k is None else k
     return jnp.stack(_inverse_cols(p, _last_cols(v_body), k), axis=-1)
 
@@ -202,12 +263,29 @@ def forward_kinematics(p: RobotParams, w: jax.Array, k: Constants | None = None)
 
     Closed-form inverse of the 3 x 3 wheel matrix M: with wheels 120 degrees apart,
     M^T M = diag(3/2, 3/2, 3 L^2), so M^-1 = (M^T M)^-1 M^T and no solve is needed.
+
+    Args:
+        p: the robots' parameters (r, L and the wheel angles).
+        w: (..., 3) wheel speeds w_j [rad/s].
+        k: precomputed constants (only the wheel angles are used; default:
+            ``constants(p, 1.0)``).
+
+    Returns:
+        (..., 3) body-frame velocity (v_x [m/s], v_y [m/s], omega [rad/s]).
     """
     k = constants(p, 1.0) if k is None else k
     return jnp.stack(_forward_cols(p, _last_cols(w), k), axis=-1)
 
 
 def init_wheels(shape: tuple[int, ...]) -> WheelState:
+    """Wheels at rest: every field zero.
+
+    Args:
+        shape: the robots' shape, as (n,) (each field gets a trailing axis of 3 wheels).
+
+    Returns:
+        The wheel state, each field zeros of ``shape + (3,)``.
+    """
     z = jnp.zeros(shape + (3,))
     return WheelState(z, z, z, z)
 
@@ -318,15 +396,18 @@ def robot_substep(
 ) -> tuple[jax.Array, WheelState, jax.Array, tuple[jax.Array, jax.Array]]:
     """One robot-rate step for all robots.
 
-    Arguments:
-        pose: (..., 5, 3) true poses [m, m, rad] (heading not wrapped: see ``drive``);
-        wheels: wheel state; w_ref: (..., 5, 3) wheel speed setpoints [rad/s];
-        w_est: (..., 5, 3) encoder speed estimate from the previous step [rad/s];
-        dt: robot step [s]; k: the period's constants (default ``constants(p, dt)``);
+    Args:
+        p: the robots' parameters.
+        pose: (..., 5, 3) true poses [m, m, rad] (heading not wrapped: see ``drive``).
+        wheels: wheel state, each field (..., 5, 3).
+        w_ref: (..., 5, 3) wheel speed setpoints [rad/s].
+        w_est: (..., 5, 3) encoder speed estimate from the previous step [rad/s].
+        dt: robot step [s].
+        k: the period's constants (default ``constants(p, dt)``).
         heading_cs: (cos, sin) of the heading, each (..., 5) (default: from ``pose``).
 
     Returns:
-        new pose, new wheel state, new encoder estimate, (cos, sin) of the new heading.
+        New pose, new wheel state, new encoder estimate, (cos, sin) of the new heading.
     """
     k = constants(p, dt) if k is None else k
     if heading_cs is None:
@@ -361,13 +442,27 @@ def drive(
     """Hold a body-frame command (n, 3, ...) for one servo period, ``substeps`` robot steps.
 
     Poses, wheel states and ``hw`` are (n, 3, ...) too (the lanes layout of
-    ``jaxnav.lanes``: any batch axes last). ``hw``: the trial's robots as built (default:
-    nominal); ``slip``: (n, 3, ...) factors on
-    each robot's body velocity during this period (default: none). The robots' own
-    controllers (the inverse kinematics, the PID) assume the nominal values.
+    ``jaxnav.lanes``: any batch axes last). The robots' own controllers (the inverse
+    kinematics, the PID) assume the nominal values.
 
     The heading is wrapped once at the end of the period, not at every substep, and its sine
     and cosine are taken once at the start: substeps turn them by small rotations.
+
+    Args:
+        p: the robots' parameters.
+        pose: (n, 3, ...) true poses [m, m, rad].
+        wheels: wheel state, each field (n, 3, ...).
+        w_est: (n, 3, ...) encoder wheel-speed estimates of the last robot step [rad/s].
+        v_body_cmd: (n, 3, ...) body-frame commands (v_x [m/s], v_y [m/s], omega [rad/s]).
+        dt_servo: servo period [s].
+        substeps: robot steps per servo period.
+        hw: the trial's robots as built, each (n, 3, ...) (default: nominal).
+        slip: (n, 3, ...) factors on each robot's body velocity during this period
+            (default: none).
+
+    Returns:
+        The poses one servo period later (n, 3, ...) [m, m, rad] (headings wrapped), the
+            wheel state and the encoder estimates (n, 3, ...) [rad/s].
     """
     dt = dt_servo / substeps
     k = constants(p, dt)

@@ -26,7 +26,17 @@ def words(key: jax.Array, n: int, first: int = 0) -> jax.Array:
 
     The blocks pair counter i with i + n/2, so every word depends on n: words a caller may
     or may not need are drawn by a call of their own, at counters no other call uses
-    (``first``), and leave the others as they are."""
+    (``first``), and leave the others as they are.
+
+    Args:
+        key: typed PRNG keys (``jax.random.key``), any shape (a trial's step key, or a batch
+            of them).
+        n: words under each key.
+        first: the first counter; 0 gives ``jax.random.bits`` as above.
+
+    Returns:
+        (n, *key.shape) uint32 words.
+    """
     data = jax.random.key_data(key)
     k1, k2 = data[..., 0], data[..., 1]
     half = -(-n // 2)
@@ -41,13 +51,29 @@ def words(key: jax.Array, n: int, first: int = 0) -> jax.Array:
 
 def uniform(bits: jax.Array, lo: float = 0.0, hi: float = 1.0) -> jax.Array:
     """Floats in [lo, hi) from uint32 words, as ``jax.random.uniform``: the top 23 bits as
-    the mantissa of a float in [1, 2)."""
+    the mantissa of a float in [1, 2).
+
+    Args:
+        bits: uint32 words (``words``), any shape.
+        lo: the interval's lower end (included).
+        hi: the interval's upper end (excluded).
+
+    Returns:
+        float32 uniforms in [lo, hi), the shape of ``bits``.
+    """
     one = jax.lax.bitcast_convert_type((bits >> 9) | np.uint32(0x3F800000), jnp.float32) - 1.0
     return jnp.maximum(lo, one * (hi - lo) + lo)
 
 
 def normal(bits: jax.Array) -> jax.Array:
     """Standard normal floats from uint32 words, as ``jax.random.normal``: sqrt(2)
-    erfinv(u) for u uniform in (-1, 1)."""
+    erfinv(u) for u uniform in (-1, 1).
+
+    Args:
+        bits: uint32 words (``words``), any shape.
+
+    Returns:
+        float32 standard normals, the shape of ``bits``.
+    """
     u = uniform(bits, float(np.nextafter(np.float32(-1.0), np.float32(0.0))), 1.0)
     return np.float32(np.sqrt(2.0)) * jax.lax.erf_inv(u)

@@ -63,24 +63,25 @@ class Static:
     """Shape-setting configuration (hashable; a change recompiles).
 
     Attributes:
-        n_steps: servo steps per trial; servo_hz: servo rate [Hz];
-        substeps: robot steps per servo step (robot rate = servo_hz * substeps);
-        link_slots: longest command delay the link holds, in steps, plus one;
+        n_steps: servo steps per trial.
+        servo_hz: servo rate [Hz].
+        substeps: robot steps per servo step (robot rate = servo_hz * substeps).
+        link_slots: longest command delay the link holds, in steps, plus one.
         track_slots: servo steps of true poses kept for the tracking delay (the longest
-            delay, in whole steps, plus two);
-        n_band_modes: cosines in the print banding;
+            delay, in whole steps, plus two).
+        n_band_modes: cosines in the print banding.
         formation: ``five`` (the paper's cluster) or ``triad`` (three robots), from
-            ``jaxnav.cluster.FORMATIONS``;
+            ``jaxnav.cluster.FORMATIONS``.
         plane_laws: whether some leg may run extremum finding or contour following (else
-            the five robots' step computes the paper's laws alone, as fast as before);
+            the five robots' step computes the paper's laws alone, as fast as before).
         law: a user's controller (``jaxnav.controller.of``), written for one trial,
             its parameters ``Params.law[law.name]``; None: the shipped controllers
-            (``Params.nav``);
+            (``Params.nav``).
         warm_search: the paper's field searched for each robot's nearest centerline point
             from its last step's (``jaxnav.field.value_and_projection_at`` with a hint):
             the full search's answer, bit for bit, where it is proved, else the full search
             (``sim.centerline_search=warm``). Faster; the step then fuses and rounds
-            differently, so trajectories differ from the full search's in last bits;
+            differently, so trajectories differ from the full search's in last bits.
         testbed: whether some trial has one of the effects beyond the paper's list (sensor
             footprint, tracking delay, robot-to-robot differences of wheels, motors and
             sensors, wheel slip). Else their code is not traced and the step is the one
@@ -163,7 +164,14 @@ class TrialKeys(NamedTuple):
 
 
 def split_key(key: jax.Array) -> TrialKeys:
-    """A trial key -> its ``TrialKeys``."""
+    """A trial key -> its ``TrialKeys``.
+
+    Args:
+        key: the trial's PRNG key.
+
+    Returns:
+        The trial's keys, ``fold_in(key, i)`` for the i-th field of ``TrialKeys``.
+    """
     return TrialKeys(*(jax.random.fold_in(key, i) for i in range(len(TrialKeys._fields))))
 
 
@@ -181,6 +189,16 @@ class StepDraws(NamedTuple):
 
     @staticmethod
     def of(key: jax.Array, n: int, testbed: bool) -> StepDraws:
+        """One step's draws from its step key.
+
+        Args:
+            key: the step's PRNG keys, of the batch's shape (``()`` for one trial).
+            n: robots in the cluster.
+            testbed: whether to draw the wheel slip (the testbed's effects).
+
+        Returns:
+            The draws, the batch axes last; ``slip`` None without ``testbed``.
+        """
         # The slip's words by a hash of their own: a trial draws the same tracking, sensor
         # and link numbers whether or not any trial of its batch has the testbed's effects.
         bits = randoms.words(key, 6 * n)
@@ -199,7 +217,16 @@ class StepDraws(NamedTuple):
 
 
 def init(params: Params, key: jax.Array, static: Static) -> State:
-    """Initial state of one trial from its key (initial pose, banding, robot hardware)."""
+    """Initial state of one trial from its key (initial pose, banding, robot hardware).
+
+    Args:
+        params: the trial's parameters (no batch axes).
+        key: the trial's PRNG key (``jaxnav.batch.trial_keys``).
+        static: shape-setting configuration.
+
+    Returns:
+        The state at step 0.
+    """
     keys = split_key(key)
     f, nz = static.cluster, params.noise
     pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, keys.init, f)
@@ -238,7 +265,14 @@ def _controller_start(params, static, pose, n, t0, size):
 
 
 def n_legs(params: Params) -> int:
-    """Legs of the trial's mission (a shape: 1 for a plain scenario)."""
+    """Legs of the trial's mission (a shape: 1 for a plain scenario).
+
+    Args:
+        params: the trial's parameters (``params.scenario.later_legs``).
+
+    Returns:
+        L, the number of legs.
+    """
     return 1 + params.scenario.later_legs.primitive.shape[0]
 
 
@@ -246,7 +280,15 @@ def at_leg(params: Params, leg: jax.Array) -> Params:
     """``params`` with the navigation law and the goal of the mission's leg ``leg``: the
     first leg's are the scalar fields of ``params.nav`` and ``params.scenario`` themselves
     (so code that sets those sets the first leg), a later leg's come from
-    ``params.scenario.later_legs``."""
+    ``params.scenario.later_legs``.
+
+    Args:
+        params: the trial's parameters.
+        leg: (...) int32, the leg (0 first).
+
+    Returns:
+        The parameters of the leg: ``params`` itself for a plain scenario.
+    """
     if n_legs(params) == 1:  # a plain scenario (a shape: decided when tracing)
         return params
     nav, sp = params.nav._asdict(), params.scenario._asdict()
@@ -276,7 +318,14 @@ def _min_separation(pose: jax.Array) -> jax.Array:
 
 @lanes.view(2)
 def min_separation(pose: jax.Array) -> jax.Array:
-    """(...,) smallest distance between two robots [m], from poses (..., n, 3)."""
+    """(...,) smallest distance between two robots [m], from poses (..., n, 3).
+
+    Args:
+        pose: (..., n, 3) robot poses [m, m, rad], any batch axes first.
+
+    Returns:
+        (...,) the smallest distance between two robots [m].
+    """
     return _min_separation(pose)
 
 
@@ -300,7 +349,18 @@ def law_of(
     """The trial's controller and its parameters: a user's law (``static.law``, applied per
     trial to a batch of ``n_batch`` axes) with ``params.law[static.law.name]``, or the
     shipped laws for the formation, with the plane laws beside the feature laws when some
-    leg may run them (``jaxnav.controller.paper``), with ``params.nav``."""
+    leg may run them (``jaxnav.controller.paper``), with ``params.nav``.
+
+    Args:
+        params: the trial's parameters.
+        static: shape-setting configuration (``static.law``, the formation,
+            ``static.plane_laws``).
+        n_batch: trailing batch axes a user's law is applied over
+            (``jaxnav.controller.per_trial``); the shipped laws need none.
+
+    Returns:
+        The controller and its parameters.
+    """
     if static.law is not None:
         return controller.per_trial(static.law, n_batch), params.law[static.law.name]
     return controller.paper(static.cluster is cluster.FIVE, static.plane_laws), params.nav
@@ -343,15 +403,18 @@ def _stops(p: Params, m: metrics.Metrics) -> jax.Array:
 def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[State, Record]:
     """Advance one trial, or a batch of them, by one servo step.
 
-    Arguments:
-        params: trial parameters; state: trial state at step ``state.t``;
-        key: this step's noise key; static: shape-setting configuration. All of them may
-        carry batch axes last (``jaxnav.lanes``; ``key`` of the batch's shape): then the
-        step advances every trial of the batch.
+    ``params``, ``state`` and ``key`` may carry batch axes last (``jaxnav.lanes``; ``key``
+    of the batch's shape): then the step advances every trial of the batch.
+
+    Args:
+        params: trial parameters.
+        state: trial state at step ``state.t``.
+        key: this step's noise key.
+        static: shape-setting configuration.
 
     Returns:
-        the state one servo period later (unchanged if the trial is done), and the record of
-        this step.
+        The state one servo period later (unchanged if the trial is done), and the record of
+            this step.
     """
     p, dt, f = at_leg(params, state.leg), static.dt_s, static.cluster
     draws = StepDraws.of(key, f.n_robots, static.testbed)
@@ -486,13 +549,23 @@ def rollout(
 ) -> tuple[State, Record | None]:
     """Run one trial for ``static.n_steps`` servo steps.
 
-    Returns the final state and, if ``record``, the per-step ``Record`` (leading axis
-    n_steps); without it no history is kept and memory does not grow with the steps.
-    ``remat``: recompute each step in reverse mode (``jax.checkpoint``) instead of storing
-    its intermediates, for gradients over long horizons (``jaxnav.tune``). ``truncate``
-    = K > 0: truncated backpropagation, no gradient flows through the state from one window
-    of K steps into the next (values unchanged); gradients of a closed loop of steep smoothed
-    switches grow exponentially with the horizon, and a window bounds that growth.
+    Gradients of a closed loop of steep smoothed switches grow exponentially with the
+    horizon; a window of ``truncate`` steps bounds that growth.
+
+    Args:
+        params: the trial's parameters.
+        key: the trial's PRNG key (its initial condition and, by ``split_key``, its noise).
+        static: shape-setting configuration.
+        record: whether to return the per-step ``Record``; without it no history is kept
+            and memory does not grow with the steps.
+        remat: recompute each step in reverse mode (``jax.checkpoint``) instead of storing
+            its intermediates, for gradients over long horizons (``jaxnav.tune``).
+        truncate: K > 0: truncated backpropagation, no gradient flows through the state
+            from one window of K steps into the next (values unchanged); 0: none.
+
+    Returns:
+        The final state and, if ``record``, the per-step ``Record`` (leading axis
+            n_steps), else None.
     """
     noise_key = split_key(key).noise
     return rollout_from(
@@ -511,7 +584,21 @@ def rollout_from(
 ) -> tuple[State, Record | None]:
     """Scan ``step`` from ``state``; step t draws its noise from ``fold_in(noise_key, t)``
     (one trial, or a batch in the lanes layout with ``noise_key`` of the batch's shape;
-    records then get a leading (n_steps,) axis and the batch's axes last)."""
+    records then get a leading (n_steps,) axis and the batch's axes last).
+
+    Args:
+        params: the trials' parameters.
+        state: the state to start from.
+        noise_key: the trials' noise keys (``split_key(key).noise``).
+        static: shape-setting configuration.
+        record: whether to return the per-step ``Record``s.
+        remat: recompute each step in reverse mode (``jax.checkpoint``), as in ``rollout``.
+        truncate: K > 0: no gradient through the state from one window of K steps into the
+            next, as in ``rollout``; 0: none.
+
+    Returns:
+        The state after ``static.n_steps`` steps and, if ``record``, the records, else None.
+    """
 
     def body(st, _):
         if truncate > 0:
@@ -529,7 +616,17 @@ def rollout_from(
 
 def results(params: Params, state: State, static: Static = Static()) -> dict[str, jax.Array]:
     """Per-trial metrics (see ``jaxnav.metrics.summarize``) of a final state, by the
-    primitive of the leg it ended in."""
+    primitive of the leg it ended in.
+
+    Args:
+        params: the trials' parameters.
+        state: their final state.
+        static: shape-setting configuration (the formation).
+
+    Returns:
+        The results by column name, ``cluster_size_final_m`` (the last size setpoint [m])
+            included.
+    """
     p = at_leg(params, state.leg)
     return {
         **metrics.summarize(

@@ -31,7 +31,7 @@ every leg.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -39,14 +39,26 @@ import numpy as np
 
 from jaxnav.model import cluster, field
 
+if TYPE_CHECKING:
+    from jaxnav.model.navigation import NavParams
+
 
 class Legs(NamedTuple):
     """Legs of a mission: each leaf has a leading (L,) axis, in the mission's order.
 
+    The first three are the navigation law's (``jaxnav.navigation.NavParams``), the rest the
+    goal's (as in ``ScenarioParams``).
+
     Attributes:
-        primitive, direction, level: the navigation law's (``jaxnav.navigation.NavParams``).
-        travel_sign, goal_xy_m (L, 2), goal_v, goal_is_point, has_goal, hold_s: the goal's (as
-        in ``ScenarioParams``).
+        primitive: (L,) each leg's primitive.
+        direction: (L,) each leg's d.
+        level: (L,) each leg's contour level [scalar units].
+        travel_sign: (L,) each leg's direction of travel along the centerline.
+        goal_xy_m: (L, 2) each leg's goal point [m].
+        goal_v: (L,) centerline parameter of each leg's goal.
+        goal_is_point: (L,) 1 for a point goal (saddle, extremum), 0 for a finish line.
+        has_goal: (L,) 0 for a leg without a goal (contour following), else 1.
+        hold_s: (L,) time to hold a point goal [s].
     """
 
     primitive: jax.Array
@@ -72,15 +84,19 @@ class ScenarioParams(NamedTuple):
     Attributes:
         start_v: centerline parameter of the start point (the paper's cubic: its y
             [field units]; a polyline: arc length from its first point [m]).
-        start_along_m, start_lateral_m: half-widths of uniform offsets of robot 1 [m].
+        start_along_m: half-width of the uniform offset of robot 1 along the centerline [m].
+        start_lateral_m: half-width of the uniform offset of robot 1 across the centerline
+            [m].
         start_heading_rad: half-width of the uniform cluster heading offset [rad].
         formation_jitter_m: std of each robot's position off its slot [m].
         heading_jitter_rad: std of each robot's heading off the cluster's [rad].
         travel_sign: +1 if travel goes towards increasing centerline parameter, else -1.
-        goal_xy_m: (2,) goal point [m]; goal_v: its centerline parameter.
+        goal_xy_m: (2,) goal point [m].
+        goal_v: the goal's centerline parameter.
         goal_is_point: 1 for a point goal (saddle, extremum), 0 for a finish line.
         has_goal: 0 when the trial has no goal (contour following), else 1.
-        goal_radius_m: radius of a point goal [m]; hold_s: time to hold it [s].
+        goal_radius_m: radius of a point goal [m].
+        hold_s: time to hold a point goal [s].
         level_tol: contour following: the level error that counts as on the contour
             (acquisition, and the RMS a success stays under) [scalar units].
         duration_s: the trial stops changing after this time [s].
@@ -106,9 +122,17 @@ class ScenarioParams(NamedTuple):
     later_legs: Legs
 
 
-def all_legs(nav, sp: ScenarioParams) -> Legs:
+def all_legs(nav: NavParams, sp: ScenarioParams) -> Legs:
     """Every leg of the mission, (L,) each, the first from ``nav``'s
-    (``jaxnav.navigation.NavParams``) and ``sp``'s own fields (host arrays)."""
+    (``jaxnav.navigation.NavParams``) and ``sp``'s own fields (host arrays).
+
+    Args:
+        nav: the navigation law's parameters, the first leg's (one trial).
+        sp: the scenario, the first leg's goal and ``later_legs`` (one trial).
+
+    Returns:
+        Every leg, as float32 NumPy arrays with a leading (L,) axis.
+    """
     first = {k: getattr(nav if k in NAV_LEG_FIELDS else sp, k) for k in Legs._fields}
     return Legs(
         *(
@@ -142,13 +166,39 @@ def _on_line(fp: field.FieldParams, v: np.ndarray) -> np.ndarray:
 
 
 def travel_sign(fp: field.FieldParams, start_v: float, direction: float) -> float:
-    """+1 or -1: which way along the centerline is downhill (ridge, d=+1) or uphill (d=-1)."""
+    """+1 or -1: which way along the centerline is downhill (ridge, d=+1) or uphill (d=-1).
+
+    Args:
+        fp: the field (one, no batch axes).
+        start_v: centerline parameter of the start point.
+        direction: d, +1 ridge, -1 trench.
+
+    Returns:
+        +1.0 towards increasing centerline parameter, -1.0 the other way (+1.0 where the
+            centerline is level at ``start_v``).
+    """
     z = _centerline_z(fp, np.array([start_v - 0.05, start_v + 0.05]))
     return float(-np.sign(direction * (z[1] - z[0])) or 1.0)
 
 
 def end_goal(fp: field.FieldParams, start_v: float, sign: float, inset_m: float) -> float:
-    """Centerline parameter where the feature leaves the mat inset by ``inset_m``."""
+    """Centerline parameter where the feature leaves the mat inset by ``inset_m``.
+
+    Args:
+        fp: the field (one, no batch axes).
+        start_v: centerline parameter of the start point.
+        sign: direction of travel along the centerline, +1 or -1 (``travel_sign``).
+        inset_m: the finish line's inset from the mat's edge [m].
+
+    Returns:
+        The centerline parameter just before the travel from ``start_v`` first leaves the
+            inset mat (or a polyline's own length), searched in steps of 0.001 up to 20 from
+            ``start_v``.
+
+    Raises:
+        ValueError: if the point at ``start_v`` lies outside the mat inset by ``inset_m``
+            (or off a polyline's own length).
+    """
     inner = float(fp.half_size_m) - inset_m
     v = start_v + sign * np.arange(0.0, 20.0, 1e-3)
     pts = np.asarray(_point(fp, jnp.asarray(v, jnp.float32)))
@@ -184,7 +234,22 @@ def saddle_goal(
     """The saddle the travel from ``start_v`` leads to: the ``nth`` minimum of z along the
     centerline in the direction of travel (descending a ridge, ascending a trench: the first
     is where the primitive stops; a later one is reached only by crossing the rise between),
-    snapped to the nearest saddle the critical-point finder returns."""
+    snapped to the nearest saddle the critical-point finder returns.
+
+    Args:
+        fp: the field (one, no batch axes).
+        start_v: centerline parameter of the start point.
+        sign: direction of travel along the centerline, +1 or -1 (``travel_sign``).
+        direction: d, +1 ridge (descended), -1 trench (ascended).
+        nth: which minimum along the travel (1: the first).
+
+    Returns:
+        (2,) the saddle point [m].
+
+    Raises:
+        ValueError: if the travel (up to 10 in centerline parameter, while on the mat)
+            meets fewer than ``nth`` minima, or the field has no saddle on the mat.
+    """
     v = start_v + sign * np.arange(0.0, 10.0, 1e-3)
     pts = np.asarray(_point(fp, jnp.asarray(v, jnp.float32)))
     on = np.all(np.abs(pts) <= float(fp.half_size_m), axis=1) & _on_line(fp, v)
@@ -227,7 +292,22 @@ def extremum_goal(
 ) -> np.ndarray:
     """The maximum (``direction`` +1) or minimum (-1) that the gradient flow from
     ``start_xy_m`` (2,) [m] leads to (steps of ``step_m`` along the unit gradient), snapped
-    to the nearest one the critical-point finder returns."""
+    to the nearest one the critical-point finder returns.
+
+    Args:
+        fp: the field (one, no batch axes).
+        start_xy_m: (2,) the start point [m].
+        direction: +1 for a maximum, -1 for a minimum.
+        step_m: length of each step of the flow [m].
+        n_steps: steps of the flow.
+
+    Returns:
+        (2,) the extremum [m].
+
+    Raises:
+        ValueError: if the field has no extremum of that kind on the mat, or the flow ends
+            more than 5 ``step_m`` from the nearest one.
+    """
     kind = "max" if direction > 0 else "min"
     end = np.asarray(
         _climb(
@@ -269,7 +349,26 @@ def goal_of(
 ) -> tuple[np.ndarray, float, float, float]:
     """(goal point (2,) [m], its centerline parameter, 1 for a point goal, hold [s]) of a leg
     of kind ``goal`` that starts at the centerline parameter ``start_v`` (a saddle goal: the
-    ``nth_saddle``-th along the travel)."""
+    ``nth_saddle``-th along the travel).
+
+    Args:
+        fp: the field (one, no batch axes).
+        goal: the goal's kind, ``end``, ``saddle``, ``extremum`` or ``none``.
+        start_v: centerline parameter of the leg's start point.
+        sign: direction of travel along the centerline, +1 or -1.
+        direction: the leg's d, +1 or -1.
+        inset_m: an ``end`` goal's inset from the mat's edge [m].
+        hold_s: time to hold a point goal [s].
+        nth_saddle: which saddle along the travel a ``saddle`` goal is (1: the first).
+
+    Returns:
+        The goal point (2,) [m], its centerline parameter, 1.0 for a point goal (else 0.0)
+            and the hold [s] (0.0 for a finish line or no goal); zeros for ``none``.
+
+    Raises:
+        ValueError: if ``goal`` is not a goal kind; and as ``end_goal``, ``saddle_goal`` and
+            ``extremum_goal`` raise it, when the goal cannot be found.
+    """
     if goal == "end":
         goal_v = end_goal(fp, start_v, sign, inset_m)
         return np.asarray(_point(fp, jnp.float32(goal_v))), goal_v, 0.0, 0.0
@@ -311,11 +410,34 @@ def build(
 ) -> ScenarioParams:
     """Scenario parameters with the goals of its legs computed from the field (host side).
 
-    ``goal_saddle``: the first leg's saddle goal is the ``goal_saddle``-th along its travel.
+    Args:
+        fp: the field (one, no batch axes).
+        direction: the first leg's d, +1 ridge, -1 trench.
+        start_v: centerline parameter of the start point.
+        goal: the first leg's goal kind (``goal_of``).
+        start_along_m: half-width of robot 1's uniform offset along the centerline [m].
+        start_lateral_m: half-width of robot 1's uniform offset across it [m].
+        start_heading_rad: half-width of the uniform cluster heading offset [rad].
+        formation_jitter_m: std of each robot's position off its slot [m].
+        heading_jitter_rad: std of each robot's heading off the cluster's [rad].
+        goal_inset_m: an ``end`` goal's inset from the mat's edge [m].
+        goal_radius_m: radius of a point goal [m].
+        hold_s: time to hold a point goal [s].
+        duration_s: the trial stops changing after this time [s].
+        level_tol: contour following's level tolerance [scalar units].
+        primitive: the first leg's primitive (``jaxnav.navigation.PRIMITIVES``).
+        level: the first leg's contour level [scalar units].
+        then: the mission's later legs, each ``(primitive, direction, level, goal, travel)``;
+            each starts from the centerline point nearest the goal before it, travelling
+            along the centerline as the leg before unless ``travel`` is +1 or -1.
+        goal_saddle: the first leg's saddle goal is the ``goal_saddle``-th along its
+            travel.
 
-    ``then``: the mission's later legs, each ``(primitive, direction, level, goal, travel)``;
-    each starts from the centerline point nearest the goal before it, travelling along the
-    centerline as the leg before unless ``travel`` is +1 or -1.
+    Returns:
+        The scenario, float32 NumPy leaves; ``later_legs`` holds the legs of ``then``.
+
+    Raises:
+        ValueError: as ``goal_of`` raises it, when a leg's goal cannot be found.
     """
     sign = travel_sign(fp, start_v, direction)
     legs, v = [], start_v
@@ -354,7 +476,19 @@ def start_pose(
     formation: cluster.Formation = cluster.FIVE,
 ) -> jax.Array:
     """Draw initial robot poses (n, 3) of one trial: the cluster's position (robot 1 of the
-    five, the triangle's centroid) and heading drawn, each robot but robot 1 jittered."""
+    five, the triangle's centroid) and heading drawn, each robot's position but robot 1's
+    jittered, and every robot's heading.
+
+    Args:
+        fp: the field (one trial's).
+        sp: the scenario (start point, spreads and travel sign).
+        cluster_size: the size setpoint [m].
+        key: the trial's initial-condition key.
+        formation: the formation.
+
+    Returns:
+        (n, 3) the robots' poses [m, m, rad].
+    """
     k = jax.random.split(key, 5)
     p0 = field.centerline_point(fp, sp.start_v)
     tangent = sp.travel_sign * field.centerline_tangent(fp, sp.start_v)

@@ -44,7 +44,8 @@ class NoiseParams(NamedTuple):
     Attributes:
         sensor_sigma: std of reading noise [scalar units].
         banding_sigma: std of the print banding [scalar units].
-        banding_wavelength_min_m, banding_wavelength_max_m: range of band wavelengths [m].
+        banding_wavelength_min_m: shortest band wavelength [m].
+        banding_wavelength_max_m: longest band wavelength [m].
         quantize: 1 to print at the field's grey resolution, 0 for a continuous print.
         tracking_sigma: (3,) std of tracked pose noise (x [m], y [m], theta [rad]).
         dropout_prob: probability that a command packet is lost.
@@ -52,8 +53,12 @@ class NoiseParams(NamedTuple):
         latency_jitter_s: extra delay, uniform in [0, latency_jitter_s], per packet [s].
         footprint_m: std of the sensor's Gaussian spot on the print [m].
         tracking_delay_s: age of the tracked poses the controller receives [s].
-        wheel_radius_sigma, motor_gain_sigma, slip_sigma: robot-to-robot differences and
-            wheel slip (relative stds; see ``jaxnav.omnidrive``).
+        wheel_radius_sigma: relative std of each wheel's effective radius, robot to robot
+            (see ``jaxnav.omnidrive``).
+        motor_gain_sigma: relative std of each motor's gain, robot to robot (see
+            ``jaxnav.omnidrive``).
+        slip_sigma: relative std of the wheel slip on each robot's body velocity, per servo
+            period (see ``jaxnav.omnidrive``).
         sensor_gain_sigma: std of each robot's sensor gain error (relative), per trial.
         sensor_offset_sigma: std of each robot's sensor offset [grey, of the 0-1 range],
             per trial.
@@ -90,7 +95,16 @@ class SensorCal(NamedTuple):
 def draw_calibration(noise: NoiseParams, key: jax.Array, n_robots: int) -> SensorCal:
     """Per-robot sensor gains ``1 + sensor_gain_sigma eps`` and offsets
     ``sensor_offset_sigma eps'`` [grey] from standard normal draws (exactly 1 and 0 at
-    zero)."""
+    zero).
+
+    Args:
+        noise: the effects' parameters (``sensor_gain_sigma``, ``sensor_offset_sigma``).
+        key: the trial's calibration key.
+        n_robots: n, robots in the cluster.
+
+    Returns:
+        The sensors' gains and offsets, each (n,).
+    """
     k_g, k_o = jax.random.split(key)
     return SensorCal(
         1.0 + noise.sensor_gain_sigma * jax.random.normal(k_g, (n_robots,)),
@@ -111,7 +125,20 @@ def draw_banding(
     noise: NoiseParams, key: jax.Array, n_modes: int, footprint: bool = False
 ) -> Banding:
     """Banding modes for one trial, wavelengths log-uniform in the configured range; with
-    ``footprint``, as a sensor of ``noise.footprint_m`` sees them (else as a point does)."""
+    ``footprint``, as a sensor of ``noise.footprint_m`` sees them (else as a point does).
+
+    Args:
+        noise: the effects' parameters (``banding_wavelength_min_m``,
+            ``banding_wavelength_max_m``, ``footprint_m``).
+        key: the trial's banding key.
+        n_modes: K, cosines in the banding.
+        footprint: whether to attenuate the modes by the sensor's footprint (else
+            ``seen`` is None).
+
+    Returns:
+        The trial's banding, wavenumbers [rad / m] and phases [rad] each (K,), phases
+            uniform in [0, 2 pi).
+    """
     k1, k2 = jax.random.split(key)
     lo, hi = jnp.log(noise.banding_wavelength_min_m), jnp.log(noise.banding_wavelength_max_m)
     wavelength = jnp.exp(lo + (hi - lo) * jax.random.uniform(k1, (n_modes,)))
@@ -125,14 +152,31 @@ def draw_banding(
 def footprint_gain(footprint_m: jax.Array, wavenumber: jax.Array) -> jax.Array:
     """(K,) factor by which a Gaussian spot of std ``footprint_m`` [m] averages cosines of
     wavenumbers (K,) [rad / m]: the spot's Fourier transform, exp(-(k footprint_m)^2 / 2)
-    (exactly 1 at footprint_m = 0)."""
+    (exactly 1 at footprint_m = 0).
+
+    Args:
+        footprint_m: std of the sensor's Gaussian spot [m].
+        wavenumber: (K,) the cosines' wavenumbers [rad / m].
+
+    Returns:
+        (K,) the attenuation of each cosine, at most 1.
+    """
     return jnp.exp(-0.5 * jnp.square(wavenumber * footprint_m))
 
 
 def banding_at(noise: NoiseParams, band: Banding, y: jax.Array) -> jax.Array:
     """Banding offset [scalar units] the sensor sees at ``y`` [m] (n, ...) (the bands run
     along x); its std over space is banding_sigma for a point sensor, less under a wider
-    footprint. ``band``'s modes are (K, ...), with the batch axes of ``y``."""
+    footprint.
+
+    Args:
+        noise: the effects' parameters (``banding_sigma`` [scalar units]).
+        band: the trial's banding; its modes are (K, ...), with the batch axes of ``y``.
+        y: (n, ...) the sensors' y positions [m].
+
+    Returns:
+        (n, ...) the banding offset [scalar units].
+    """
     n_modes, n_inner = band.phase.shape[0], y.ndim - band.phase.ndim + 1
     amp = noise.banding_sigma * jnp.sqrt(2.0 / n_modes)
     k, phase = lanes.spread(band.wavenumber, n_inner), lanes.spread(band.phase, n_inner)
@@ -152,11 +196,22 @@ def read(
     cal: SensorCal | None = None,
 ) -> jax.Array:
     """Readings [scalar units] (n, ...) of sensors at ``xy`` (n, 2, ...) where the field is
-    ``z_true`` (n, ...); ``eps`` (n, ...): standard normal draws for the sensor noise;
-    ``cal``: the sensors' gains and offsets (None: ideal sensors, the step without them).
+    ``z_true`` (n, ...).
 
     Print: z + banding, mapped to grey, quantized, saturated. Sensor: gain x grey + offset +
     noise, saturated, mapped back to scalar units.
+
+    Args:
+        fp: the field (its grey map and grey resolution).
+        noise: the effects' parameters (``quantize``, ``sensor_sigma``, ``banding_sigma``).
+        band: the trial's banding.
+        z_true: (n, ...) the field's value under each sensor [scalar units].
+        xy: (n, 2, ...) the sensors' positions [m].
+        eps: (n, ...) standard normal draws for the sensor noise.
+        cal: the sensors' gains and offsets (None: ideal sensors, the step without them).
+
+    Returns:
+        (n, ...) the readings [scalar units].
     """
     res = fp.grey_res * noise.quantize
     printed = jnp.clip(
@@ -169,14 +224,30 @@ def read(
 
 
 def track(noise: NoiseParams, pose: jax.Array, eps: jax.Array) -> jax.Array:
-    """Tracked poses (n, 3, ...): true poses plus per-axis Gaussian noise (``eps``: standard
-    normal draws of the poses' shape)."""
+    """Tracked poses (n, 3, ...): true poses plus per-axis Gaussian noise.
+
+    Args:
+        noise: the effects' parameters (``tracking_sigma``, (3,) [m, m, rad]).
+        pose: (n, 3, ...) true (or delayed) poses [m, m, rad].
+        eps: standard normal draws of the poses' shape.
+
+    Returns:
+        (n, 3, ...) the tracked poses [m, m, rad] (headings not wrapped).
+    """
     return pose + noise.tracking_sigma * eps
 
 
 def init_history(pose: jax.Array, n_slots: int) -> jax.Array:
     """(H, n, 3, ...) pose history of a trial's start: the initial poses (n, 3, ...) in every
-    slot."""
+    slot.
+
+    Args:
+        pose: (n, 3, ...) the initial poses [m, m, rad].
+        n_slots: H, servo steps the history holds (``Static.track_slots``).
+
+    Returns:
+        (H, n, 3, ...) the history, newest first.
+    """
     return jnp.broadcast_to(pose, (n_slots, *pose.shape))
 
 
@@ -185,14 +256,18 @@ def delayed(
 ) -> tuple[jax.Array, jax.Array]:
     """The poses the tracking system reports now, ``tracking_delay_s`` old.
 
-    Arguments:
-        history: (H, n, 3, ...) true poses of the last H servo steps, newest first;
-        pose: (n, 3, ...) true poses now [m, m, rad]; dt_s: servo period [s].
+    Delays beyond H - 1 steps are held at H - 1 (the configuration refuses them).
+
+    Args:
+        noise: the effects' parameters (``tracking_delay_s`` [s]).
+        history: (H, n, 3, ...) true poses of the last H servo steps, newest first.
+        pose: (n, 3, ...) true poses now [m, m, rad].
+        dt_s: servo period [s].
 
     Returns:
-        (the delayed poses (n, 3, ...), interpolated linearly between servo steps (headings by
-        their wrapped difference), the new history with ``pose`` first). Delays beyond
-        H - 2 steps are held at H - 2 (the configuration refuses them).
+        The delayed poses (n, 3, ...), interpolated linearly between servo steps (headings
+            by their wrapped difference), and the new history (H, n, 3, ...) with ``pose``
+            first.
     """
     history = jnp.concatenate([pose[None], history[:-1]], axis=0)
     lag = noise.tracking_delay_s / dt_s

@@ -29,15 +29,40 @@ def _safe(tau: jax.Array) -> jax.Array:
 
 
 def sign(x: jax.Array, tau: jax.Array) -> jax.Array:
-    """sign(x) at ``tau = 0``, else tanh(x / tau)."""
+    """sign(x) at ``tau = 0``, else tanh(x / tau).
+
+    Args:
+        x: the argument, any shape.
+        tau: temperature (``NavParams.smooth_tau``), broadcasting against ``x``; 0 gives the
+            exact sign.
+
+    Returns:
+        sign(x) or tanh(x / tau), ``x`` and ``tau`` broadcast together.
+    """
     return jnp.where(tau > 0, jnp.tanh(x / _safe(tau)), jnp.sign(x))
 
 
 def step(x: jax.Array, tau: jax.Array) -> jax.Array:
-    """1.0 where x > 0 else 0.0 at ``tau = 0``, else sigmoid(x / tau) (float, shape of x)."""
+    """1.0 where x > 0 else 0.0 at ``tau = 0``, else sigmoid(x / tau) (float, shape of x).
+
+    Args:
+        x: the argument, any shape (floats: the exact step takes its dtype).
+        tau: temperature (``NavParams.smooth_tau``), broadcasting against ``x``; 0 gives the
+            exact step.
+
+    Returns:
+        [x > 0] or sigmoid(x / tau) as floats.
+    """
     return jnp.where(tau > 0, jax.nn.sigmoid(x / _safe(tau)), (x > 0).astype(x.dtype))
 
 
 def is_smooth(tau: jax.Array) -> jax.Array:
-    """Whether the step runs smoothed (bool array)."""
+    """Whether the step runs smoothed (bool array).
+
+    Args:
+        tau: temperature (``NavParams.smooth_tau``), any shape.
+
+    Returns:
+        ``tau > 0``, the shape of ``tau``.
+    """
     return tau > 0

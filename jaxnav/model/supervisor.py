@@ -20,14 +20,28 @@ own parameter dwell_s has no gradient and is not tunable.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import jax
 import jax.numpy as jnp
 
 from jaxnav.model import smooth
 
+if TYPE_CHECKING:
+    from typing import Any
+
 
 def criterion(z: jax.Array, direction: jax.Array, margin: jax.Array) -> jax.Array:
-    """Eqs. 6-7 for readings ``z`` (5, ...) of robots 1..5; True when straddling."""
+    """Eqs. 6-7 for readings ``z`` (5, ...) of robots 1..5; True when straddling.
+
+    Args:
+        z: (5, ...) readings of robots 1..5 [scalar units].
+        direction: (...) d, +1 ridge, -1 trench.
+        margin: (...) the criterion's margin (footnote 2) [scalar units].
+
+    Returns:
+        (...) bool, ``d (z1 - z2) > margin`` and ``d (z1 - z3) > margin``.
+    """
     a = direction * (z[0] - z[1])
     b = direction * (z[0] - z[2])
     return (a > margin) & (b > margin)
@@ -37,7 +51,18 @@ def next_state(
     z: jax.Array, direction: jax.Array, margin: jax.Array, s_off: jax.Array, tau: jax.Array = 0.0
 ) -> jax.Array:
     """Controller state s (...,): 1 on the feature, ``s_off`` otherwise (the paper); smoothed
-    (``tau`` > 0), the blend of the two by the smoothed criterion."""
+    (``tau`` > 0), the blend of the two by the smoothed criterion.
+
+    Args:
+        z: (5, ...) readings of robots 1..5 [scalar units].
+        direction: (...) d, +1 ridge, -1 trench.
+        margin: (...) the criterion's margin (footnote 2) [scalar units].
+        s_off: (...) s when the criterion fails, -1 (the paper) or 0.
+        tau: temperature of the smoothed simulator (``jaxnav.smooth``); 0: exact.
+
+    Returns:
+        (...) the state s.
+    """
     a = direction * (z[0] - z[1])
     b = direction * (z[0] - z[2])
     on = smooth.step(a - margin, tau) * smooth.step(b - margin, tau)
@@ -49,14 +74,27 @@ def next_state(
 
 
 def switch(
-    nav, s_prev: jax.Array, pending: jax.Array, z: jax.Array, dt_s: float, first: jax.Array
+    nav: Any,
+    s_prev: jax.Array,
+    pending: jax.Array,
+    z: jax.Array,
+    dt_s: float,
+    first: jax.Array,
 ) -> tuple[jax.Array, jax.Array]:
     """(s, pending steps) after this step's readings, with hysteresis and dwell time.
 
-    Arguments:
-        nav: ``jaxnav.navigation.NavParams``; s_prev: s of the previous step;
-        pending: consecutive steps the criterion has disagreed with ``s_prev``;
-        z: readings (5, ...); first: the trial's first step (s takes the criterion's value).
+    Args:
+        nav: the law's parameters, a ``jaxnav.navigation.NavParams`` (``direction``,
+            ``margin``, ``s_off``, ``hysteresis``, ``dwell_s``, ``smooth_tau``).
+        s_prev: (...) s of the previous step.
+        pending: (...) int, consecutive steps the criterion has disagreed with ``s_prev``.
+        z: (5, ...) readings of robots 1..5 [scalar units].
+        dt_s: servo period [s].
+        first: (...) bool, the trial's first step (s takes the criterion's value).
+
+    Returns:
+        (...) s of this step and (...) the pending steps after it (0 once s has switched,
+            or while s agrees with the criterion).
     """
     tau = nav.smooth_tau
     margin = nav.margin - nav.hysteresis * smooth.step(s_prev - 0.5, tau)
