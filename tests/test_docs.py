@@ -80,7 +80,9 @@ def test_every_generated_block_is_closed_and_names_a_script_that_writes_it():
         assert [(s, k) for slash, s, k in marks] == [m for m in opened for _ in (0, 1)], page
         assert len(set(opened)) == len(opened), page
         for script, _ in opened:
-            assert importlib.util.find_spec(f"jaxnav.analysis.{script}") is not None, script
+            module = importlib.import_module(f"jaxnav.analysis.{script}")
+            # the page it rewrites is this one (a script's paths follow the package's place)
+            assert getattr(module, "PAGE", page) in PAGES or page in module.MAIN_PAGES, script
             owners.setdefault(script, set()).add(page.name)
     assert owners["fidelity_docs"] == {"fidelity.md"}
     assert owners["calibration_docs"] == {"calibration.md"}

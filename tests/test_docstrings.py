@@ -42,16 +42,26 @@ def _functions(module):
             )
 
 
+def _catches_all(node: ast.Try) -> bool:
+    names = {ast.unparse(h.type) if h.type else "" for h in node.handlers}
+    return bool(names & {"", "Exception", "BaseException"})
+
+
 def _raises(function) -> bool:
     """Whether the function's own body (not a function defined inside it) raises an
-    exception of its own (a bare ``raise`` passes one on)."""
+    exception of its own to its caller (a bare ``raise`` passes one on; a raise inside a
+    ``try`` that catches every exception stays inside)."""
     tree = ast.parse(textwrap.dedent(function.source))
     todo = list(tree.body[0].body)
     while todo:
         node = todo.pop()
         if isinstance(node, ast.Raise) and node.exc is not None:
             return True
-        if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda | ast.ClassDef):
+        if isinstance(node, ast.Try) and _catches_all(node):
+            todo.extend([*node.handlers, *node.orelse, *node.finalbody])
+        elif not isinstance(
+            node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda | ast.ClassDef
+        ):
             todo.extend(ast.iter_child_nodes(node))
     return False
 
@@ -143,7 +153,22 @@ def test_the_check_finds_what_it_looks_for(tmp_path):
             """
             def inner():
                 raise KeyError  # a function of its own: not counted
+            try:
+                raise TypeError  # caught here: not counted
+            except Exception:
+                pass
             raise ValueError(x)
+
+        def keeps_it_inside(x: int):
+            """Catches what it raises.
+
+            Args:
+                x: one.
+            """
+            try:
+                raise ValueError(x)
+            except Exception:
+                pass
         ''')
     (tmp_path / "probe.py").write_text(source)
     module = griffe.load("probe", search_paths=[str(tmp_path)], docstring_parser="google")
@@ -153,3 +178,4 @@ def test_the_check_finds_what_it_looks_for(tmp_path):
     assert "arguments not documented: x, y" in problems["two_on_a_line"]
     assert problems["forgets_one"] == ["arguments not documented: y"]
     assert problems["raises_quietly"] == ["raises, and has no Raises: section"]
+    assert problems["keeps_it_inside"] == []

@@ -14,6 +14,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[2]  # the clone: the pages are not in the wheel
+DOCS = ROOT / "docs"
 MARKER = re.compile(r"<!-- (/?)(\w+):(\w+) -->")  # groups: closing slash, script, key
 
 

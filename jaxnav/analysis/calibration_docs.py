@@ -36,7 +36,7 @@ from jaxnav import calibrate
 from jaxnav.analysis import blocks, paper
 from jaxnav.engine import config, runner, stats
 
-PAGE = Path(__file__).resolve().parent.parent / "docs" / "calibration.md"
+PAGE = blocks.DOCS / "calibration.md"
 SHIPPED = config.CONF_DIR / "noise" / "calibrated.yaml"
 FIT = [
     "noise.sensor_sigma",

@@ -21,7 +21,7 @@ from jaxnav import cli
 from jaxnav.analysis import blocks, fidelity_docs, tables
 from jaxnav.engine import config, runner
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "controllers.md"
 SCRIPT = "controllers_docs"
 DEFAULT_TRIALS = 500

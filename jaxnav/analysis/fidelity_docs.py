@@ -23,7 +23,7 @@ from jaxnav import cli
 from jaxnav.analysis import blocks, compare, paper
 from jaxnav.engine import config, stats
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "fidelity.md"
 SCRIPT = "fidelity_docs"
 

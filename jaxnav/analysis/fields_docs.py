@@ -22,7 +22,7 @@ from jaxnav import cli
 from jaxnav.analysis import blocks, fidelity_docs, missions_docs, tables
 from jaxnav.engine import config, runner
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "fields.md"
 SCRIPT = "fields_docs"
 COMMAND = ["sweep=fields", "trials=500"]

@@ -39,7 +39,7 @@ from jaxnav.tune.validation import pair_verdicts
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "learned-controller.md"
 FIGURES = ROOT / "docs" / "figures"
 SCRIPT = "learned_docs"

@@ -23,7 +23,7 @@ from jaxnav import cli, sweep
 from jaxnav.analysis import blocks, fidelity_docs, tables
 from jaxnav.engine import config, runner
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "missions.md"
 SCRIPT = "missions_docs"
 COMMAND = ["sweep=missions"]

@@ -22,7 +22,7 @@ from jaxnav import cli
 from jaxnav.analysis import blocks, compare, fidelity_docs
 from jaxnav.engine import config, runner
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "own-controller.md"
 EXAMPLE = ROOT / "docs" / "examples" / "own-controller"
 SCRIPT = "own_controller_docs"

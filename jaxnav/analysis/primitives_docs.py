@@ -20,7 +20,7 @@ from jaxnav import cli
 from jaxnav.analysis import blocks, controllers_docs
 from jaxnav.engine import config, runner
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "primitives.md"
 SCRIPT = "primitives_docs"
 MEDIANS = {  # header -> (summary column, scale, decimals)

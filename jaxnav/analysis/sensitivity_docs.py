@@ -24,7 +24,7 @@ from jaxnav.analysis import blocks
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "sensitivity.md"
 RUNS_DIR = ROOT / "runs" / "sensitivity_docs"
 # name -> the command's overrides (python -m jaxnav.sensitivity ...)

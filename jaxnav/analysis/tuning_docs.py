@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from pathlib import Path
 
 import pandas as pd
 import yaml
@@ -21,7 +20,7 @@ import yaml
 from jaxnav.analysis import blocks
 from jaxnav.analysis.tables import success_cell
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = blocks.ROOT
 RUNS_DIR = ROOT / "runs" / "tuning_docs"
 EXAMPLE = ["scenario=exp4", "params=[cluster_size,v_x,v_y,omega_z,margin]"]
 # name -> (what it is, the command's overrides). Every run spends the same budget of
