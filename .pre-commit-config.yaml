@@ -14,6 +14,12 @@ repos:
         entry: ruff format --check --force-exclude
         language: system
         types_or: [python, pyi]
+      - id: mypy
+        name: mypy (the model and the engine)
+        entry: mypy
+        language: system
+        pass_filenames: false
+        types: [python]
       - id: import-contracts
         name: import contracts (lint-imports)
         entry: lint-imports

@@ -17,7 +17,7 @@ documentation has always used. Every name here is imported when first used (PEP 
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from jaxnav import _alias
 from jaxnav._version import __version__ as __version__
@@ -53,11 +53,10 @@ _NAMES = {
     "Static": "jaxnav.model.rollout",
     "init": "jaxnav.model.rollout",
     "step": "jaxnav.model.rollout",
+    "run_sweep": "jaxnav.sweep",  # as python -m jaxnav.sweep runs it, figures included
 }
 
 if TYPE_CHECKING:  # the same names, explicitly, for editors and static tools
-    import pandas as pd
-
     from jaxnav.engine import batch as batch
     from jaxnav.engine import config as config
     from jaxnav.engine import design as design
@@ -89,6 +88,7 @@ if TYPE_CHECKING:  # the same names, explicitly, for editors and static tools
     from jaxnav.model.rollout import Static as Static
     from jaxnav.model.rollout import init as init
     from jaxnav.model.rollout import step as step
+    from jaxnav.sweep import run_sweep as run_sweep
 
 
 def __getattr__(name: str):
@@ -111,23 +111,6 @@ def _short_name(fullname: str) -> str | None:
 
 
 _alias.install("jaxnav", _short_name)
-
-
-def run_sweep(overrides: list[str], **kwargs: Any) -> tuple[pd.DataFrame, pd.DataFrame] | None:
-    """Run a sweep as ``python -m jaxnav.sweep`` does, figures included; see
-    ``jaxnav.sweep.run_sweep``.
-
-    Args:
-        overrides: Hydra overrides, as on the command line (without Hydra's flags).
-        **kwargs: passed on to ``jaxnav.sweep.run_sweep``: ``out_dir`` (the output
-            directory) and ``progress`` (show a progress bar).
-
-    Returns:
-        (results, summary) DataFrames, or None for ``shard=I``.
-    """
-    from jaxnav import sweep  # imported on use, so ``python -m jaxnav.sweep`` runs it fresh
-
-    return sweep.run_sweep(overrides, **kwargs)
 
 
 __all__ = [

@@ -60,10 +60,11 @@ class Finder(importlib.abc.MetaPathFinder):
             be found (the other finders then look).
         """
         real = self.real_name(fullname)
-        if real is None or importlib.util.find_spec(real) is None:
+        found = None if real is None else importlib.util.find_spec(real)
+        if real is None or found is None:
             return None
-        spec = importlib.machinery.ModuleSpec(fullname, _Loader(real))
-        return spec
+        # The real file as origin: ``python -m alias`` sets sys.argv[0] to it.
+        return importlib.machinery.ModuleSpec(fullname, _Loader(real), origin=found.origin)
 
 
 def install(key: str, real_name: Callable[[str], str | None]) -> None:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
-import datetime
 import errno
 import json
 import os
@@ -27,12 +26,12 @@ from typing import TYPE_CHECKING
 
 from omegaconf import OmegaConf
 
-from jaxnav.engine import config, plan, runner
-from jaxnav.engine.config import ConfigError
+from jaxnav.engine import config, plan, rundir, runner
+from jaxnav.engine.config import ConfigError, laws
 from jaxnav.engine.rundir import IncompleteSweep
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterator
+    from collections.abc import Callable, Collection, Iterator, Sequence
     from types import FrameType
     from typing import Any
 
@@ -350,24 +349,62 @@ def tool_config(schema: type, yaml_path: Path, dotlist: list[str], prefix: str) 
     return OmegaConf.to_object(cfg)
 
 
+def check_params(
+    names: Sequence[str], known: Collection[str], nothing: str, unknown: Callable[[str], str]
+) -> None:
+    """A tool's ``params=[...]``: at least one, none twice, each ``known`` or a parameter of
+    a user's law (``controller.params.NAME``).
+
+    Args:
+        names: the parameters given.
+        known: the parameters the tool takes besides a law's.
+        nothing: what to say when there are none.
+        unknown: what to say of a name that is neither known nor a law's.
+
+    Raises:
+        ConfigError: for no parameter, one named twice, or one not taken.
+    """
+    if not names:
+        raise ConfigError(f"params=[]: {nothing}")
+    if len(set(names)) < len(names):
+        raise ConfigError(f"params={','.join(names)}: a parameter named twice")
+    for n in names:
+        if n not in known and not laws.is_param(n):
+            raise ConfigError(f"params={n}: {unknown(n)}")
+
+
+def check_seeds(prefix: str, seed: int, validation_seed: int) -> None:
+    """A tool's held-out trials on a seed of their own.
+
+    Args:
+        prefix: the tool's key prefix (``tune``), to name the key.
+        seed: the training trials' seed.
+        validation_seed: the held-out trials' seed.
+
+    Raises:
+        ConfigError: if the two seeds are equal.
+    """
+    if validation_seed == seed:
+        raise ConfigError(
+            f"{prefix}.validation_seed={validation_seed}: the training seed; the held-out "
+            "trials need another seed"
+        )
+
+
 def tool_output(out_dir: str | Path | None, run_dir: str | None, tool: str) -> Path:
     """A tool's output directory, made: ``out_dir``, else ``hydra.run.dir``, else
-    ``runs/TOOL/DATE/TIME``.
+    ``outputs/TOOL/DATE/TIME``.
 
     Args:
         out_dir: the directory the caller asks for; None (or empty): the next choice.
         run_dir: the command line's ``hydra.run.dir`` (``split_tool_args``); None (or
-            empty): ``runs/TOOL/DATE/TIME``.
+            empty): ``outputs/TOOL/DATE/TIME``.
         tool: the tool's name, for the default directory.
 
     Returns:
         The directory, created with its parents if needed.
     """
-    out = Path(
-        out_dir
-        or run_dir
-        or Path("runs") / tool / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
-    )
+    out = Path(out_dir or run_dir or rundir.timestamped(rundir.OUTPUTS / tool))
     out.mkdir(parents=True, exist_ok=True)
     return out
 

@@ -192,6 +192,14 @@ def test_the_schemas_defaults_are_the_default_files_values(schema, group, choice
     assert {k: v for k, v in values.items() if defaults[k] != v} == {}
 
 
+def _parse_and_compose(overrides):
+    """What a sweep does first with its overrides: its grid's points, then their config
+    (an override that does not parse is refused by the first, a bad file or choice by the
+    second)."""
+    plan.parse(overrides).points()
+    config.compose(overrides)
+
+
 def test_bad_input_is_one_config_error_and_a_bug_is_itself(tmp_path, monkeypatch):
     """A broken YAML file of the user's, a group choice that does not exist and an override
     that does not parse each become a ConfigError (one line, exit 2); an error of jaxnav's
@@ -204,8 +212,7 @@ def test_bad_input_is_one_config_error_and_a_bug_is_itself(tmp_path, monkeypatch
         (["cluster_size=[1"], "cannot parse"),
     ]:
         with pytest.raises(ConfigError, match=says):
-            plan.parse(overrides).points()
-            config.compose(overrides)
+            _parse_and_compose(overrides)
     compose_module = sys.modules["jaxnav.engine.config.compose"]
 
     def bug(*args, **kwargs):

@@ -155,6 +155,15 @@ MAINS = [
 ]
 
 
+def _exit_status(call) -> int:
+    """The status ``call`` exits with: a SystemExit's code, else 0."""
+    try:
+        call()
+    except SystemExit as end:
+        return end.code or 0
+    return 0
+
+
 def _main(module):
     import importlib
 
@@ -163,10 +172,7 @@ def _main(module):
 
 @pytest.mark.parametrize("module", MAINS)
 def test_every_entry_point_has_help_and_refuses_bad_arguments_in_one_line(module, capsys, tmp_path):
-    try:
-        _main(module)(["--help"])
-    except SystemExit as end:
-        assert end.code == 0
+    assert _exit_status(lambda: _main(module)(["--help"])) == 0
     assert "usage:" in capsys.readouterr().out
     with pytest.raises(SystemExit) as end:
         _main(module)(["--no-such-flag", str(tmp_path)])
@@ -235,6 +241,8 @@ def test_the_clones_analysis_is_jaxnav_analysis():
 
     assert analysis.tables is tables
     assert importlib.util.find_spec("analysis.no_such_module") is None
+    # python -m sets sys.argv[0] to the spec's origin (JAX reads sys.argv): the real file
+    assert importlib.util.find_spec("analysis.tables").origin == tables.__file__
     out = subprocess.run(
         [sys.executable, "-m", "analysis.figures", str(ROOT / "no-such-run")],
         capture_output=True,

@@ -228,3 +228,29 @@ def test_a_run_directory_imports_its_law_from_anywhere(here, tmp_path, monkeypat
 def test_a_run_of_the_shipped_laws_records_no_import_directories(tmp_path):
     sweep.run_sweep(["trials=2", *SHORT], out_dir=tmp_path)
     assert "law_dirs" not in rundir.read_meta(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("spec", "files"),
+    [
+        ("mylaw_a:pi", {"mylaw_a.py"}),
+        ("pkg_b.laws:pi", {"pkg_b/__init__.py", "pkg_b/laws.py"}),
+        ("pkg_c:pi", {"pkg_c/__init__.py"}),
+        ("pkg_d.sub:pi", {"pkg_d/__init__.py", "pkg_d/sub/__init__.py"}),
+    ],
+)
+def test_a_laws_import_root_is_where_its_top_package_imports_from(spec, files, tmp_path):
+    """``laws.import_root``: the directory on whose path the law's top-level module or
+    package is found, for a module, a package's module, a package and a subpackage."""
+    from jaxnav.engine.config import laws
+
+    for name in files:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        assert laws.import_root(spec) == str(tmp_path.resolve())
+    finally:
+        sys.path.remove(str(tmp_path))
+        for mod in [m for m in sys.modules if m.split(".")[0] == spec.split(".")[0].split(":")[0]]:
+            del sys.modules[mod]

@@ -391,3 +391,17 @@ def test_sweep_refuses_a_missing_or_malformed_sweep_file(tmp_path):
     bad.write_text("cluster_size: 0.5\n")
     with pytest.raises(ConfigError, match="no list under the key overrides"):
         named_sweep(str(bad))
+
+
+@pytest.mark.parametrize(("n", "k"), [(30, 5), (60, 5), (5, 5), (2, 5), (1, 8), (7, 3)])
+def test_the_kept_iterations_are_evenly_spaced_steps_with_the_last(n, k):
+    """``k`` iterates of ``n`` steps: the last among them, each between 1 and ``n`` (never
+    the start, which a CMA-ES run has no generation for), as many as there are steps at
+    most, and their gaps within one of n / k."""
+    from jaxnav.tune.validation import kept_iterations
+
+    kept = kept_iterations(n, k)
+    assert kept[-1] == n and kept[0] >= 1 and kept == sorted(set(kept))
+    assert len(kept) == min(n, k)
+    gaps = np.diff([0, *kept])
+    assert np.all(np.abs(gaps - n / k) < 1 + 1e-9) or k > n

@@ -4,22 +4,25 @@ experiments, and the adaptive cluster size.
 ``python -m analysis.controllers_docs [--out DIR] [--trials N]``
 
 Runs the page's sweeps, ``python -m jaxnav.sweep sweep=controllers trials=N`` and
-``python -m jaxnav.sweep sweep=adaptive_size trials=N`` (N = 500, without figures or recorded
-trajectories) into ``DIR/controllers`` and ``DIR/adaptive_size`` (default
-``runs/controllers_docs``), each unless a finished run is already there, and rewrites the
-page's generated blocks (``jaxnav.analysis.blocks``) of the same names: one row per grid point,
-its success with the Wilson 95 % interval, medians over its trials and its collapsed trials.
+``python -m jaxnav.sweep sweep=adaptive_size trials=N`` (N = 500, figures included, without
+recorded trajectories, the compilation cache off) into ``DIR/controllers`` and
+``DIR/adaptive_size`` (default ``runs/controllers_docs``), each unless a finished run is
+already there (``jaxnav.analysis.docs_runs.sweep_once``), rewrites the page's generated
+blocks (``jaxnav.analysis.blocks``) of the same names: one row per grid point, its success
+with the Wilson 95 % interval, medians over its trials and its collapsed trials, and copies
+the page's figures (``FIGURES``) from the runs into ``docs/figures/``.
 """
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pandas as pd
 
 from jaxnav import cli
-from jaxnav.analysis import blocks, fidelity_docs, tables
-from jaxnav.engine import config, runner
+from jaxnav.analysis import blocks, docs_runs, tables
+from jaxnav.engine import runner
 
 ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "controllers.md"
@@ -31,37 +34,15 @@ TABLES = {
     "controllers": {**TRACKING, "median switches of s": ("n_switches_median", 1, 1)},
     "adaptive_size": {**TRACKING, "median final size (m)": ("cluster_size_final_median_m", 1, 3)},
 }
-
-
-def sweep(out: Path, overrides: list[str], trials: int) -> Path:
-    """The sweep ``overrides`` of ``trials`` trials in ``out``, unless it finished there.
-
-    Runs as ``jaxnav.engine.runner.run_sweep`` does (no figures), with ``record=0`` (no
-    recorded trajectories).
-
-    Args:
-        out: the sweep's output directory; finished when it holds ``results.parquet``.
-        overrides: the sweep's overrides (e.g. ``["sweep=controllers"]``), before
-            ``trials=``.
-        trials: trials per grid point.
-
-    Returns:
-        ``out``.
-
-    Raises:
-        ConfigError: if ``out`` holds a finished sweep of another number of trials
-            (its ``sweep.yaml``).
-    """
-    if (out / "results.parquet").exists():
-        held = fidelity_docs.run_trials(out)
-        if held != trials:
-            raise config.ConfigError(
-                f"{out} holds a sweep of {held} trials, not {trials}; remove it or give "
-                "another --out"
-            )
-        return out
-    runner.run_sweep([*overrides, f"trials={trials}", "record=0"], out.resolve())
-    return out
+# The page's figures: each run's figure (its figures/ directory) -> its name in docs/figures/.
+FIGURES = {
+    "controllers": {
+        "success_heatmap": "controllers_success",
+        "tracking_rms_distribution": "controllers_tracking_rms",
+    },
+    "adaptive_size": {"success_vs_cluster_size": "adaptive_size_success"},
+}
+FIGURES_DIR = blocks.DOCS / "figures"
 
 
 def summary(run: Path) -> pd.DataFrame:
@@ -129,8 +110,11 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
     with cli.cli_errors(__spec__.name):
         for name, medians in TABLES.items():
-            run = sweep(args.out / name, [f"sweep={name}"], args.trials)
+            overrides = [f"sweep={name}", f"trials={args.trials}", "record=0"]
+            run, _ = docs_runs.sweep_once(args.out / name, overrides, args.trials)
             blocks.replace_block(PAGE, SCRIPT, name, grid_table(summary(run), medians))
+            for figure, target in FIGURES[name].items():
+                shutil.copy(run / "figures" / f"{figure}.png", FIGURES_DIR / f"{target}.png")
     print(PAGE)
 
 

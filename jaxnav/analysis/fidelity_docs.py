@@ -13,47 +13,18 @@ values lie inside the simulated distribution and every one that does not, with i
 
 from __future__ import annotations
 
-import platform
 from pathlib import Path
 
 import pandas as pd
 import yaml
 
 from jaxnav import cli
-from jaxnav.analysis import blocks, compare, paper
+from jaxnav.analysis import blocks, compare, docs_runs, paper
 from jaxnav.engine import config, stats
 
 ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "fidelity.md"
 SCRIPT = "fidelity_docs"
-
-
-def run_trials(run: Path) -> int:
-    """Trials per grid point of the sweep in ``run`` (its ``sweep.yaml``).
-
-    Args:
-        run: a sweep's output directory.
-    """
-    return int(yaml.safe_load((run / "sweep.yaml").read_text())["identity"]["trials"])
-
-
-def machine(run: Path) -> str:
-    """The machine the run says it ran on (its ``provenance.yaml``), e.g. "2-core x86-64
-    CPU": on a CPU the sweep makes one JAX device per core.
-
-    Args:
-        run: a sweep's output directory.
-
-    Returns:
-        On a CPU, "N-core ARCH CPU"; else the number of devices, the backend and the
-        devices' names, e.g. "1 x GPU (...)".
-    """
-    prov = yaml.safe_load((run / "provenance.yaml").read_text())
-    devices = prov["devices"]
-    if prov["backend"] != "cpu":
-        return f"{len(devices)} x {prov['backend'].upper()} ({', '.join(devices)})"
-    arch = "x86-64" if "x86_64" in prov["platform"] else platform.machine()
-    return f"{len(devices)}-core {arch} CPU"
 
 
 def experiments_block(run: Path) -> str:
@@ -67,14 +38,14 @@ def experiments_block(run: Path) -> str:
     Returns:
         The block's Markdown.
     """
-    n = run_trials(run)
+    n = docs_runs.run_trials(run)
     prov = yaml.safe_load((run / "provenance.yaml").read_text())
     table = compare.comparison(pd.read_csv(run / "summary.csv"))
     return (
         f"The paper's experiments, {n} trials each (`python -m jaxnav.sweep sweep=paper "
         f"trials={n}`, then `python -m analysis.compare RUN_DIR`; jaxnav commit "
-        f"{str(prov['git_commit'])[:7]}, {machine(run)}), beside the paper's Tables 1-8 (five "
-        "real trials each):\n\n" + table.to_markdown(index=False)
+        f"{str(prov['git_commit'])[:7]}, {docs_runs.machine(run)}), beside the paper's "
+        "Tables 1-8 (five real trials each):\n\n" + table.to_markdown(index=False)
     )
 
 
@@ -172,9 +143,9 @@ def main(argv: list[str] | None = None) -> None:
     run = args.out / "paper"
     with cli.cli_errors(__spec__.name):
         if (run / "results.parquet").exists():
-            if run_trials(run) != args.trials:
+            if docs_runs.run_trials(run) != args.trials:
                 raise config.ConfigError(
-                    f"{run} holds a sweep of {run_trials(run)} trials, not --trials "
+                    f"{run} holds a sweep of {docs_runs.run_trials(run)} trials, not --trials "
                     f"{args.trials}; give its count or another --out"
                 )
             results = paper.load(run)

@@ -19,7 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from jaxnav import cli
-from jaxnav.analysis import blocks, fidelity_docs, missions_docs, tables
+from jaxnav.analysis import blocks, docs_runs, tables
 from jaxnav.engine import config, runner
 
 ROOT = blocks.ROOT
@@ -87,12 +87,12 @@ def about_block(out: Path, wall: float) -> str:
 
     Args:
         out: the finished ``sweep=fields`` run (the machine from its ``provenance.yaml``).
-        wall: the sweep's wall time [s] (``jaxnav.analysis.missions_docs.run``).
+        wall: the sweep's wall time [s] (``jaxnav.analysis.docs_runs.sweep_once``).
     """
     return (
         f"`python -m jaxnav.sweep {' '.join(COMMAND)}` (five fields of all three kinds in one "
         f"compiled program, the paper's effects, 120 s trials; {wall:.0f} s wall time on a "
-        f"{fidelity_docs.machine(out)}, no GPU, compilation cache off (`JAXNAV_CACHE_DIR=`), "
+        f"{docs_runs.machine(out)}, no GPU, compilation cache off (`JAXNAV_CACHE_DIR=`), "
         "figures included):"
     )
 
@@ -132,8 +132,8 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     with cli.cli_errors(__spec__.name):
-        out, wall = missions_docs.run(args.out / "fields", COMMAND)
-        grey, grey_wall = missions_docs.run(args.out / "grey", GREY)
+        out, wall = docs_runs.sweep_once(args.out / "fields", COMMAND)
+        grey, grey_wall = docs_runs.sweep_once(args.out / "grey", GREY)
         blocks.replace_block(PAGE, SCRIPT, "about", about_block(out, wall))
         blocks.replace_block(PAGE, SCRIPT, "table", table(out).to_markdown(index=False))
         blocks.replace_block(PAGE, SCRIPT, "reading", reading_block(out, grey, grey_wall))

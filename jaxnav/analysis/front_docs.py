@@ -29,7 +29,7 @@ from pathlib import Path
 import pandas as pd
 
 from jaxnav import cli
-from jaxnav.analysis import blocks, fidelity_docs
+from jaxnav.analysis import blocks, docs_runs
 
 SCRIPT = "front_docs"
 MAIN_PAGES = (blocks.ROOT / "README.md", blocks.DOCS / "getting-started.md")
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> None:
         for page in MAIN_PAGES:
             blocks.replace_block(page, SCRIPT, "main", main_block(done["first"]["stdout"], first))
         walls = {step: d["wall_s"] for step, d in done.items()}
-        table = wall_times_block(walls, fidelity_docs.machine(run_dir))
+        table = wall_times_block(walls, docs_runs.machine(run_dir))
         blocks.replace_block(PERFORMANCE, SCRIPT, "wall_times", table)
     for page in (*MAIN_PAGES, PERFORMANCE):
         print(page)

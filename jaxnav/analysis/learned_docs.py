@@ -31,7 +31,7 @@ import pandas as pd
 import yaml
 
 from jaxnav import cli
-from jaxnav.analysis import blocks, fidelity_docs
+from jaxnav.analysis import blocks, docs_runs
 from jaxnav.engine import config, runner, stats
 from jaxnav.learn import job
 from jaxnav.tune.validation import pair_verdicts
@@ -216,7 +216,7 @@ def training_block(trained: Path) -> str:
     history = pd.read_csv(trained / "history.csv")
     valid = pd.read_csv(trained / "validation.csv")
     _, verdict = job.overall(valid)
-    machine = fidelity_docs.machine(trained / "validation")
+    machine = docs_runs.machine(trained / "validation")
     return (
         f"`python -m jaxnav.learn` on its defaults: {len(history)} generations, "
         f"{timing['weights']} weights; {timing['train_s']:.0f} s of training "

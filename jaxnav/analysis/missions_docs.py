@@ -12,15 +12,12 @@ tracking; ``reading``, the paragraph on that table.
 
 from __future__ import annotations
 
-import json
-import os
-import time
 from pathlib import Path
 
 import pandas as pd
 
-from jaxnav import cli, sweep
-from jaxnav.analysis import blocks, fidelity_docs, tables
+from jaxnav import cli
+from jaxnav.analysis import blocks, docs_runs, tables
 from jaxnav.engine import config, runner
 
 ROOT = blocks.ROOT
@@ -28,30 +25,6 @@ PAGE = ROOT / "docs" / "missions.md"
 SCRIPT = "missions_docs"
 COMMAND = ["sweep=missions"]
 BY = ["cluster_size", "noise"]
-
-
-def run(out: Path, overrides: list[str]) -> tuple[Path, float]:
-    """The sweep ``overrides`` in ``out``, run as ``python -m jaxnav.sweep`` runs it (figures
-    included) with the compilation cache off, unless it finished there before; the run and
-    its wall time [s], compilation included.
-
-    Finished means ``results.parquet`` and ``timing.json`` are there; a run sets
-    ``JAXNAV_CACHE_DIR`` to empty in this process's environment (left so afterwards).
-
-    Args:
-        out: the sweep's output directory; the wall time goes to its ``timing.json``.
-        overrides: the sweep's overrides (e.g. ``COMMAND``).
-
-    Returns:
-        (``out``, wall time [s]).
-    """
-    timing = out / "timing.json"
-    if not (out / "results.parquet").exists() or not timing.exists():
-        os.environ["JAXNAV_CACHE_DIR"] = ""  # read when the sweep starts JAX's cache
-        t0 = time.perf_counter()
-        sweep.run_sweep(overrides, out)
-        timing.write_text(json.dumps({"wall_s": time.perf_counter() - t0}))
-    return out, json.loads(timing.read_text())["wall_s"]
 
 
 def about_block(out: Path, wall: float) -> str:
@@ -64,8 +37,8 @@ def about_block(out: Path, wall: float) -> str:
     """
     return (
         "`python -m jaxnav.sweep sweep=missions` (three cluster sizes, without and with the "
-        f"paper's effects, {fidelity_docs.run_trials(out)} trials each; {wall:.0f} s on a "
-        f"{fidelity_docs.machine(out)}, compilation cache off, figures included):"
+        f"paper's effects, {docs_runs.run_trials(out)} trials each; {wall:.0f} s on a "
+        f"{docs_runs.machine(out)}, compilation cache off, figures included):"
     )
 
 
@@ -109,7 +82,7 @@ def reading_block(out: Path) -> str:
     done = t["success (95% CI)"].xs("paper", level="noise").str.split().str[0]
     rows = pd.read_parquet(out / "results.parquet")
     stuck = rows[(rows.cluster_size == 0.6) & (rows.noise == "none") & (rows.legs_done == 0)]
-    n = fidelity_docs.run_trials(out)
+    n = docs_runs.run_trials(out)
     radius = config.compose(["field=two_bumps_mission"]).scenario.goal_radius_m
     return (
         "The mission is completed by every noise-free trial at 0.4 and 0.5 m, and by "
@@ -136,7 +109,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     with cli.cli_errors(__spec__.name):
-        out, wall = run(args.out / "missions", COMMAND)
+        out, wall = docs_runs.sweep_once(args.out / "missions", COMMAND)
         blocks.replace_block(PAGE, SCRIPT, "about", about_block(out, wall))
         blocks.replace_block(PAGE, SCRIPT, "table", table(out).to_markdown(index=False))
         blocks.replace_block(PAGE, SCRIPT, "reading", reading_block(out))

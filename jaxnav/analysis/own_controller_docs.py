@@ -11,16 +11,14 @@ unless a finished run is already there, and rewrites the page's generated block
 
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 import pandas as pd
 import yaml
 
 from jaxnav import cli
-from jaxnav.analysis import blocks, compare, fidelity_docs
-from jaxnav.engine import config, runner
+from jaxnav.analysis import blocks, compare, docs_runs
+from jaxnav.engine import runner
 
 ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "own-controller.md"
@@ -29,7 +27,7 @@ SCRIPT = "own_controller_docs"
 DEFAULT_TRIALS = 200
 
 
-def overrides(trials: int) -> list[str]:
+def overrides_of(trials: int) -> list[str]:
     """The sweep of the page's example on the paper's four experiments.
 
     Args:
@@ -49,63 +47,26 @@ def overrides(trials: int) -> list[str]:
     ]
 
 
-def run(out: Path, trials: int) -> Path:
-    """The sweep in ``out``, run from the example's directory (where ``mylaws`` imports)
-    unless it finished there before.
-
-    While it runs, the example's directory is the working directory and first on
-    ``sys.path``; both are restored afterwards.
-
-    Args:
-        out: the sweep's output directory; finished when it holds ``results.parquet``.
-        trials: trials per grid point (``overrides``).
-
-    Returns:
-        ``out``.
-
-    Raises:
-        ConfigError: if ``out`` holds a finished sweep of another number of trials (its
-            ``sweep.yaml``).
-    """
-    if (out / "results.parquet").exists():
-        held = int(yaml.safe_load((out / "sweep.yaml").read_text())["identity"]["trials"])
-        if held != trials:
-            raise config.ConfigError(
-                f"{out} holds a sweep of {held} trials, not --trials {trials}; give its count "
-                f"or another --out"
-            )
-        return out
-    here = Path.cwd()
-    sys.path.insert(0, str(EXAMPLE))
-    try:
-        os.chdir(EXAMPLE)
-        runner.run_sweep(overrides(trials), out.resolve())
-    finally:
-        os.chdir(here)
-        sys.path.remove(str(EXAMPLE))
-    return out
-
-
 def four_block(out: Path) -> str:
     """The four experiments, the example law beside the paper's, with the command and the
     machine that made them.
 
     Args:
-        out: the finished sweep (``run``): its ``summary.csv``, ``sweep.yaml`` and
-            ``provenance.yaml``.
+        out: the finished sweep (``jaxnav.analysis.docs_runs.sweep_once``): its
+            ``summary.csv``, ``sweep.yaml`` and ``provenance.yaml``.
 
     Returns:
         The block's Markdown, ``python -m analysis.compare``'s table last.
     """
     prov = yaml.safe_load((out / "provenance.yaml").read_text())
-    n = int(yaml.safe_load((out / "sweep.yaml").read_text())["identity"]["trials"])
+    n = docs_runs.run_trials(out)
     table = compare.comparison(pd.read_csv(out / "summary.csv"))
     return (
         f"{n} trials per experiment and law, with the paper's effects (from "
         "`docs/examples/own-controller/`: `python -m jaxnav.sweep --config-dir myconf "
         f"scenario=exp1,exp2,exp3,exp4 controller=pi,paper noise=paper trials={n}`, then "
         f"`python -m analysis.compare RUN_DIR`; jaxnav commit "
-        f"{str(prov['git_commit'])[:7]}, {fidelity_docs.machine(out)}):\n\n"
+        f"{str(prov['git_commit'])[:7]}, {docs_runs.machine(out)}):\n\n"
         + table.to_markdown(index=False)
     )
 
@@ -131,7 +92,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.trials < 1:
         ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
     with cli.cli_errors(__spec__.name):
-        out = run(args.out / "four", args.trials)
+        overrides = [*overrides_of(args.trials), "figures=false"]
+        out, _ = docs_runs.sweep_once(args.out / "four", overrides, args.trials, EXAMPLE)
         blocks.replace_block(PAGE, SCRIPT, "four", four_block(out))
     print(PAGE)
 

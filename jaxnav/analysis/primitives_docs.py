@@ -17,7 +17,7 @@ from pathlib import Path
 import yaml
 
 from jaxnav import cli
-from jaxnav.analysis import blocks, controllers_docs
+from jaxnav.analysis import blocks, controllers_docs, docs_runs
 from jaxnav.engine import config, runner
 
 ROOT = blocks.ROOT
@@ -48,7 +48,8 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     with cli.cli_errors(__spec__.name):
-        run = controllers_docs.sweep(args.out / "primitives", ["sweep=primitives"], trials())
+        overrides = ["sweep=primitives", "record=0", "figures=false"]
+        run, _ = docs_runs.sweep_once(args.out / "primitives", overrides, trials())
         table = controllers_docs.grid_table(controllers_docs.summary(run), MEDIANS)
         blocks.replace_block(PAGE, SCRIPT, "primitives", table)
     print(PAGE)

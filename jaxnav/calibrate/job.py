@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import datetime
 import logging
 import sys
 import time
@@ -259,12 +258,7 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     # that is validated is the base model itself, each scenario with its own values.
     x0 = np.clip([float(OmegaConf.select(cfgs[scenarios[0]], k)) for k in names], lo, hi)
     popsize = cc.popsize or 4 + int(3 * np.log(len(names)))
-    out = Path(
-        out_dir
-        or run_dir
-        or Path("outputs") / "calibrate" / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
-    )
-    out.mkdir(parents=True, exist_ok=True)
+    out = cli.tool_output(out_dir, run_dir, "calibrate")
     # Chunks of one generation's rows (within chunk_size): one compiled program throughout.
     fit = Batch(
         cfgs, names, popsize, cc.seed, min(cc.chunk_size, popsize * len(scenarios) * cc.trials)

@@ -7,7 +7,7 @@ import dataclasses
 from jaxnav import cli
 from jaxnav.analysis import paper
 from jaxnav.engine import config
-from jaxnav.engine.config import Allowed, ConfigError, laws, param
+from jaxnav.engine.config import Allowed, ConfigError, param
 
 CALIBRATE_YAML = config.CONF_DIR / "calibrate.yaml"
 FORMATION = paper.FORMATION
@@ -77,17 +77,15 @@ def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
     """
     cc: CalibrateConfig = cli.tool_config(CalibrateConfig, CALIBRATE_YAML, dotlist, "calibrate")
     ranges = cc.range_of()
-    if not cc.params:
-        raise ConfigError("params=[]: nothing to fit; name keys among " + ", ".join(ranges))
-    if len(set(cc.params)) < len(cc.params):
-        raise ConfigError(f"params={','.join(cc.params)}: a key named twice")
-    for k in cc.params:
-        if k not in ranges and not laws.is_param(k):  # a law's: its file's range (job)
-            raise ConfigError(
-                f"params={k}: no plausible range for it in calibrate.ranges; "
-                f"fit keys among {', '.join(ranges)}, or give its range "
-                f"(calibrate.ranges.{k}=[lo,hi])"
-            )
+    cli.check_params(  # a law's parameter: its file's range (job)
+        list(cc.params),
+        ranges,
+        "nothing to fit; name keys among " + ", ".join(ranges),
+        lambda k: (
+            f"no plausible range for it in calibrate.ranges; fit keys among "
+            f"{', '.join(ranges)}, or give its range (calibrate.ranges.{k}=[lo,hi])"
+        ),
+    )
     for k, r in ranges.items():
         if len(r) != 2 or not r[0] < r[1]:
             raise ConfigError(f"calibrate.ranges.{k}={r}: not a range; write [lo, hi] with lo < hi")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -93,7 +94,7 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
             "(scenario.then); run those values as separate sweeps"
         )
     laws = {s.law for _, s in built}
-    common = dict(
+    common: dict[str, Any] = dict(
         n_steps=max(s.n_steps for _, s in built),
         plane_laws=any(s.plane_laws for _, s in built),
         testbed=any(s.testbed for _, s in built),

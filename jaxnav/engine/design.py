@@ -30,11 +30,11 @@ import dataclasses
 import difflib
 import math
 from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
-from jaxnav.engine.config import ConfigError
+from jaxnav.engine.config import Allowed, ConfigError
 
 if TYPE_CHECKING:
     from hydra.core.override_parser.types import Override
@@ -92,12 +92,13 @@ class Factor:
         if self.levels:
             k = len(self.levels)
             return [self.levels[i] for i in np.minimum((u * k).astype(int), k - 1)]
+        lo, hi = cast(float, self.lo), cast(float, self.hi)  # a range: both ends set
         if self.log:
-            x = np.exp(np.log(self.lo) + u * (np.log(self.hi) - np.log(self.lo)))
+            x = np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo)))
         else:
-            x = self.lo + u * (self.hi - self.lo)
+            x = lo + u * (hi - lo)
         # float32, the precision the model runs at: the rows' columns are what it ran with.
-        x = np.clip(x.astype(np.float32).astype(np.float64), self.lo, self.hi)
+        x = np.clip(x.astype(np.float32).astype(np.float64), lo, hi)
         return [repr(float(v)) for v in x]
 
     def numeric(self, values: Iterable[str | float | bool]) -> np.ndarray:
@@ -255,7 +256,7 @@ def from_dict(d: dict, key_info: Callable[[str], KeyInfo] | None = None) -> Desi
     )
 
 
-def _spec(text: str):
+def _spec(text: str) -> tuple[tuple[float, float] | list[str], bool]:
     """A factor's recorded description back to (range or levels, log)."""
     if text.startswith(("interval(", "log_interval(")):
         lo, hi = (float(x) for x in text[text.index("(") + 1 : -1].split(","))
@@ -277,7 +278,7 @@ class KeyInfo:
     """
 
     kind: str | None
-    allowed: object = None
+    allowed: Allowed | None = None
 
 
 def schema_key(key: str) -> KeyInfo:
@@ -381,14 +382,14 @@ def factor(
         raise ConfigError(f"{what}: not a range; write interval(lo,hi) with finite lo < hi")
     if log and lo <= 0:
         raise ConfigError(f"{what}: a log range needs lo > 0")
-    for v in (lo, hi):
-        _check_allowed(key, f"{v:g}", v, info, what)
+    for end in (lo, hi):
+        _check_allowed(key, f"{end:g}", end, info, what)
     return Factor(key, float(lo), float(hi), log)
 
 
 def _takes(info: KeyInfo) -> str:
     return {"float": "a number", "int": "whole numbers", "bool": "true or false"}.get(
-        info.kind, "other values"
+        info.kind or "", "other values"
     )
 
 
@@ -495,5 +496,6 @@ def interval_of(override: Override) -> tuple[float, float, bool] | None:
 
     value = override.value() if override.is_sweep_override() else None
     if isinstance(value, IntervalSweep):
-        return float(value.start), float(value.end), "log" in (value.tags or ())
+        start, end = cast(float, value.start), cast(float, value.end)  # an interval's ends
+        return float(start), float(end), "log" in (value.tags or ())
     return None

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -346,7 +347,12 @@ def noise_share(values: np.ndarray) -> float:
     return float(min(np.sum(resid**2) / dof / np.mean(ok.sum(axis=1)) / spread, 1.0))
 
 
-def sobol_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tuple]:
+# An index's per-row terms by key ("V", ("S1", j), ("S2", j, k), ("mu_star", j), ...): the
+# numerator over all trials (N,) and with each trial left out (T, N).
+Terms = dict[Any, tuple[np.ndarray, np.ndarray]]
+
+
+def sobol_terms(design: design_mod.Design, values: np.ndarray) -> Terms:
     """Each Sobol' index's per-row terms (numerator g, with trial t left out) and the
     variance's (key ``"V"``). Keys ``("S1", j)``, ``("ST", j)``, ``("S2", j, k)``. Each
     term is built from ``u_products``, so its expectation is that of the noise-free
@@ -376,7 +382,7 @@ def sobol_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tupl
         full, out = u_products(x, x)
         return 0.5 * full, 0.5 * out
 
-    terms = {"V": half(a - b)}
+    terms: Terms = {"V": half(a - b)}
     for j in range(d):
         terms["S1", j] = u_products(b, ab[j] - a)
         terms["ST", j] = half(a - ab[j])
@@ -440,7 +446,7 @@ def morris_effects(design: design_mod.Design, y: np.ndarray) -> np.ndarray:
     return ee
 
 
-def morris_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tuple]:
+def morris_terms(design: design_mod.Design, values: np.ndarray) -> Terms:
     """Per-trajectory terms of mu* (|EE|), mu (EE) and sigma^2 (the squared deviation
     from mu, with Bessel's factor) of each factor j, from the points' means.
 
@@ -454,7 +460,7 @@ def morris_terms(design: design_mod.Design, values: np.ndarray) -> dict[str, tup
     """
     ee = morris_effects(design, point_means(values))  # (N, D)
     ee_out = morris_effects(design, delete_one_means(values))  # (T, N, D)
-    terms = {}
+    terms: Terms = {}
     for j in range(len(design.factors)):
         e, e_out = ee[:, j], ee_out[:, :, j]
         r = np.isfinite(e).sum()

@@ -25,6 +25,7 @@ import platform
 import re
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from omegaconf import DictConfig
 
@@ -32,6 +33,9 @@ from jaxnav.engine import config
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.rundir import IncompleteSweep
 from jaxnav.engine.shards import LAUNCHER_ENV, running_elsewhere
+
+if TYPE_CHECKING:
+    from hydra._internal.hydra import Hydra
 
 TASK = "jaxnav_shard"  # Hydra's job name
 log = logging.getLogger("jaxnav.sweep")
@@ -65,7 +69,7 @@ class Launch:
             (``jaxnav.engine.runner.shard_job``).
     """
 
-    hydra: object  # hydra._internal.hydra.Hydra
+    hydra: Hydra
     cfg: DictConfig
     task: Callable[[DictConfig], int]  # one shard's job: its config -> the shard index
 
@@ -153,8 +157,8 @@ class Launch:
             for i, ret in zip(shards_todo, returns, strict=True)
             if ret.status != JobStatus.COMPLETED
         }
-        for i, err in failures.items():
-            log.error("sweep: shard %d of %d failed: %s", i, shards, err)
+        for i, why in failures.items():
+            log.error("sweep: shard %d of %d failed: %s", i, shards, why)
         return failures
 
 

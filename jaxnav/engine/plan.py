@@ -17,13 +17,18 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import yaml
 
 from jaxnav.engine import batch, config, design
 from jaxnav.engine.config import ConfigError
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
+
+    from jaxnav.model import rollout
 
 SWEEPS_DIR = config.SWEEPS_DIR
 # Keys that take one value: how the sweep runs and what it keeps, never an axis.
@@ -223,13 +228,14 @@ def parse(argv: list[str]) -> Plan:
             latest.pop(key, None)
             latest[key] = interval  # a design's range
             continue
+        not_a_list: tuple[type[Exception], ...] = (ValueError, *config.input_errors())
         try:
             values = (
                 list(ov.sweep_string_iterator())
                 if ov.is_sweep_override()
                 else [ov.get_value_element_as_str()]
             )
-        except (ValueError, *config.input_errors()) as err:  # range(0,1,0), glob(): no list
+        except not_a_list as err:  # range(0,1,0), glob(): no list
             why = f" ({err})" if isinstance(err, ValueError) else ""
             raise ConfigError(
                 f"{ov.input_line}: not a list of values{why}; a sweep axis is a "
@@ -258,16 +264,16 @@ def parse(argv: list[str]) -> Plan:
         latest[key] = values
     if design_args["design"] != "grid":
         return _design_plan(plan, latest, design_args)
-    for key, values in latest.items():
-        if isinstance(values, tuple):
+    for key, vals in latest.items():
+        if isinstance(vals, tuple):
             raise ConfigError(
-                f"{key}=interval({values[0]:g},{values[1]:g}): a range needs a "
+                f"{key}=interval({vals[0]:g},{vals[1]:g}): a range needs a "
                 f"design; add design=lhs, sobol, saltelli or morris and points=N"
             )
-        if len(values) > 1:
-            plan.axes.append((key, values))
+        if len(vals) > 1:
+            plan.axes.append((key, vals))
         else:
-            plan.fixed.append(f"{key}={values[0]}")
+            plan.fixed.append(f"{key}={vals[0]}")
     if given := [k for k in design.KEYS if design_args[k] != design.DEFAULTS[k]]:
         raise ConfigError(
             f"{given[0]}={design_args[given[0]]}: only for a design; add "
@@ -347,9 +353,9 @@ class Grid(NamedTuple):
     """
 
     points: list[dict[str, str]]
-    cfgs: list
-    params: object
-    static: object
+    cfgs: list[DictConfig]
+    params: rollout.Params
+    static: rollout.Static
     programs: tuple[list, np.ndarray]
 
 
@@ -421,7 +427,9 @@ def _law_factors_in_ranges(factors, fixed: list[str]) -> None:
     (the schema's keys are checked at both ends by ``jaxnav.engine.design.factor``), the
     file composed with the design's ``fixed`` overrides."""
     own = [f for f in factors if f.key.startswith("controller.params.") and f.lo is not None]
-    cfg = config.compose(fixed) if own else None
+    if not own:
+        return
+    cfg = config.compose(fixed)
     for f in own:
         name = f.key.removeprefix("controller.params.")
         if name not in cfg.controller.ranges:

@@ -114,18 +114,18 @@ def cma_minimize(
             ``popsize < 4``, or ``names`` not D distinct names.
         ValueError: if ``evaluate`` returns other than one loss per candidate.
     """
-    x0, lo, hi = (np.asarray(a, np.float64) for a in (x0, lower, upper))
-    names = [f"x{i}" for i in range(x0.size)] if names is None else list(names)
-    if len(names) != x0.size:
-        raise ConfigError(f"names={names}: {len(names)} names for D={x0.size} parameters")
-    _check(x0, lo, hi, sigma0, generations, popsize, names)
+    start, lo, hi = (np.asarray(a, np.float64) for a in (x0, lower, upper))
+    names = [f"x{i}" for i in range(start.size)] if names is None else list(names)
+    if len(names) != start.size:
+        raise ConfigError(f"names={names}: {len(names)} names for D={start.size} parameters")
+    _check(start, lo, hi, sigma0, generations, popsize, names)
     width = hi - lo
 
     def natural(z: np.ndarray) -> np.ndarray:
         # clip: rounding in the map must not leave the box
         return np.clip(lo + width * fold(z), lo, hi)
 
-    opt = CMA(mean=(x0 - lo) / width, sigma=sigma0, seed=seed, population_size=popsize)
+    opt = CMA(mean=(start - lo) / width, sigma=sigma0, seed=seed, population_size=popsize)
     rows = []
     for g in range(generations):
         mean = natural(opt.mean)

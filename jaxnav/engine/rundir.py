@@ -31,6 +31,7 @@ import platform
 import subprocess
 import sys
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -142,6 +143,19 @@ def require_shared_dir(plan: Plan, out_dir: str | Path | None) -> None:
         )
 
 
+OUTPUTS = Path("outputs")  # where runs go by default, relative to the working directory
+
+
+def timestamped(root: Path) -> Path:
+    """``root/DATE/TIME`` of now (``outputs/2026-12-16/17-53-13``): a run's default
+    directory, for a sweep (``root`` ``outputs``) or a tool (``outputs/tune``).
+
+    Args:
+        root: the directory the dated directories go under.
+    """
+    return root / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
+
+
 def run_dir_of(plan: Plan, out_dir: str | Path | None = None) -> Path:
     """The directory a sweep of ``plan`` writes to: ``out_dir``, else ``resume=``, else
     ``hydra.run.dir=``, else ``outputs/DATE/TIME``; a shard's must be named
@@ -156,16 +170,11 @@ def run_dir_of(plan: Plan, out_dir: str | Path | None = None) -> Path:
         nothing names one).
     """
     require_shared_dir(plan, out_dir)
-    return Path(
-        out_dir
-        or plan.resume
-        or plan.run_dir
-        or Path("outputs") / datetime.datetime.now().strftime("%Y-%m-%d/%H-%M-%S")
-    )
+    return Path(out_dir or plan.resume or plan.run_dir or timestamped(OUTPUTS))
 
 
 @contextlib.contextmanager
-def logging_to(out: Path, shard: int | None = None):
+def logging_to(out: Path, shard: int | None = None) -> Iterator[None]:
     """While it lasts, the sweep's log lines also go to its log file: ``out/sweep.log``, or
     ``out/shards/I/shard.log`` for shard I (appended to).
 
@@ -177,13 +186,27 @@ def logging_to(out: Path, shard: int | None = None):
     """
     logs = log_dir(out, shard)
     logs.mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(logs / ("sweep.log" if shard is None else "shard.log"))
+    with log_file(logs / ("sweep.log" if shard is None else "shard.log"), log):
+        yield
+
+
+@contextlib.contextmanager
+def log_file(path: Path, logger: logging.Logger) -> Iterator[None]:
+    """While it lasts, ``logger``'s lines (and its children's) also go to the file
+    ``path``, appended to, each stamped with its time: a sweep's, a tuning's, a learning's
+    log.
+
+    Args:
+        path: the log file.
+        logger: the logger whose lines it takes (``jaxnav.sweep``, ``jaxnav.tune``, ...).
+    """
+    handler = logging.FileHandler(path)
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
-    log.addHandler(handler)
+    logger.addHandler(handler)
     try:
         yield
     finally:
-        log.removeHandler(handler)
+        logger.removeHandler(handler)
         handler.close()
 
 
@@ -265,10 +288,10 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
     removed = []
     for tmp in out.rglob(".*.tmp") if out.is_dir() else []:
         parts = tmp.name.rsplit(".", 4)  # .NAME, host, pid, uuid, tmp
-        if len(parts) == 5 and parts[1] == platform.node() and parts[2].isdigit():
-            if not process_alive(int(parts[2])):
-                tmp.unlink(missing_ok=True)
-                removed.append(tmp)
+        mine = len(parts) == 5 and parts[1] == platform.node() and parts[2].isdigit()
+        if mine and not process_alive(int(parts[2])):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
     return removed
 
 
@@ -450,7 +473,7 @@ def valid_chunks(out: Path, n_total: int, stamp: str) -> list[tuple[int, int, pd
         except ValueError:
             continue
         found.append((a, b, f))
-    chunks = []
+    chunks: list[tuple[int, int, Path]] = []
     for a, b, f in sorted(found, key=lambda c: (c[0], -c[1])):
         if b > n_total or a >= b or (chunks and a < chunks[-1][1]):
             continue
@@ -538,7 +561,7 @@ def provenance() -> dict:
             # What makes rows: the package and its configs (not the docs, not the tests).
             made = diff(*ROW_MAKING)
             changes = hashlib.sha256(made).hexdigest() if made else None
-    versions = {}
+    versions: dict[str, str | None] = {}
     for dist in (
         "jax",
         "jaxlib",
@@ -590,7 +613,7 @@ def content_hash(cfgs: list, points: list[dict[str, str]], is_design: bool) -> s
     """
     h = hashlib.sha256()
     for cfg in cfgs:
-        values = OmegaConf.to_container(cfg, resolve=True)
+        values = config.plain(cfg, resolve=True)
         for k in NOT_IDENTITY:
             values.pop(k, None)
         h.update(json.dumps(values, sort_keys=True).encode())

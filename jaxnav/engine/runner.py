@@ -296,7 +296,8 @@ class Runner:
         self.n_devices = len(self.devices)
         self.set_grid(params_grid)
         self._compiled: dict[tuple[int, int], list] = {}
-        statics, self._program_of = programs or ([static], None)
+        statics, program_of = programs or ([static], None)
+        self._program_of: np.ndarray | None = program_of
 
         def run(params_grid, grid_idx, trial_idx, static):
             self.traces += 1  # Python runs this line only while tracing
@@ -320,7 +321,8 @@ class Runner:
         """Compile ``program`` for chunks of ``size``, for every device.
 
         Device 0 compiles it; every other device loads that executable (``on_device``),
-        or compiles its own where that fails.
+        or compiles its own where that fails, as when device 0's program came from the
+        compilation cache (which cannot be serialized again).
 
         Args:
             size: the chunk size, rows (a whole multiple of the number of devices).
@@ -329,10 +331,6 @@ class Runner:
         Returns:
             The seconds it took [s].
 
-        Raises:
-            RuntimeError: never to the caller: raised and caught inside when device 0's
-                program came from the compilation cache (which cannot be serialized again),
-                so that each device compiles its own.
         """
         t0 = time.perf_counter()
 
@@ -450,7 +448,8 @@ def on_device(compiled: jax.stages.Compiled, device: jax.Device) -> jax.stages.C
     moved = jax.stages.Compiled(
         unloaded.load(), [], in_tree.unflatten(args_info), out_tree, no_kwargs=no_kwargs
     )
-    if moved.runtime_executable().local_devices() != [device]:
+    executable = moved.runtime_executable()
+    if executable is None or executable.local_devices() != [device]:
         raise RuntimeError(f"on_device: the executable did not move to {device}")
     return moved
 

@@ -17,7 +17,7 @@ generation's candidates x scenarios x trials one batch of one compiled program, 
 trials each generation (common random numbers across candidates); the search's state is
 checkpointed every generation, and a run started again in its directory resumes.
 
-**Written** (``hydra.run.dir=DIR``, default ``runs/learn/DATE/TIME``):
+**Written** (``hydra.run.dir=DIR``, default ``outputs/learn/DATE/TIME``):
 ``conf/controller/learned.yaml`` and its weights ``conf/controller/learned.npz``
 (``python -m jaxnav.sweep --config-dir DIR/conf controller=learned`` runs the policy),
 ``history.csv`` (one row per generation: the objective's mean and best, sigma, simulated

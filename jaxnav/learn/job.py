@@ -77,11 +77,7 @@ def compose_learn(dotlist: list[str]) -> LearnConfig:
         raise ConfigError("learn.scenarios=[]: nothing to train on; name conf/scenario choices")
     if not lc.hidden or min(lc.hidden) < 1:
         raise ConfigError(f"learn.hidden={lc.hidden}: layer widths must be >= 1, at least one")
-    if lc.validation_seed == lc.seed:
-        raise ConfigError(
-            f"learn.validation_seed={lc.validation_seed}: the training seed; the held-out "
-            "trials need another seed"
-        )
+    cli.check_seeds("learn", lc.seed, lc.validation_seed)
     return lc
 
 
@@ -133,7 +129,7 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
         argv: the command line's overrides: the model's, ``learn.KEY=VALUE`` and
             ``hydra.run.dir=DIR``.
         out_dir: the output directory; None: ``hydra.run.dir``, else
-            ``runs/learn/DATE/TIME``.
+            ``outputs/learn/DATE/TIME``.
 
     Returns:
         ``out`` (the run directory), ``history`` (one row per generation), ``validation``
@@ -150,10 +146,7 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
     for c in conditions:  # bad input: refused before anything is written or compiled
         config.compose([*lc.base, *c, *model, horizon_s])
     out = cli.tool_output(out_dir, run_dir, "learn")
-    handler = logging.FileHandler(out / "learn.log")
-    handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
-    log.addHandler(handler)
-    try:
+    with rundir.log_file(out / "learn.log", log):
         t0 = time.perf_counter()
         x0 = (
             train.imitate(hidden, lc.seed, lc.band / lc.feature_scale)
@@ -253,9 +246,6 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
             plot_history(history, out / "figures" / "learn_history")
         log.info("learn: %s", verdict)
         log.info("learn: done in %.1f s", time.perf_counter() - t0)
-    finally:
-        log.removeHandler(handler)
-        handler.close()
     return {
         "out": out,
         "history": history,

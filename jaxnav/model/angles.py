@@ -54,7 +54,7 @@ def atan2(y: jax.Array, x: jax.Array) -> jax.Array:
     big = t > _TAN_PI_8
     t = jnp.where(big, (t - 1.0) / (t + 1.0), t)
     t2 = t * t
-    poly = _ATAN_COEFFS[0]
+    poly: jax.Array | float = _ATAN_COEFFS[0]
     for c in _ATAN_COEFFS[1:]:
         poly = poly * t2 + c
     r = t + t * t2 * poly + jnp.where(big, np.pi / 4, 0.0)

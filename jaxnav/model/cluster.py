@@ -37,6 +37,7 @@ import numpy as np
 
 from jaxnav.model import lanes
 from jaxnav.model.angles import atan2, sincos, wrap
+from jaxnav.model.lanes import Leaf
 
 N_ROBOTS = 5
 N_CLUSTER = 15
@@ -377,9 +378,9 @@ class ClusterGains(NamedTuple):
         k_phi: gain on the robot heading errors phi_i [1/s].
     """
 
-    k_d: jax.Array
-    k_beta: jax.Array
-    k_phi: jax.Array
+    k_d: Leaf
+    k_beta: Leaf
+    k_phi: Leaf
 
 
 def gain_vector(g: ClusterGains, f: Formation = FIVE) -> jax.Array:

@@ -53,7 +53,7 @@ class Observation(NamedTuple):
     R: jax.Array
     C: jax.Array
     t_s: jax.Array
-    dt_s: jax.Array
+    dt_s: float | jax.Array
     direction: jax.Array
     size_m: jax.Array
     primitive: jax.Array

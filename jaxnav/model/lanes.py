@@ -17,14 +17,20 @@ back (``view``); for a single trial that is no work at all.
 from __future__ import annotations
 
 import functools
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import jax
 import jax.numpy as jnp
 
 if TYPE_CHECKING:
     from collections.abc import Callable
-    from typing import Any
+
+# A parameter pytree's leaf (``FieldParams.h``, ``NoiseParams.latency_s``, ...): a NumPy value
+# where the configuration builds it on the host, a ``jax.Array`` inside the traced step. The
+# model's operations on leaves are defined for both, so to a type checker a leaf is any array.
+# The robots' substeps also carry their structures (``WheelState``, ``Hardware``) as columns,
+# a tuple of one array per wheel in each field.
+Leaf: TypeAlias = Any
 
 
 def to_lanes(tree: Any, n_batch: int = 1) -> Any:

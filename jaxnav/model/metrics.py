@@ -216,10 +216,10 @@ def summarize(
     m: Metrics,
     final_pose: jax.Array,
     cluster_size_m: jax.Array,
-    primitive: jax.Array = 0,
-    level_tol: jax.Array = 0.0,
+    primitive: jax.Array | int = 0,
+    level_tol: jax.Array | float = 0.0,
     formation: cluster.Formation = cluster.FIVE,
-    last_leg: jax.Array = True,
+    last_leg: jax.Array | bool = True,
 ) -> dict[str, jax.Array]:
     """Per-trial results (columns of ``results.parquet``), units in the names.
 

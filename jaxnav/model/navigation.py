@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav.model import smooth
+from jaxnav.model.lanes import Leaf
 
 
 class NavParams(NamedTuple):
@@ -60,23 +61,23 @@ class NavParams(NamedTuple):
             only ``jaxnav.tune`` sets it.
     """
 
-    v_x: jax.Array
-    v_y: jax.Array
-    omega_z: jax.Array
-    direction: jax.Array
-    margin: jax.Array
-    s_off: jax.Array
-    band: jax.Array
-    filter_tau_s: jax.Array
-    hysteresis: jax.Array
-    dwell_s: jax.Array
-    size_rate_m_s: jax.Array
-    size_contrast: jax.Array
-    size_min_m: jax.Array
-    size_max_m: jax.Array
-    primitive: jax.Array
-    level: jax.Array
-    smooth_tau: jax.Array
+    v_x: Leaf
+    v_y: Leaf
+    omega_z: Leaf
+    direction: Leaf
+    margin: Leaf
+    s_off: Leaf
+    band: Leaf
+    filter_tau_s: Leaf
+    hysteresis: Leaf
+    dwell_s: Leaf
+    size_rate_m_s: Leaf
+    size_contrast: Leaf
+    size_min_m: Leaf
+    size_max_m: Leaf
+    primitive: Leaf
+    level: Leaf
+    smooth_tau: Leaf
 
 
 # NavParams.primitive: the paper's ridge/trench/saddle laws, extremum finding, contour following.
@@ -97,7 +98,7 @@ def differentials(z: jax.Array) -> jax.Array:
     return jnp.stack([z2 - z4, z3 - z5, z2 - z3, z4 - z5])
 
 
-def saturate(x: jax.Array, band: jax.Array, tau: jax.Array = 0.0) -> jax.Array:
+def saturate(x: jax.Array, band: jax.Array, tau: jax.Array | float = 0.0) -> jax.Array:
     """sign(x) for ``band = 0`` (bang-bang; tanh(x / tau) when smoothed, ``tau`` > 0), else
     x / band clipped to [-1, 1] (already continuous, never smoothed).
 
@@ -136,7 +137,7 @@ def command(p: NavParams, z: jax.Array, s: jax.Array) -> jax.Array:
 
 
 def filtered(
-    p: NavParams, z_prev: jax.Array, z: jax.Array, dt_s: float, first: jax.Array
+    p: NavParams, z_prev: jax.Array, z: jax.Array, dt_s: float | jax.Array, first: jax.Array
 ) -> jax.Array:
     """Exponential filter of the readings (n, ...): ``z`` itself at the first step or with
     ``filter_tau_s = 0``. Linear, so the differentials of the filtered readings are the
@@ -172,7 +173,7 @@ def contrast(z: jax.Array, direction: jax.Array) -> jax.Array:
 
 
 def next_size(
-    p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array, dt_s: float
+    p: NavParams, size_m: jax.Array, z: jax.Array, s: jax.Array, dt_s: float | jax.Array
 ) -> jax.Array:
     """The cluster size one step later [m], from the size law.
 

@@ -18,12 +18,13 @@ radius) and rolls tangentially, so its rim speed is
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
 
 from jaxnav.model.angles import sincos, small_rotation, wrap
+from jaxnav.model.lanes import Leaf
 
 
 class RobotParams(NamedTuple):
@@ -45,18 +46,18 @@ class RobotParams(NamedTuple):
             [rad/s].
     """
 
-    wheel_radius_m: jax.Array
-    base_radius_m: jax.Array
-    body_radius_m: jax.Array
-    alpha0_rad: jax.Array
-    motor_tau_s: jax.Array
-    wheel_speed_max_rad_s: jax.Array
-    kp: jax.Array
-    ki: jax.Array
-    kd: jax.Array
-    counts_per_rev: jax.Array
-    v_max_m_s: jax.Array
-    omega_max_rad_s: jax.Array
+    wheel_radius_m: Leaf
+    base_radius_m: Leaf
+    body_radius_m: Leaf
+    alpha0_rad: Leaf
+    motor_tau_s: Leaf
+    wheel_speed_max_rad_s: Leaf
+    kp: Leaf
+    ki: Leaf
+    kd: Leaf
+    counts_per_rev: Leaf
+    v_max_m_s: Leaf
+    omega_max_rad_s: Leaf
 
 
 class Hardware(NamedTuple):
@@ -69,8 +70,8 @@ class Hardware(NamedTuple):
             ``wheel_speed_max_rad_s motor_scale``).
     """
 
-    wheel_scale: jax.Array
-    motor_scale: jax.Array
+    wheel_scale: Leaf
+    motor_scale: Leaf
 
 
 def nominal_hardware(shape: tuple[int, ...]) -> Hardware:
@@ -133,10 +134,10 @@ class WheelState(NamedTuple):
         prev_err: last speed error [rad/s] (PID's D term).
     """
 
-    speed: jax.Array
-    angle: jax.Array
-    integral: jax.Array
-    prev_err: jax.Array
+    speed: Leaf
+    angle: Leaf
+    integral: Leaf
+    prev_err: Leaf
 
 
 def wheel_angles(p: RobotParams) -> jax.Array:
@@ -170,13 +171,13 @@ class Constants(NamedTuple):
     sin_a: jax.Array
     cos_a: jax.Array
     decay: jax.Array
-    inv_dt: jax.Array
+    inv_dt: jax.Array | float
     kd_dt: jax.Array
     encoder: jax.Array
     per_count: jax.Array
 
 
-def constants(p: RobotParams, dt: jax.Array) -> Constants:
+def constants(p: RobotParams, dt: jax.Array | float) -> Constants:
     """The substeps' shared constants for robot step ``dt``.
 
     Args:
@@ -237,9 +238,9 @@ def _forward_cols(p: RobotParams, w: Cols, k: Constants, rim_scale: Cols | None 
     rim = [wj * p.wheel_radius_m for wj in w]
     if rim_scale is not None:
         rim = [r * c for r, c in zip(rim, rim_scale, strict=True)]
-    vx = -(2.0 / 3.0) * sum(k.sin_a[j] * rim[j] for j in range(3))
-    vy = (2.0 / 3.0) * sum(k.cos_a[j] * rim[j] for j in range(3))
-    return vx, vy, sum(rim) / (3.0 * p.base_radius_m)
+    vx = -(2.0 / 3.0) * cast(jax.Array, sum(k.sin_a[j] * rim[j] for j in range(3)))
+    vy = (2.0 / 3.0) * cast(jax.Array, sum(k.cos_a[j] * rim[j] for j in range(3)))
+    return vx, vy, cast(jax.Array, sum(rim)) / (3.0 * p.base_radius_m)
 
 
 def inverse_kinematics(p: RobotParams, v_body: jax.Array, k: Constants | None = None) -> jax.Array:
@@ -335,13 +336,15 @@ def _substep_cols(
     dt: jax.Array,
     pose: Cols,
     wheels: WheelState,
-    ticks: Cols,
+    ticks: tuple[jax.Array, ...],
     w_ref: Cols,
-    w_est: Cols,
+    w_est: tuple[jax.Array, ...],
     heading_cs: tuple[jax.Array, jax.Array],
     hw: Hardware | None = None,
     slip: Cols | None = None,
-):
+) -> tuple[
+    Cols, WheelState, tuple[jax.Array, ...], tuple[jax.Array, ...], tuple[jax.Array, jax.Array]
+]:
     """``robot_substep`` on columns (``wheels`` holds a Cols per field; ``ticks`` each
     wheel's encoder count; ``hw`` a Cols per field, ``slip`` the body-velocity factors)."""
     w_max = (
@@ -350,7 +353,19 @@ def _substep_cols(
         else [p.wheel_speed_max_rad_s * c for c in hw.motor_scale]
     )
     out = [
-        _wheel_step(k, p, dt, *(f[j] for f in wheels), ticks[j], w_ref[j], w_est[j], w_max[j])
+        _wheel_step(
+            k,
+            p,
+            dt,
+            wheels.speed[j],
+            wheels.angle[j],
+            wheels.integral[j],
+            wheels.prev_err[j],
+            ticks[j],
+            w_ref[j],
+            w_est[j],
+            w_max[j],
+        )
         for j in range(3)
     ]
     new_wheels = WheelState(*zip(*(o[0] for o in out), strict=True))
@@ -413,7 +428,7 @@ def robot_substep(
     if heading_cs is None:
         heading_cs = (jnp.cos(pose[..., 2]), jnp.sin(pose[..., 2]))
     wheel_cols = WheelState(*map(_last_cols, wheels))
-    pose, wheels, _, w_est, cs = _substep_cols(
+    pose_cols, new_wheels, _, w_est_cols, cs = _substep_cols(
         p,
         k,
         dt,
@@ -424,7 +439,7 @@ def robot_substep(
         _last_cols(w_est),
         heading_cs,
     )
-    out = [jnp.stack(c, axis=-1) for c in (pose, *wheels, w_est)]
+    out = [jnp.stack(c, axis=-1) for c in (pose_cols, *new_wheels, w_est_cols)]
     return out[0], WheelState(*out[1:5]), out[5], cs
 
 
@@ -483,11 +498,11 @@ def drive(
         _cols(w_est),
         (cos, sin),
     )
-    (pose, wheels, _, w_est, _), _ = jax.lax.scan(
+    (pose_cols, new_wheels, _, w_est_cols, _), _ = jax.lax.scan(
         body, carry, None, length=substeps, unroll=min(UNROLL_SUBSTEPS, substeps)
     )
     return (
-        _stack((pose[0], pose[1], wrap(pose[2]))),
-        WheelState(*map(_stack, wheels)),
-        _stack(w_est),
+        _stack((pose_cols[0], pose_cols[1], wrap(pose_cols[2]))),
+        WheelState(*map(_stack, new_wheels)),
+        _stack(w_est_cols),
     )

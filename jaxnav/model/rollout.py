@@ -21,7 +21,7 @@ whole horizon instead.
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import Any, NamedTuple, cast
 
 import jax
 import jax.numpy as jnp
@@ -40,6 +40,7 @@ from jaxnav.model import (
     sensing,
     smooth,
 )
+from jaxnav.model.lanes import Leaf
 
 
 class Params(NamedTuple):
@@ -50,7 +51,7 @@ class Params(NamedTuple):
     robot: omnidrive.RobotParams
     nav: navigation.NavParams
     gains: cluster.ClusterGains
-    cluster_size: jax.Array  # d_i setpoint [m]
+    cluster_size: Leaf  # d_i setpoint [m]
     scenario: scenario.ScenarioParams
     # Users' controllers' own parameters: law name (Static.law.name) -> parameter name ->
     # array; None for the shipped controllers, whose parameters are ``nav``. A grid of
@@ -292,7 +293,7 @@ def at_leg(params: Params, leg: jax.Array) -> Params:
     if n_legs(params) == 1:  # a plain scenario (a shape: decided when tracing)
         return params
     nav, sp = params.nav._asdict(), params.scenario._asdict()
-    later = {}
+    later: dict[str, Any] = {}
     for k, col in params.scenario.later_legs._asdict().items():
         own = nav[k] if k in scenario.NAV_LEG_FIELDS else sp[k]
         later[k] = jnp.where(leg == 0, own, lanes.select(col, leg - 1))
@@ -362,7 +363,8 @@ def law_of(
         The controller and its parameters.
     """
     if static.law is not None:
-        return controller.per_trial(static.law, n_batch), params.law[static.law.name]
+        own = cast(dict, params.law)  # a law of the user's has its parameters here
+        return controller.per_trial(static.law, n_batch), own[static.law.name]
     return controller.paper(static.cluster is cluster.FIVE, static.plane_laws), params.nav
 
 
@@ -428,7 +430,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         p.field, p.noise, state.band, z_true, state.pose[:, :2], draws.sense, state.cal
     )
     pose_seen, pose_hist = (
-        sensing.delayed(p.noise, state.pose_hist, state.pose, dt)
+        sensing.delayed(p.noise, cast(jax.Array, state.pose_hist), state.pose, dt)
         if static.testbed
         else (state.pose, None)
     )
@@ -442,7 +444,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     ctrl = jax.tree.map(lambda a, b: jnp.where(first, a, b), start, state.ctrl)
     ctrl, action = law.step(law_params, ctrl, obs)
     action = controller.completed(action, obs)
-    s, v_cluster, C_meas = action.s, action.v, obs.C
+    s, v_cluster, C_meas = cast(jax.Array, action.s), action.v, obs.C  # completed: set
     grad, _ = navigation.plane_gradient(R_meas[:, :2], z)  # for the record
     size = state.size_m
     R_dot = cluster.resolved_rate(C_meas, v_cluster, size, p.gains, f)
@@ -488,7 +490,11 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     leg = state.leg + (reached & ~last).astype(jnp.int32)
     # Servo link and robots.
     link = network.send(p.noise, state.link, cmd, state.t, dt, draws.drop, draws.jitter)
-    slip = omnidrive.slip_factors(p.noise.slip_sigma, draws.slip) if static.testbed else None
+    slip = (
+        omnidrive.slip_factors(p.noise.slip_sigma, cast(jax.Array, draws.slip))
+        if static.testbed
+        else None
+    )
     pose, wheels, w_est = omnidrive.drive(
         p.robot,
         state.pose,
@@ -510,7 +516,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         pose_hist=pose_hist,
         metrics=m,
         ctrl=ctrl,
-        size_m=action.size_m,
+        size_m=cast(jax.Array, action.size_m),  # completed: set
         leg=leg,
     )
     ok = _finite((pose, wheels, w_est, link.applied), key.ndim)  # metrics hold nan until set

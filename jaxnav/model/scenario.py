@@ -38,6 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxnav.model import cluster, field
+from jaxnav.model.lanes import Leaf
 
 if TYPE_CHECKING:
     from jaxnav.model.navigation import NavParams
@@ -61,15 +62,15 @@ class Legs(NamedTuple):
         hold_s: (L,) time to hold a point goal [s].
     """
 
-    primitive: jax.Array
-    direction: jax.Array
-    level: jax.Array
-    travel_sign: jax.Array
-    goal_xy_m: jax.Array
-    goal_v: jax.Array
-    goal_is_point: jax.Array
-    has_goal: jax.Array
-    hold_s: jax.Array
+    primitive: Leaf
+    direction: Leaf
+    level: Leaf
+    travel_sign: Leaf
+    goal_xy_m: Leaf
+    goal_v: Leaf
+    goal_is_point: Leaf
+    has_goal: Leaf
+    hold_s: Leaf
 
 
 NAV_LEG_FIELDS = ("primitive", "direction", "level")  # the rest are ScenarioParams fields
@@ -104,21 +105,21 @@ class ScenarioParams(NamedTuple):
             for a plain scenario).
     """
 
-    start_v: jax.Array
-    start_along_m: jax.Array
-    start_lateral_m: jax.Array
-    start_heading_rad: jax.Array
-    formation_jitter_m: jax.Array
-    heading_jitter_rad: jax.Array
-    travel_sign: jax.Array
-    goal_xy_m: jax.Array
-    goal_v: jax.Array
-    goal_is_point: jax.Array
-    has_goal: jax.Array
-    goal_radius_m: jax.Array
-    hold_s: jax.Array
-    level_tol: jax.Array
-    duration_s: jax.Array
+    start_v: Leaf
+    start_along_m: Leaf
+    start_lateral_m: Leaf
+    start_heading_rad: Leaf
+    formation_jitter_m: Leaf
+    heading_jitter_rad: Leaf
+    travel_sign: Leaf
+    goal_xy_m: Leaf
+    goal_v: Leaf
+    goal_is_point: Leaf
+    has_goal: Leaf
+    goal_radius_m: Leaf
+    hold_s: Leaf
+    level_tol: Leaf
+    duration_s: Leaf
     later_legs: Legs
 
 
@@ -440,7 +441,7 @@ def build(
         ValueError: as ``goal_of`` raises it, when a leg's goal cannot be found.
     """
     sign = travel_sign(fp, start_v, direction)
-    legs, v = [], start_v
+    rows, v = [], start_v
     for k, (prim, d, lvl, kind, travel) in enumerate(
         ((primitive, direction, level, goal, 0.0), *then)
     ):
@@ -448,10 +449,10 @@ def build(
         xy, goal_v, is_point, hold = goal_of(
             fp, kind, v, sign, d, goal_inset_m, hold_s, goal_saddle if k == 0 else 1
         )
-        legs.append((prim, d, lvl, sign, xy, goal_v, is_point, float(kind != "none"), hold))
+        rows.append((prim, d, lvl, sign, xy, goal_v, is_point, float(kind != "none"), hold))
         v = goal_v
     f32 = np.float32
-    legs = Legs(*(np.asarray(col, f32) for col in zip(*legs, strict=True)))
+    legs = Legs(*(np.asarray(col, f32) for col in zip(*rows, strict=True)))
     first = {k: getattr(legs, k)[0] for k in GOAL_FIELDS}
     return ScenarioParams(
         start_v=f32(start_v),

@@ -36,6 +36,7 @@ import jax.numpy as jnp
 
 from jaxnav.model import field, lanes
 from jaxnav.model.angles import sincos, wrap
+from jaxnav.model.lanes import Leaf
 
 
 class NoiseParams(NamedTuple):
@@ -66,22 +67,22 @@ class NoiseParams(NamedTuple):
     The fields after ``latency_jitter_s`` default to 0 (the model without them).
     """
 
-    sensor_sigma: jax.Array
-    banding_sigma: jax.Array
-    banding_wavelength_min_m: jax.Array
-    banding_wavelength_max_m: jax.Array
-    quantize: jax.Array
-    tracking_sigma: jax.Array
-    dropout_prob: jax.Array
-    latency_s: jax.Array
-    latency_jitter_s: jax.Array
-    footprint_m: jax.Array | float = 0.0
-    tracking_delay_s: jax.Array | float = 0.0
-    wheel_radius_sigma: jax.Array | float = 0.0
-    motor_gain_sigma: jax.Array | float = 0.0
-    slip_sigma: jax.Array | float = 0.0
-    sensor_gain_sigma: jax.Array | float = 0.0
-    sensor_offset_sigma: jax.Array | float = 0.0
+    sensor_sigma: Leaf
+    banding_sigma: Leaf
+    banding_wavelength_min_m: Leaf
+    banding_wavelength_max_m: Leaf
+    quantize: Leaf
+    tracking_sigma: Leaf
+    dropout_prob: Leaf
+    latency_s: Leaf
+    latency_jitter_s: Leaf
+    footprint_m: Leaf = 0.0
+    tracking_delay_s: Leaf = 0.0
+    wheel_radius_sigma: Leaf = 0.0
+    motor_gain_sigma: Leaf = 0.0
+    slip_sigma: Leaf = 0.0
+    sensor_gain_sigma: Leaf = 0.0
+    sensor_offset_sigma: Leaf = 0.0
 
 
 class SensorCal(NamedTuple):

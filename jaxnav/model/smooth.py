@@ -22,13 +22,13 @@ import jax
 import jax.numpy as jnp
 
 
-def _safe(tau: jax.Array) -> jax.Array:
+def _safe(tau: jax.Array | float) -> jax.Array:
     # The smooth branch is evaluated at tau = 0 too (then discarded by the where); a safe
     # divisor keeps its value, and so its gradient, finite.
     return jnp.where(tau > 0, tau, 1.0)
 
 
-def sign(x: jax.Array, tau: jax.Array) -> jax.Array:
+def sign(x: jax.Array, tau: jax.Array | float) -> jax.Array:
     """sign(x) at ``tau = 0``, else tanh(x / tau).
 
     Args:
@@ -42,7 +42,7 @@ def sign(x: jax.Array, tau: jax.Array) -> jax.Array:
     return jnp.where(tau > 0, jnp.tanh(x / _safe(tau)), jnp.sign(x))
 
 
-def step(x: jax.Array, tau: jax.Array) -> jax.Array:
+def step(x: jax.Array, tau: jax.Array | float) -> jax.Array:
     """1.0 where x > 0 else 0.0 at ``tau = 0``, else sigmoid(x / tau) (float, shape of x).
 
     Args:
@@ -56,8 +56,8 @@ def step(x: jax.Array, tau: jax.Array) -> jax.Array:
     return jnp.where(tau > 0, jax.nn.sigmoid(x / _safe(tau)), (x > 0).astype(x.dtype))
 
 
-def is_smooth(tau: jax.Array) -> jax.Array:
-    """Whether the step runs smoothed (bool array).
+def is_smooth(tau: jax.Array | float) -> jax.Array | bool:
+    """Whether the step runs smoothed (a bool array; a bool for a float ``tau``).
 
     Args:
         tau: temperature (``NavParams.smooth_tau``), any shape.

@@ -48,7 +48,11 @@ def criterion(z: jax.Array, direction: jax.Array, margin: jax.Array) -> jax.Arra
 
 
 def next_state(
-    z: jax.Array, direction: jax.Array, margin: jax.Array, s_off: jax.Array, tau: jax.Array = 0.0
+    z: jax.Array,
+    direction: jax.Array,
+    margin: jax.Array,
+    s_off: jax.Array,
+    tau: jax.Array | float = 0.0,
 ) -> jax.Array:
     """Controller state s (...,): 1 on the feature, ``s_off`` otherwise (the paper); smoothed
     (``tau`` > 0), the blend of the two by the smoothed criterion.
@@ -78,7 +82,7 @@ def switch(
     s_prev: jax.Array,
     pending: jax.Array,
     z: jax.Array,
-    dt_s: float,
+    dt_s: float | jax.Array,
     first: jax.Array,
 ) -> tuple[jax.Array, jax.Array]:
     """(s, pending steps) after this step's readings, with hysteresis and dwell time.

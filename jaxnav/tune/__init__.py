@@ -53,7 +53,7 @@ inside it.
 **Optimiser:** ``optax.chain(clip_by_global_norm(tune.clip_norm), adam(schedule))`` with a
 warm-up and cosine decay of the learning rate (on u).
 
-**Written** (``hydra.run.dir=DIR``, default ``runs/tune/DATE/TIME``): ``history.csv`` (one row
+**Written** (``hydra.run.dir=DIR``, default ``outputs/tune/DATE/TIME``): ``history.csv`` (one row
 per iteration or generation: objective, its terms, tau and gradient norm or sigma, each
 parameter in its units, ``sim_steps``), ``validation/trials.parquet`` (every candidate's
 held-out trials), ``validation.csv`` and ``validation.md`` (one row per candidate: success

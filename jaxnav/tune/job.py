@@ -18,7 +18,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from jaxnav import cli
-from jaxnav.engine import config, population
+from jaxnav.engine import config, population, rundir
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import NOT_SWEPT, override_key, parse
 from jaxnav.engine.rundir import write_atomic
@@ -306,7 +306,7 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
         argv: the overrides (simulated config, ``tune.*``, ``params=[...]``,
             ``hydra.run.dir=``), Hydra's flags split off.
         out_dir: the output directory; None: ``hydra.run.dir``, else
-            ``runs/tune/DATE/TIME``.
+            ``outputs/tune/DATE/TIME``.
 
     Returns:
         ``out`` (the output directory), ``history``, ``validation`` (the summary table) and
@@ -357,10 +357,7 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
                     f"{iv.lo:g}"
                 )
     out = cli.tool_output(out_dir, run_dir, "tune")
-    handler = logging.FileHandler(out / "tune.log")
-    handler.setFormatter(logging.Formatter("%(asctime)s %(message)s"))
-    log.addHandler(handler)
-    try:
+    with rundir.log_file(out / "tune.log", log):
         train_params, static = config.build(train_cfg)
         train_params = jax.tree.map(jnp.asarray, train_params)
         w = Weights(tc.w_time, tc.w_fail, tc.soft_goal_m, tc.soft_fail_m)
@@ -440,9 +437,6 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
         if tc.figures:
             plot_history(history, names, out / "figures" / "tune_history")
         log.info("tune: done in %.1f s", time.perf_counter() - t0)
-    finally:
-        log.removeHandler(handler)
-        handler.close()
     return {
         "out": out,
         "history": history,

@@ -198,27 +198,18 @@ def compose_tune(dotlist: list[str]) -> TuneConfig:
             f"tune.tau_end={tc.tau_end:g}: above tune.tau0={tc.tau0:g}; tau is "
             f"annealed down, tau_end must be <= tau0"
         )
-    if tc.validation_seed == tc.seed:
-        raise ConfigError(
-            f"tune.validation_seed={tc.validation_seed}: the training seed; the "
-            f"held-out trials need another seed"
+    cli.check_seeds("tune", tc.seed, tc.validation_seed)
+
+    def unknown(n: str) -> str:
+        continuous = n not in ("s_off", "dwell_s", "direction")
+        return (
+            f"{'not a tunable parameter' if continuous else 'not continuous'}; params takes "
+            f"continuous parameters among {', '.join(TUNABLE)}, or a law's of your own, "
+            "controller.params.NAME"
         )
-    names = list(tc.params)
-    if not names:
-        raise ConfigError("params=[]: nothing to tune; name at least one of " + ", ".join(TUNABLE))
-    for n in names:
-        if n not in TUNABLE and not is_law_param(n):
-            why = (
-                "not continuous"
-                if n in ("s_off", "dwell_s", "direction")
-                else "not a tunable parameter"
-            )
-            raise ConfigError(
-                f"params={n}: {why}; params takes continuous parameters among "
-                f"{', '.join(TUNABLE)}, or a law's of your own, controller.params.NAME"
-            )
-    if len(set(names)) < len(names):
-        raise ConfigError(f"params={','.join(names)}: a parameter named twice")
+
+    nothing = "nothing to tune; name at least one of " + ", ".join(TUNABLE)
+    cli.check_params(list(tc.params), TUNABLE, nothing, unknown)
     for n in tc.upper:
         if n not in TUNABLE:
             raise ConfigError(

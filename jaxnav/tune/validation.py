@@ -337,8 +337,8 @@ def kept_iterations(n_iterations: int, k: int) -> list[int]:
     kept as candidates, each the parameters after that many steps.
 
     Rounded to integers, repeats dropped: with ``k > n_iterations`` fewer than ``k`` come
-    back, and with ``k >= 2 n_iterations`` iteration 0 (the start) among them (``round``
-    takes 0.5 to 0).
+    back. Never iteration 0: the start is validated beside the candidates anyway, and a
+    CMA-ES run has no generation before its first.
 
     Args:
         n_iterations: the steps taken (``tune.iterations``).
@@ -347,4 +347,4 @@ def kept_iterations(n_iterations: int, k: int) -> list[int]:
     Returns:
         The iterations, sorted.
     """
-    return sorted({int(round(x)) for x in np.linspace(0, n_iterations, k + 1)[1:]})
+    return sorted({max(1, int(round(x))) for x in np.linspace(0, n_iterations, k + 1)[1:]})

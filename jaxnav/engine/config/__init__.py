@@ -53,6 +53,7 @@ from jaxnav.engine.config.schema import (
     ScenarioConfig,
     SimConfig,
     param,
+    plain,
 )
 from jaxnav.engine.config.validate import (
     check_allowed,
@@ -100,6 +101,7 @@ __all__ = [
     "legs",
     "paper_params",
     "param",
+    "plain",
     "read_image",
     "resolve_image",
     "schema_comments",

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig
@@ -35,13 +36,14 @@ def _goals(
     spec: str, direction: float, start_v: float, goal: str, items: tuple
 ) -> scenario.ScenarioParams:
     try:
+        zeros: dict[str, Any] = dict.fromkeys(_NOT_GOALS, 0.0)
         return scenario.build(
             fields.from_spec(spec),
             direction,
             start_v,
             goal,
             **dict(items),
-            **dict.fromkeys(_NOT_GOALS, 0.0),
+            **zeros,
         )
     except ValueError as err:
         raise ConfigError(f"scenario.start_v={start_v:g}, scenario.goal={goal}: {err}") from err
@@ -54,7 +56,8 @@ def _scenario(
     sp = _goals(
         spec, direction, start_v, goal, tuple((k, v) for k, v in items if k not in _NOT_GOALS)
     )
-    return sp._replace(**{k: np.float32(given[k]) for k in _NOT_GOALS})
+    not_goals: dict[str, Any] = {k: np.float32(given[k]) for k in _NOT_GOALS}
+    return sp._replace(**not_goals)
 
 
 # The noise keys beyond the paper's list; any of them above zero traces their code

@@ -9,7 +9,7 @@ import os
 import re
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -270,9 +270,9 @@ def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> Conf
         return ConfigError(f"{key}: no such key{hint}")
     if isinstance(err, ValidationError) and (m := re.search(r"full_key: (\S+)", msg)):
         key = m.group(1)
-        value = re.search(r"Value '(.*)' (?:of type|is not)", msg)
-        value = value.group(1) if value else _given(key, overrides)
-        kind = re.search(r"converted to (\w+)|not a valid (\w+)|not a (ListConfig)", msg)
+        given = re.search(r"Value '(.*)' (?:of type|is not)", msg)
+        value = given.group(1) if given else _given(key, overrides)
+        found = re.search(r"converted to (\w+)|not a valid (\w+)|not a (ListConfig)", msg)
         kind = {
             "Float": "a number",
             "float": "a number",
@@ -281,7 +281,7 @@ def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> Conf
             "Boolean": "true or false",
             "bool": "true or false",
             "ListConfig": "a list [a, b, ...]",
-        }.get(next((k for k in kind.groups() if k), "") if kind else "", "another type")
+        }.get(next((k for k in found.groups() if k), "") if found else "", "another type")
         return ConfigError(f"{key}={value!r}: not a valid value; {key} takes {kind}")
     if isinstance(err, OverrideParseException):
         return ConfigError(f"{msg.splitlines()[0]}: {OVERRIDE_FORMS}")
@@ -377,9 +377,9 @@ def file_keys(group: str, choice: str, dirs: list[Path] | tuple[Path, ...] = ())
         The keys, each once, those of the defaults list first.
     """
     path = group_file(group, choice, dirs)
-    body = OmegaConf.load(path)
+    body = cast(DictConfig, OmegaConf.load(path))  # a group's file is a mapping
     keys = []
-    for entry in body.pop("defaults", []):
+    for entry in cast(list, body.pop("defaults", [])):
         if entry != "_self_":
             keys += file_keys(group, str(entry), dirs)
     root = "" if path.read_text().startswith("# @package _global_") else f"{group}."
@@ -450,4 +450,4 @@ def typed(cfg: DictConfig) -> DictConfig:
     """
     schema = OmegaConf.structured(Config)
     known = {k: cfg[k] for k in cfg if k in schema}
-    return OmegaConf.merge(schema, known)
+    return cast(DictConfig, OmegaConf.merge(schema, known))

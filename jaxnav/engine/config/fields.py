@@ -9,9 +9,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from jaxnav.engine.config.schema import CONF_DIR, ConfigError
+from jaxnav.engine.config.schema import CONF_DIR, ConfigError, plain
 from jaxnav.model import field
 
 _BUMP_KEYS, _RIDGE_KEYS = (
@@ -33,7 +33,7 @@ def _positive(key: str, value) -> float:
 
 
 def _components(fc) -> list[field.Gaussian]:
-    comps = OmegaConf.to_container(fc.components)
+    comps = plain(fc.components)
     if not 1 <= len(comps) <= field.MAX_COMPONENTS:
         raise ConfigError(
             f"field.components: {len(comps)} components; a gaussians field has "
@@ -59,7 +59,7 @@ def _components(fc) -> list[field.Gaussian]:
 
 
 def _polyline(key: str, points) -> list[list[float]]:
-    pts = OmegaConf.to_container(points) if not isinstance(points, list) else points
+    pts = plain(points)
     if not isinstance(pts, list) or not all(
         isinstance(q, list | tuple) and len(q) == 2 for q in pts
     ):

@@ -11,6 +11,7 @@ import io
 import re
 import textwrap
 import tokenize
+from typing import Any
 
 from jaxnav.engine.config.schema import Config
 from jaxnav.engine.config.validate import schema_fields
@@ -29,7 +30,7 @@ def schema_owner(key: str, schema: type | None = None) -> type:
         The dataclass that has the key's last part as a field (``schema`` itself for a
         top-level key).
     """
-    owner = schema or Config
+    owner: Any = schema or Config
     for part in key.split(".")[:-1]:
         owner = next(f.default_factory for f in dataclasses.fields(owner) if f.name == part)
     return owner
@@ -57,15 +58,17 @@ def schema_comments(schema: type) -> dict[str, str]:
     }
     own_line = {n for n in notes if lines[n - 1].lstrip().startswith("#")}
     out = {}
-    for node in ast.parse(src).body[0].body:
+    (cls,) = ast.parse(src).body
+    for node in cls.body if isinstance(cls, ast.ClassDef) else []:
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            above, n = [], node.lineno - 1
+            above: list[str] = []
+            n = node.lineno - 1
             while n in own_line:
                 above.insert(0, notes[n])
                 n -= 1
             ends = [
                 notes[k]
-                for k in range(node.lineno, node.end_lineno + 1)
+                for k in range(node.lineno, (node.end_lineno or node.lineno) + 1)
                 if k in notes and k not in own_line
             ]
             out[node.target.id] = " ".join(above + ends)

@@ -18,7 +18,7 @@ import jax
 import numpy as np
 from omegaconf import OmegaConf
 
-from jaxnav.engine.config.schema import ConfigError
+from jaxnav.engine.config.schema import ConfigError, plain
 from jaxnav.model import controller
 
 if TYPE_CHECKING:
@@ -112,8 +112,8 @@ def load(spec: str, key: str = "controller.law") -> controller.Controller:
 
 def import_root(spec: str) -> str | None:
     """The directory from which the law's module imports (the working directory a sweep ran
-    in, for ``mylaws:pi``; the parent of its package for ``pkg.laws:pi``), kept in a run
-    directory so that its figures, tables and resumes import the law from anywhere.
+    in, for ``mylaws:pi``; the parent of its package for ``pkg.laws:pi`` and ``pkg:pi``), kept
+    in a run directory so that its figures, tables and resumes import the law from anywhere.
 
     The module is imported (it must import).
 
@@ -127,7 +127,11 @@ def import_root(spec: str) -> str | None:
     if module_name.split(".")[0] == "jaxnav":
         return None
     source = inspect.getsourcefile(importlib.import_module(module_name))
-    return str(Path(source).resolve().parents[module_name.count(".")]) if source else None
+    if not source:
+        return None
+    # pkg.laws is pkg/laws.py, one level below the root; pkg is pkg/__init__.py, one too
+    depth = module_name.count(".") + (Path(source).name == "__init__.py")
+    return str(Path(source).resolve().parents[depth])
 
 
 def on_import_path(dirs: list[str]) -> None:
@@ -248,7 +252,7 @@ def validate(ct: DictConfig) -> None:
             that names no parameter, is not ``[lo, hi]`` with finite lo < hi, bounds a
             parameter that is not a number, or does not hold the parameter's value.
     """
-    values = OmegaConf.to_container(ct.params) if OmegaConf.is_config(ct.params) else ct.params
+    values = plain(ct.params)
     for name, v in values.items():
         if isinstance(v, str) and v.endswith(ARRAY_FILES):
             continue
@@ -258,7 +262,7 @@ def validate(ct: DictConfig) -> None:
                 f"controller.params.{name}={v!r}: not allowed; a law's parameter is a finite "
                 f"number, a list of them (an array), or a {' or '.join(ARRAY_FILES)} file"
             )
-    ranges = OmegaConf.to_container(ct.ranges) if OmegaConf.is_config(ct.ranges) else ct.ranges
+    ranges = plain(ct.ranges)
     for name, r in ranges.items():
         if name not in values:
             raise ConfigError(
@@ -308,8 +312,7 @@ def arrays(ct: DictConfig) -> dict:
         if isinstance(v, str):
             out[name] = _array_file(v, Path(v).stat().st_mtime_ns)
         else:
-            v = OmegaConf.to_container(v) if OmegaConf.is_config(v) else v
-            out[name] = np.asarray(v, np.float32)
+            out[name] = np.asarray(plain(v), np.float32)
     return out
 
 

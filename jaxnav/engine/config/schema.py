@@ -24,6 +24,18 @@ SWEEPS_DIR = _data_dir("sweeps")
 IN_SOURCE_TREE = CONF_DIR.parent == Path(__file__).resolve().parents[3]
 
 
+def plain(node: Any, resolve: bool = False) -> Any:
+    """A config node as plain Python (dicts, lists, values); anything else as it is.
+
+    Args:
+        node: an OmegaConf node, or a value already plain.
+        resolve: whether to resolve interpolations (``${...}``) on the way.
+    """
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(node, resolve=resolve) if OmegaConf.is_config(node) else node
+
+
 class ConfigError(ValueError):
     """A bad configuration value: the message names the parameter, the value given and what
     is allowed. ``python -m jaxnav.sweep`` prints it and exits with status 2."""
@@ -50,7 +62,7 @@ class Allowed:
         Returns:
             True if ``v`` is allowed.
         """
-        if self.choices:
+        if self.choices or isinstance(v, str):
             return v in self.choices
         return (v > self.lo if self.lo_open else v >= self.lo) and (
             v < self.hi if self.hi_open else v <= self.hi

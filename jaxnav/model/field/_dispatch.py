@@ -126,9 +126,10 @@ def value_and_projection(p: FieldParams, xy: jax.Array) -> tuple[jax.Array, jax.
     """One centerline search for z, distance and nearest-point parameter, at ``xy`` (..., 2).
 
     Returns:
-        z: (...,) [scalar units]; dist_m: (...,) [m]; v: (...,) centerline parameter of the
-        nearest point, for progress along the feature (the paper's cubic: its y coordinate
-        [field units]; a polyline: its arc length [m]).
+        ``z`` the value [scalar units], ``dist_m`` the distance to the centerline [m] and
+            ``v`` the centerline parameter of the nearest point, for progress
+            along the feature (the paper's cubic: its y coordinate [field units]; a
+            polyline: its arc length [m]), each (...,).
     """
     return value_and_projection_at(p, xy[..., 0], xy[..., 1])
 

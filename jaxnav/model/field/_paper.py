@@ -8,6 +8,8 @@ centerline ``u = a0 + a1 v + a2 v^2 + a3 v^3``; its search is ``project``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -27,7 +29,7 @@ FALLBACK_SHARE = 8
 
 
 # Table 9 and Table 10, one row per experiment. Centerlines as (a0, a1, a2, a3).
-PAPER_TABLE = {
+PAPER_TABLE: dict[int, dict[str, Any]] = {
     1: dict(
         h=-8.0,
         x_s=0.0,
@@ -196,15 +198,16 @@ def _best_of(
     """Newton from each candidate grid index: the best refined point wins (ties go to the
     first along the curve). Its squared distance, parameter and grid index."""
     cell = (p.t_hi - p.t_lo) / (N_T_GRID - 1)
-    best = None
-    for i in candidates:
-        d2, v = _refine(p, X, Y, i, cell)
-        if best is None:
-            best = d2, v, i
-        else:
-            take = d2 < best[0]
-            best = tuple(jnp.where(take, a, b) for a, b in zip((d2, v, i), best, strict=True))
-    return best
+    first, *rest = candidates
+    d2, v = _refine(p, X, Y, first, cell)
+    i_best = first
+    for i in rest:
+        d2_i, v_i = _refine(p, X, Y, i, cell)
+        take = d2_i < d2
+        d2, v, i_best = (
+            jnp.where(take, a, b) for a, b in zip((d2_i, v_i, i), (d2, v, i_best), strict=True)
+        )
+    return d2, v, i_best
 
 
 def _grid_frac(dtype) -> jax.Array:
@@ -267,7 +270,7 @@ def project_near(
 
 def _warm(
     p: FieldParams, X: jax.Array, Y: jax.Array, v_hint: jax.Array
-) -> tuple[jax.Array, jax.Array, jax.Array]:
+) -> tuple[jax.Array, jax.Array]:
     """The warm search of ``project_near``: the grid index (int) of the candidate it
     refines, and whether that candidate is proved to be ``project``'s winner (both of
     X's shape)."""

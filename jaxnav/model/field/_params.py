@@ -9,6 +9,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxnav.model.lanes import Leaf
+
 KIND_PAPER, KIND_GAUSSIANS, KIND_IMAGE = 0, 1, 2
 KINDS = {"paper": KIND_PAPER, "gaussians": KIND_GAUSSIANS, "image": KIND_IMAGE}
 # Upper limits (validated in config): a sweep's arrays take the largest of its fields, so
@@ -50,36 +52,36 @@ class FieldParams(NamedTuple):
         line_s: (M,) arc length at each polyline point [m].
     """
 
-    h: jax.Array
-    x_s: jax.Array
-    y_s: jax.Array
-    d_hv: jax.Array
-    coeffs: jax.Array
-    nl_amp: jax.Array
-    nl_shift: jax.Array
-    nl_cut: jax.Array
-    scale_m: jax.Array
-    half_size_m: jax.Array
-    grey_min: jax.Array
-    grey_max: jax.Array
-    grey_res: jax.Array
-    z_lo: jax.Array
-    z_hi: jax.Array
-    t_lo: jax.Array
-    t_hi: jax.Array
-    kind: jax.Array = np.int32(KIND_PAPER)
-    g_amp: jax.Array = np.zeros(0, np.float32)
-    g_x: jax.Array = np.zeros(0, np.float32)
-    g_y: jax.Array = np.zeros(0, np.float32)
-    g_sigma_along: jax.Array = np.zeros(0, np.float32)
-    g_sigma_across: jax.Array = np.zeros(0, np.float32)
-    g_angle: jax.Array = np.zeros(0, np.float32)
-    g_offset: jax.Array = np.float32(0.0)
-    g_slope: jax.Array = np.zeros(2, np.float32)
-    image: jax.Array = np.zeros((0, 0), np.float32)
-    image_px: jax.Array = np.float32(2.0)  # 2, not 0, keeps an unused branch finite
-    line_xy: jax.Array = np.zeros((0, 2), np.float32)
-    line_s: jax.Array = np.zeros(0, np.float32)
+    h: Leaf
+    x_s: Leaf
+    y_s: Leaf
+    d_hv: Leaf
+    coeffs: Leaf
+    nl_amp: Leaf
+    nl_shift: Leaf
+    nl_cut: Leaf
+    scale_m: Leaf
+    half_size_m: Leaf
+    grey_min: Leaf
+    grey_max: Leaf
+    grey_res: Leaf
+    z_lo: Leaf
+    z_hi: Leaf
+    t_lo: Leaf
+    t_hi: Leaf
+    kind: Leaf = np.int32(KIND_PAPER)
+    g_amp: Leaf = np.zeros(0, np.float32)
+    g_x: Leaf = np.zeros(0, np.float32)
+    g_y: Leaf = np.zeros(0, np.float32)
+    g_sigma_along: Leaf = np.zeros(0, np.float32)
+    g_sigma_across: Leaf = np.zeros(0, np.float32)
+    g_angle: Leaf = np.zeros(0, np.float32)
+    g_offset: Leaf = np.float32(0.0)
+    g_slope: Leaf = np.zeros(2, np.float32)
+    image: Leaf = np.zeros((0, 0), np.float32)
+    image_px: Leaf = np.float32(2.0)  # 2, not 0, keeps an unused branch finite
+    line_xy: Leaf = np.zeros((0, 2), np.float32)
+    line_s: Leaf = np.zeros(0, np.float32)
 
 
 # In the kinds' functions, positions come as two arrays x, y of any one shape, and a field's

@@ -57,8 +57,8 @@ def project(p: FieldParams, x: jax.Array, y: jax.Array) -> tuple[jax.Array, jax.
     smallest over the segments.
 
     Returns:
-        dist_m: distance [m]; v: arc length of the nearest point [m] (of two equally near
-        points, the one with the smaller arc length).
+        ``dist_m`` the distance [m] and ``v`` the arc length of the nearest point [m] (of
+            two equally near points, the one with the smaller arc length).
     """
     inner = n_inner(p, x)
     a, b = p.line_xy[:-1], p.line_xy[1:]  # (S, 2, batch) segment ends

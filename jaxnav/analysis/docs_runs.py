@@ -1,0 +1,103 @@
+"""The runs of the scripts that regenerate the docs pages' numbers: a sweep run once into
+its directory, as ``python -m jaxnav.sweep`` runs it, and found finished there the next
+time; what a run directory says about its trials and its machine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import platform
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import yaml
+
+from jaxnav import sweep
+from jaxnav.engine import config
+
+
+def run_trials(run: Path) -> int:
+    """Trials per grid point of the sweep in ``run`` (its ``sweep.yaml``).
+
+    Args:
+        run: a sweep's output directory.
+    """
+    return int(yaml.safe_load((run / "sweep.yaml").read_text())["identity"]["trials"])
+
+
+def machine(run: Path) -> str:
+    """The machine the run says it ran on (its ``provenance.yaml``), e.g. "2-core x86-64
+    CPU": on a CPU the sweep makes one JAX device per core.
+
+    Args:
+        run: a sweep's output directory.
+    """
+    prov = yaml.safe_load((run / "provenance.yaml").read_text())
+    devices = prov["devices"]
+    if prov["backend"] != "cpu":
+        return f"{len(devices)} x {prov['backend'].upper()} ({', '.join(devices)})"
+    arch = "x86-64" if "x86_64" in prov["platform"] else platform.machine()
+    return f"{len(devices)}-core {arch} CPU"
+
+
+@contextlib.contextmanager
+def _working_in(where: Path | None) -> Iterator[None]:
+    """While it lasts, ``where`` is the working directory and first on ``sys.path`` (a
+    user's law imports from there); both restored afterwards."""
+    if where is None:
+        yield
+        return
+    here = Path.cwd()
+    sys.path.insert(0, str(where))
+    try:
+        os.chdir(where)
+        yield
+    finally:
+        os.chdir(here)
+        sys.path.remove(str(where))
+
+
+def sweep_once(
+    out: Path, overrides: list[str], trials: int | None = None, where: Path | None = None
+) -> tuple[Path, float]:
+    """The sweep ``overrides`` in ``out``, run as ``python -m jaxnav.sweep`` runs it
+    (``jaxnav.sweep.run_sweep``: figures unless ``figures=false``), with the compilation
+    cache off so that its wall time includes compiling, unless it finished there before.
+
+    Finished means ``out`` holds ``results.parquet`` and the run's wall time,
+    ``timing.json``. A run sets ``JAXNAV_CACHE_DIR`` to empty in this process's environment
+    (left so afterwards).
+
+    Args:
+        out: the sweep's output directory.
+        overrides: the sweep's overrides, as on the command line.
+        trials: the trials per grid point the overrides ask for, checked against a finished
+            run's; None: not checked.
+        where: the working directory to run it in (a user's law imports from there);
+            None: this one.
+
+    Returns:
+        (``out``, the run's wall time [s], compilation included).
+
+    Raises:
+        ConfigError: if ``out`` holds a finished sweep of other than ``trials`` trials.
+    """
+    timing = out / "timing.json"
+    if (out / "results.parquet").exists() and timing.exists():
+        if trials is not None and (held := run_trials(out)) != trials:
+            raise config.ConfigError(
+                f"{out} holds a sweep of {held} trials, not {trials}; remove it or give "
+                "another --out"
+            )
+        return out, json.loads(timing.read_text())["wall_s"]
+    os.environ["JAXNAV_CACHE_DIR"] = ""  # read when the sweep starts JAX's cache
+    with _working_in(where):
+        t0 = time.perf_counter()
+        sweep.run_sweep(overrides, out.resolve())
+        wall = time.perf_counter() - t0
+    timing.write_text(json.dumps({"wall_s": wall}))
+    return out, wall
