@@ -15,7 +15,6 @@ the page's figures (``FIGURES``) from the runs into ``docs/figures/``.
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -42,7 +41,6 @@ FIGURES = {
     },
     "adaptive_size": {"success_vs_cluster_size": "adaptive_size_success"},
 }
-FIGURES_DIR = blocks.DOCS / "figures"
 
 
 def summary(run: Path) -> pd.DataFrame:
@@ -114,7 +112,7 @@ def main(argv: list[str] | None = None) -> None:
             run, _ = docs_runs.sweep_once(args.out / name, overrides, args.trials)
             blocks.replace_block(PAGE, SCRIPT, name, grid_table(summary(run), medians))
             for figure, target in FIGURES[name].items():
-                shutil.copy(run / "figures" / f"{figure}.png", FIGURES_DIR / f"{target}.png")
+                docs_runs.copy_figure(run, figure, target)
     print(PAGE)
 
 

@@ -1,6 +1,7 @@
 """The runs of the scripts that regenerate the docs pages' numbers: a sweep run once into
 its directory, as ``python -m jaxnav.sweep`` runs it, and found finished there the next
-time; what a run directory says about its trials and its machine.
+time; what a run directory says about its trials and its machine; its figures copied into
+``docs/figures/``.
 """
 
 from __future__ import annotations
@@ -9,14 +10,18 @@ import contextlib
 import json
 import os
 import platform
+import shutil
 import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import yaml
 
 from jaxnav import sweep
+from jaxnav.analysis import blocks
 from jaxnav.engine import config
 
 
@@ -62,13 +67,17 @@ def _working_in(where: Path | None) -> Iterator[None]:
 
 
 def sweep_once(
-    out: Path, overrides: list[str], trials: int | None = None, where: Path | None = None
-) -> tuple[Path, float]:
+    out: Path,
+    overrides: list[str],
+    trials: int | None = None,
+    where: Path | None = None,
+    timed: bool = False,
+) -> tuple[Path, float | None]:
     """The sweep ``overrides`` in ``out``, run as ``python -m jaxnav.sweep`` runs it
     (``jaxnav.sweep.run_sweep``: figures unless ``figures=false``), with the compilation
     cache off so that its wall time includes compiling, unless it finished there before.
 
-    Finished means ``out`` holds ``results.parquet`` and the run's wall time,
+    Finished means ``out`` holds ``results.parquet``; a run keeps its wall time in
     ``timing.json``. A run sets ``JAXNAV_CACHE_DIR`` to empty in this process's environment
     (left so afterwards).
 
@@ -79,21 +88,32 @@ def sweep_once(
             run's; None: not checked.
         where: the working directory to run it in (a user's law imports from there);
             None: this one.
+        timed: whether the caller shows the wall time: then a finished run must have kept
+            it.
 
     Returns:
-        (``out``, the run's wall time [s], compilation included).
+        (``out``, the run's wall time [s], compilation included; None for a finished run
+        that did not keep it).
 
     Raises:
-        ConfigError: if ``out`` holds a finished sweep of other than ``trials`` trials.
+        ConfigError: if ``out`` holds a finished sweep of other than ``trials`` trials, or,
+            ``timed``, one without its wall time.
     """
     timing = out / "timing.json"
-    if (out / "results.parquet").exists() and timing.exists():
+    if (out / "results.parquet").exists():
         if trials is not None and (held := run_trials(out)) != trials:
             raise config.ConfigError(
                 f"{out} holds a sweep of {held} trials, not {trials}; remove it or give "
                 "another --out"
             )
-        return out, json.loads(timing.read_text())["wall_s"]
+        if timing.exists():
+            return out, json.loads(timing.read_text())["wall_s"]
+        if timed:
+            raise config.ConfigError(
+                f"{out} holds a finished sweep without its wall time (timing.json); remove "
+                "it to run it again"
+            )
+        return out, None
     os.environ["JAXNAV_CACHE_DIR"] = ""  # read when the sweep starts JAX's cache
     with _working_in(where):
         t0 = time.perf_counter()
@@ -101,3 +121,46 @@ def sweep_once(
         wall = time.perf_counter() - t0
     timing.write_text(json.dumps({"wall_s": wall}))
     return out, wall
+
+
+def grid_point(run: Path, **values: object) -> int:
+    """The grid point of ``run`` whose swept keys take ``values`` (its ``summary.csv``).
+
+    Args:
+        run: a sweep's output directory.
+        **values: the point's values by key, e.g. ``cluster_size=0.5, noise="paper"``.
+
+    Raises:
+        KeyError: if not exactly one grid point has them.
+    """
+    summary = pd.read_csv(run / "summary.csv")
+    match = summary[np.logical_and.reduce([summary[k] == v for k, v in values.items()])]
+    if len(match) != 1:
+        raise KeyError(f"{run}: {len(match)} grid points with {values}, not one")
+    return int(match.grid_point.iloc[0])
+
+
+def copy_figure(run: Path, figure: str, name: str) -> Path:
+    """A run's figure (its ``figures/FIGURE.png``) as the docs' ``docs/figures/NAME.png``.
+
+    Args:
+        run: a sweep's output directory, its figures drawn.
+        figure: the figure's name in the run (``success_heatmap``, ``robot_paths_p03``).
+        name: its name under ``docs/figures/``.
+
+    Returns:
+        The docs' copy.
+
+    Raises:
+        ConfigError: if the run has no such figure (drawn with ``figures=false``, or
+            without the recorded trials it needs).
+    """
+    source = run / "figures" / f"{figure}.png"
+    if not source.is_file():
+        raise config.ConfigError(
+            f"{source}: no such figure (a run without figures or recorded trials); remove "
+            f"{run} to run it again"
+        )
+    target = blocks.DOCS / "figures" / f"{name}.png"
+    shutil.copy(source, target)
+    return target

@@ -132,8 +132,8 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     with cli.cli_errors(__spec__.name):
-        out, wall = docs_runs.sweep_once(args.out / "fields", COMMAND)
-        grey, grey_wall = docs_runs.sweep_once(args.out / "grey", GREY)
+        out, wall = docs_runs.sweep_once(args.out / "fields", COMMAND, timed=True)
+        grey, grey_wall = docs_runs.sweep_once(args.out / "grey", GREY, timed=True)
         blocks.replace_block(PAGE, SCRIPT, "about", about_block(out, wall))
         blocks.replace_block(PAGE, SCRIPT, "table", table(out).to_markdown(index=False))
         blocks.replace_block(PAGE, SCRIPT, "reading", reading_block(out, grey, grey_wall))

@@ -7,7 +7,8 @@ the compilation cache off; its wall time kept in ``timing.json``) into ``DIR/mis
 ``runs/missions_docs``), unless a finished run is already there, and rewrites the page's
 generated blocks (``jaxnav.analysis.blocks``): ``about``, the command, its wall time and the
 machine; ``table``, per cluster size and noise, how far the trials got and the descent's
-tracking; ``reading``, the paragraph on that table.
+tracking; ``reading``, the paragraph on that table. Copies the robots' paths of its grid
+point at 0.5 m with the paper's effects to ``docs/figures/missions_paths.png``.
 """
 
 from __future__ import annotations
@@ -109,7 +110,9 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     with cli.cli_errors(__spec__.name):
-        out, wall = docs_runs.sweep_once(args.out / "missions", COMMAND)
+        out, wall = docs_runs.sweep_once(args.out / "missions", COMMAND, timed=True)
+        paths = docs_runs.grid_point(out, cluster_size=0.5, noise="paper")
+        docs_runs.copy_figure(out, f"robot_paths_p{paths:02d}", "missions_paths")
         blocks.replace_block(PAGE, SCRIPT, "about", about_block(out, wall))
         blocks.replace_block(PAGE, SCRIPT, "table", table(out).to_markdown(index=False))
         blocks.replace_block(PAGE, SCRIPT, "reading", reading_block(out))

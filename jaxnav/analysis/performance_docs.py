@@ -11,17 +11,27 @@ run again):
   ``field=image_trench``);
 - ``--batches 1024 --layers 2048``: each layer's function alone,
 
-and rewrites the page's generated blocks (``jaxnav.analysis.blocks``) ``benchmark``,
-``fields`` and ``layers`` from them.
+then ``python -m jaxnav.sweep`` itself (each in ``DIR/NAME``, timed, its figures in
+``DIR/NAME.json``): the user's command (``USER``) at 512 and 16384 trials, each three times
+with one compilation cache (the third run timed, every program from the cache), and the
+large sweep (``LARGE``, the cache off); and rewrites the page's generated blocks
+(``jaxnav.analysis.blocks``) ``benchmark``, ``fields``, ``layers``, ``marginal`` and
+``large`` from them.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
 import platform
+import re
 import subprocess
 import sys
+import time
 from pathlib import Path
+
+import pandas as pd
 
 from jaxnav import cli
 from jaxnav.analysis import blocks
@@ -81,6 +91,16 @@ def machine(report: dict) -> str:
     return f"{len(devices)}-core {arch} CPU"
 
 
+def sci(x: float) -> str:
+    """A rate as the page writes it, three digits: ``4.83e5``.
+
+    Args:
+        x: the rate.
+    """
+    mantissa, exponent = f"{x:.2e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
 def command(args: list[str]) -> str:
     """The benchmark's command line, as the page shows it.
 
@@ -97,7 +117,7 @@ def benchmark_block(report: dict) -> str:
         report: the report of ``BENCHMARK``.
     """
     rows = [
-        f"| {b} | {rate:.3g} | {report['compile_s_per_batch'][b]:.1f} | "
+        f"| {b} | {sci(rate)} | {report['compile_s_per_batch'][b]:.1f} | "
         f"{report['peak_rss_mb_after_batch'][b]:.0f} |"
         for b, rate in report["cluster_steps_per_s"].items()
     ]
@@ -120,7 +140,7 @@ def fields_block(reports: dict[str, dict]) -> str:
         reports: each field row's report, by the row names of ``FIELDS``.
     """
     rows = [
-        f"| {name} | {next(iter(reports[name]['cluster_steps_per_s'].values())):.3g} | {why} |"
+        f"| {name} | {sci(next(iter(reports[name]['cluster_steps_per_s'].values())))} | {why} |"
         for name, (_, why) in FIELDS.items()
     ]
     return (
@@ -149,6 +169,105 @@ def layers_block(report: dict) -> str:
     )
 
 
+USER = [
+    "scenario=exp4",
+    "noise=paper",
+    "cluster_size=0.5",
+    "duration_s=120",
+    "record=0",
+    "figures=false",
+]  # the user's command of the marginal throughput, before trials=N
+MARGINAL_TRIALS = (512, 16384)
+LARGE = ["trials=100000", "record=0", "figures=false"]
+# Runs a command and prints its peak resident memory [kB]: a process of its own, so that
+# RUSAGE_CHILDREN holds that command's alone.
+_PEAK = (
+    "import resource, subprocess, sys; code = subprocess.run(sys.argv[1:]).returncode; "
+    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(code)"
+)
+
+
+def sweep_run(out: Path, name: str, overrides: list[str], cache: Path | None) -> dict:
+    """``python -m jaxnav.sweep OVERRIDES`` into ``out / name``, timed, unless
+    ``out / name.json`` holds its figures.
+
+    Args:
+        out: the script's output directory.
+        name: the run's name: its directory and JSON file's stem.
+        overrides: the sweep's overrides.
+        cache: the compilation cache directory, or None for the cache off.
+
+    Returns:
+        ``wall_s`` (start to exit [s]), ``rows_s`` (the sweep's own log line: its rows,
+        compilation included [s]), ``peak_rss_mb`` and ``success_rate``, ``success_lo``,
+        ``success_hi`` of its summary's first row.
+
+    Raises:
+        RuntimeError: if the sweep fails (its stderr's last lines in the message).
+    """
+    path = out / f"{name}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    run = (out / name).resolve()
+    cmd = [sys.executable, "-c", _PEAK, sys.executable, "-m", "jaxnav.sweep", *overrides]
+    env = {**os.environ, "JAXNAV_CACHE_DIR": str(cache.resolve()) if cache else ""}
+    t0 = time.perf_counter()
+    done = subprocess.run([*cmd, f"hydra.run.dir={run}"], capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        tail = "\n".join(done.stderr.splitlines()[-5:])
+        raise RuntimeError(f"python -m jaxnav.sweep {' '.join(overrides)} failed:\n{tail}")
+    rows = re.search(r"rows done, .*?; ([0-9.]+) s,", (run / "sweep.log").read_text())
+    summary = pd.read_csv(run / "summary.csv").iloc[0]
+    figures = {
+        "wall_s": wall,
+        "rows_s": float(rows.group(1)) if rows else math.nan,
+        "peak_rss_mb": int(done.stdout.split()[-1]) / 1024,
+        **{k: float(summary[k]) for k in ("success_rate", "success_lo", "success_hi")},
+    }
+    path.write_text(json.dumps(figures))
+    return figures
+
+
+def marginal_block(runs: dict[int, dict], machine_name: str) -> str:
+    """The user's command's marginal throughput, from its rows' times at two trial counts.
+
+    Args:
+        runs: each trial count's third run (every program from the cache), by count.
+        machine_name: the machine, e.g. "2-core x86-64 CPU".
+    """
+    (n0, a), (n1, b) = sorted(runs.items())
+    dt = b["rows_s"] - a["rows_s"]
+    return (
+        f"The user's command `python -m jaxnav.sweep {' '.join(USER)} trials=N`, with both "
+        f"programs (chunks of {n0} and of 2048) in the compilation cache, runs its trials in "
+        f"{a['rows_s']:.1f} s for N = {n0} and {b['rows_s']:.1f} s for N = {n1} (the sweep's "
+        f"own log line; {machine_name}): a marginal throughput of {n1 - n0} x 1200 / "
+        f"{dt:.1f} s = {sci((n1 - n0) * 1200 / dt)} cluster-steps/s."
+    )
+
+
+def large_block(run: dict, machine_name: str) -> str:
+    """The large sweep's paragraph.
+
+    Args:
+        run: the large sweep's figures (``sweep_run``).
+        machine_name: the machine, e.g. "2-core x86-64 CPU".
+    """
+    minutes, seconds = divmod(round(run["wall_s"]), 60)
+    trials = int(LARGE[0].split("=")[1])
+    return (
+        f"`python -m jaxnav.sweep {' '.join(LARGE)}` (exp 4, the paper's effects, "
+        f"{trials:,} trials of 120 s in chunks of 2048, {machine_name}, compilation cache "
+        f"off) finished in {minutes} min {seconds} s wall time (its trials in "
+        f"{run['rows_s']:.0f} s, {sci(trials * 1200 / run['rows_s'])} cluster-steps/s, "
+        f"compilation included) with a peak resident memory of "
+        f"{run['peak_rss_mb'] / 1024:.2f} GB. Its success rate: "
+        f"{100 * run['success_rate']:.2f}% [{100 * run['success_lo']:.2f}, "
+        f"{100 * run['success_hi']:.2f}]."
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     """``python -m analysis.performance_docs``: run the benchmarks, rewrite the blocks.
 
@@ -169,9 +288,19 @@ def main(argv: list[str] | None = None) -> None:
             for i, (name, (overrides, _)) in enumerate(FIELDS.items())
         }
         blocks.replace_block(PAGE, SCRIPT, "fields", fields_block(reports))
-        blocks.replace_block(
-            PAGE, SCRIPT, "layers", layers_block(bench(args.out, "layers", LAYERS))
-        )
+        layers = layers_block(bench(args.out, "layers", LAYERS))
+        blocks.replace_block(PAGE, SCRIPT, "layers", layers)
+        cache = args.out / "cache"
+        where = machine(reports[next(iter(FIELDS))])
+        runs = {}
+        # The first run fills the cache for device 0, the second for the others (a program
+        # loaded from the cache cannot be moved to another device); the third is timed.
+        for n in MARGINAL_TRIALS:
+            for k in (1, 2, 3):
+                runs[n] = sweep_run(args.out, f"user_{n}_{k}", [*USER, f"trials={n}"], cache)
+        blocks.replace_block(PAGE, SCRIPT, "marginal", marginal_block(runs, where))
+        large = large_block(sweep_run(args.out, "large", LARGE, None), where)
+        blocks.replace_block(PAGE, SCRIPT, "large", large)
     print(PAGE)
 
 

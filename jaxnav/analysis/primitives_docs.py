@@ -3,11 +3,15 @@ following with three robots.
 
 ``python -m analysis.primitives_docs [--out DIR]``
 
-Runs the page's sweep, ``python -m jaxnav.sweep sweep=primitives`` (its 500 trials, without
-figures or recorded trajectories), into ``DIR/primitives`` (default ``runs/primitives_docs``)
-unless a finished run is already there, and rewrites the page's generated block
-(``jaxnav.analysis.blocks``) ``primitives``: one row per grid point, its success with the Wilson
-95 % interval, its median distance to the extremum or level RMS, and its collapsed trials.
+Runs the page's sweep, ``python -m jaxnav.sweep sweep=primitives`` (its 500 trials, figures
+included, without recorded trajectories), into ``DIR/primitives`` (default
+``runs/primitives_docs``), and the path figures' sweep (``PATHS``, with recorded trials) into
+``DIR/paths``, each unless a finished run is already there
+(``jaxnav.analysis.docs_runs.sweep_once``); rewrites the page's generated block
+(``jaxnav.analysis.blocks``) ``primitives``: one row per grid point, its success with the
+Wilson 95 % interval, its median distance to the extremum or level RMS, and its collapsed
+trials; and copies the figures: the errors' distributions and the two fields' centroid
+paths.
 """
 
 from __future__ import annotations
@@ -23,6 +27,10 @@ from jaxnav.engine import config, runner
 ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "primitives.md"
 SCRIPT = "primitives_docs"
+COMMAND = ["sweep=primitives"]
+# The path figures' sweep (recorded trials): the paper's law at 0.5 m on two of the fields.
+PATHS = [*COMMAND, "field=hill_top,hill_contour", "cluster_size=0.5", "controller=paper"]
+PATH_FIGURES = {"hill_top": "primitives_hill_top_paths", "hill_contour": "primitives_contour_paths"}
 MEDIANS = {  # header -> (summary column, scale, decimals)
     "distance to extremum, median (mm)": ("extremum_dist_median_m", 1e3, 1),
     "level RMS, median (units)": ("level_rms_median", 1, 4),
@@ -48,8 +56,12 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
     with cli.cli_errors(__spec__.name):
-        overrides = ["sweep=primitives", "record=0", "figures=false"]
-        run, _ = docs_runs.sweep_once(args.out / "primitives", overrides, trials())
+        run, _ = docs_runs.sweep_once(args.out / "primitives", [*COMMAND, "record=0"], trials())
+        docs_runs.copy_figure(run, "tracking_rms_distribution", "primitives_errors")
+        paths, _ = docs_runs.sweep_once(args.out / "paths", PATHS, trials())
+        for field, name in PATH_FIGURES.items():
+            g = docs_runs.grid_point(paths, field=field)
+            docs_runs.copy_figure(paths, f"cluster_paths_p{g:02d}", name)
         table = controllers_docs.grid_table(controllers_docs.summary(run), MEDIANS)
         blocks.replace_block(PAGE, SCRIPT, "primitives", table)
     print(PAGE)
