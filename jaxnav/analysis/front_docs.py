@@ -1,6 +1,6 @@
 """Regenerate the main command's numbers: what ``python -m jaxnav.sweep`` prints, in
-``README.md`` and ``docs/getting-started.md``, and the main commands' wall times in
-``docs/performance.md``.
+``README.md`` and ``docs/getting-started.md``, the main commands' wall times in
+``docs/performance.md`` and the output of ``docs/usage.md``'s example.
 
 ``python -m analysis.front_docs [--out DIR]``
 
@@ -9,18 +9,21 @@ working directory, as a user types them:
 
 - ``python -m jaxnav.sweep`` three times with one compilation cache, new and empty for the
   first (``JAXNAV_CACHE_DIR=DIR/cache``): on an empty cache, again, and a third time;
-- ``python -m jaxnav.sweep cluster_size=0.5,0.7,0.8`` with the compilation cache off.
+- ``python -m jaxnav.sweep cluster_size=0.5,0.7,0.8`` with the compilation cache off;
+- ``docs/usage.md``'s example (``USAGE_COMMAND``), its ``myconf/`` files written from the
+  page's own YAML blocks, the cache off.
 
 A run whose output and wall time are already in ``DIR`` is not run again. Then rewrites the
 generated blocks (``jaxnav.analysis.blocks``) ``main`` of the README and the getting-started
-page (the first run's output, and a sentence that reads it) and ``wall_times`` of the
-performance page.
+page (the first run's output, and a sentence that reads it), ``wall_times`` of the
+performance page and ``usage`` of the usage page.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -30,6 +33,7 @@ import pandas as pd
 
 from jaxnav import cli
 from jaxnav.analysis import blocks, docs_runs
+from jaxnav.engine import config
 
 SCRIPT = "front_docs"
 MAIN_PAGES = (blocks.ROOT / "README.md", blocks.DOCS / "getting-started.md")
@@ -129,6 +133,60 @@ def wall_times_block(walls: dict[str, float], machine: str) -> str:
     )
 
 
+USAGE = blocks.DOCS / "usage.md"
+# usage.md's example: its files (their YAML is the page's own, below each file's name) and
+# the command whose output it shows, run in a directory that holds them.
+USAGE_FILES = ("field/my_ridge.yaml", "sweeps/my_sizes.yaml")
+USAGE_COMMAND = [
+    "--config-dir",
+    "myconf",
+    "sweep=my_sizes",
+    "-m",
+    "trials=4",
+    "duration_s=3",
+    "record=1",
+    "hydra.run.dir=runs/my_sizes",
+]
+
+
+def usage_files(page: str) -> dict[str, str]:
+    """The example's files as the page shows them: each ``myconf/NAME`` and the YAML block
+    that follows its name.
+
+    Args:
+        page: the page's text.
+
+    Raises:
+        ConfigError: if the page lacks one of ``USAGE_FILES`` or its YAML block.
+    """
+    files = {}
+    for name in USAGE_FILES:
+        found = re.search(rf"`myconf/{re.escape(name)}`.*?\n```yaml\n(.*?)```", page, re.S)
+        if found is None:
+            raise config.ConfigError(f"{USAGE}: no YAML block after `myconf/{name}`")
+        files[name] = found.group(1)
+    return files
+
+
+def usage_block(out: Path) -> str:
+    """usage.md's example run: the files written from the page into ``out / "usage"``, the
+    command run there (``run``), and what it printed.
+
+    Args:
+        out: the script's output directory.
+    """
+    where = out / "usage"
+    for name, text in usage_files(USAGE.read_text()).items():
+        (where / "myconf" / name).parent.mkdir(parents=True, exist_ok=True)
+        (where / "myconf" / name).write_text(text)
+    done = run(out, "usage", USAGE_COMMAND, None)
+    machine = docs_runs.machine(where / "runs" / "my_sizes")
+    return (
+        f"The second command prints ({machine}, {done['wall_s']:.0f} s with the "
+        f"compilation):\n\n```text\n{done['stdout'].rstrip()}\n```"
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     """``python -m analysis.front_docs``: run the commands, rewrite the blocks.
 
@@ -159,7 +217,8 @@ def main(argv: list[str] | None = None) -> None:
         walls = {step: d["wall_s"] for step, d in done.items()}
         table = wall_times_block(walls, docs_runs.machine(run_dir))
         blocks.replace_block(PERFORMANCE, SCRIPT, "wall_times", table)
-    for page in (*MAIN_PAGES, PERFORMANCE):
+        blocks.replace_block(USAGE, SCRIPT, "usage", usage_block(args.out))
+    for page in (*MAIN_PAGES, PERFORMANCE, USAGE):
         print(page)
 
 
