@@ -9,14 +9,15 @@ run again):
 - ``--batches 1024 4096 16384 --numpy-trials 4``: the benchmark and the NumPy loop;
 - ``--batches 1024 --steps 600`` with each field kind (the paper's exp 4, ``field=ridge``,
   ``field=image_trench``);
-- ``--batches 1024 --layers 2048``: each layer's function alone,
+- ``--batches 1024 --layers 2048``: each layer's function alone;
+- ``WARM`` with and without ``sim.centerline_search=warm``: the two centerline searches,
 
 then ``python -m jaxnav.sweep`` itself (each in ``DIR/NAME``, timed, its figures in
 ``DIR/NAME.json``): the user's command (``USER``) at 512 and 16384 trials, each three times
 with one compilation cache (the third run timed, every program from the cache), and the
 large sweep (``LARGE``, the cache off); and rewrites the page's generated blocks
-(``jaxnav.analysis.blocks``) ``benchmark``, ``fields``, ``layers``, ``marginal`` and
-``large`` from them.
+(``jaxnav.analysis.blocks``) ``benchmark``, ``fields``, ``layers``, ``warm``, ``marginal``
+and ``large`` from them.
 """
 
 from __future__ import annotations
@@ -169,6 +170,48 @@ def layers_block(report: dict) -> str:
     )
 
 
+WARM = ["--batches", "1024", "4096", "--numpy-trials", "4", "--layers", "2048"]
+WARM_OPTION = "sim.centerline_search=warm"
+FULL_SEARCH = "field: value and full centerline search"
+WARM_SEARCH = "field: value and the step's warm-started search"
+
+
+def warm_block(full: dict, warm: dict) -> str:
+    """The warm-started centerline search beside the full one: the benchmark of each.
+
+    Args:
+        full: the report of ``WARM`` (the default search).
+        warm: the report of ``WARM`` with ``WARM_OPTION``.
+    """
+    batches = list(full["cluster_steps_per_s"])
+    rows = [
+        f"| cluster-steps/s, batch {b} | {sci(full['cluster_steps_per_s'][b])} | "
+        f"{sci(warm['cluster_steps_per_s'][b])} |"
+        for b in batches
+    ]
+    compile_s = [
+        " / ".join(f"{r['compile_s_per_batch'][b]:.2f}" for b in batches) for r in (full, warm)
+    ]
+    rows.append(f"| compile, batch {' / '.join(batches)} (s) | {compile_s[0]} | {compile_s[1]} |")
+    rows.append(
+        "| the search alone, batch 2048, one core (ms per step, at the trials' start poses) | "
+        f"{full['layers_ms_per_step'][FULL_SEARCH]:.2f} | "
+        f"{warm['layers_ms_per_step'][WARM_SEARCH]:.2f} |"
+    )
+    gain = {
+        b: 100 * (warm["cluster_steps_per_s"][b] / full["cluster_steps_per_s"][b] - 1)
+        for b in batches
+    }
+    extra = sum(warm["compile_s_per_batch"][b] - full["compile_s_per_batch"][b] for b in batches)
+    return (
+        f"`{command(WARM)}` with and without `{WARM_OPTION}` ({machine(full)}, one run "
+        "each):\n\n| | full (default) | warm |\n|:--|--:|--:|\n" + "\n".join(rows) + "\n\n"
+        f"With it the benchmark runs {gain[batches[-1]]:+.0f} % at batch {batches[-1]} "
+        f"({gain[batches[0]]:+.0f} % at {batches[0]}) and compiles "
+        f"{extra / len(batches):+.1f} s a program."
+    )
+
+
 USER = [
     "scenario=exp4",
     "noise=paper",
@@ -290,6 +333,8 @@ def main(argv: list[str] | None = None) -> None:
         blocks.replace_block(PAGE, SCRIPT, "fields", fields_block(reports))
         layers = layers_block(bench(args.out, "layers", LAYERS))
         blocks.replace_block(PAGE, SCRIPT, "layers", layers)
+        full, warm = bench(args.out, "full", WARM), bench(args.out, "warm", [*WARM, WARM_OPTION])
+        blocks.replace_block(PAGE, SCRIPT, "warm", warm_block(full, warm))
         cache = args.out / "cache"
         where = machine(reports[next(iter(FIELDS))])
         runs = {}
