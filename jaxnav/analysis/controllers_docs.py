@@ -21,7 +21,6 @@ import pandas as pd
 
 from jaxnav import cli
 from jaxnav.analysis import blocks, docs_runs, tables
-from jaxnav.engine import runner
 
 ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "controllers.md"
@@ -94,18 +93,7 @@ def main(argv: list[str] | None = None) -> None:
     Args:
         argv: the arguments after the program's name; None: ``sys.argv[1:]``.
     """
-    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
-    ap.add_argument(
-        "--trials",
-        type=int,
-        default=DEFAULT_TRIALS,
-        help="trials per grid point of the sweeps, if they run (default %(default)s)",
-    )
-    args = ap.parse_args(argv)
-    runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
-    if args.trials < 1:
-        ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
+    args = docs_runs.arguments(__spec__.name, __doc__, SCRIPT, argv, DEFAULT_TRIALS)
     with cli.cli_errors(__spec__.name):
         for name, medians in TABLES.items():
             overrides = [f"sweep={name}", f"trials={args.trials}", "record=0"]

@@ -6,6 +6,7 @@ time; what a run directory says about its trials and its machine; its figures co
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
 import os
@@ -20,9 +21,9 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from jaxnav import sweep
+from jaxnav import cli, sweep
 from jaxnav.analysis import blocks
-from jaxnav.engine import config
+from jaxnav.engine import config, runner
 
 
 def run_trials(run: Path) -> int:
@@ -164,3 +165,41 @@ def copy_figure(run: Path, figure: str, name: str) -> Path:
     target = blocks.DOCS / "figures" / f"{name}.png"
     shutil.copy(source, target)
     return target
+
+
+def arguments(
+    module: str, doc: str, script: str, argv: list[str] | None, trials: int | None = None
+) -> argparse.Namespace:
+    """A docs script's command line: ``--out DIR`` (default ``runs/SCRIPT``) and, with a
+    default ``trials``, ``--trials N`` (at least 1); JAX given every CPU core, as
+    ``python -m jaxnav.sweep`` does before JAX starts.
+
+    Args:
+        module: the script's module name, as called (its ``__spec__.name``).
+        doc: the script's docstring; its first paragraph is the help's description.
+        script: the script's name, for the default output directory.
+        argv: the arguments after the program's name; None: ``sys.argv[1:]``.
+        trials: the default trials per grid point; None: no ``--trials``.
+
+    Returns:
+        The parsed arguments.
+
+    Raises:
+        SystemExit: with status 2 for a bad argument.
+    """
+    ap = cli.ArgumentParser(prog=f"python -m {module}", description=doc.split("\n\n")[0])
+    ap.add_argument(
+        "--out", type=Path, default=blocks.ROOT / "runs" / script, help="output directory"
+    )
+    if trials is not None:
+        ap.add_argument(
+            "--trials",
+            type=int,
+            default=trials,
+            help="trials per grid point of the sweeps, if they run (default %(default)s)",
+        )
+    args = ap.parse_args(argv)
+    runner.use_all_cpu_cores()
+    if trials is not None and args.trials < 1:
+        ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
+    return args

@@ -20,7 +20,7 @@ import pandas as pd
 
 from jaxnav import cli
 from jaxnav.analysis import blocks, docs_runs, tables
-from jaxnav.engine import config, runner
+from jaxnav.engine import config
 
 ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "fields.md"
@@ -127,10 +127,7 @@ def main(argv: list[str] | None = None) -> None:
     Args:
         argv: the arguments after the program's name; None: ``sys.argv[1:]``.
     """
-    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
-    args = ap.parse_args(argv)
-    runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
+    args = docs_runs.arguments(__spec__.name, __doc__, SCRIPT, argv)
     with cli.cli_errors(__spec__.name):
         out, wall = docs_runs.sweep_once(args.out / "fields", COMMAND, timed=True)
         grey, grey_wall = docs_runs.sweep_once(args.out / "grey", GREY, timed=True)

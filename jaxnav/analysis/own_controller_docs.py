@@ -18,7 +18,6 @@ import yaml
 
 from jaxnav import cli
 from jaxnav.analysis import blocks, compare, docs_runs
-from jaxnav.engine import runner
 
 ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "own-controller.md"
@@ -79,18 +78,7 @@ def main(argv: list[str] | None = None) -> None:
     Args:
         argv: the arguments after the program's name; None: ``sys.argv[1:]``.
     """
-    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
-    ap.add_argument(
-        "--trials",
-        type=int,
-        default=DEFAULT_TRIALS,
-        help="trials per grid point of the sweep, if it runs (default %(default)s)",
-    )
-    args = ap.parse_args(argv)
-    runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
-    if args.trials < 1:
-        ap.error(f"--trials {args.trials}: not allowed; --trials must be >= 1")
+    args = docs_runs.arguments(__spec__.name, __doc__, SCRIPT, argv, DEFAULT_TRIALS)
     with cli.cli_errors(__spec__.name):
         overrides = [*overrides_of(args.trials), "figures=false"]
         out, _ = docs_runs.sweep_once(args.out / "four", overrides, args.trials, EXAMPLE)

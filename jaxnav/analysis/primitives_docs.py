@@ -16,13 +16,11 @@ paths.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import yaml
 
 from jaxnav import cli
 from jaxnav.analysis import blocks, controllers_docs, docs_runs
-from jaxnav.engine import config, runner
+from jaxnav.engine import config
 
 ROOT = blocks.ROOT
 PAGE = ROOT / "docs" / "primitives.md"
@@ -51,10 +49,7 @@ def main(argv: list[str] | None = None) -> None:
     Args:
         argv: the arguments after the program's name; None: ``sys.argv[1:]``.
     """
-    ap = cli.ArgumentParser(prog=f"python -m {__spec__.name}", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "runs" / SCRIPT, help="output directory")
-    args = ap.parse_args(argv)
-    runner.use_all_cpu_cores()  # as python -m jaxnav.sweep does, before JAX starts
+    args = docs_runs.arguments(__spec__.name, __doc__, SCRIPT, argv)
     with cli.cli_errors(__spec__.name):
         run, _ = docs_runs.sweep_once(args.out / "primitives", [*COMMAND, "record=0"], trials())
         docs_runs.copy_figure(run, "tracking_rms_distribution", "primitives_errors")
