@@ -152,12 +152,12 @@ def broadcast(params: Params, n: int) -> Params:
     return jax.tree.map(lambda x: np.broadcast_to(np.asarray(x), (n,) + np.shape(x)), params)
 
 
-def trial_keys(seed: int, trials: np.ndarray | jax.Array) -> jax.Array:
+def trial_keys(seed: int | jax.Array, trials: np.ndarray | jax.Array) -> jax.Array:
     """Key of each trial index: ``fold_in(key(seed), trial)``, the same at every grid point
     (common random numbers), whatever the batch it runs in.
 
     Args:
-        seed: the sweep's seed.
+        seed: the sweep's seed (a Python int or a () uint32 array: the same keys).
         trials: (B,) trial indices (as uint32).
 
     Returns:

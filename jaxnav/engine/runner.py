@@ -273,7 +273,9 @@ class Runner:
 
     Args:
         static: the programs' shape-setting configuration, when ``programs`` is None.
-        seed: the sweep's seed (trial k's key is ``fold_in(key(seed), k)``).
+        seed: the sweep's seed (trial k's key is ``fold_in(key(seed), k)``); an argument of
+            the programs, not a constant in them, so that another seed runs the same
+            compiled program.
         record: whether the programs record every step.
         params_grid: the grid points' Params stacked along a grid axis (``Grid.params``),
             copied onto every device.
@@ -294,12 +296,13 @@ class Runner:
         self.traces = 0
         self.devices = devices or jax.local_devices()
         self.n_devices = len(self.devices)
+        self._seeds = [jax.device_put(np.uint32(seed), d) for d in self.devices]
         self.set_grid(params_grid)
         self._compiled: dict[tuple[int, int], list] = {}
         statics, program_of = programs or ([static], None)
         self._program_of: np.ndarray | None = program_of
 
-        def run(params_grid, grid_idx, trial_idx, static):
+        def run(params_grid, grid_idx, trial_idx, seed, static):
             self.traces += 1  # Python runs this line only while tracing
             params = jax.tree.map(lambda x: x[grid_idx], params_grid)
             res, _, rec = batch.simulate(params, batch.trial_keys(seed, trial_idx), static, record)
@@ -335,10 +338,10 @@ class Runner:
         t0 = time.perf_counter()
 
         def compile_on(i):
-            spec = jax.ShapeDtypeStruct(
-                (size // self.n_devices,), np.int32, sharding=SingleDeviceSharding(self.devices[i])
-            )
-            return self._runs[program].lower(self._grids[i], spec, spec).compile()
+            on = SingleDeviceSharding(self.devices[i])
+            spec = jax.ShapeDtypeStruct((size // self.n_devices,), np.int32, sharding=on)
+            seed = jax.ShapeDtypeStruct((), np.uint32, sharding=on)
+            return self._runs[program].lower(self._grids[i], spec, spec, seed).compile()
 
         # XLA fixes an executable's device when it compiles it: the first device's copy is
         # compiled, and loaded again onto each other device (the same machine code); where
@@ -402,7 +405,10 @@ class Runner:
             sl = slice(i * per, (i + 1) * per)
             outs.append(
                 self._compiled[program, size][i](
-                    self._grids[i], jax.device_put(gi[sl], d), jax.device_put(ti[sl], d)
+                    self._grids[i],
+                    jax.device_put(gi[sl], d),
+                    jax.device_put(ti[sl], d),
+                    self._seeds[i],
                 )
             )
         n = len(grid_idx)
