@@ -1,18 +1,17 @@
 """Reliability: bad input is refused before anything runs, numerical faults are flagged and
-contained, interrupted sweeps resume to the same rows, and every run says what made it."""
+contained, and a run's identity is its resolved content (interrupted sweeps, reproducibility
+and provenance: tests/test_resume.py)."""
 
+import functools
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from jaxnav import sweep
 from jaxnav.engine import batch, config, stats
@@ -138,19 +137,29 @@ def exp1():
 def _starts(params, static, n):
     """Keys and initial states of trials 0..n-1."""
     keys = batch.trial_keys(0, np.arange(n))
-    p = jax.tree.map(jnp.asarray, batch.broadcast(params, n))
-    return keys, jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
+    return keys, _init(jax.tree.map(jnp.asarray, batch.broadcast(params, n)), keys, static)
+
+
+@functools.partial(jax.jit, static_argnames="static")
+def _init(p, keys, static):
+    return jax.vmap(lambda pp, k: rollout.init(pp, k, static))(p, keys)
 
 
 def _batch_from(params, static, states, keys):
     """Run trials with ``params`` from given states, recording every step."""
     p = jax.tree.map(jnp.asarray, batch.broadcast(params, len(keys)))
+    res, rec = _rollout(p, states, keys, static)
+    return {k: np.asarray(v) for k, v in res.items()}, jax.tree.map(np.asarray, rec)
+
+
+# One compiled program per (Static, trial count), whatever the parameters and states.
+@functools.partial(jax.jit, static_argnames="static")
+def _rollout(p, states, keys, static):
     noise_keys = jax.vmap(lambda k: rollout.split_key(k).noise)(keys)
-    final, rec = jax.jit(jax.vmap(lambda pp, s, k: rollout.rollout_from(pp, s, k, static, True)))(
+    final, rec = jax.vmap(lambda pp, s, k: rollout.rollout_from(pp, s, k, static, True))(
         p, states, noise_keys
     )
-    res = jax.vmap(rollout.results)(p, final)
-    return {k: np.asarray(v) for k, v in res.items()}, jax.tree.map(np.asarray, rec)
+    return jax.vmap(rollout.results)(p, final), rec
 
 
 @pytest.mark.slow
@@ -196,7 +205,7 @@ def test_leaving_the_mat_is_flagged_when_it_happens():
 
 def test_a_collapsed_formation_is_flagged(exp1):
     params, static = exp1
-    keys, states = _starts(params, static, 4)
+    keys, states = _starts(params, static, 6)  # the diverged test's trials: one program
     res, rec = _batch_from(params, static, states, keys)
     # Minimum separation against a brute-force pass over the recorded poses.
     xy = rec.pose[..., :2]
@@ -210,91 +219,6 @@ def test_a_collapsed_formation_is_flagged(exp1):
     res, _ = _batch_from(fat, static, states, keys)
     assert res["collapsed"].all() and (res["t_collapse_s"] == 0).all()
     assert not res["success"].any()
-
-
-# --- interrupted sweeps -------------------------------------------------------------------
-
-# Chunks of about a second each, so that the kill lands mid-sweep even when the compiled
-# program comes from the cache.
-RESUMABLE = [
-    "duration_s=120",
-    "trials=1024",
-    "chunk_size=256",
-    "record=0",
-    "figures=false",
-    "cluster_size=0.5,0.6",
-]
-
-
-def _start(args, run_dir):
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    return subprocess.Popen(
-        [sys.executable, "-m", "jaxnav.sweep", *args, f"hydra.run.dir={run_dir}"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-
-
-def _wait_for_chunks(run_dir, n, proc, timeout=300):
-    t0 = time.time()
-    while len(list((run_dir / "chunks").glob("rows_*.parquet"))) < n:
-        assert proc.poll() is None, proc.communicate()
-        assert time.time() - t0 < timeout
-        time.sleep(0.05)
-
-
-@pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
-    run = tmp_path_factory.mktemp("whole")
-    proc = _start(RESUMABLE, run)
-    assert proc.wait(timeout=600) == 0, proc.communicate()
-    return run
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
-def test_a_killed_sweep_resumes_to_the_same_rows(tmp_path, uninterrupted, how):
-    run = tmp_path / "run"
-    proc = _start(RESUMABLE, run)
-    _wait_for_chunks(run, 2, proc)
-    proc.send_signal(how)
-    _, err = proc.communicate(timeout=120)
-    if how == signal.SIGTERM:
-        assert proc.returncode == 130 and f"resume={run}" in err
-    else:
-        assert proc.returncode == -signal.SIGKILL
-    kept = sorted(p.name for p in (run / "chunks").glob("rows_*.parquet"))
-    assert len(kept) >= 2 and not (run / "results.parquet").exists()  # part done
-    done = subprocess.run(
-        [sys.executable, "-m", "jaxnav.sweep", f"resume={run}"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert done.returncode == 0, done.stderr
-    assert f"rows already in {run / 'chunks'}" in (run / "sweep.log").read_text()
-    pd.testing.assert_frame_equal(
-        pd.read_parquet(run / "results.parquet"),
-        pd.read_parquet(uninterrupted / "results.parquet"),
-        check_exact=True,
-    )
-    pd.testing.assert_frame_equal(
-        pd.read_csv(run / "summary.csv"),
-        pd.read_csv(uninterrupted / "summary.csv"),
-        check_exact=True,
-    )
-
-
-def test_another_sweep_into_a_used_directory_is_refused(uninterrupted):
-    before = pd.read_parquet(uninterrupted / "results.parquet")
-    other = [a.replace("0.5,0.6", "0.5,0.7") for a in RESUMABLE]
-    with pytest.raises(ConfigError, match="holds another sweep's results .*content.*axes"):
-        sweep.run_sweep(other, out_dir=uninterrupted)
-    pd.testing.assert_frame_equal(pd.read_parquet(uninterrupted / "results.parquet"), before)
-    with pytest.raises(ConfigError, match="no sweep to resume"):
-        sweep.run_sweep([f"resume={uninterrupted / 'nothing'}"])
 
 
 # --- the run identity: resolved content, not spelling ------------------------------------
@@ -342,7 +266,7 @@ def test_an_edited_config_file_or_image_of_the_users_is_another_sweep(tmp_path):
     pd.testing.assert_frame_equal(pd.read_parquet(run / "results.parquet"), before)
 
 
-def test_the_identity_holds_the_codes_uncommitted_changes(uninterrupted):
+def test_the_identity_holds_the_codes_uncommitted_changes():
     from jaxnav.engine import plan as plans
     from jaxnav.engine import rundir
 
@@ -351,47 +275,3 @@ def test_the_identity_holds_the_codes_uncommitted_changes(uninterrupted):
     clean = rundir.sweep_identity(plans.parse(TINY), grid, {**prov, "git_changes": None})
     edited = rundir.sweep_identity(plans.parse(TINY), grid, {**prov, "git_changes": "ab12"})
     assert clean != edited and clean["content"] == edited["content"]
-
-
-@pytest.mark.slow
-def test_a_run_directorys_sweep_yaml_runs_the_sweep_again(tmp_path, uninterrupted):
-    # docs/reproducibility.md: sweep=DIR/sweep.yaml once ended in "no list under the key
-    # overrides".
-    again, _ = sweep.run_sweep([f"sweep={uninterrupted / 'sweep.yaml'}"], out_dir=tmp_path)
-    pd.testing.assert_frame_equal(
-        again, pd.read_parquet(uninterrupted / "results.parquet"), check_exact=True
-    )
-
-
-# --- reproducibility ------------------------------------------------------------------------
-
-
-@pytest.mark.slow
-def test_same_seed_same_rows_other_seed_other_rows(tmp_path, uninterrupted):
-    again, _ = sweep.run_sweep(RESUMABLE, out_dir=tmp_path / "again")
-    pd.testing.assert_frame_equal(
-        again, pd.read_parquet(uninterrupted / "results.parquet"), check_exact=True
-    )
-    other, _ = sweep.run_sweep([*RESUMABLE, "seed=1"], out_dir=tmp_path / "seed1")
-    assert (other.seed == 1).all()
-    assert (other.final_x_m != again.final_x_m).mean() > 0.9
-
-
-def test_every_run_records_its_config_versions_and_commit(uninterrupted):
-    prov = yaml.safe_load((uninterrupted / "provenance.yaml").read_text())
-    import jaxnav
-
-    assert prov["jaxnav"] == jaxnav.__version__
-    commit = subprocess.run(
-        ["git", "rev-parse", "HEAD"],
-        capture_output=True,
-        text=True,
-        cwd=os.path.dirname(jaxnav.__file__),
-    ).stdout.strip()
-    assert prov["git_commit"] == (commit or None)
-    for lib in ("jax", "jaxlib", "numpy", "hydra-core"):
-        assert prov["versions"][lib], lib
-    assert prov["versions"]["jax"] == jax.__version__
-    assert prov["versions"]["numpy"] == np.__version__
-    cfg = yaml.safe_load((uninterrupted / "config.yaml").read_text())
-    assert cfg["trials"] == 1024 and cfg["noise"]["dropout_prob"] == pytest.approx(0.15)

@@ -28,6 +28,7 @@ SHARDED = [
     "duration_s=6",
     "record=2",
     "figures=false",
+    "chunk_size=32",  # the one-process run's chunks are the shards' (one program for both)
 ]
 MERGED = ("results.parquet", "summary.csv", "trajectories.parquet")
 
@@ -42,33 +43,17 @@ def _same_as(run, reference):
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    """One compilation cache for the module's processes: the shards' program compiles once."""
-    return tmp_path_factory.mktemp("xla-cache")
-
-
-@pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("one-process")
     sweep.run_sweep(SHARDED, out_dir=out)
     return out
 
 
-def _env(cache):
-    """The subprocesses' environment: the module's compilation cache, each process's own
-    device count."""
-    return {
-        **{k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
-        "JAXNAV_CACHE_DIR": str(cache),
-    }
-
-
-def _sweep(args, run, cache, module="jaxnav.sweep"):
-    env = _env(cache)
+def _sweep(args, run, module="jaxnav.sweep"):
     cmd = [sys.executable, "-m", module, *args]
     if module == "jaxnav.sweep":
         cmd.append(f"hydra.run.dir={run}")
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=600)
 
 
 def _pids(run):
@@ -79,11 +64,9 @@ def _pids(run):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
-def test_shards_through_a_launcher_merge_to_the_one_process_rows(
-    tmp_path, reference, cache, launcher
-):
+def test_shards_through_a_launcher_merge_to_the_one_process_rows(tmp_path, reference, launcher):
     run = tmp_path / "run"
-    done = _sweep([*SHARDED, "shards=2", f"hydra/launcher={launcher}"], run, cache)
+    done = _sweep([*SHARDED, "shards=2", f"hydra/launcher={launcher}"], run)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == str(run / "summary.csv")
     assert f"launching shard(s) 0, 1 of 2 through hydra/launcher={launcher}" in done.stderr
@@ -100,13 +83,13 @@ def test_shards_through_a_launcher_merge_to_the_one_process_rows(
 
 
 @pytest.mark.slow
-def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
+def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference):
     run = tmp_path / "run"
     args = [*SHARDED, "shards=2", "hydra/launcher=joblib"]
     # Shard 1 cannot write its rows: a directory stands where its chunk file goes.
     blocked = run / "chunks" / "rows_000000030_000000060.parquet"
     blocked.mkdir(parents=True)
-    failed = _sweep(args, run, cache)
+    failed = _sweep(args, run)
     assert failed.returncode == 1, failed.stderr
     last = failed.stderr.strip().splitlines()[-1]
     assert (
@@ -115,20 +98,20 @@ def test_a_failed_shard_is_named_and_rerun_alone(tmp_path, reference, cache):
     assert f"resume={run}" in last
     assert "IsADirectoryError" in (run / "shards" / "1" / "shard.log").read_text()
     assert not (run / "results.parquet").exists()
-    merge = _sweep([str(run)], run, cache, module="jaxnav.merge")
+    merge = _sweep([str(run)], run, module="jaxnav.merge")
     assert merge.returncode == 1 and "shard 1 lacks rows 30..59" in merge.stderr
     shard0 = (run / "chunks" / "rows_000000000_000000030.parquet").stat().st_mtime_ns
 
-    again = _sweep(args, run, cache)  # the same command again: only shard 1 runs (and fails)
+    again = _sweep(args, run)  # the same command again: only shard 1 runs (and fails)
     assert again.returncode == 1, again.stderr
     assert "launching shard(s) 1 of 2" in again.stderr
     blocked.rmdir()
-    done = _sweep([f"resume={run}"], run, cache)  # what the error message says to run
+    done = _sweep([f"resume={run}"], run)  # what the error message says to run
     assert done.returncode == 0, done.stderr
     assert "launching shard(s) 1 of 2 through hydra/launcher=joblib" in done.stderr
     assert (run / "chunks" / "rows_000000000_000000030.parquet").stat().st_mtime_ns == shard0
     _same_as(run, reference)
-    merge = _sweep([str(run)], run, cache, module="jaxnav.merge")
+    merge = _sweep([str(run)], run, module="jaxnav.merge")
     assert merge.returncode == 0, merge.stderr
     assert merge.stdout == done.stdout  # the same summary, the same path
 
@@ -145,10 +128,9 @@ KILLABLE = [
 ]
 
 
-def _launch_two_shards(launcher: str, run, cache):
+def _launch_two_shards(launcher: str, run):
     """KILLABLE as two shards through ``hydra/launcher=LAUNCHER``, started in the background;
     returns once both shards run: (the command's process, the shards' running.yaml paths)."""
-    env = _env(cache)
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -162,7 +144,6 @@ def _launch_two_shards(launcher: str, run, cache):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        env=env,
     )
     markers = [run / "shards" / i / "running.yaml" for i in ("0", "1")]
     t0 = time.time()
@@ -174,11 +155,11 @@ def _launch_two_shards(launcher: str, run, cache):
 
 
 @pytest.mark.slow
-def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
+def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path):
     """submitit's launcher stops at the first job that dies; the command waits for the
     shard still running on this host, then names only the dead one."""
     run = tmp_path / "run"
-    proc, markers = _launch_two_shards("submitit_local", run, cache)
+    proc, markers = _launch_two_shards("submitit_local", run)
     os.kill(yaml.safe_load(markers[0].read_text())["pid"], signal.SIGKILL)
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 1, err
@@ -190,18 +171,18 @@ def test_a_killed_job_is_waited_for_named_and_rerun(tmp_path, cache):
     assert "shard 1" not in last  # it was waited for, and finished
     assert not markers[1].exists() and markers[0].exists()  # the dead one's marker stays
 
-    again = _sweep([f"resume={run}"], run, cache)
+    again = _sweep([f"resume={run}"], run)
     assert again.returncode == 0, again.stderr
     assert "launching shard(s) 0 of 2 through hydra/launcher=submitit_local" in again.stderr
     results = pd.read_parquet(run / "results.parquet")
     assert len(results) == 1200 and not results.diverged.any()
 
 
-def test_shards_stop_when_their_launcher_is_killed(tmp_path, cache):
+def test_shards_stop_when_their_launcher_is_killed(tmp_path):
     """The joblib launcher's workers once ran on with parent 1 after it was killed; now each
     shard watches its launcher and stops (its finished chunks kept), and merge advises a resume."""
     run = tmp_path / "run"
-    proc, markers = _launch_two_shards("joblib", run, cache)
+    proc, markers = _launch_two_shards("joblib", run)
     pids = [yaml.safe_load(m.read_text())["pid"] for m in markers]
     proc.kill()
     proc.communicate(timeout=60)
@@ -215,11 +196,10 @@ def test_shards_stop_when_their_launcher_is_killed(tmp_path, cache):
         rundir.finish(run)  # nothing claims to be running any more: a resume is advised
 
 
-def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):
+def test_shards_by_hand_at_once_then_merge(tmp_path, reference):
     """``shard=I`` runs one shard's rows, as a scheduler's array task would; started together,
     the shards agree on one sweep.yaml, and ``python -m jaxnav.merge`` merges them."""
     run = tmp_path / "run"
-    env = _env(cache)
     procs = [
         subprocess.Popen(
             [
@@ -234,7 +214,6 @@ def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
-            env=env,
         )
         for i in (0, 1)
     ]
@@ -243,7 +222,7 @@ def test_shards_by_hand_at_once_then_merge(tmp_path, reference, cache):
         assert proc.returncode == 0, err
         assert f"python -m jaxnav.merge {run}" in err
     assert not (run / "results.parquet").exists()
-    merge = _sweep([str(run)], run, cache, module="jaxnav.merge")
+    merge = _sweep([str(run)], run, module="jaxnav.merge")
     assert merge.returncode == 0, merge.stderr
     _same_as(run, reference)
     # A shard of another cut of the same directory is refused.
