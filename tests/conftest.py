@@ -11,16 +11,11 @@ second device (``jaxnav.engine.runner.Runner.compile``). Tests of several device
 own count (tests/test_sweep.py).
 """
 
-import os
+from jaxnav.engine import runner
 
 # Before JAX starts its backend (the test modules import it after this file).
-if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (
-        os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=1"
-    ).strip()
+runner.use_all_cpu_cores(count=1)
 
 
 def pytest_configure(config):
-    from jaxnav.engine import runner
-
     runner.use_compilation_cache()

@@ -460,13 +460,18 @@ def on_device(compiled: jax.stages.Compiled, device: jax.Device) -> jax.stages.C
     return moved
 
 
-def use_all_cpu_cores() -> None:
+def use_all_cpu_cores(count: int | None = None) -> None:
     """On a CPU, give JAX one host device per core (so chunks shard across cores), unless
-    XLA_FLAGS already says otherwise. Takes effect only before JAX starts its backend."""
+    XLA_FLAGS already says otherwise. Takes effect only before JAX starts its backend.
+
+    Args:
+        count: the number of host devices instead (the test suite's processes: 1); None:
+            one per core.
+    """
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" not in flags:
         os.environ["XLA_FLAGS"] = (
-            f"{flags} --xla_force_host_platform_device_count={os.cpu_count() or 1}"
+            f"{flags} --xla_force_host_platform_device_count={count or os.cpu_count() or 1}"
         ).strip()
 
 
