@@ -75,6 +75,7 @@ nav:
       - Figures and tables for papers: paper-figures.md
       - Scale-out: scale-out.md
       - Reproducibility and resume: reproducibility.md
+      - Finding and comparing runs: runs.md
   - Beyond the paper:
       - Controllers and adaptive size: controllers.md
       - Your own controller: own-controller.md

@@ -10,6 +10,7 @@ defaults:
   - scenario: exp4
   - noise: paper
   - field: paper
+  - tracker: none
   - _self_
 
 seed: 0             # trial k's key is fold_in(key(seed), k) at every grid point

@@ -233,7 +233,7 @@ def sweep_help(prog: str, doc: str, overrides: list[str]) -> str:
     groups = [
         f"  {g + ':':<12}"
         + ", ".join(f"[{c}]" if c == choices.get(g) else c for c in config.group_choices(g, dirs))
-        for g in config.GROUPS
+        for g in (*config.GROUPS, *config.RUN_GROUPS)
     ]
     sweeps = ", ".join(plan.sweep_names(dirs))
     keys = format_table(keys_table(cfg), ["key", "type", "unit", "allowed", "value", ""])

@@ -12,14 +12,15 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from jaxnav import cli, sweep
+from jaxnav import cli, sweep, tracker
 from jaxnav.analysis import figures
 from jaxnav.engine import rundir
 
 
 def main(argv: list[str] | None = None) -> None:
     """``python -m jaxnav.merge DIR``: merge the shards' chunks (``jaxnav.engine.rundir.finish``),
-    draw the figures (``jaxnav.analysis.figures.after_run``) and print the summary
+    draw the figures (``jaxnav.analysis.figures.after_run``), log the sweep with
+    ``tracker=mlflow`` (``jaxnav.tracker.log_run``) and print the summary
     (``jaxnav.sweep.print_summary``).
 
     Args:
@@ -38,6 +39,7 @@ def main(argv: list[str] | None = None) -> None:
     with cli.cli_errors("jaxnav.merge"):
         _, summary = rundir.finish(args.run_dir)
         figures.after_run(args.run_dir)
+    tracker.log_run(args.run_dir)
     sweep.print_summary(summary, args.run_dir)
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from jaxnav import cli, sweep
+from jaxnav import cli, sweep, tracker
 from jaxnav.analysis.sensitivity import analyze_run
 from jaxnav.engine import config, indices, rundir
 from jaxnav.engine.config import ConfigError
@@ -110,10 +110,33 @@ def run(argv: list[str], progress: bool = False) -> tuple[Path, pd.DataFrame]:
         out = rundir.run_dir_of(plan)
         figures = [o for o in overrides if o.startswith("figures=")]
         sweep.run_sweep(
-            overrides + ([] if figures else ["figures=false"]), out_dir=out, progress=progress
+            overrides + ([] if figures else ["figures=false"]),
+            out_dir=out,
+            progress=progress,
+            track=False,
         )
     table = analyze_run(out, own.get("outputs"))
+    rundir.write_outcome(out, "sensitivity", largest=largest(table))
+    tracker.log_run(out)
     return out, table
+
+
+def largest(table: pd.DataFrame) -> dict[str, str]:
+    """Per output, the parameter with the largest total index (``ST``; Morris: ``mu_star``)
+    and its value: the headline ``python -m jaxnav.runs list`` shows.
+
+    Args:
+        table: the indices (``jaxnav.analysis.sensitivity.analyze_run``).
+
+    Returns:
+        output -> ``PARAMETER (ST 0.62)``.
+    """
+    col = "ST" if "ST" in table else "mu_star"
+    found = {}
+    for output, rows in table.dropna(subset=[col]).groupby("output", sort=False):
+        top = rows.loc[rows[col].idxmax()]
+        found[str(output)] = f"{top['parameter']} ({col} {top[col]:.3g})"
+    return found
 
 
 def help_text(argv: list[str]) -> str:

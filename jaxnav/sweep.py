@@ -23,34 +23,48 @@ from pathlib import Path
 import pandas as pd
 from omegaconf import OmegaConf
 
-from jaxnav import cli
+from jaxnav import cli, tracker
 from jaxnav.engine import columns, config, plan, rundir, runner
 
 
 def run_sweep(
-    overrides: list[str], out_dir: str | Path | None = None, progress: bool = False
+    overrides: list[str],
+    out_dir: str | Path | None = None,
+    progress: bool = False,
+    track: bool = True,
 ) -> tuple[pd.DataFrame, pd.DataFrame] | None:
     """Run a sweep as the command line does: ``jaxnav.engine.runner.run_sweep`` (what it
     writes, checks and raises is said there), then, once the sweep is finished, its figures
     (``jaxnav.analysis.figures.after_run``; none with ``figures=false``), their log lines in
-    the sweep's log.
+    the sweep's log, and, with ``tracker=mlflow``, the finished run directory logged to
+    MLflow (``jaxnav.tracker.log_run``, which never stops the sweep).
 
     Args:
         overrides: Hydra overrides, as on the command line (without Hydra's flags).
         out_dir: the output directory; None: ``resume=``, else ``hydra.run.dir=``, else
             ``outputs/DATE/TIME`` (``jaxnav.engine.rundir.run_dir_of``).
         progress: show a progress bar of the chunks.
+        track: log to the tracker; False for a command that logs the directory itself once
+            its own outputs are there (``jaxnav.sensitivity``).
 
     Returns:
         (results, summary) DataFrames, or None for ``shard=I`` (no figures then).
+
+    Raises:
+        ConfigError: as ``jaxnav.engine.runner.run_sweep``; for ``tracker=mlflow`` without
+            MLflow (``jaxnav.tracker.check``), before anything runs.
     """
-    out = Path(out_dir) if out_dir is not None else rundir.run_dir_of(plan.parse(overrides))
+    parsed = plan.parse(overrides)  # bad input refused before anything runs
+    tracker.check(parsed.fixed)
+    out = Path(out_dir) if out_dir is not None else rundir.run_dir_of(parsed)
     done = runner.run_sweep(overrides, out_dir=out, progress=progress)
     if done is not None:
         from jaxnav.analysis import figures  # matplotlib only when there are figures to draw
 
         with rundir.logging_to(out):
             figures.after_run(out)
+        if track:
+            tracker.log_run(out)
     return done
 
 

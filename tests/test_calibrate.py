@@ -11,8 +11,8 @@ import yaml
 from omegaconf import OmegaConf
 from scipy import stats as sps
 
-from jaxnav import calibrate
-from jaxnav.engine import config
+from jaxnav import calibrate, runs
+from jaxnav.engine import catalog, config
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import parse
 
@@ -84,6 +84,18 @@ def test_the_fit_recovers_the_testbeds_gain(recovered):
     val = res["validation"]
     # The calibrated model ranks the lab's trials closer to the middle than the start does.
     assert (val.rank_calibrated - 50).abs().mean() < (val.rank_start - 50).abs().mean()
+
+
+def test_the_run_directory_is_found_with_its_fit_and_summary(recovered):
+    res, _ = recovered
+    run = catalog.read(res["out"])
+    assert run.command == "calibrate" and run.finished
+    assert run.headline["summary"] == res["summary"]
+    assert run.headline["fitted"] == {"controller.k_d": float(res["fitted"][0])}
+    assert run.config["calibrate.generations"] == 8 and run.config["controller.k_d"] == 2.5
+    listed = runs.list_table(res["out"].parent, ["command=calibrate", "controller.k_d=2.5"])
+    assert list(listed["dir"]) == ["run"] and listed["finished"][0] == "yes"
+    assert listed["headline"][0] == next(x for x in res["summary"] if x.startswith("calibrated"))
 
 
 def test_the_outputs_run_as_a_preset_and_as_a_sweep(recovered):

@@ -152,6 +152,8 @@ MAINS = [
     "jaxnav.analysis.sensitivity",
     "jaxnav.analysis.tuning_docs",
     "jaxnav.analysis.sensitivity_docs",
+    "jaxnav.runs",
+    "jaxnav.analysis.runs_docs",
 ]
 
 

@@ -7,6 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from jaxnav import runs
+from jaxnav.engine import catalog
 from jaxnav.learn import job, policy, train
 from jaxnav.model import controller
 
@@ -153,6 +155,14 @@ def test_the_command_end_to_end_and_started_again_resumes(tmp_path):
     again = job.learn(args, tmp_path)  # nothing left to run: the same result
     pd.testing.assert_frame_equal(again["history"], first["history"])
     pd.testing.assert_frame_equal(again["validation"], first["validation"])
+    # The directory as jaxnav.runs reads it: one run of the learner, finished, its verdict.
+    run = catalog.read(tmp_path)
+    assert run.command == "learn" and run.finished and run.overrides == args
+    assert run.headline == {"verdict": first["verdict"], "better": first["better"]}
+    assert run.config["learn.generations"] == 2 and run.config["scenario.name"] == "exp4"
+    assert list(runs.list_table(tmp_path, ["command=learn"])["dir"]) == [str(tmp_path)]
+    table = runs.side_by_side(run, run)
+    assert set(table["B - A"]) <= {"0", ""} and {"paper", "learned"} <= set(table["controller"])
 
 
 @pytest.mark.parametrize(

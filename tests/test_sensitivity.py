@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from jaxnav import sensitivity, sweep
-from jaxnav.engine import config, design, indices
+from jaxnav import runs, sensitivity, sweep
+from jaxnav.engine import catalog, config, design, indices
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import build_grid, column_value, parse
 from jaxnav.engine.rundir import IncompleteSweep, finish, flat_rows, load_plan
@@ -444,6 +444,23 @@ def test_the_command_analyses_a_run_the_same_way_every_time(tmp_path):
         assert {n: (run_dir / n).read_bytes() for n in names} == first
     table = pd.read_csv(run_dir / "indices.csv")
     assert {"S1_lo", "S1_hi", "ST_lo", "ST_hi"} <= set(table.columns)
+    # As jaxnav.runs reads it: a sensitivity study, finished, its largest index per output.
+    run = catalog.read(run_dir)
+    assert (
+        run.command == "sensitivity"
+        and run.finished
+        and set(run.axes)
+        == {
+            "noise.sensor_sigma",
+            "cluster_size",
+        }
+    )
+    assert run.headline["largest"] == sensitivity.largest(table)
+    for output, rows in table.dropna(subset=["ST"]).groupby("output"):
+        top = rows.loc[rows["ST"].idxmax()]
+        assert run.headline["largest"][output].startswith(f"{top['parameter']} (ST ")
+    listed = runs.list_table(tmp_path, ["command=sensitivity"])
+    assert list(listed["dir"]) == ["study"] and listed["grid"][0].startswith("saltelli: 2 factors")
 
 
 def test_the_pages_tables_show_unbounded_and_undefined_intervals_as_such():

@@ -16,8 +16,8 @@ import yaml
 from omegaconf import OmegaConf
 from scipy.stats import binom
 
-from jaxnav import sweep, tune
-from jaxnav.engine import config
+from jaxnav import runs, sweep, tracker, tune
+from jaxnav.engine import catalog, config
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import named_sweep
 from jaxnav.model import rollout
@@ -218,6 +218,38 @@ def small_run(tmp_path_factory):
         return done[method]
 
     return run
+
+
+@pytest.mark.slow
+def test_the_run_directories_are_found_compared_and_logged_with_their_history(small_run, tmp_path):
+    """Both methods' directories, read back as ``jaxnav.runs`` reads them: the command,
+    its settings, its verdict; compared row by row (the validation's candidates); logged to
+    MLflow with the history as one step per iteration."""
+    _, grad, done = small_run("gradient")
+    _, cma, _ = small_run("cmaes")
+    run = catalog.read(grad)
+    assert run.command == "tune" and run.finished and run.headline["verdict"] == done["verdict"]
+    assert run.config["tune.method"] == "gradient" and run.config["scenario.name"] == "exp4"
+    assert run.overrides == [*SMALL, "tune.iterations=2", "tune.candidates=2"]
+    listed = runs.list_table(grad.parent, ["command=tune", "tune.method=gradient"])
+    assert list(listed["dir"]) == [grad.name] and listed["headline"][0] == done["verdict"]
+    keys = runs.differing_keys(run, catalog.read(cma)).set_index("key")
+    assert keys.loc["tune.method", "A"] == "gradient" and keys.loc["tune.method", "B"] == "cmaes"
+    rows = runs.side_by_side(run, catalog.read(cma))
+    assert set(rows["candidate"]) >= {"start"}
+    start = rows[(rows["candidate"] == "start") & (rows["value"] == "success_rate")]
+    assert start["B - A"].tolist() == ["0"]  # the start on the same held-out trials
+    pytest.importorskip("mlflow")
+    from mlflow.tracking import MlflowClient
+
+    uri = f"sqlite:///{tmp_path / 'store.db'}"
+    parent = tracker.log_to_mlflow(grad, uri)
+    client = MlflowClient(tracking_uri=uri)
+    history = pd.read_csv(grad / "history.csv")
+    steps = client.get_metric_history(parent, "history/objective")
+    assert [m.step for m in steps] == list(history["iteration"])
+    assert [m.value for m in steps] == pytest.approx(list(history["objective"]), rel=1e-12)
+    assert "tuned.yaml" in {a.path for a in client.list_artifacts(parent)}
 
 
 @pytest.mark.slow

@@ -96,7 +96,7 @@ def config_reference() -> str:
         "the default composition.",
         "",
     ]
-    for group in config.GROUPS:
+    for group in (*config.GROUPS, *config.RUN_GROUPS):
         out += [f"### `{group}`", "", "| choice | what it is | sets |", "|:--|:--|:--|"]
         for name in config.group_choices(group):
             path = config.CONF_DIR / group / f"{name}.yaml"

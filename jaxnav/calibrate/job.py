@@ -13,7 +13,7 @@ import pandas as pd
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
-from jaxnav import cli
+from jaxnav import cli, tracker
 from jaxnav.calibrate.candidates import Batch
 from jaxnav.calibrate.distance import excluded, loss, percentile_ranks
 from jaxnav.calibrate.settings import (
@@ -23,7 +23,7 @@ from jaxnav.calibrate.settings import (
     split_args,
 )
 from jaxnav.calibrate.targets import load_targets
-from jaxnav.engine import config, population, stats
+from jaxnav.engine import config, population, rundir, stats
 from jaxnav.engine.config import ConfigError, laws
 from jaxnav.engine.plan import NOT_SWEPT, override_key
 
@@ -57,7 +57,11 @@ def preset_text(
             noise = o.split("=", 1)[1]  # the last wins, as in Hydra
         elif key in config.GROUPS:
             others.append(o)
-        elif not key.startswith("hydra") and key not in NOT_SWEPT:
+        elif (
+            not key.startswith("hydra")
+            and key not in NOT_SWEPT
+            and key.split(".")[0] not in config.RUN_GROUPS  # how runs are kept: no model
+        ):
             keys.append(key)
     # The base preset's own keys beyond noise.* (noise=calibrated's robot, controller and
     # scenario values), then the base's own overrides.
@@ -258,7 +262,9 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     # that is validated is the base model itself, each scenario with its own values.
     x0 = np.clip([float(OmegaConf.select(cfgs[scenarios[0]], k)) for k in names], lo, hi)
     popsize = cc.popsize or 4 + int(3 * np.log(len(names)))
+    tracker.check(base)
     out = cli.tool_output(out_dir, run_dir, "calibrate")
+    rundir.write_record(out, "calibrate", argv, cfgs[scenarios[0]], cc)
     # Chunks of one generation's rows (within chunk_size): one compiled program throughout.
     fit = Batch(
         cfgs, names, popsize, cc.seed, min(cc.chunk_size, popsize * len(scenarios) * cc.trials)
@@ -325,6 +331,13 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     )
     if cc.figures:
         plot_history(history, names, ranges, out / "figures" / "calibrate_history")
+    rundir.write_outcome(
+        out,
+        "calibrate",
+        summary=lines,
+        fitted={k: float(v) for k, v in zip(names, best, strict=True)},
+    )
+    tracker.log_run(out)
     return {
         "names": names,
         "start": x0,

@@ -48,7 +48,7 @@ NOT_SWEPT = (
 RUN_PLACE = ("hydra.run.dir", "hydra.sweep.dir", "resume")
 # Keys that change how a sweep runs but none of its rows: a directory's rows may be finished
 # with other values of them.
-ROW_NEUTRAL = ("chunk_size", "figures", "shards", "shard")
+ROW_NEUTRAL = ("chunk_size", "figures", "shards", "shard", *config.RUN_GROUPS)
 
 
 @dataclasses.dataclass
@@ -258,7 +258,7 @@ def parse(argv: list[str]) -> Plan:
         if key.startswith(("hydra.", "hydra/")) and key != "hydra.searchpath":
             plan.hydra.append(ov.input_line)  # how to launch; the search path makes the rows
             continue
-        if len(values) > 1 and key in NOT_SWEPT:
+        if len(values) > 1 and (key in NOT_SWEPT or key.split(".")[0] in config.RUN_GROUPS):
             raise ConfigError(f"{key}={','.join(values)}: {key} takes one value, not a list")
         latest.pop(key, None)
         latest[key] = values

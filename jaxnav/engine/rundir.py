@@ -590,6 +590,72 @@ def provenance() -> dict:
     }
 
 
+def provenance_text(prov: dict, **about: Any) -> str:
+    """``provenance.yaml``: ``prov`` (``provenance``), the host, the process, its command
+    line and the date, then ``about``.
+
+    Args:
+        prov: the versions, commit and backend (``provenance``).
+        **about: more keys (a tool's ``command`` and ``overrides``).
+
+    Returns:
+        The YAML text.
+    """
+    return yaml.safe_dump(
+        {
+            **prov,
+            "host": platform.node(),
+            "pid": os.getpid(),
+            "argv": sys.argv,
+            "date": datetime.datetime.now().isoformat(),
+            **about,
+        },
+        sort_keys=False,
+    )
+
+
+def write_record(out: Path, command: str, overrides: list[str], cfg: Any, settings: Any) -> None:
+    """What a tool's run is, written into its run directory as a sweep's is: ``config.yaml``
+    (``cfg`` resolved, and ``settings``) and ``provenance.yaml`` (``provenance_text``, with
+    ``command`` and ``overrides``), and removes the ``outcome.yaml`` of an earlier run
+    (``write_outcome`` writes it when this one finishes). ``jaxnav.engine.catalog`` reads
+    them back.
+
+    Args:
+        out: the run directory (made if it is not there).
+        command: the command's name (``tune``, ``calibrate``, ``learn``).
+        overrides: the command line's arguments, as the command took them.
+        cfg: the simulated model's composed config.
+        settings: the tool's own settings (its dataclass or config), written under the
+            command's name (``tune:``) beside the model's keys.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "outcome.yaml").unlink(missing_ok=True)  # running (again): not finished
+    tree = {
+        **config.plain(cfg, resolve=True),
+        command: config.plain(OmegaConf.structured(settings)),
+    }
+    write_atomic(out / "config.yaml", yaml.safe_dump(tree, sort_keys=False))
+    write_atomic(
+        out / "provenance.yaml",
+        provenance_text(provenance(), command=command, overrides=list(overrides)),
+    )
+
+
+def write_outcome(out: Path, command: str, **headline: Any) -> None:
+    """``outcome.yaml``, a tool's last file: that it finished, when, and its headline
+    (a tuner's verdict, a calibration's summary lines), which ``python -m jaxnav.runs list``
+    shows.
+
+    Args:
+        out: the run directory.
+        command: the command's name.
+        **headline: plain values (numbers, strings, lists and dicts of them).
+    """
+    body = {"command": command, "finished": datetime.datetime.now().isoformat(), **headline}
+    write_atomic(out / "outcome.yaml", yaml.safe_dump(body, sort_keys=False))
+
+
 # Config keys that say how a sweep runs or what it keeps besides its rows: not what it is.
 NOT_IDENTITY = (*ROW_NEUTRAL, "record", "record_every", "sweep", "resume")
 
@@ -705,21 +771,11 @@ def _differing_keys(held_yaml: Path, cfg0) -> list[str]:
     as ``key: held -> now``."""
     if not held_yaml.is_file():
         return []
-    held = OmegaConf.to_container(OmegaConf.load(held_yaml), resolve=True)
-    now = OmegaConf.to_container(cfg0, resolve=True)
-
-    def flat(d, prefix=""):
-        for k, v in d.items():
-            if isinstance(v, dict):
-                yield from flat(v, f"{prefix}{k}.")
-            else:
-                yield f"{prefix}{k}", v
-
-    a, b = dict(flat(held)), dict(flat(now))
+    a, b = config.flat(OmegaConf.load(held_yaml)), config.flat(cfg0)
     return [
         f"{k}: {a.get(k)!r} -> {b.get(k)!r}"
         for k in sorted(set(a) | set(b))
-        if a.get(k) != b.get(k) and k not in NOT_IDENTITY
+        if a.get(k) != b.get(k) and k.split(".")[0] not in NOT_IDENTITY
     ]
 
 
@@ -799,19 +855,7 @@ def prepare(plan: Plan, grid: Grid, out: Path) -> None:
                 f"shards={cfg0.shards}: {out} is cut into shards={held}; run "
                 f"shard=I with shards={held}"
             )
-    write_atomic(
-        log_dir(out, shard) / "provenance.yaml",
-        yaml.safe_dump(
-            {
-                **prov,
-                "host": platform.node(),
-                "pid": os.getpid(),
-                "argv": sys.argv,
-                "date": datetime.datetime.now().isoformat(),
-            },
-            sort_keys=False,
-        ),
-    )
+    write_atomic(log_dir(out, shard) / "provenance.yaml", provenance_text(prov))
 
 
 def running_shard(out: Path, shard: int) -> str | None:

@@ -97,7 +97,7 @@ def run_sweep(
         plan.resume
         and not plan.axes
         and plan.design is None
-        and all(override_key(f) in ROW_NEUTRAL for f in plan.fixed)
+        and all(override_key(f).split(".")[0] in ROW_NEUTRAL for f in plan.fixed)
     ):
         held = rundir.load_plan(plan.resume)  # resume=DIR alone (or with how to run it)
         given = {override_key(f) for f in plan.fixed}

@@ -14,7 +14,7 @@ import pandas as pd
 import yaml
 from omegaconf import OmegaConf
 
-from jaxnav import cli
+from jaxnav import cli, tracker
 from jaxnav.engine import batch, config, rundir, runner, stats
 from jaxnav.engine.config import Allowed, ConfigError, param
 from jaxnav.engine.rundir import write_atomic
@@ -143,9 +143,11 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
     hidden = tuple(lc.hidden)
     conditions = [[f"scenario={sc}"] for sc in lc.scenarios] + [v.split() for v in lc.variants]
     horizon_s = f"duration_s={lc.duration_s:g}"
-    for c in conditions:  # bad input: refused before anything is written or compiled
-        config.compose([*lc.base, *c, *model, horizon_s])
+    # bad input: refused before anything is written or compiled
+    first, *_ = [config.compose([*lc.base, *c, *model, horizon_s]) for c in conditions]
+    tracker.check([*lc.base, *model])
     out = cli.tool_output(out_dir, run_dir, "learn")
+    rundir.write_record(out, "learn", argv, first, lc)
     with rundir.log_file(out / "learn.log", log):
         t0 = time.perf_counter()
         x0 = (
@@ -246,6 +248,8 @@ def learn(argv: list[str], out_dir: str | Path | None = None) -> dict:
             plot_history(history, out / "figures" / "learn_history")
         log.info("learn: %s", verdict)
         log.info("learn: done in %.1f s", time.perf_counter() - t0)
+    rundir.write_outcome(out, "learn", verdict=verdict, better=bool(better))
+    tracker.log_run(out)
     return {
         "out": out,
         "history": history,

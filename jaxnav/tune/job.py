@@ -17,7 +17,7 @@ import pandas as pd
 import yaml
 from omegaconf import OmegaConf
 
-from jaxnav import cli
+from jaxnav import cli, tracker
 from jaxnav.engine import config, population, rundir
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import NOT_SWEPT, override_key, parse
@@ -356,7 +356,9 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
                     f"a bounded box: set tune.upper.{iv.name} to a value above "
                     f"{iv.lo:g}"
                 )
+    tracker.check(base_args)
     out = cli.tool_output(out_dir, run_dir, "tune")
+    rundir.write_record(out, "tune", argv, cfg, tc)
     with rundir.log_file(out / "tune.log", log):
         train_params, static = config.build(train_cfg)
         train_params = jax.tree.map(jnp.asarray, train_params)
@@ -437,6 +439,13 @@ def tune(argv: list[str], out_dir: str | Path | None = None) -> dict:
         if tc.figures:
             plot_history(history, names, out / "figures" / "tune_history")
         log.info("tune: done in %.1f s", time.perf_counter() - t0)
+    rundir.write_outcome(
+        out,
+        "tune",
+        verdict=verdict,
+        tuned={n: float(v) for n, v in zip(names, tuned, strict=True)},
+    )
+    tracker.log_run(out)
     return {
         "out": out,
         "history": history,

@@ -9,11 +9,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pandas as pd
-from scipy.stats import ttest_1samp
-from statsmodels.stats.contingency_tables import mcnemar
 from statsmodels.stats.multitest import multipletests
 
 from jaxnav.engine import batch, stats
+from jaxnav.engine.stats import paired_tests
 from jaxnav.model import rollout
 from jaxnav.model.rollout import Params
 from jaxnav.tune.objective import Weights, with_values
@@ -67,69 +66,6 @@ def exact_objective(res: dict[str, np.ndarray], horizon_s: float, w: Weights) ->
     time_frac = np.where(np.isfinite(t_goal), t_goal / horizon_s, 1.0)
     fail = 1.0 - np.asarray(res["success"], np.float64)
     return track + w.w_time * time_frac + w.w_fail * fail
-
-
-def _kept(trials: pd.DataFrame) -> np.ndarray:
-    """(n,) bool: the trials whose errors the statistics keep (neither diverged nor off the
-    mat, as ``jaxnav.stats.summarize_group``)."""
-    return ~(trials["diverged"].to_numpy(bool) | trials["out_of_bounds"].to_numpy(bool))
-
-
-def _mean_test(diff: np.ndarray) -> tuple[float, float, float, float]:
-    """Mean of the paired differences ``diff``, its 95% t interval and the two-sided p-value
-    of the paired t-test of a zero mean (no interval and p = 1 with fewer than two
-    differences; all equal, p = 1 when they are 0 and 0 when they are not)."""
-    if len(diff) < 2:
-        return (float(diff[0]), np.nan, np.nan, 1.0) if len(diff) else (np.nan,) * 3 + (1.0,)
-    if np.all(diff == diff[0]):  # no spread: the t statistic is 0/0 or infinite
-        return float(diff[0]), float(diff[0]), float(diff[0]), float(diff[0] == 0)
-    t = ttest_1samp(diff, 0.0)
-    ci = t.confidence_interval(0.95)
-    return float(diff.mean()), float(ci.low), float(ci.high), float(t.pvalue)
-
-
-def paired_tests(start: pd.DataFrame, cand: pd.DataFrame) -> dict:
-    """The two raw paired comparisons of ``cand`` with ``start`` on the same trials (rows in
-    trial order), each two-sided: successes by the exact McNemar test of the paired outcomes
-    (``mcnemar_p``; ``wins``/``losses``: the trials only ``cand``/only ``start`` succeeded
-    in), and tracking RMS by the paired t-test of the differences ``cand - start`` over the
-    trials where both have one (neither diverged nor off the mat): their mean, its 95% t
-    interval (``tracking_diff_lo_m``, ``tracking_diff_hi_m``) and ``tracking_p``.
-
-    The t-test, not the Wilcoxon signed-rank test: the criterion is the mean tracking RMS
-    (what a user's mean will be), and the signed-rank test answers another question (a shift
-    of the typical trial), which a candidate that tracks better in most trials and much
-    worse in a few would pass. With ~200 pairs the mean's sampling distribution is close to
-    normal even for the skewed differences of tracking errors; the null-rate measurement
-    (``jaxnav.tune.multiplicity``) includes such a tail.
-
-    Args:
-        start: the reference's per-trial rows (``success``, ``tracking_rms_m``,
-            ``diverged``, ``out_of_bounds``), in trial order.
-        cand: the candidate's rows on the same trials, in the same order.
-
-    Returns:
-        ``wins``, ``losses``, ``success_diff`` ((wins - losses) / trials), ``mcnemar_p``
-        (1 when no trial differs), ``tracking_diff_mean_m``, ``tracking_diff_lo_m``,
-        ``tracking_diff_hi_m`` [m] and ``tracking_p``.
-    """
-    a, b = start["success"].to_numpy(bool), cand["success"].to_numpy(bool)
-    wins, losses = int(np.sum(~a & b)), int(np.sum(a & ~b))
-    table = [[np.sum(a & b), losses], [wins, np.sum(~a & ~b)]]
-    p = float(mcnemar(table, exact=True).pvalue) if wins + losses else 1.0
-    both = _kept(start) & _kept(cand)
-    diff = cand["tracking_rms_m"].to_numpy(float) - start["tracking_rms_m"].to_numpy(float)
-    mean, lo, hi, p_track = _mean_test(diff[both & np.isfinite(diff)])
-    return {
-        "wins": wins,
-        "losses": losses,
-        "success_diff": (wins - losses) / len(a),
-        "mcnemar_p": p,
-        "tracking_diff_mean_m": mean,
-        "tracking_diff_lo_m": lo,
-        "tracking_diff_hi_m": hi,
-        "tracking_p": p_track,
-    }
 
 
 def _label(t: dict, alpha: float) -> tuple[str, bool]:

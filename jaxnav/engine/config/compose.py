@@ -118,7 +118,7 @@ def compose_with_choices(
             if isinstance(err, ConfigError) or os.environ.get("HYDRA_FULL_ERROR") == "1":
                 raise
             raise explain(err, overrides) from err
-        choices = {g: raw.hydra.runtime.choices.get(g) for g in GROUPS}
+        choices = {g: raw.hydra.runtime.choices.get(g) for g in (*GROUPS, *RUN_GROUPS)}
         for g, c in choices.items():
             if c is None:  # Hydra's list of choices ([a, b]): several files at once
                 raise ConfigError(
@@ -137,6 +137,9 @@ def compose_with_choices(
 
 
 GROUPS = ("scenario", "field", "noise", "robot", "controller")
+# Groups of how a run is kept, not of what it computes: none of their keys is in a sweep's
+# identity, and none is a sweep axis.
+RUN_GROUPS = ("tracker",)
 
 
 def input_errors() -> tuple[type[Exception], ...]:
@@ -261,7 +264,7 @@ def explain(err: Exception, overrides: list[str] | tuple[str, ...] = ()) -> Conf
         key = m.group(1)
         if key.startswith("controller.params."):
             choice = _given("controller", overrides)
-            choice = _default_choice("controller") if choice == "?" else choice
+            choice = default_choice("controller") if choice == "?" else choice
             return laws.undeclared(key.split(".", 2)[2], choice, declared_params(choice, dirs))
         if key in known_keys() and key.split(".")[0] in GROUPS:
             return _key_of_other_choices(key, overrides, dirs)
@@ -321,7 +324,7 @@ def _key_of_other_choices(key: str, overrides, dirs) -> ConfigError:
             having.append(c)
             kinds.add(str(raw.field.kind) if group == "field" else "")
     chosen = _given(group, overrides)
-    chosen = f"{group}={_default_choice(group) if chosen == '?' else chosen}"
+    chosen = f"{group}={default_choice(group) if chosen == '?' else chosen}"
     if group == "field":
         chosen += f" (kind {_raw_compose([*_searchpath(overrides), chosen]).field.kind})"
         which = f"a key of field kind {' and '.join(sorted(kinds))}"
@@ -339,8 +342,12 @@ def _searchpath(overrides) -> list[str]:
     return [o for o in overrides if o.split("=", 1)[0].lstrip("+~") == "hydra.searchpath"][-1:]
 
 
-def _default_choice(group: str) -> str:
-    """The group's choice in ``conf/jaxnav.yaml``'s defaults list."""
+def default_choice(group: str) -> str:
+    """The group's choice in ``conf/jaxnav.yaml``'s defaults list (``?`` if it has none).
+
+    Args:
+        group: a config group (``noise``, ``tracker``).
+    """
     for entry in OmegaConf.load(CONF_DIR / f"{PRIMARY}.yaml").defaults:
         if isinstance(entry, Mapping) and group in entry:
             return str(entry[group])

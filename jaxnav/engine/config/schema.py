@@ -36,6 +36,26 @@ def plain(node: Any, resolve: bool = False) -> Any:
     return OmegaConf.to_container(node, resolve=resolve) if OmegaConf.is_config(node) else node
 
 
+def flat(tree: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested config as dotted keys: ``{"noise": {"latency_s": 0.1}}`` ->
+    ``{"noise.latency_s": 0.1}``; lists and values are leaves.
+
+    Args:
+        tree: an OmegaConf node (resolved on the way) or plain nested dicts.
+        prefix: put before every key (``"tune."``).
+
+    Returns:
+        Dotted key -> leaf value, in the tree's order.
+    """
+    out: dict[str, Any] = {}
+    for k, v in plain(tree, resolve=True).items():
+        if isinstance(v, dict) and v:
+            out.update(flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
 class ConfigError(ValueError):
     """A bad configuration value: the message names the parameter, the value given and what
     is allowed. ``python -m jaxnav.sweep`` prints it and exits with status 2."""
@@ -234,6 +254,16 @@ class SimConfig:
 
 
 @dataclasses.dataclass
+class TrackerConfig:
+    # Where a run is logged besides its directory (docs/runs.md): nowhere, or MLflow
+    # (pip install "jaxnav[mlflow]"). How a run is kept, not what it computes.
+    kind: str = param("none", Allowed(choices=("none", "mlflow")))
+    # MLflow's tracking URI; null: a SQLite store in outputs/mlflow/ (no server).
+    uri: str | None = None
+    experiment: str = "jaxnav"  # the MLflow experiment the runs go to
+
+
+@dataclasses.dataclass
 class Config:
     scenario: ScenarioConfig = dataclasses.field(default_factory=ScenarioConfig)
     field: FieldConfig = dataclasses.field(default_factory=FieldConfig)
@@ -241,6 +271,7 @@ class Config:
     robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
     controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
     sim: SimConfig = dataclasses.field(default_factory=SimConfig)
+    tracker: TrackerConfig = dataclasses.field(default_factory=TrackerConfig)
     seed: int = param(0, Allowed(0, 2**32 - 1))  # trial k's key: fold_in(key(seed), k)
     # d_i setpoint [m]; null takes the scenario's
     cluster_size: float | None = param(None, POSITIVE)
