@@ -38,6 +38,7 @@ COMPARED = (
     "success_hi",
     *(f"{e.stem}_{q}{e.unit}" for e in columns.PRIMITIVE_ERRORS for q in ("mean", "median", "p95")),
     "t_acquire_median_s",
+    "t_goal_median_s",
     "n_excluded",
 )
 

@@ -19,6 +19,7 @@ def _trials(tracking):
             "out_of_bounds": [False] * n,
             "tracking_rms_m": tracking,
             "t_acquire_s": [1.0] * n,
+            "t_goal_s": [30.0] * n,
         }
     )
 
@@ -29,6 +30,13 @@ def test_one_trial_has_no_interval():
     assert np.isnan(row["tracking_rms_mean_lo_m"]) and np.isnan(row["tracking_rms_mean_hi_m"])
     assert np.isnan(row["tracking_rms_std_m"])
     assert np.isnan(stats.bootstrap_mean(np.array([0.07, np.nan]))).all()
+
+
+def test_the_time_to_goal_is_the_median_of_the_trials_that_reached_it():
+    df = _trials([0.05, 0.06, 0.07, 0.08]).assign(t_goal_s=[12.0, np.nan, 40.0, 20.0])
+    assert stats.summarize_group(df)["t_goal_median_s"] == 20.0  # of 12, 20, 40
+    none = stats.summarize_group(df.assign(t_goal_s=np.nan))
+    assert np.isnan(none["t_goal_median_s"])
 
 
 def test_equal_trials_have_a_point_interval_and_others_scipys():

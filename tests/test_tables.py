@@ -44,6 +44,7 @@ def summary(tmp_path_factory):
                     "out_of_bounds": rng.random(n) < 0.05,
                     "tracking_rms_m": rng.gamma(4, 0.02, n),
                     "t_acquire_s": rng.random(n),
+                    "t_goal_s": np.where(rng.random(n) < 0.8, 30 + rng.random(n), np.nan),
                 }
             )
             for c in [

@@ -112,7 +112,8 @@ def summarize_group(df: pd.DataFrame) -> dict:
     Returns:
         Summary column -> value: ``n``, the success and acquisition rates with their Wilson
             intervals, each primitive's error statistics (``describe``), the formation errors'
-            means, the median acquisition time, a mission's legs, and the counts ``n_diverged``,
+            means, the median acquisition time, the median time to goal of the trials that
+            reached it, a mission's legs, and the counts ``n_diverged``,
             ``n_out_of_bounds``, ``n_collapsed`` and ``n_excluded``.
     """
     n = len(df)
@@ -133,6 +134,9 @@ def summarize_group(df: pd.DataFrame) -> dict:
             stem, _, unit = c.rpartition("_")
             row[f"{stem}_mean_{unit}"] = float(ok[c].mean())
     row["t_acquire_median_s"] = float(ok["t_acquire_s"].median())
+    # Of the trials that reached the goal (t_goal_s is NaN for the others): the success
+    # rate says how many did.
+    row["t_goal_median_s"] = float(df["t_goal_s"].median())
     if "legs_done" in df:  # a mission: how far trials got, and when each leg ended
         row["legs_done_mean"] = float(df["legs_done"].mean())
         for c in (c for c in df.columns if c.startswith("t_leg")):

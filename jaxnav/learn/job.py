@@ -307,7 +307,7 @@ def verdict_table(rows: pd.DataFrame, scenarios: list[str]) -> pd.DataFrame:
 
     Returns:
         two rows per scenario (``paper``, then ``learned``): ``jaxnav.engine.stats``'s
-        summary, ``t_goal_median_s`` [s], and ``better`` and ``verdict`` (the paper's row:
+        summary (``t_goal_median_s`` [s] among it), and ``better`` and ``verdict`` (the paper's row:
         False and ``reference``).
     """
     by = {k: g.sort_values("trial") for k, g in rows.groupby(["scenario", "controller"])}
@@ -320,7 +320,6 @@ def verdict_table(rows: pd.DataFrame, scenarios: list[str]) -> pd.DataFrame:
                     "scenario": s,
                     "controller": name,
                     **stats.summarize_group(df),
-                    "t_goal_median_s": float(df["t_goal_s"].median()),
                     **(v if name == "learned" else {"better": False, "verdict": "reference"}),
                 }
             )

@@ -252,7 +252,6 @@ def validate_candidates(
         {
             "candidate": labels[i],
             **stats.summarize_group(df),
-            "t_goal_median_s": float(df["t_goal_s"].median()),
             **verdict,
             **dict(zip(names, np.asarray(thetas[i], float).tolist(), strict=True)),
         }
