@@ -49,6 +49,12 @@ ranges:
     start_heading_rad: [0.0, 1.57]      # "aligned and misaligned with ... travel" (IV)
     formation_jitter_m: [0.0, 0.1]      # each robot placed off its slot by hand
     heading_jitter_rad: [0.0, 0.5]
+    start_off_prob: [0.0, 1.0]          # mixed starts: the share "off the feature" (IV)
+    start_off_min_m: [0.1, 0.5]         # its band across the feature
+    start_off_max_m: [0.3, 0.8]
+    start_misaligned_prob: [0.0, 1.0]   # the share "misaligned with ... travel" (IV)
+    start_misaligned_min_rad: [0.3, 1.2]
+    start_misaligned_max_rad: [0.8, 1.57]
   controller:
     k_d: [0.3, 3.0]                     # resolved-rate gains: the paper gives none
     k_beta: [0.3, 3.0]

@@ -28,6 +28,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from jaxnav.engine import catalog, config, rundir
@@ -153,7 +154,7 @@ def _numbers(row: pd.Series) -> dict[str, float]:
     """The row's finite numbers, by cleaned column name (booleans as 0 or 1)."""
     found = {}
     for k, v in row.items():
-        if isinstance(v, bool | int | float) and not isinstance(v, str):
+        if isinstance(v, bool | int | float | np.number | np.bool_):
             x = float(v)
             if math.isfinite(x):
                 found[_clean(str(k))] = x
@@ -311,7 +312,8 @@ def _children(client, exp_id, parent, run: catalog.Run, now, Metric, Param, RunT
         point = run.points[i] if run.command == "sweep" and i < len(run.points) else {}
         params = {_clean(k): _param(v) for k, v in point.items()}
         params.update({_clean(k): _param(row[k]) for k in keys})
-        name = ", ".join(f"{k}={v}" for k, v in params.items()) or f"row {i}"
+        row_name = f"grid point {i}" if run.command == "sweep" else f"row {i}"
+        name = ", ".join(f"{k}={v}" for k, v in params.items()) or row_name
         child = held.get(str(i))
         if child is None:
             child = client.create_run(

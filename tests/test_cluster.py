@@ -286,6 +286,59 @@ def test_limit_speed():
     )
 
 
+def test_limit_speed_with_one_factor_keeps_the_commanded_formation():
+    """``robot.saturation=formation``: every robot's command scaled by the smallest factor
+    any robot needs (brute force: the largest c in [0, 1] with both limits holding for all
+    robots), so the cluster-space rate the limited commands produce, J(R) R_dot, is c times
+    the commanded one: the formation's commanded shape is kept. Each robot's own factor
+    (``per_robot``) produces a rate that is no multiple of the command when only some robots
+    are clipped: the formation bends."""
+    rng = np.random.default_rng(11)
+    v_max, w_max = 0.3, 2.0
+    offsets = np.array([[0.0, 0.0], [0.5, 0.0], [-0.5, 0.0], [0.0, 0.5], [0.0, -0.5]])
+    for _ in range(20):
+        R = np.concatenate([offsets + rng.normal(0, 0.05, (5, 2)), rng.uniform(-3, 3, (5, 1))], 1)
+        C = cluster.forward(f32(R))
+        C_dot = f32(rng.normal(0, 0.05, 15)).at[2].set(rng.uniform(0.5, 1.5))  # a turn
+        R_dot = cluster.inverse_jacobian_apply(C, C_dot)
+        cmd = cluster.world_to_body(f32(R), R_dot)
+        speed = np.hypot(np.asarray(cmd)[:, 0], np.asarray(cmd)[:, 1])
+        clipped = np.maximum(speed / v_max, np.abs(np.asarray(cmd)[:, 2]) / w_max) > 1
+        assert clipped.any() and not clipped.all()  # the far robots only
+        u = np.asarray(cmd, np.float64)
+        grid = np.linspace(0, 1, 1001)
+        holds = [
+            np.all(np.hypot(c * u[:, 0], c * u[:, 1]) <= v_max)
+            and np.all(np.abs(c * u[:, 2]) <= w_max)
+            for c in grid
+        ]
+        c_brute = grid[np.flatnonzero(holds)[-1]]
+        for common in (True, False):
+            out = cluster.limit_speed(cmd, f32(v_max), f32(w_max), common=common)
+            # Back to the world frame (world_to_body rotates each robot's velocity).
+            th = f32(R)[:, 2]
+            world = jnp.stack(
+                [
+                    jnp.cos(th) * out[:, 0] - jnp.sin(th) * out[:, 1],
+                    jnp.sin(th) * out[:, 0] + jnp.cos(th) * out[:, 1],
+                    out[:, 2],
+                ],
+                axis=1,
+            )
+            C_rate = np.asarray(jax.jvp(cluster.forward, (f32(R),), (world,))[1], np.float64)
+            factor = float(np.dot(C_rate, C_dot) / np.dot(C_dot, C_dot))
+            parallel = np.allclose(C_rate, factor * np.asarray(C_dot), atol=2e-5)
+            if common:
+                assert c_brute - 1e-5 <= factor <= c_brute + 1e-3  # the largest c that holds
+                assert parallel, np.abs(C_rate - factor * np.asarray(C_dot)).max()
+                ratio = np.maximum(
+                    np.hypot(out[:, 0], out[:, 1]) / v_max, np.abs(out[:, 2]) / w_max
+                )
+                assert np.asarray(ratio).max() == pytest.approx(1.0, rel=1e-5)
+            else:
+                assert not parallel
+
+
 def test_wrap():
     rng = np.random.default_rng(8)
     a = np.concatenate(

@@ -153,6 +153,42 @@ def test_one_step_matches_engine_with_the_warm_started_search(warm_runs, b):
     )
 
 
+@pytest.fixture(scope="module")
+def formation_runs():
+    """As ``engine_runs``, for exps 1 and 4 with ``robot.saturation=formation``."""
+    ps = [config.paper_params(n, "none", [*EXACT, "robot.saturation=formation"]) for n in (1, 4)]
+    static = dataclasses.replace(ps[0][1], n_steps=N_STEPS)
+    assert static.saturation == "formation"
+    params = batch.stack([p for p, _ in ps])
+    key = batch.trial_keys(0, np.arange(1))[0]
+    states, recs = jax.jit(jax.vmap(lambda pj: states_and_records(pj, key, static)))(params)
+    states, recs = jax.tree.map(np.asarray, (states, recs))
+    return [nl.params_from(p, static) for p, _ in ps], states, recs
+
+
+@pytest.mark.parametrize("b", [0, 1])
+def test_one_step_matches_engine_with_one_speed_limit_factor(formation_runs, b):
+    """The engine's step with ``robot.saturation=formation`` against the NumPy loop's at
+    every step: poses and commands agree to float32 rounding, over steps where the limit
+    scales the whole cluster (one robot at its limit, others well below theirs)."""
+    np_params, _, recs = formation_runs
+    assert np_params[b].saturation == "formation"
+    err, out, ambiguous = _one_step(formation_runs, b)
+    assert ambiguous.mean() < 0.05
+    assert err[~ambiguous].max() < POSE_TOL, (err.max(), int(np.argmax(err)))
+    cmd = np.stack([o.cmd for o in out])
+    np.testing.assert_allclose(cmd[~ambiguous], recs.cmd[b, :-1][~ambiguous], atol=1e-5)
+    p = np_params[b]
+    ratio = np.maximum(
+        np.hypot(cmd[..., 0], cmd[..., 1]) / p.v_max, np.abs(cmd[..., 2]) / p.omega_max
+    )
+    limited = np.isclose(ratio.max(-1), 1.0, rtol=1e-6)
+    assert limited.sum() >= 5, limited.sum()  # the comparison covers the limit
+    # ... where some robot is well below its own limit: each robot's own factor would
+    # have left it unscaled, one factor for the cluster slows it too.
+    assert (ratio[limited].min(-1) < 0.9).sum() >= 5
+
+
 @pytest.mark.parametrize("n", [1, 4])
 def test_one_step_matches_engine_with_encoder_counts(engine_runs, n):
     """The same with the robots' 2400-count encoders: a wheel whose angle ends a substep

@@ -64,6 +64,55 @@ def test_start_poses_cover_the_papers_kinds(noise_free):
         assert (off < np.deg2rad(5)).any() and (off > np.deg2rad(40)).any()
 
 
+def test_mixed_starts_draw_each_condition_in_its_share_and_band():
+    """Section IV's mixed starts (``scenario.start_off_prob``, ``start_misaligned_prob``):
+    robot 1's offset across the feature in its band for the share off it, the heading
+    offset in its band for the share misaligned, independently; everything else drawn as
+    without the mixture, and both shares 0 the poses without it, bit for bit."""
+    from scipy import stats as sps
+
+    from jaxnav.model import cluster, scenario
+
+    params, _ = config.paper_params(
+        1,
+        "none",
+        [
+            "scenario.start_lateral_m=0.2",
+            "scenario.formation_jitter_m=0",  # the cluster's heading exactly the drawn one
+            "scenario.heading_jitter_rad=0",
+            "scenario.start_heading_rad=0.3",
+            "scenario.start_off_prob=0.3",
+            "scenario.start_misaligned_prob=0.4",
+        ],
+    )
+    sp, fp = params.scenario, params.field
+    keys = batch.trial_keys(0, np.arange(4000))
+
+    def poses(sp, mixed):
+        draw = jax.vmap(lambda k: scenario.start_pose(fp, sp, params.cluster_size, k, mixed=mixed))
+        return np.asarray(draw(keys), np.float64)
+
+    mixed, plain = poses(sp, True), poses(sp, False)
+    C, C0 = np.asarray(cluster.forward(mixed)), np.asarray(cluster.forward(plain))
+    p0 = np.asarray(field.centerline_point(fp, sp.start_v))
+    t = float(sp.travel_sign) * np.asarray(field.centerline_tangent(fp, sp.start_v))
+    normal = np.array([-t[1], t[0]])
+    lateral, along = (C[:, :2] - p0) @ normal, (C[:, :2] - p0) @ t
+    turn = np.angle(np.exp(1j * (C[:, 2] - np.arctan2(t[1], t[0]))))
+    off, mis = np.abs(lateral) > float(sp.start_lateral_m), np.abs(turn) > 0.3 + 1e-6
+    for share, p in ((off, 0.3), (mis, 0.4), (off & mis, 0.12)):
+        assert sps.binomtest(int(share.sum()), len(share), p).pvalue > 1e-3
+    band = (np.abs(lateral[off]) - 0.3) / 0.3  # start_off_min_m, max_m: 0.3, 0.6 (exp1.yaml)
+    assert sps.kstest(band, "uniform").pvalue > 1e-3 and 0.4 < (lateral[off] > 0).mean() < 0.6
+    turned = (np.abs(turn[mis]) - 0.785) / (1.571 - 0.785)
+    assert sps.kstest(turned, "uniform").pvalue > 1e-3 and 0.4 < (turn[mis] > 0).mean() < 0.6
+    # The other draws are those without the mixture.
+    np.testing.assert_allclose(along, (C0[:, :2] - p0) @ t, atol=1e-6)
+    np.testing.assert_array_equal(C[~off & ~mis], C0[~off & ~mis])
+    none = sp._replace(start_off_prob=np.float32(0), start_misaligned_prob=np.float32(0))
+    np.testing.assert_array_equal(poses(none, True), plain)
+
+
 def test_exp4_holds_at_a_saddle_point_from_the_finder(noise_free):
     ps, params, res, final, rec = noise_free
     saddles = field.critical_points(ps[3].field)

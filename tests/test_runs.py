@@ -222,6 +222,7 @@ def test_a_tracked_sweep_reads_back_through_mlflow_and_logging_again_adds_nothin
         row = summary[np.isclose(summary["cluster_size"], float(child.data.params["cluster_size"]))]
         for col in ("success_rate", "success_lo", "tracking_rms_median_m", "rms_beta3_mean_rad"):
             assert child.data.metrics[col] == pytest.approx(float(row[col].iloc[0]), rel=1e-12)
+        assert child.data.metrics["n"] == 24 and "n_excluded" in child.data.metrics
     # The same directory again (a resumed or re-merged sweep): the same parent and children.
     assert tracker.log_to_mlflow(out, uri, "t") == parent.info.run_id
     again, children_again = _runs(client, "t")

@@ -228,3 +228,24 @@ def test_two_devices_give_the_same_results_as_one(tmp_path):
     # Bit for bit: the bang-bang laws turn any last-bit difference into another trajectory
     # within seconds (an SPMD-partitioned program, which rounds differently, fails this).
     pd.testing.assert_frame_equal(one, two, check_exact=True)
+
+
+def test_a_grid_over_model_choices_runs_each_point_with_the_program_of_a_sweep_of_it_alone():
+    """``robot.saturation`` and the mixed starts (``scenario.start_off_prob`` above 0) trace
+    other code: a grid over them gets one program per kind, and a point with the defaults
+    (``per_robot``, no mixture) runs the program a sweep of it alone runs, so its rows are
+    those of that sweep whatever the rest of the grid."""
+    from jaxnav.engine import config
+    from jaxnav.engine.plan import build_grid
+
+    grid = build_grid(
+        parse(["robot.saturation=per_robot,formation", "scenario.start_off_prob=0,0.5"])
+    )
+    statics, which = grid.programs
+    kinds = [(s.saturation, s.mixed_starts) for s in statics]
+    assert sorted(kinds) == sorted(
+        (sat, mixed) for sat in ("per_robot", "formation") for mixed in (False, True)
+    )
+    for point, k in zip(grid.points, which, strict=True):
+        alone = config.build(config.compose([f"{key}={v}" for key, v in point.items()]))[1]
+        assert statics[k] == alone, point

@@ -12,3 +12,7 @@ kd: 0.0
 counts_per_rev: 2400         # quadrature encoder behind a gearbox
 v_max_m_s: 0.3               # a later robot of the same lab drives at about 0.3 m/s
 omega_max_rad_s: 2.0
+# Commands beyond v_max_m_s or omega_max_rad_s: per_robot scales each robot's command on its
+# own; formation scales every robot's by the one factor the fastest needs, so that the
+# commanded formation is kept and the cluster slows (docs/paper.md: the paper says neither).
+saturation: per_robot

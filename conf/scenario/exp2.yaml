@@ -10,6 +10,15 @@ start_lateral_m: 0.6
 start_heading_rad: 0.785
 formation_jitter_m: 0.02
 heading_jitter_rad: 0.1
+# Mixed starts (Section IV: "on the feature, off the feature, aligned and misaligned"): the
+# share of trials off the feature, robot 1's |offset| across it in [min, max]; the share
+# misaligned, the heading offset's |.| in [min, max]. Both 0: the uniform region above only.
+start_off_prob: 0.0
+start_off_min_m: 0.3
+start_off_max_m: 0.6
+start_misaligned_prob: 0.0
+start_misaligned_min_rad: 0.785
+start_misaligned_max_rad: 1.571
 formation: five          # the paper's five-robot cluster (triad: three robots, Kitts et al. 2018)
 primitive: feature       # the paper's ridge/trench/saddle laws, eqs. 3-7 (or extremum, contour)
 level: 0.0               # contour level z_des [scalar units] (primitive=contour)

@@ -10,6 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from jaxnav.engine import batch, config
 from jaxnav.engine.runner import Runner
+from jaxnav.model import scenario
 
 
 class Batch:
@@ -74,8 +75,12 @@ class Batch:
             raise ValueError(f"{len(X)} candidates; this batch holds {self.n_candidates}")
         X = np.concatenate([X, np.repeat(X[-1:], pad, 0)])
         params, static = batch.stack_grid([config.build(c) for x in X for c in self.configs(x)])
-        # One program for the whole fit: effects traced even for a candidate with none.
-        static = dataclasses.replace(static, testbed=True)
+        # One program for the whole fit: effects traced even for a candidate with none, and
+        # the mixed starts where the fit names their keys.
+        mixed = any(n.removeprefix("scenario.") in scenario.MIXED_START_FIELDS for n in self.names)
+        static = dataclasses.replace(
+            static, testbed=True, mixed_starts=static.mixed_starts or mixed
+        )
         if self.runner is None:
             self.runner, self.static = Runner(static, self.seed, False, params), static
             self.chunk = self.runner.chunk_size(self.chunk_rows, self.chunk_rows)

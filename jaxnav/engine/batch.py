@@ -72,9 +72,9 @@ def every_law(built: list[tuple[Params, Static]]) -> list[tuple[Params, Static]]
 def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     """One program for grid points built apart: their Params stacked along a grid axis
     (fields padded to common shapes, every user's law's parameters at every point) and the
-    Static that serves them all (the longest trial, the plane laws and the testbed effects
-    if any point needs them; the points' law if they share one, else None: then
-    ``programs`` gives each point's).
+    Static that serves them all (the longest trial, the plane laws, the testbed effects and
+    the mixed starts if any point needs them; the points' law if they share one, else None,
+    and the first point's speed-limit rule: then ``programs`` gives each point its own).
 
     Args:
         built: each grid point's (Params, Static), as ``jaxnav.engine.config.build``
@@ -98,6 +98,8 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
         n_steps=max(s.n_steps for _, s in built),
         plane_laws=any(s.plane_laws for _, s in built),
         testbed=any(s.testbed for _, s in built),
+        mixed_starts=any(s.mixed_starts for _, s in built),
+        saturation=built[0][1].saturation,  # each point's own: ``programs``
         law=laws.pop() if len(laws) == 1 else None,
     )
     built = every_law(built)
@@ -116,7 +118,8 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
 
 def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[Static], np.ndarray]:
     """The programs that run a grid's points, and the program of each point: points that
-    trace the same code (the law, the plane laws, the testbed's effects) share one, with
+    trace the same code (the law, the plane laws, the testbed's effects, the mixed starts,
+    the speed-limit rule) share one, with
     ``static``'s (the grid's common) number of steps. A point's rows then never depend on
     the rest of the grid: a point without the testbed's effects runs the program a sweep of
     it alone runs (XLA fuses a program that also traces the effects differently, and its
@@ -131,10 +134,13 @@ def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[S
         The distinct programs' Statics, in a fixed order, and (n_points,) int32 the index
             into them of each point's program.
     """
-    kinds = [(s.plane_laws, s.testbed, s.law) for _, s in built]
-    distinct = sorted(set(kinds), key=lambda k: (k[0], k[1], k[2].name if k[2] else ""))
+    kinds = [(s.plane_laws, s.testbed, s.mixed_starts, s.saturation, s.law) for _, s in built]
+    distinct = sorted(set(kinds), key=lambda k: (*k[:4], k[4].name if k[4] else ""))
     statics = [
-        dataclasses.replace(static, plane_laws=pl, testbed=tb, law=law) for pl, tb, law in distinct
+        dataclasses.replace(
+            static, plane_laws=pl, testbed=tb, mixed_starts=mx, saturation=sat, law=law
+        )
+        for pl, tb, mx, sat, law in distinct
     ]
     return statics, np.array([distinct.index(k) for k in kinds], np.int32)
 

@@ -451,15 +451,26 @@ def world_to_body(R: jax.Array, R_dot: jax.Array) -> jax.Array:
     return jnp.stack([c * vx + s * vy, -s * vx + c * vy, R_dot[:, 2]], axis=1)
 
 
-def limit_speed(cmd: jax.Array, v_max: jax.Array, omega_max: jax.Array) -> jax.Array:
-    """Scale each robot's command (n, 3, ...) down to the speed limits, keeping its direction.
+def limit_speed(
+    cmd: jax.Array, v_max: jax.Array, omega_max: jax.Array, common: bool = False
+) -> jax.Array:
+    """Scale the robots' commands (n, 3, ...) down to the speed limits, keeping each one's
+    direction.
 
-    One factor per robot, at most 1, scales all three components, so that both limits hold.
+    A factor at most 1 scales all three components of a robot's command, so that both
+    limits hold. The paper does not say how its controller limited the commands, and two
+    readings are in ``robot.saturation``: each robot its own factor (``common`` False,
+    ``per_robot``), which bends the formation when the robots far from the cluster's
+    origin are clipped and the others are not; or every robot the smallest of those factors
+    (``common`` True, ``formation``), which scales the resolved rates, and with them the
+    cluster-space command, by one factor: the commanded formation is kept and the whole
+    cluster slows.
 
     Args:
         cmd: (n, 3, ...) body-frame commands (v_x [m/s], v_y [m/s], omega [rad/s]).
         v_max: (...) limit on each robot's translational speed hypot(v_x, v_y) [m/s].
         omega_max: (...) limit on each robot's |omega| [rad/s].
+        common: one factor for every robot (a Python bool: each choice its own program).
 
     Returns:
         (n, 3, ...) the scaled commands.
@@ -471,4 +482,6 @@ def limit_speed(cmd: jax.Array, v_max: jax.Array, omega_max: jax.Array) -> jax.A
             v_max / jnp.maximum(v, 1e-12), omega_max / jnp.maximum(jnp.abs(cmd[:, 2]), 1e-12)
         ),
     )
+    if common:
+        scale = jnp.broadcast_to(jnp.min(scale, axis=0), scale.shape)
     return cmd * scale[:, None]

@@ -83,6 +83,12 @@ class Static:
             the full search's answer, bit for bit, where it is proved, else the full search
             (``sim.centerline_search=warm``). Faster; the step then fuses and rounds
             differently, so trajectories differ from the full search's in last bits.
+        saturation: how the robots' commands are scaled to the speed limits
+            (``jaxnav.cluster.limit_speed``): ``per_robot``, each on its own, or
+            ``formation``, all by one factor (``robot.saturation``).
+        mixed_starts: whether some trial starts from the mixture of Section IV's conditions
+            (``scenario.start_off_prob`` or ``scenario.start_misaligned_prob`` above zero;
+            ``jaxnav.scenario.start_pose``); else its code is not traced.
         testbed: whether some trial has one of the effects beyond the paper's list (sensor
             footprint, tracking delay, robot-to-robot differences of wheels, motors and
             sensors, wheel slip). Else their code is not traced and the step is the one
@@ -99,6 +105,8 @@ class Static:
     formation: str = "five"
     plane_laws: bool = False
     warm_search: bool = False
+    saturation: str = "per_robot"
+    mixed_starts: bool = False
     testbed: bool = False
     law: controller.Controller | None = None
 
@@ -230,7 +238,9 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
     """
     keys = split_key(key)
     f, nz = static.cluster, params.noise
-    pose = scenario.start_pose(params.field, params.scenario, params.cluster_size, keys.init, f)
+    pose = scenario.start_pose(
+        params.field, params.scenario, params.cluster_size, keys.init, f, static.mixed_starts
+    )
     band = sensing.draw_banding(nz, keys.band, static.n_band_modes, footprint=static.testbed)
     n, on = f.n_robots, static.testbed
     size = jnp.asarray(params.cluster_size, jnp.float32)
@@ -449,7 +459,10 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     size = state.size_m
     R_dot = cluster.resolved_rate(C_meas, v_cluster, size, p.gains, f)
     cmd = cluster.limit_speed(
-        cluster.world_to_body(R_meas, R_dot), p.robot.v_max_m_s, p.robot.omega_max_rad_s
+        cluster.world_to_body(R_meas, R_dot),
+        p.robot.v_max_m_s,
+        p.robot.omega_max_rad_s,
+        common=static.saturation == "formation",
     )
     # Metrics from the true state at this step. The tracking sample is the primitive's:
     # robot 1's centerline distance, the centre's distance to the extremum, or the level error.

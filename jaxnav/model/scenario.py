@@ -2,8 +2,12 @@
 
 A start pose is drawn around a point of the centerline: robot 1 (the cluster's position,
 footnote 3) offset along and across the feature, the cluster heading offset from the
-direction of travel, each robot jittered off its formation slot. Spreads large enough to
-start off the feature and misaligned are what Section IV describes.
+direction of travel, each robot jittered off its formation slot. Section IV's trials began
+"on the feature, off the feature, aligned and misaligned with the ultimate direction of
+travel, as well as with different initial cluster poses": one uniform region with spreads
+large enough for both, or a mixture (``MIXED_START_FIELDS``), in which a share of the trials
+starts off the feature (robot 1 in a band beside it) and a share misaligned (the heading
+offset in a band of its own), the rest in the uniform region.
 
 Goals, computed once per scenario on the host:
 
@@ -74,6 +78,15 @@ class Legs(NamedTuple):
 
 
 NAV_LEG_FIELDS = ("primitive", "direction", "level")  # the rest are ScenarioParams fields
+# The mixed starts' fields (ScenarioParams, scenario.* keys); both shares 0: one region.
+MIXED_START_FIELDS = (
+    "start_off_prob",
+    "start_off_min_m",
+    "start_off_max_m",
+    "start_misaligned_prob",
+    "start_misaligned_min_rad",
+    "start_misaligned_max_rad",
+)
 GOAL_FIELDS = tuple(k for k in Legs._fields if k not in NAV_LEG_FIELDS)
 
 
@@ -91,6 +104,13 @@ class ScenarioParams(NamedTuple):
         start_heading_rad: half-width of the uniform cluster heading offset [rad].
         formation_jitter_m: std of each robot's position off its slot [m].
         heading_jitter_rad: std of each robot's heading off the cluster's [rad].
+        start_off_prob: share of trials that start off the feature.
+        start_off_min_m: least |offset| of robot 1 across the centerline off the feature
+            [m].
+        start_off_max_m: largest such |offset| [m].
+        start_misaligned_prob: share of trials that start misaligned.
+        start_misaligned_min_rad: least |heading offset| of a misaligned start [rad].
+        start_misaligned_max_rad: largest such |offset| [rad].
         travel_sign: +1 if travel goes towards increasing centerline parameter, else -1.
         goal_xy_m: (2,) goal point [m].
         goal_v: the goal's centerline parameter.
@@ -111,6 +131,12 @@ class ScenarioParams(NamedTuple):
     start_heading_rad: Leaf
     formation_jitter_m: Leaf
     heading_jitter_rad: Leaf
+    start_off_prob: Leaf
+    start_off_min_m: Leaf
+    start_off_max_m: Leaf
+    start_misaligned_prob: Leaf
+    start_misaligned_min_rad: Leaf
+    start_misaligned_max_rad: Leaf
     travel_sign: Leaf
     goal_xy_m: Leaf
     goal_v: Leaf
@@ -400,6 +426,12 @@ def build(
     formation_jitter_m: float,
     heading_jitter_rad: float,
     goal_inset_m: float,
+    start_off_prob: float = 0.0,
+    start_off_min_m: float = 0.0,
+    start_off_max_m: float = 0.0,
+    start_misaligned_prob: float = 0.0,
+    start_misaligned_min_rad: float = 0.0,
+    start_misaligned_max_rad: float = 0.0,
     goal_radius_m: float,
     hold_s: float,
     duration_s: float,
@@ -422,6 +454,12 @@ def build(
         formation_jitter_m: std of each robot's position off its slot [m].
         heading_jitter_rad: std of each robot's heading off the cluster's [rad].
         goal_inset_m: an ``end`` goal's inset from the mat's edge [m].
+        start_off_prob: share of trials that start off the feature (mixed starts).
+        start_off_min_m: their robot 1's least |offset| across the centerline [m].
+        start_off_max_m: its largest [m].
+        start_misaligned_prob: share of trials that start misaligned.
+        start_misaligned_min_rad: their least |heading offset| [rad].
+        start_misaligned_max_rad: its largest [rad].
         goal_radius_m: radius of a point goal [m].
         hold_s: time to hold a point goal [s].
         duration_s: the trial stops changing after this time [s].
@@ -461,6 +499,12 @@ def build(
         start_heading_rad=f32(start_heading_rad),
         formation_jitter_m=f32(formation_jitter_m),
         heading_jitter_rad=f32(heading_jitter_rad),
+        start_off_prob=f32(start_off_prob),
+        start_off_min_m=f32(start_off_min_m),
+        start_off_max_m=f32(start_off_max_m),
+        start_misaligned_prob=f32(start_misaligned_prob),
+        start_misaligned_min_rad=f32(start_misaligned_min_rad),
+        start_misaligned_max_rad=f32(start_misaligned_max_rad),
         goal_radius_m=f32(goal_radius_m),
         level_tol=f32(level_tol),
         duration_s=f32(duration_s),
@@ -469,16 +513,33 @@ def build(
     )
 
 
+def _mixed(
+    k_which: jax.Array, k_value: jax.Array, prob: Leaf, lo: Leaf, hi: Leaf, usual: jax.Array
+) -> jax.Array:
+    """With probability ``prob`` an offset of |value| uniform in [lo, hi] and a random
+    sign, else ``usual``: one component of the mixed starts."""
+    u = jax.random.uniform(k_value, (), minval=-1.0, maxval=1.0)
+    banded = jnp.sign(u) * (lo + jnp.abs(u) * (hi - lo))
+    return jnp.where(jax.random.uniform(k_which, ()) < prob, banded, usual)
+
+
 def start_pose(
     fp: field.FieldParams,
     sp: ScenarioParams,
     cluster_size: jax.Array,
     key: jax.Array,
     formation: cluster.Formation = cluster.FIVE,
+    mixed: bool = False,
 ) -> jax.Array:
     """Draw initial robot poses (n, 3) of one trial: the cluster's position (robot 1 of the
     five, the triangle's centroid) and heading drawn, each robot's position but robot 1's
     jittered, and every robot's heading.
+
+    With ``mixed``, the trial starts off the feature with probability ``start_off_prob``
+    (robot 1's offset across the centerline uniform in its band, either side, in place of
+    the uniform one) and misaligned with probability ``start_misaligned_prob`` (likewise the
+    heading offset), independently. Their draws come from keys of their own
+    (``fold_in(key, 5..8)``), so that the other draws are those without the mixture.
 
     Args:
         fp: the field (one trial's).
@@ -486,6 +547,8 @@ def start_pose(
         cluster_size: the size setpoint [m].
         key: the trial's initial-condition key.
         formation: the formation.
+        mixed: draw the mixed starts (a Python bool, ``Static.mixed_starts``: without it
+            their code is not traced, and the step is the one without them, bit for bit).
 
     Returns:
         (n, 3) the robots' poses [m, m, rad].
@@ -496,9 +559,25 @@ def start_pose(
     normal = jnp.array([-tangent[1], tangent[0]])
     along = sp.start_along_m * jax.random.uniform(k[0], (), minval=-1.0, maxval=1.0)
     lateral = sp.start_lateral_m * jax.random.uniform(k[1], (), minval=-1.0, maxval=1.0)
-    heading = jnp.arctan2(tangent[1], tangent[0]) + sp.start_heading_rad * jax.random.uniform(
-        k[2], (), minval=-1.0, maxval=1.0
-    )
+    turn = sp.start_heading_rad * jax.random.uniform(k[2], (), minval=-1.0, maxval=1.0)
+    if mixed:
+        lateral = _mixed(
+            jax.random.fold_in(key, 5),
+            jax.random.fold_in(key, 6),
+            sp.start_off_prob,
+            sp.start_off_min_m,
+            sp.start_off_max_m,
+            lateral,
+        )
+        turn = _mixed(
+            jax.random.fold_in(key, 7),
+            jax.random.fold_in(key, 8),
+            sp.start_misaligned_prob,
+            sp.start_misaligned_min_rad,
+            sp.start_misaligned_max_rad,
+            turn,
+        )
+    heading = jnp.arctan2(tangent[1], tangent[0]) + turn
     xy1 = p0 + along * tangent + lateral * normal
     C = cluster.shape_setpoint(cluster_size, jnp.concatenate([xy1, heading[None]]), formation)
     R = formation.inverse(C)

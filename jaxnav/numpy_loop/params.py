@@ -83,6 +83,8 @@ class NPParams(NamedTuple):
         counts_per_rev: encoder counts per wheel revolution (0: exact speed).
         v_max: the robot's speed limit [m/s].
         omega_max: the robot's rotation rate limit [rad/s].
+        saturation: ``per_robot`` (each robot's command scaled to the limits on its own)
+            or ``formation`` (every robot's by the smallest factor).
         wheel_matrix: (3, 3) body velocity -> wheel speeds [rad/s].
         wheel_matrix_inv: (3, 3) its inverse, wheel speeds -> body velocity.
         v_x: longitudinal speed setpoint [m/s].
@@ -145,6 +147,7 @@ class NPParams(NamedTuple):
     counts_per_rev: float
     v_max: float
     omega_max: float
+    saturation: str
     wheel_matrix: np.ndarray
     wheel_matrix_inv: np.ndarray
     v_x: float
@@ -175,7 +178,7 @@ def params_from(params: Any, static: Any) -> NPParams:
         params: the engine's ``rollout.Params`` of one trial (unbatched; leaves may be NumPy
             or JAX arrays; read with ``np.asarray`` only, hence ``Any``).
         static: the engine's ``rollout.Static`` (``servo_hz``, ``substeps``,
-            ``link_slots``).
+            ``link_slots``, ``saturation``).
 
     Returns:
         the trial's parameters in float64.
@@ -254,6 +257,7 @@ def params_from(params: Any, static: Any) -> NPParams:
         counts_per_rev=_f(rb.counts_per_rev),
         v_max=_f(rb.v_max_m_s),
         omega_max=_f(rb.omega_max_rad_s),
+        saturation=str(static.saturation),
         wheel_matrix=M,
         wheel_matrix_inv=np.linalg.inv(M),
         v_x=_f(nv.v_x),

@@ -145,6 +145,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
             p.v_max / np.maximum(speed, 1e-12), p.omega_max / np.maximum(np.abs(cmd[:, 2]), 1e-12)
         ),
     )
+    if p.saturation == "formation":  # one factor for the cluster: the formation kept
+        scale = np.full_like(scale, scale.min())
     cmd = cmd * scale[:, None]
 
     # Termination flags from the true state at this step (the engine's metrics, in part).

@@ -137,6 +137,15 @@ class ScenarioConfig:
     start_heading_rad: float = param(0.785, NON_NEGATIVE)
     formation_jitter_m: float = param(0.02, NON_NEGATIVE)
     heading_jitter_rad: float = param(0.1, NON_NEGATIVE)
+    # Mixed starts (Section IV: "on the feature, off the feature, aligned and misaligned"): a
+    # share of the trials starts off the feature, robot 1 |offset| across it in the band
+    # [min, max], either side; a share misaligned, the heading offset |.| in [min, max].
+    start_off_prob: float = param(0.0, PROBABILITY)
+    start_off_min_m: float = param(0.3, NON_NEGATIVE)
+    start_off_max_m: float = param(0.6, NON_NEGATIVE)
+    start_misaligned_prob: float = param(0.0, PROBABILITY)
+    start_misaligned_min_rad: float = param(0.785, NON_NEGATIVE)
+    start_misaligned_max_rad: float = param(1.571, NON_NEGATIVE)
     formation: str = param("five", Allowed(choices=("five", "triad")))
     primitive: str = param("feature", Allowed(choices=("feature", "extremum", "contour")))
     level: float = 0.0  # contour: the level followed [scalar units]
@@ -213,6 +222,9 @@ class RobotConfig:
     counts_per_rev: float = param(2400.0, NON_NEGATIVE)
     v_max_m_s: float = param(0.3, POSITIVE)
     omega_max_rad_s: float = param(2.0, POSITIVE)
+    # How a command beyond the limits is scaled (docs/paper.md): each robot's on its own, or
+    # the whole cluster's by the one factor the fastest robot needs (the formation kept).
+    saturation: str = param("per_robot", Allowed(choices=("per_robot", "formation")))
 
 
 @dataclasses.dataclass

@@ -122,6 +122,15 @@ def validate(cfg: DictConfig, ranges: bool = True) -> None:
             f"noise.banding_wavelength_min_m={nz.banding_wavelength_min_m:g}: above "
             f"banding_wavelength_max_m={nz.banding_wavelength_max_m:g}; min must be <= max"
         )
+    sc = cfg.scenario
+    for band in ("start_off", "start_misaligned"):
+        unit = "m" if band == "start_off" else "rad"
+        lo, hi = sc[f"{band}_min_{unit}"], sc[f"{band}_max_{unit}"]
+        if lo > hi:
+            raise ConfigError(
+                f"scenario.{band}_min_{unit}={lo:g}: above {band}_max_{unit}={hi:g}; min must "
+                f"be <= max"
+            )
     if cfg.shard is not None and cfg.shard >= cfg.shards:
         raise ConfigError(
             f"shard={cfg.shard}: no such shard of shards={cfg.shards}; shard must "
