@@ -6,8 +6,6 @@ test modules, where their runs are made.
 """
 
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
@@ -229,29 +227,24 @@ def test_a_tracked_sweep_reads_back_through_mlflow_and_logging_again_adds_nothin
     assert len(again) == 1 and len(children_again) == 2
 
 
-def test_a_store_that_cannot_be_written_is_one_line_and_a_finished_sweep(tmp_path):
+def test_a_store_that_cannot_be_written_is_one_line_and_a_finished_sweep(tmp_path, capsys):
     _client("sqlite://")  # MLflow there
     (tmp_path / "file").write_text("not a directory")
     uri = f"sqlite:///{tmp_path / 'file' / 'store.db'}"
-    done = subprocess.run(
+    # The command line itself (python -m jaxnav.sweep): it returns, so it exits with 0.
+    sweep.main(
         [
-            sys.executable,
-            "-m",
-            "jaxnav.sweep",
             *SMALL,
             "noise=paper",
             "tracker=mlflow",
             f"tracker.uri={uri}",
             f"hydra.run.dir={tmp_path / 'run'}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
+        ]
     )
-    assert done.returncode == 0, done.stderr
+    out, err = capsys.readouterr()
     assert (tmp_path / "run" / "results.parquet").is_file()
-    assert done.stdout.strip().endswith("summary.csv")
-    said = [line for line in done.stderr.splitlines() if "tracker" in line]
+    assert out.strip().endswith("summary.csv")
+    said = [line for line in err.splitlines() if "tracker" in line]
     assert len(said) == 1 and said[0].startswith(f"jaxnav.tracker: {tmp_path / 'run'} not logged")
     assert "the run directory holds all of it" in said[0]
 
