@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import os
 import re
 import sys
 import time
@@ -130,18 +131,33 @@ def log_run(out: str | Path) -> str | None:
         return None
 
 
+# MLflow's HTTP client retries an unreachable server 7 times with backoff, for minutes; a
+# command waits this long at most before it says so (a user's own settings win).
+HTTP_LIMITS = {
+    "MLFLOW_HTTP_REQUEST_MAX_RETRIES": "2",
+    "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": "1",
+    "MLFLOW_HTTP_REQUEST_TIMEOUT": "15",
+}
+
+
 @contextlib.contextmanager
 def _quiet() -> Iterator[None]:
-    """MLflow's and Alembic's INFO lines (a new database's migrations) off while logging."""
+    """While logging: MLflow's and Alembic's INFO lines (a new database's migrations) off,
+    and MLflow's HTTP retries bounded (``HTTP_LIMITS``, where the environment sets none);
+    both restored afterwards."""
     loggers = [logging.getLogger(n) for n in ("mlflow", "alembic")]
     levels = [lg.level for lg in loggers]
+    added = [k for k in HTTP_LIMITS if k not in os.environ]
     for lg in loggers:
         lg.setLevel(logging.WARNING)
+    os.environ.update({k: HTTP_LIMITS[k] for k in added})
     try:
         yield
     finally:
         for lg, lv in zip(loggers, levels, strict=True):
             lg.setLevel(lv)
+        for k in added:
+            os.environ.pop(k, None)
 
 
 def _clean(name: str) -> str:

@@ -249,6 +249,24 @@ def test_a_store_that_cannot_be_written_is_one_line_and_a_finished_sweep(tmp_pat
     assert "the run directory holds all of it" in said[0]
 
 
+def test_a_server_that_does_not_answer_is_one_line_after_a_few_retries(root, tmp_path, capsys):
+    """No server at ``tracker.uri``: MLflow's client would retry for minutes; the tracker
+    bounds its retries (``tracker.HTTP_LIMITS``, restored afterwards), says so in one line
+    and returns."""
+    import os
+
+    _client("sqlite://")  # MLflow there
+    run = tmp_path / "a"
+    shutil.copytree(root / "day1" / "a", run)
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    cfg["tracker"] = {"kind": "mlflow", "uri": "http://127.0.0.1:9", "experiment": "x"}
+    (run / "config.yaml").write_text(yaml.safe_dump(cfg))
+    assert tracker.log_run(run) is None
+    said = capsys.readouterr().err.strip().splitlines()
+    assert len(said) == 1 and said[0].startswith(f"jaxnav.tracker: {run} not logged to http")
+    assert not set(tracker.HTTP_LIMITS) & set(os.environ)
+
+
 def test_a_tracker_setting_is_how_a_run_is_kept_not_what_it_computes(tmp_path):
     with pytest.raises(ConfigError, match="tracker takes one value"):
         sweep.run_sweep([*SMALL, "tracker=none,mlflow"], tmp_path / "x")
