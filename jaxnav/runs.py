@@ -168,7 +168,7 @@ def differing_keys(a: catalog.Run, b: catalog.Run) -> pd.DataFrame:
         Columns ``key``, ``A``, ``B`` (a value missing in one: empty).
     """
     rows = [
-        {"key": k, "A": _text(a.config.get(k, "")), "B": _text(b.config.get(k, ""))}
+        {"key": k, "A": catalog.text(a.config.get(k, "")), "B": catalog.text(b.config.get(k, ""))}
         for k in sorted(set(a.config) | set(b.config))
         if a.config.get(k) != b.config.get(k) and k.split(".")[0] not in config.RUN_GROUPS
     ]
@@ -182,10 +182,6 @@ def differing_keys(a: catalog.Run, b: catalog.Run) -> pd.DataFrame:
                 }
             )
     return pd.DataFrame(rows, columns=["key", "A", "B"])
-
-
-def _text(v) -> str:
-    return "null" if v is None else str(v)
 
 
 def side_by_side(a: catalog.Run, b: catalog.Run, every: bool = False) -> pd.DataFrame:

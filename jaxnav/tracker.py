@@ -114,7 +114,7 @@ def log_run(out: str | Path) -> str | None:
     Returns:
         The parent run's id, or None where nothing was logged.
     """
-    tc = yaml_of(Path(out) / "config.yaml").get("tracker") or {}
+    tc = rundir.load_yaml(Path(out) / "config.yaml").get("tracker") or {}
     if tc.get("kind") != "mlflow":
         return None
     uri = tc.get("uri")
@@ -217,7 +217,7 @@ def _log_mlflow(run: catalog.Run, uri: str | None, experiment: str) -> str:
     where = str(run.path.resolve())
     now = int(time.time() * 1000)
     held = client.search_runs([exp_id], filter_string=f"tags.`{TAG}` = '{where}'", max_results=1)
-    prov = yaml_of(run.path / "provenance.yaml")
+    prov = rundir.load_yaml(run.path / "provenance.yaml")
     tags = {
         TAG: where,
         "command": run.command,
@@ -263,17 +263,6 @@ def _log_mlflow(run: catalog.Run, uri: str | None, experiment: str) -> str:
     _children(client, exp_id, parent, run, now, Metric, Param, RunTag)
     client.set_terminated(parent, "FINISHED" if run.finished else "KILLED")
     return parent
-
-
-def yaml_of(path: Path) -> dict:
-    """A YAML file's mapping; empty if the file is not there.
-
-    Args:
-        path: the file.
-    """
-    import yaml
-
-    return (yaml.safe_load(path.read_text()) or {}) if path.is_file() else {}
 
 
 def _batch(client, run_id: str, metrics=(), params=(), tags=()) -> None:

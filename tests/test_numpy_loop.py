@@ -48,17 +48,23 @@ TRAJ_TOL = 2e-5  # [m] and [rad], over N_TRAJ steps (measured: 2e-6)
 Z_AMBIGUOUS = 1e-5
 
 
-@pytest.fixture(scope="module")
-def engine_runs():
-    """States before every step and records of the CASES trials, from ``rollout.step``."""
-    ps = [config.paper_params(n, "none", ov) for n, ov in CASES]
+def _engine(cases):
+    """States before every step and records of trial 0 of each (experiment, overrides) of
+    ``cases``, noise-free, from ``rollout.step`` (one batch, the first case's Static), with
+    the NumPy loop's parameters of each; and that Static."""
+    ps = [config.paper_params(n, "none", ov) for n, ov in cases]
     static = dataclasses.replace(ps[0][1], n_steps=N_STEPS)
     params = batch.stack([p for p, _ in ps])
     key = batch.trial_keys(0, np.arange(1))[0]
     states, recs = jax.jit(jax.vmap(lambda pj: states_and_records(pj, key, static)))(params)
     states, recs = jax.tree.map(np.asarray, (states, recs))
-    np_params = [nl.params_from(p, static) for p, _ in ps]
-    return np_params, states, recs
+    return ([nl.params_from(p, static) for p, _ in ps], states, recs), static
+
+
+@pytest.fixture(scope="module")
+def engine_runs():
+    """States before every step and records of the CASES trials, from ``rollout.step``."""
+    return _engine(CASES)[0]
 
 
 def _case(n, overrides):
@@ -128,14 +134,9 @@ def test_one_step_matches_engine(engine_runs, n):
 @pytest.fixture(scope="module")
 def warm_runs():
     """As ``engine_runs``, for exps 3 and 4 with the warm-started centerline search."""
-    ps = [config.paper_params(n, "none", [*EXACT, "sim.centerline_search=warm"]) for n in (3, 4)]
-    static = dataclasses.replace(ps[0][1], n_steps=N_STEPS)
+    runs, static = _engine([(n, [*EXACT, "sim.centerline_search=warm"]) for n in (3, 4)])
     assert static.warm_search
-    params = batch.stack([p for p, _ in ps])
-    key = batch.trial_keys(0, np.arange(1))[0]
-    states, recs = jax.jit(jax.vmap(lambda pj: states_and_records(pj, key, static)))(params)
-    states, recs = jax.tree.map(np.asarray, (states, recs))
-    return [nl.params_from(p, static) for p, _ in ps], states, recs
+    return runs
 
 
 @pytest.mark.parametrize("b", [0, 1])
@@ -156,14 +157,9 @@ def test_one_step_matches_engine_with_the_warm_started_search(warm_runs, b):
 @pytest.fixture(scope="module")
 def formation_runs():
     """As ``engine_runs``, for exps 1 and 4 with ``robot.saturation=formation``."""
-    ps = [config.paper_params(n, "none", [*EXACT, "robot.saturation=formation"]) for n in (1, 4)]
-    static = dataclasses.replace(ps[0][1], n_steps=N_STEPS)
+    runs, static = _engine([(n, [*EXACT, "robot.saturation=formation"]) for n in (1, 4)])
     assert static.saturation == "formation"
-    params = batch.stack([p for p, _ in ps])
-    key = batch.trial_keys(0, np.arange(1))[0]
-    states, recs = jax.jit(jax.vmap(lambda pj: states_and_records(pj, key, static)))(params)
-    states, recs = jax.tree.map(np.asarray, (states, recs))
-    return [nl.params_from(p, static) for p, _ in ps], states, recs
+    return runs
 
 
 @pytest.mark.parametrize("b", [0, 1])

@@ -198,7 +198,7 @@ def table(rows: pd.DataFrame, by: list[str], laws: tuple[str, ...] = LAWS) -> st
             lines.append(
                 f"| {' | '.join(map(str, key)) or 'all'} | {law} | {_pct(s['success_rate'])}% "
                 f"[{_pct(s['success_lo'])}, {_pct(s['success_hi'])}] | "
-                f"{1e3 * s['tracking_rms_mean_m']:.1f} | {df['t_goal_s'].median():.1f} | "
+                f"{1e3 * s['tracking_rms_mean_m']:.1f} | {s['t_goal_median_s']:.1f} | "
                 f"{1e3 * d_rms:.1f} | {vs} |"
             )
     return "\n".join(lines)

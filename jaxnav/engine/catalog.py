@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-import yaml
 
 from jaxnav.engine import config, rundir
 from jaxnav.engine.plan import override_key
@@ -121,15 +120,19 @@ class Run:
         elif key in (*config.GROUPS, *config.RUN_GROUPS):
             fallback = config.default_choice(key)
         elif key in self.config:
-            fallback = _text(self.config[key])
+            fallback = text(self.config[key])
         else:
             fallback = None
         found = [p.get(key, fallback) for p in self.points]
         return [v for v in found if v is not None]
 
 
-def _text(value: Any) -> str:
-    """A config value as an override spells it (``None`` as ``null``)."""
+def text(value: Any) -> str:
+    """A config value as an override spells it (``None`` as ``null``).
+
+    Args:
+        value: a leaf of a resolved config.
+    """
     return "null" if value is None else str(value)
 
 
@@ -171,12 +174,6 @@ def matches(run: Run, filters: list[str]) -> bool:
     return True
 
 
-def _load_yaml(path: Path) -> dict:
-    if not path.is_file():
-        return {}
-    return yaml.load(path.read_text(), Loader=rundir.YAML_LOADER) or {}
-
-
 def is_run(path: Path) -> bool:
     """Whether ``path`` is a run directory: a sweep's (its ``sweep.yaml`` has an
     ``identity``) or a tool's (its ``provenance.yaml`` names a ``command``).
@@ -184,9 +181,9 @@ def is_run(path: Path) -> bool:
     Args:
         path: a directory.
     """
-    if "command" in _load_yaml(path / "provenance.yaml"):
+    if "command" in rundir.load_yaml(path / "provenance.yaml"):
         return True  # a tool's (a calibration's sweep.yaml is a named sweep's file)
-    return "identity" in _load_yaml(path / "sweep.yaml")
+    return "identity" in rundir.load_yaml(path / "sweep.yaml")
 
 
 def find(root: str | Path) -> list[Path]:
@@ -230,12 +227,11 @@ def read(path: str | Path) -> Run:
         raise config.ConfigError(
             f"{path}: not a run directory (no sweep.yaml of a sweep, no provenance.yaml of a tool)"
         )
-    prov = _load_yaml(path / "provenance.yaml")
+    prov = rundir.load_yaml(path / "provenance.yaml")
     if not prov and (path / "shards" / "0" / "provenance.yaml").is_file():
-        prov = _load_yaml(path / "shards" / "0" / "provenance.yaml")  # shards only
-    outcome = _load_yaml(path / "outcome.yaml")
-    cfg_path = path / "config.yaml"
-    cfg = config.flat(yaml.safe_load(cfg_path.read_text()) or {}) if cfg_path.is_file() else {}
+        prov = rundir.load_yaml(path / "shards" / "0" / "provenance.yaml")  # shards only
+    outcome = rundir.load_yaml(path / "outcome.yaml")
+    cfg = config.flat(rundir.load_yaml(path / "config.yaml"))
     if "command" in prov:  # a tool's
         return Run(
             path,

@@ -63,6 +63,16 @@ class IncompleteSweep(RuntimeError):
     message names the shards and what they lack."""
 
 
+def load_yaml(path: Path) -> dict:
+    """A YAML file's mapping (libyaml's loader where there is one); empty if the file is not
+    there or holds nothing.
+
+    Args:
+        path: the file.
+    """
+    return (yaml.load(path.read_text(), Loader=YAML_LOADER) or {}) if path.is_file() else {}
+
+
 def read_meta(run_dir: str | Path) -> dict:
     """A run directory's ``sweep.yaml``: what the sweep is and how it was cut.
 
@@ -80,7 +90,7 @@ def read_meta(run_dir: str | Path) -> dict:
     path = Path(run_dir) / "sweep.yaml"
     if not path.exists():
         raise ConfigError(f"{run_dir}: no sweep there (no sweep.yaml)")
-    return yaml.load(path.read_text(), Loader=YAML_LOADER)
+    return load_yaml(path)
 
 
 def load_plan(run_dir: str | Path) -> Plan:

@@ -514,13 +514,14 @@ def build(
 
 
 def _mixed(
-    k_which: jax.Array, k_value: jax.Array, prob: Leaf, lo: Leaf, hi: Leaf, usual: jax.Array
+    key: jax.Array, first: int, prob: Leaf, lo: Leaf, hi: Leaf, usual: jax.Array
 ) -> jax.Array:
     """With probability ``prob`` an offset of |value| uniform in [lo, hi] and a random
-    sign, else ``usual``: one component of the mixed starts."""
-    u = jax.random.uniform(k_value, (), minval=-1.0, maxval=1.0)
+    sign, else ``usual``: one component of the mixed starts, drawn from the trial's keys
+    ``fold_in(key, first)`` (which) and ``fold_in(key, first + 1)`` (the value)."""
+    u = jax.random.uniform(jax.random.fold_in(key, first + 1), (), minval=-1.0, maxval=1.0)
     banded = jnp.sign(u) * (lo + jnp.abs(u) * (hi - lo))
-    return jnp.where(jax.random.uniform(k_which, ()) < prob, banded, usual)
+    return jnp.where(jax.random.uniform(jax.random.fold_in(key, first), ()) < prob, banded, usual)
 
 
 def start_pose(
@@ -561,22 +562,14 @@ def start_pose(
     lateral = sp.start_lateral_m * jax.random.uniform(k[1], (), minval=-1.0, maxval=1.0)
     turn = sp.start_heading_rad * jax.random.uniform(k[2], (), minval=-1.0, maxval=1.0)
     if mixed:
-        lateral = _mixed(
-            jax.random.fold_in(key, 5),
-            jax.random.fold_in(key, 6),
-            sp.start_off_prob,
-            sp.start_off_min_m,
-            sp.start_off_max_m,
-            lateral,
-        )
-        turn = _mixed(
-            jax.random.fold_in(key, 7),
-            jax.random.fold_in(key, 8),
+        off = (sp.start_off_prob, sp.start_off_min_m, sp.start_off_max_m)
+        lateral = _mixed(key, 5, *off, lateral)
+        misaligned = (
             sp.start_misaligned_prob,
             sp.start_misaligned_min_rad,
             sp.start_misaligned_max_rad,
-            turn,
         )
+        turn = _mixed(key, 7, *misaligned, turn)
     heading = jnp.arctan2(tangent[1], tangent[0]) + turn
     xy1 = p0 + along * tangent + lateral * normal
     C = cluster.shape_setpoint(cluster_size, jnp.concatenate([xy1, heading[None]]), formation)
