@@ -53,6 +53,14 @@ def test_sweep_figures_and_make_all(run):
     _nonempty(written)
 
 
+def test_a_sweep_with_nothing_to_draw_writes_an_index_of_no_figures(tmp_path):
+    # One grid point, no recorded trials: no figure, and the sweep still finishes.
+    sweep.run_sweep(["scenario=exp4", "duration_s=3", "trials=2", "record=0"], out_dir=tmp_path)
+    assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == ["index.md"]
+    index = (tmp_path / "figures" / "index.md").read_text()
+    assert ".pdf" not in index and "- `p00`: " in index
+
+
 def test_grid_points_are_labelled_with_the_values_they_ran(run):
     first = run.results.groupby("grid_point").first()
     for g in range(4):

@@ -670,7 +670,9 @@ def make_all(run_dir: str | Path) -> list[Path]:
         written += style.save(success_heatmap(run, *swept), out / "success_heatmap")
     if "field" in swept:
         written += style.save(fields_overview(run), out / "fields")
-    # index.md last, all at once: a figures/ without it was not finished.
+    # index.md last, all at once: a figures/ without it was not finished. It is written
+    # when no figure is (one grid point, no recorded trials), to say so.
+    out.mkdir(parents=True, exist_ok=True)
     rundir.write_atomic(
         out / "index.md",
         "\n".join(
