@@ -64,12 +64,41 @@ def two_grids(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_same_trial_same_metrics_whatever_the_chunking_and_other_grid_points(two_grids):
+def test_same_trial_same_metrics_whatever_the_chunking_and_other_grid_points(two_grids, tmp_path):
     a, b = two_grids
+    # One grid point alone: the other points of a grid are its padding's (GRID_POINTS).
+    alone, _ = sweep.run_sweep(
+        [
+            "duration_s=4",
+            "trials=40",
+            "chunk_size=32",
+            "record=0",
+            "figures=false",
+            "cluster_size=0.5",
+        ],
+        out_dir=tmp_path,
+    )
     ra = a[a.cluster_size == 0.5].set_index("trial")
-    rb = b[b.cluster_size == 0.5].set_index("trial")
     metrics = [c for c in ra.columns if c not in ("cluster_size", "seed", "grid_point")]
-    pd.testing.assert_frame_equal(ra[metrics], rb[metrics], check_exact=True)
+    for rb in (b[b.cluster_size == 0.5], alone):  # alone: no cluster_size column
+        pd.testing.assert_frame_equal(ra[metrics], rb.set_index("trial")[metrics], check_exact=True)
+
+
+def test_grids_of_up_to_eight_points_are_one_program():
+    """A sweep's grid is padded to a whole multiple of GRID_POINTS: the default job's one
+    point and three cluster sizes lower to the same program (the compilation cache's key),
+    nine points to another."""
+    import jax
+
+    from jaxnav.engine import batch, config, runner
+
+    params, static = config.paper_params(4, "paper", ["duration_s=1"])
+    texts = {}
+    for n in (1, 3, runner.GRID_POINTS + 1):
+        grid = batch.stack([params._replace(cluster_size=0.5 + 0.1 * i) for i in range(n)])
+        run = runner.Runner(static, 0, False, grid, devices=jax.local_devices()[:1])
+        texts[n] = run.lower(runner.LANES).as_text()
+    assert texts[1] == texts[3] != texts[runner.GRID_POINTS + 1]
 
 
 def test_the_warm_started_search_gives_the_same_rows_whatever_the_chunking(tmp_path):

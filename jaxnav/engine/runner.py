@@ -44,6 +44,10 @@ if TYPE_CHECKING:
 # Trials per device in a chunk come in whole multiples of LANES: XLA's CPU code for other
 # batch widths may round differently, and a trial must not depend on the chunk it ran in.
 LANES = 32
+# A program's grid holds a whole multiple of GRID_POINTS points (the last one repeated, never
+# run), so that sweeps of up to that many points, the default job and
+# ``cluster_size=0.5,0.7,0.8`` among them, run one compiled program.
+GRID_POINTS = 8
 log = rundir.log
 # Programs loaded from JAX's persistent compilation cache, counted (see Runner.compile).
 _CACHE_HITS = [0]
@@ -278,7 +282,8 @@ class Runner:
             compiled program.
         record: whether the programs record every step.
         params_grid: the grid points' Params stacked along a grid axis (``Grid.params``),
-            copied onto every device.
+            padded to a whole multiple of ``GRID_POINTS`` points and copied onto every
+            device.
         devices: the devices to split chunks across (default every local device).
         programs: ``jaxnav.engine.batch.programs``: the Statics of the programs and the
             program of each grid point; default, ``static`` for every point.
@@ -318,7 +323,30 @@ class Runner:
             params_grid: the new grid's Params stacked along a grid axis, with the shapes
                 of the grid the programs were compiled for.
         """
-        self._grids = [jax.device_put(params_grid, d) for d in self.devices]
+        n_points = len(jax.tree.leaves(params_grid)[0])
+        pad = -n_points % GRID_POINTS
+        padded = jax.tree.map(
+            lambda x: np.concatenate([x, np.repeat(np.asarray(x)[-1:], pad, axis=0)]),
+            params_grid,
+        )
+        self._grids = [jax.device_put(padded, d) for d in self.devices]
+
+    def lower(self, size: int, program: int = 0, device: int = 0) -> jax.stages.Lowered:
+        """``program`` for chunks of ``size`` on the ``device``-th device, lowered (not yet
+        compiled): its text is the program XLA compiles, the compilation cache's key.
+
+        Args:
+            size: the chunk size, rows (a whole multiple of the number of devices).
+            program: the program's index in ``programs``' Statics.
+            device: the device's index in ``devices``.
+
+        Returns:
+            The lowered program (``jax.stages.Lowered``).
+        """
+        on = SingleDeviceSharding(self.devices[device])
+        spec = jax.ShapeDtypeStruct((size // self.n_devices,), np.int32, sharding=on)
+        seed = jax.ShapeDtypeStruct((), np.uint32, sharding=on)
+        return self._runs[program].lower(self._grids[device], spec, spec, seed)
 
     def compile(self, size: int, program: int = 0) -> float:
         """Compile ``program`` for chunks of ``size``, for every device.
@@ -338,10 +366,7 @@ class Runner:
         t0 = time.perf_counter()
 
         def compile_on(i):
-            on = SingleDeviceSharding(self.devices[i])
-            spec = jax.ShapeDtypeStruct((size // self.n_devices,), np.int32, sharding=on)
-            seed = jax.ShapeDtypeStruct((), np.uint32, sharding=on)
-            return self._runs[program].lower(self._grids[i], spec, spec, seed).compile()
+            return self.lower(size, program, i).compile()
 
         # XLA fixes an executable's device when it compiles it: the first device's copy is
         # compiled, and loaded again onto each other device (the same machine code); where
