@@ -289,17 +289,24 @@ def _assert_same(p, X, Y, hint):
 
 
 @functools.cache
+def _poses_of_the_trials():
+    """(4, 8, steps, 5, 3) poses of 8 trials of each experiment under the paper's noise, as
+    the engine runs a batch (one program for the four: the experiments share their Static)."""
+    from jaxnav.engine import batch, config
+
+    runs = [config.paper_params(n, "paper") for n in FIELDS]
+    assert all(static == runs[0][1] for _, static in runs)
+    params = batch.stack([p for p, _ in runs for _ in range(8)])
+    keys = batch.trial_keys(0, np.tile(np.arange(8), len(FIELDS)))
+    rec = batch.simulate(params, keys, runs[0][1], record=True)[2]
+    return np.asarray(rec.pose).reshape(len(FIELDS), 8, *rec.pose.shape[1:])
+
+
 def _trial_poses(n):
     """(steps * trials * 5,) x and y [m] of every robot at every step of 8 trials of exp ``n``
     under the paper's noise, for the whole scenario (exp 3 through its inflection, exp 4 to
     its saddle), and each point's position the step before."""
-    from jaxnav.engine import batch, config
-    from jaxnav.model import rollout
-
-    params, static = config.paper_params(n, "paper")
-    keys = batch.trial_keys(0, np.arange(8))
-    run = jax.jit(jax.vmap(lambda k: rollout.rollout(params, k, static, record=True)[1].pose))
-    pose = np.asarray(run(keys))  # (trials, steps, 5, 3)
+    pose = _poses_of_the_trials()[FIELDS.index(n)]  # (trials, steps, 5, 3)
     return pose[:, 1:, :, :2].reshape(-1, 2), pose[:, :-1, :, :2].reshape(-1, 2)
 
 

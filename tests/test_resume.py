@@ -20,10 +20,10 @@ from jaxnav.engine.config import ConfigError
 # --- interrupted sweeps -------------------------------------------------------------------
 
 # Chunks of about a second each, so that the kill lands mid-sweep even when the compiled
-# program comes from the cache.
+# program comes from the cache: four of them, the kill after the second.
 RESUMABLE = [
     "duration_s=120",
-    "trials=1024",
+    "trials=512",
     "chunk_size=256",
     "record=0",
     "figures=false",
@@ -158,4 +158,4 @@ def test_every_run_records_its_config_versions_and_commit(uninterrupted):
     assert prov["versions"]["jax"] == jax.__version__
     assert prov["versions"]["numpy"] == np.__version__
     cfg = yaml.safe_load((uninterrupted / "config.yaml").read_text())
-    assert cfg["trials"] == 1024 and cfg["noise"]["dropout_prob"] == pytest.approx(0.15)
+    assert cfg["trials"] == 512 and cfg["noise"]["dropout_prob"] == pytest.approx(0.15)

@@ -161,12 +161,19 @@ def test_a_finished_trial_stops_changing(noise_free):
         np.testing.assert_array_equal(final.pose[i], frozen[0])
 
 
+# One program for every parameter set of a Static: parameters and state are its arguments
+# (closed over, they would be constants, and each set would compile a program of its own).
+_rollout_from = jax.jit(
+    lambda p, state, k, static: rollout.rollout_from(p, state, k, static, record=True),
+    static_argnums=3,
+)
+
+
 def _two_noise_draws(params, static, key):
     """The same initial state run with two different noise keys."""
     params = jax.tree.map(jnp.asarray, params)
     state = rollout.init(params, key, static)
-    run = jax.jit(lambda k: rollout.rollout_from(params, state, k, static, record=True))
-    return run(jax.random.key(11)), run(jax.random.key(12))
+    return tuple(_rollout_from(params, state, jax.random.key(k), static) for k in (11, 12))
 
 
 @pytest.fixture(scope="module")
