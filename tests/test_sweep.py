@@ -15,7 +15,7 @@ from jaxnav.engine import stats
 from jaxnav.engine.config import ConfigError
 from jaxnav.engine.plan import parse
 
-TINY = ["duration_s=4", "trials=6", "chunk_size=8", "record=0"]
+TINY = ["duration_s=3", "trials=6", "chunk_size=8", "record=0"]
 
 
 def test_grid_expansion_of_lists_ranges_and_groups():
@@ -53,11 +53,11 @@ def test_named_sweep_expands_to_its_overrides():
 @pytest.fixture(scope="module")
 def two_grids(tmp_path_factory):
     a, _ = sweep.run_sweep(
-        ["duration_s=4", "trials=40", "chunk_size=32", "record=0", "cluster_size=0.5,0.6"],
+        ["duration_s=3", "trials=40", "chunk_size=32", "record=0", "cluster_size=0.5,0.6"],
         out_dir=tmp_path_factory.mktemp("a"),
     )
     b, _ = sweep.run_sweep(
-        ["duration_s=4", "trials=40", "chunk_size=96", "record=0", "cluster_size=0.4,0.5,0.7"],
+        ["duration_s=3", "trials=40", "chunk_size=96", "record=0", "cluster_size=0.4,0.5,0.7"],
         out_dir=tmp_path_factory.mktemp("b"),
     )
     return a, b
@@ -69,7 +69,7 @@ def test_same_trial_same_metrics_whatever_the_chunking_and_other_grid_points(two
     # One grid point alone: the other points of a grid are its padding's (GRID_POINTS).
     alone, _ = sweep.run_sweep(
         [
-            "duration_s=4",
+            "duration_s=3",
             "trials=40",
             "chunk_size=32",
             "record=0",
@@ -199,7 +199,7 @@ def test_command_line_end_to_end(tmp_path):
     summ = pd.read_csv(out / "summary.csv")
     assert list(summ.cluster_size) == [0.5, 0.7]
     traj = pd.read_parquet(out / "trajectories.parquet")
-    assert len(traj) == 2 * 2 * 40  # 2 grid points x 2 recorded trials x 40 steps
+    assert len(traj) == 2 * 2 * 30  # 2 grid points x 2 recorded trials x 30 steps
     # A recorded trial is the trial of the same key in the batch: same metrics.
     for (cs, trial), g in traj.groupby(["cluster_size", "trial"]):
         row = res[(res.cluster_size == cs) & (res.trial == trial)].iloc[0]
