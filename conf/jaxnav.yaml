@@ -38,3 +38,7 @@ sim:
   # the robots' last nearest points with the full search where that is not proved (warm):
   # the same distances to float32 rounding, faster; trajectories differ in last bits.
   centerline_search: full
+  # The poses the metrics (tracking and formation errors) are measured from: the robots'
+  # true poses (truth), or the tracking system's, with its noise (tracked), as the paper's
+  # tables were measured from the OptiTrack's.
+  metric_poses: truth

@@ -48,12 +48,12 @@ TRAJ_TOL = 2e-5  # [m] and [rad], over N_TRAJ steps (measured: 2e-6)
 Z_AMBIGUOUS = 1e-5
 
 
-def _engine(cases):
+def _engine(cases, n_steps=N_STEPS):
     """States before every step and records of trial 0 of each (experiment, overrides) of
-    ``cases``, noise-free, from ``rollout.step`` (one batch, the first case's Static), with
-    the NumPy loop's parameters of each; and that Static."""
+    ``cases``, noise-free, from ``rollout.step`` (one batch, the first case's Static, over
+    ``n_steps``), with the NumPy loop's parameters of each; and that Static."""
     ps = [config.paper_params(n, "none", ov) for n, ov in cases]
-    static = dataclasses.replace(ps[0][1], n_steps=N_STEPS)
+    static = dataclasses.replace(ps[0][1], n_steps=n_steps)
     params = batch.stack([p for p, _ in ps])
     key = batch.trial_keys(0, np.arange(1))[0]
     states, recs = jax.jit(jax.vmap(lambda pj: states_and_records(pj, key, static)))(params)
@@ -94,7 +94,7 @@ def _one_step(engine_runs, b):
     np_params, states, recs = engine_runs
     rng = np.random.default_rng(0)
     err, out = [], []
-    for t in range(N_STEPS - 1):
+    for t in range(states.pose.shape[1] - 1):
         s1 = nl.step(np_params[b], nl.state_from(_at(states, b, t)), rng)
         err.append(_pose_err(s1.pose, states.pose[b, t + 1]).max())
         out.append(s1)
@@ -183,6 +183,33 @@ def test_one_step_matches_engine_with_one_speed_limit_factor(formation_runs, b):
     # ... where some robot is well below its own limit: each robot's own factor would
     # have left it unscaled, one factor for the cluster slows it too.
     assert (ratio[limited].min(-1) < 0.9).sum() >= 5
+
+
+@pytest.fixture(scope="module")
+def run_on_runs():
+    """As ``engine_runs``, for exp 4 with ``scenario.stop_at_goal=false``."""
+    runs, static = _engine([(4, [*EXACT, "scenario.stop_at_goal=false"])], n_steps=260)
+    assert not static.stop_at_goal
+    return runs
+
+
+def test_one_step_matches_engine_running_on_past_the_goal(run_on_runs):
+    """``scenario.stop_at_goal=false``: exp 4 reaches and holds its saddle within 26 s,
+    and from then on the engine and the NumPy loop both go on moving the cluster and
+    sampling its metrics, their steps agreeing to float32 rounding."""
+    np_params, states, recs = run_on_runs
+    assert not np_params[0].stop_at_goal
+    err, out, ambiguous = _one_step(run_on_runs, 0)
+    assert ambiguous.mean() < 0.05
+    assert err[~ambiguous].max() < POSE_TOL, (err.max(), int(np.argmax(err)))
+    reached = states.metrics.goal_reached[0, 1:]
+    np.testing.assert_array_equal([o.goal_reached for o in out], reached)
+    after = np.flatnonzero(reached)
+    assert len(after) > 20, len(after)  # two seconds and more past the goal
+    assert recs.active[0, after].all()
+    assert (np.diff(states.metrics.n_samples[0, after]) == 1).all()
+    moved = [_pose_err(out[t].pose, states.pose[0, t]).max() for t in after]
+    assert np.mean(np.array(moved) > 1e-6) > 0.9, moved
 
 
 @pytest.mark.parametrize("n", [1, 4])

@@ -113,6 +113,35 @@ def test_mixed_starts_draw_each_condition_in_its_share_and_band():
     np.testing.assert_array_equal(poses(none, True), plain)
 
 
+def test_tracked_metric_poses_measure_the_tracking_systems_poses():
+    """``sim.metric_poses=tracked``: the online tracking and formation errors are those of
+    the tracked poses (the record's R_meas, true poses plus the tracking noise), computed
+    again from the record by the NumPy loop's own centerline distance and forward
+    kinematics; they are not the true poses' errors."""
+    from jaxnav import numpy_loop as nl
+
+    overrides = ["duration_s=20", "sim.metric_poses=tracked", "noise.tracking_sigma_x_m=0.01"]
+    params, static = config.paper_params(1, "paper", overrides)
+    assert static.metric_poses == "tracked" and not static.testbed  # no tracking delay
+    keys = batch.trial_keys(0, np.arange(4))
+    res, _, rec = batch.simulate(batch.broadcast(params, 4), keys, static, record=True)
+    res, rec = {k: np.asarray(v) for k, v in res.items()}, jax.tree.map(np.asarray, rec)
+    p = nl.params_from(params, static)
+    size = float(params.cluster_size)
+    for i in range(4):
+        active = rec.active[i] & np.all(np.abs(rec.pose[i, :, :, :2]) <= 2.5, axis=(1, 2))
+        take = active & (np.cumsum(rec.s[i] == 1) > 0)
+        R = rec.R_meas[i].astype(np.float64)
+        dist = np.array([nl.value_and_distance(p, r[:1, :2])[1][0] for r in R])
+        np.testing.assert_allclose(rec.tracking_err_m[i], dist, atol=2e-6)
+        rms = np.sqrt(np.mean(dist[take] ** 2))
+        np.testing.assert_allclose(res["tracking_rms_m"][i], rms, rtol=1e-4)
+        d2 = np.array([nl.forward(r)[3] for r in R[active]]) - size
+        np.testing.assert_allclose(res["rms_d2_m"][i], np.sqrt(np.mean(d2**2)), rtol=1e-4)
+        d2_true = rec.C[i][active][:, 3] - size
+        assert abs(res["rms_d2_m"][i] - np.sqrt(np.mean(d2_true**2))) > 1e-4
+
+
 def test_exp4_holds_at_a_saddle_point_from_the_finder(noise_free):
     ps, params, res, final, rec = noise_free
     saddles = field.critical_points(ps[3].field)

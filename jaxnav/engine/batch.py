@@ -74,7 +74,8 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     (fields padded to common shapes, every user's law's parameters at every point) and the
     Static that serves them all (the longest trial, the plane laws, the testbed effects and
     the mixed starts if any point needs them; the points' law if they share one, else None,
-    and the first point's speed-limit rule: then ``programs`` gives each point its own).
+    and the first point's speed-limit rule, metrics' poses and stop at the goal: then
+    ``programs`` gives each point its own).
 
     Args:
         built: each grid point's (Params, Static), as ``jaxnav.engine.config.build``
@@ -99,7 +100,10 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
         plane_laws=any(s.plane_laws for _, s in built),
         testbed=any(s.testbed for _, s in built),
         mixed_starts=any(s.mixed_starts for _, s in built),
-        saturation=built[0][1].saturation,  # each point's own: ``programs``
+        # Each point's own: ``programs``.
+        saturation=built[0][1].saturation,
+        metric_poses=built[0][1].metric_poses,
+        stop_at_goal=built[0][1].stop_at_goal,
         law=laws.pop() if len(laws) == 1 else None,
     )
     built = every_law(built)
@@ -116,10 +120,24 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     return params, shapes.pop()
 
 
+# The Static fields whose values trace different code in one grid's points: each distinct
+# combination is a program of its own (``programs``); the law last.
+PROGRAM_KINDS = (
+    "plane_laws",
+    "testbed",
+    "mixed_starts",
+    "saturation",
+    "metric_poses",
+    "stop_at_goal",
+    "law",
+)
+
+
 def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[Static], np.ndarray]:
     """The programs that run a grid's points, and the program of each point: points that
-    trace the same code (the law, the plane laws, the testbed's effects, the mixed starts,
-    the speed-limit rule) share one, with
+    trace the same code (``PROGRAM_KINDS``: the plane laws, the testbed's effects, the mixed
+    starts, the speed-limit rule, the metrics' poses, whether a trial stops at its goal,
+    the law) share one, with
     ``static``'s (the grid's common) number of steps. A point's rows then never depend on
     the rest of the grid: a point without the testbed's effects runs the program a sweep of
     it alone runs (XLA fuses a program that also traces the effects differently, and its
@@ -134,13 +152,10 @@ def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[S
         The distinct programs' Statics, in a fixed order, and (n_points,) int32 the index
             into them of each point's program.
     """
-    kinds = [(s.plane_laws, s.testbed, s.mixed_starts, s.saturation, s.law) for _, s in built]
-    distinct = sorted(set(kinds), key=lambda k: (*k[:4], k[4].name if k[4] else ""))
+    kinds = [tuple(getattr(s, name) for name in PROGRAM_KINDS) for _, s in built]
+    distinct = sorted(set(kinds), key=lambda k: (*k[:-1], k[-1].name if k[-1] else ""))
     statics = [
-        dataclasses.replace(
-            static, plane_laws=pl, testbed=tb, mixed_starts=mx, saturation=sat, law=law
-        )
-        for pl, tb, mx, sat, law in distinct
+        dataclasses.replace(static, **dict(zip(PROGRAM_KINDS, k, strict=True))) for k in distinct
     ]
     return statics, np.array([distinct.index(k) for k in kinds], np.int32)
 

@@ -86,6 +86,13 @@ class Static:
         saturation: how the robots' commands are scaled to the speed limits
             (``jaxnav.cluster.limit_speed``): ``per_robot``, each on its own, or
             ``formation``, all by one factor (``robot.saturation``).
+        metric_poses: the poses the metrics are measured from: ``truth``, the robots' true
+            poses, or ``tracked``, the tracking system's (true poses plus its noise, as the
+            paper's tables were computed from the OptiTrack's; without its delay, which the
+            logs do not have), ``sim.metric_poses``. Goals and termination use the truth.
+        stop_at_goal: whether a trial stops when it reaches its goal (held ``hold_s`` at a
+            saddle), as the shipped scenarios do, or runs on to ``duration_s``, its metrics
+            sampled to the end, as the paper's runs went on (``scenario.stop_at_goal``).
         mixed_starts: whether some trial starts from the mixture of Section IV's conditions
             (``scenario.start_off_prob`` or ``scenario.start_misaligned_prob`` above zero;
             ``jaxnav.scenario.start_pose``); else its code is not traced.
@@ -106,6 +113,8 @@ class Static:
     plane_laws: bool = False
     warm_search: bool = False
     saturation: str = "per_robot"
+    metric_poses: str = "truth"
+    stop_at_goal: bool = True
     mixed_starts: bool = False
     testbed: bool = False
     law: controller.Controller | None = None
@@ -406,10 +415,12 @@ def _finite(tree, n_batch: int) -> jax.Array:
     return jnp.all(jnp.stack(leaves), axis=0)
 
 
-def _stops(p: Params, m: metrics.Metrics) -> jax.Array:
-    """Whether a trial with metrics ``m`` is done: at its goal, off the mat or diverged; in
-    the smoothed simulator only when diverged (see the module's docstring)."""
-    return metrics.done(m) & (~smooth.is_smooth(p.nav.smooth_tau) | m.diverged)
+def _stops(p: Params, m: metrics.Metrics, static: Static) -> jax.Array:
+    """Whether a trial with metrics ``m`` is done: at its goal (unless it runs on,
+    ``Static.stop_at_goal``), off the mat or diverged; in the smoothed simulator only when
+    diverged (see the module's docstring)."""
+    done = metrics.done(m) if static.stop_at_goal else m.out_of_bounds | m.diverged
+    return done & (~smooth.is_smooth(p.nav.smooth_tau) | m.diverged)
 
 
 def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[State, Record]:
@@ -431,7 +442,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     p, dt, f = at_leg(params, state.leg), static.dt_s, static.cluster
     draws = StepDraws.of(key, f.n_robots, static.testbed)
     t_s = state.t.astype(jnp.float32) * dt
-    active = ~_stops(p, state.metrics) & (t_s < p.scenario.duration_s)
+    active = ~_stops(p, state.metrics, static) & (t_s < p.scenario.duration_s)
 
     # Sense: the field under each robot's true position; tracked poses.
     x, y = state.pose[:, 0], state.pose[:, 1]
@@ -464,22 +475,30 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         p.robot.omega_max_rad_s,
         common=static.saturation == "formation",
     )
-    # Metrics from the true state at this step. The tracking sample is the primitive's:
-    # robot 1's centerline distance, the centre's distance to the extremum, or the level error.
+    # Metrics at this step, from the true state (robot 1's feature distance and the formation
+    # from the tracked poses with Static.metric_poses). The tracking sample is the
+    # primitive's: robot 1's centerline distance, the centre's distance to the extremum, or
+    # the level error.
     C_true = f.forward(state.pose)
     on = jnp.all(field.inside(p.field, x, y), axis=0)
     in_goal, goal_dist = _goal(p, f, state.pose, dist_m[0], v_near[0])
     level_err = jnp.mean(z_true, axis=0) - p.nav.level
     prim = p.nav.primitive
+    C_metric, dist1_metric = C_true, dist_m[0]
+    if static.metric_poses == "tracked":
+        # The tracking system's poses as logged: its noise, not its delay (testbed).
+        R_log = sensing.track(p.noise, state.pose, draws.track) if static.testbed else R_meas
+        C_metric = f.forward(R_log)
+        dist1_metric = field.value_and_projection_at(p.field, R_log[:1, 0], R_log[:1, 1])[1][0]
     track = jnp.where(
         prim == navigation.FEATURE,
-        dist_m[0],
+        dist1_metric,
         jnp.where(prim == navigation.CONTOUR, level_err, goal_dist[1]),
     )
     acquire = jnp.where(
         prim == navigation.CONTOUR, jnp.abs(level_err) < p.scenario.level_tol, s > 0.5
     )
-    d_err_m, beta_err_rad = cluster.shape_errors(C_true, size, f)
+    d_err_m, beta_err_rad = cluster.shape_errors(C_metric, size, f)
     m_new = metrics.update(
         state.metrics,
         t_s=t_s,
@@ -534,7 +553,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     )
     ok = _finite((pose, wheels, w_est, link.applied), key.ndim)  # metrics hold nan until set
     m = m._replace(diverged=m.diverged | (active & ~ok))
-    move = active & ~_stops(p, m) & ok
+    move = active & ~_stops(p, m, static) & ok
     frozen = state._replace(t=state.t + 1, metrics=m, leg=leg)
     new = jax.tree.map(lambda a, b: jnp.where(move, a, b), moved._replace(metrics=m), frozen)
     diff = navigation.differentials(z) if f is cluster.FIVE else jnp.zeros((0,) + key.shape)

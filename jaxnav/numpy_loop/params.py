@@ -102,6 +102,9 @@ class NPParams(NamedTuple):
         goal_radius_m: radius of a point goal [m].
         travel_sign: +1 if travel goes towards increasing centerline parameter, else -1.
         hold_steps: servo steps the goal must be held.
+        metric_poses: ``truth`` or ``tracked``: the poses the tracking error is measured
+            from (tracked: the true poses plus the tracking noise, without its delay).
+        stop_at_goal: whether the trial stops at its goal, or runs on to ``duration_s``.
         duration_s: the trial's duration [s].
         dt: servo period [s].
         substeps: robot steps per servo step.
@@ -164,6 +167,8 @@ class NPParams(NamedTuple):
     goal_radius_m: float
     travel_sign: float
     hold_steps: int
+    metric_poses: str
+    stop_at_goal: bool
     duration_s: float
     dt: float
     substeps: int
@@ -178,7 +183,7 @@ def params_from(params: Any, static: Any) -> NPParams:
         params: the engine's ``rollout.Params`` of one trial (unbatched; leaves may be NumPy
             or JAX arrays; read with ``np.asarray`` only, hence ``Any``).
         static: the engine's ``rollout.Static`` (``servo_hz``, ``substeps``,
-            ``link_slots``, ``saturation``).
+            ``link_slots``, ``saturation``, ``metric_poses``, ``stop_at_goal``).
 
     Returns:
         the trial's parameters in float64.
@@ -274,6 +279,8 @@ def params_from(params: Any, static: Any) -> NPParams:
         goal_radius_m=_f(sp.goal_radius_m),
         travel_sign=_f(sp.travel_sign),
         hold_steps=int(np.round(_f(sp.hold_s) / dt)),
+        metric_poses=str(static.metric_poses),
+        stop_at_goal=bool(static.stop_at_goal),
         duration_s=_f(sp.duration_s),
         dt=dt,
         substeps=int(static.substeps),

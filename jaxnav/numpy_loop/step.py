@@ -100,17 +100,19 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
             ``slip_sigma`` is not 0), drawn at every step, done or not.
 
     Returns:
-        the state one servo period later; a trial that is done (goal held, off the mat,
-        diverged, past its duration), or becomes done at this step, keeps its pose, wheels,
-        link and history: it only counts ``t`` on and updates its termination flags and the
-        last step's outputs (``s``, ``z``, ``v_cluster``, ``cmd``, ``tracking_err_m``).
+        the state one servo period later; a trial that is done (goal held, unless it runs
+        on past it, ``stop_at_goal``; off the mat, diverged, past its duration), or becomes
+        done at this step, keeps its pose, wheels, link and history: it only counts ``t``
+        on and updates its termination flags and the last step's outputs (``s``, ``z``,
+        ``v_cluster``, ``cmd``, ``tracking_err_m``).
     """
     eps_track = rng.standard_normal((N_ROBOTS, 3))
     eps_sense = rng.standard_normal(N_ROBOTS)
     u_drop, u_jit = rng.random(N_ROBOTS), rng.random(N_ROBOTS)
     # Drawn only when on, so that the streams of a model without slip stay as they were.
     slip = 1.0 + p.slip_sigma * rng.standard_normal((N_ROBOTS, 3)) if p.slip_sigma else 1.0
-    active = not (state.goal_reached or state.out_of_bounds or state.diverged) and (
+    stopped = state.goal_reached and p.stop_at_goal
+    active = not (stopped or state.out_of_bounds or state.diverged) and (
         state.t * p.dt < p.duration_s
     )
 
@@ -168,6 +170,13 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
         goal_reached = goal_reached or (in_goal_steps >= max(p.hold_steps, 1) and on_mat)
         out_of_bounds = out_of_bounds or not on_mat
 
+    # Robot 1's distance to the feature, as the metrics measure it: from the true pose, or
+    # from the tracking system's (its noise without its delay).
+    tracking_err_m = dist_m[0]
+    if p.metric_poses == "tracked":
+        logged = state.pose[:1, :2] + p.tracking_sigma[:2] * eps_track[:1, :2]
+        tracking_err_m = value_and_distance(p, logged)[1][0]
+
     # Servo link and robots.
     ring, arrive, applied, applied_sent = _link(p, state, cmd, u_drop, u_jit)
     pose, speed_w, angle, integral, prev_err, w_est = _drive(p, state, applied, slip)
@@ -185,9 +194,9 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
         z=z,
         v_cluster=v_cluster,
         cmd=cmd,
-        tracking_err_m=float(dist_m[0]),
+        tracking_err_m=float(tracking_err_m),
     )
-    if not (active and ok and not (goal_reached or out_of_bounds)):
+    if not (active and ok and not ((goal_reached and p.stop_at_goal) or out_of_bounds)):
         return state._replace(**outputs)
     return state._replace(
         pose=pose,

@@ -156,6 +156,8 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         n_band_modes=int(sim.n_band_modes),
         warm_search=sim.centerline_search == "warm",
         saturation=str(cfg.robot.saturation),
+        metric_poses=str(sim.metric_poses),
+        stop_at_goal=bool(sc.stop_at_goal),
         mixed_starts=sc.start_off_prob > 0 or sc.start_misaligned_prob > 0,
         formation=str(sc.formation),
         plane_laws=any(leg[0] != navigation.FEATURE for leg in mission),

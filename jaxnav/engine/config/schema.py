@@ -158,6 +158,9 @@ class ScenarioConfig:
     goal_inset_m: float = param(1.2, NON_NEGATIVE)
     goal_radius_m: float = param(0.15, POSITIVE)
     hold_s: float = param(5.0, NON_NEGATIVE)
+    # false: a trial runs on past its goal to duration_s, its metrics sampled to the end (the
+    # paper's runs went on about the saddle, Fig. 16); true: it stops there.
+    stop_at_goal: bool = True
 
 
 @dataclasses.dataclass
@@ -263,6 +266,9 @@ class SimConfig:
     max_tracking_delay_s: float = param(0.5, NON_NEGATIVE)
     n_band_modes: int = param(8, AT_LEAST_1)
     centerline_search: str = param("full", Allowed(choices=("full", "warm")))
+    # The poses the metrics are measured from: the robots' true ones, or the tracking
+    # system's (with its noise, as the paper's tables were measured).
+    metric_poses: str = param("truth", Allowed(choices=("truth", "tracked")))
 
 
 @dataclasses.dataclass
