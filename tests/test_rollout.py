@@ -142,6 +142,26 @@ def test_tracked_metric_poses_measure_the_tracking_systems_poses():
         assert abs(res["rms_d2_m"][i] - np.sqrt(np.mean(d2_true**2))) > 1e-4
 
 
+def test_a_finish_line_ends_a_trial_that_would_run_on_past_its_goal():
+    """``scenario.stop_at_goal=false`` runs a trial on past a point goal only: exp 1's
+    finish line, inset from the mat's edge, still ends the trial there (active no more,
+    the pose frozen), as the run on past a saddle is tested against the NumPy loop."""
+    params, static = config.paper_params(
+        1, "none", ["duration_s=50", "scenario.stop_at_goal=false"]
+    )
+    assert not static.stop_at_goal and float(np.ravel(params.scenario.goal_is_point)[0]) == 0.0
+    keys = batch.trial_keys(0, np.arange(4))
+    res, _, rec = batch.simulate(batch.broadcast(params, 4), keys, static, record=True)
+    reached = np.asarray(res["goal_reached"])
+    assert reached.sum() >= 2, reached
+    for i in np.flatnonzero(reached):
+        done_from = int(np.argmin(np.asarray(rec.active[i])))
+        assert done_from > 0 and not np.asarray(rec.active[i, done_from:]).any()
+        frozen = np.asarray(rec.pose[i, done_from:])
+        np.testing.assert_array_equal(frozen, np.broadcast_to(frozen[0], frozen.shape))
+    assert not np.asarray(res["out_of_bounds"])[reached].any()
+
+
 def test_exp4_holds_at_a_saddle_point_from_the_finder(noise_free):
     ps, params, res, final, rec = noise_free
     saddles = field.critical_points(ps[3].field)

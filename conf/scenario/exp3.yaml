@@ -28,4 +28,4 @@ goal: end
 goal_inset_m: 1.2
 goal_radius_m: 0.15
 hold_s: 0.0
-stop_at_goal: true       # the trial ends at its goal (false: on to duration_s, as the paper's did)
+stop_at_goal: true       # ends at its goal (false: on past a saddle, as the paper's runs did)

@@ -29,4 +29,4 @@ goal_saddle: 1           # the first along the descent (2: the next, across the 
 goal_inset_m: 1.2
 goal_radius_m: 0.15      # centre of robots 2-5 within 0.15 m of the saddle ...
 hold_s: 5.0              # ... for 5 s: "reached and held"
-stop_at_goal: true       # the trial ends at its goal (false: on to duration_s, as the paper's did)
+stop_at_goal: true       # ends at its goal (false: on past a saddle, as the paper's runs did)

@@ -15,6 +15,9 @@
    ``DIR/sensors_*``), scored the same way, with each experiment's success rate;
 6. exp 4 from the ridge's upper end (``DIR/exp4_*``): how often the cluster holds the deep
    saddle, or stops at the shallow one, against the start below the maximum;
+7. the calibrated model measured as the paper measured (``MEASURED``, ``DIR/measured``):
+   the errors from the tracking system's poses, trials running on past their goal, scored
+   the same way;
 
 and rewrites the page's tables, its generated blocks (``jaxnav.analysis.blocks``), and
 ``DIR/calibration_results.md`` with the same tables. A step whose output is already in
@@ -67,6 +70,9 @@ SENSORS = {
     "gain": "noise.sensor_gain_sigma=0.05,0.1",
     "offset": "noise.sensor_offset_sigma=0.02,0.05",
 }
+# Like with like: the calibrated model's errors measured from the tracking system's poses, as
+# the paper's tables were, and its trials running on past their goal, as the paper's did.
+MEASURED = ["sim.metric_poses=truth,tracked", "scenario.stop_at_goal=true,false"]
 
 
 def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
@@ -325,6 +331,7 @@ def holdout_rows(out: Path) -> pd.DataFrame:
 
 HEADINGS = {
     "targets": "Targets",
+    "measured": "Measured as the paper measured",
     "sensors": "Larger sensor differences",
     "exp4_starts": "Exp 4 from the ridge's upper end",
     "holdout": "Leave one experiment out",
@@ -332,12 +339,36 @@ HEADINGS = {
 }  # the page's generated blocks, and the headings of calibration_results.md
 
 
+def measured_scores(results: pd.DataFrame) -> pd.DataFrame:
+    """``target_scores`` of the ``MEASURED`` sweep, one row per combination of its choices.
+
+    Args:
+        results: the rows of ``sweep=paper noise=calibrated`` over ``MEASURED``.
+
+    Returns:
+        ``target_scores`` by a column ``measured`` that names each combination
+        (``sim.metric_poses=tracked, scenario.stop_at_goal=False``).
+    """
+    keys = [axis.split("=")[0] for axis in MEASURED]
+    named = (
+        results[keys]
+        .astype(str)
+        .apply(lambda row: ", ".join(f"{k}={v}" for k, v in zip(keys, row, strict=True)), axis=1)
+    )
+    return target_scores(results.assign(measured=named), by="measured")
+
+
 def page_blocks(
-    out: Path, results: pd.DataFrame, sensors: list[pd.DataFrame], starts: pd.DataFrame
+    out: Path,
+    results: pd.DataFrame,
+    sensors: list[pd.DataFrame],
+    starts: pd.DataFrame,
+    measured: pd.DataFrame,
 ) -> dict[str, str]:
     """The page's generated blocks, by key (``HEADINGS``): the check sweep's target scores
-    and ranks (``results``), the sensor sweeps' scores, exp 4's starts, the leave-one-out fits
-    and the shipped preset (the fit's, after ``--ship``).
+    and ranks (``results``), the scores measured as the paper measured, the sensor sweeps'
+    scores, exp 4's starts, the leave-one-out fits and the shipped preset (the fit's, after
+    ``--ship``).
 
     Args:
         out: the calibration's output directory, holding the leave-one-out fits
@@ -345,6 +376,7 @@ def page_blocks(
         results: the rows of the check sweep (``sweep=paper noise=paper,calibrated``).
         sensors: the sensor sweeps' ``target_scores``, one table per entry of ``SENSORS``.
         starts: exp 4's starts (``exp4_start_rows``).
+        measured: ``measured_scores`` of the ``MEASURED`` sweep.
 
     Returns:
         Block key -> its Markdown text.
@@ -363,6 +395,7 @@ def page_blocks(
                 rank_table(results, "calibrated").to_markdown(),
             ]
         ),
+        "measured": measured.to_markdown(index=False, floatfmt=SCORE_FMT),
         "sensors": "\n\n".join(t.to_markdown(index=False, floatfmt=SCORE_FMT) for t in sensors),
         "exp4_starts": starts.to_markdown(index=False),
         "holdout": holdout_rows(out).to_markdown(index=False),
@@ -406,39 +439,27 @@ def main(argv: list[str] | None = None) -> None:
         run_fit(out / f"holdout_{exp}", fit_argv(args.holdout_generations, exp))
     if args.ship:
         shutil.copy(fit / "calibrated.yaml", SHIPPED)
-    check = out / "check"
-    if not (check / "results.parquet").exists():
-        runner.run_sweep(
-            [
-                "sweep=paper",
-                "noise=paper,calibrated",
-                f"trials={args.trials}",
-                "record=0",
-                "figures=false",
-            ],
-            out_dir=check,
-        )
-    results = pd.read_parquet(check / "results.parquet")
-    sensors = []
-    for name, axis in SENSORS.items():
-        run = out / f"sensors_{name}"
+
+    def paper_sweep(name: str, overrides: list[str]) -> pd.DataFrame:
+        """The rows of ``sweep=paper`` with ``overrides`` in ``DIR/name``, run if missing."""
+        run = out / name
         if not (run / "results.parquet").exists():
             runner.run_sweep(
-                [
-                    "sweep=paper",
-                    "noise=calibrated",
-                    axis,
-                    f"trials={args.trials}",
-                    "record=0",
-                    "figures=false",
-                ],
+                ["sweep=paper", *overrides, f"trials={args.trials}", "record=0", "figures=false"],
                 out_dir=run,
             )
-        sensors.append(
-            target_scores(pd.read_parquet(run / "results.parquet"), by=axis.split("=")[0])
+        return pd.read_parquet(run / "results.parquet")
+
+    results = paper_sweep("check", ["noise=paper,calibrated"])
+    sensors = [
+        target_scores(
+            paper_sweep(f"sensors_{name}", ["noise=calibrated", axis]), axis.split("=")[0]
         )
+        for name, axis in SENSORS.items()
+    ]
+    measured = measured_scores(paper_sweep("measured", ["noise=calibrated", *MEASURED]))
     starts = exp4_start_rows(out)
-    generated = page_blocks(out, results, sensors, starts)
+    generated = page_blocks(out, results, sensors, starts, measured)
     (out / "calibration_results.md").write_text(
         "".join(f"## {HEADINGS[key]}\n\n{text}\n\n" for key, text in generated.items())
     )

@@ -91,8 +91,10 @@ class Static:
             paper's tables were computed from the OptiTrack's; without its delay, which the
             logs do not have), ``sim.metric_poses``. Goals and termination use the truth.
         stop_at_goal: whether a trial stops when it reaches its goal (held ``hold_s`` at a
-            saddle), as the shipped scenarios do, or runs on to ``duration_s``, its metrics
-            sampled to the end, as the paper's runs went on (``scenario.stop_at_goal``).
+            saddle), as the shipped scenarios do, or runs on past a point goal (a saddle, an
+            extremum) to ``duration_s``, its metrics sampled to the end, as the paper's runs
+            went on about exp 4's saddle (``scenario.stop_at_goal``); a finish line ends a
+            trial either way.
         mixed_starts: whether some trial starts from the mixture of Section IV's conditions
             (``scenario.start_off_prob`` or ``scenario.start_misaligned_prob`` above zero;
             ``jaxnav.scenario.start_pose``); else its code is not traced.
@@ -416,10 +418,15 @@ def _finite(tree, n_batch: int) -> jax.Array:
 
 
 def _stops(p: Params, m: metrics.Metrics, static: Static) -> jax.Array:
-    """Whether a trial with metrics ``m`` is done: at its goal (unless it runs on,
-    ``Static.stop_at_goal``), off the mat or diverged; in the smoothed simulator only when
-    diverged (see the module's docstring)."""
-    done = metrics.done(m) if static.stop_at_goal else m.out_of_bounds | m.diverged
+    """Whether a trial with metrics ``m`` is done: at its goal (unless it runs on past a
+    point goal, ``Static.stop_at_goal``; a finish line near the mat's edge ends a run
+    either way), off the mat or diverged; in the smoothed simulator only when diverged (see
+    the module's docstring)."""
+    if static.stop_at_goal:
+        done = metrics.done(m)
+    else:
+        line = p.scenario.goal_is_point < 0.5
+        done = (m.goal_reached & line) | m.out_of_bounds | m.diverged
     return done & (~smooth.is_smooth(p.nav.smooth_tau) | m.diverged)
 
 

@@ -104,7 +104,8 @@ class NPParams(NamedTuple):
         hold_steps: servo steps the goal must be held.
         metric_poses: ``truth`` or ``tracked``: the poses the tracking error is measured
             from (tracked: the true poses plus the tracking noise, without its delay).
-        stop_at_goal: whether the trial stops at its goal, or runs on to ``duration_s``.
+        stop_at_goal: whether the trial stops at its goal, or runs on past a point goal to
+            ``duration_s`` (a finish line ends it either way).
         duration_s: the trial's duration [s].
         dt: servo period [s].
         substeps: robot steps per servo step.

@@ -111,7 +111,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     u_drop, u_jit = rng.random(N_ROBOTS), rng.random(N_ROBOTS)
     # Drawn only when on, so that the streams of a model without slip stay as they were.
     slip = 1.0 + p.slip_sigma * rng.standard_normal((N_ROBOTS, 3)) if p.slip_sigma else 1.0
-    stopped = state.goal_reached and p.stop_at_goal
+    stops_at_goal = p.stop_at_goal or p.goal_is_point < 0.5  # a finish line ends a run
+    stopped = state.goal_reached and stops_at_goal
     active = not (stopped or state.out_of_bounds or state.diverged) and (
         state.t * p.dt < p.duration_s
     )
@@ -196,7 +197,7 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
         cmd=cmd,
         tracking_err_m=float(tracking_err_m),
     )
-    if not (active and ok and not ((goal_reached and p.stop_at_goal) or out_of_bounds)):
+    if not (active and ok and not ((goal_reached and stops_at_goal) or out_of_bounds)):
         return state._replace(**outputs)
     return state._replace(
         pose=pose,

@@ -158,8 +158,9 @@ class ScenarioConfig:
     goal_inset_m: float = param(1.2, NON_NEGATIVE)
     goal_radius_m: float = param(0.15, POSITIVE)
     hold_s: float = param(5.0, NON_NEGATIVE)
-    # false: a trial runs on past its goal to duration_s, its metrics sampled to the end (the
-    # paper's runs went on about the saddle, Fig. 16); true: it stops there.
+    # false: a trial runs on past a point goal (saddle, extremum) to duration_s, its metrics
+    # sampled to the end (the paper's runs went on about the saddle, Fig. 16); true: it
+    # stops there. A finish line (goal: end) ends a trial either way.
     stop_at_goal: bool = True
 
 
