@@ -101,9 +101,7 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
         testbed=any(s.testbed for _, s in built),
         mixed_starts=any(s.mixed_starts for _, s in built),
         # Each point's own: ``programs``.
-        saturation=built[0][1].saturation,
-        metric_poses=built[0][1].metric_poses,
-        stop_at_goal=built[0][1].stop_at_goal,
+        **{k: getattr(built[0][1], k) for k in ("saturation", "metric_poses", "stop_at_goal")},
         law=laws.pop() if len(laws) == 1 else None,
     )
     built = every_law(built)

@@ -122,7 +122,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     z_true, dist_m, v_near = value_and_distance(p, xy)
     z = read(p, state, z_true, xy, eps_sense)
     history = np.concatenate([state.pose[None], state.history[:-1]])
-    R_meas = tracked(p, history) + p.tracking_sigma * eps_track
+    track_noise = p.tracking_sigma * eps_track  # (5, 3): the tracking system's error
+    R_meas = tracked(p, history) + track_noise
     d = p.direction
     on_feature = d * (z[0] - z[1]) > p.margin and d * (z[0] - z[2]) > p.margin
     s = 1.0 if on_feature else p.s_off
@@ -175,7 +176,7 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     # from the tracking system's (its noise without its delay).
     tracking_err_m = dist_m[0]
     if p.metric_poses == "tracked":
-        logged = state.pose[:1, :2] + p.tracking_sigma[:2] * eps_track[:1, :2]
+        logged = state.pose[:1, :2] + track_noise[:1, :2]
         tracking_err_m = value_and_distance(p, logged)[1][0]
 
     # Servo link and robots.
