@@ -42,3 +42,7 @@ sim:
   # true poses (truth), or the tracking system's, with its noise (tracked), as the paper's
   # tables were measured from the OptiTrack's.
   metric_poses: truth
+  # What reaches the workstation late or not at all over the WiFi, like the commands: nothing
+  # (none), each robot's reading (readings), or its reading and tracked pose in one packet
+  # (readings_and_poses), with the noise preset's dropout and latency.
+  uplink: none

@@ -212,6 +212,40 @@ def test_one_step_matches_engine_running_on_past_the_goal(run_on_runs):
     assert np.mean(np.array(moved) > 1e-6) > 0.9, moved
 
 
+# The readings and poses over the WiFi, a fixed 0.3 s each way (no loss, no jitter: the
+# engine's and the NumPy loop's draws differ, and neither uses them then).
+UPLINK = ["sim.uplink=readings_and_poses", "noise.latency_s=0.3"]
+
+
+@pytest.fixture(scope="module")
+def uplink_runs():
+    """As ``engine_runs``, for exps 1 and 4 with ``UPLINK``."""
+    runs, static = _engine([(n, [*EXACT, *UPLINK]) for n in (1, 4)])
+    assert static.uplink == "readings_and_poses"
+    return runs
+
+
+@pytest.mark.parametrize("b", [0, 1])
+def test_one_step_matches_engine_with_readings_and_poses_over_the_link(uplink_runs, b):
+    """``sim.uplink=readings_and_poses`` with a 0.3 s latency: the engine's step against the
+    NumPy loop's at every step (its own ring of packets, from the engine's state): poses,
+    the readings the controller received and the commands agree to float32 rounding; and the
+    poses it received are the true poses of 3 steps before (the first step's before that,
+    as if sent at rest)."""
+    np_params, states, recs = uplink_runs
+    assert np_params[b].uplink == "readings_and_poses"
+    err, out, ambiguous = _one_step(uplink_runs, b)
+    assert ambiguous.mean() < 0.05
+    assert err[~ambiguous].max() < POSE_TOL, (err.max(), int(np.argmax(err)))
+    np.testing.assert_allclose(np.stack([o.z for o in out]), recs.z[b, :-1], atol=1e-5)
+    ok = ~ambiguous
+    np.testing.assert_allclose(np.stack([o.cmd for o in out])[ok], recs.cmd[b, :-1][ok], atol=1e-5)
+    pose, R = recs.pose[b], recs.R_meas[b]
+    np.testing.assert_array_equal(R[3:], pose[:-3])
+    np.testing.assert_array_equal(R[:3], np.broadcast_to(pose[0], R[:3].shape))
+    assert np.abs(pose[3:] - pose[:-3]).max() > 0.01  # the cluster moved: a delay shows
+
+
 @pytest.mark.parametrize("n", [1, 4])
 def test_one_step_matches_engine_with_encoder_counts(engine_runs, n):
     """The same with the robots' 2400-count encoders: a wheel whose angle ends a substep
@@ -339,6 +373,36 @@ def test_link_delays_and_drops_commands(engine_runs):
     np.testing.assert_array_equal(applied[8:11], sent[5:8])
     np.testing.assert_array_equal(applied[11:], [sent[7]] * 3)
     assert np.abs(sent[-1] - sent[7]).max() > 0  # new commands were sent, none arrived
+
+
+def test_uplink_delays_and_drops_readings(engine_runs):
+    """``uplink=readings`` with a fixed 0.3 s latency: the controller's readings are those
+    the robots sensed 3 steps earlier (the first step's until then); with every packet lost
+    it keeps the last it had, while the robots' readings change."""
+    np_params, states, _ = engine_runs
+    b = _case(1, EXACT)
+    p = np_params[b]._replace(latency_s=0.3, uplink="readings")
+    st = nl.state_from(_at(states, b, 0))
+    st = st._replace(
+        up_ring=np.zeros((p.link_slots, 5, 1)),
+        up_arrive=np.full((p.link_slots, 5), nl.NEVER),
+        up_held=np.zeros((5, 1)),
+    )
+    rng = np.random.default_rng(0)
+
+    def sensed(st):  # what the robots read where they are (noise-free)
+        xy = st.pose[:, :2]
+        return nl.read(p, st, nl.value_and_distance(p, xy)[0], xy, np.zeros(5))
+
+    received, read = [], []
+    for q in [p] * 8 + [p._replace(dropout_prob=1.0)] * 6:
+        read.append(sensed(st))
+        st = nl.step(q, st, rng)
+        received.append(st.z)
+    np.testing.assert_array_equal(received[:3], [read[0]] * 3)
+    np.testing.assert_array_equal(received[3:11], read[:8])  # the 3 in flight still arrive
+    np.testing.assert_array_equal(received[11:], [read[7]] * 3)
+    assert np.abs(read[-1] - read[7]).max() > 0  # the robots read anew, nothing arrived
 
 
 def test_paper_noise_runs_and_is_reproducible(engine_runs):

@@ -162,6 +162,37 @@ def test_a_finish_line_ends_a_trial_that_would_run_on_past_its_goal():
     assert not np.asarray(res["out_of_bounds"])[reached].any()
 
 
+def test_readings_over_the_uplink_arrive_at_once_without_latency_and_late_with_it():
+    """``sim.uplink=readings``: without latency or loss the link is transparent (the
+    trajectories and readings of the model without it); with 0.3 s the controller's
+    readings are those sensed 3 steps before (the NumPy loop's readings at the recorded true
+    poses; the first step's until then), its tracked poses its own (true without noise)."""
+    from jaxnav import numpy_loop as nl
+
+    keys = batch.trial_keys(0, np.arange(2))
+    runs = {}
+    for uplink in ("none", "readings"):
+        params, static = config.paper_params(1, "none", ["duration_s=10", f"sim.uplink={uplink}"])
+        assert static.uplink == uplink and float(params.noise.latency_s) == 0
+        late = params._replace(noise=params.noise._replace(latency_s=np.float32(0.3)))
+        runs[uplink] = jax.tree.map(
+            np.asarray, batch.simulate(batch.stack([params, late]), keys, static, True)[2]
+        )
+    off, on = runs["none"], runs["readings"]
+    np.testing.assert_allclose(on.pose[0], off.pose[0], atol=1e-6)
+    np.testing.assert_allclose(on.z[0], off.z[0], atol=1e-6)
+    p = nl.params_from(params, static)
+    st = nl.state_from(rollout.init(params, keys[1], static))  # its banding (none here)
+    pose = on.pose[1].astype(np.float64)
+    sensed = np.array(
+        [nl.read(p, st, nl.value_and_distance(p, q[:, :2])[0], q[:, :2], np.zeros(5)) for q in pose]
+    )
+    np.testing.assert_allclose(on.z[1, 3:], sensed[:-3], atol=1e-5)
+    np.testing.assert_allclose(on.z[1, :3], np.broadcast_to(sensed[0], (3, 5)), atol=1e-5)
+    assert np.abs(sensed[3:] - sensed[:-3]).max() > 0.01  # the readings changed: a delay shows
+    np.testing.assert_array_equal(on.R_meas[1], on.pose[1])
+
+
 def test_exp4_holds_at_a_saddle_point_from_the_finder(noise_free):
     ps, params, res, final, rec = noise_free
     saddles = field.critical_points(ps[3].field)

@@ -261,10 +261,10 @@ def test_two_devices_give_the_same_results_as_one(tmp_path):
 
 def test_a_grid_over_model_choices_runs_each_point_with_the_program_of_a_sweep_of_it_alone():
     """``robot.saturation``, the mixed starts (``scenario.start_off_prob`` above 0),
-    ``sim.metric_poses`` and ``scenario.stop_at_goal`` trace other code: a grid over them
-    gets one program per kind, and a point with the defaults (``per_robot``, no mixture,
-    true poses, stopping at the goal) runs the program a sweep of it alone runs, so its rows
-    are those of that sweep whatever the rest of the grid."""
+    ``sim.metric_poses``, ``sim.uplink`` and ``scenario.stop_at_goal`` trace other code: a
+    grid over them gets one program per kind, and a point with the defaults (``per_robot``,
+    no mixture, true poses, no uplink, stopping at the goal) runs the program a sweep of it
+    alone runs, so its rows are those of that sweep whatever the rest of the grid."""
     from jaxnav.engine import config
     from jaxnav.engine.plan import build_grid
 
@@ -274,17 +274,21 @@ def test_a_grid_over_model_choices_runs_each_point_with_the_program_of_a_sweep_o
                 "robot.saturation=per_robot,formation",
                 "scenario.start_off_prob=0,0.5",
                 "sim.metric_poses=truth,tracked",
+                "sim.uplink=none,readings",
                 "scenario.stop_at_goal=true,false",
             ]
         )
     )
     statics, which = grid.programs
-    kinds = [(s.saturation, s.mixed_starts, s.metric_poses, s.stop_at_goal) for s in statics]
+    kinds = [
+        (s.saturation, s.mixed_starts, s.metric_poses, s.uplink, s.stop_at_goal) for s in statics
+    ]
     assert sorted(kinds) == sorted(
-        (sat, mixed, poses, stop)
+        (sat, mixed, poses, up, stop)
         for sat in ("per_robot", "formation")
         for mixed in (False, True)
         for poses in ("truth", "tracked")
+        for up in ("none", "readings")
         for stop in (False, True)
     )
     for point, k in zip(grid.points, which, strict=True):

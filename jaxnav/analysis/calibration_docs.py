@@ -16,8 +16,9 @@
 6. exp 4 from the ridge's upper end (``DIR/exp4_*``): how often the cluster holds the deep
    saddle, or stops at the shallow one, against the start below the maximum;
 7. the calibrated model measured as the paper measured (``MEASURED``, ``DIR/measured``):
-   the errors from the tracking system's poses, trials running on past their goal, scored
-   the same way;
+   the errors from the tracking system's poses, trials running on past their goal, and
+   (``UPLINK``, ``DIR/uplink``) the readings, and the poses, reaching the workstation over
+   the WiFi like the commands, scored the same way;
 
 and rewrites the page's tables, its generated blocks (``jaxnav.analysis.blocks``), and
 ``DIR/calibration_results.md`` with the same tables. A step whose output is already in
@@ -73,6 +74,8 @@ SENSORS = {
 # Like with like: the calibrated model's errors measured from the tracking system's poses, as
 # the paper's tables were, and its trials running on past their goal, as the paper's did.
 MEASURED = ["sim.metric_poses=truth,tracked", "scenario.stop_at_goal=true,false"]
+# The readings (and poses) over the WiFi, the other choices at their defaults.
+UPLINK = ["sim.uplink=readings,readings_and_poses"]
 
 
 def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
@@ -339,17 +342,18 @@ HEADINGS = {
 }  # the page's generated blocks, and the headings of calibration_results.md
 
 
-def measured_scores(results: pd.DataFrame) -> pd.DataFrame:
-    """``target_scores`` of the ``MEASURED`` sweep, one row per combination of its choices.
+def measured_scores(results: pd.DataFrame, axes: list[str] = MEASURED) -> pd.DataFrame:
+    """``target_scores`` of a sweep over model choices, one row per combination of them.
 
     Args:
-        results: the rows of ``sweep=paper noise=calibrated`` over ``MEASURED``.
+        results: the rows of ``sweep=paper noise=calibrated`` over ``axes``.
+        axes: the sweep's axes (``MEASURED``, ``UPLINK``).
 
     Returns:
         ``target_scores`` by a column ``measured`` that names each combination
         (``sim.metric_poses=tracked, scenario.stop_at_goal=False``).
     """
-    keys = [axis.split("=")[0] for axis in MEASURED]
+    keys = [axis.split("=")[0] for axis in axes]
     named = (
         results[keys]
         .astype(str)
@@ -376,7 +380,7 @@ def page_blocks(
         results: the rows of the check sweep (``sweep=paper noise=paper,calibrated``).
         sensors: the sensor sweeps' ``target_scores``, one table per entry of ``SENSORS``.
         starts: exp 4's starts (``exp4_start_rows``).
-        measured: ``measured_scores`` of the ``MEASURED`` sweep.
+        measured: ``measured_scores`` of the ``MEASURED`` and ``UPLINK`` sweeps.
 
     Returns:
         Block key -> its Markdown text.
@@ -457,7 +461,12 @@ def main(argv: list[str] | None = None) -> None:
         )
         for name, axis in SENSORS.items()
     ]
-    measured = measured_scores(paper_sweep("measured", ["noise=calibrated", *MEASURED]))
+    measured = pd.concat(
+        [
+            measured_scores(paper_sweep("measured", ["noise=calibrated", *MEASURED])),
+            measured_scores(paper_sweep("uplink", ["noise=calibrated", *UPLINK]), UPLINK),
+        ]
+    )
     starts = exp4_start_rows(out)
     generated = page_blocks(out, results, sensors, starts, measured)
     (out / "calibration_results.md").write_text(

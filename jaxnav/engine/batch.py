@@ -101,7 +101,10 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
         testbed=any(s.testbed for _, s in built),
         mixed_starts=any(s.mixed_starts for _, s in built),
         # Each point's own: ``programs``.
-        **{k: getattr(built[0][1], k) for k in ("saturation", "metric_poses", "stop_at_goal")},
+        **{
+            k: getattr(built[0][1], k)
+            for k in ("saturation", "metric_poses", "uplink", "stop_at_goal")
+        },
         law=laws.pop() if len(laws) == 1 else None,
     )
     built = every_law(built)
@@ -126,6 +129,7 @@ PROGRAM_KINDS = (
     "mixed_starts",
     "saturation",
     "metric_poses",
+    "uplink",
     "stop_at_goal",
     "law",
 )
@@ -134,8 +138,8 @@ PROGRAM_KINDS = (
 def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[Static], np.ndarray]:
     """The programs that run a grid's points, and the program of each point: points that
     trace the same code (``PROGRAM_KINDS``: the plane laws, the testbed's effects, the mixed
-    starts, the speed-limit rule, the metrics' poses, whether a trial stops at its goal,
-    the law) share one, with
+    starts, the speed-limit rule, the metrics' poses, the uplink, whether a trial stops at
+    its goal, the law) share one, with
     ``static``'s (the grid's common) number of steps. A point's rows then never depend on
     the rest of the grid: a point without the testbed's effects runs the program a sweep of
     it alone runs (XLA fuses a program that also traces the effects differently, and its

@@ -1,11 +1,14 @@
-"""The servo link: commands reach the robots late or not at all (Sections III, IV-E).
+"""The WiFi link: commands reach the robots late or not at all (Sections III, IV-E), and,
+with ``sim.uplink``, so do the robots' readings (and poses) the workstation receives.
 
 The workstation sends each robot a command every servo step. A packet is lost with
 probability ``dropout_prob``; otherwise it arrives ``latency_s + U(0, latency_jitter_s)``
 later, rounded to servo steps. Each robot applies the newest command that has arrived and keeps
-its last one while nothing newer has (a lost packet means "keep the last command").
+its last one while nothing newer has (a lost packet means "keep the last command"). The
+uplink is the same kind of link the other way: each robot's packet (its reading, and its
+tracked pose with ``readings_and_poses``), the workstation holding the newest that arrived.
 
-The link is a ring of the last ``L`` commands (``L`` static: the longest delay it can hold,
+A link is a ring of the last ``L`` packets (``L`` static: the longest delay it can hold,
 in steps, plus one), newest first, with the step at which each arrives.
 """
 
@@ -23,13 +26,15 @@ NEVER = jnp.iinfo(jnp.int32).max
 
 
 class Link(NamedTuple):
-    """In-flight commands, newest first.
+    """In-flight packets, newest first: commands (k = 3) on the servo link, readings (k = 1)
+    or readings and poses (k = 4) on the uplink.
 
     Attributes:
-        cmd: (L, n, 3, ...) commands sent at steps t, t-1, ..., t-L+1.
+        cmd: (L, n, k, ...) packets sent at steps t, t-1, ..., t-L+1.
         arrive: (L, n, ...) step at which each arrives (NEVER if lost), int32.
-        applied: (n, 3, ...) command each robot is executing.
-        applied_sent: (n, ...) step at which the applied command was sent, int32.
+        applied: (n, k, ...) the newest packet of each robot's that has arrived: the command
+            each robot is executing, or the reading the workstation holds.
+        applied_sent: (n, ...) step at which ``applied`` was sent, int32.
 
     (The lanes layout of ``jaxnav.lanes``: any batch axes last.)
     """
@@ -40,21 +45,22 @@ class Link(NamedTuple):
     applied_sent: jax.Array
 
 
-def init_link(n_slots: int, n_robots: int = 5) -> Link:
+def init_link(n_slots: int, n_robots: int = 5, width: int = 3) -> Link:
     """An empty link of one trial: nothing in flight, every robot executing zeros.
 
     Args:
         n_slots: L, the ring's length (the longest delay it holds, in steps, plus one).
         n_robots: n, robots in the cluster.
+        width: k, numbers in a packet (3: a command).
 
     Returns:
         The link, without batch axes: every ``arrive`` NEVER, ``applied`` zeros and
             ``applied_sent`` -1 (before any step).
     """
     return Link(
-        cmd=jnp.zeros((n_slots, n_robots, 3)),
+        cmd=jnp.zeros((n_slots, n_robots, width)),
         arrive=jnp.full((n_slots, n_robots), NEVER, jnp.int32),
-        applied=jnp.zeros((n_robots, 3)),
+        applied=jnp.zeros((n_robots, width)),
         applied_sent=jnp.full((n_robots,), -1, jnp.int32),
     )
 
@@ -68,14 +74,14 @@ def send(
     u_drop: jax.Array,
     u_jit: jax.Array,
 ) -> Link:
-    """Send ``cmd`` (n, 3, ...) at step ``t`` and deliver what has arrived by then.
+    """Send ``cmd`` (n, k, ...) at step ``t`` and deliver what has arrived by then.
 
     Args:
         noise: the link's parameters (``dropout_prob``, ``latency_s``,
             ``latency_jitter_s``).
         link: the link before this step.
-        cmd: (n, 3, ...) body-frame commands sent at step ``t`` (v_x [m/s], v_y [m/s],
-            omega [rad/s]).
+        cmd: (n, k, ...) packets sent at step ``t``: body-frame commands (v_x [m/s],
+            v_y [m/s], omega [rad/s]), or the robots' readings (and poses).
         t: (...) int32, this step's index.
         dt_s: servo period [s] (delays are rounded to whole steps of it, at most L - 1).
         u_drop: (n, ...) uniform draws in [0, 1) for each packet's loss.

@@ -90,6 +90,11 @@ class Static:
             poses, or ``tracked``, the tracking system's (true poses plus its noise, as the
             paper's tables were computed from the OptiTrack's; without its delay, which the
             logs do not have), ``sim.metric_poses``. Goals and termination use the truth.
+        uplink: what else crosses the WiFi link, the other way (``sim.uplink``): ``none``
+            (the readings and poses reach the controller at once), ``readings`` (each
+            robot's reading, late or lost like a command) or ``readings_and_poses`` (its
+            reading and its tracked pose in one packet); the workstation holds the newest
+            that arrived (``jaxnav.network``).
         stop_at_goal: whether a trial stops when it reaches its goal (held ``hold_s`` at a
             saddle), as the shipped scenarios do, or runs on past a point goal (a saddle, an
             extremum) to ``duration_s``, its metrics sampled to the end, as the paper's runs
@@ -116,6 +121,7 @@ class Static:
     warm_search: bool = False
     saturation: str = "per_robot"
     metric_poses: str = "truth"
+    uplink: str = "none"
     stop_at_goal: bool = True
     mixed_starts: bool = False
     testbed: bool = False
@@ -141,6 +147,9 @@ class State(NamedTuple):
     wheels: omnidrive.WheelState
     w_est: jax.Array  # (n, 3) encoder wheel-speed estimates [rad/s]
     link: network.Link
+    # With Static.uplink (else None): the readings (and poses) on their way to the
+    # workstation, and the newest of each robot's that arrived.
+    uplink: network.Link | None
     band: sensing.Banding  # fixed for the trial
     # With Static.testbed (else None): the trial's robots as built (fixed for the trial), and
     # (track_slots, n, 3) true poses of the last steps, newest first (the tracking delay).
@@ -159,11 +168,11 @@ class Record(NamedTuple):
     t_s: jax.Array
     pose: jax.Array  # (n, 3)
     s: jax.Array
-    z: jax.Array  # (n,) readings [scalar units]
+    z: jax.Array  # (n,) readings [scalar units], as the controller received them
     diff: jax.Array  # (4,) z2-z4, z3-z5, z2-z3, z4-z5 (five robots; (0,) for three)
     grad: jax.Array  # (2,) gradient of the plane through the readings as received [.../m]
     C: jax.Array  # (n_cluster,) cluster vector of the true poses
-    R_meas: jax.Array  # (n, 3) tracked poses
+    R_meas: jax.Array  # (n, 3) tracked poses, as the controller received them
     v_cluster: jax.Array  # (3,) AN command
     cmd: jax.Array  # (n, 3) body-frame commands sent to the robots
     applied: jax.Array  # (n, 3) commands the robots executed (after the link)
@@ -199,28 +208,32 @@ class StepDraws(NamedTuple):
     """One step's random numbers for each trial, from one hash of its step key
     (``jaxnav.randoms``): standard normals for the tracking noise (n, 3, ...), the sensor
     noise (n, ...) and, with the testbed's effects, the wheel slip (n, 3, ...); uniforms in
-    [0, 1) for each packet's loss and latency jitter (n, ...)."""
+    [0, 1) for each packet's loss and latency jitter (n, ...), on the uplink too with
+    ``Static.uplink`` ((2, n, ...): loss, jitter)."""
 
     track: jax.Array
     sense: jax.Array
     drop: jax.Array
     jitter: jax.Array
     slip: jax.Array | None
+    uplink: jax.Array | None = None
 
     @staticmethod
-    def of(key: jax.Array, n: int, testbed: bool) -> StepDraws:
+    def of(key: jax.Array, n: int, testbed: bool, uplink: bool = False) -> StepDraws:
         """One step's draws from its step key.
 
         Args:
             key: the step's PRNG keys, of the batch's shape (``()`` for one trial).
             n: robots in the cluster.
             testbed: whether to draw the wheel slip (the testbed's effects).
+            uplink: whether to draw the uplink's packets' loss and jitter.
 
         Returns:
-            The draws, the batch axes last; ``slip`` None without ``testbed``.
+            The draws, the batch axes last; ``slip`` None without ``testbed``, ``uplink``
+                None without ``uplink``.
         """
-        # The slip's words by a hash of their own: a trial draws the same tracking, sensor
-        # and link numbers whether or not any trial of its batch has the testbed's effects.
+        # The slip's and the uplink's words by hashes of their own: a trial draws the same
+        # tracking, sensor and link numbers whether or not it has those effects.
         bits = randoms.words(key, 6 * n)
         batch = key.shape
         return StepDraws(
@@ -231,6 +244,11 @@ class StepDraws(NamedTuple):
             slip=(
                 randoms.normal(randoms.words(key, 3 * n, first=6 * n)).reshape((n, 3) + batch)
                 if testbed
+                else None
+            ),
+            uplink=(
+                randoms.uniform(randoms.words(key, 2 * n, first=9 * n)).reshape((2, n) + batch)
+                if uplink
                 else None
             ),
         )
@@ -265,6 +283,9 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
         wheels=omnidrive.init_wheels((n,)),
         w_est=jnp.zeros((n, 3)),
         link=network.init_link(static.link_slots, n),
+        uplink=None
+        if static.uplink == "none"
+        else network.init_link(static.link_slots, n, UPLINK_WIDTH[static.uplink]),
         band=band,
         hw=omnidrive.draw_hardware(nz.wheel_radius_sigma, nz.motor_gain_sigma, keys.hardware, n)
         if on
@@ -278,6 +299,26 @@ def init(params: Params, key: jax.Array, static: Static) -> State:
         size_m=size,
         leg=jnp.int32(0),
     )
+
+
+# Numbers in a robot's uplink packet: its reading, then its tracked pose (x, y, theta).
+UPLINK_WIDTH = {"readings": 1, "readings_and_poses": 4}
+
+
+def _received(
+    p: Params, static: Static, state: State, z: jax.Array, R: jax.Array, draws: StepDraws
+) -> tuple[network.Link, jax.Array, jax.Array]:
+    """The uplink after this step's packets (readings ``z`` (n, ...), tracked poses ``R``
+    (n, 3, ...)), and the readings and poses the workstation holds: the newest of each
+    robot's that arrived (``R`` itself when only readings travel). At the first step it holds
+    that step's packets, as if the robots had sent them at rest before the trial began."""
+    up, u = cast(network.Link, state.uplink), cast(jax.Array, draws.uplink)
+    poses = static.uplink == "readings_and_poses"
+    packet = jnp.concatenate([z[:, None], R], axis=1) if poses else z[:, None]
+    up = up._replace(applied=jnp.where(state.t == 0, packet, up.applied))
+    up = network.send(p.noise, up, packet, state.t, static.dt_s, u[0], u[1])
+    held = up.applied
+    return up, held[:, 0], held[:, 1:] if poses else R
 
 
 def _controller_start(params, static, pose, n, t0, size):
@@ -447,7 +488,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
             this step.
     """
     p, dt, f = at_leg(params, state.leg), static.dt_s, static.cluster
-    draws = StepDraws.of(key, f.n_robots, static.testbed)
+    draws = StepDraws.of(key, f.n_robots, static.testbed, static.uplink != "none")
     t_s = state.t.astype(jnp.float32) * dt
     active = ~_stops(p, state.metrics, static) & (t_s < p.scenario.duration_s)
 
@@ -463,6 +504,9 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         else (state.pose, None)
     )
     R_meas = sensing.track(p.noise, pose_seen, draws.track)
+    uplink = None
+    if static.uplink != "none":  # what the workstation holds, over the WiFi
+        uplink, z, R_meas = _received(p, static, state, z, R_meas, draws)
     # The controller (the first step starts it from its first observation), then
     # cluster-space control.
     law, law_params = law_of(p, static, key.ndim)
@@ -493,8 +537,10 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     prim = p.nav.primitive
     C_metric, dist1_metric = C_true, dist_m[0]
     if static.metric_poses == "tracked":
-        # The tracking system's poses as logged: its noise, not its delay (testbed).
-        R_log = sensing.track(p.noise, state.pose, draws.track) if static.testbed else R_meas
+        # The tracking system's poses as logged: its noise, not its delay (testbed) or the
+        # uplink's.
+        delayed = static.testbed or static.uplink != "none"
+        R_log = sensing.track(p.noise, state.pose, draws.track) if delayed else R_meas
         C_metric = f.forward(R_log)
         dist1_metric = field.value_and_projection_at(p.field, R_log[:1, 0], R_log[:1, 1])[1][0]
     track = jnp.where(
@@ -552,6 +598,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
         wheels=wheels,
         w_est=w_est,
         link=link,
+        uplink=uplink,
         pose_hist=pose_hist,
         metrics=m,
         ctrl=ctrl,

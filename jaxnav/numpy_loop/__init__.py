@@ -11,7 +11,8 @@ Each servo step (10 Hz) does what the engine's step does for the dynamics:
 
     sense (field value and centerline distance under each robot, print banding seen through
     the sensor's footprint, grey map, quantization and saturation, sensor noise; tracking
-    delay and noise on the poses)
+    delay and noise on the poses; with ``uplink``, the readings and poses late or lost on
+    their way to the workstation)
     -> s (eqs. 6-7) -> AN command (eqs. 3-5) -> resolved rate (eq. 2, Appendix A)
     -> world to body frame -> speed limits -> servo link (dropout, latency, jitter)
     -> robots (wheel PID, motor with its own gain, encoders, kinematics with each wheel's own

@@ -104,6 +104,9 @@ class NPParams(NamedTuple):
         hold_steps: servo steps the goal must be held.
         metric_poses: ``truth`` or ``tracked``: the poses the tracking error is measured
             from (tracked: the true poses plus the tracking noise, without its delay).
+        uplink: ``none``, ``readings`` or ``readings_and_poses``: what reaches the
+            workstation over the link, late or lost like the commands (the reading of each
+            robot, and its tracked pose in the same packet).
         stop_at_goal: whether the trial stops at its goal, or runs on past a point goal to
             ``duration_s`` (a finish line ends it either way).
         duration_s: the trial's duration [s].
@@ -169,6 +172,7 @@ class NPParams(NamedTuple):
     travel_sign: float
     hold_steps: int
     metric_poses: str
+    uplink: str
     stop_at_goal: bool
     duration_s: float
     dt: float
@@ -184,7 +188,7 @@ def params_from(params: Any, static: Any) -> NPParams:
         params: the engine's ``rollout.Params`` of one trial (unbatched; leaves may be NumPy
             or JAX arrays; read with ``np.asarray`` only, hence ``Any``).
         static: the engine's ``rollout.Static`` (``servo_hz``, ``substeps``,
-            ``link_slots``, ``saturation``, ``metric_poses``, ``stop_at_goal``).
+            ``link_slots``, ``saturation``, ``metric_poses``, ``uplink``, ``stop_at_goal``).
 
     Returns:
         the trial's parameters in float64.
@@ -281,6 +285,7 @@ def params_from(params: Any, static: Any) -> NPParams:
         travel_sign=_f(sp.travel_sign),
         hold_steps=int(np.round(_f(sp.hold_s) / dt)),
         metric_poses=str(static.metric_poses),
+        uplink=str(static.uplink),
         stop_at_goal=bool(static.stop_at_goal),
         duration_s=_f(sp.duration_s),
         dt=dt,
@@ -304,6 +309,12 @@ class NPState(NamedTuple):
         link_arrive: (L, 5) int64 step each arrives (NEVER if lost).
         applied: (5, 3) command each robot executes.
         applied_sent: (5,) int64 the send step of ``applied``.
+        up_ring: (L, 5, k) packets sent to the workstation at steps t-1, t-2, ... (newest
+            first): each robot's reading, then its tracked pose with ``readings_and_poses``
+            (k = 0 without an uplink).
+        up_arrive: (L, 5) int64 step each arrives (NEVER if lost).
+        up_held: (5, k) the newest packet of each robot's that has arrived.
+        up_held_sent: (5,) int64 the send step of ``up_held``.
         band_k: (K,) print banding wavenumbers [rad/m].
         band_phase: (K,) print banding phases [rad].
         wheel_scale: (5, 3) each wheel's radius over nominal (drawn by the engine at the
@@ -338,6 +349,10 @@ class NPState(NamedTuple):
     link_arrive: np.ndarray
     applied: np.ndarray
     applied_sent: np.ndarray
+    up_ring: np.ndarray
+    up_arrive: np.ndarray
+    up_held: np.ndarray
+    up_held_sent: np.ndarray
     band_k: np.ndarray
     band_phase: np.ndarray
     wheel_scale: np.ndarray
@@ -356,6 +371,21 @@ class NPState(NamedTuple):
     tracking_err_m: float
 
 
+class _Ring(NamedTuple):
+    cmd: np.ndarray
+    arrive: np.ndarray
+    applied: np.ndarray
+    applied_sent: np.ndarray
+
+
+_NO_UPLINK = _Ring(
+    np.zeros((1, N_ROBOTS, 0)),
+    np.full((1, N_ROBOTS), NEVER),
+    np.zeros((N_ROBOTS, 0)),
+    np.full(N_ROBOTS, -1),
+)
+
+
 def state_from(engine_state: Any) -> NPState:
     """``NPState`` from an engine ``rollout.State`` of one trial (e.g. ``rollout.init``).
 
@@ -367,6 +397,7 @@ def state_from(engine_state: Any) -> NPState:
         the trial's state in float64, the last step's outputs nan.
     """
     st, w, lk, m = engine_state, engine_state.wheels, engine_state.link, engine_state.metrics
+    up = st.uplink if st.uplink is not None else _NO_UPLINK
     nan = np.full(N_ROBOTS, np.nan)
     return NPState(
         t=int(np.asarray(st.t)),
@@ -380,6 +411,10 @@ def state_from(engine_state: Any) -> NPState:
         link_arrive=np.array(np.asarray(lk.arrive), np.int64),
         applied=_a(lk.applied),
         applied_sent=np.array(np.asarray(lk.applied_sent), np.int64),
+        up_ring=_a(up.cmd),
+        up_arrive=np.array(np.asarray(up.arrive), np.int64),
+        up_held=_a(up.applied),
+        up_held_sent=np.array(np.asarray(up.applied_sent), np.int64),
         band_k=_a(st.band.wavenumber),
         band_phase=_a(st.band.phase),
         wheel_scale=np.ones((N_ROBOTS, 3)) if st.hw is None else _a(st.hw.wheel_scale),

@@ -12,23 +12,29 @@ from .params import N_ROBOTS, NEVER, NPParams, NPState, wrap
 
 
 def _link(
-    p: NPParams, state: NPState, cmd: np.ndarray, u_drop: np.ndarray, u_jit: np.ndarray
+    p: NPParams,
+    t: int,
+    link: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    packet: np.ndarray,
+    u_drop: np.ndarray,
+    u_jit: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Send ``cmd`` (5, 3) at step t; each robot takes the most recently sent command that has
-    arrived, if it is newer than the one it has. Returns the new ring and applied command."""
-    t = state.t
+    """Send ``packet`` (5, k) at step ``t`` over ``link`` = (ring, arrival steps, held packet,
+    its send step); each end takes the most recently sent packet of its robot's that has
+    arrived, if it is newer than the one it holds. Returns the new link's four arrays."""
+    ring, arrive, held, held_sent = link
     lost = u_drop < p.dropout_prob
     delay = np.clip(
         np.round((p.latency_s + p.latency_jitter_s * u_jit) / p.dt), 0, p.link_slots - 1
     ).astype(np.int64)
-    ring = np.concatenate([cmd[None], state.link_cmd[:-1]])
-    arrive = np.concatenate([np.where(lost, NEVER, t + delay)[None], state.link_arrive[:-1]])
-    applied, applied_sent = state.applied.copy(), state.applied_sent.copy()
+    ring = np.concatenate([packet[None], ring[:-1]])
+    arrive = np.concatenate([np.where(lost, NEVER, t + delay)[None], arrive[:-1]])
+    held, held_sent = held.copy(), held_sent.copy()
     for i in range(N_ROBOTS):
         slots = np.flatnonzero(arrive[:, i] <= t)
-        if slots.size and t - slots[0] > applied_sent[i]:  # slot k was sent at step t - k
-            applied[i], applied_sent[i] = ring[slots[0], i], t - slots[0]
-    return ring, arrive, applied, applied_sent
+        if slots.size and t - slots[0] > held_sent[i]:  # slot k was sent at step t - k
+            held[i], held_sent[i] = ring[slots[0], i], t - slots[0]
+    return ring, arrive, held, held_sent
 
 
 def tracked(p: NPParams, history: np.ndarray) -> np.ndarray:
@@ -109,8 +115,9 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     eps_track = rng.standard_normal((N_ROBOTS, 3))
     eps_sense = rng.standard_normal(N_ROBOTS)
     u_drop, u_jit = rng.random(N_ROBOTS), rng.random(N_ROBOTS)
-    # Drawn only when on, so that the streams of a model without slip stay as they were.
+    # Drawn only when on, so that the streams of a model without them stay as they were.
     slip = 1.0 + p.slip_sigma * rng.standard_normal((N_ROBOTS, 3)) if p.slip_sigma else 1.0
+    up_drop, up_jit = rng.random((2, N_ROBOTS)) if p.uplink != "none" else (None, None)
     stops_at_goal = p.stop_at_goal or p.goal_is_point < 0.5  # a finish line ends a run
     stopped = state.goal_reached and stops_at_goal
     active = not (stopped or state.out_of_bounds or state.diverged) and (
@@ -124,6 +131,13 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     history = np.concatenate([state.pose[None], state.history[:-1]])
     track_noise = p.tracking_sigma * eps_track  # (5, 3): the tracking system's error
     R_meas = tracked(p, history) + track_noise
+    uplink = (state.up_ring, state.up_arrive, state.up_held, state.up_held_sent)
+    if p.uplink != "none":  # the workstation holds the newest reading (and pose) arrived
+        packet = np.concatenate([z[:, None], R_meas], 1) if p.uplink != "readings" else z[:, None]
+        held = packet if state.t == 0 else state.up_held  # sent at rest before the trial
+        uplink = _link(p, state.t, (*uplink[:2], held, uplink[3]), packet, up_drop, up_jit)
+        z = uplink[2][:, 0]
+        R_meas = uplink[2][:, 1:] if p.uplink != "readings" else R_meas
     d = p.direction
     on_feature = d * (z[0] - z[1]) > p.margin and d * (z[0] - z[2]) > p.margin
     s = 1.0 if on_feature else p.s_off
@@ -180,7 +194,8 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
         tracking_err_m = value_and_distance(p, logged)[1][0]
 
     # Servo link and robots.
-    ring, arrive, applied, applied_sent = _link(p, state, cmd, u_drop, u_jit)
+    link = (state.link_cmd, state.link_arrive, state.applied, state.applied_sent)
+    ring, arrive, applied, applied_sent = _link(p, state.t, link, cmd, u_drop, u_jit)
     pose, speed_w, angle, integral, prev_err, w_est = _drive(p, state, applied, slip)
     ok = all(
         np.isfinite(a).all() for a in (pose, speed_w, angle, integral, prev_err, w_est, applied)
@@ -211,6 +226,10 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
         link_arrive=arrive,
         applied=applied,
         applied_sent=applied_sent,
+        up_ring=uplink[0],
+        up_arrive=uplink[1],
+        up_held=uplink[2],
+        up_held_sent=uplink[3],
         history=history,
         **outputs,
     )

@@ -157,6 +157,7 @@ def build(cfg: DictConfig) -> tuple[Params, Static]:
         warm_search=sim.centerline_search == "warm",
         saturation=str(cfg.robot.saturation),
         metric_poses=str(sim.metric_poses),
+        uplink=str(sim.uplink),
         stop_at_goal=bool(sc.stop_at_goal),
         mixed_starts=sc.start_off_prob > 0 or sc.start_misaligned_prob > 0,
         formation=str(sc.formation),
