@@ -3,9 +3,14 @@
 ``python -m analysis.calibration_docs [--out DIR] [--generations N] [--holdout-generations N]
 [--trials N] [--ship]``
 
-1. the fit to the paper's Tables 1-8 with the parameters of ``FIT`` (``DIR/fit``);
-2. the four leave-one-experiment-out fits (``DIR/holdout_expN``);
-3. with ``--ship``: the fit's preset becomes ``conf/noise/calibrated.yaml``;
+1. the fit to the paper's Tables 1-8 of each model of ``MODELS`` (``DIR/fit`` for the
+   shipped preset's, ``DIR/NAME/fit`` for the others): the shipped preset's parameters
+   (``FIT``), then with the paper's mixed starts (``MIXED``), under each speed-limit rule;
+2. each model's four leave-one-experiment-out fits (``holdout_expN`` beside its fit), and
+   the models scored on them: the held-out experiments' tracking values inside;
+3. with ``--ship``: the fit's preset of the model best on the held-out experiments becomes
+   ``conf/noise/calibrated.yaml`` if it is better there than the shipped preset's model
+   (the runs of the steps below, which run ``noise=calibrated``, are then run again);
 4. ``python -m jaxnav.sweep sweep=paper noise=paper,calibrated trials=200`` (``DIR/check``),
    scored against the issue's targets: the paper's tracking and formation values inside the
    simulated distributions, the simulated tracking medians against the paper's, exp 4's median
@@ -14,7 +19,8 @@
 5. the calibrated model with larger robot-to-robot sensor differences (``SENSORS``,
    ``DIR/sensors_*``), scored the same way, with each experiment's success rate;
 6. exp 4 from the ridge's upper end (``DIR/exp4_*``): how often the cluster holds the deep
-   saddle, or stops at the shallow one, against the start below the maximum;
+   saddle, or stops at the shallow one, against the start below the maximum; and from the
+   upper end under the model's other readings (``EXP4_RULES``, ``DIR/exp4_rules``);
 7. the calibrated model measured as the paper measured (``MEASURED``, ``DIR/measured``):
    the errors from the tracking system's poses, trials running on past their goal, and
    (``UPLINK``, ``DIR/uplink``) the readings, and the poses, reaching the workstation over
@@ -66,6 +72,20 @@ FIT = [
 ]
 
 
+# The paper's mixed starts (Section IV: "on the feature, off the feature, aligned and
+# misaligned"): the shares of each condition fitted, their bands at their defaults.
+MIXED = ["scenario.start_off_prob", "scenario.start_misaligned_prob"]
+# The models fitted, by name: (fitted keys, base overrides beyond calibrate.base). The first
+# is the shipped preset's model; the others are the candidates that may replace it.
+MODELS = {
+    "shipped": (FIT, []),
+    "mixed": (FIT + MIXED, []),
+    "mixed_formation": (FIT + MIXED, ["robot.saturation=formation"]),
+}
+# The runs of noise=calibrated: run again when another preset is shipped.
+CALIBRATED_RUNS = ["check", "sensors_*", "measured", "uplink"]
+
+
 # Sensor differences beyond the fit's: what larger ones do to the calibrated model.
 SENSORS = {
     "gain": "noise.sensor_gain_sigma=0.05,0.1",
@@ -78,22 +98,38 @@ MEASURED = ["sim.metric_poses=truth,tracked", "scenario.stop_at_goal=true,false"
 UPLINK = ["sim.uplink=readings,readings_and_poses"]
 
 
-def fit_argv(generations: int, holdout: str | None = None) -> list[str]:
-    """The overrides of ``python -m jaxnav.calibrate`` that fit the parameters of ``FIT``.
+def fit_argv(generations: int, holdout: str | None = None, model: str = "shipped") -> list[str]:
+    """The overrides of ``python -m jaxnav.calibrate`` that fit a model of ``MODELS``.
 
     Args:
         generations: CMA-ES generations of the fit (``calibrate.generations``).
         holdout: the experiment to leave out of the fit (``holdout=``, e.g. ``"exp1"``);
             None or empty: fit all four.
+        model: the model's name in ``MODELS`` (its fitted keys and base overrides).
 
     Returns:
         The overrides, ``params=[...]`` first.
     """
+    keys, base = MODELS[model]
     return [
-        f"params=[{','.join(FIT)}]",
+        f"params=[{','.join(keys)}]",
         f"calibrate.generations={generations}",
+        *([f"calibrate.base=[noise=paper,{','.join(base)}]"] if base else []),
         *([f"holdout={holdout}"] if holdout else []),
     ]
+
+
+def model_dir(out: Path, model: str) -> Path:
+    """Where a model's fits are (``fit``, ``holdout_expN``).
+
+    Args:
+        out: the calibration's output directory (``DIR``).
+        model: the model's name in ``MODELS``.
+
+    Returns:
+        ``out`` itself for the shipped preset's model, ``out / model`` for the others.
+    """
+    return out if model == "shipped" else out / model
 
 
 def run_fit(out: Path, argv: list[str]) -> Path:
@@ -237,6 +273,16 @@ EXP4_RUNS = {
     "shallow": ["scenario.start_v=0.85,0.7", "scenario.goal_saddle=1"],
     "below": [],
 }  # scenario=exp4's own start: its first saddle is the deep one
+# Exp 4 from the ridge's upper end to the deep saddle under the model's other readings: the
+# speed-limit rule, the readings over the WiFi, the start heading (aligned, or the
+# scenario's spread of up to 45 degrees).
+EXP4_RULES = [
+    "scenario.start_v=0.85",
+    "scenario.goal_saddle=2",
+    "robot.saturation=per_robot,formation",
+    "sim.uplink=none,readings",
+    "scenario.start_heading_rad=0,0.785",
+]
 
 
 def exp4_start_rows(out: Path) -> pd.DataFrame:
@@ -287,6 +333,35 @@ def exp4_start_rows(out: Path) -> pd.DataFrame:
     return pd.DataFrame(rows).fillna("")
 
 
+def exp4_rule_rows(out: Path) -> pd.DataFrame:
+    """Exp 4 from the ridge's upper end (start_v 0.85) to the deep saddle under each
+    combination of ``EXP4_RULES`` (``EXP4``'s 96 trials, 150 s each, into
+    ``out/exp4_rules`` unless its ``results.parquet`` is there).
+
+    Args:
+        out: the calibration's output directory (``DIR``).
+
+    Returns:
+        One row per combination: the share holding the deep saddle, the median time to
+        hold it [s] and the median tracking RMS [mm].
+    """
+    run = out / "exp4_rules"
+    if not (run / "results.parquet").exists():
+        runner.run_sweep([*EXP4, *EXP4_RULES], out_dir=run)
+    results = pd.read_parquet(run / "results.parquet")
+    keys = [axis.split("=")[0] for axis in EXP4_RULES[2:]]
+    rows = []
+    for values, g in results.groupby(keys, sort=False):
+        rows.append(
+            {
+                **dict(zip(keys, values, strict=True)),
+                **_reached(g, "deep"),
+                "tracking RMS median (mm)": _tracking_mm(g),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def _reached(rows: pd.DataFrame, which: str) -> dict:
     """Share of trials that reached and held their saddle, and their median time [s]."""
     hit = rows["goal_reached"].astype(bool)
@@ -300,6 +375,54 @@ def _reached(rows: pd.DataFrame, which: str) -> dict:
 
 def _tracking_mm(rows: pd.DataFrame) -> str:
     return f"{1000 * rows.loc[~calibrate.excluded(rows), 'tracking_rms_m'].median():.0f}"
+
+
+def model_rows(out: Path) -> pd.DataFrame:
+    """The models of ``MODELS`` side by side: each fit's validation on all four experiments
+    (tracking and formation values inside, exp 4's median time to its saddle) and the
+    held-out experiments' tracking values inside, per experiment and in all.
+
+    Args:
+        out: the calibration's output directory (``model_dir`` of each model).
+
+    Returns:
+        One row per model, in ``MODELS``' order.
+    """
+    rows = []
+    for name, (keys, base) in MODELS.items():
+        where = model_dir(out, name)
+        val = pd.read_csv(where / "fit" / "validation.csv")
+        held = holdout_rows(where)["after (of 5)"]
+        rows.append(
+            {
+                "model": name,
+                "fitted keys": len(keys),
+                "base": " ".join(base) or "-",
+                "tracking inside (of 20)": int(
+                    val.loc[val.metric == "tracking_rms_m", "inside_calibrated"].sum()
+                ),
+                "formation inside (of 28)": int(
+                    val.loc[val.metric.str.startswith("rms_"), "inside_calibrated"].sum()
+                ),
+                "held-out tracking inside, exp 1-4 (of 5 each)": ", ".join(map(str, held)),
+                "held out in all (of 20)": int(held.sum()),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def best_model(models: pd.DataFrame) -> str:
+    """The model most of whose held-out values lie inside; the shipped preset's on a tie
+    (it is replaced only by a better one).
+
+    Args:
+        models: ``model_rows``' table.
+
+    Returns:
+        The model's name.
+    """
+    score = models.set_index("model")["held out in all (of 20)"]
+    return str(score.idxmax()) if score.max() > score["shipped"] else "shipped"
 
 
 def holdout_rows(out: Path) -> pd.DataFrame:
@@ -337,7 +460,9 @@ HEADINGS = {
     "measured": "Measured as the paper measured",
     "sensors": "Larger sensor differences",
     "exp4_starts": "Exp 4 from the ridge's upper end",
+    "exp4_rules": "Exp 4 from the upper end under the model's readings",
     "holdout": "Leave one experiment out",
+    "models": "The models compared",
     "fit": "The fit (conf/noise/calibrated.yaml)",
 }  # the page's generated blocks, and the headings of calibration_results.md
 
@@ -402,7 +527,9 @@ def page_blocks(
         "measured": measured.to_markdown(index=False, floatfmt=SCORE_FMT),
         "sensors": "\n\n".join(t.to_markdown(index=False, floatfmt=SCORE_FMT) for t in sensors),
         "exp4_starts": starts.to_markdown(index=False),
+        "exp4_rules": exp4_rule_rows(out).to_markdown(index=False),
         "holdout": holdout_rows(out).to_markdown(index=False),
+        "models": model_rows(out).to_markdown(index=False),
         # The shipped preset: what noise=calibrated, and so every table above, runs.
         "fit": "\n".join(["```yaml", SHIPPED.read_text().rstrip(), "```"]),
     }
@@ -432,17 +559,27 @@ def main(argv: list[str] | None = None) -> None:
     )
     ap.add_argument("--trials", type=int, default=200, help="trials per check sweep point")
     ap.add_argument(
-        "--ship", action="store_true", help="write the fit's preset to conf/noise/calibrated.yaml"
+        "--ship",
+        action="store_true",
+        help="write the preset of the model best on the held-out experiments to "
+        "conf/noise/calibrated.yaml, if better there than the shipped preset's model",
     )
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()
     runner.use_compilation_cache()
     out = Path(args.out)
-    fit = run_fit(out / "fit", fit_argv(args.generations))
-    for exp in paper.EXPERIMENTS:
-        run_fit(out / f"holdout_{exp}", fit_argv(args.holdout_generations, exp))
-    if args.ship:
-        shutil.copy(fit / "calibrated.yaml", SHIPPED)
+    for model in MODELS:
+        where = model_dir(out, model)
+        run_fit(where / "fit", fit_argv(args.generations, model=model))
+        for exp in paper.EXPERIMENTS:
+            run_fit(where / f"holdout_{exp}", fit_argv(args.holdout_generations, exp, model))
+    best = best_model(model_rows(out))
+    print(f"best on the held-out experiments: {best}")
+    if args.ship and best != "shipped":
+        shutil.copy(model_dir(out, best) / "fit" / "calibrated.yaml", SHIPPED)
+        for pattern in CALIBRATED_RUNS:  # they ran the preset shipped before
+            for run in out.glob(pattern):
+                shutil.rmtree(run)
 
     def paper_sweep(name: str, overrides: list[str]) -> pd.DataFrame:
         """The rows of ``sweep=paper`` with ``overrides`` in ``DIR/name``, run if missing."""
