@@ -229,6 +229,42 @@ assert np.array_equal(np.asarray(out), np.asarray(f.lower(spec(d1)).compile()(x)
 
 
 @pytest.mark.slow
+def test_one_program_is_compiled_under_its_own_lock_one_compiler_at_a_time(tmp_path):
+    """``runner.one_compiler``: while one compiler holds a program's lock (on the compilation
+    cache's directory), another that needs the same program waits for it, and then finds it
+    in the cache; another program's lock is its own."""
+    import threading
+
+    import jax
+
+    from jaxnav.engine import runner
+
+    before = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path))
+    try:
+        lowered = jax.jit(lambda x: x + 1).lower(1.0)
+        other = jax.jit(lambda x: x * 2).lower(1.0)
+        order = []
+
+        def second():
+            with runner.one_compiler(lowered):
+                order.append("second in")
+
+        with runner.one_compiler(lowered):
+            waiting = threading.Thread(target=second)
+            waiting.start()
+            waiting.join(0.5)
+            assert waiting.is_alive()  # held off by the first
+            with runner.one_compiler(other):  # no wait for another program
+                order.append("other")
+            order.append("first out")
+        waiting.join(10)
+        assert order == ["other", "first out", "second in"]
+        assert len(list((tmp_path / "locks").glob("*.lock"))) == 2
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before)
+
+
 def test_two_devices_give_the_same_results_as_one(tmp_path):
     import jax
 

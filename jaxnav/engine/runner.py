@@ -17,8 +17,10 @@ the devices or the rest of the grid. ``use_all_cpu_cores`` and
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
 import functools
+import hashlib
 import io
 import logging
 import os
@@ -59,6 +61,32 @@ def _count_cache_hit(event: str, **_) -> None:
 
 
 jax.monitoring.register_event_listener(_count_cache_hit)
+
+
+@contextlib.contextmanager
+def one_compiler(lowered: jax.stages.Lowered):
+    """Hold the compilation cache's lock of ``lowered``'s program while compiling it: of
+    processes that need one program at once (a sweep's shards, started together), one
+    compiles it and the others, waiting, load it from JAX's persistent cache instead of
+    compiling it too. No lock without the cache, or without POSIX file locks.
+
+    Args:
+        lowered: the program about to be compiled (its text names the lock).
+    """
+    where = getattr(jax.config, "jax_compilation_cache_dir", None)
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: every process compiles its own
+        where = None
+    if not where:
+        yield
+        return
+    locks = Path(where) / "locks"
+    locks.mkdir(parents=True, exist_ok=True)
+    name = hashlib.sha256(lowered.as_text().encode()).hexdigest()[:32]
+    with open(locks / f"{name}.lock", "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes
+        yield
 
 
 def run_sweep(
@@ -373,7 +401,9 @@ class Runner:
         # that is not possible, each device compiles its own, in parallel threads (XLA
         # releases the GIL while it compiles).
         hits = _CACHE_HITS[0]
-        first = compile_on(0)
+        lowered = self.lower(size, program, 0)
+        with one_compiler(lowered):
+            first = lowered.compile()
         try:
             if _CACHE_HITS[0] != hits:  # XLA cannot serialize an executable it deserialized
                 raise RuntimeError("device 0's program came from the compilation cache")
