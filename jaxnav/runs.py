@@ -169,8 +169,7 @@ def differing_keys(a: catalog.Run, b: catalog.Run) -> pd.DataFrame:
     """
     rows = [
         {"key": k, "A": catalog.text(a.config.get(k, "")), "B": catalog.text(b.config.get(k, ""))}
-        for k in sorted(set(a.config) | set(b.config))
-        if a.config.get(k) != b.config.get(k) and k.split(".")[0] not in config.RUN_GROUPS
+        for k in config.differing(a.config, b.config, config.RUN_GROUPS)
     ]
     for k in sorted(set(a.axes) | set(b.axes)):
         if a.axes.get(k) != b.axes.get(k):

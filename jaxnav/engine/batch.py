@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -74,8 +75,8 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     (fields padded to common shapes, every user's law's parameters at every point) and the
     Static that serves them all (the longest trial, the plane laws, the testbed effects and
     the mixed starts if any point needs them; the points' law if they share one, else None,
-    and the first point's speed-limit rule, metrics' poses and stop at the goal: then
-    ``programs`` gives each point its own).
+    and the first point's speed-limit rule, metrics' poses, uplink and stop at the goal:
+    then ``programs`` gives each point its own; ``PROGRAM_KINDS``).
 
     Args:
         built: each grid point's (Params, Static), as ``jaxnav.engine.config.build``
@@ -94,18 +95,9 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
             "sweep: the grid changes the number of a mission's legs "
             "(scenario.then); run those values as separate sweeps"
         )
-    laws = {s.law for _, s in built}
     common: dict[str, Any] = dict(
         n_steps=max(s.n_steps for _, s in built),
-        plane_laws=any(s.plane_laws for _, s in built),
-        testbed=any(s.testbed for _, s in built),
-        mixed_starts=any(s.mixed_starts for _, s in built),
-        # Each point's own: ``programs``.
-        **{
-            k: getattr(built[0][1], k)
-            for k in ("saturation", "metric_poses", "uplink", "stop_at_goal")
-        },
-        law=laws.pop() if len(laws) == 1 else None,
+        **{k: combine([getattr(s, k) for _, s in built]) for k, combine in PROGRAM_KINDS.items()},
     )
     built = every_law(built)
     shapes = {dataclasses.replace(s, **common) for _, s in built}
@@ -121,18 +113,30 @@ def stack_grid(built: list[tuple[Params, Static]]) -> tuple[Params, Static]:
     return params, shapes.pop()
 
 
+def _first(values: list) -> Any:
+    return values[0]
+
+
+def _shared(values: list) -> Any:
+    distinct = set(values)
+    return distinct.pop() if len(distinct) == 1 else None
+
+
 # The Static fields whose values trace different code in one grid's points: each distinct
-# combination is a program of its own (``programs``); the law last.
-PROGRAM_KINDS = (
-    "plane_laws",
-    "testbed",
-    "mixed_starts",
-    "saturation",
-    "metric_poses",
-    "uplink",
-    "stop_at_goal",
-    "law",
-)
+# combination is a program of its own (``programs``), the law last. Each with how
+# ``stack_grid`` makes the grid's common value of the points' values: the code if any point
+# needs it, the first point's (``programs`` gives each point its own), or the points' law
+# if they share one.
+PROGRAM_KINDS: dict[str, Callable[[list], Any]] = {
+    "plane_laws": any,
+    "testbed": any,
+    "mixed_starts": any,
+    "saturation": _first,
+    "metric_poses": _first,
+    "uplink": _first,
+    "stop_at_goal": _first,
+    "law": _shared,
+}
 
 
 def programs(built: list[tuple[Params, Static]], static: Static) -> tuple[list[Static], np.ndarray]:

@@ -2,10 +2,11 @@
 
 ``trajectories_frame`` flattens a ``jaxnav.model.rollout.Record`` (arrays of shape
 (trials, steps, ...)) into named columns with their units: time, controller state, tracking
-error, every robot's pose (``x1_m``, ``y1_m``, ``theta1_rad``, ...) and reading (``z1``,
-...), the differentials, the gradient of the plane through the readings as received
-(``grad_x_per_m``, ``grad_y_per_m``), the cluster's variables (``x_c_m``, the sizes and
-angles of its formation) and its commanded velocities (``cmd_v_long_m_s``, ...).
+error, every robot's true pose (``x1_m``, ``y1_m``, ``theta1_rad``, ...) and its reading
+as the controller received it (``z1``, ...; with ``sim.uplink``, late), the differentials,
+the gradient of the plane through those readings (``grad_x_per_m``, ``grad_y_per_m``), the
+cluster's variables (``x_c_m``, the sizes and angles of its formation) and its commanded
+velocities (``cmd_v_long_m_s``, ...).
 """
 
 from __future__ import annotations

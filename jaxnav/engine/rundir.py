@@ -782,11 +782,7 @@ def _differing_keys(held_yaml: Path, cfg0) -> list[str]:
     if not held_yaml.is_file():
         return []
     a, b = config.flat(OmegaConf.load(held_yaml)), config.flat(cfg0)
-    return [
-        f"{k}: {a.get(k)!r} -> {b.get(k)!r}"
-        for k in sorted(set(a) | set(b))
-        if a.get(k) != b.get(k) and k.split(".")[0] not in NOT_IDENTITY
-    ]
+    return [f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in config.differing(a, b, NOT_IDENTITY)]
 
 
 def _law_dirs(cfgs: list) -> list[str]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +55,23 @@ def flat(tree: Any, prefix: str = "") -> dict[str, Any]:
         else:
             out[f"{prefix}{k}"] = v
     return out
+
+
+def differing(a: dict[str, Any], b: dict[str, Any], ignore: Collection[str] = ()) -> list[str]:
+    """The dotted keys whose values differ between two flat configs (``flat``), a key that
+    one lacks among them; sorted.
+
+    Args:
+        a: the first config's dotted keys and values.
+        b: the second's.
+        ignore: top-level groups left out (``tracker``: how a run was kept).
+
+    Returns:
+        The keys, sorted.
+    """
+    return [
+        k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k) and k.split(".")[0] not in ignore
+    ]
 
 
 class ConfigError(ValueError):
