@@ -19,6 +19,10 @@ popsize: null           # candidates per generation (null: 4 + 3 ln D)
 sigma0: 0.25            # first step size, as a fraction of each range
 seed: 0                 # the fit's trial keys (common random numbers across candidates)
 validation_trials: 200  # held-out trials per scenario for the before/after ranks
+method: cmaes           # cmaes: the best point (CMA-ES); abc: a posterior (rejection ABC on the
+                        # same loss, jaxnav.calibrate.posterior), its best set the point
+abc_samples: 256        # abc: parameter sets drawn from the prior (uniform on the ranges)
+abc_accept: 0.1         # abc: the fraction of them with the smallest loss accepted
 w_fail: 1.0             # weight of the fraction of trials that diverged, left the mat or never
                         # acquired the feature (the paper's trials all did)
 chunk_size: 2048

@@ -188,3 +188,70 @@ def test_bad_settings_are_refused_before_anything_runs(argv, says):
     with pytest.raises(ConfigError) as err:
         calibrate.calibrate(argv)
     assert says in str(err.value)
+
+
+@pytest.fixture(scope="module")
+def posterior_run(tmp_path_factory):
+    """The synthetic testbed's trials (k_d = 1), one of them an impossible 5 m d_2 error,
+    and a posterior over k_d and a key that changes nothing (the banding's wavelength, with
+    no banding)."""
+    tmp = tmp_path_factory.mktemp("posterior")
+    cfgs = {"exp1": config.compose(["scenario=exp1", "noise=none", *MODEL])}
+    lab = calibrate.Batch(cfgs, ["controller.k_d"], 4, seed=7, chunk_rows=64)
+    rows = lab.run(np.array([[TRUTH]]), 24, trial0=5000)
+    rows = rows[["scenario", "rms_d2_m", "rms_d4_m"]]
+    rows.loc[rows.index[0], "rms_d2_m"] = 5.0
+    csv = tmp / "lab.csv"
+    rows.to_csv(csv, index=False)
+    argv = [
+        f"targets={csv}",
+        "params=[controller.k_d,noise.banding_wavelength_max_m]",
+        "calibrate.base=[noise=none]",
+        "calibrate.method=abc",
+        "calibrate.abc_samples=32",
+        "calibrate.abc_accept=0.25",
+        "calibrate.popsize=8",
+        "calibrate.trials=16",
+        "calibrate.validation_trials=8",
+        "calibrate.w_fail=0",
+        "calibrate.figures=false",
+        *MODEL,
+    ]
+    return calibrate.calibrate(argv, tmp / "run")
+
+
+def test_the_posterior_pins_what_the_trials_decide_and_leaves_the_rest_free(posterior_run):
+    """``calibrate.method=abc``: the accepted sets' k_d lies about the testbed's and its
+    interval is narrow; the wavelength of an absent banding, which changes no trial, keeps
+    most of its prior's width; the posterior predictive puts the lab's values inside and
+    names the impossible one, which no prior set reaches."""
+    out = posterior_run["out"]
+    shrink = pd.read_csv(out / "posterior.csv").set_index("param")
+    kd, wl = shrink.loc["controller.k_d"], shrink.loc["noise.banding_wavelength_max_m"]
+    assert kd.pinned and abs(kd["median"] - TRUTH) < 0.4, kd
+    assert not wl.pinned and wl.width_ratio > 0.6, wl
+    samples = posterior_run["history"]
+    assert len(samples) == 32 and samples.accepted.sum() == 8
+    accepted = samples.loc[samples.accepted, "loss"]
+    assert accepted.max() <= samples.loc[~samples.accepted, "loss"].min()
+    checks = pd.read_csv(out / "predictive.csv")
+    impossible = checks.value == 5.0
+    assert checks.reachable[~impossible].all() and not checks.reachable[impossible].any()
+    assert checks.inside_posterior[~impossible].mean() > 0.8
+    line = next(x for x in posterior_run["summary"] if x.startswith("out of the model's reach"))
+    assert "1/48" in line and "rms_d2_m 5 " in line, line
+    assert "pinned (posterior" in posterior_run["summary"][-5]
+    # One set at a time: the most values inside at once is that of some set, never all 48.
+    most = samples.n_inside.max()
+    assert 0 < most < 48 and f"at most {most}/48" in posterior_run["summary"][-1]
+    assert (out / "calibrated.yaml").is_file()  # the point: the set of smallest loss
+
+
+def test_accepted_sets_are_the_smallest_losses_and_never_a_nan():
+    from jaxnav.calibrate import posterior
+
+    losses = np.array([0.5, np.nan, 0.1, 0.3, 0.2, np.inf])
+    np.testing.assert_array_equal(
+        posterior.accepted(losses, 0.5), [False, False, True, False, True, False]
+    )
+    assert posterior.accepted(losses, 0.01).sum() == 1

@@ -25,6 +25,9 @@
    the errors from the tracking system's poses, trials running on past their goal, and
    (``UPLINK``, ``DIR/uplink``) the readings, and the poses, reaching the workstation over
    the WiFi like the commands, scored the same way;
+8. the posterior over ``FIT``'s parameters (``POSTERIOR``, ``DIR/posterior``;
+   ``jaxnav.calibrate.posterior``): which the paper's values pin down, the posterior
+   predictive rank of each, and the values no parameter set within the ranges reaches;
 
 and rewrites the page's tables, its generated blocks (``jaxnav.analysis.blocks``), and
 ``DIR/calibration_results.md`` with the same tables. A step whose output is already in
@@ -82,6 +85,8 @@ MODELS = {
     "mixed": (FIT + MIXED, []),
     "mixed_formation": (FIT + MIXED, ["robot.saturation=formation"]),
 }
+# The posterior: rejection ABC over the shipped preset's parameters (FIT) on the fit's loss.
+POSTERIOR = ["calibrate.method=abc", "calibrate.abc_samples=1024", "calibrate.abc_accept=0.05"]
 # The runs of noise=calibrated: run again when another preset is shipped.
 CALIBRATED_RUNS = ["check", "sensors_*", "measured", "uplink"]
 
@@ -377,6 +382,37 @@ def _tracking_mm(rows: pd.DataFrame) -> str:
     return f"{1000 * rows.loc[~calibrate.excluded(rows), 'tracking_rms_m'].median():.0f}"
 
 
+def posterior_text(run: Path) -> str:
+    """The posterior's block: its summary, each parameter's prior and posterior, and each
+    target value's posterior predictive rank with the best rank any prior set reaches.
+
+    Args:
+        run: the ABC calibration's directory (``posterior.csv``, ``predictive.csv``,
+            ``history.csv``).
+
+    Returns:
+        Markdown.
+    """
+    from jaxnav.calibrate import posterior
+
+    shrink = pd.read_csv(run / "posterior.csv")
+    checks = pd.read_csv(run / "predictive.csv")
+    samples = pd.read_csv(run / "history.csv")
+    lines = posterior.summary_lines(
+        shrink, checks, samples.n_inside.to_numpy(), int(samples.accepted.sum())
+    )
+    cols = ["scenario", "metric", "value", "rank_posterior", "best_rank", "reachable"]
+    return "\n".join(
+        [
+            *[f"- {line}" for line in lines],
+            "",
+            shrink.to_markdown(index=False, floatfmt=".4g"),
+            "",
+            checks[cols].to_markdown(index=False, floatfmt=".4g"),
+        ]
+    )
+
+
 def model_rows(out: Path) -> pd.DataFrame:
     """The models of ``MODELS`` side by side: each fit's validation on all four experiments
     (tracking and formation values inside, exp 4's median time to its saddle) and the
@@ -462,6 +498,7 @@ HEADINGS = {
     "exp4_starts": "Exp 4 from the ridge's upper end",
     "exp4_rules": "Exp 4 from the upper end under the model's readings",
     "holdout": "Leave one experiment out",
+    "posterior": "The posterior",
     "models": "The models compared",
     "fit": "The fit (conf/noise/calibrated.yaml)",
 }  # the page's generated blocks, and the headings of calibration_results.md
@@ -530,6 +567,7 @@ def page_blocks(
         "exp4_rules": exp4_rule_rows(out).to_markdown(index=False),
         "holdout": holdout_rows(out).to_markdown(index=False),
         "models": model_rows(out).to_markdown(index=False),
+        "posterior": posterior_text(out / "posterior"),
         # The shipped preset: what noise=calibrated, and so every table above, runs.
         "fit": "\n".join(["```yaml", SHIPPED.read_text().rstrip(), "```"]),
     }
@@ -573,6 +611,7 @@ def main(argv: list[str] | None = None) -> None:
         run_fit(where / "fit", fit_argv(args.generations, model=model))
         for exp in paper.EXPERIMENTS:
             run_fit(where / f"holdout_{exp}", fit_argv(args.holdout_generations, exp, model))
+    run_fit(out / "posterior", [f"params=[{','.join(FIT)}]", *POSTERIOR])
     best = best_model(model_rows(out))
     print(f"best on the held-out experiments: {best}")
     if args.ship and best != "shipped":

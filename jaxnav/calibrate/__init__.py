@@ -30,6 +30,13 @@ each generation's candidates x scenarios run as one batch of the exact simulator
 candidate on the same trial keys (common random numbers: candidates differ by their values,
 not by their dice), compiled once for the whole fit.
 
+**A posterior** (``calibrate.method=abc``, ``jaxnav.calibrate.posterior``): rejection ABC
+on the same loss, ``abc_samples`` sets from the prior (uniform on the ranges), the
+``abc_accept`` fraction of smallest loss accepted; which parameters the measurements pin
+down, each value's posterior predictive rank, and the values no set within the ranges
+reaches. The point it validates and writes as ``calibrated.yaml`` is its set of smallest
+loss.
+
 **Outputs** (``hydra.run.dir=DIR``, default ``outputs/calibrate/DATE/TIME``):
 ``calibrated.yaml`` (a ``noise`` group preset that sets everything the fit changed, robot and
 controller keys too: copy it to ``conf/noise/`` and run ``noise=NAME``), ``sweep.yaml`` (a
@@ -38,9 +45,14 @@ and ``figures/calibrate_history.{pdf,png}``, and ``validation.csv`` / ``validati
 target value's percentile rank in the simulated distribution of the start and of the fit, on
 ``validation_trials`` held-out trials per scenario (trial indices no fit trial uses).
 ``holdout=exp3`` leaves a scenario out of the fit and reports its ranks among the rest.
+With ``calibrate.method=abc``, ``history.csv`` holds every prior set with its loss and
+whether it was accepted, ``posterior.csv`` each parameter's prior and posterior,
+``predictive.csv`` each target value's posterior predictive rank and best rank, and
+``posterior.md`` both with the summary.
 
 The package: ``settings`` (the keys), ``targets`` (what is fitted), ``distance`` (the CRPS and
-the percentile ranks), ``candidates`` (a generation as one batch) and ``job`` (the command).
+the percentile ranks), ``candidates`` (a generation as one batch), ``posterior`` (the ABC
+posterior and its checks) and ``job`` (the command).
 """
 
 from jaxnav.calibrate.candidates import Batch

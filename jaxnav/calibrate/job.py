@@ -14,6 +14,7 @@ import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from jaxnav import cli, tracker
+from jaxnav.calibrate import posterior
 from jaxnav.calibrate.candidates import Batch
 from jaxnav.calibrate.distance import excluded, loss, percentile_ranks
 from jaxnav.calibrate.settings import (
@@ -288,34 +289,65 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
             time.perf_counter() - t0,
         )
 
-    history = population.cma_minimize(
-        evaluate,
-        x0,
-        lo,
-        hi,
-        sigma0=cc.sigma0,
-        generations=cc.generations,
-        popsize=popsize,
-        seed=cc.seed,
-        callback=report,
-        names=names,
-    )
+    post_lines: list[str] = []
+    if cc.method == "abc":
+        X = posterior.prior_sample(lo, hi, cc.abc_samples, cc.seed)
+        losses, rows = posterior.evaluate(
+            lambda Xb: fit.run(Xb, cc.trials),
+            lambda part: loss(part[part.scenario.isin(fit_scenarios)], fit_targets, cc.w_fail),
+            X,
+            popsize,
+        )
+        keep = posterior.accepted(losses, cc.abc_accept)
+        shrink = posterior.shrinkage(X, keep, names, lo, hi)
+        checks, n_inside = posterior.predictive(rows, keep, targets)
+        history = pd.DataFrame(X, columns=names).assign(
+            loss=losses, accepted=keep, n_inside=n_inside
+        )
+        post_lines = posterior.summary_lines(shrink, checks, n_inside, int(keep.sum()))
+        shrink.to_csv(out / "posterior.csv", index=False)
+        checks.to_csv(out / "predictive.csv", index=False)
+        (out / "posterior.md").write_text(
+            "\n".join(f"- {line}" for line in post_lines)
+            + "\n\n"
+            + shrink.to_markdown(index=False, floatfmt=".4g")
+            + "\n\n"
+            + checks.to_markdown(index=False, floatfmt=".4g")
+            + "\n"
+        )
+        best = X[int(np.nanargmin(losses))]  # the point: the prior's set of smallest loss
+        search = f"ABC: {len(X)} prior sets ({int(keep.sum())} accepted)"
+    else:
+        history = population.cma_minimize(
+            evaluate,
+            x0,
+            lo,
+            hi,
+            sigma0=cc.sigma0,
+            generations=cc.generations,
+            popsize=popsize,
+            seed=cc.seed,
+            callback=report,
+            names=names,
+        )
+        # The fit: the best candidate met, on the fit's trials (common keys: a deterministic
+        # loss).
+        best_row = history.loc[history.best_loss.idxmin()]
+        best = np.array([best_row[n] for n in names])
+        search = f"{cc.generations} generations x {popsize} candidates"
     fit_s = time.perf_counter() - t0
-    # The fit: the best candidate met, on the fit's trials (common keys: a deterministic loss).
-    best_row = history.loc[history.best_loss.idxmin()]
-    best = np.array([best_row[n] for n in names])
     # Validation: start and fit on held-out trials, as one batch of two candidates.
     sims = fit.run(
         np.stack([np.full_like(best, np.nan), best]), cc.validation_trials, HELD_OUT_TRIAL0
     )
     before, after = (sims[sims.candidate == i] for i in (0, 1))
     val = validation_table(targets, before, after, cc.holdout)
-    lines = summary_lines(val, before, after)
+    lines = summary_lines(val, before, after) + post_lines
     steps = fit.steps_run
     header = (
         f"python -m jaxnav.calibrate {' '.join(argv)}\n"
         f"fitted: {', '.join(f'{k}={v:.4g}' for k, v in zip(names, best, strict=True))}"
-        f"\n{cc.generations} generations x {popsize} candidates x {len(fit_scenarios)} "
+        f"\n{search} x {len(fit_scenarios)} "
         f"scenarios x {cc.trials} trials; fit {fit_s:.0f} s, {steps:.3g} cluster-steps "
         f"in all\n" + "\n".join(lines)
     )
@@ -329,7 +361,7 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
         + val.to_markdown(index=False, floatfmt=".4g")
         + "\n"
     )
-    if cc.figures:
+    if cc.figures and cc.method == "cmaes":
         plot_history(history, names, ranges, out / "figures" / "calibrate_history")
     rundir.write_outcome(
         out,

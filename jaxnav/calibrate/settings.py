@@ -34,6 +34,9 @@ class CalibrateConfig:
     seed: int = param(0, Allowed(0, 2**32 - 1))
     validation_trials: int = param(200, config.AT_LEAST_1)
     w_fail: float = param(1.0, config.NON_NEGATIVE)
+    method: str = param("cmaes", Allowed(choices=("cmaes", "abc")))
+    abc_samples: int = param(256, config.AT_LEAST_1)
+    abc_accept: float = param(0.1, Allowed(0.0, 1.0, lo_open=True))
     chunk_size: int = param(2048, config.AT_LEAST_1)
     figures: bool = True
     # {group: {key: [lo, hi]}}: calibrate.ranges.noise.slip_sigma=[0,0.3] on the command line
