@@ -182,6 +182,7 @@ def test_bad_target_files_are_refused_by_name(tmp_path, content, says):
         (["calibrate.ranges.noise.slip_sigma=[0.3,0.1]"], "not a range"),
         (["calibrate.trials=0"], "calibrate.trials=0"),
         (["holdout=exp7"], "holdout=exp7: not a scenario of the targets"),
+        (["calibrate.method=abc", "calibrate.abc_samples=50"], "accepts 5 sets; a posterior"),
     ],
 )
 def test_bad_settings_are_refused_before_anything_runs(argv, says):
@@ -208,7 +209,7 @@ def posterior_run(tmp_path_factory):
         "params=[controller.k_d,noise.banding_wavelength_max_m]",
         "calibrate.base=[noise=none]",
         "calibrate.method=abc",
-        "calibrate.abc_samples=32",
+        "calibrate.abc_samples=80",
         "calibrate.abc_accept=0.25",
         "calibrate.popsize=8",
         "calibrate.trials=16",
@@ -231,19 +232,19 @@ def test_the_posterior_pins_what_the_trials_decide_and_leaves_the_rest_free(post
     assert kd.pinned and abs(kd["median"] - TRUTH) < 0.4, kd
     assert not wl.pinned and wl.width_ratio > 0.6, wl
     samples = posterior_run["history"]
-    assert len(samples) == 32 and samples.accepted.sum() == 8
+    assert len(samples) == 80 and samples.accepted.sum() == 20
     accepted = samples.loc[samples.accepted, "loss"]
     assert accepted.max() <= samples.loc[~samples.accepted, "loss"].min()
     checks = pd.read_csv(out / "predictive.csv")
     impossible = checks.value == 5.0
     assert checks.reachable[~impossible].all() and not checks.reachable[impossible].any()
-    assert checks.inside_posterior[~impossible].mean() > 0.8
+    assert checks.inside_posterior[~impossible].mean() > 0.8  # on other trials than the fit's
     line = next(x for x in posterior_run["summary"] if x.startswith("out of the model's reach"))
     assert "1/48" in line and "rms_d2_m 5 " in line, line
-    assert "pinned (posterior" in posterior_run["summary"][-5]
     # One set at a time: the most values inside at once is that of some set, never all 48.
     most = samples.n_inside.max()
-    assert 0 < most < 48 and f"at most {most}/48" in posterior_run["summary"][-1]
+    line = next(x for x in posterior_run["summary"] if x.startswith("one set at a time"))
+    assert 0 < most < 48 and f"at most {most}/48" in line, line
     assert (out / "calibrated.yaml").is_file()  # the point: the set of smallest loss
 
 

@@ -164,19 +164,26 @@ def test_a_finish_line_ends_a_trial_that_would_run_on_past_its_goal():
 
 def test_readings_over_the_uplink_arrive_at_once_without_latency_and_late_with_it():
     """``sim.uplink=readings``: without latency or loss the link is transparent (the
-    trajectories and readings of the model without it); with 0.3 s the controller's
+    trajectories and readings of the model without it, with the paper's sensor and tracking
+    noise: the uplink's draws leave the others as they were); with 0.3 s the controller's
     readings are those sensed 3 steps before (the NumPy loop's readings at the recorded true
     poses; the first step's until then), its tracked poses its own (true without noise)."""
     from jaxnav import numpy_loop as nl
 
     keys = batch.trial_keys(0, np.arange(2))
     runs = {}
+    instant = ["noise.latency_s=0", "noise.latency_jitter_s=0", "noise.dropout_prob=0"]
     for uplink in ("none", "readings"):
-        params, static = config.paper_params(1, "none", ["duration_s=10", f"sim.uplink={uplink}"])
-        assert static.uplink == uplink and float(params.noise.latency_s) == 0
+        common = ["duration_s=10", f"sim.uplink={uplink}"]
+        noisy, static = config.paper_params(1, "paper", [*common, *instant])
+        params, static_none = config.paper_params(1, "none", common)
+        assert static == static_none and static.uplink == uplink
+        assert float(noisy.noise.sensor_sigma) > 0 and np.all(
+            np.asarray(noisy.noise.tracking_sigma) > 0
+        )
         late = params._replace(noise=params.noise._replace(latency_s=np.float32(0.3)))
         runs[uplink] = jax.tree.map(
-            np.asarray, batch.simulate(batch.stack([params, late]), keys, static, True)[2]
+            np.asarray, batch.simulate(batch.stack([noisy, late]), keys, static, True)[2]
         )
     off, on = runs["none"], runs["readings"]
     np.testing.assert_allclose(on.pose[0], off.pose[0], atol=1e-6)

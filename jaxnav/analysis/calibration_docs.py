@@ -600,7 +600,8 @@ def main(argv: list[str] | None = None) -> None:
         "--ship",
         action="store_true",
         help="write the preset of the model best on the held-out experiments to "
-        "conf/noise/calibrated.yaml, if better there than the shipped preset's model",
+        "conf/noise/calibrated.yaml, if better there than the shipped preset's model (else "
+        "the shipped preset is left as it is, not refitted)",
     )
     args = ap.parse_args(argv)
     runner.use_all_cpu_cores()

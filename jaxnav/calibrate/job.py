@@ -299,8 +299,18 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
             popsize,
         )
         keep = posterior.accepted(losses, cc.abc_accept)
+        if not keep.any():
+            raise ConfigError(
+                f"calibrate.method=abc: none of the {len(X)} prior sets has a finite loss "
+                "(every trial of every set failed or diverged); narrow the ranges"
+            )
         shrink = posterior.shrinkage(X, keep, names, lo, hi)
-        checks, n_inside = posterior.predictive(rows, keep, targets)
+        # The posterior predictive on held-out trials: not the ones that chose the sets.
+        held = posterior.rows_of(
+            lambda Xb: fit.run(Xb, cc.trials, HELD_OUT_TRIAL0), X[keep], popsize
+        )
+        checks, n_inside = posterior.predictive(rows, held, targets, len(X))
+        checks["fitted"] = checks.scenario != cc.holdout
         history = pd.DataFrame(X, columns=names).assign(
             loss=losses, accepted=keep, n_inside=n_inside
         )

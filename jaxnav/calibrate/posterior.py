@@ -50,17 +50,37 @@ def prior_sample(lo: np.ndarray, hi: np.ndarray, n: int, seed: int) -> np.ndarra
     return qmc.scale(sobol.random(1 << max(0, int(np.ceil(np.log2(n)))))[:n], lo, hi)
 
 
+def rows_of(run: Callable[[np.ndarray], pd.DataFrame], X: np.ndarray, batch: int) -> pd.DataFrame:
+    """Every set of ``X`` run, ``batch`` sets at a time.
+
+    Args:
+        run: (P, D) sets, P at most ``batch`` -> their results rows, ``candidate`` the row
+            of the set (``jaxnav.calibrate.Batch.run``).
+        X: (n, D) the sets.
+        batch: sets per run.
+
+    Returns:
+        Every set's rows, ``candidate`` its row of ``X``.
+    """
+    return pd.concat(
+        [
+            run(X[a : a + batch]).assign(candidate=lambda d, a=a: d.candidate + a)
+            for a in range(0, len(X), batch)
+        ],
+        ignore_index=True,
+    )
+
+
 def evaluate(
     run: Callable[[np.ndarray], pd.DataFrame],
     score: Callable[[pd.DataFrame], float],
     X: np.ndarray,
     batch: int,
 ) -> tuple[np.ndarray, pd.DataFrame]:
-    """Every set of ``X`` run and scored, ``batch`` sets at a time.
+    """Every set of ``X`` run (``rows_of``) and scored.
 
     Args:
-        run: (P, D) sets, P at most ``batch`` -> their results rows, ``candidate`` the row
-            of the set (``jaxnav.calibrate.Batch.run`` on the fit's trials).
+        run: as ``rows_of``'s (on the fit's trials).
         score: one set's rows -> its loss.
         X: (n, D) the sets.
         batch: sets per run.
@@ -68,13 +88,8 @@ def evaluate(
     Returns:
         (n,) the losses, and every set's rows, ``candidate`` its row of ``X``.
     """
-    losses, rows = [], []
-    for a in range(0, len(X), batch):
-        sim = run(X[a : a + batch])
-        for i, part in sim.groupby("candidate"):
-            losses.append(score(part))
-            rows.append(part.assign(candidate=a + int(i)))
-    return np.array(losses), pd.concat(rows, ignore_index=True)
+    rows = rows_of(run, X, batch)
+    return np.array([score(rows[rows.candidate == i]) for i in range(len(X))]), rows
 
 
 def accepted(losses: np.ndarray, accept: float) -> np.ndarray:
@@ -130,26 +145,29 @@ def shrinkage(
 
 
 def predictive(
-    rows: pd.DataFrame, keep: np.ndarray, targets: pd.DataFrame
+    rows: pd.DataFrame, posterior_rows: pd.DataFrame, targets: pd.DataFrame, n: int
 ) -> tuple[pd.DataFrame, np.ndarray]:
     """Posterior predictive checks, one per target value, and the misspecification tests:
     each value alone, and all of them at once.
 
     Args:
-        rows: every set's results rows (``evaluate``), ``candidate`` its index.
-        keep: (n,) the accepted sets.
+        rows: the prior's ``n`` sets' results rows (``evaluate``), ``candidate`` the set.
+        posterior_rows: the accepted sets' rows on other trials than those that chose them
+            (a check on the choosing trials would be optimistic).
         targets: the measured values (``scenario``, ``metric``, ``value``).
+        n: the prior's sets.
 
     Returns:
-        ``targets`` with ``rank_posterior`` (the value's percentile rank among the accepted
-        sets' trials pooled) and ``inside_posterior``; ``best_rank`` (of every set's rank,
-        the nearest to 50) and ``reachable`` (some set of the prior puts it inside
-        ``stats.INSIDE``); and (n,) how many of the values each set puts inside at once.
+        ``targets`` with ``rank_posterior`` (the value's percentile rank among
+        ``posterior_rows`` pooled) and ``inside_posterior``; ``best_rank`` (of every prior
+        set's rank, the nearest to 50) and ``reachable`` (some set of the prior puts it
+        inside ``stats.INSIDE``); and (n,) how many of the values each set puts inside at
+        once.
     """
     out = targets.reset_index(drop=True).copy()
-    out["rank_posterior"] = percentile_ranks(rows[rows.candidate.isin(np.flatnonzero(keep))], out)
+    out["rank_posterior"] = percentile_ranks(posterior_rows, out)
     out["inside_posterior"] = stats.inside(out["rank_posterior"])
-    each = np.stack([percentile_ranks(part, out) for _, part in rows.groupby("candidate")])
+    each = np.stack([percentile_ranks(rows[rows.candidate == i], out) for i in range(n)])
     nearest = np.nanargmin(np.where(np.isnan(each), np.inf, np.abs(each - 50.0)), axis=0)
     out["best_rank"] = each[nearest, np.arange(len(out))]
     out["reachable"] = stats.inside(each).any(axis=0)

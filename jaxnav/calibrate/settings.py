@@ -14,6 +14,8 @@ FORMATION = paper.FORMATION
 # The per-trial metrics a target may name (results.parquet columns).
 # t_reach_s: when the held visit of a point goal began (t_goal_s less the scenario's hold_s).
 METRICS = ("tracking_rms_m", *(f"rms_{k}" for k in FORMATION), "t_reach_s", "t_acquire_s")
+# The fewest sets an ABC posterior accepts (calibrate.abc_accept x calibrate.abc_samples).
+MIN_ACCEPTED = 20
 # Validation trials start here, past any fit's trial indices (fold_in keys: independent).
 HELD_OUT_TRIAL0 = 1 << 20
 
@@ -76,7 +78,8 @@ def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
         ConfigError: if a value is not allowed (``jaxnav.cli.tool_config``), if ``params``
             is empty or names a key twice, if a fitted key has no range (neither in
             ``calibrate.ranges`` nor a user's law's parameter), or if a range is not
-            ``[lo, hi]`` with lo < hi.
+            ``[lo, hi]`` with lo < hi, or if ``method=abc`` would accept fewer than
+            ``MIN_ACCEPTED`` sets.
     """
     cc: CalibrateConfig = cli.tool_config(CalibrateConfig, CALIBRATE_YAML, dotlist, "calibrate")
     ranges = cc.range_of()
@@ -92,4 +95,12 @@ def compose_calibrate(dotlist: list[str]) -> CalibrateConfig:
     for k, r in ranges.items():
         if len(r) != 2 or not r[0] < r[1]:
             raise ConfigError(f"calibrate.ranges.{k}={r}: not a range; write [lo, hi] with lo < hi")
+    n_accepted = round(cc.abc_accept * cc.abc_samples)
+    if cc.method == "abc" and n_accepted < MIN_ACCEPTED:
+        # Fewer accepted sets make even a parameter that changes nothing look pinned: the
+        # 5-95 % interval of k uniform draws spans about (k - 1) / (k + 1) of the range.
+        raise ConfigError(
+            f"calibrate.abc_accept={cc.abc_accept:g} x calibrate.abc_samples={cc.abc_samples}: "
+            f"accepts {n_accepted} sets; a posterior needs at least {MIN_ACCEPTED} (raise either)"
+        )
     return cc

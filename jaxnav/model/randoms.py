@@ -1,7 +1,8 @@
 """The step's random numbers: one hash per trial and step, in the lanes layout.
 
 Every servo step needs a few dozen random numbers per trial (tracking noise on 15 pose
-entries, 5 sensor readings, 10 link draws, 15 slip factors with the testbed's effects).
+entries, 5 sensor readings, 10 link draws, 15 slip factors with the testbed's effects, 10
+uplink draws with ``sim.uplink``).
 Drawn one ``jax.random`` call at a time under ``vmap``, each call hashes, transposes and
 converts its own few words. Here one Threefry-2x32 hash (the counter-based generator that
 ``jax.random`` uses) gives all the words a step needs, directly as (words, *batch), and

@@ -94,7 +94,7 @@ class Static:
             (the readings and poses reach the controller at once), ``readings`` (each
             robot's reading, late or lost like a command) or ``readings_and_poses`` (its
             reading and its tracked pose in one packet); the workstation holds the newest
-            that arrived (``jaxnav.network``).
+            that arrived (``jaxnav.model.network``).
         stop_at_goal: whether a trial stops when it reaches its goal (held ``hold_s`` at a
             saddle), as the shipped scenarios do, or runs on past a point goal (a saddle, an
             extremum) to ``duration_s``, its metrics sampled to the end, as the paper's runs
@@ -539,7 +539,7 @@ def step(params: Params, state: State, key: jax.Array, static: Static) -> tuple[
     if static.metric_poses == "tracked":
         # The tracking system's poses as logged: its noise, not its delay (testbed) or the
         # uplink's.
-        delayed = static.testbed or static.uplink != "none"
+        delayed = static.testbed or static.uplink == "readings_and_poses"
         R_log = sensing.track(p.noise, state.pose, draws.track) if delayed else R_meas
         C_metric = f.forward(R_log)
         dist1_metric = field.value_and_projection_at(p.field, R_log[:1, 0], R_log[:1, 1])[1][0]

@@ -108,7 +108,7 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     Returns:
         the state one servo period later; a trial that is done (goal held, unless it runs
         on past it, ``stop_at_goal``; off the mat, diverged, past its duration), or becomes
-        done at this step, keeps its pose, wheels, link and history: it only counts ``t``
+        done at this step, keeps its pose, wheels, links and history: it only counts ``t``
         on and updates its termination flags and the last step's outputs (``s``, ``z``,
         ``v_cluster``, ``cmd``, ``tracking_err_m``).
     """
@@ -133,11 +133,12 @@ def step(p: NPParams, state: NPState, rng: np.random.Generator) -> NPState:
     R_meas = tracked(p, history) + track_noise
     uplink = (state.up_ring, state.up_arrive, state.up_held, state.up_held_sent)
     if p.uplink != "none":  # the workstation holds the newest reading (and pose) arrived
-        packet = np.concatenate([z[:, None], R_meas], 1) if p.uplink != "readings" else z[:, None]
+        poses = p.uplink == "readings_and_poses"
+        packet = np.concatenate([z[:, None], R_meas], 1) if poses else z[:, None]
         held = packet if state.t == 0 else state.up_held  # sent at rest before the trial
         uplink = _link(p, state.t, (*uplink[:2], held, uplink[3]), packet, up_drop, up_jit)
         z = uplink[2][:, 0]
-        R_meas = uplink[2][:, 1:] if p.uplink != "readings" else R_meas
+        R_meas = uplink[2][:, 1:] if poses else R_meas
     d = p.direction
     on_feature = d * (z[0] - z[1]) > p.margin and d * (z[0] - z[2]) > p.margin
     s = 1.0 if on_feature else p.s_off

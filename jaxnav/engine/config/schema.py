@@ -288,8 +288,8 @@ class SimConfig:
     # The poses the metrics are measured from: the robots' true ones, or the tracking
     # system's (with its noise, as the paper's tables were measured).
     metric_poses: str = param("truth", Allowed(choices=("truth", "tracked")))
-    # What reaches the workstation over the WiFi besides the commands' way back: nothing (the
-    # readings and poses at once), the robots' readings, or their readings and poses.
+    # What travels from the robots to the workstation over the WiFi, late or lost like the
+    # commands: nothing (the readings and poses at once), the readings, or readings and poses.
     uplink: str = param("none", Allowed(choices=("none", "readings", "readings_and_poses")))
 
 
