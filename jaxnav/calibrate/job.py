@@ -180,6 +180,21 @@ def summary_lines(val: pd.DataFrame, before: pd.DataFrame, after: pd.DataFrame) 
     return out
 
 
+def report_text(lines: list[str], *tables: pd.DataFrame) -> str:
+    """A report in Markdown: ``lines`` as a list, then each table.
+
+    Args:
+        lines: the summary, one sentence a line.
+        *tables: the tables, in order.
+
+    Returns:
+        The text.
+    """
+    parts = ["\n".join(f"- {line}" for line in lines)]
+    parts += [t.to_markdown(index=False, floatfmt=".4g") for t in tables]
+    return "\n\n".join(parts) + "\n"
+
+
 def plot_history(history: pd.DataFrame, names: list[str], ranges: dict, stem: Path) -> list[Path]:
     """The loss (best and mean of each generation, log scale) and the search mean of each
     fitted key as a fraction of its range, over the generations.
@@ -317,14 +332,7 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
         post_lines = posterior.summary_lines(shrink, checks, n_inside, int(keep.sum()))
         shrink.to_csv(out / "posterior.csv", index=False)
         checks.to_csv(out / "predictive.csv", index=False)
-        (out / "posterior.md").write_text(
-            "\n".join(f"- {line}" for line in post_lines)
-            + "\n\n"
-            + shrink.to_markdown(index=False, floatfmt=".4g")
-            + "\n\n"
-            + checks.to_markdown(index=False, floatfmt=".4g")
-            + "\n"
-        )
+        (out / "posterior.md").write_text(report_text(post_lines, shrink, checks))
         best = X[int(np.nanargmin(losses))]  # the point: the prior's set of smallest loss
         search = f"ABC: {len(X)} prior sets ({int(keep.sum())} accepted)"
     else:
@@ -365,12 +373,7 @@ def calibrate(argv: list[str], out_dir: str | Path | None = None) -> dict:
     (out / "sweep.yaml").write_text(sweep_text(base, names, best, scenarios, header))
     history.to_csv(out / "history.csv", index=False)
     val.to_csv(out / "validation.csv", index=False)
-    (out / "validation.md").write_text(
-        "\n".join(f"- {line}" for line in lines)
-        + "\n\n"
-        + val.to_markdown(index=False, floatfmt=".4g")
-        + "\n"
-    )
+    (out / "validation.md").write_text(report_text(lines, val))
     if cc.figures and cc.method == "cmaes":
         plot_history(history, names, ranges, out / "figures" / "calibrate_history")
     rundir.write_outcome(
