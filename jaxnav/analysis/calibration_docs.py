@@ -290,6 +290,22 @@ EXP4_RULES = [
 ]
 
 
+def sweep_rows(run: Path, overrides: list[str]) -> pd.DataFrame:
+    """The rows of ``python -m jaxnav.sweep`` with ``overrides`` in ``run``, the sweep run
+    only if its ``results.parquet`` is not there yet.
+
+    Args:
+        run: the sweep's output directory.
+        overrides: its overrides.
+
+    Returns:
+        Its results.
+    """
+    if not (run / "results.parquet").exists():
+        runner.run_sweep(overrides, out_dir=run)
+    return pd.read_parquet(run / "results.parquet")
+
+
 def exp4_start_rows(out: Path) -> pd.DataFrame:
     """Exp 4 from the ridge's upper end (start_v 0.85, 0.7) and from its own start: the
     deep saddle reached and held, the shallow one held, ends near the shallow one.
@@ -306,12 +322,9 @@ def exp4_start_rows(out: Path) -> pd.DataFrame:
         start: the share holding each saddle, the median time to hold it [s], the share ending
         within 0.4 m of the shallow saddle and the median tracking RMS [mm].
     """
-    runs = {}
-    for name, extra in EXP4_RUNS.items():
-        run = out / f"exp4_{name}"
-        if not (run / "results.parquet").exists():
-            runner.run_sweep([*EXP4, *extra], out_dir=run)
-        runs[name] = pd.read_parquet(run / "results.parquet")
+    runs = {
+        name: sweep_rows(out / f"exp4_{name}", [*EXP4, *extra]) for name, extra in EXP4_RUNS.items()
+    }
     own = float(config.compose(["scenario=exp4"]).scenario.start_v)
     rows = []
     for v, deep in runs["deep"].groupby("scenario.start_v", sort=False):
@@ -350,10 +363,7 @@ def exp4_rule_rows(out: Path) -> pd.DataFrame:
         One row per combination: the share holding the deep saddle, the median time to
         hold it [s] and the median tracking RMS [mm].
     """
-    run = out / "exp4_rules"
-    if not (run / "results.parquet").exists():
-        runner.run_sweep([*EXP4, *EXP4_RULES], out_dir=run)
-    results = pd.read_parquet(run / "results.parquet")
+    results = sweep_rows(out / "exp4_rules", [*EXP4, *EXP4_RULES])
     keys = [axis.split("=")[0] for axis in EXP4_RULES[2:]]
     rows = []
     for values, g in results.groupby(keys, sort=False):
@@ -623,13 +633,10 @@ def main(argv: list[str] | None = None) -> None:
 
     def paper_sweep(name: str, overrides: list[str]) -> pd.DataFrame:
         """The rows of ``sweep=paper`` with ``overrides`` in ``DIR/name``, run if missing."""
-        run = out / name
-        if not (run / "results.parquet").exists():
-            runner.run_sweep(
-                ["sweep=paper", *overrides, f"trials={args.trials}", "record=0", "figures=false"],
-                out_dir=run,
-            )
-        return pd.read_parquet(run / "results.parquet")
+        return sweep_rows(
+            out / name,
+            ["sweep=paper", *overrides, f"trials={args.trials}", "record=0", "figures=false"],
+        )
 
     results = paper_sweep("check", ["noise=paper,calibrated"])
     sensors = [
